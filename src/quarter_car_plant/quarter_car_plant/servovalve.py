@@ -1,0 +1,40 @@
+"""The servovalve: orifice flow factor w3, its clamped form for denominators, spool hard stop."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from quarter_car_plant.elementwise import Ops, ops_for
+
+W3_CLAMP = 0.5  # paper section 6: |w3| <= 0.5 is replaced by +-0.5 in every denominator
+
+
+def flow_factor(x5: Any, x6: Any, p_s: float, ops: Ops | None = None) -> Any:
+    """w3 = sgn(P_s - sgn(x6) x5) sqrt(|P_s - sgn(x6) x5|)  [Pa^0.5] (paper eq. 21).
+
+    When |x5| > P_s the sign flips and flow reverses; sgn(0) = 0 so at x6 = 0 the
+    pressure term drops out and w3 = sqrt(P_s).
+    """
+    ops = ops or ops_for(x5)
+    d = p_s - ops.sign(x6) * x5
+    return ops.sign(d) * ops.sqrt(ops.fabs(d))
+
+
+def clamped_flow_factor(w3: Any, ops: Ops | None = None) -> Any:
+    """The paper's w3 for denominators: [0, 0.5] -> 0.5, [-0.5, 0) -> -0.5, else w3."""
+    ops = ops or ops_for(w3)
+    small = ops.fabs(w3) <= W3_CLAMP
+    return ops.where(small, ops.where(w3 >= 0.0, W3_CLAMP, -W3_CLAMP), w3)
+
+
+def spool_rate(x6: Any, u: Any, tau: float, limit: float, ops: Ops | None = None) -> Any:
+    """x6' = (u - x6)/tau, zero while on the hard stop and pushed outward."""
+    ops = ops or ops_for(x6)
+    rate = (u - x6) / tau
+    pinned = ((x6 >= limit) & (rate > 0.0)) | ((x6 <= -limit) & (rate < 0.0))
+    return ops.where(pinned, 0.0 * rate, rate)
+
+
+def on_stop(x6: Any, limit: float) -> Any:
+    """True where the spool sits on its hard stop (within 1e-12 m)."""
+    return abs(x6) >= limit - 1e-12

@@ -1,0 +1,16 @@
+# Quarter-car state at header.stamp (SI units, REP-103: z up; origin = static equilibrium).
+std_msgs/Header header
+uint64 step                  # sample index k (t_k = k / rate_hz)
+float64 body_position        # x1 [m]
+float64 body_velocity        # x2 [m/s]
+float64 wheel_position       # x3 [m]
+float64 wheel_velocity       # x4 [m/s]
+float64 load_pressure        # x5 = P_L [Pa]
+float64 spool_position       # x6 = x_v [m]
+float64 body_acceleration    # dx2/dt [m/s^2]
+float64 suspension_travel    # x1 - x3 [m]
+float64 road_height          # r(t_k) [m]
+float64 applied_command      # valve command held over the step that ended here [V]
+bool spool_on_stop           # |x6| is at the spool hard stop
+bool travel_limit_exceeded   # |x1 - x3| beyond the travel limit (reported, not a stop)
+bool command_fallback        # the last step used the safe fallback command (none/invalid/late)
