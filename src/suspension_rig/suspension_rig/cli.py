@@ -1,0 +1,65 @@
+"""The `rig` command line: one verb per job, each registered by the module that owns it.
+
+Verb modules expose ``register(subparsers)``; each verb sets ``func`` to a callable taking the
+parsed namespace and returning an exit code. Errors meant for users are ``RigError`` and are
+printed without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+# Modules that add verbs; a module that is not written yet is skipped so the CLI still starts.
+VERB_MODULES = (
+    "suspension_rig.cli_offline",  # offline simulator, paper cases, studies (issue: core)
+    "suspension_rig.cli_graph",  # run the ROS node graph for a scenario (issue: node graph)
+    "suspension_rig.cli_bags",  # record / play / repair / compare / main job report (issue: bags)
+)
+
+
+class RigError(Exception):
+    """An error for the user: printed as one clear line, exit code 2 (or ``code``)."""
+
+    def __init__(self, message: str, code: int = 2) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rig",
+        description="Active-suspension HIL rig on ROS 2 Jazzy: simulate, run the node graph, record, compare.",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    for name in VERB_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except RigError as exc:
+        print(f"rig {args.verb}: error: {exc}", file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        print(f"rig {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
