@@ -24,6 +24,8 @@ class Ops:
     where: Callable[[Any, Any, Any], Any]
     minimum: Callable[[Any, Any], Any]
     maximum: Callable[[Any, Any], Any]
+    copysign: Callable[[Any, Any], Any]  # |a| with the sign of b
+    any: Callable[[Any], bool]  # True if any element is true (a plain bool for scalars)
 
 
 def _sign(v: float) -> float:
@@ -43,6 +45,8 @@ SCALAR = Ops(
     where=_where,
     minimum=min,
     maximum=max,
+    copysign=math.copysign,
+    any=bool,
 )
 
 VECTOR = Ops(
@@ -53,6 +57,8 @@ VECTOR = Ops(
     where=np.where,
     minimum=np.minimum,
     maximum=np.maximum,
+    copysign=np.copysign,
+    any=np.any,
 )
 
 

@@ -1,36 +1,102 @@
-"""Classical fixed-step fourth-order Runge-Kutta over tuples of state components.
+"""Classical fixed-step fourth-order Runge-Kutta.
 
-Components may be floats or arrays; tuples avoid building small numpy arrays at every stage,
-which dominates the cost of a 6-state scalar simulation.
+Three forms of the same scheme, with the same floating-point operation order so that they give
+bit-identical results on the same numbers:
+
+- ``rk4_step`` / ``rk4_integrate``: generic, over tuples of components (floats or arrays);
+- ``rk4_integrate_scalar6``: six float components, unrolled. Tuple comprehensions and ``zip``
+  cost more than the 6-state vector field itself, so the scalar plant uses this form;
+- ``rk4_integrate_stacked``: components stacked in one array of shape (n, ...), so a stage
+  update is one numpy operation instead of one per component (the batch plant).
+
+The field is ``f(t, y) -> sequence of components``.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 Field = Callable[[float, Sequence[Any]], Sequence[Any]]
 
 
 def rk4_step(f: Field, t: float, y: Sequence[Any], h: float) -> tuple[Any, ...]:
     """One RK4 step of dy/dt = f(t, y) from t to t + h."""
+    hh = 0.5 * h
+    h6 = h / 6.0
     k1 = f(t, y)
-    k2 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(y, k1)))
-    k3 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(y, k2)))
+    k2 = f(t + hh, tuple(a + hh * b for a, b in zip(y, k1)))
+    k3 = f(t + hh, tuple(a + hh * b for a, b in zip(y, k2)))
     k4 = f(t + h, tuple(a + h * b for a, b in zip(y, k3)))
     return tuple(
-        a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4)
+        a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4)
     )
 
 
-def rk4_integrate(f: Field, t: float, y: Sequence[Any], dt: float, substeps: int) -> tuple[Any, ...]:
-    """Integrate from t to t + dt in ``substeps`` equal RK4 steps."""
+def _check_step(dt: float, substeps: int) -> None:
     if substeps < 1:
         raise ValueError(f"substeps must be >= 1, got {substeps}")
     if not dt > 0.0:
         raise ValueError(f"dt must be > 0, got {dt}")
+
+
+def rk4_integrate(f: Field, t: float, y: Sequence[Any], dt: float, substeps: int) -> tuple[Any, ...]:
+    """Integrate from t to t + dt in ``substeps`` equal RK4 steps."""
+    _check_step(dt, substeps)
     h = dt / substeps
     y = tuple(y)
     for i in range(substeps):
         y = rk4_step(f, t + i * h, y, h)
+    return y
+
+
+def rk4_integrate_scalar6(
+    f: Field, t: float, y: Sequence[float], dt: float, substeps: int
+) -> tuple[float, float, float, float, float, float]:
+    """``rk4_integrate`` for exactly six float components, unrolled (same arithmetic)."""
+    _check_step(dt, substeps)
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    y1, y2, y3, y4, y5, y6 = y
+    for i in range(substeps):
+        ti = t + i * h
+        a1, a2, a3, a4, a5, a6 = f(ti, (y1, y2, y3, y4, y5, y6))
+        b1, b2, b3, b4, b5, b6 = f(
+            ti + hh, (y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6)
+        )
+        c1, c2, c3, c4, c5, c6 = f(
+            ti + hh, (y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6)
+        )
+        d1, d2, d3, d4, d5, d6 = f(
+            ti + h, (y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6)
+        )
+        y1 = y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        y2 = y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        y3 = y3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        y4 = y4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        y5 = y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        y6 = y6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+    return (y1, y2, y3, y4, y5, y6)
+
+
+def rk4_integrate_stacked(f: Field, t: float, y: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """``rk4_integrate`` with the components stacked along axis 0 of ``y`` (same arithmetic).
+
+    ``f`` receives the stacked array (its rows are the components) and may return a tuple of
+    components; it is stacked again here.
+    """
+    _check_step(dt, substeps)
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    y = np.asarray(y, dtype=float)
+    for i in range(substeps):
+        ti = t + i * h
+        k1 = np.array(f(ti, y))
+        k2 = np.array(f(ti + hh, y + hh * k1))
+        k3 = np.array(f(ti + hh, y + hh * k2))
+        k4 = np.array(f(ti + h, y + h * k3))
+        y = y + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return y

@@ -35,7 +35,7 @@ def scaled_vector_field(
     spring_damper = p.k_a * zeta + p.c_a * s
     force = p.area * x5
     w3 = flow_factor(x5, x6, p.p_s, ops)
-    x5_dot = -p.beta * x5 - p.alpha * p.area * s + p.gamma * x6 * w3
+    x5_dot = p.gamma * x6 * w3 - p.beta * x5 - p.alpha * p.area * s
     return (
         x2,
         (force - spring_damper) / p.m_b,

@@ -51,6 +51,8 @@ class PlantParameters:
                     raise ValueError(f"PlantParameters.{f.name} must be >= 0, got {value!r}")
             elif value <= 0.0:
                 raise ValueError(f"PlantParameters.{f.name} must be > 0, got {value!r}")
+            # ints are accepted but stored as floats, so batch stacking and equality behave
+            object.__setattr__(self, f.name, float(value))
 
     @property
     def theta(self) -> float:
@@ -63,10 +65,13 @@ class PlantParameters:
 
     def replace(self, **changes: Any) -> "PlantParameters":
         """A validated copy with some fields changed; unknown names are an error."""
-        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = set(changes) - names
         if unknown:
-            raise KeyError(f"unknown plant parameter(s): {', '.join(sorted(unknown))}")
-        return dataclasses.replace(self, **{k: float(v) for k, v in changes.items()})
+            raise ValueError(
+                f"unknown plant parameter(s): {', '.join(sorted(unknown))}; known: {', '.join(sorted(names))}"
+            )
+        return dataclasses.replace(self, **changes)
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> "PlantParameters":

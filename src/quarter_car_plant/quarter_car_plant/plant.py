@@ -10,7 +10,7 @@ import numpy as np
 
 from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
 from quarter_car_plant.errors import PlantDivergedError
-from quarter_car_plant.integrator import rk4_integrate
+from quarter_car_plant.integrator import rk4_integrate_scalar6, rk4_integrate_stacked
 from quarter_car_plant.model import (
     STATE_NAMES,
     PlantOutputs,
@@ -53,21 +53,46 @@ def integrate_hold(
     params: Any,
     ops: Ops,
 ) -> tuple[Any, ...]:
-    """Advance the scaled state over one hold interval: u constant, r(t0+s) = r0 + r_rate s."""
+    """Advance the scaled state over one hold interval: u constant, r(t0+s) = r0 + r_rate s.
+
+    With ``SCALAR`` ops the components are floats and the unrolled RK4 runs; otherwise they
+    are arrays with a leading batch axis and the stacked RK4 runs. Both evaluate the same
+    ``scaled_vector_field`` with the same operation order, so a batch member reproduces the
+    scalar plant bit for bit.
+    """
 
     def field(s: float, yy: Sequence[Any]) -> Sequence[Any]:
         return scaled_vector_field(yy, u, r0 + r_rate * s, params, ops)
 
-    y1 = rk4_integrate(field, 0.0, y, dt, substeps)
-    # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
     lim = params.spool_limit
-    x6 = ops.minimum(ops.maximum(y1[5], -lim), lim)
-    return (*y1[:5], x6)
+    if ops is SCALAR:
+        y1 = rk4_integrate_scalar6(field, 0.0, y, dt, substeps)
+        # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
+        return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
+    stacked = rk4_integrate_stacked(field, 0.0, np.array(y, dtype=float), dt, substeps)
+    return (*stacked[:5], ops.minimum(ops.maximum(stacked[5], -lim), lim))
 
 
 def check_finite_command(u: Any) -> None:
-    if not np.all(np.isfinite(u)):
-        raise ValueError(f"valve command must be finite, got {u!r}")
+    if isinstance(u, float):
+        if not math.isfinite(u):
+            raise ValueError(f"valve command must be finite, got {u!r}")
+    elif not np.all(np.isfinite(u)):
+        bad = np.flatnonzero(~np.isfinite(np.atleast_1d(u)))
+        raise ValueError(f"valve command must be finite, got non-finite values for batch members {bad[:10].tolist()}")
+
+
+def _check_substeps(substeps: Any) -> int:
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    return int(substeps)
+
+
+def _check_dt(dt: float) -> float:
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be a finite positive time step [s], got {dt!r}")
+    return dt
 
 
 class QuarterCarPlant:
@@ -83,10 +108,8 @@ class QuarterCarPlant:
         x0: Sequence[float] | None = None,
         substeps: int = 10,
     ) -> None:
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = _check_substeps(substeps)
         self.params = params or PlantParameters()
-        self.substeps = int(substeps)
         self.t = 0.0
         self._y: tuple[float, ...] = (0.0,) * 6
         self.reset(x0)
@@ -103,14 +126,23 @@ class QuarterCarPlant:
         """Physical state x1..x6 (SI)."""
         return np.array(from_scaled(self._y, self.params))
 
+    def state_tuple(self) -> tuple[float, ...]:
+        """Physical state x1..x6 as floats (cheaper than ``state`` in a loop)."""
+        return from_scaled(self._y, self.params)
+
     def outputs(self) -> PlantOutputs:
         return outputs(from_scaled(self._y, self.params), self.params)
 
     def step(self, u: float, dt: float, r0: float = 0.0, r_rate: float = 0.0) -> np.ndarray:
+        """Hold ``u`` for ``dt`` with the road r0 + r_rate s; return the new physical state."""
         u = float(u)
         check_finite_command(u)
+        r0 = float(r0)
+        r_rate = float(r_rate)
         if not math.isfinite(r0) or not math.isfinite(r_rate):
             raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
+        if not dt > 0.0:
+            _check_dt(dt)
         y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, SCALAR)
         for name, v in zip(STATE_NAMES, y):
             if not math.isfinite(v):
@@ -123,35 +155,80 @@ class QuarterCarPlant:
 
 
 class BatchQuarterCarPlant:
-    """N quarter-cars with their own parameters, stepped together (leading axis N)."""
+    """N quarter-cars with their own parameters, stepped together (leading axis N).
 
-    def __init__(self, params: Sequence[PlantParameters], substeps: int = 10) -> None:
+    Member i follows exactly the arithmetic of ``QuarterCarPlant(params[i])``. With
+    ``allow_divergence`` a member whose state turns non-finite, or whose command is non-finite,
+    is frozen at its last finite state and flagged in ``diverged`` (time in ``diverged_at``)
+    instead of raising, so one bad variation does not stop a sweep.
+    """
+
+    def __init__(
+        self, params: Sequence[PlantParameters], substeps: int = 10, allow_divergence: bool = False
+    ) -> None:
         self.params = StackedParameters(params)
         self.size = self.params.size
-        self.substeps = int(substeps)
+        self.substeps = _check_substeps(substeps)
+        self.allow_divergence = bool(allow_divergence)
         self.t = 0.0
         self._y: tuple[np.ndarray, ...] = tuple(np.zeros(self.size) for _ in range(6))
+        self.diverged = np.zeros(self.size, dtype=bool)
+        self.diverged_at = np.full(self.size, np.nan)
 
     def reset(self, x0: np.ndarray | None = None, t: float = 0.0) -> None:
-        x = np.zeros((self.size, 6)) if x0 is None else np.broadcast_to(np.asarray(x0, float), (self.size, 6))
+        """x0: one state (6,) for all members or one per member (N, 6)."""
+        try:
+            x = np.zeros((self.size, 6)) if x0 is None else np.broadcast_to(np.asarray(x0, float), (self.size, 6))
+        except ValueError:
+            raise ValueError(f"initial states must have shape (6,) or ({self.size}, 6)") from None
         if not np.all(np.isfinite(x)):
             raise ValueError("initial states must be finite")
         self._y = to_scaled(tuple(x[:, i].copy() for i in range(6)), self.params)
         self.t = float(t)
+        self.diverged = np.zeros(self.size, dtype=bool)
+        self.diverged_at = np.full(self.size, np.nan)
 
     @property
     def state(self) -> np.ndarray:
+        """Physical states, shape (N, 6)."""
         return np.stack(from_scaled(self._y, self.params), axis=-1)
 
-    def step(self, u: np.ndarray, dt: float, r0: float = 0.0, r_rate: float = 0.0) -> np.ndarray:
+    def state_tuple(self) -> tuple[np.ndarray, ...]:
+        """Physical state components x1..x6, each of shape (N,)."""
+        return from_scaled(self._y, self.params)
+
+    def outputs(self) -> PlantOutputs:
+        return outputs(from_scaled(self._y, self.params), self.params)
+
+    def step(self, u: np.ndarray, dt: float, r0: Any = 0.0, r_rate: Any = 0.0) -> np.ndarray:
+        """Advance every member over dt; u, r0, r_rate are scalars or arrays of shape (N,)."""
+        dt = _check_dt(dt)
         u = np.broadcast_to(np.asarray(u, float), (self.size,))
-        check_finite_command(u)
+        if self.allow_divergence:
+            # a non-finite command diverges that member only (a controller blew up on it)
+            bad_u = ~np.isfinite(u) & ~self.diverged
+            if np.any(bad_u):
+                self.diverged = self.diverged | bad_u
+                self.diverged_at = np.where(bad_u, self.t + dt, self.diverged_at)
+            u = np.where(self.diverged, 0.0, u)
+        else:
+            check_finite_command(u)
+        if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(r_rate))):
+            raise ValueError("road samples must be finite")
         y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, VECTOR)
-        bad = ~np.all(np.isfinite(np.stack(y)), axis=0)
+        bad = ~np.all(np.isfinite(np.stack(y)), axis=0) & ~self.diverged
         if np.any(bad):
-            raise PlantDivergedError(
-                f"batch members {np.flatnonzero(bad)[:10].tolist()} diverged at t={self.t + dt:.6f} s"
-            )
+            if not self.allow_divergence:
+                first = int(np.flatnonzero(bad)[0])
+                name = next(n for n, v in zip(STATE_NAMES, y) if not np.isfinite(v[first]))
+                raise PlantDivergedError(
+                    f"batch members {np.flatnonzero(bad)[:10].tolist()} diverged at t={self.t + dt:.6f} s"
+                    f" (member {first}: plant state {name} became {y[STATE_NAMES.index(name)][first]})"
+                )
+            self.diverged = self.diverged | bad
+            self.diverged_at = np.where(bad, self.t + dt, self.diverged_at)
+        if np.any(self.diverged):
+            y = tuple(np.where(self.diverged, old, new) for old, new in zip(self._y, y))
         self._y = y
         self.t += dt
         return self.state

@@ -17,7 +17,8 @@ def flow_factor(x5: Any, x6: Any, p_s: float, ops: Ops | None = None) -> Any:
     """
     ops = ops or ops_for(x5)
     d = p_s - ops.sign(x6) * x5
-    return ops.sign(d) * ops.sqrt(ops.fabs(d))
+    # sgn(d) sqrt(|d|) with one operation fewer; copysign(0, +-0) = +-0 = sgn(0) sqrt(0)
+    return ops.copysign(ops.sqrt(ops.fabs(d)), d)
 
 
 def clamped_flow_factor(w3: Any, ops: Ops | None = None) -> Any:
@@ -31,8 +32,11 @@ def spool_rate(x6: Any, u: Any, tau: float, limit: float, ops: Ops | None = None
     """x6' = (u - x6)/tau, zero while on the hard stop and pushed outward."""
     ops = ops or ops_for(x6)
     rate = (u - x6) / tau
-    pinned = ((x6 >= limit) & (rate > 0.0)) | ((x6 <= -limit) & (rate < 0.0))
-    return ops.where(pinned, 0.0 * rate, rate)
+    at_stop = ops.fabs(x6) >= limit
+    if not ops.any(at_stop):
+        return rate  # the common case, skipped cheaply (this is the plant's inner loop)
+    # pushing outward: rate has the sign of x6 (x6 * rate > 0 since |x6| >= limit > 0)
+    return ops.where(at_stop & (x6 * rate > 0.0), 0.0, rate)
 
 
 def on_stop(x6: Any, limit: float) -> Any:

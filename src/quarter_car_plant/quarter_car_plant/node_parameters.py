@@ -1,0 +1,195 @@
+"""Declarative ROS-parameter tables for the rig's nodes (pure Python, no rclpy).
+
+A node declares its parameters from a tuple of ``ParamSpec``; the scenario loader validates
+and type-coerces scenario files against the same tables, and docs/nodes.md lists them. Keeping
+one table per node means a parameter's name, default, unit and range live in one place.
+
+This module sits in ``quarter_car_plant`` because every node package may depend on it
+(``suspension_controllers`` already depends on ``quarter_car_plant``; ``road_profile`` does for
+its node only), while nothing may import ``suspension_rig``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
+
+ParamValue = bool | int | float | str | tuple[float, ...]
+
+
+class NodeConfigError(ValueError):
+    """A node's parameters are invalid: the node prints this one line and exits 2."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: the type is the type of ``default``; ranges are inclusive.
+
+    ``exclusive_minimum`` makes ``minimum`` strict (ROS ranges are inclusive, so the strict
+    bound is checked by ``validate``). ``length`` fixes the size of a float-array parameter.
+    """
+
+    name: str
+    default: ParamValue
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    length: int | None = None
+
+    @property
+    def kind(self) -> str:
+        """bool | int | float | str | float_array."""
+        if isinstance(self.default, bool):
+            return "bool"
+        if isinstance(self.default, int):
+            return "int"
+        if isinstance(self.default, float):
+            return "float"
+        if isinstance(self.default, str):
+            return "str"
+        return "float_array"
+
+    def describe(self) -> str:
+        """Description with unit and allowed values, as shown by `ros2 param describe`."""
+        parts = [self.description]
+        if self.unit:
+            parts.append(f"[{self.unit}]")
+        if self.choices:
+            parts.append(f"one of: {', '.join(self.choices)}")
+        if self.minimum is not None or self.maximum is not None:
+            low = "-inf" if self.minimum is None else f"{self.minimum:g}"
+            high = "inf" if self.maximum is None else f"{self.maximum:g}"
+            left = "(" if self.exclusive_minimum else "["
+            parts.append(f"range {left}{low}, {high}]")
+        return " ".join(parts)
+
+    def coerce(self, value: Any) -> ParamValue:
+        """The value in this parameter's type (an int for a float is widened: `2` means 2.0).
+
+        Raises ``ValueError`` naming the parameter if the value cannot be that type; this is
+        the int-vs-double trap of ROS params files turned into a clear message.
+        """
+        kind = self.kind
+        if kind == "bool":
+            if isinstance(value, bool):
+                return value
+        elif kind == "int":
+            if isinstance(value, int) and not isinstance(value, bool):
+                return value
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+        elif kind == "float":
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                return float(value)
+        elif kind == "str":
+            if isinstance(value, str):
+                return value
+        elif isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        ):
+            return tuple(float(v) for v in value)
+        raise ValueError(f"parameter {self.name} must be {kind}, got {value!r}")
+
+    def validate(self, value: Any) -> str | None:
+        """None if ``value`` (already of the right type) is allowed, else the reason."""
+        if self.choices and value not in self.choices:
+            return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
+        if self.kind == "float_array":
+            if self.length is not None and len(value) != self.length:
+                return f"{self.name} needs {self.length} values, got {len(value)}"
+            numbers = list(value)
+        elif self.kind in ("int", "float"):
+            numbers = [value]
+        else:
+            return None
+        for v in numbers:
+            if not math.isfinite(v):
+                return f"{self.name} must be finite, got {v!r}"
+            if self.minimum is not None:
+                if self.exclusive_minimum and not v > self.minimum:
+                    return f"{self.name} must be > {self.minimum:g}, got {v!r}"
+                if not self.exclusive_minimum and v < self.minimum:
+                    return f"{self.name} must be >= {self.minimum:g}, got {v!r}"
+            if self.maximum is not None and v > self.maximum:
+                return f"{self.name} must be <= {self.maximum:g}, got {v!r}"
+        return None
+
+    def check(self, value: Any) -> ParamValue:
+        """Coerce and validate; ``ValueError`` with the reason if not allowed."""
+        coerced = self.coerce(value)
+        reason = self.validate(coerced)
+        if reason:
+            raise ValueError(reason)
+        return coerced
+
+
+def spec_table(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
+    """name -> spec; duplicate names are a programming error."""
+    table: dict[str, ParamSpec] = {}
+    for spec in specs:
+        if spec.name in table:
+            raise ValueError(f"parameter {spec.name} declared twice")
+        table[spec.name] = spec
+    return table
+
+
+def check_values(
+    specs: Mapping[str, ParamSpec], values: Mapping[str, Any], node: str
+) -> dict[str, ParamValue]:
+    """Validate a node's parameter mapping; unknown names are an error listing the known ones.
+
+    ``use_sim_time`` is accepted for every node (rclpy declares it).
+    """
+    checked: dict[str, ParamValue] = {}
+    for name, value in values.items():
+        if name == "use_sim_time":
+            if not isinstance(value, bool):
+                raise ValueError(f"{node}: use_sim_time must be true or false, got {value!r}")
+            checked[name] = value
+            continue
+        spec = specs.get(name)
+        if spec is None:
+            known = ", ".join(sorted(specs))
+            raise ValueError(f"{node} has no parameter {name!r}; known: {known}")
+        try:
+            checked[name] = spec.check(value)
+        except ValueError as exc:
+            raise ValueError(f"{node}: {exc}") from None
+    return checked
+
+
+def plant_model_specs(prefix: str, doc_prefix: str, read_only: bool = True) -> tuple[ParamSpec, ...]:
+    """One float parameter per ``PlantParameters`` field, e.g. ``model.m_b``."""
+    from quarter_car_plant.parameters import PlantParameters
+
+    nominal = PlantParameters()
+    non_negative = set(PlantParameters._NON_NEGATIVE)
+    specs = []
+    for name, (unit, doc) in PlantParameters.field_docs().items():
+        specs.append(
+            ParamSpec(
+                f"{prefix}.{name}",
+                float(getattr(nominal, name)),
+                unit,
+                f"{doc_prefix}: {doc}",
+                minimum=0.0,
+                exclusive_minimum=name not in non_negative,
+                read_only=read_only,
+            )
+        )
+    return tuple(specs)
+
+
+def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:
+    """The ``prefix.field`` entries of a parameter mapping, as PlantParameters keyword args."""
+    start = prefix + "."
+    return {k[len(start):]: float(v) for k, v in values.items() if k.startswith(start)}
+
+
+def names(specs: Sequence[ParamSpec]) -> list[str]:
+    return [s.name for s in specs]

@@ -1,0 +1,61 @@
+"""The plant node's ROS parameters (pure table; the node, the scenario loader and docs use it)."""
+
+from __future__ import annotations
+
+from quarter_car_plant.command_gate import FALLBACK_POLICIES
+from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+
+PLANT_MODES = ("lockstep", "realtime")
+
+PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        "mode", "lockstep", "",
+        "lockstep: the plant is the clock and waits for each step's road sample and command "
+        "(deterministic); realtime: paced by the wall clock, a command later than the deadline "
+        "is replaced by the previous one",
+        choices=PLANT_MODES, read_only=True,
+    ),
+    ParamSpec("rate_hz", 1000.0, "Hz", "sample rate of the rig timeline, t_k = k / rate_hz",
+              minimum=1.0, maximum=1.0e6, read_only=True),
+    ParamSpec("substeps", 10, "1", "RK4 substeps per sample", minimum=1, maximum=10000, read_only=True),
+    ParamSpec("duration", 3.0, "s", "sim time to run; the node publishes the state at t = duration, exits 0",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("alpha_scale", 1.0, "1",
+              "the plant's alpha = model.alpha * alpha_scale (controllers keep their nominal alpha)",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("initial_state", (0.0,) * 6, "m, m/s, m, m/s, Pa, m", "x1..x6 at t = 0", length=6,
+              read_only=True),
+    ParamSpec("command_delay_steps", 0, "samples",
+              "extra transport delay d: the integrator holds u_(k-d) over step k (0 V before)",
+              minimum=0, maximum=1000, read_only=True),
+    ParamSpec("fallback_command", "zero", "",
+              "command used instead of a missing or invalid one: zero = 0 V (spool to centre), "
+              "hold = the last valid command",
+              choices=FALLBACK_POLICIES),
+    ParamSpec("command_timeout", 1.0, "s",
+              "lockstep: wall time to wait for a step's command or road sample before stepping with "
+              "the fallback; the silent node then counts as lost and is not waited for until it "
+              "answers again. realtime: after this long without a valid command, late steps use the "
+              "fallback instead of holding",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("deadline_fraction", 0.7, "1",
+              "realtime: share of the period to wait for the command answering the current state",
+              minimum=0.0, maximum=1.0, exclusive_minimum=True),
+    ParamSpec("resend_interval", 0.05, "s",
+              "lockstep: re-publish the current state after this wall time without an answer (answers "
+              "are matched by step, repeats are harmless)",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("startup_subscribers", 2, "1",
+              "matched subscriptions of /plant/state to wait for before step 0 (road and controller "
+              "= 2; one more per recorder or observer, which must also subscribe to /plant/timing and "
+              "/clock)",
+              minimum=0, maximum=100, read_only=True),
+    ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("startup_settle", 1.0, "s",
+              "with more than 2 startup_subscribers: wall time to wait after they matched, so observers "
+              "also match the road's and controller's topics (a recorder rediscovers every 0.5 s)",
+              minimum=0.0, read_only=True),
+    ParamSpec("progress_interval", 0.5, "s", "sim time between progress lines on stdout",
+              minimum=0.0, exclusive_minimum=True),
+) + plant_model_specs("model", "plant model")

@@ -1,0 +1,179 @@
+"""What every rig node shares: discovery default, QoS, parameters from tables, the main loop.
+
+This is the one helper module that imports rclpy outside a ``*_node.py``; it lives here so the
+plant, road and controller nodes can all use it (see ``node_parameters`` for why this package).
+
+Traps handled once here (docs/ros2_rig_notes.md): discovery stays on this machine unless the
+user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``; the EventsExecutor is only ever spun with a
+timeout (without one it hangs at 100 % CPU and ignores SIGINT); SIGINT/SIGTERM and external
+shutdown end the loop cleanly with exit code 0.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any, Callable, Iterable, Sequence
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from quarter_car_plant.node_parameters import NodeConfigError, ParamSpec
+
+DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+
+
+def default_localhost_discovery() -> None:
+    """Keep DDS discovery on this machine unless the user chose otherwise.
+
+    The rmw reads the variable when rclpy.init creates the context, so this must run before.
+    """
+    os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
+
+
+# Every rig topic is reliable and volatile. The depth is large enough for a recorder that falls
+# a little behind a lockstep run at several thousand steps per second (the handshake itself
+# never has more than a few messages in flight).
+RIG_QOS_DEPTH = 200
+SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking for shutdown
+
+
+def rig_qos(depth: int = RIG_QOS_DEPTH) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def stamp_for_step(step: int, rate_hz: float) -> Time:
+    """Sim time of sample k, t_k = k / rate_hz, rounded to the nanosecond."""
+    ns = round(step * 1_000_000_000 / rate_hz)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _descriptor(spec: ParamSpec, description: str | None = None) -> ParameterDescriptor:
+    desc = ParameterDescriptor(description=description or spec.describe(), read_only=spec.read_only)
+    if spec.kind == "float" and (spec.minimum is not None or spec.maximum is not None):
+        desc.floating_point_range = [
+            FloatingPointRange(
+                from_value=-sys.float_info.max if spec.minimum is None else float(spec.minimum),
+                to_value=sys.float_info.max if spec.maximum is None else float(spec.maximum),
+                step=0.0,
+            )
+        ]
+    elif spec.kind == "int" and (spec.minimum is not None or spec.maximum is not None):
+        desc.integer_range = [
+            IntegerRange(
+                from_value=-(2**63) if spec.minimum is None else int(spec.minimum),
+                to_value=2**63 - 1 if spec.maximum is None else int(spec.maximum),
+                step=1,
+            )
+        ]
+    if spec.choices:
+        desc.additional_constraints = "one of: " + ", ".join(spec.choices)
+    return desc
+
+
+def _ros_value(spec: ParamSpec) -> Any:
+    return list(spec.default) if spec.kind == "float_array" else spec.default
+
+
+def declare_from_specs(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    """Declare every parameter with its descriptor; returns name -> starting value.
+
+    A value from a params file or ``-p`` that breaks the table's rules (choices, strict
+    bounds) stops the node with a ``NodeConfigError`` naming the parameter.
+    """
+    values: dict[str, Any] = {}
+    for spec in specs:
+        param = node.declare_parameter(spec.name, _ros_value(spec), _descriptor(spec))
+        value = param.value
+        if spec.kind == "float_array":
+            value = tuple(float(v) for v in value)
+        reason = spec.validate(value)
+        if reason:
+            raise NodeConfigError(f"{node.get_name()}: {reason}")
+        values[spec.name] = value
+    return values
+
+
+def table_validator(
+    specs: dict[str, ParamSpec],
+    extra: Callable[[dict[str, Any]], str | None] | None = None,
+) -> Callable[[Sequence[Parameter]], SetParametersResult]:
+    """An on-set-parameters callback that checks changes against the table, without side effects.
+
+    ``extra`` sees the proposed name -> value changes and returns a reason to reject them.
+    """
+
+    def validate(params: Sequence[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
+        for p in params:
+            spec = specs.get(p.name)
+            if spec is None:
+                continue  # use_sim_time and other rclpy-owned parameters
+            try:
+                changes[p.name] = spec.check(p.value)
+            except (ValueError, TypeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if extra is not None:
+            reason = extra(changes)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    return validate
+
+
+class RigNode(Node):
+    """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code."""
+
+    def run(self, executor: Any) -> int:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        return 0
+
+
+def main_for(node_factory: Callable[[], RigNode], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, run it with an EventsExecutor, shut down cleanly."""
+    from rclpy.experimental import EventsExecutor
+
+    default_localhost_discovery()
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node: RigNode | None = None
+    executor = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = node.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except (NodeConfigError, ParameterException) as exc:  # bad parameters: one line, no traceback
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,89 @@
+"""road_node: publishes the road under the tyre (RoadSample on /road) from a profile of the core.
+
+timing ``on_state`` (default): each /plant/state k is answered with the sample for t_k, so the
+plant gets exactly the road of its own timeline (lockstep and realtime alike). timing ``timer``:
+a free-running timer at rate_hz on the sim clock (needs use_sim_time:=true, so the road's time
+is the plant's /clock); each sample is stamped with, and numbered after, the clock time it was
+taken at, and the plant extrapolates the latest sample to its own t_k.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from quarter_car_plant.node_parameters import NodeConfigError
+from quarter_car_plant.ros_runtime import (
+    RigNode,
+    declare_from_specs,
+    main_for,
+    rig_qos,
+    stamp_for_step,
+)
+from quarter_car_plant.sampled_plant import sample_time
+from road_profile.registry import make_profile
+from road_profile.road_node_parameters import profile_values, road_node_specs
+from suspension_interfaces.msg import PlantState, RoadSample
+
+
+class RoadNode(RigNode):
+    def __init__(self) -> None:
+        super().__init__("road_node")
+        values = declare_from_specs(self, road_node_specs())
+        self.profile_name: str = values["profile"]
+        self.rate_hz: float = values["rate_hz"]
+        self.timing: str = values["timing"]
+        settings = profile_values(values, self.profile_name)
+        try:
+            self.profile = make_profile(self.profile_name, **settings)
+        except ValueError as exc:
+            raise NodeConfigError(f"road_node: {exc}") from None
+        # one vectorised evaluation, like the offline simulator: summed profiles (iso8608) give
+        # other last bits when evaluated one time at a time
+        n = round(values["duration"] * self.rate_hz) + 1
+        heights, rates = self.profile.sample(np.arange(n) / self.rate_hz)
+        self._table = (np.asarray(heights, dtype=float).tolist(), np.asarray(rates, dtype=float).tolist())
+        self.road_pub = self.create_publisher(RoadSample, "/road", rig_qos())
+        self._last_step: int | None = None
+        if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
+            raise NodeConfigError("road_node: timing timer needs use_sim_time:=true (road time = /clock)")
+        if self.timing == "on_state":
+            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos())
+        else:
+            self.create_timer(1.0 / self.rate_hz, self._on_timer)
+        self.get_logger().info(f"{self.profile_name} {settings}, timing {self.timing}, {self.rate_hz:g} Hz")
+
+    def _publish(self, k: int) -> None:
+        heights, rates = self._table
+        if k < len(heights):
+            height, rate = heights[k], rates[k]
+        else:
+            height, rate = self.profile.sample(sample_time(k, self.rate_hz))
+        msg = RoadSample()
+        msg.header.stamp = stamp_for_step(k, self.rate_hz)
+        msg.header.frame_id = "road"
+        msg.step = k
+        msg.height = float(height)
+        msg.height_rate = float(rate)
+        self.road_pub.publish(msg)
+        self._last_step = k
+
+    def _on_state(self, msg: PlantState) -> None:
+        self._publish(int(msg.step))  # a re-sent state gets the same (deterministic) sample again
+
+    def _on_timer(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        k = round(now * self.rate_hz)
+        if k != self._last_step and k >= 0:
+            self._publish(k)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return main_for(RoadNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

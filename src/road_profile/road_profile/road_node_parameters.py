@@ -1,0 +1,54 @@
+"""The road node's ROS parameters (pure table, built from the profile registry).
+
+Every profile's parameters are declared, namespaced by the profile (``bump.amplitude``,
+``iso8608.seed``, ...); ``profile`` picks the one that is published.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from quarter_car_plant.node_parameters import ParamSpec
+from road_profile.registry import PROFILES
+
+ROAD_TIMINGS = ("on_state", "timer")
+
+
+def road_node_specs() -> tuple[ParamSpec, ...]:
+    specs = [
+        ParamSpec("profile", "bump", "", "road profile to publish", choices=tuple(PROFILES), read_only=True),
+        ParamSpec(
+            "timing", "on_state", "",
+            "on_state: answer each /plant/state with the sample for its step (lockstep and realtime); "
+            "timer: free-running timer at rate_hz on the node clock (sample time = clock time)",
+            choices=ROAD_TIMINGS, read_only=True,
+        ),
+        ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate, t_k = k / rate_hz",
+                  minimum=1.0, maximum=1.0e6, read_only=True),
+        ParamSpec("duration", 3.0, "s",
+                  "the samples of t = 0..duration are computed at startup as one array, as the offline "
+                  "simulator does (same numbers bit for bit); later ones one at a time",
+                  minimum=0.0, maximum=3600.0, read_only=True),
+    ]
+    for profile, spec in PROFILES.items():
+        for p in spec.parameters:
+            specs.append(
+                ParamSpec(
+                    f"{profile}.{p.name}",
+                    p.default,
+                    p.unit,
+                    f"{profile}: {p.description}",
+                    minimum=p.minimum,
+                    maximum=p.maximum,
+                    exclusive_minimum=p.exclusive_minimum,
+                    choices=p.choices,
+                    read_only=True,
+                )
+            )
+    return tuple(specs)
+
+
+def profile_values(values: Mapping[str, Any], profile: str) -> dict[str, Any]:
+    """The ``profile.*`` entries of a parameter mapping, as ``make_profile`` keyword arguments."""
+    prefix = profile + "."
+    return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}

@@ -1,0 +1,228 @@
+"""The abstract control law: measured state + internal state -> valve command, then advance.
+
+A controller is built with the *nominal* plant parameters it believes and its gains. Its
+internal state is the nonlinear filter state xb (the paper's x3-bar) and an estimator state
+(the parameter estimate thetahat for adaptive laws; the fixed theta the law uses otherwise).
+
+State formats accepted by ``reset`` and ``step`` (SI, x5 = P_L in Pa):
+- a sequence of 6 floats, or a numpy array of shape (6,): one plant, fast float path, u is a float;
+- a sequence of 6 numpy arrays of shape (N,): a batch of N plants, u has shape (N,);
+- a numpy array of shape (N, 6) (``BatchQuarterCarPlant.state``): the same batch.
+
+Sample timing (docs/architecture.md, rig timeline): ``step(t_k, x_k, dt)`` computes u_k from x_k
+and the internal state at t_k, then advances the internal state to t_k + dt with x held at x_k.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, NamedTuple, Sequence
+
+import numpy as np
+
+from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
+from quarter_car_plant.model import STATE_NAMES
+from quarter_car_plant.parameters import PlantParameters
+from suspension_controllers.gains import ControllerGains
+
+
+class ControllerDivergedError(FloatingPointError):
+    """The command or the internal state became non-finite (the loop has diverged)."""
+
+
+class LawEvaluation(NamedTuple):
+    """What a law computes at one sample (floats or arrays)."""
+
+    u: Any  # valve command [m] (unit valve gain: 1 m per V)
+    errors: tuple[Any, ...]  # error coordinates, in the order of ``error_names``
+    theta: Any  # the theta the law used [Pa/m]
+    aux: Any = None  # law-specific terms the internal-state update needs
+
+
+def state_components(x: Any) -> tuple[tuple[Any, ...], Ops]:
+    """Split a state into its 6 components (see module doc) and pick the matching ops.
+
+    Non-finite or malformed states raise ValueError naming the bad component.
+    """
+    if isinstance(x, np.ndarray):
+        if x.shape == (6,):
+            comps: tuple[Any, ...] = tuple(x.tolist())
+        elif x.ndim == 2 and x.shape[1] == 6:
+            comps = tuple(np.asarray(x[:, i], dtype=float) for i in range(6))
+        else:
+            raise ValueError(f"state array must have shape (6,) or (N, 6), got {x.shape}")
+    else:
+        try:
+            comps = tuple(x)
+        except TypeError:
+            raise ValueError(f"state must be a sequence of 6 components, got {x!r}") from None
+        if len(comps) != 6:
+            raise ValueError(f"state must have 6 components x1..x6, got {len(comps)}")
+    if any(isinstance(c, np.ndarray) and c.ndim > 0 for c in comps):
+        arrays = np.broadcast_arrays(*(np.asarray(c, dtype=float) for c in comps))
+        if arrays[0].ndim != 1:
+            raise ValueError(f"batch state components must have shape (N,), got {arrays[0].shape}")
+        bad = ~np.isfinite(np.stack(arrays))
+        if bad.any():
+            i, n = np.argwhere(bad)[0]
+            raise ValueError(f"state {STATE_NAMES[i]} of batch member {n} is not finite: {arrays[i][n]!r}")
+        return tuple(arrays), VECTOR
+    try:
+        comps = tuple(float(c) for c in comps)
+    except (TypeError, ValueError):
+        raise ValueError(f"state components must be numbers, got {comps!r}") from None
+    for name, value in zip(STATE_NAMES, comps):
+        if not math.isfinite(value):
+            raise ValueError(f"state {name} is not finite: {value!r}")
+    return comps, SCALAR
+
+
+def _like(value: Any, template: Any, what: str) -> Any:
+    """value as a float (scalar path) or as an array shaped like template (batch path)."""
+    if isinstance(template, np.ndarray):
+        out = np.array(np.broadcast_to(np.asarray(value, dtype=float), template.shape))
+        if not np.all(np.isfinite(out)):
+            raise ValueError(f"{what} must be finite, got {value!r}")
+        return out
+    if isinstance(value, np.ndarray) and value.size == 1:
+        value = value.item()
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number for a single plant, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{what} must be finite, got {value!r}")
+    return out
+
+
+class Controller(ABC):
+    """A control law with its internal state (filter xb, estimator)."""
+
+    name: ClassVar[str]
+    error_names: ClassVar[tuple[str, ...]]
+    gains_type: ClassVar[type[ControllerGains]]
+    adaptive: ClassVar[bool] = False
+    #: batch runs (suspension_rig.batch): instead of raising ControllerDivergedError, return NaN
+    #: commands for the non-finite members and keep their internal state; the others go on.
+    mask_divergence: bool = False
+
+    def __init__(self, plant_params: PlantParameters | None = None, gains: ControllerGains | None = None):
+        self.params = plant_params if plant_params is not None else PlantParameters()
+        if not isinstance(self.params, PlantParameters):
+            raise TypeError(f"plant_params must be PlantParameters, got {type(self.params).__name__}")
+        if gains is None:
+            gains = self.gains_type()
+        if not isinstance(gains, self.gains_type):
+            raise TypeError(
+                f"{self.name} needs {self.gains_type.__name__}, got {type(gains).__name__}"
+            )
+        self.gains = gains
+        self.t = 0.0
+        self._xb: Any = None
+        self._estimator: Any = None
+        self._last: LawEvaluation | None = None
+        self._last_x: tuple[Any, ...] | None = None
+        self._last_xb: Any = None
+
+    # --- the law (pure functions of the measured and internal state) ------------------------
+
+    @abstractmethod
+    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
+        """u and the error coordinates at measured state x (6 components) and internal state."""
+
+    def internal_rates(
+        self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, ops: Ops
+    ) -> tuple[Any, Any]:
+        """(xb', estimator') of the continuous-time internal-state ODE (non-adaptive: 0)."""
+        return xb * 0.0, estimator * 0.0
+
+    def advance(
+        self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops
+    ) -> tuple[Any, Any]:
+        """Internal state after dt with x held (exact where the ODE is linear in it)."""
+        return xb, estimator
+
+    def estimator_from_estimate(self, x: Sequence[Any], theta_hat: Any, ops: Ops) -> Any:
+        """Estimator state that makes the law use theta_hat at x (adaptive I&I: minus beta1)."""
+        return theta_hat
+
+    # --- the running controller ---------------------------------------------------------------
+
+    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+        """Start from measured state x: xb defaults to x3, theta_hat to the nominal theta.
+
+        ``theta_hat`` is the estimate the law uses (what ``internal_state()['theta_hat']``
+        reports), so another controller's values can be handed over for bumpless switching.
+        Non-adaptive laws keep using the theta they were seeded with.
+        """
+        comps, ops = state_components(x)
+        template = comps[2]
+        self._xb = _like(comps[2] if xb is None else xb, template, "xb")
+        estimate = _like(self.params.theta if theta_hat is None else theta_hat, template, "theta_hat")
+        self._estimator = self.estimator_from_estimate(comps, estimate, ops)
+        self.t = float(t)
+        self._last = self.evaluate(comps, self._xb, self._estimator, ops)
+        self._last_x, self._last_xb = comps, self._xb
+
+    def step(self, t: float, x: Any, dt: float) -> Any:
+        """u at (t, x); then the internal state advances over dt. Resets from x on first use.
+
+        Raises ValueError for a malformed or non-finite x or dt, ControllerDivergedError when u or
+        the internal state would become non-finite (the internal state is then left unchanged).
+        """
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+        comps, ops = state_components(x)
+        if self._xb is None:
+            self.reset(comps, t)
+        xb, estimator = self._xb, self._estimator
+        try:
+            ev = self.evaluate(comps, xb, estimator, ops)
+            xb_next, estimator_next = self.advance(comps, xb, estimator, ev, dt, ops)
+        except OverflowError as exc:
+            raise ControllerDivergedError(f"{self.name}: overflow at t={t:.6f} s ({exc})") from None
+        if ops is SCALAR:
+            finite = math.isfinite(ev.u) and math.isfinite(xb_next) and math.isfinite(estimator_next)
+        else:
+            finite = bool(np.all(np.isfinite(ev.u)) and np.all(np.isfinite(xb_next))
+                          and np.all(np.isfinite(estimator_next)))
+        if not finite and self.mask_divergence and ops is not SCALAR:
+            ok = np.isfinite(ev.u) & np.isfinite(xb_next) & np.isfinite(estimator_next)
+            xb_next = np.where(ok, xb_next, xb)
+            estimator_next = np.where(ok, estimator_next, estimator)
+            ev = ev._replace(u=np.where(ok, ev.u, np.nan))
+            finite = True
+        if not finite:
+            raise ControllerDivergedError(
+                f"{self.name}: command or internal state not finite at t={t:.6f} s "
+                f"(u={ev.u!r}, xb={xb_next!r}, theta estimator={estimator_next!r})"
+            )
+        self._xb, self._estimator = xb_next, estimator_next
+        self._last, self._last_x, self._last_xb = ev, comps, xb
+        self.t = float(t) + dt
+        return ev.u
+
+    def internal_state(self) -> dict[str, Any]:
+        """The internal state at the last command, and what the next step starts from.
+
+        Keys: ``u`` (last command), ``xb`` and ``theta_hat`` used for it, the error coordinates
+        by name, and ``xb_next`` / ``theta_hat_next``: the advanced state, to seed another
+        controller with ``reset(x, xb=..., theta_hat=...)`` for bumpless switching.
+        """
+        if self._last is None or self._last_x is None:
+            raise RuntimeError(f"{self.name}: internal_state() before reset() or step()")
+        ops = VECTOR if isinstance(self._last_x[0], np.ndarray) else SCALAR
+        ev = self._last
+        state = {"u": ev.u, "xb": self._last_xb, "theta_hat": ev.theta}
+        state.update(zip(self.error_names, ev.errors))
+        state["xb_next"] = self._xb
+        state["theta_hat_next"] = self.estimate(self._last_x, self._estimator, ops)
+        return state
+
+    def estimate(self, x: Sequence[Any], estimator: Any, ops: Ops) -> Any:
+        """The theta the law would use at x with this estimator state."""
+        return estimator
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(gains={self.gains!r})"

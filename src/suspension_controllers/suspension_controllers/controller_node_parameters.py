@@ -1,0 +1,69 @@
+"""The controller node's ROS parameters (pure table, built from the controllers' gain API).
+
+Besides the node's own settings there is one parameter per gain of every law, namespaced by
+the law's name (``ii.p1``, ``backstepping.c1``, ...). Their defaults come from the gain set
+named by ``gain_set``, so the table depends on it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
+
+
+def controller_classes() -> dict[str, type]:
+    from suspension_controllers.registry import CONTROLLERS
+
+    return dict(CONTROLLERS)
+
+
+def base_specs() -> tuple[ParamSpec, ...]:
+    names = tuple(controller_classes())
+    return (
+        ParamSpec("controller", "ii", "", "control law; a change takes effect at the next state, bumplessly",
+                  choices=names),
+        ParamSpec("gain_set", "paper", "", "named gain set the <law>.<gain> parameters start from",
+                  choices=gain_set_names(), read_only=True),
+        ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate; the law advances 1 / rate_hz per state",
+                  minimum=1.0, maximum=1.0e6, read_only=True),
+        ParamSpec("theta_hat_scale", 1.0, "1",
+                  "initial estimate of adaptive laws: thetahat(0) = theta_hat_scale * nominal alpha A",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("test_nan_command_step", -1, "sample",
+                  "testing only: publish NaN instead of the command answering this step (-1: never)",
+                  minimum=-1),
+    ) + plant_model_specs("nominal", "plant the controller believes")
+
+
+def gain_specs(gain_set: str) -> tuple[ParamSpec, ...]:
+    """``<law>.<gain>`` for every law, defaults from ``gain_set``."""
+    specs = []
+    for law, cls in controller_classes().items():
+        gains_type = cls.gains_type
+        start = gains_type.from_set(gain_set).as_dict()
+        for f in gains_type.fields():
+            specs.append(
+                ParamSpec(
+                    f"{law}.{f.name}",
+                    float(start[f.name]),
+                    f.unit,
+                    f"{law}: {f.doc}",
+                    minimum=0.0,
+                    exclusive_minimum=f.constraint != NON_NEGATIVE,
+                )
+            )
+    return tuple(specs)
+
+
+def controller_node_specs(gain_set: str = "paper") -> tuple[ParamSpec, ...]:
+    if gain_set not in gain_set_names():
+        raise ValueError(f"unknown gain set {gain_set!r}; valid gain sets: {', '.join(gain_set_names())}")
+    return base_specs() + gain_specs(gain_set)
+
+
+def law_gains(values: Mapping[str, Any], law: str) -> dict[str, float]:
+    """The ``law.*`` entries of a parameter mapping, as gain keyword arguments."""
+    prefix = law + "."
+    return {k[len(prefix):]: float(v) for k, v in values.items() if k.startswith(prefix)}

@@ -1,0 +1,174 @@
+"""Typed, validated gains of the control laws and the named gain sets.
+
+Each law has a frozen dataclass of gains. Every field carries its unit, a one-line doc and a
+constraint (``positive`` or ``non_negative``) in its metadata, so the ROS node can declare one
+parameter per field (``<controller>.<field>``, e.g. ``ii.p1``) with range and description, and
+invalid values are rejected with a message that names the gain.
+
+Named gain sets (``GAIN_SETS``), the same names for every law:
+
+- ``paper``: the paper's section 6 gains, with b3 = b4 = 0 (no nonlinear damping). The paper
+  prints b3 = b4 = 0.01, but with h3, h4 the exact coefficients of r that makes b h^2 of order
+  1e3 to 1e15 1/s and the loop cannot be simulated (spec section 4; measured in
+  docs/controllers.md). Adaptive I&I k = 20 1/m and tuning-function Gamma = 1e10 1/m^2 are the
+  spec's choices (the paper gives none).
+- ``paper_literal``: ``paper`` with b3 = b4 = 0.01, as printed.
+- ``rig_1khz``: gains that stay stable in a 1 kHz loop with zero-order hold and one extra
+  sample of command delay (study: tools/rig_gain_study.py, docs/controllers.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping
+
+POSITIVE = "positive"
+NON_NEGATIVE = "non_negative"
+
+
+def gain(default: float, unit: str, doc: str, constraint: str = POSITIVE) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc, "constraint": constraint})
+
+
+@dataclass(frozen=True)
+class GainField:
+    """Description of one gain, for parameter declarations and docs."""
+
+    name: str
+    unit: str
+    doc: str
+    constraint: str  # POSITIVE (> 0) or NON_NEGATIVE (>= 0)
+    default: float
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Base of the gain dataclasses: validation, replace, named sets, field descriptions."""
+
+    # set name -> changes from the class defaults (the defaults are the ``paper`` set)
+    SETS: ClassVar[Mapping[str, Mapping[str, float]]] = {}
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            label = f"{type(self).__name__}.{f.name}"
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"gain {label} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"gain {label} must be finite, got {value!r}")
+            if f.metadata["constraint"] == POSITIVE and not value > 0.0:
+                raise ValueError(f"gain {label} must be > 0, got {value!r}")
+            if f.metadata["constraint"] == NON_NEGATIVE and not value >= 0.0:
+                raise ValueError(f"gain {label} must be >= 0, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+
+    @classmethod
+    def fields(cls) -> tuple[GainField, ...]:
+        return tuple(
+            GainField(f.name, f.metadata["unit"], f.metadata["doc"], f.metadata["constraint"], f.default)
+            for f in dataclasses.fields(cls)
+        )
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def from_set(cls, gain_set: str = "paper", **overrides: float) -> "ControllerGains":
+        """The named set, with some gains overridden; unknown set or gain -> ValueError."""
+        if gain_set not in GAIN_SETS:
+            raise ValueError(f"unknown gain set {gain_set!r}; valid gain sets: {', '.join(GAIN_SETS)}")
+        values = dict(cls.SETS.get(gain_set, {}))
+        values.update(overrides)
+        return cls().replace(**values)
+
+    def replace(self, **changes: float) -> "ControllerGains":
+        """A validated copy with some gains changed; unknown names -> ValueError listing valid ones."""
+        unknown = sorted(set(changes) - set(self.field_names()))
+        if unknown:
+            raise ValueError(
+                f"unknown gain(s) {', '.join(unknown)} for {type(self).__name__}; "
+                f"valid gains: {', '.join(self.field_names())}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+# --- gain dataclasses (paper section 6 values as defaults) -----------------------------------
+
+
+@dataclass(frozen=True)
+class TargetGains(ControllerGains):
+    """The nonlinear filter and steps 1-2 shared by backstepping and the I&I target."""
+
+    eps0: float = gain(1.5, "1/s", "filter base rate eps_0 in e = eps_0 + kappa_1 phi(zeta)")
+    kappa1: float = gain(0.0125, "1/s", "filter gain kappa_1 on phi(zeta) (0: linear filter)", NON_NEGATIVE)
+    m1: float = gain(0.055, "m", "dead band of phi: phi = 0 for |zeta| <= m_1", NON_NEGATIVE)
+    m2: float = gain(0.005, "m", "scale of phi outside the dead band: ((|zeta| - m_1)/m_2)^4")
+    c1: float = gain(200.0, "1/s", "step 1 gain c_1 (z1 = x1 - xb)")
+    c2: float = gain(200.0, "1/s", "step 2 gain c_2 (z2 = x2 - alpha1)")
+
+
+@dataclass(frozen=True)
+class PassiveGains(ControllerGains):
+    """Zero-force law: the actuator holds P_L at 0 so only K_a, C_a act (a passive suspension)."""
+
+    c3: float = gain(200.0, "1/s", "pressure loop gain: z3 = mu x5 decays at c3")
+    c4: float = gain(200.0, "1/s", "flow loop gain: z4 = q - alpha3 decays at c4")
+
+
+@dataclass(frozen=True)
+class BacksteppingGains(TargetGains):
+    """Backstepping, paper eq. 25-26 (spec section 4)."""
+
+    c3: float = gain(200.0, "1/s", "step 3 gain c_3 (z3 = mu (x5 - F_d/A))")
+    c4: float = gain(200.0, "1/s", "step 4 gain c_4 (z4 = x6 w3 - alpha3)")
+    b3: float = gain(0.0, "s m^2/Pa^2", "nonlinear damping b_3 h_3^2 on z3 (paper: 0.01)", NON_NEGATIVE)
+    b4: float = gain(0.0, "s/Pa", "nonlinear damping b_4 h_4^2 on z4 (paper: 0.01)", NON_NEGATIVE)
+
+
+@dataclass(frozen=True)
+class ImmersionInvarianceGains(TargetGains):
+    """I&I, paper eq. 28-37 (spec section 5)."""
+
+    p1: float = gain(1200.0, "1/s", "off-manifold pole -p_1 (eta1'' + (p1+p2) eta1' + p1 p2 eta1 = 0)")
+    p2: float = gain(1200.0, "1/s", "off-manifold pole -p_2")
+
+
+@dataclass(frozen=True)
+class AdaptiveImmersionInvarianceGains(BacksteppingGains):
+    """Adaptive I&I, paper eq. 38-39 (spec section 6): backstepping gains plus k."""
+
+    k: float = gain(20.0, "1/m", "I&I estimator gain k in beta1 = k sgn(-s) x5; z' = -k|s| z")
+
+
+@dataclass(frozen=True)
+class AdaptiveBacksteppingGains(BacksteppingGains):
+    """Tuning-function adaptive backstepping, paper eq. 27 (spec section 7)."""
+
+    adaptation_gain: float = gain(1e10, "1/m^2", "tuning-function gain Gamma in mu thetahat' = Gamma tau4")
+
+
+GAIN_SETS: dict[str, str] = {
+    "paper": "paper section 6 gains with b3 = b4 = 0 (spec's practical variant)",
+    "paper_literal": "paper section 6 gains as printed, b3 = b4 = 0.01 (too stiff to simulate)",
+    "rig_1khz": "stable at 1 kHz with zero-order hold and one extra sample of delay",
+}
+
+_PAPER_LITERAL = {"b3": 0.01, "b4": 0.01}
+# rig_1khz: see docs/controllers.md, "The rig_1khz gain set" (tools/rig_gain_study.py)
+_RIG_1KHZ_STEPS = {"c1": 50.0, "c2": 50.0, "c3": 50.0, "c4": 50.0}
+
+PassiveGains.SETS = {"rig_1khz": {"c3": 50.0, "c4": 50.0}}
+BacksteppingGains.SETS = {"paper_literal": _PAPER_LITERAL, "rig_1khz": _RIG_1KHZ_STEPS}
+ImmersionInvarianceGains.SETS = {"rig_1khz": {"c1": 50.0, "c2": 50.0, "p1": 150.0, "p2": 150.0}}
+AdaptiveImmersionInvarianceGains.SETS = BacksteppingGains.SETS
+AdaptiveBacksteppingGains.SETS = BacksteppingGains.SETS
+
+
+def gain_set_names() -> tuple[str, ...]:
+    return tuple(GAIN_SETS)

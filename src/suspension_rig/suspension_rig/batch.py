@@ -1,0 +1,205 @@
+"""Many plant variations at once: the simulator's loop on arrays with a leading batch axis.
+
+One controller instance (built with the nominal parameters it believes) computes the commands
+for all N members at once; the control laws are written with ``quarter_car_plant.elementwise``
+ops and run on arrays unchanged. Member i reproduces ``simulate(controller, road, params[i])``
+(same operation order; the tests hold it to rounding). A member that diverges is frozen and
+NaN-filled from the first missing sample instead of stopping the batch.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from quarter_car_plant.model import outputs
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import BatchQuarterCarPlant
+from quarter_car_plant.sampled_plant import SampledPlant
+from road_profile.profiles import CosineBump, RoadProfile
+from suspension_rig.simulator import (
+    Controller,
+    SimulationResult,
+    SimulationSettings,
+    controller_name,
+    disturbance_end,
+    numeric_series,
+    with_overrides,
+)
+
+
+def _road_samples(road: Any, times: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Road heights and rates of shape (N, K): one profile for all, or one per member."""
+    roads = list(road) if isinstance(road, (list, tuple)) else None
+    if roads is None:
+        h, hd = road.sample(times)
+        heights = np.broadcast_to(np.asarray(h, float), (size, times.size))
+        rates = np.broadcast_to(np.asarray(hd, float), (size, times.size))
+        reference = disturbance_end(road)
+    else:
+        if len(roads) != size:
+            raise ValueError(f"got {len(roads)} road profiles for {size} batch members")
+        pairs = [r.sample(times) for r in roads]
+        heights = np.array([np.asarray(h, float) for h, _ in pairs])
+        rates = np.array([np.asarray(hd, float) for _, hd in pairs])
+        reference = max(disturbance_end(r) for r in roads)
+    if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
+        raise ValueError("a road profile returned non-finite samples")
+    return heights, rates, reference
+
+
+def _per_member(value: Any, size: int, name: str) -> Any:
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(a, (size,)).copy()
+    except ValueError:
+        raise ValueError(f"{name} must be a scalar or have {size} entries, got shape {a.shape}") from None
+
+
+def _run_loop(
+    controller: Controller,
+    sampled: SampledPlant,
+    plant: BatchQuarterCarPlant,
+    t_list: list[float],
+    r_cols: np.ndarray,
+    rd_cols: np.ndarray,
+    dt: float,
+    states: np.ndarray,
+    u_rec: np.ndarray,
+    applied_rec: np.ndarray,
+    internal: dict[str, list[Any]],
+) -> None:
+    """The rig timeline on the batch (the same order as ``simulator.simulate``)."""
+    size = plant.size
+    step = controller.step
+    internal_state = controller.internal_state
+    n = len(t_list)
+    with np.errstate(all="ignore"):  # diverged members may overflow in the controller; they are masked
+        for k in range(n):
+            x = plant.state_tuple()
+            u = np.broadcast_to(np.asarray(step(t_list[k], x, dt), dtype=float), (size,))
+            states[k] = x
+            u_rec[k] = u
+            applied_rec[k] = sampled.next_applied_command(u)
+            for key, value in internal_state().items():
+                internal.setdefault(key, []).append(np.broadcast_to(value, (size,)) if np.ndim(value) == 0 else value)
+            if k < n - 1:
+                sampled.advance(u, r_cols[k], rd_cols[k])
+
+
+def simulate_batch(
+    controller: Controller,
+    road: RoadProfile | Sequence[RoadProfile] | None = None,
+    plant_params: Sequence[PlantParameters] = (),
+    *,
+    settings: SimulationSettings | None = None,
+    x0: Any = None,
+    xb0: Any = None,
+    theta_hat0: Any = None,
+    settle_reference: float | None = None,
+    **setting_overrides: Any,
+) -> SimulationResult:
+    """Simulate N = len(plant_params) true plants with one (array-capable) controller.
+
+    road: one profile for all members or one per member (default the paper's bump). x0: one
+    state (6,) or one per member (N, 6); xb0, theta_hat0: scalars or (N,). Returns a
+    ``SimulationResult`` with series (N, K), states (N, K, 6), ``diverged`` and
+    ``diverged_at`` of shape (N,); ``result.member(i)`` is member i as a single run.
+    """
+    params = list(plant_params)
+    if not params:
+        raise ValueError("simulate_batch needs at least one PlantParameters")
+    settings = with_overrides(settings, setting_overrides)
+    size = len(params)
+    road = road if road is not None else CosineBump()
+    times = settings.sample_times()
+    heights, rates, reference = _road_samples(road, times, size)
+
+    plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True)
+    x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
+    plant.reset(x_init)
+    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command)
+    reset_kwargs = {}
+    if xb0 is not None:
+        reset_kwargs["xb"] = _per_member(xb0, size, "xb0")
+    if theta_hat0 is not None:
+        reset_kwargs["theta_hat"] = _per_member(theta_hat0, size, "theta_hat0")
+    controller.reset(plant.state_tuple(), 0.0, **reset_kwargs)
+
+    n = times.size
+    dt = settings.dt
+    t_list = times.tolist()
+    r_cols = np.ascontiguousarray(heights.T)
+    rd_cols = np.ascontiguousarray(rates.T)
+    states = np.empty((n, 6, size))
+    u_rec = np.empty((n, size))
+    applied_rec = np.empty((n, size))
+    internal: dict[str, list[Any]] = {}
+    masked = hasattr(controller, "mask_divergence")
+    previous_mask = getattr(controller, "mask_divergence", None)
+    if masked:
+        # a member whose law blows up gets a NaN command (the plant then freezes it) instead of
+        # the controller raising for the whole batch
+        controller.mask_divergence = True  # type: ignore[attr-defined]
+    try:
+        _run_loop(controller, sampled, plant, t_list, r_cols, rd_cols, dt, states, u_rec, applied_rec, internal)
+    finally:
+        if masked:
+            controller.mask_divergence = previous_mask  # type: ignore[attr-defined]
+
+    states_b = np.transpose(states, (2, 0, 1)).copy()  # (N, K, 6)
+    series_internal = numeric_series(internal, n, lambda v, m: np.asarray(v, dtype=float).T.copy())
+    invalid = plant.diverged[:, None] & (times[None, :] >= plant.diverged_at[:, None])
+    states_b[invalid] = np.nan
+    u_b = np.where(invalid, np.nan, u_rec.T)
+    applied_b = np.where(invalid, np.nan, applied_rec.T)
+    for key in series_internal:
+        series_internal[key] = np.where(invalid, np.nan, series_internal[key])
+    # outputs on the (K, N) layout, where the per-member parameters (N,) broadcast
+    out_kn = outputs(np.moveaxis(states, 1, 0), plant.params)
+    out = type(out_kn)(*(np.asarray(v).T for v in (
+        out_kn.body_acceleration, out_kn.suspension_travel, out_kn.spool_on_stop, out_kn.travel_exceeded
+    )))
+    out = type(out)(
+        body_acceleration=np.where(invalid, np.nan, out.body_acceleration),
+        suspension_travel=np.where(invalid, np.nan, out.suspension_travel),
+        spool_on_stop=out.spool_on_stop,
+        travel_exceeded=out.travel_exceeded,
+    )
+    nan_series = np.full((size, n), np.nan)
+    return SimulationResult(
+        t=times,
+        states=states_b,
+        u=u_b,
+        u_applied=applied_b,
+        road=np.array(heights),
+        road_rate=np.array(rates),
+        body_acceleration=np.asarray(out.body_acceleration, dtype=float),
+        suspension_travel=np.asarray(out.suspension_travel, dtype=float),
+        xb=series_internal.get("xb", nan_series),
+        theta_hat=series_internal.get("theta_hat", nan_series),
+        spool_on_stop=np.asarray(out.spool_on_stop, dtype=bool) & ~invalid,
+        travel_exceeded=np.asarray(out.travel_exceeded, dtype=bool) & ~invalid,
+        controller_state=series_internal,
+        plant_params=params,
+        settings=settings,
+        controller_name=controller_name(controller),
+        settle_reference=reference if settle_reference is None else float(settle_reference),
+        diverged=plant.diverged.copy(),
+        diverged_at=plant.diverged_at.copy(),
+    )
+
+
+def alpha_variations(scales: Sequence[float], nominal: PlantParameters | None = None) -> list[PlantParameters]:
+    """The nominal plant with alpha scaled by each of ``scales`` (e.g. the +-5 % sweep)."""
+    nominal = nominal or PlantParameters()
+    out = []
+    for s in scales:
+        if not (math.isfinite(s) and s > 0.0):
+            raise ValueError(f"alpha scale must be a finite positive number, got {s!r}")
+        out.append(nominal.with_alpha_scale(s))
+    return out

@@ -1,0 +1,324 @@
+"""Offline comparison of recorded runs: the paper's panels and the metrics table from bags.
+
+Works on any rosbag2 MCAP bag carrying the rig's topics (decoded with the schemas stored in the
+bag, so the interface package need not be installed). One bag is one run:
+
+- /plant/state (required): t = header.stamp, body acceleration x2', body travel x1,
+  suspension travel x1 - x3, wheel travel x3, road r, spool x6, load pressure x5, the applied
+  command and the spool-on-stop flag;
+- /controller/status (optional): the controller's name and theta_hat per answered state step
+  (the panel of theta_hat is drawn for adaptive laws); without it the name comes from
+  /controller/command, else "unknown".
+
+Metrics come from ``suspension_rig.metrics`` (the single implementation) and figures from
+``suspension_rig.figures`` (the same drawing as the offline simulator's). Plant facts a bag does
+not carry (true theta, limits, the settling reference) come from the bag's ``custom_data``
+(keys ``theta_true``, ``travel_limit``, ``spool_limit``, ``settle_reference``), else from
+arguments, else from nominal parameters; the settling reference defaults to the first sample
+after the road's last non-zero rate (the end of a bump).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from suspension_rig.bag_format import BagFormatError, BagReader
+from suspension_rig.figures import PanelSeries, plot_paper_panels
+from suspension_rig.metrics import METRIC_UNITS, Metrics, compute_metrics
+from suspension_rig.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD
+
+ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
+_STATE_FIELDS = (
+    "body_acceleration",
+    "body_position",
+    "suspension_travel",
+    "wheel_position",
+    "road_height",
+    "spool_position",
+    "load_pressure",
+    "applied_command",
+)
+
+
+@dataclass
+class BagRun:
+    """One recorded run: its panel series, extra series for the metrics, and the metrics."""
+
+    bag: Path
+    controller: str
+    gain_set: str
+    steps: np.ndarray
+    series: PanelSeries
+    spool: np.ndarray
+    load_pressure: np.ndarray
+    command: np.ndarray
+    spool_on_stop: np.ndarray
+    metrics: Metrics
+
+    @property
+    def label(self) -> str:
+        return self.series.label or self.controller
+
+
+def _stamp_seconds(stamp: Any) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _custom_float(custom: dict[str, str], key: str, bag: Path) -> float | None:
+    if key not in custom:
+        return None
+    try:
+        return float(custom[key])
+    except ValueError:
+        raise BagFormatError(f"bag {bag}: custom_data {key}={custom[key]!r} is not a number") from None
+
+
+def disturbance_end_from_road(t: np.ndarray, road_rate: np.ndarray) -> float:
+    """The first sample time after the last non-zero road rate (0 if the road never moves,
+    0 too if it still moves at the last sample: no end of the disturbance in the record)."""
+    moving = np.flatnonzero(np.abs(road_rate) > 0.0)
+    if moving.size == 0 or moving[-1] + 1 >= t.size:
+        return 0.0
+    return float(t[moving[-1] + 1])
+
+
+def load_run(
+    bag: Path | str,
+    *,
+    theta_true: float | None = None,
+    settle_reference: float | None = None,
+    travel_limit: float | None = None,
+    spool_limit: float | None = None,
+) -> BagRun:
+    """Extract one run from a bag; BagFormatError if the bag lacks /plant/state."""
+    with BagReader(bag) as reader:
+        reader.require_topics([PLANT_STATE])
+        custom = reader.custom_data
+        bag_dir = reader.bag_dir
+        wanted = [PLANT_STATE] + [
+            t for t in (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD) if t in reader.topics
+        ]
+        states: dict[int, tuple[float, list[float], bool]] = {}
+        theta_by_step: dict[int, float] = {}
+        road_rate_by_step: dict[int, float] = {}
+        names: list[str] = []
+        gain_sets: list[str] = []
+        for message, decoded in reader.decoded(wanted):
+            try:
+                if message.topic == PLANT_STATE:
+                    states[int(decoded.step)] = (
+                        _stamp_seconds(decoded.header.stamp),
+                        [float(getattr(decoded, f)) for f in _STATE_FIELDS],
+                        bool(decoded.spool_on_stop),
+                    )
+                elif message.topic == CONTROLLER_STATUS:
+                    theta_by_step[int(decoded.state_step)] = float(decoded.theta_hat)
+                    names.append(str(decoded.controller))
+                    gain_sets.append(str(decoded.gain_set))
+                elif message.topic == ROAD:
+                    road_rate_by_step[int(decoded.step)] = float(decoded.height_rate)
+                elif CONTROLLER_STATUS not in wanted:  # the command names its law too
+                    names.append(str(decoded.controller))
+            except AttributeError as exc:
+                raise BagFormatError(
+                    f"bag {bag_dir}: {message.topic} does not carry the rig's message ({exc})"
+                ) from None
+    if not states:
+        raise BagFormatError(f"bag {bag_dir} has no messages on {PLANT_STATE}")
+    steps = np.array(sorted(states))
+    t = np.array([states[k][0] for k in steps])
+    values = np.array([states[k][1] for k in steps]).T
+    on_stop = np.array([states[k][2] for k in steps])
+    series = dict(zip(_STATE_FIELDS, values))
+    controller = max(set(names), key=names.count) if names else "unknown"
+    gain_set = max(set(gain_sets), key=gain_sets.count) if gain_sets else ""
+
+    theta_hat = None
+    if controller in ADAPTIVE_CONTROLLERS and theta_by_step:
+        theta_hat = np.array([theta_by_step.get(int(k), math.nan) for k in steps])
+    theta_true = theta_true if theta_true is not None else _custom_float(custom, "theta_true", bag_dir)
+    if settle_reference is None:
+        settle_reference = _custom_float(custom, "settle_reference", bag_dir)
+    if settle_reference is None:
+        if road_rate_by_step:
+            road_rate = np.array([road_rate_by_step.get(int(k), 0.0) for k in steps])
+        else:  # a change of height from sample i to i+1 counts as motion at sample i
+            road_rate = np.append(np.diff(series["road_height"]), 0.0)
+        settle_reference = disturbance_end_from_road(t, road_rate)
+    limits = _default_limits()
+    travel_limit = (
+        travel_limit
+        if travel_limit is not None
+        else (_custom_float(custom, "travel_limit", bag_dir) or limits["travel_limit"])
+    )
+    spool_limit = (
+        spool_limit
+        if spool_limit is not None
+        else (_custom_float(custom, "spool_limit", bag_dir) or limits["spool_limit"])
+    )
+
+    panel = PanelSeries(
+        controller=controller,
+        t=t,
+        body_acceleration=series["body_acceleration"],
+        body_travel=series["body_position"],
+        suspension_travel=series["suspension_travel"],
+        wheel_travel=series["wheel_position"],
+        road=series["road_height"],
+        theta_hat=theta_hat,
+        theta_true=theta_true,
+    )
+    metrics = compute_metrics(
+        t,
+        series["body_acceleration"],
+        series["suspension_travel"],
+        series["spool_position"],
+        series["applied_command"],
+        series["load_pressure"],
+        theta_hat=theta_hat,
+        theta_true=theta_true,
+        spool_on_stop=on_stop,
+        spool_limit=spool_limit,
+        travel_limit=travel_limit,
+        settle_reference=settle_reference,
+    )
+    return BagRun(
+        Path(bag_dir),
+        controller,
+        gain_set,
+        steps,
+        panel,
+        series["spool_position"],
+        series["load_pressure"],
+        series["applied_command"],
+        on_stop,
+        metrics,
+    )
+
+
+def _default_limits() -> dict[str, float]:
+    from quarter_car_plant.parameters import PlantParameters
+
+    nominal = PlantParameters()
+    return {"travel_limit": float(nominal.travel_limit), "spool_limit": float(nominal.spool_limit)}
+
+
+def label_runs(runs: Sequence[BagRun]) -> None:
+    """Label runs by controller; add the bag name where two runs share a controller."""
+    seen: dict[str, int] = {}
+    for run in runs:
+        seen[run.controller] = seen.get(run.controller, 0) + 1
+    for run in runs:
+        run.series.label = f"{run.controller} ({run.bag.name})" if seen[run.controller] > 1 else None
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables
+
+TABLE_COLUMNS = (
+    "peak_body_acceleration",
+    "rms_body_acceleration",
+    "peak_suspension_travel",
+    "peak_spool",
+    "peak_command",
+    "settling_time",
+    "spool_saturation_time",
+    "final_theta_hat_error",
+    "travel_exceeded",
+    "diverged",
+)
+
+
+def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
+    rows = []
+    for run in runs:
+        row: dict[str, Any] = {"bag": run.bag.name, "controller": run.label, "samples": int(run.steps.size)}
+        row.update({name: run.metrics.as_dict()[name] for name in TABLE_COLUMNS})
+        rows.append(row)
+    return rows
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        if math.isinf(value):
+            return "not settled"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
+    """The metrics table as Markdown (one row per run, units in the header)."""
+    rows = metrics_rows(runs)
+    header = ["bag", "controller", "samples"] + [
+        f"{name} [{METRIC_UNITS[name]}]" if METRIC_UNITS.get(name) not in (None, "bool", "1") else name
+        for name in TABLE_COLUMNS
+    ]
+    lines = [f"## {title}", ""] if title else []
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|" + "|".join(" --- " for _ in header) + "|")
+    for row in rows:
+        lines.append(
+            "| "
+            + " | ".join(_format(row[k]) for k in ["bag", "controller", "samples", *TABLE_COLUMNS])
+            + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_metrics_csv(runs: Sequence[BagRun], path: Path) -> Path:
+    """The metrics table as CSV (SI values, full precision, inf/nan spelled out)."""
+    rows = metrics_rows(runs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=["bag", "controller", "samples", *TABLE_COLUMNS])
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# The comparison of several bags
+
+
+@dataclass(frozen=True)
+class ComparisonOutput:
+    runs: list[BagRun]
+    figure: Path
+    markdown: Path
+    csv: Path
+
+
+def compare_bags(
+    bags: Sequence[Path | str],
+    out_dir: Path | str,
+    *,
+    title: str | None = None,
+    name: str = "comparison",
+    theta_true: float | None = None,
+    settle_reference: float | None = None,
+) -> ComparisonOutput:
+    """Overlay the runs of ``bags`` in the paper's panels and tabulate their metrics into
+    ``out_dir/<name>.png``, ``<name>.md`` and ``<name>.csv``."""
+    if not bags:
+        raise ValueError("compare_bags needs at least one bag")
+    runs = [load_run(b, theta_true=theta_true, settle_reference=settle_reference) for b in bags]
+    label_runs(runs)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    title = title or " vs ".join(r.label for r in runs)
+    figure = plot_paper_panels([r.series for r in runs], title, out / f"{name}.png")
+    markdown = out / f"{name}.md"
+    markdown.write_text(metrics_markdown(runs, title), encoding="utf-8")
+    table = write_metrics_csv(runs, out / f"{name}.csv")
+    return ComparisonOutput(runs, figure, markdown, table)

@@ -1,0 +1,358 @@
+"""Run the node graph of a scenario: road, plant, controller (and recorder) as separate processes.
+
+``run_scenario`` (docs/architecture.md) writes the scenario's ROS params file, starts every node
+with ``sys.executable -m <module> --ros-args --params-file ... -r __node:=<name>`` on the given
+ROS_DOMAIN_ID (discovery LOCALHOST unless the caller's environment says otherwise), follows the
+plant's progress lines, and when the plant exits stops the others: SIGINT, then SIGTERM, then
+SIGKILL (each after a timeout; ``fastdds shm clean`` after a SIGKILL). Any node that exits
+before it is asked to, exits non-zero, or has to be killed is a failure: ``GraphRunError`` (a
+``RigError``) names it, quotes the end of its log and carries the ``GraphRunResult``.
+
+A node that dies after the run started does not stop the run: the plant keeps stepping on its
+fallback command and the failure is reported when the plant is done. A node that dies before the
+plant started stepping ends the run at once (nothing can run without it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from suspension_rig.cli import RigError
+from suspension_rig.scenario import (
+    CONTROLLER_NODE,
+    PLANT_NODE,
+    ROAD_NODE,
+    Scenario,
+    ScenarioError,
+    resolve,
+)
+
+NODE_MODULES = {
+    ROAD_NODE: "road_profile.road_node",
+    PLANT_NODE: "quarter_car_plant.plant_node",
+    CONTROLLER_NODE: "suspension_controllers.controller_node",
+}
+RECORDER_NODE = "recorder"
+RECORDER_MODULE = "suspension_rig.recorder_node"
+POLL_PERIOD = 0.05  # [s]
+SIGINT_TIMEOUT = 8.0  # [s] for every node to stop after SIGINT (the recorder drains and writes)
+SIGTERM_TIMEOUT = 3.0  # [s]
+LOG_TAIL_LINES = 12
+PLANT_EXIT_MEANINGS = {2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged"}
+MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
+STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
+
+Progress = Callable[[str], None]
+
+
+class GraphRunError(RigError):
+    """The graph run failed; ``result`` holds what is known (exit codes, logs, plant summary)."""
+
+    def __init__(self, message: str, result: "GraphRunResult") -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class NodeOutcome:
+    name: str
+    module: str
+    pid: int
+    log: Path
+    returncode: int | None = None
+    exited_early: bool = False  # before the launcher asked it to stop
+    killed: bool = False  # needed SIGKILL
+
+
+@dataclass
+class GraphRunResult:
+    scenario: str
+    controller: str
+    mode: str
+    domain_id: int
+    params_file: Path
+    log_dir: Path
+    record_dir: Path | None
+    wall_time: float = 0.0
+    nodes: dict[str, NodeOutcome] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)  # the plant's last RIG summary line
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    @property
+    def returncodes(self) -> dict[str, int | None]:
+        return {name: n.returncode for name, n in self.nodes.items()}
+
+
+def default_wall_timeout(scenario: Scenario) -> float:
+    if scenario.mode == "realtime":
+        return STARTUP_ALLOWANCE + 1.5 * scenario.duration
+    return STARTUP_ALLOWANCE + scenario.steps / MIN_STEPS_PER_SECOND
+
+
+def _tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    try:
+        text = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    kept = [line for line in text if not line.startswith("RIG progress")][-lines:]
+    return "\n".join("    " + line for line in kept)
+
+
+class _PlantLog:
+    """Reads the plant's log as it grows; keeps its RIG summary and forwards progress."""
+
+    def __init__(self, path: Path, progress: Progress) -> None:
+        self.path = path
+        self.progress = progress
+        self.offset = 0
+        self.partial = ""
+        self.started = False
+        self.summary: dict[str, Any] = {}
+
+    def poll(self) -> None:
+        try:
+            with self.path.open("r", errors="replace") as f:
+                f.seek(self.offset)
+                chunk = f.read()
+                self.offset = f.tell()
+        except OSError:
+            return
+        lines = (self.partial + chunk).split("\n")
+        self.partial = lines.pop()
+        for line in lines:
+            if not line.startswith("RIG "):
+                continue
+            kind, _, payload = line[4:].partition(" ")
+            try:
+                record = json.loads(payload)
+            except json.JSONDecodeError:
+                continue
+            if kind == "started":
+                self.started = True
+                self.progress(f"plant_node: running {record.get('steps')} steps")
+            elif kind == "progress":
+                self.started = True
+                wall = record.get("wall_time") or 0.0
+                speed = record["step"] / wall if wall else 0.0
+                self.progress(
+                    f"plant_node: t = {record['t']:.3f} / {record['duration']:.3f} s ({speed:.0f} steps/s; "
+                    f"late {record['late_commands']}, rejected {record['rejected_commands']}, "
+                    f"fallback {record['fallback_steps']})"
+                )
+            elif kind == "summary":
+                self.summary = record
+
+
+def _child_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_LOG_DIR", str(log_dir / "ros"))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _fastdds_shm_clean() -> None:
+    tool = Path(sys.executable).parent / "fastdds"
+    if tool.exists():
+        subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
+def run_scenario(
+    scenario: Path | str | Mapping[str, Any] | Scenario,
+    *,
+    domain_id: int,
+    record_dir: Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    progress: Progress | None = None,
+    log_dir: Path | None = None,
+) -> GraphRunResult:
+    """Run the graph until the plant finishes; ``GraphRunError`` if any node failed.
+
+    ``overrides``: ``{"plant_node.alpha_scale": 1.05}`` or ``{"plant_node": {...}}`` (see
+    ``Scenario.with_overrides``). ``log_dir``: where the params file and one log per node go (a
+    new temporary directory if None). ``record_dir``: bag directory for the recorder.
+    """
+    say = progress or (lambda _message: None)
+    if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= 232:
+        raise RigError(f"domain_id must be an integer in 0..232, got {domain_id!r}")
+    try:
+        sc = resolve(scenario).with_overrides(overrides)
+    except ScenarioError as exc:
+        raise RigError(str(exc)) from None
+    with_recorder = record_dir is not None
+    if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
+        raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
+    if with_recorder:
+        # the plant waits for the recorder's subscriptions too, so the bag starts at step 0
+        plant = sc.effective(PLANT_NODE)
+        sc = sc.with_overrides({"plant_node.startup_subscribers": plant["startup_subscribers"] + 1})
+
+    log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params_file = sc.write_params_file(log_dir / f"{sc.name}.params.yaml")
+    result = GraphRunResult(
+        scenario=sc.name, controller=sc.controller, mode=sc.mode, domain_id=domain_id,
+        params_file=params_file, log_dir=log_dir, record_dir=Path(record_dir) if record_dir else None,
+    )
+    env = _child_environment(domain_id, log_dir)
+    wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc)
+
+    launches: list[tuple[str, str, list[str]]] = [
+        (ROAD_NODE, NODE_MODULES[ROAD_NODE], []),
+        (CONTROLLER_NODE, NODE_MODULES[CONTROLLER_NODE], []),
+    ]
+    if with_recorder:
+        launches.append(
+            (RECORDER_NODE, RECORDER_MODULE, ["-p", f"output:={record_dir}", "-p", "use_sim_time:=true"])
+        )
+    launches.append((PLANT_NODE, NODE_MODULES[PLANT_NODE], []))
+
+    say(
+        f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for {sc.duration:g} s "
+        f"({sc.steps} steps), ROS_DOMAIN_ID {domain_id}, logs in {log_dir}"
+    )
+    processes: dict[str, subprocess.Popen] = {}
+    started_at = time.monotonic()
+    try:
+        for name, module, extra in launches:
+            log_path = log_dir / f"{name}.log"
+            cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
+                   "-r", f"__node:={name}", *extra]
+            with log_path.open("w") as log:
+                # own session: a Ctrl-C in the terminal reaches the launcher, which stops the
+                # nodes in order instead of all of them dying at once
+                proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)
+            processes[name] = proc
+            result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
+            say(f"started {name} (pid {proc.pid})")
+        _follow(sc, processes, result, wall_timeout, started_at, say)
+    finally:
+        _stop_all(processes, result, say)
+        result.wall_time = time.monotonic() - started_at
+    _check_outcome(result)
+    return result
+
+
+def _follow(
+    sc: Scenario,
+    processes: dict[str, subprocess.Popen],
+    result: GraphRunResult,
+    wall_timeout: float,
+    started_at: float,
+    say: Progress,
+) -> None:
+    """Wait for the plant to exit, noting every other node that exits on its own."""
+    plant_log = _PlantLog(result.nodes[PLANT_NODE].log, say)
+    plant = processes[PLANT_NODE]
+    while True:
+        plant_log.poll()
+        for name, proc in processes.items():
+            outcome = result.nodes[name]
+            if name == PLANT_NODE or outcome.exited_early or proc.poll() is None:
+                continue
+            outcome.exited_early = True
+            outcome.returncode = proc.returncode
+            message = f"{name} exited with code {proc.returncode} while the plant was running"
+            result.failures.append(message + ("\n" + _tail(outcome.log) if _tail(outcome.log) else ""))
+            if plant_log.started:
+                say(f"{message}; the plant carries on with its fallback")
+            else:
+                say(f"{message}, before the run started: stopping")
+                return
+        if plant.poll() is not None:
+            plant_log.poll()
+            result.summary = plant_log.summary
+            code = plant.returncode
+            result.nodes[PLANT_NODE].returncode = code
+            if code == 0:
+                s = result.summary
+                say(
+                    f"plant_node done: {s.get('step')} steps in {s.get('wall_time', 0.0):.2f} s "
+                    f"({s.get('steps_per_second', 0.0):.0f} steps/s), late {s.get('late_commands')}, "
+                    f"rejected {s.get('rejected_commands')}, fallback steps {s.get('fallback_steps')}"
+                )
+            else:
+                meaning = PLANT_EXIT_MEANINGS.get(code, "see its log")
+                result.failures.append(
+                    f"plant_node exited with code {code} ({meaning})\n{_tail(result.nodes[PLANT_NODE].log)}"
+                )
+            return
+        if time.monotonic() - started_at > wall_timeout:
+            result.failures.append(
+                f"plant_node did not finish within {wall_timeout:.0f} s (rig.wall_timeout); "
+                f"last progress: {plant_log.summary or 'none'}\n{_tail(result.nodes[PLANT_NODE].log)}"
+            )
+            return
+        time.sleep(POLL_PERIOD)
+
+
+def _wait(processes: list[tuple[str, subprocess.Popen]], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    for _name, proc in processes:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return
+        try:
+            proc.wait(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            return
+
+
+def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, say: Progress) -> None:
+    """SIGINT every running node; SIGTERM, then SIGKILL, whatever is still there."""
+    running = [(n, p) for n, p in processes.items() if p.poll() is None]
+    if running:
+        say(f"stopping {', '.join(n for n, _ in running)}")
+    for sig, timeout in ((signal.SIGINT, SIGINT_TIMEOUT), (signal.SIGTERM, SIGTERM_TIMEOUT)):
+        running = [(n, p) for n, p in running if p.poll() is None]
+        if not running:
+            break
+        for _name, proc in running:
+            try:
+                proc.send_signal(sig)
+            except ProcessLookupError:
+                pass
+        _wait(running, timeout)
+    killed = [(n, p) for n, p in processes.items() if p.poll() is None]
+    for name, proc in killed:
+        proc.kill()
+        proc.wait(timeout=10)
+        result.nodes[name].killed = True
+        result.failures.append(f"{name} did not stop on SIGINT or SIGTERM and was killed")
+    if killed or any(p.returncode == -signal.SIGKILL for p in processes.values()):
+        _fastdds_shm_clean()
+    for name, proc in processes.items():
+        outcome = result.nodes[name]
+        if outcome.returncode is None:
+            outcome.returncode = proc.returncode
+            if proc.returncode != 0 and not outcome.killed and name != PLANT_NODE:
+                result.failures.append(
+                    f"{name} exited with code {proc.returncode} when stopped\n{_tail(outcome.log)}"
+                )
+
+
+def _check_outcome(result: GraphRunResult) -> None:
+    if result.ok:
+        return
+    first_lines = [f.splitlines()[0] for f in result.failures]
+    detail = "\n".join(result.failures)
+    raise GraphRunError(
+        f"graph run of {result.scenario} failed: {'; '.join(first_lines)} (logs in {result.log_dir})\n{detail}",
+        result,
+    )

@@ -1,0 +1,305 @@
+"""Recorder node: writes the rig's topics into a rosbag2 MCAP bag as messages arrive.
+
+Subscriptions are ``raw=True`` (the CDR bytes exactly as received go into the bag). With an
+empty ``topics`` parameter every discovered topic is recorded (ROS-internal /rosout and
+/parameter_events only when named); topics are discovered again every ``discovery_period``.
+
+Timestamps (the MCAP log time, rosbag2's receive time):
+- wall clock (``use_sim_time`` false): log time = system time at receipt, publish time = the
+  message's header stamp if it has one, else the log time.
+- sim time (``use_sim_time`` true): the bag's timeline is the simulation's. A message whose first
+  field is a std_msgs/Header (all rig messages) or a Clock is logged at that stamp: the exact sim
+  time of the sample, independent of the order in which DDS delivers the topics (a state can
+  arrive before the /clock tick that matches it). Other messages get the /clock time at receipt,
+  clamped to be non-decreasing per topic. ``stamp_source`` = ``receipt`` forces receipt times.
+Per topic the log times are then monotonic (a publisher stamps its samples in order), and
+readers that merge topics in log-time order (rosbags, mcap, ``ros2 bag play``) see one
+monotonic sim timeline.
+
+SIGINT/SIGTERM: stop taking new work, drain what DDS still holds, write the summary and
+metadata.yaml, print the message counts, exit 0. SIGKILL: every chunk closed so far is in the
+file (chunks close at ``chunk_size`` bytes and every ``flush_period`` seconds); ``rig repair``
+rebuilds the rest.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from suspension_rig import bag_format  # noqa: E402
+from suspension_rig.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
+
+SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
+DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
+DRAIN_LIMIT = 3.0  # [s] ... or after this long in any case
+
+
+def message_class(type_name: str) -> Any:
+    """The generated Python class of ``pkg/msg/Type``; ImportError if not installed."""
+    package, namespace, name = bag_format.split_type_name(type_name)
+    module = importlib.import_module(f"{package}.{namespace}")
+    try:
+        return getattr(module, name)
+    except AttributeError:
+        raise ImportError(f"{package}.{namespace} has no message {name}") from None
+
+
+def qos_from_rclpy(profile: QoSProfile) -> bag_format.QosProfile:
+    """An endpoint's QoS as rosbag2 stores it (version-9 policy names, durations in ns)."""
+    name = bag_format.QosProfile.policy_name
+    return bag_format.QosProfile(
+        history=name("history", int(profile.history)),
+        depth=int(profile.depth),
+        reliability=name("reliability", int(profile.reliability)),
+        durability=name("durability", int(profile.durability)),
+        deadline_ns=int(profile.deadline.nanoseconds),
+        lifespan_ns=int(profile.lifespan.nanoseconds),
+        liveliness=name("liveliness", int(profile.liveliness)),
+        liveliness_lease_duration_ns=int(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def request_qos(offers: Sequence[bag_format.QosProfile], depth: int) -> QoSProfile:
+    """rosbag2's adapt_request_to_offers: reliable / transient-local only if every publisher is."""
+    reliable = all(o.reliability == "reliable" for o in offers) if offers else True
+    transient = all(o.durability == "transient_local" for o in offers) if offers else False
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+class _TopicRecording:
+    """What the recorder keeps per subscribed topic."""
+
+    def __init__(self, name: str, type_name: str, stamped: bool) -> None:
+        self.name = name
+        self.type_name = type_name
+        self.stamped = stamped
+        self.received = 0
+        self.last_log_time = 0
+        self.subscription: Any = None
+
+
+class RecorderNode(Node):
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        self.declare_parameter("output", "")
+        self.declare_parameter("topics", [""])
+        self.declare_parameter("exclude", list(INTERNAL_TOPICS))
+        self.declare_parameter("discovery_period", 0.5)
+        self.declare_parameter("flush_period", 0.5)
+        self.declare_parameter("chunk_size", bag_format.DEFAULT_CHUNK_SIZE)
+        self.declare_parameter("compression", "zstd")
+        self.declare_parameter("stamp_source", "auto")
+        self.declare_parameter("queue_depth", 2000)
+        self.declare_parameter("status_period", 0.0)
+        self.declare_parameter("custom_data", [""])
+
+        output = str(self.get_parameter("output").value) or bag_format.default_bag_name()
+        self.topics_requested = [t for t in self.get_parameter("topics").value if t]
+        self.exclude = set(self.get_parameter("exclude").value)
+        self.discovery_period = float(self.get_parameter("discovery_period").value)
+        self.flush_period = float(self.get_parameter("flush_period").value)
+        self.stamp_source = str(self.get_parameter("stamp_source").value)
+        self.queue_depth = int(self.get_parameter("queue_depth").value)
+        self.status_period = float(self.get_parameter("status_period").value)
+        if self.stamp_source not in ("auto", "header", "receipt"):
+            raise ValueError(f"stamp_source must be auto, header or receipt, got {self.stamp_source!r}")
+        if self.queue_depth < 1:
+            raise ValueError(f"queue_depth must be >= 1, got {self.queue_depth}")
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.use_stamps = self.stamp_source == "header" or (self.stamp_source == "auto" and self.sim_time)
+
+        self.writer = bag_format.BagWriter(
+            Path(output),
+            chunk_size=int(self.get_parameter("chunk_size").value),
+            compression=str(self.get_parameter("compression").value),
+            custom_data=bag_format.parse_custom_data(c for c in self.get_parameter("custom_data").value if c),
+        )
+        self.bag_dir = self.writer.bag_dir
+        self.recordings: dict[str, _TopicRecording] = {}
+        self.unrecordable: dict[str, str] = {}
+        self.last_arrival = time.monotonic()
+        self.discover()
+        self.get_logger().info(
+            f"recording to {self.bag_dir} ({'sim' if self.sim_time else 'wall'} time, "
+            f"{'header stamps' if self.use_stamps else 'receipt times'}); "
+            f"topics: {', '.join(sorted(self.recordings)) or 'waiting for discovery'}"
+        )
+
+    # -- discovery and subscriptions --------------------------------------------------------
+
+    def wanted(self, topic: str) -> bool:
+        if self.topics_requested:
+            return topic in self.topics_requested
+        return topic not in self.exclude
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic whose type is known (discovered or a rig topic)."""
+        discovered = {name: types for name, types in self.get_topic_names_and_types()}
+        candidates = set(discovered)
+        # A requested rig topic can be subscribed before its publisher exists: the type is known.
+        candidates.update(t for t in self.topics_requested if t in RIG_TOPIC_TYPES)
+        for topic in sorted(candidates):
+            if topic in self.recordings or topic in self.unrecordable or not self.wanted(topic):
+                continue
+            types = discovered.get(topic) or [RIG_TOPIC_TYPES[topic]]
+            if len(types) > 1:
+                self._skip(topic, f"has several types {types}")
+                continue
+            self._subscribe(topic, types[0])
+
+    def _skip(self, topic: str, reason: str) -> None:
+        self.unrecordable[topic] = reason
+        self.get_logger().warning(f"not recording {topic}: {reason}")
+
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        try:
+            msg_type = message_class(type_name)
+            definition = self.writer.definition(type_name)
+        except (ImportError, ValueError, bag_format.BagFormatError) as exc:
+            self._skip(topic, f"type {type_name} is not available here ({exc})")
+            return
+        stamped = bag_format.definition_starts_with_stamp(definition)
+        recording = _TopicRecording(topic, type_name, stamped)
+        offers = [qos_from_rclpy(e.qos_profile) for e in self.get_publishers_info_by_topic(topic)]
+        recording.subscription = self.create_subscription(
+            msg_type,
+            topic,
+            lambda data, r=recording: self.on_message(r, data),
+            request_qos(offers, self.queue_depth),
+            raw=True,
+        )
+        self.recordings[topic] = recording
+
+    def _register_in_bag(self, recording: _TopicRecording) -> None:
+        """The bag's channel is created at the first message, when the publishers are known."""
+        endpoints = self.get_publishers_info_by_topic(recording.name)
+        offers = [qos_from_rclpy(e.qos_profile) for e in endpoints]
+        type_hash = next((e.topic_type_hash for e in endpoints if e.topic_type_hash), "")
+        type_hash = str(type_hash) or bag_format.type_description_hash(recording.type_name)
+        self.writer.add_topic(bag_format.TopicInfo(recording.name, recording.type_name, offers, type_hash))
+
+    # -- messages ---------------------------------------------------------------------------
+
+    def on_message(self, recording: _TopicRecording, data: bytes) -> None:
+        receipt_ns = self.get_clock().now().nanoseconds
+        stamp_ns = None
+        if recording.stamped:
+            try:
+                stamp_ns = bag_format.header_stamp_ns(data)
+            except ValueError:
+                stamp_ns = None
+        if self.use_stamps and stamp_ns is not None:
+            log_ns = stamp_ns
+        else:
+            log_ns = max(receipt_ns, recording.last_log_time)
+        if not self.writer.has_topic(recording.name):
+            self._register_in_bag(recording)
+        self.writer.write(
+            recording.name,
+            log_ns,
+            data,
+            stamp_ns if stamp_ns is not None else log_ns,
+            sequence=recording.received,
+        )
+        recording.received += 1
+        recording.last_log_time = log_ns
+        self.last_arrival = time.monotonic()
+
+    @property
+    def received(self) -> int:
+        return sum(r.received for r in self.recordings.values())
+
+    def counts_text(self) -> str:
+        return ", ".join(f"{name}={r.received}" for name, r in sorted(self.recordings.items()))
+
+    def close(self) -> dict[str, Any]:
+        for recording in self.recordings.values():
+            self.destroy_subscription(recording.subscription)
+        return self.writer.close()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    stop = {"requested": False}
+
+    def request_stop(_signum: int, _frame: object) -> None:
+        stop["requested"] = True
+
+    # Own signal handling: a SIGINT must end the loop but leave the context alive, so the
+    # messages already in flight can still be taken and written before the bag is closed.
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    from rclpy.experimental import EventsExecutor
+
+    node: RecorderNode | None = None
+    executor = None
+    code = 0
+    try:
+        try:
+            node = RecorderNode()
+        except (ValueError, bag_format.BagFormatError) as exc:
+            print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = EventsExecutor()
+        executor.add_node(node)
+        print(f"recorder ready: {node.bag_dir}", flush=True)
+        next_discovery = next_flush = next_status = time.monotonic()
+        while rclpy.ok() and not stop["requested"]:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            now = time.monotonic()
+            if now >= next_discovery:
+                node.discover()
+                next_discovery = now + node.discovery_period
+            if now >= next_flush:
+                node.writer.flush()
+                next_flush = now + node.flush_period
+            if node.status_period > 0 and now >= next_status:
+                if now > next_status or node.received:
+                    node.get_logger().info(f"received {node.received}: {node.counts_text()}")
+                next_status = now + node.status_period
+        # Drain: DDS may still hold messages published just before the stop request.
+        stopped_at = time.monotonic()
+        while rclpy.ok():
+            now = time.monotonic()
+            if now - stopped_at > DRAIN_LIMIT or now - max(node.last_arrival, stopped_at) > DRAIN_QUIET:
+                break
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    except ExternalShutdownException:
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            print(
+                f"recorder: wrote {node.writer.message_count} messages on {len(node.writer.topics)} topics "
+                f"to {node.bag_dir} ({node.counts_text()})",
+                flush=True,
+            )
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,345 @@
+"""Scenario files: ROS params files for the rig's three nodes plus a ``rig:`` section.
+
+A scenario (``ros2_ws/scenarios/*.yaml``) has one ``ros__parameters`` section per node
+(``road_node``, ``plant_node``, ``controller_node``), optionally a ``/**`` section shared by all
+three (``rate_hz`` and ``duration`` belong there, so the nodes cannot disagree), and a ``rig:``
+section that only the launcher reads:
+
+    rig:
+      description: one line
+      controllers: [ii, backstepping]   # the laws a case compares (`rig graph run` runs each)
+      paper_case: 1                     # spec section 9 case number, if it is one
+      wall_timeout: 120.0               # [s] the launcher gives up after this long
+
+Everything is checked against the nodes' parameter tables before any process starts: unknown
+names, wrong types and out-of-range values are errors naming the node and parameter, and an
+integer given for a float parameter is widened (so `2` means 2.0, not a rejected INTEGER).
+Pure Python: no rclpy.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+from quarter_car_plant.node_parameters import ParamSpec, check_values, spec_table
+from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
+from road_profile.road_node_parameters import road_node_specs
+from suspension_controllers.controller_node_parameters import controller_node_specs
+
+ROAD_NODE = "road_node"
+PLANT_NODE = "plant_node"
+CONTROLLER_NODE = "controller_node"
+NODES = (ROAD_NODE, PLANT_NODE, CONTROLLER_NODE)
+ALL_NODES = "/**"
+RIG_SECTION = "rig"
+RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout")
+SHARED_MUST_AGREE = ("rate_hz",)  # the nodes' timelines must be the same one
+SCENARIO_PATH_VARIABLE = "RIG_SCENARIO_PATH"
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override is invalid; the message names the file, node and parameter."""
+
+
+def node_specs(node: str, gain_set: str = "paper") -> dict[str, ParamSpec]:
+    if node == PLANT_NODE:
+        return spec_table(PLANT_NODE_PARAMETERS)
+    if node == ROAD_NODE:
+        return spec_table(road_node_specs())
+    if node == CONTROLLER_NODE:
+        return spec_table(controller_node_specs(gain_set))
+    raise ScenarioError(f"unknown node {node!r}; the rig's nodes are {', '.join(NODES)}")
+
+
+@dataclass
+class RigSettings:
+    description: str = ""
+    controllers: tuple[str, ...] = ()
+    paper_case: int | None = None
+    wall_timeout: float | None = None
+
+
+@dataclass
+class Scenario:
+    """A validated scenario. ``sections`` is what goes into the ROS params file."""
+
+    name: str
+    path: Path | None
+    rig: RigSettings
+    sections: dict[str, dict[str, Any]] = field(default_factory=dict)  # node or /** -> params
+
+    def effective(self, node: str) -> dict[str, Any]:
+        """The node's parameters as ROS will set them: table defaults, then /**, then its own."""
+        gain_set = self._explicit(CONTROLLER_NODE).get("gain_set", "paper")
+        specs = node_specs(node, gain_set)
+        values: dict[str, Any] = {name: spec.default for name, spec in specs.items()}
+        values.update(self._explicit(node))
+        return values
+
+    def _explicit(self, node: str) -> dict[str, Any]:
+        specs = node_specs(node, self.sections.get(CONTROLLER_NODE, {}).get("gain_set", "paper"))
+        values = {k: v for k, v in self.sections.get(ALL_NODES, {}).items() if k in specs}
+        values.update(self.sections.get(node, {}))
+        return values
+
+    @property
+    def controller(self) -> str:
+        return str(self.effective(CONTROLLER_NODE)["controller"])
+
+    @property
+    def mode(self) -> str:
+        return str(self.effective(PLANT_NODE)["mode"])
+
+    @property
+    def rate_hz(self) -> float:
+        return float(self.effective(PLANT_NODE)["rate_hz"])
+
+    @property
+    def duration(self) -> float:
+        return float(self.effective(PLANT_NODE)["duration"])
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration * self.rate_hz)
+
+    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str] | None) -> "Scenario":
+        """A validated copy with overrides: ``{"plant_node.alpha_scale": 1.05}``, ``{"plant_node":
+        {"alpha_scale": 1.05}}``, or strings ``"plant_node.alpha_scale=1.05"`` (value parsed as
+        YAML). A key without a node (``rate_hz``, ``ii.p1``) goes to the ``/**`` section."""
+        sections = copy.deepcopy(self.sections)
+        for node, name, value in _parse_overrides(overrides):
+            sections.setdefault(node, {})[name] = value
+        return build(self.name, self.path, self.rig, sections)
+
+    def params_document(self) -> dict[str, Any]:
+        """The ROS params file (without the rig section, which rcl would refuse)."""
+        doc: dict[str, Any] = {}
+        for section in (ALL_NODES, *NODES):
+            values = self.sections.get(section)
+            if values:
+                doc[section] = {"ros__parameters": {k: _yaml_value(v) for k, v in sorted(values.items())}}
+        return doc
+
+    def write_params_file(self, path: Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        header = f"# rig scenario {self.name} (generated from {self.path or 'a dict'}; the rig: section is left out)\n"
+        path.write_text(header + yaml.safe_dump(self.params_document(), sort_keys=False))
+        return path
+
+
+def _yaml_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _parse_overrides(overrides: Mapping[str, Any] | Iterable[str] | None) -> list[tuple[str, str, Any]]:
+    if not overrides:
+        return []
+    items: list[tuple[str, Any]] = []
+    if isinstance(overrides, Mapping):
+        for key, value in overrides.items():
+            if key in (*NODES, ALL_NODES) and isinstance(value, Mapping):
+                items.extend((f"{key}.{k}", v) for k, v in _flatten(value))
+            else:
+                items.append((str(key), value))
+    else:
+        for text in overrides:
+            key, sep, raw = str(text).partition("=")
+            if not sep or not key.strip():
+                raise ScenarioError(f"override {text!r} must look like node.parameter=value")
+            try:
+                value = yaml.safe_load(raw)
+            except yaml.YAMLError as exc:
+                raise ScenarioError(f"override {text!r}: the value is not YAML: {exc}") from None
+            items.append((key.strip(), value))
+    parsed = []
+    for key, value in items:
+        head, _, rest = key.partition(".")
+        if head in NODES or head in (ALL_NODES, "all"):
+            if not rest:
+                raise ScenarioError(f"override {key!r} names a node but no parameter")
+            parsed.append((ALL_NODES if head == "all" else head, rest, value))
+        else:
+            parsed.append((ALL_NODES, key, value))
+    return parsed
+
+
+def _flatten(values: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """Nested parameter maps as ROS reads them: {ii: {p1: 1}} -> ii.p1."""
+    out: list[tuple[str, Any]] = []
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.extend(_flatten(value, name + "."))
+        else:
+            out.append((name, value))
+    return out
+
+
+def _rig_settings(raw: Any, where: str) -> RigSettings:
+    if raw is None:
+        return RigSettings()
+    if not isinstance(raw, Mapping):
+        raise ScenarioError(f"{where}: the rig section must be a mapping, got {raw!r}")
+    unknown = sorted(set(raw) - set(RIG_KEYS))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown rig setting(s) {', '.join(unknown)}; known: {', '.join(RIG_KEYS)}")
+    controllers = raw.get("controllers", ())
+    if isinstance(controllers, str):
+        controllers = (controllers,)
+    if not isinstance(controllers, (list, tuple)) or not all(isinstance(c, str) for c in controllers):
+        raise ScenarioError(f"{where}: rig.controllers must be a list of controller names, got {controllers!r}")
+    paper_case = raw.get("paper_case")
+    if paper_case is not None and (isinstance(paper_case, bool) or paper_case not in (1, 2, 3, 4, 5)):
+        raise ScenarioError(f"{where}: rig.paper_case must be 1..5, got {paper_case!r}")
+    timeout = raw.get("wall_timeout")
+    if timeout is not None:
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
+            raise ScenarioError(f"{where}: rig.wall_timeout must be a positive number of seconds, got {timeout!r}")
+        timeout = float(timeout)
+    return RigSettings(
+        description=str(raw.get("description", "")),
+        controllers=tuple(controllers),
+        paper_case=paper_case,
+        wall_timeout=timeout,
+    )
+
+
+def _sections_from_document(doc: Mapping[str, Any], where: str) -> dict[str, dict[str, Any]]:
+    sections: dict[str, dict[str, Any]] = {}
+    for key, body in doc.items():
+        if key == RIG_SECTION:
+            continue
+        if key not in (*NODES, ALL_NODES):
+            raise ScenarioError(
+                f"{where}: unknown section {key!r}; sections are {', '.join((RIG_SECTION, ALL_NODES, *NODES))}"
+            )
+        if body is None:
+            continue
+        if not isinstance(body, Mapping) or set(body) != {"ros__parameters"}:
+            raise ScenarioError(f"{where}: section {key!r} must hold exactly one key, ros__parameters")
+        params = body["ros__parameters"] or {}
+        if not isinstance(params, Mapping):
+            raise ScenarioError(f"{where}: {key}.ros__parameters must be a mapping")
+        sections[key] = dict(_flatten(params))
+    return sections
+
+
+def build(
+    name: str, path: Path | None, rig: RigSettings, sections: Mapping[str, Mapping[str, Any]]
+) -> Scenario:
+    """Validate and type-coerce the sections; ScenarioError naming what is wrong."""
+    where = str(path) if path else name
+    sections = {k: dict(v) for k, v in sections.items()}
+    for key in sections:
+        if key not in (*NODES, ALL_NODES):
+            raise ScenarioError(f"{where}: unknown node {key!r}; the rig's nodes are {', '.join(NODES)}")
+    gain_set = sections.get(CONTROLLER_NODE, {}).get("gain_set", "paper")
+    try:
+        tables = {node: node_specs(node, gain_set) for node in NODES}
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: controller_node: {exc}") from None
+    checked: dict[str, dict[str, Any]] = {}
+    shared = sections.get(ALL_NODES, {})
+    for pname, value in shared.items():
+        owners = [n for n in NODES if pname in tables[n]] or ([] if pname != "use_sim_time" else list(NODES))
+        if not owners:
+            raise ScenarioError(f"{where}: no node has parameter {pname!r} (in the {ALL_NODES} section)")
+        try:
+            coerced = {check_values(tables[n], {pname: value}, n)[pname] for n in owners}
+        except ValueError as exc:
+            raise ScenarioError(f"{where}: {ALL_NODES}: {exc}") from None
+        if len(coerced) != 1:  # e.g. an int for one node's int and another's float: keep it exact
+            raise ScenarioError(f"{where}: {ALL_NODES}.{pname} has different types in {', '.join(owners)}")
+        checked.setdefault(ALL_NODES, {})[pname] = coerced.pop()
+    for node in NODES:
+        if node in sections:
+            try:
+                checked[node] = check_values(tables[node], sections[node], node)
+            except ValueError as exc:
+                raise ScenarioError(f"{where}: {exc}") from None
+    scenario = Scenario(name=name, path=path, rig=rig, sections=checked)
+    for pname in SHARED_MUST_AGREE:
+        values = {node: scenario.effective(node)[pname] for node in NODES}
+        if len(set(values.values())) != 1:
+            detail = ", ".join(f"{n} {v}" for n, v in values.items())
+            raise ScenarioError(f"{where}: {pname} differs between nodes ({detail}); set it in the {ALL_NODES} section")
+    known = set(tables[CONTROLLER_NODE]["controller"].choices)
+    for law in rig.controllers:
+        if law not in known:
+            raise ScenarioError(f"{where}: rig.controllers: unknown controller {law!r}; known: {', '.join(sorted(known))}")
+    steps = scenario.duration * scenario.rate_hz
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        raise ScenarioError(
+            f"{where}: duration {scenario.duration} s is not a whole number of samples at {scenario.rate_hz} Hz"
+        )
+    return scenario
+
+
+def from_document(doc: Any, name: str = "scenario", path: Path | None = None) -> Scenario:
+    where = str(path) if path else name
+    if not isinstance(doc, Mapping):
+        raise ScenarioError(f"{where}: a scenario must be a YAML mapping of sections, got {type(doc).__name__}")
+    rig = _rig_settings(doc.get(RIG_SECTION), where)
+    return build(name, path, rig, _sections_from_document(doc, where))
+
+
+def load(path: Path | str) -> Scenario:
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    return from_document(doc, path.stem, path)
+
+
+def scenario_dirs() -> list[Path]:
+    """Where scenario names are looked up: $RIG_SCENARIO_PATH, the source tree, the ament share."""
+    dirs = [Path(p) for p in os.environ.get(SCENARIO_PATH_VARIABLE, "").split(os.pathsep) if p]
+    repo_dir = Path(__file__).resolve().parents[3] / "ros2_ws" / "scenarios"
+    dirs.append(repo_dir)
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            dirs.append(Path(get_package_share_directory("suspension_rig")) / "scenarios")
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return [d for d in dirs if d.is_dir()]
+
+
+def available() -> dict[str, Path]:
+    """Scenario name -> file, first directory wins."""
+    found: dict[str, Path] = {}
+    for d in scenario_dirs():
+        for f in sorted(d.glob("*.yaml")):
+            found.setdefault(f.stem, f)
+    return found
+
+
+def resolve(scenario: Path | str | Mapping[str, Any] | Scenario) -> Scenario:
+    """A Scenario from a Scenario, a parsed document, a file path or a scenario name."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, Mapping):
+        return from_document(scenario)
+    path = Path(scenario)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return load(path)
+    names = available()
+    if str(scenario) in names:
+        return load(names[str(scenario)])
+    raise ScenarioError(
+        f"no scenario {str(scenario)!r}: not a file, and not one of {', '.join(names) or 'none'} "
+        f"(looked in {', '.join(str(d) for d in scenario_dirs()) or 'no directory'})"
+    )

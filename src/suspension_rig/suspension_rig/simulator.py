@@ -1,0 +1,390 @@
+"""Offline simulator: plant + controller + road on the rig timeline, no ROS.
+
+Per sample k (docs/architecture.md "Rig timeline", docs/simulator.md): the plant state x_k,
+the road sample (r_k, r'_k) = road.sample(t_k), the controller's u_k = step(t_k, x_k, dt),
+then ``SampledPlant.advance`` integrates to x_{k+1} with u_{k-d} held and the road held
+first-order. The lockstep ROS rig steps through the same ``SampledPlant`` and must reproduce
+these arrays to machine precision.
+
+``simulate`` runs one plant on the fast scalar path; ``simulate_continuous`` runs the same loop
+at >= 20 kHz without delay as the stand-in for the paper's continuous-time results.
+``suspension_rig.batch`` runs many plant variations at once with the same loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Protocol, Sequence
+
+import numpy as np
+
+from quarter_car_plant.model import outputs
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import QuarterCarPlant
+from quarter_car_plant.sampled_plant import SampledPlant, check_delay, check_rate
+from road_profile.profiles import CosineBump, RoadProfile
+from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
+
+CONTINUOUS_MIN_RATE_HZ = 20000.0
+
+
+class Controller(Protocol):
+    """What the simulator needs of a control law (docs/architecture.md "Controllers")."""
+
+    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None: ...
+
+    def step(self, t: float, x: Any, dt: float) -> Any: ...
+
+    def internal_state(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Timing of a run. The run has samples k = 0..N, N = duration * rate_hz (an integer)."""
+
+    duration: float = 3.0  # [s]
+    rate_hz: float = 1000.0  # control rate [Hz]
+    substeps: int = 10  # RK4 steps of the plant per control period
+    delay_steps: int = 0  # extra samples of command delay: the plant applies u_{k-d}
+    initial_command: float = 0.0  # [V] what the plant applies before u_0 arrives (delay > 0)
+
+    def __post_init__(self) -> None:
+        check_rate(self.rate_hz)
+        check_delay(self.delay_steps)
+        if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
+            raise ValueError(f"duration must be a finite positive time [s], got {self.duration!r}")
+        if not math.isfinite(self.initial_command):
+            raise ValueError(f"initial_command must be finite, got {self.initial_command!r}")
+        steps = self.duration * self.rate_hz
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError(
+                f"duration * rate_hz must be a whole number of samples, got {self.duration!r} s * {self.rate_hz!r} Hz"
+            )
+
+    @property
+    def n_steps(self) -> int:
+        """N: control periods in the run (samples 0..N)."""
+        return int(round(self.duration * self.rate_hz))
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def sample_times(self) -> np.ndarray:
+        """t_k = k / rate_hz, k = 0..N (the same numbers as ``sample_time``)."""
+        return np.arange(self.n_steps + 1) / self.rate_hz
+
+
+@dataclass
+class SimulationResult:
+    """Time series of a run. One run: series (K,), states (K, 6). A batch: (B, K) and (B, K, 6).
+
+    Sample k holds the state x_k at t_k, the road sample r_k, the command u_k computed from
+    x_k, the command ``u_applied`` held by the plant over [t_k, t_{k+1}) (u_{k-d}), and the
+    controller's ``internal_state()`` right after computing u_k (what ControllerStatus
+    carries for state k). After a divergence the remaining samples are NaN.
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    u: np.ndarray
+    u_applied: np.ndarray
+    road: np.ndarray
+    road_rate: np.ndarray
+    body_acceleration: np.ndarray
+    suspension_travel: np.ndarray
+    xb: np.ndarray
+    theta_hat: np.ndarray
+    spool_on_stop: np.ndarray
+    travel_exceeded: np.ndarray
+    controller_state: dict[str, np.ndarray]
+    plant_params: Any  # PlantParameters, or a list of them for a batch
+    settings: SimulationSettings
+    controller_name: str
+    settle_reference: float
+    diverged: Any  # bool, or (B,) bool
+    diverged_at: Any  # [s] first non-finite sample time, NaN if none; (B,) for a batch
+    settle_fraction: float = DEFAULT_SETTLE_FRACTION
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def body_position(self) -> np.ndarray:
+        return self.states[..., 0]
+
+    @property
+    def wheel_position(self) -> np.ndarray:
+        return self.states[..., 2]
+
+    @property
+    def load_pressure(self) -> np.ndarray:
+        return self.states[..., 4]
+
+    @property
+    def spool(self) -> np.ndarray:
+        return self.states[..., 5]
+
+    @property
+    def theta_true(self) -> Any:
+        if isinstance(self.plant_params, PlantParameters):
+            return self.plant_params.theta
+        return np.array([p.theta for p in self.plant_params])
+
+    @property
+    def is_batch(self) -> bool:
+        return not isinstance(self.plant_params, PlantParameters)
+
+    def member(self, index: int) -> "SimulationResult":
+        """Batch member ``index`` as a single run."""
+        if not self.is_batch:
+            raise ValueError("member() needs a batch result")
+        changes: dict[str, Any] = {"states": self.states[index]}
+        for name in _SERIES:
+            if name != "t":
+                changes[name] = getattr(self, name)[index]
+        changes["controller_state"] = {k: v[index] for k, v in self.controller_state.items()}
+        changes["plant_params"] = self.plant_params[index]
+        changes["diverged"] = bool(self.diverged[index])
+        changes["diverged_at"] = float(self.diverged_at[index])
+        return dataclasses.replace(self, **changes)
+
+    @cached_property
+    def metrics(self) -> Metrics:
+        p = self.plant_params if isinstance(self.plant_params, PlantParameters) else self.plant_params[0]
+        return compute_metrics(
+            self.t,
+            self.body_acceleration,
+            self.suspension_travel,
+            self.spool,
+            self.u_applied,
+            self.load_pressure,
+            theta_hat=self.theta_hat,
+            theta_true=self.theta_true,
+            spool_on_stop=self.spool_on_stop,
+            spool_limit=p.spool_limit,
+            travel_limit=p.travel_limit,
+            settle_reference=self.settle_reference,
+            settle_fraction=self.settle_fraction,
+        )
+
+    def every(self, stride: int) -> "SimulationResult":
+        """Every ``stride``-th sample (e.g. a 20 kHz run on a 1 kHz grid)."""
+        if isinstance(stride, bool) or int(stride) != stride or stride < 1:
+            raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        every = slice(None, None, int(stride))
+        changes: dict[str, Any] = {"states": self.states[..., every, :]}
+        for name in _SERIES:
+            changes[name] = getattr(self, name)[..., every]
+        changes["controller_state"] = {k: v[..., every] for k, v in self.controller_state.items()}
+        return dataclasses.replace(self, **changes)
+
+
+# fields with time on the last axis
+_SERIES = (
+    "t", "u", "u_applied", "road", "road_rate", "body_acceleration", "suspension_travel",
+    "xb", "theta_hat", "spool_on_stop", "travel_exceeded",
+)
+
+
+def disturbance_end(road: RoadProfile) -> float:
+    """The reference time of the settling metric: the road's ``end`` if it has one, else 0."""
+    end = getattr(road, "end", None)
+    return float(end) if end is not None else 0.0
+
+
+def with_overrides(settings: SimulationSettings | None, overrides: dict[str, Any]) -> SimulationSettings:
+    """``settings`` (default ones) with keyword overrides; an unknown name is a ValueError."""
+    names = {f.name for f in dataclasses.fields(SimulationSettings)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f"unknown simulation setting(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+    return dataclasses.replace(settings or SimulationSettings(), **overrides)
+
+
+def _reset_controller(controller: Controller, x0: Any, xb0: Any, theta_hat0: Any) -> None:
+    kwargs = {}
+    if xb0 is not None:
+        kwargs["xb"] = xb0
+    if theta_hat0 is not None:
+        kwargs["theta_hat"] = theta_hat0
+    controller.reset(x0, 0.0, **kwargs)
+
+
+def controller_name(controller: Any) -> str:
+    return str(getattr(controller, "name", type(controller).__name__))
+
+
+class _Recorder:
+    """Collects per-sample values; NaN-fills what a divergence left unwritten."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.u: list[Any] = []
+        self.u_applied: list[Any] = []
+        self.states: list[Any] = []
+        self.internal: dict[str, list[Any]] = {}
+
+    def add(self, x: Any, u: Any, u_applied: Any, internal: dict[str, Any]) -> None:
+        self.states.append(x)
+        self.u.append(u)
+        self.u_applied.append(u_applied)
+        for key, value in internal.items():
+            self.internal.setdefault(key, []).append(value)
+
+    @staticmethod
+    def padded(values: list[Any], n: int, tail: tuple[int, ...] = ()) -> np.ndarray:
+        a = np.full((n, *tail), np.nan)
+        if values:
+            a[: len(values)] = np.asarray(values, dtype=float)
+        return a
+
+
+def simulate(
+    controller: Controller,
+    road: RoadProfile | None = None,
+    plant_params: PlantParameters | None = None,
+    *,
+    settings: SimulationSettings | None = None,
+    plant_alpha_scale: float = 1.0,
+    x0: Sequence[float] | None = None,
+    xb0: float | None = None,
+    theta_hat0: float | None = None,
+    settle_reference: float | None = None,
+    on_divergence: str = "raise",
+    **setting_overrides: Any,
+) -> SimulationResult:
+    """Run one plant with ``controller`` (which keeps the parameters it was built with).
+
+    road: default the paper's bump. plant_params: the *true* plant (default nominal), scaled
+    by ``plant_alpha_scale``. Timing from ``settings`` and keyword overrides (duration,
+    rate_hz, substeps, delay_steps, initial_command). ``on_divergence``: "raise" re-raises
+    ``PlantDivergedError``, the controller's ``ControllerDivergedError`` (both
+    FloatingPointErrors) or the ``ValueError`` of a non-finite command; "stop" ends the run
+    there and returns NaN from the first sample that could not be computed, ``diverged`` set.
+    """
+    if on_divergence not in ("raise", "stop"):
+        raise ValueError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
+    settings = with_overrides(settings, setting_overrides)
+    road = road if road is not None else CosineBump()
+    params = (plant_params or PlantParameters()).with_alpha_scale(plant_alpha_scale)
+    x_init = [0.0] * 6 if x0 is None else [float(v) for v in x0]
+
+    times = settings.sample_times()
+    heights, rates = road.sample(times)
+    heights = np.asarray(heights, dtype=float)
+    rates = np.asarray(rates, dtype=float)
+    if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
+        raise ValueError("the road profile returned non-finite samples")
+    t_list = times.tolist()
+    r_list = heights.tolist()
+    rd_list = rates.tolist()
+
+    plant = QuarterCarPlant(params, x_init, settings.substeps)
+    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command)
+    _reset_controller(controller, np.array(x_init), xb0, theta_hat0)
+
+    n = settings.n_steps + 1
+    dt = settings.dt
+    rec = _Recorder(n)
+    diverged_at = math.nan
+    step = controller.step
+    internal_state = controller.internal_state
+    state_tuple = plant.state_tuple
+    try:
+        for k in range(n):
+            x = state_tuple()
+            u = step(t_list[k], x, dt)
+            u = float(u)
+            applied = sampled.next_applied_command(u)
+            rec.add(x, u, applied, internal_state())
+            if k < n - 1:
+                sampled.advance(u, r_list[k], rd_list[k])
+    except (FloatingPointError, ValueError) as exc:
+        # PlantDivergedError and the controllers' ControllerDivergedError are FloatingPointErrors
+        non_finite_command = isinstance(exc, ValueError) and "command must be finite" in str(exc)
+        if on_divergence == "raise" or not (isinstance(exc, FloatingPointError) or non_finite_command):
+            raise
+        # the first sample the plant could not produce
+        diverged_at = t_list[len(rec.states)]
+    return _assemble(
+        rec, times, heights, rates, params, settings, controller, road, settle_reference, diverged_at
+    )
+
+
+def numeric_series(values: dict[str, list[Any]], n: int, pad: Any) -> dict[str, np.ndarray]:
+    """The numeric entries of the recorded internal states as padded arrays (others dropped)."""
+    out = {}
+    for key, series in values.items():
+        try:
+            out[key] = pad(series, n)
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def _assemble(
+    rec: _Recorder,
+    times: np.ndarray,
+    heights: np.ndarray,
+    rates: np.ndarray,
+    params: PlantParameters,
+    settings: SimulationSettings,
+    controller: Controller,
+    road: RoadProfile,
+    settle_reference: float | None,
+    diverged_at: float,
+) -> SimulationResult:
+    n = times.size
+    states = rec.padded(rec.states, n, (6,))
+    u = rec.padded(rec.u, n)
+    u_applied = rec.padded(rec.u_applied, n)
+    internal = numeric_series(rec.internal, n, rec.padded)
+    out = outputs(states.T, params)
+    return SimulationResult(
+        t=times,
+        states=states,
+        u=u,
+        u_applied=u_applied,
+        road=heights,
+        road_rate=rates,
+        body_acceleration=np.asarray(out.body_acceleration, dtype=float),
+        suspension_travel=np.asarray(out.suspension_travel, dtype=float),
+        xb=internal.get("xb", np.full(n, np.nan)),
+        theta_hat=internal.get("theta_hat", np.full(n, np.nan)),
+        spool_on_stop=np.asarray(out.spool_on_stop, dtype=bool),
+        travel_exceeded=np.asarray(out.travel_exceeded, dtype=bool),
+        controller_state=internal,
+        plant_params=params,
+        settings=settings,
+        controller_name=controller_name(controller),
+        settle_reference=disturbance_end(road) if settle_reference is None else float(settle_reference),
+        diverged=not math.isnan(diverged_at),
+        diverged_at=diverged_at,
+    )
+
+
+def simulate_continuous(
+    controller: Controller,
+    road: RoadProfile | None = None,
+    plant_params: PlantParameters | None = None,
+    *,
+    rate_hz: float = CONTINUOUS_MIN_RATE_HZ,
+    substeps: int = 1,
+    duration: float = 3.0,
+    **kwargs: Any,
+) -> SimulationResult:
+    """The fine-step stand-in for continuous time: controller at >= 20 kHz, no extra delay.
+
+    The paper's laws are continuous-time; at 20 kHz the hold's effect on the paper's gains
+    (p = 1200 rad/s, p Ts = 0.06) is small and the results converge (docs/simulator.md).
+    """
+    if rate_hz < CONTINUOUS_MIN_RATE_HZ:
+        raise ValueError(f"continuous mode needs rate_hz >= {CONTINUOUS_MIN_RATE_HZ:g} Hz, got {rate_hz!r}")
+    if kwargs.get("delay_steps", 0):
+        raise ValueError("continuous mode has no command delay (delay_steps must be 0)")
+    settings = SimulationSettings(duration=duration, rate_hz=rate_hz, substeps=substeps)
+    return simulate(controller, road, plant_params, settings=settings, **kwargs)

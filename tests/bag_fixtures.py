@@ -1,0 +1,149 @@
+"""Helpers for the bag tests: rig-layout bags written from offline simulations, process control.
+
+A simulation result is written as the lockstep rig would record it: per sample k a /road,
+/plant/state, /controller/command and /controller/status message stamped t_k, encoded from the
+.msg files of src/suspension_interfaces (installed or not) with mcap-ros2-support's encoder.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from mcap_ros2._dynamic import serialize_dynamic
+
+from suspension_rig import bag_format
+from suspension_rig.bag_format import BagWriter, QosProfile, TopicInfo
+
+REPO = Path(__file__).resolve().parents[1]
+INTERFACE_MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"
+PUBLISHER_SCRIPT = Path(__file__).with_name("bag_test_publisher.py")
+PYTHONPATH = os.pathsep.join(
+    str(REPO / "src" / p)
+    for p in ("quarter_car_plant", "road_profile", "suspension_controllers", "suspension_rig")
+)
+
+RIG_QOS = [QosProfile(history="unknown", depth=0, reliability="reliable", durability="volatile")]
+
+
+def load_definition(type_name: str) -> str:
+    """.msg text: the repo's interface package first, then the installed share dirs."""
+    package, _namespace, name = bag_format.split_type_name(type_name)
+    if package == "suspension_interfaces":
+        return (INTERFACE_MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
+    return bag_format._load_installed_msg(type_name)
+
+
+def _stamp(t: float) -> dict[str, int]:
+    ns = round(t * 1e9)
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def write_simulation_bag(
+    bag_dir: Path,
+    result: Any,
+    *,
+    gain_set: str = "paper",
+    custom_data: dict[str, str] | None = None,
+    drop: Sequence[str] = (),
+) -> Path:
+    """Write ``result`` (a SimulationResult) as a rig bag; ``drop`` leaves topics out."""
+    writer = BagWriter(
+        bag_dir, chunk_size=64 * 1024, definition_loader=load_definition, custom_data=custom_data
+    )
+    topics = {
+        "/road": "suspension_interfaces/msg/RoadSample",
+        "/plant/state": "suspension_interfaces/msg/PlantState",
+        "/controller/command": "suspension_interfaces/msg/ValveCommand",
+        "/controller/status": "suspension_interfaces/msg/ControllerStatus",
+    }
+    encoders = {}
+    for topic, type_name in topics.items():
+        if topic in drop:
+            continue
+        writer.add_topic(TopicInfo(topic, type_name, RIG_QOS))
+        encoders[topic] = serialize_dynamic(type_name, writer.definition(type_name))[type_name]
+    name = result.controller_name
+    x = result.states
+    for k, t in enumerate(result.t.tolist()):
+        header = {"stamp": _stamp(t), "frame_id": ""}
+        time_ns = round(t * 1e9)
+        messages = {
+            "/road": {
+                "header": header,
+                "step": k,
+                "height": result.road[k],
+                "height_rate": result.road_rate[k],
+            },
+            "/plant/state": {
+                "header": header,
+                "step": k,
+                "body_position": x[k, 0],
+                "body_velocity": x[k, 1],
+                "wheel_position": x[k, 2],
+                "wheel_velocity": x[k, 3],
+                "load_pressure": x[k, 4],
+                "spool_position": x[k, 5],
+                "body_acceleration": result.body_acceleration[k],
+                "suspension_travel": result.suspension_travel[k],
+                "road_height": result.road[k],
+                "applied_command": result.u_applied[k],
+                "spool_on_stop": bool(result.spool_on_stop[k]),
+                "travel_limit_exceeded": bool(result.travel_exceeded[k]),
+                "command_fallback": False,
+            },
+            "/controller/command": {
+                "header": header,
+                "state_step": k,
+                "voltage": result.u[k],
+                "controller": name,
+            },
+            "/controller/status": {
+                "header": header,
+                "state_step": k,
+                "controller": name,
+                "gain_set": gain_set,
+                "filter_state": result.xb[k],
+                "theta_hat": result.theta_hat[k],
+                "error_names": [],
+                "error_coordinates": [],
+                "command": result.u[k],
+                "compute_time": 0.0,
+            },
+        }
+        for topic, message in messages.items():
+            if topic in encoders:
+                writer.write(topic, time_ns, encoders[topic](message))
+    writer.close()
+    return bag_dir
+
+
+# ---------------------------------------------------------------------------------------------
+# Processes (started with tests/ros_env.py's RosProcesses)
+
+
+def with_pythonpath(env: dict[str, str]) -> dict[str, str]:
+    """The test's ROS environment plus the repo's packages (needed until they are installed)."""
+    env = dict(env)
+    env["PYTHONPATH"] = PYTHONPATH + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def run_publisher(env: dict[str, str], *args: str, timeout: float = 60.0) -> str:
+    """Run tests/bag_test_publisher.py to the end; its stdout (``published N``)."""
+    done = subprocess.run(
+        [sys.executable, str(PUBLISHER_SCRIPT), *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    return done.stdout
+
+
+def published_count(output: str) -> int:
+    return int(output.split("published", 1)[1].split()[0])

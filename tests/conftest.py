@@ -1,0 +1,88 @@
+"""Test-wide setup: DDS stays on localhost, each ROS test gets its own domain, logs go to temp dirs.
+
+Fixtures for tests that start ROS processes (see tests/ros_env.py):
+- ``ros_domain_id``: a ROS_DOMAIN_ID (1-232) no other test on this machine holds right now.
+- ``ros_env``: an environment dict for subprocesses with that domain, LOCALHOST discovery,
+  ROS_LOG_DIR in the test's tmp dir and AMENT_PREFIX_PATH including the venv.
+- ``ros_processes``: a ``RosProcesses`` using ``ros_env``; whatever it started is stopped after
+  the test (SIGINT, SIGTERM, SIGKILL, then ``fastdds shm clean``).
+- ``rclpy_context``: an initialised rclpy context on the test's domain, for in-process nodes.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from ros_env import (
+    DomainIdAllocator,
+    RosProcesses,
+    ament_prefix_path,
+    ros_environment,
+    xdist_start_domain_id,
+)
+
+_allocator: DomainIdAllocator | None = None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    global _allocator
+    # Set before any test imports rclpy, so even a stray in-process node stays on this machine.
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    os.environ["AMENT_PREFIX_PATH"] = ament_prefix_path(os.environ.get("AMENT_PREFIX_PATH"))
+    if not os.environ.get("ROS_LOG_DIR"):
+        os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="rig-test-ros-log-")
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    worker_count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    _allocator = DomainIdAllocator(start=xdist_start_domain_id(worker, worker_count))
+    # The pytest process itself gets a domain of its own too (never the default 0).
+    os.environ["ROS_DOMAIN_ID"] = str(_allocator.acquire())
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _allocator is not None:
+        _allocator.release_all()
+
+
+@pytest.fixture
+def ros_domain_id() -> Iterator[int]:
+    assert _allocator is not None, "pytest_configure did not run"
+    domain_id = _allocator.acquire()
+    try:
+        yield domain_id
+    finally:
+        _allocator.release(domain_id)
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int, tmp_path: Path) -> dict[str, str]:
+    return ros_environment(ros_domain_id, tmp_path / "ros_log")
+
+
+@pytest.fixture
+def ros_processes(ros_env: dict[str, str], tmp_path: Path) -> Iterator[RosProcesses]:
+    processes = RosProcesses(ros_env, tmp_path / "process_logs")
+    try:
+        yield processes
+    finally:
+        processes.stop_all()
+
+
+@pytest.fixture
+def rclpy_context(ros_domain_id: int) -> Iterator[Any]:
+    """An rclpy Context initialised on the test's domain; shut down after the test."""
+    import rclpy  # only tests that ask for ROS pay for importing it
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
