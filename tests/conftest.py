@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
 from ros_env import (
     DomainIdAllocator,
     RosProcesses,

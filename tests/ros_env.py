@@ -170,7 +170,9 @@ def _signal_group(process: subprocess.Popen, signum: int) -> None:
         pass
 
 
-def stop_process(process: subprocess.Popen, interrupt_timeout: float = 5.0, terminate_timeout: float = 3.0) -> bool:
+def stop_process(
+    process: subprocess.Popen, interrupt_timeout: float = 5.0, terminate_timeout: float = 3.0
+) -> bool:
     """Stop ``process`` and its group: SIGINT, then SIGTERM, then SIGKILL. Return True if it was killed.
 
     The process must have been started with ``start_new_session=True`` (as ``RosProcesses`` does).

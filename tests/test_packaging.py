@@ -172,7 +172,8 @@ def test_ament_index_finds_every_package() -> None:
 
     found = get_packages_with_prefixes()
     for package in ALL_PACKAGES:
-        assert package in found, f"{package} not in the ament index (AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH')})"
+        prefix_path = os.environ.get("AMENT_PREFIX_PATH")
+        assert package in found, f"{package} not in the ament index (AMENT_PREFIX_PATH={prefix_path})"
         share = Path(get_package_share_directory(package))
         assert (share / "package.xml").is_file()
 

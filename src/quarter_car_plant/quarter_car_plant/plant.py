@@ -159,8 +159,10 @@ class BatchQuarterCarPlant:
 
     Member i follows exactly the arithmetic of ``QuarterCarPlant(params[i])``. With
     ``allow_divergence`` a member whose state turns non-finite, or whose command is non-finite,
-    is frozen at its last finite state and flagged in ``diverged`` (time in ``diverged_at``)
-    instead of raising, so one bad variation does not stop a sweep.
+    is frozen at its last finite state and flagged in ``diverged`` instead of raising, so one
+    bad variation does not stop a sweep. ``diverged_at`` is the time of the first sample
+    without a valid state and command: the start of the step for a non-finite command, its
+    end for a non-finite state.
     """
 
     def __init__(
@@ -209,7 +211,7 @@ class BatchQuarterCarPlant:
             bad_u = ~np.isfinite(u) & ~self.diverged
             if np.any(bad_u):
                 self.diverged = self.diverged | bad_u
-                self.diverged_at = np.where(bad_u, self.t + dt, self.diverged_at)
+                self.diverged_at = np.where(bad_u, self.t, self.diverged_at)
             u = np.where(self.diverged, 0.0, u)
         else:
             check_finite_command(u)

@@ -150,7 +150,7 @@ class ControllerNode(RigNode):
             elif not self._started:
                 self._start(x, t)
             u = float(self.law.step(t, x, self.dt))
-        except ValueError as exc:
+        except (ValueError, ArithmeticError) as exc:  # bad state, or the law diverged/overflowed
             # no valid command: say so with NaN (the plant falls back at once instead of timing
             # out) and start the law afresh from the next state
             self.get_logger().error(f"step {k}: {self.law.name} failed: {exc}")

@@ -139,9 +139,10 @@ def load_run(
     controller = max(set(names), key=names.count) if names else "unknown"
     gain_set = max(set(gain_sets), key=gain_sets.count) if gain_sets else ""
 
-    theta_hat = None
-    if controller in ADAPTIVE_CONTROLLERS and theta_by_step:
-        theta_hat = np.array([theta_by_step.get(int(k), math.nan) for k in steps])
+    # Every law reports theta_hat (the nominal theta if not adaptive): the metrics use it for all,
+    # the panels draw it for the adaptive laws only, as the paper does.
+    theta_hat = np.array([theta_by_step.get(int(k), math.nan) for k in steps]) if theta_by_step else None
+    panel_theta_hat = theta_hat if controller in ADAPTIVE_CONTROLLERS else None
     theta_true = theta_true if theta_true is not None else _custom_float(custom, "theta_true", bag_dir)
     if settle_reference is None:
         settle_reference = _custom_float(custom, "settle_reference", bag_dir)
@@ -171,7 +172,7 @@ def load_run(
         suspension_travel=series["suspension_travel"],
         wheel_travel=series["wheel_position"],
         road=series["road_height"],
-        theta_hat=theta_hat,
+        theta_hat=panel_theta_hat,
         theta_true=theta_true,
     )
     metrics = compute_metrics(

@@ -18,6 +18,8 @@ import numpy as np
 from suspension_rig.bag_format import BagFormatError, BagReader
 from suspension_rig.rig_topics import ROAD
 
+STAMP_TOLERANCE = 1e-9  # [s]
+
 
 @dataclass(frozen=True)
 class RecordedRoad:
@@ -50,8 +52,11 @@ class RecordedRoad:
         times = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(times)):
             raise ValueError("road sample times must be finite")
-        index = np.clip(np.searchsorted(self.times, times, side="right") - 1, 0, self.times.size - 1)
+        # Stamps have 1 ns resolution: a time within STAMP_TOLERANCE of a sample is that sample.
+        index = np.searchsorted(self.times, times + STAMP_TOLERANCE, side="right") - 1
+        index = np.clip(index, 0, self.times.size - 1)
         since = times - self.times[index]
+        since = np.where(np.abs(since) <= STAMP_TOLERANCE, 0.0, since)
         hold = self._hold_lengths()[index]
         height = self.heights[index] + self.rates[index] * np.clip(since, 0.0, hold)
         rate = np.where((since < 0.0) | (since > hold), 0.0, self.rates[index])

@@ -235,6 +235,13 @@ class _Recorder:
         for key, value in internal.items():
             self.internal.setdefault(key, []).append(value)
 
+    def drop_last(self) -> None:
+        self.states.pop()
+        self.u.pop()
+        self.u_applied.pop()
+        for values in self.internal.values():
+            values.pop()
+
     @staticmethod
     def padded(values: list[Any], n: int, tail: tuple[int, ...] = ()) -> np.ndarray:
         a = np.full((n, *tail), np.nan)
@@ -308,7 +315,9 @@ def simulate(
         non_finite_command = isinstance(exc, ValueError) and "command must be finite" in str(exc)
         if on_divergence == "raise" or not (isinstance(exc, FloatingPointError) or non_finite_command):
             raise
-        # the first sample the plant could not produce
+        if non_finite_command:
+            rec.drop_last()  # that sample has no valid command
+        # the first sample without a valid state and command
         diverged_at = t_list[len(rec.states)]
     return _assemble(
         rec, times, heights, rates, params, settings, controller, road, settle_reference, diverged_at

@@ -1,0 +1,28 @@
+# Real-time demo: the plant is paced by the wall clock at 1 kHz, as a hardware rig would be.
+# Each period the plant publishes its state and waits up to deadline_fraction of the period for
+# the command answering it; a later command is replaced by the previous one (counted in
+# /plant/timing late_commands). The paper's gains are not stable in a 1 kHz loop (spec section
+# 10), so the controller runs the rig_1khz gain set.
+rig:
+  description: "1 kHz real-time loop, I&I with the rig_1khz gains, paper bump, 10 s"
+/**:
+  ros__parameters:
+    rate_hz: 1000.0
+    duration: 10.0
+road_node:
+  ros__parameters:
+    profile: bump
+    bump:
+      amplitude: 0.04    # [m]
+      start: 0.5         # [s]
+      duration: 0.25     # [s]
+plant_node:
+  ros__parameters:
+    mode: realtime
+    substeps: 10
+    deadline_fraction: 0.7   # wait up to 0.7 ms for the command of the current state
+    fallback_command: hold
+controller_node:
+  ros__parameters:
+    controller: ii
+    gain_set: rig_1khz

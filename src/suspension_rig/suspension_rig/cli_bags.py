@@ -1,0 +1,264 @@
+"""`rig` verbs for bags: record, play, info, repair, compare (and the main job, report).
+
+Bags are rosbag2 MCAP bags (``bag_format``); ``record`` and ``play`` run the recorder and player
+nodes in this process, the other verbs need no ROS at all. Every user error (missing or corrupt
+bag, unknown topic, a bag without the needed topics) is a ``RigError``: one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+from pathlib import Path
+from typing import Any, Sequence
+
+from suspension_rig.bag_format import BagFormatError, BagReader, parse_custom_data, repair_bag
+from suspension_rig.cli import RigError
+
+
+def register(subparsers: Any) -> None:
+    _register_record(subparsers)
+    _register_play(subparsers)
+    _register_info(subparsers)
+    _register_repair(subparsers)
+    _register_compare(subparsers)
+
+
+def _ros_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        text = repr(value)
+        return text if any(c in text for c in ".eEn") else text + ".0"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(f"'{v}'" for v in value) + "]"
+    return str(value)
+
+
+def _ros_args(params: dict[str, Any], extra: Sequence[str] = ()) -> list[str]:
+    args = ["rig", "--ros-args"]
+    for name, value in params.items():
+        if isinstance(value, (list, tuple)) and not value:
+            continue  # an empty array keeps the node's default (ROS cannot type an empty list)
+        args += ["-p", f"{name}:={_ros_value(value)}"]
+    return args + list(extra)
+
+
+def _open(bag: str) -> BagReader:
+    try:
+        return BagReader(bag)
+    except BagFormatError as exc:
+        raise RigError(str(exc)) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# record
+
+
+def _register_record(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "record",
+        help="record ROS topics into a rosbag2 MCAP bag",
+        description="Record topics (all discovered ones by default) into a rosbag2 MCAP bag until Ctrl-C. "
+        "With --sim-time the bag's timeline is the simulation's (/clock, header stamps).",
+    )
+    p.add_argument("-o", "--output", help="bag directory to create (default rosbag2_<date>-<time>)")
+    p.add_argument("topics", nargs="*", help="topics to record (default: every discovered topic)")
+    p.add_argument("--sim-time", action="store_true", help="use /clock (use_sim_time) for the bag's timeline")
+    p.add_argument("--stamp-source", choices=("auto", "header", "receipt"), default="auto",
+                   help="log time: header stamp or receipt time (auto: header stamps under sim time)")
+    p.add_argument("--chunk-size", type=int, default=None, help="chunk size [bytes] (default 262144)")
+    p.add_argument("--flush-period", type=float, default=0.5,
+                   help="close the open chunk at least this often [s]: what a crash can lose")
+    p.add_argument("--custom-data", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="entries for metadata.yaml custom_data (e.g. theta_true=1.5e10)")
+    p.add_argument("--status-period", type=float, default=0.0, help="log the message counts every S seconds")
+    p.set_defaults(func=_run_record)
+
+
+def _run_record(args: argparse.Namespace) -> int:
+    try:
+        parse_custom_data(args.custom_data)
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    if args.output and Path(args.output).exists() and any(Path(args.output).iterdir()):
+        raise RigError(f"output bag directory {args.output} already exists and is not empty")
+    params: dict[str, Any] = {
+        "output": args.output or "",
+        "topics": list(args.topics),
+        "use_sim_time": bool(args.sim_time),
+        "stamp_source": args.stamp_source,
+        "flush_period": float(args.flush_period),
+        "custom_data": list(args.custom_data),
+        "status_period": float(args.status_period),
+    }
+    if args.chunk_size is not None:
+        params["chunk_size"] = int(args.chunk_size)
+    from suspension_rig import recorder_node
+
+    return recorder_node.main(_ros_args(params))
+
+
+# ---------------------------------------------------------------------------------------------
+# play
+
+
+def _register_play(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "play",
+        help="replay a bag with its original timing",
+        description="Republish a rosbag2 MCAP bag with its original timing (like `ros2 bag play`), or with "
+        "--road-from-bag answer the plant's states with the bag's recorded road (lockstep road replay).",
+    )
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    p.add_argument("-l", "--loop", action="store_true", help="start again at the end")
+    p.add_argument("--start-offset", type=float, default=0.0, help="skip this much of the bag's start [s]")
+    p.add_argument("--topics", nargs="+", default=[], help="topics to play (default all)")
+    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
+    p.add_argument("--clock", action="store_true", help="publish /clock with the bag's time")
+    p.add_argument("--clock-rate", type=float, default=0.0,
+                   help="/clock ticks per wall second; 0 = one before every message with a new time")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="start only when every played topic has N subscribers")
+    p.add_argument("--road-from-bag", action="store_true",
+                   help="act as the road node: answer /plant/state with the bag's /road, step by step")
+    p.set_defaults(func=_run_play)
+
+
+def _run_play(args: argparse.Namespace) -> int:
+    from suspension_rig.playback import PlaybackPlan, parse_remaps
+
+    with _open(args.bag) as reader:
+        try:
+            if args.road_from_bag:
+                reader.require_topics(["/road"])
+            else:
+                PlaybackPlan.create(reader, topics=args.topics, remaps=parse_remaps(args.remap), rate=args.rate,
+                                    start_offset=args.start_offset, drop_bag_clock=args.clock)
+        except (BagFormatError, ValueError) as exc:
+            raise RigError(str(exc)) from None
+    params = {
+        "bag": str(args.bag),
+        "rate": float(args.rate),
+        "loop": bool(args.loop),
+        "start_offset": float(args.start_offset),
+        "topics": list(args.topics),
+        "remap": list(args.remap),
+        "clock": bool(args.clock),
+        "clock_rate": float(args.clock_rate),
+        "wait_for_subscribers": int(args.wait_for_subscribers),
+        "road_from_bag": bool(args.road_from_bag),
+    }
+    from suspension_rig import player_node
+
+    return player_node.main(_ros_args(params))
+
+
+# ---------------------------------------------------------------------------------------------
+# info
+
+
+def _register_info(subparsers: Any) -> None:
+    p = subparsers.add_parser("info", help="summarise a bag", description="Print a bag's files, times and topics.")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.set_defaults(func=_run_info)
+
+
+def _time_text(ns: int) -> str:
+    stamp = ns * 1e-9
+    if ns > 10**18 // 2:  # a wall-clock epoch time, not a sim time near 0
+        return f"{_dt.datetime.fromtimestamp(stamp).isoformat(sep=' ', timespec='milliseconds')} ({stamp:.9f})"
+    return f"{stamp:.9f} s"
+
+
+def bag_info_text(reader: BagReader) -> str:
+    size = reader.path.stat().st_size
+    lines = [
+        f"Files:             {reader.path.name}",
+        f"Bag size:          {size / 1024:.1f} KiB",
+        "Storage id:        mcap",
+        f"Duration:          {reader.duration * 1e-9:.9f} s",
+        f"Start:             {_time_text(reader.start_time)}",
+        f"End:               {_time_text(reader.end_time)}",
+        f"Messages:          {reader.message_count}",
+        "Topic information:",
+    ]
+    width = max((len(n) for n in reader.topics), default=0)
+    for name in sorted(reader.topics):
+        topic = reader.topics[name]
+        lines.append(f"  Topic: {name:<{width}} | Type: {topic.info.type} | Count: {topic.message_count} | "
+                     f"Serialization Format: {topic.info.serialization_format}")
+    if reader.custom_data:
+        lines.append("Custom data:       " + ", ".join(f"{k}={v}" for k, v in sorted(reader.custom_data.items())))
+    return "\n".join(lines)
+
+
+def _run_info(args: argparse.Namespace) -> int:
+    with _open(args.bag) as reader:
+        print(bag_info_text(reader))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# repair
+
+
+def _register_repair(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "repair",
+        help="recover a bag whose recorder died",
+        description="Rebuild a bag's MCAP summary and metadata.yaml from every complete chunk (a recorder "
+        "killed with SIGKILL or a power cut). The damaged file is kept as <file>.mcap.damaged.",
+    )
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("--no-backup", action="store_true", help="delete the damaged file instead of keeping it")
+    p.set_defaults(func=_run_repair)
+
+
+def _run_repair(args: argparse.Namespace) -> int:
+    try:
+        report = repair_bag(args.bag, keep_backup=not args.no_backup)
+    except BagFormatError as exc:
+        raise RigError(str(exc)) from None
+    if report.was_complete:
+        print(f"{report.mcap_file}: complete; metadata.yaml rewritten ({report.messages_recovered} messages)")
+    else:
+        backup = f"; damaged file kept as {report.backup.name}" if report.backup else ""
+        print(f"{report.mcap_file}: recovered {report.messages_recovered} messages in {report.chunks_recovered} "
+              f"complete chunks, discarded {report.bytes_discarded} trailing bytes{backup}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# compare
+
+
+def _register_compare(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="overlay recorded runs: the paper's panels and a metrics table",
+        description="Plot the paper's figure panels of one or more recorded runs overlaid (one bag = one run, "
+        "labelled by controller) and write the metrics table as Markdown and CSV.",
+    )
+    p.add_argument("bags", nargs="+", help="bag directories or .mcap files")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--name", default="comparison", help="file name stem of the outputs (default comparison)")
+    p.add_argument("--title", help="figure and table title")
+    p.add_argument("--theta-true", type=float, help="the plant's true theta = alpha A [N/m^3] for theta_hat errors")
+    p.add_argument("--settle-reference", type=float,
+                   help="start of the settling-time window [s] (default: custom_data, else the road's end)")
+    p.set_defaults(func=_run_compare)
+
+
+def _run_compare(args: argparse.Namespace) -> int:
+    from suspension_rig.comparison import compare_bags
+
+    try:
+        output = compare_bags(args.bags, args.out, title=args.title, name=args.name, theta_true=args.theta_true,
+                              settle_reference=args.settle_reference)
+    except BagFormatError as exc:
+        raise RigError(str(exc)) from None
+    print(output.markdown.read_text(encoding="utf-8"))
+    print(f"wrote {output.figure}, {output.markdown}, {output.csv}")
+    return 0

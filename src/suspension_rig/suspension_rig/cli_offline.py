@@ -1,0 +1,298 @@
+"""Offline verbs of `rig`: simulate one scenario, the paper's five cases, the rate study and
+the alpha sweep. No ROS: these run the core directly."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from suspension_rig.cli import RigError
+from suspension_rig.tables import markdown_table, write_csv
+
+METRIC_COLUMNS = (
+    "peak_body_acceleration", "rms_body_acceleration", "peak_suspension_travel", "peak_spool",
+    "peak_command", "peak_load_pressure", "settling_time", "spool_saturation_time", "final_theta_hat_error",
+)
+METRIC_HEADERS = {
+    "peak_body_acceleration": "peak abs x2' [m/s²]",
+    "rms_body_acceleration": "RMS x2' [m/s²]",
+    "peak_suspension_travel": "peak abs(x1-x3) [m]",
+    "peak_spool": "peak abs x6 [m]",
+    "peak_command": "peak abs u [V]",
+    "peak_load_pressure": "peak abs P_L [Pa]",
+    "settling_time": "settling [s]",
+    "spool_saturation_time": "on stop [s]",
+    "final_theta_hat_error": "θ̂ error [1]",
+}
+
+
+def progress(message: str) -> None:
+    print(f"  {message}", file=sys.stderr, flush=True)
+
+
+def _key_values(items: list[str], what: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise RigError(f"{what} must look like name=value, got {item!r}")
+        key, value = item.split("=", 1)
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from quarter_car_plant.parameters import PlantParameters
+    from road_profile.registry import make_profile
+    from suspension_controllers.registry import make_controller
+    from suspension_rig.simulator import simulate
+
+    try:
+        nominal = PlantParameters()
+        controller = make_controller(args.controller, nominal, args.gain_set, **_key_values(args.gain, "--gain"))
+        road = make_profile(args.road, **_key_values(args.road_param, "--road-param"))
+        rate = args.rate_hz
+        if rate is not None and not rate > 0:
+            raise ValueError(f"--rate-hz must be > 0, got {rate}")
+        theta0 = None if args.theta_hat_scale is None else args.theta_hat_scale * nominal.theta
+        t0 = time.perf_counter()
+        result = simulate(
+            controller, road, nominal, plant_alpha_scale=args.alpha_scale, theta_hat0=theta0,
+            duration=args.duration, rate_hz=rate, substeps=args.substeps, delay_steps=args.delay,
+            on_divergence="stop",
+        )
+        wall = time.perf_counter() - t0
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    row = {"controller": args.controller, **result.metrics.as_dict()}
+    print(f"{args.controller} on {args.road}: {result.settings.n_steps} steps at {rate:g} Hz, "
+          f"{args.substeps} substeps, delay {args.delay}, plant alpha x{args.alpha_scale:g} ({wall:.2f} s wall)")
+    if result.diverged:
+        print(f"DIVERGED at t = {result.diverged_at:.4f} s")
+    print(markdown_table([row], ("controller", *METRIC_COLUMNS), METRIC_HEADERS), end="")
+    if args.plot:
+        from suspension_rig.cases import panel_series
+        from suspension_rig.figures import plot_paper_panels
+
+        path = plot_paper_panels([panel_series(result, bool(result.extra) or theta0 is not None)],
+                                 f"{args.controller}, {args.road}", Path(args.plot))
+        print(f"wrote {path}")
+    return 1 if result.diverged else 0
+
+
+def _case_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for case_key, runs in results.items():
+        for name, result in runs.items():
+            rows.append({"case": case_key, "controller": name, "diverged": bool(result.diverged),
+                         **result.metrics.as_dict()})
+    return rows
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from suspension_rig import paper_claims
+    from suspension_rig.cases import PAPER_CASES, case_by_key, panel_series, run_case
+    from suspension_rig.figures import plot_paper_panels
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        cases = [case_by_key(k) for k in args.case] if args.case else list(PAPER_CASES)
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    results: dict[str, dict[str, Any]] = {}
+    t0 = time.perf_counter()
+    for i, case in enumerate(cases):
+        print(f"[{i + 1}/{len(cases)}] {case.title}", file=sys.stderr, flush=True)
+        runs = run_case(case, rate_hz=args.rate_hz, substeps=args.substeps, gain_set=args.gain_set,
+                        progress=progress)
+        results[case.key] = runs
+        adaptive = case.theta_hat0_scale is not None
+        fig = plot_paper_panels([panel_series(r, adaptive) for r in runs.values()],
+                                f"{case.title} (offline, {args.rate_hz:g} Hz, gains '{args.gain_set}')",
+                                out / f"{case.key}.png", emphasise=case.emphasise)
+        print(f"  wrote {fig}", file=sys.stderr)
+    rows = _case_rows(results)
+    columns = ("case", "controller", "diverged", *METRIC_COLUMNS)
+    write_csv(rows, columns, out / "paper_metrics.csv")
+    lines = [
+        "# The paper's five cases, offline",
+        "",
+        f"Generated by `./rig paper --out {args.out} --rate-hz {args.rate_hz:g} --substeps {args.substeps}"
+        f" --gain-set {args.gain_set}` ({time.perf_counter() - t0:.0f} s wall). Controller and plant at "
+        f"{args.rate_hz:g} Hz (RK4 step {1e6 / args.rate_hz / args.substeps:g} us), paper's bump road.",
+        "",
+        markdown_table(rows, columns, METRIC_HEADERS),
+    ]
+    if len(cases) == len(PAPER_CASES):
+        claims = paper_claims.evaluate(results)
+        lines += ["## The paper's claims, checked", "", "| claim | holds | measured |", "| --- | --- | --- |"]
+        lines += [f"| {c.statement} | {'yes' if c.holds else '**no (finding)**'} | {c.measured} |" for c in claims]
+        lines.append("")
+    lines += [f"![{c.title}]({c.key}.png)" for c in cases]
+    (out / "paper_cases.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print(f"wrote {out / 'paper_cases.md'} and {out / 'paper_metrics.csv'}")
+    return 0
+
+
+def cmd_rate_study(args: argparse.Namespace) -> int:
+    from suspension_rig import studies
+    from suspension_rig.figures import plot_xy_table
+
+    out = Path(args.out)
+    try:
+        rows = studies.rate_study(
+            controllers=args.controllers, rates_hz=args.rates or studies.DEFAULT_RATES_HZ, gain_set=args.gain_set,
+            duration=args.duration, progress=progress,
+        )
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    table = [dict(r.__dict__, acceptable=r.acceptable) for r in rows]
+    columns = ("controller", "rate_hz", "delay_steps", "diverged", "deviation", "acceptable",
+               "rms_body_acceleration", "peak_body_acceleration", "peak_suspension_travel", "spool_saturation_time")
+    write_csv(table, columns, out / "rate_study.csv")
+    needed = studies.required_rates(rows)
+    need_rows = [{"controller": c, "delay_steps": d, "required_rate_hz": v} for (c, d), v in needed.items()]
+    for delay in sorted({r.delay_steps for r in rows}):
+        series = {}
+        for name in args.controllers:
+            ladder = sorted((r for r in rows if r.controller == name and r.delay_steps == delay),
+                            key=lambda r: r.rate_hz)
+            series[name] = np.array([min(r.deviation, 10.0) for r in ladder])
+        rates = np.array(sorted({r.rate_hz for r in rows}))
+        plot_xy_table(rates, series, "control rate [Hz]", "relative RMS deviation of x2' from 20 kHz (capped at 10)",
+                      f"Rate study, gains '{args.gain_set}', {delay} extra sample(s) of delay",
+                      out / f"rate_study_delay{delay}.png", logy=True)
+    text = [
+        f"# Sample-rate and delay study (gains '{args.gain_set}')",
+        "",
+        f"Generated by `./rig rate-study --out {args.out} --gain-set {args.gain_set}`. Each law runs the paper's "
+        "bump with the plant integrated at a 50 us RK4 step and the controller sampled at the rate shown "
+        "(zero-order hold), with 0 or 1 extra sample of command delay. *deviation* is the RMS of "
+        "(x2' - x2'_ref) over the RMS of x2'_ref on a common 500 Hz grid, the reference being the same law at "
+        f"20 kHz without delay. A rate is *acceptable* when the run does not diverge, deviation <= "
+        f"{studies.NEEDS_TOLERANCE:.0%} and the suspension travel stays within 8 cm; *required rate* is the lowest studied rate "
+        "from which every faster one is acceptable (- if none).",
+        "",
+        "## Required rate",
+        "",
+        markdown_table(need_rows, ("controller", "delay_steps", "required_rate_hz")),
+        "## All runs",
+        "",
+        markdown_table(table, columns),
+        "![rate study, no delay](rate_study_delay0.png)",
+        "![rate study, one sample of delay](rate_study_delay1.png)",
+    ]
+    (out / "rate_study.md").write_text("\n".join(text) + "\n", encoding="utf-8")
+    print(markdown_table(need_rows, ("controller", "delay_steps", "required_rate_hz")), end="")
+    print(f"wrote {out / 'rate_study.md'}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from suspension_rig import studies
+    from suspension_rig.figures import plot_xy_table
+
+    out = Path(args.out)
+    scales = np.round(np.linspace(args.min_scale, args.max_scale, args.points), 6)
+    try:
+        sweeps = studies.alpha_sweep(controllers=args.controllers, scales=tuple(scales), rate_hz=args.rate_hz,
+                                     gain_set=args.gain_set, duration=args.duration, progress=progress)
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    rows = []
+    for s in sweeps:
+        change = s.relative_rms_change()
+        for j, scale in enumerate(s.alpha_scales):
+            rows.append({"controller": s.controller, "alpha_scale": float(scale),
+                         "rms_body_acceleration": float(s.rms_body_acceleration[j]),
+                         "rms_change_vs_nominal": float(change[j]),
+                         "peak_body_acceleration": float(s.peak_body_acceleration[j]),
+                         "peak_suspension_travel": float(s.peak_suspension_travel[j]),
+                         "diverged": bool(s.diverged[j])})
+    columns = ("controller", "alpha_scale", "rms_body_acceleration", "rms_change_vs_nominal",
+               "peak_body_acceleration", "peak_suspension_travel", "diverged")
+    write_csv(rows, columns, out / "alpha_sweep.csv")
+    x = sweeps[0].alpha_scales
+    plot_xy_table(x, {s.controller: s.rms_body_acceleration for s in sweeps}, "plant alpha / nominal alpha",
+                  "RMS body acceleration [m/s²]", f"Robustness to alpha ({args.rate_hz:g} Hz, gains '{args.gain_set}')",
+                  out / "alpha_sweep_rms.png")
+    plot_xy_table(x, {s.controller: s.peak_suspension_travel * 100 for s in sweeps}, "plant alpha / nominal alpha",
+                  "peak suspension travel [cm]", "Peak suspension travel vs alpha", out / "alpha_sweep_travel.png")
+    text = [
+        f"# Robustness sweep over plant alpha (gains '{args.gain_set}')",
+        "",
+        f"Generated by `./rig sweep --out {args.out} --rate-hz {args.rate_hz:g}`: every controller keeps the "
+        f"nominal alpha while the true plant's alpha runs from {args.min_scale:g} to {args.max_scale:g} times "
+        "nominal, all plants of one controller in one vectorised batch run, paper's bump road.",
+        "",
+        markdown_table(rows, columns),
+        "![RMS body acceleration vs alpha](alpha_sweep_rms.png)",
+        "![peak suspension travel vs alpha](alpha_sweep_travel.png)",
+    ]
+    (out / "alpha_sweep.md").write_text("\n".join(text) + "\n", encoding="utf-8")
+    print(f"wrote {out / 'alpha_sweep.md'}")
+    return 0
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def register(sub: Any) -> None:
+    from suspension_controllers.registry import CONTROLLERS, gain_sets
+    from suspension_rig.studies import STUDY_CONTROLLERS
+
+    names = list(CONTROLLERS)
+    p = sub.add_parser("simulate", help="run one scenario offline (no ROS) and print its metrics")
+    p.add_argument("--controller", default="ii", choices=names)
+    p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
+    p.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE", help="override one gain, e.g. p1=800")
+    p.add_argument("--road", default="bump", help="road profile (bump, step, sine, iso8608, flat)")
+    p.add_argument("--road-param", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--rate-hz", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
+    p.add_argument("--substeps", type=int, default=10, help="plant RK4 steps per control period")
+    p.add_argument("--delay", type=int, default=0, help="extra samples of command delay")
+    p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
+    p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
+    p.add_argument("--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*")
+    p.add_argument("--plot", default=None, help="write the paper's panels to this PNG")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("paper", help="the paper's five cases offline: figures, metrics table, claims")
+    p.add_argument("--out", default="docs/results/offline")
+    p.add_argument("--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')")
+    p.add_argument("--substeps", type=int, default=1)
+    p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
+    p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("rate-study", help="which control rate each law needs, with and without one sample of delay")
+    p.add_argument("--out", default="docs/results/rate_study")
+    p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
+    p.add_argument("--controllers", nargs="+", default=list(STUDY_CONTROLLERS), choices=names)
+    p.add_argument("--rates", nargs="+", type=_positive, default=None,
+                   help="rates [Hz] dividing 20000 (default 500 1000 2000 4000 5000 10000)")
+    p.add_argument("--duration", type=_positive, default=3.0)
+    p.set_defaults(func=cmd_rate_study)
+
+    p = sub.add_parser("sweep", help="robustness sweep over the plant's alpha for all controllers (batch mode)")
+    p.add_argument("--out", default="docs/results/alpha_sweep")
+    p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
+    p.add_argument("--controllers", nargs="+", default=["passive", *STUDY_CONTROLLERS], choices=names)
+    p.add_argument("--min-scale", type=_positive, default=0.8)
+    p.add_argument("--max-scale", type=_positive, default=1.2)
+    p.add_argument("--points", type=int, default=9)
+    p.add_argument("--rate-hz", type=_positive, default=20000.0)
+    p.add_argument("--duration", type=_positive, default=3.0)
+    p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,158 @@
+"""Offline studies: which control rate each law needs (with and without one sample of delay),
+and robustness to the plant's alpha. Plain numpy; the CLI writes their tables and plots."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from quarter_car_plant.parameters import PlantParameters
+from road_profile.profiles import CosineBump
+from suspension_controllers.registry import make_controller
+from suspension_rig.batch import alpha_variations, simulate_batch
+from suspension_rig.simulator import SimulationResult, simulate
+
+REFERENCE_RATE_HZ = 20000.0
+PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this RK4 step
+STUDY_CONTROLLERS = ("backstepping", "ii", "adaptive_ii", "adaptive_backstepping")
+DEFAULT_RATES_HZ = (500.0, 1000.0, 2000.0, 4000.0, 5000.0, 10000.0)
+COMPARE_GRID_HZ = 500.0  # every rate above samples these instants, so runs compare point by point
+NEEDS_TOLERANCE = 0.05  # a rate "suffices" if its body acceleration is within 5 % (RMS) of the reference
+
+
+def _substeps_for(rate_hz: float) -> int:
+    substeps = REFERENCE_RATE_HZ / rate_hz
+    if abs(substeps - round(substeps)) > 1e-9:
+        raise ValueError(f"study rates must divide {REFERENCE_RATE_HZ:g} Hz, got {rate_hz:g} Hz")
+    return int(round(substeps))
+
+
+def acceleration_deviation(run: SimulationResult, reference: SimulationResult) -> float:
+    """RMS of (a - a_ref) over RMS of a_ref on the common 500 Hz grid; inf if the run diverged."""
+    if run.diverged:
+        return math.inf
+    a = run.every(int(round(run.settings.rate_hz / COMPARE_GRID_HZ))).body_acceleration
+    b = reference.every(int(round(reference.settings.rate_hz / COMPARE_GRID_HZ))).body_acceleration
+    n = min(a.size, b.size)
+    diff = a[:n] - b[:n]
+    if not np.all(np.isfinite(diff)):
+        return math.inf
+    return float(np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(b[:n] ** 2)))
+
+
+@dataclass(frozen=True)
+class RateRow:
+    controller: str
+    rate_hz: float
+    delay_steps: int
+    diverged: bool
+    deviation: float  # relative RMS deviation of body acceleration from the 20 kHz reference
+    rms_body_acceleration: float
+    peak_body_acceleration: float
+    peak_suspension_travel: float
+    spool_saturation_time: float
+
+    @property
+    def acceptable(self) -> bool:
+        return (not self.diverged) and self.deviation <= NEEDS_TOLERANCE and self.peak_suspension_travel <= 0.08
+
+
+def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) -> SimulationResult:
+    nominal = PlantParameters()
+    return simulate(
+        make_controller(name, nominal, gain_set), CosineBump(), nominal, duration=duration,
+        rate_hz=rate_hz, substeps=_substeps_for(rate_hz), delay_steps=delay, on_divergence="stop",
+    )
+
+
+def rate_study(
+    controllers: Sequence[str] = STUDY_CONTROLLERS,
+    rates_hz: Sequence[float] = DEFAULT_RATES_HZ,
+    delays: Sequence[int] = (0, 1),
+    gain_set: str = "paper",
+    duration: float = 3.0,
+    progress: Callable[[str], None] | None = None,
+) -> list[RateRow]:
+    """Every controller at every rate and delay on the paper's bump, against a 20 kHz reference."""
+    rows = []
+    total = len(controllers) * (1 + len(rates_hz) * len(delays))
+    done = 0
+    for name in controllers:
+        reference = _run(name, gain_set, REFERENCE_RATE_HZ, 0, duration)
+        done += 1
+        for rate in rates_hz:
+            for delay in delays:
+                done += 1
+                if progress:
+                    progress(f"[{done}/{total}] {name} at {rate:g} Hz, delay {delay}")
+                run = _run(name, gain_set, rate, delay, duration)
+                m = run.metrics
+                rows.append(RateRow(
+                    name, float(rate), int(delay), bool(run.diverged), acceleration_deviation(run, reference),
+                    float(m.rms_body_acceleration), float(m.peak_body_acceleration),
+                    float(m.peak_suspension_travel), float(m.spool_saturation_time),
+                ))
+    return rows
+
+
+def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int], float]:
+    """(controller, delay) -> the lowest rate from which every faster studied rate is acceptable
+    (NaN if not even the fastest is)."""
+    out: dict[tuple[str, int], float] = {}
+    for key in sorted({(r.controller, r.delay_steps) for r in rows}):
+        ladder = sorted((r for r in rows if (r.controller, r.delay_steps) == key), key=lambda r: r.rate_hz)
+        needed = math.nan
+        for row in reversed(ladder):
+            if not row.acceptable:
+                break
+            needed = row.rate_hz
+        out[key] = needed
+    return out
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    controller: str
+    alpha_scales: np.ndarray
+    rms_body_acceleration: np.ndarray
+    peak_body_acceleration: np.ndarray
+    peak_suspension_travel: np.ndarray
+    diverged: np.ndarray
+
+    def relative_rms_change(self) -> np.ndarray:
+        """RMS body acceleration relative to the nominal plant's (alpha scale 1)."""
+        i = int(np.argmin(np.abs(self.alpha_scales - 1.0)))
+        return self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
+
+
+def alpha_sweep(
+    controllers: Sequence[str] = ("passive", *STUDY_CONTROLLERS),
+    scales: Sequence[float] = tuple(np.round(np.linspace(0.8, 1.2, 9), 4)),
+    rate_hz: float = REFERENCE_RATE_HZ,
+    gain_set: str = "paper",
+    duration: float = 3.0,
+    progress: Callable[[str], None] | None = None,
+) -> list[SweepResult]:
+    """Each controller (nominal alpha) against true plants with alpha scaled, in one batch each."""
+    nominal = PlantParameters()
+    if not any(abs(s - 1.0) < 1e-12 for s in scales):
+        scales = (*scales, 1.0)
+    scales_arr = np.array(sorted(scales), dtype=float)
+    plants = alpha_variations(scales_arr.tolist(), nominal)
+    out = []
+    for i, name in enumerate(controllers):
+        if progress:
+            progress(f"[{i + 1}/{len(controllers)}] {name}: {scales_arr.size} plants at {rate_hz:g} Hz (batch)")
+        result = simulate_batch(
+            make_controller(name, nominal, gain_set), CosineBump(), plants, duration=duration,
+            rate_hz=rate_hz, substeps=_substeps_for(rate_hz),
+        )
+        m = result.metrics
+        out.append(SweepResult(
+            name, scales_arr, np.asarray(m.rms_body_acceleration, float), np.asarray(m.peak_body_acceleration, float),
+            np.asarray(m.peak_suspension_travel, float), np.asarray(result.diverged, bool),
+        ))
+    return out

@@ -1,0 +1,130 @@
+"""Comparison from bags: series, the single metrics implementation, figures, tables, errors."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bag_fixtures import write_simulation_bag
+
+from quarter_car_plant.parameters import PlantParameters
+from suspension_controllers.registry import make_controller
+from suspension_rig.bag_format import BagFormatError
+from suspension_rig.comparison import compare_bags, disturbance_end_from_road, load_run
+from suspension_rig.recorded_road import RecordedRoad
+from suspension_rig.simulator import simulate
+
+DURATION = 1.0
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[object, Path]]:
+    """Short offline runs of three laws, each written as a rig bag (as the lockstep rig records)."""
+    root = tmp_path_factory.mktemp("sim_bags")
+    params = PlantParameters()
+    out = {}
+    for name in ("ii", "backstepping", "adaptive_ii"):
+        result = simulate(make_controller(name, params, gain_set="rig_1khz"), duration=DURATION, plant_alpha_scale=1.05)
+        custom = {"theta_true": repr(result.theta_true), "settle_reference": repr(result.settle_reference)}
+        out[name] = (result, write_simulation_bag(root / name, result, gain_set="rig_1khz", custom_data=custom))
+    return out
+
+
+def test_series_from_a_bag_are_the_simulated_ones(runs) -> None:
+    result, bag = runs["ii"]
+    run = load_run(bag)
+    assert run.controller == "ii" and run.gain_set == "rig_1khz"
+    np.testing.assert_array_equal(run.steps, np.arange(result.t.size))
+    np.testing.assert_allclose(run.series.t, result.t, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(run.series.body_acceleration, result.body_acceleration)
+    np.testing.assert_array_equal(run.series.body_travel, result.states[:, 0])
+    np.testing.assert_array_equal(run.series.suspension_travel, result.suspension_travel)
+    np.testing.assert_array_equal(run.series.wheel_travel, result.states[:, 2])
+    np.testing.assert_array_equal(run.series.road, result.road)
+    assert run.series.theta_hat is None  # not an adaptive law
+
+
+def test_metrics_from_a_bag_equal_the_simulators(runs) -> None:
+    for name, (result, bag) in runs.items():
+        run = load_run(bag)
+        expected = result.metrics.as_dict()
+        got = run.metrics.as_dict()
+        for key, value in expected.items():
+            if isinstance(value, float) and np.isnan(value):
+                assert np.isnan(got[key]), (name, key)
+            else:
+                assert got[key] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, key)
+
+
+def test_adaptive_run_carries_theta_hat(runs) -> None:
+    result, bag = runs["adaptive_ii"]
+    run = load_run(bag)
+    np.testing.assert_array_equal(run.series.theta_hat, result.theta_hat)
+    assert run.series.theta_true == pytest.approx(result.theta_true)
+
+
+def test_settling_reference_falls_back_to_the_road_end(runs, tmp_path: Path) -> None:
+    result, _bag = runs["backstepping"]
+    bag = write_simulation_bag(tmp_path / "no_custom", result)
+    run = load_run(bag)
+    reference = disturbance_end_from_road(result.t, result.road_rate)
+    # the paper's bump ends at settle_reference: the first sample at or after it
+    assert result.settle_reference <= reference < result.settle_reference + 1.001e-3
+    assert np.isnan(run.metrics.final_theta_hat_error)  # no true theta known
+    assert disturbance_end_from_road(np.arange(3.0), np.zeros(3)) == 0.0
+    assert disturbance_end_from_road(np.arange(3.0), np.ones(3)) == 0.0
+
+
+def test_compare_writes_figure_markdown_and_csv(runs, tmp_path: Path) -> None:
+    bags = [runs["ii"][1], runs["backstepping"][1]]
+    output = compare_bags(bags, tmp_path / "out", title="case 2")
+    assert output.figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    text = output.markdown.read_text()
+    assert text.startswith("## case 2")
+    assert "| ii |" in text and "| backstepping |" in text
+    with open(output.csv) as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["controller"] for r in rows] == ["ii", "backstepping"]
+    peak = float(rows[0]["peak_body_acceleration"])
+    assert peak == pytest.approx(runs["ii"][0].metrics.peak_body_acceleration, rel=1e-12)
+
+
+def test_same_controller_twice_is_labelled_by_bag(runs, tmp_path: Path) -> None:
+    result, _ = runs["ii"]
+    other = write_simulation_bag(tmp_path / "ii_again", result)
+    output = compare_bags([runs["ii"][1], other], tmp_path / "out")
+    labels = [run.label for run in output.runs]
+    assert labels == ["ii (ii)", "ii (ii_again)"]
+
+
+def test_bag_without_plant_state_is_a_clear_error(runs, tmp_path: Path) -> None:
+    result, _ = runs["ii"]
+    bag = write_simulation_bag(tmp_path / "no_state", result, drop=("/plant/state",))
+    with pytest.raises(BagFormatError, match="has no topic /plant/state"):
+        load_run(bag)
+
+
+def test_recorded_road_replays_the_recorded_hold(runs) -> None:
+    result, bag = runs["ii"]
+    road = RecordedRoad.from_bag(bag)
+    heights, rates = road.sample(result.t)
+    np.testing.assert_array_equal(heights, result.road)
+    np.testing.assert_array_equal(rates, result.road_rate)
+    # between samples: the first-order hold the plant integrates with
+    mid = result.t[:-1] + 0.4e-3
+    h_mid, r_mid = road.sample(mid)
+    np.testing.assert_allclose(h_mid, result.road[:-1] + result.road_rate[:-1] * 0.4e-3, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(r_mid, result.road_rate[:-1])
+    # before the record and long after it: flat
+    h, r = road.sample(np.array([-1.0, result.t[-1] + 10.0]))
+    assert r.tolist() == [0.0, 0.0] and h[0] == result.road[0]
+    assert isinstance(road.sample(0.5)[0], float)
+
+
+def test_recorded_road_rejects_bad_samples() -> None:
+    with pytest.raises(ValueError, match="strictly increasing"):
+        RecordedRoad(np.array([0.0, 0.0]), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="non-finite"):
+        RecordedRoad(np.array([0.0, 1.0]), np.array([0.0, np.nan]), np.zeros(2))

@@ -1,0 +1,93 @@
+"""RK4: fourth-order accuracy, and the three forms of the scheme agree bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quarter_car_plant.elementwise import SCALAR, VECTOR
+from quarter_car_plant.integrator import (
+    rk4_integrate,
+    rk4_integrate_scalar6,
+    rk4_integrate_stacked,
+)
+from quarter_car_plant.model import scaled_vector_field, to_scaled
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import StackedParameters, integrate_hold
+
+
+def oscillator(t: float, y):
+    # y'' = -w^2 y + cos(t): smooth, with a known solution below
+    w = 3.0
+    return (y[1], -w * w * y[0] + math.cos(t))
+
+
+def oscillator_exact(t: float) -> float:
+    # y(0) = 1, y'(0) = 0: particular cos(t)/(w^2 - 1) plus the homogeneous part
+    w = 3.0
+    c = 1.0 / (w * w - 1.0)
+    return (1.0 - c) * math.cos(w * t) + c * math.cos(t)
+
+
+def test_rk4_error_ratio_is_16_on_a_known_ode():
+    errors = []
+    for steps in (80, 160, 320, 640):
+        y = rk4_integrate(oscillator, 0.0, (1.0, 0.0), 2.0, steps)
+        errors.append(abs(y[0] - oscillator_exact(2.0)))
+    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    # 2^4 = 16 asymptotically; at these step sizes the next-order term still adds ~10 %
+    assert all(15.0 < r < 18.0 for r in ratios), ratios
+
+
+# A smooth region of the plant: x6 > 0 and away from the stop, |x5| < P_s, road ramping.
+SMOOTH_STATE = (0.01, 0.2, 0.004, -0.3, 2.0e6, 0.002)
+
+
+def test_rk4_error_ratio_is_16_on_the_plant():
+    p = PlantParameters()
+    y0 = to_scaled(SMOOTH_STATE, p)
+    reference = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, 1024, p, SCALAR)
+    errors = []
+    for substeps in (8, 16, 32):
+        y = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, substeps, p, SCALAR)
+        assert 0.0 < y[5] < p.spool_limit  # the run stayed in the smooth region
+        # error relative to each component's scale
+        errors.append(max(abs(a - b) / max(abs(b), 1e-12) for a, b in zip(y, reference)))
+    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    assert all(13.0 < r < 19.0 for r in ratios), ratios
+
+
+def plant_field(p, ops, u=0.003, r0=0.01, r_rate=0.2):
+    def f(s, y):
+        return scaled_vector_field(y, u, r0 + r_rate * s, p, ops)
+
+    return f
+
+
+def test_unrolled_and_stacked_rk4_match_the_generic_scheme_bit_for_bit():
+    p = PlantParameters()
+    y0 = to_scaled(SMOOTH_STATE, p)
+    generic = rk4_integrate(plant_field(p, SCALAR), 0.0, y0, 1e-3, 10)
+    unrolled = rk4_integrate_scalar6(plant_field(p, SCALAR), 0.0, y0, 1e-3, 10)
+    assert generic == unrolled
+
+    stacked_params = StackedParameters([p, p.with_alpha_scale(1.05)])
+    u = np.full(2, 0.003)
+    y_batch = np.array([[v, v] for v in y0])
+    stacked = rk4_integrate_stacked(plant_field(stacked_params, VECTOR, u=u), 0.0, y_batch, 1e-3, 10)
+    assert tuple(stacked[:, 0].tolist()) == generic
+    alone = rk4_integrate_scalar6(plant_field(p.with_alpha_scale(1.05), SCALAR), 0.0, y0, 1e-3, 10)
+    assert tuple(stacked[:, 1].tolist()) == alone
+
+
+@pytest.mark.parametrize("substeps", [0, -1])
+def test_substeps_must_be_positive(substeps):
+    with pytest.raises(ValueError, match="substeps"):
+        rk4_integrate_scalar6(oscillator, 0.0, (0.0,) * 6, 1e-3, substeps)
+
+
+def test_dt_must_be_positive():
+    with pytest.raises(ValueError, match="dt"):
+        rk4_integrate(oscillator, 0.0, (1.0, 0.0), 0.0, 1)

@@ -1,0 +1,102 @@
+"""The recorder node with real processes and DDS: counts, timestamps, content, SIGINT, SIGKILL.
+
+A test publisher process (tests/bag_test_publisher.py) publishes numbered messages; the recorder
+writes them; independent readers (rosbags, mcap-ros2-support) check the bag.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from bag_fixtures import published_count, run_publisher, with_pythonpath
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from ros_env import clean_shared_memory, python_module, ros_args
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import Stores, get_typestore
+
+from suspension_rig import bag_format
+from suspension_rig.bag_format import BagFormatError, BagReader
+
+pytestmark = pytest.mark.ros
+
+COUNT = 1500  # per topic, at 1 kHz
+PERIOD_NS = 1_000_000
+
+
+def start_recorder(ros_processes, name: str, bag: Path, **params) -> None:
+    ros_processes.env = with_pythonpath(ros_processes.env)
+    ros_processes.start(name, python_module("suspension_rig.recorder_node",
+                                            *ros_args({"output": str(bag), **params})))
+    ros_processes.wait_for_output(name, "recorder ready", timeout=30)
+
+
+def test_sim_time_recording_is_complete_monotonic_and_readable(ros_processes, tmp_path: Path) -> None:
+    bag = tmp_path / "sim_bag"
+    start_recorder(ros_processes, "recorder", bag, use_sim_time=True)
+    out = run_publisher(ros_processes.env, "--count", str(COUNT), "--rate", "1000", "--sim")
+    assert published_count(out) == 3 * COUNT
+    assert ros_processes.stop("recorder") == 0
+    assert f"wrote {3 * COUNT} messages on 3 topics" in ros_processes.output("recorder")
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    by_topic: dict[str, list[tuple[int, object]]] = {}
+    with RosbagsReader(bag) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {
+            "/clock": COUNT, "/test/header": COUNT, "/test/array": COUNT}
+        for connection, timestamp, raw in reader.messages():
+            by_topic.setdefault(connection.topic, []).append(
+                (timestamp, typestore.deserialize_cdr(raw, connection.msgtype)))
+    # one message per published one, in order, each on the sim timeline
+    headers = by_topic["/test/header"]
+    assert [int(m.frame_id) for _t, m in headers] == list(range(COUNT))
+    assert [t for t, _m in headers] == [k * PERIOD_NS for k in range(COUNT)]  # header stamps
+    clocks = by_topic["/clock"]
+    assert [t for t, _m in clocks] == [k * PERIOD_NS for k in range(COUNT)]
+    arrays = by_topic["/test/array"]
+    assert [list(m.data) for _t, m in arrays] == [[float(k), k / 2.0] for k in range(COUNT)]
+    array_times = [t for t, _m in arrays]  # /clock time at receipt: sim time, never decreasing
+    assert array_times == sorted(array_times)
+    assert 0 <= array_times[0] and array_times[-1] <= (COUNT - 1) * PERIOD_NS
+
+    # the second independent reader sees the same
+    with open(bag / "sim_bag_0.mcap", "rb") as stream:
+        decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/test/header"]))
+    assert [int(m.decoded_message.frame_id) for m in decoded] == list(range(COUNT))
+    assert [m.message.log_time for m in decoded] == [k * PERIOD_NS for k in range(COUNT)]
+
+
+def complete_chunk_messages(path: Path) -> int:
+    return len(bag_format.scan_records(path)[2])
+
+
+def test_sigkill_leaves_complete_chunks_that_repair_recovers(ros_processes, tmp_path: Path) -> None:
+    bag = tmp_path / "killed"
+    # chunks close on time only (chunk size far above what 1 s produces)
+    start_recorder(ros_processes, "recorder", bag, flush_period=0.2, chunk_size=64 * 1024 * 1024)
+    out = run_publisher(ros_processes.env, "--count", "1000", "--rate", "1000")
+    sent = published_count(out)
+    mcap_file = bag / "killed_0.mcap"
+    deadline = time.monotonic() + 30
+    while complete_chunk_messages(mcap_file) < sent and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert complete_chunk_messages(mcap_file) == sent
+    process = ros_processes._processes["recorder"]
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=10)
+    clean_shared_memory()
+
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.raises(BagFormatError, match="rig repair"):
+        BagReader(bag)
+    report = bag_format.repair_bag(bag)
+    assert report.messages_recovered == sent and not report.was_complete
+    with RosbagsReader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {"/test/header": sent // 2, "/test/array": sent // 2}
+        stamps = [timestamp for _c, timestamp, _raw in reader.messages()]
+    assert stamps == sorted(stamps)  # wall-clock receipt times
