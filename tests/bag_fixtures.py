@@ -14,6 +14,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from mcap_ros2._dynamic import serialize_dynamic
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray, Header
 
 from suspension_rig import bag_format
 from suspension_rig.bag_format import BagWriter, QosProfile, TopicInfo
@@ -26,6 +29,10 @@ PYTHONPATH = os.pathsep.join(
     for p in ("quarter_car_plant", "road_profile", "suspension_controllers", "suspension_rig")
 )
 
+HEADER = "std_msgs/msg/Header"
+ARRAY = "std_msgs/msg/Float64MultiArray"
+CLOCK = "rosgraph_msgs/msg/Clock"
+
 RIG_QOS = [QosProfile(history="unknown", depth=0, reliability="reliable", durability="volatile")]
 
 
@@ -35,6 +42,34 @@ def load_definition(type_name: str) -> str:
     if package == "suspension_interfaces":
         return (INTERFACE_MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
     return bag_format._load_installed_msg(type_name)
+
+
+def header_message(k: int) -> bytes:
+    msg = Header(frame_id=f"frame {k}")
+    msg.stamp.sec, msg.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+    return bytes(serialize_message(msg))
+
+
+def write_test_bag(bag_dir: Path, n: int = 300, chunk_size: int = 4096) -> dict[str, list[bytes]]:
+    """n messages on each of three topics, log time k ms; returns topic -> data in order."""
+    sent: dict[str, list[bytes]] = {"/header": [], "/array": [], "/clock": []}
+    qos = [QosProfile(history="keep_last", depth=10)]
+    with BagWriter(bag_dir, chunk_size=chunk_size, custom_data={"case": "test"}) as writer:
+        writer.add_topic(TopicInfo("/header", HEADER, qos, bag_format.type_description_hash(HEADER)))
+        writer.add_topic(TopicInfo("/array", ARRAY, [QosProfile()]))
+        writer.add_topic(TopicInfo("/clock", CLOCK, []))
+        for k in range(n):
+            t = k * 1_000_000
+            messages = {
+                "/header": header_message(k),
+                # rclpy's buffer can have trailing bytes for sequences; the rig records raw bytes.
+                "/array": bytes(serialize_message(Float64MultiArray(data=[float(k), 0.5 * k]))),
+                "/clock": bytes(serialize_message(Clock(clock=Header().stamp))),
+            }
+            for topic, data in messages.items():
+                writer.write(topic, t, data)
+                sent[topic].append(data)
+    return sent
 
 
 def _stamp(t: float) -> dict[str, int]:

@@ -11,46 +11,12 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, Header
 
+from bag_fixtures import ARRAY, CLOCK, HEADER, header_message, write_test_bag
 from suspension_rig import bag_format
-from suspension_rig.bag_format import BagFormatError, BagReader, BagWriter, QosProfile, TopicInfo
-
-HEADER = "std_msgs/msg/Header"
-ARRAY = "std_msgs/msg/Float64MultiArray"
-CLOCK = "rosgraph_msgs/msg/Clock"
-
-
-def header_message(k: int) -> bytes:
-    msg = Header(frame_id=f"frame {k}")
-    msg.stamp.sec, msg.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
-    return bytes(serialize_message(msg))
-
-
-def write_test_bag(bag_dir: Path, n: int = 300, chunk_size: int = 4096) -> dict[str, list[bytes]]:
-    """n messages on each of three topics, log time k ms; returns topic -> data in order."""
-    sent: dict[str, list[bytes]] = {"/header": [], "/array": [], "/clock": []}
-    qos = [QosProfile(history="keep_last", depth=10)]
-    with BagWriter(bag_dir, chunk_size=chunk_size, custom_data={"case": "test"}) as writer:
-        writer.add_topic(TopicInfo("/header", HEADER, qos, bag_format.type_description_hash(HEADER)))
-        writer.add_topic(TopicInfo("/array", ARRAY, [QosProfile()]))
-        writer.add_topic(TopicInfo("/clock", CLOCK, []))
-        for k in range(n):
-            t = k * 1_000_000
-            messages = {
-                "/header": header_message(k),
-                # rclpy's buffer can have trailing bytes for sequences; the rig records raw bytes.
-                "/array": bytes(serialize_message(Float64MultiArray(data=[float(k), 0.5 * k]))),
-                "/clock": bytes(serialize_message(Clock(clock=Header().stamp))),
-            }
-            for topic, data in messages.items():
-                writer.write(topic, t, data)
-                sent[topic].append(data)
-    return sent
+from suspension_rig.bag_format import BagFormatError, BagReader, BagWriter, QosProfile
 
 
 def test_message_definition_has_dependencies_depth_first_once() -> None:
@@ -92,7 +58,11 @@ def test_qos_yaml_is_yaml_cpp_layout_and_round_trips() -> None:
     # older bags store integer policies (metadata version <= 8)
     legacy = yaml.safe_dump([{"history": 1, "depth": 5, "reliability": 2, "durability": 1, "liveliness": 1}])
     parsed = bag_format.parse_qos_profiles(legacy)[0]
-    assert (parsed.history, parsed.reliability, parsed.durability) == ("keep_last", "best_effort", "transient_local")
+    assert (parsed.history, parsed.reliability, parsed.durability) == (
+        "keep_last",
+        "best_effort",
+        "transient_local",
+    )
 
 
 def test_metadata_yaml_is_version_9_and_matches_the_mcap_channels(tmp_path: Path) -> None:
@@ -105,8 +75,14 @@ def test_metadata_yaml_is_version_9_and_matches_the_mcap_channels(tmp_path: Path
     assert info["message_count"] == 150
     assert info["starting_time"] == {"nanoseconds_since_epoch": 0}
     assert info["duration"] == {"nanoseconds": 49_000_000}
-    assert info["files"] == [{"path": "bag_0.mcap", "starting_time": {"nanoseconds_since_epoch": 0},
-                              "duration": {"nanoseconds": 49_000_000}, "message_count": 150}]
+    assert info["files"] == [
+        {
+            "path": "bag_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": 0},
+            "duration": {"nanoseconds": 49_000_000},
+            "message_count": 150,
+        }
+    ]
     assert info["custom_data"] == {"case": "test"}
     assert info["ros_distro"] == "jazzy"
     assert info["compression_format"] == "" and info["compression_mode"] == ""
@@ -115,7 +91,9 @@ def test_metadata_yaml_is_version_9_and_matches_the_mcap_channels(tmp_path: Path
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
         channels = {c.topic: c for c in summary.channels.values()}
-        assert all(c.schema_id and summary.schemas[c.schema_id].encoding == "ros2msg" for c in channels.values())
+        assert all(
+            c.schema_id and summary.schemas[c.schema_id].encoding == "ros2msg" for c in channels.values()
+        )
         metadata_records = {m.name: m.metadata for m in reader.iter_metadata()}
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
     assert "serialized_metadata" in metadata_records["rosbag2"]
@@ -126,10 +104,13 @@ def test_metadata_yaml_is_version_9_and_matches_the_mcap_channels(tmp_path: Path
         channel = channels[topic["name"]]
         # rosbags reads nothing if these differ: the list in metadata.yaml is the channel's YAML.
         assert bag_format.parse_qos_profiles(topic["offered_qos_profiles"]) == bag_format.parse_qos_profiles(
-            channel.metadata["offered_qos_profiles"])
+            channel.metadata["offered_qos_profiles"]
+        )
         assert topic["type_description_hash"] == channel.metadata["topic_type_hash"]
-    hashes = {e["topic_metadata"]["name"]: e["topic_metadata"]["type_description_hash"]
-              for e in info["topics_with_message_count"]}
+    hashes = {
+        e["topic_metadata"]["name"]: e["topic_metadata"]["type_description_hash"]
+        for e in info["topics_with_message_count"]
+    }
     assert hashes["/header"].startswith("RIHS01_")
 
 
@@ -192,13 +173,15 @@ def test_repair_keeps_every_complete_chunk(tmp_path: Path, cut_fraction: float) 
     mcap_file = source_bag / "bag_0.mcap"
     with open(mcap_file, "rb") as stream:
         summary = make_reader(stream).get_summary()
-    data_end = max(ci.chunk_start_offset + ci.chunk_length + ci.message_index_length
-                   for ci in summary.chunk_indexes)
+    data_end = max(
+        ci.chunk_start_offset + ci.chunk_length + ci.message_index_length for ci in summary.chunk_indexes
+    )
     cut = int(data_end * cut_fraction)
     # messages of the chunks that lie wholly before the cut (their message indexes may be cut)
     expected = sum(
         sum(len(v) for v in _chunk_message_counts(mcap_file, ci).values())
-        for ci in summary.chunk_indexes if ci.chunk_start_offset + ci.chunk_length <= cut
+        for ci in summary.chunk_indexes
+        if ci.chunk_start_offset + ci.chunk_length <= cut
     )
     assert 0 < expected < 1200 or cut_fraction > 0.99
     damaged = truncated_copy(mcap_file, tmp_path / "damaged", cut)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bag_fixtures import write_simulation_bag
 
+from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import make_controller
 from suspension_rig.bag_format import BagFormatError
@@ -26,9 +26,14 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[object, Pa
     params = PlantParameters()
     out = {}
     for name in ("ii", "backstepping", "adaptive_ii"):
-        result = simulate(make_controller(name, params, gain_set="rig_1khz"), duration=DURATION, plant_alpha_scale=1.05)
+        result = simulate(
+            make_controller(name, params, gain_set="rig_1khz"), duration=DURATION, plant_alpha_scale=1.05
+        )
         custom = {"theta_true": repr(result.theta_true), "settle_reference": repr(result.settle_reference)}
-        out[name] = (result, write_simulation_bag(root / name, result, gain_set="rig_1khz", custom_data=custom))
+        out[name] = (
+            result,
+            write_simulation_bag(root / name, result, gain_set="rig_1khz", custom_data=custom),
+        )
     return out
 
 

@@ -78,21 +78,12 @@ def test_divergence_raises_and_names_the_first_bad_state():
     # a finite but absurd command overflows the pressure within one step
     p = PlantParameters()
     plant = QuarterCarPlant(p)
-    with pytest.warns(RuntimeWarning) if False else _no_warning_check():
-        with pytest.raises(PlantDivergedError) as info:
-            plant.step(1e308, 1e-3)
+    with pytest.raises(PlantDivergedError) as info:
+        plant.step(1e308, 1e-3)
     y = integrate_hold(to_scaled([0.0] * 6, p), 1e308, 0.0, 0.0, 1e-3, 10, p, SCALAR)
     first_bad = next(name for name, v in zip(STATE_NAMES, y) if not math.isfinite(v))
     assert re.search(rf"plant state {first_bad} became (nan|inf|-inf)", str(info.value))
     assert plant.t == 0.0  # the bad state was not taken
-
-
-class _no_warning_check:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_batch_divergence_raises_naming_member_and_state():

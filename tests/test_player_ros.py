@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from bag_fixtures import published_count, run_publisher, with_pythonpath
 from ros_env import python_module, ros_args
-
 from suspension_rig.bag_format import BagReader
 
 pytestmark = pytest.mark.ros
@@ -31,15 +31,35 @@ def messages_by_topic(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 def test_round_trip_through_the_player_reproduces_the_bag(ros_processes, tmp_path: Path) -> None:
     first, second = tmp_path / "first", tmp_path / "second"
-    start(ros_processes, "recorder1", "suspension_rig.recorder_node", "recorder ready",
-          output=str(first), use_sim_time=True)
+    start(
+        ros_processes,
+        "recorder1",
+        "suspension_rig.recorder_node",
+        "recorder ready",
+        output=str(first),
+        use_sim_time=True,
+    )
     sent = published_count(run_publisher(ros_processes.env, "--count", str(COUNT), "--rate", "1000", "--sim"))
     assert ros_processes.stop("recorder1") == 0
 
-    start(ros_processes, "recorder2", "suspension_rig.recorder_node", "recorder ready",
-          output=str(second), use_sim_time=True, topics=["/clock", "/test/header", "/test/array"])
-    start(ros_processes, "player", "suspension_rig.player_node", "player ready",
-          bag=str(first), clock=True, wait_for_subscribers=1)
+    start(
+        ros_processes,
+        "recorder2",
+        "suspension_rig.recorder_node",
+        "recorder ready",
+        output=str(second),
+        use_sim_time=True,
+        topics=["/clock", "/test/header", "/test/array"],
+    )
+    start(
+        ros_processes,
+        "player",
+        "suspension_rig.player_node",
+        "player ready",
+        bag=str(first),
+        clock=True,
+        wait_for_subscribers=1,
+    )
     assert ros_processes.wait("player", timeout=60) == 0
     assert f"published {sent - COUNT} messages" in ros_processes.output("player")  # /clock is regenerated
     assert ros_processes.stop("recorder2") == 0
@@ -63,10 +83,25 @@ def test_topic_selection_remap_and_rate(ros_processes, tmp_path: Path) -> None:
     run_publisher(ros_processes.env, "--count", "300", "--rate", "1000")
     assert ros_processes.stop("recorder1") == 0
 
-    start(ros_processes, "recorder2", "suspension_rig.recorder_node", "recorder ready",
-          output=str(replayed), topics=["/again/header"])
-    start(ros_processes, "player", "suspension_rig.player_node", "player ready", bag=str(source),
-          topics=["/test/header"], remap="['/test/header:=/again/header']", rate=3.0, wait_for_subscribers=1)
+    start(
+        ros_processes,
+        "recorder2",
+        "suspension_rig.recorder_node",
+        "recorder ready",
+        output=str(replayed),
+        topics=["/again/header"],
+    )
+    start(
+        ros_processes,
+        "player",
+        "suspension_rig.player_node",
+        "player ready",
+        bag=str(source),
+        topics=["/test/header"],
+        remap="['/test/header:=/again/header']",
+        rate=3.0,
+        wait_for_subscribers=1,
+    )
     assert ros_processes.wait("player", timeout=60) == 0
     assert ros_processes.stop("recorder2") == 0
     got = messages_by_topic(replayed)
@@ -79,7 +114,9 @@ def test_player_rejects_unknown_topic(ros_processes, tmp_path: Path) -> None:
     start(ros_processes, "recorder", "suspension_rig.recorder_node", "recorder ready", output=str(bag))
     run_publisher(ros_processes.env, "--count", "10", "--rate", "1000")
     assert ros_processes.stop("recorder") == 0
-    ros_processes.start("player", python_module("suspension_rig.player_node",
-                                                 *ros_args({"bag": str(bag), "topics": ["/nope"]})))
+    ros_processes.start(
+        "player",
+        python_module("suspension_rig.player_node", *ros_args({"bag": str(bag), "topics": ["/nope"]})),
+    )
     assert ros_processes.wait("player", timeout=30) == 2
     assert "has no topic /nope" in ros_processes.output("player")

@@ -11,13 +11,13 @@ import time
 from pathlib import Path
 
 import pytest
-from bag_fixtures import published_count, run_publisher, with_pythonpath
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from ros_env import clean_shared_memory, python_module, ros_args
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
+from bag_fixtures import published_count, run_publisher, with_pythonpath
+from ros_env import clean_shared_memory, python_module, ros_args
 from suspension_rig import bag_format
 from suspension_rig.bag_format import BagFormatError, BagReader
 
@@ -29,8 +29,9 @@ PERIOD_NS = 1_000_000
 
 def start_recorder(ros_processes, name: str, bag: Path, **params) -> None:
     ros_processes.env = with_pythonpath(ros_processes.env)
-    ros_processes.start(name, python_module("suspension_rig.recorder_node",
-                                            *ros_args({"output": str(bag), **params})))
+    ros_processes.start(
+        name, python_module("suspension_rig.recorder_node", *ros_args({"output": str(bag), **params}))
+    )
     ros_processes.wait_for_output(name, "recorder ready", timeout=30)
 
 
@@ -46,10 +47,14 @@ def test_sim_time_recording_is_complete_monotonic_and_readable(ros_processes, tm
     by_topic: dict[str, list[tuple[int, object]]] = {}
     with RosbagsReader(bag) as reader:
         assert {c.topic: c.msgcount for c in reader.connections} == {
-            "/clock": COUNT, "/test/header": COUNT, "/test/array": COUNT}
+            "/clock": COUNT,
+            "/test/header": COUNT,
+            "/test/array": COUNT,
+        }
         for connection, timestamp, raw in reader.messages():
             by_topic.setdefault(connection.topic, []).append(
-                (timestamp, typestore.deserialize_cdr(raw, connection.msgtype)))
+                (timestamp, typestore.deserialize_cdr(raw, connection.msgtype))
+            )
     # one message per published one, in order, each on the sim timeline
     headers = by_topic["/test/header"]
     assert [int(m.frame_id) for _t, m in headers] == list(range(COUNT))
@@ -64,8 +69,11 @@ def test_sim_time_recording_is_complete_monotonic_and_readable(ros_processes, tm
 
     # the second independent reader sees the same
     with open(bag / "sim_bag_0.mcap", "rb") as stream:
-        decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=["/test/header"]))
+        decoded = list(
+            make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/test/header"]
+            )
+        )
     assert [int(m.decoded_message.frame_id) for m in decoded] == list(range(COUNT))
     assert [m.message.log_time for m in decoded] == [k * PERIOD_NS for k in range(COUNT)]
 

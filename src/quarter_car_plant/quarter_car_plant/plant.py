@@ -217,7 +217,8 @@ class BatchQuarterCarPlant:
             check_finite_command(u)
         if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(r_rate))):
             raise ValueError("road samples must be finite")
-        y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, VECTOR)
+        with np.errstate(all="ignore"):  # non-finite members are detected and reported below
+            y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, VECTOR)
         bad = ~np.all(np.isfinite(np.stack(y)), axis=0) & ~self.diverged
         if np.any(bad):
             if not self.allow_divergence:

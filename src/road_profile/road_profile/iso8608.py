@@ -111,8 +111,10 @@ class ISO8608Road:
         for lo in range(0, flat.size, _CHUNK):
             tau = flat[lo:lo + _CHUNK] - self.start
             arg = np.outer(tau, omega) + self._phases  # type: ignore[attr-defined]
-            h = np.cos(arg) @ amp
-            hd = -(np.sin(arg) @ (amp * omega))
+            # row sums, not a matrix product: each sample is summed in the same order however
+            # many samples are taken at once, so a node sampling one t matches a whole array
+            h = np.sum(np.cos(arg) * amp, axis=1)
+            hd = -np.sum(np.sin(arg) * (amp * omega), axis=1)
             w, wd = self._fade(tau)
             height[lo:lo + _CHUNK] = w * h
             rate[lo:lo + _CHUNK] = wd * h + w * hd

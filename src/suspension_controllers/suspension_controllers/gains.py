@@ -115,10 +115,14 @@ class TargetGains(ControllerGains):
 
 @dataclass(frozen=True)
 class PassiveGains(ControllerGains):
-    """Zero-force law: the actuator holds P_L at 0 so only K_a, C_a act (a passive suspension)."""
+    """Zero-force law: the actuator holds P_L near 0 so mainly K_a, C_a act (not in the paper).
 
-    c3: float = gain(200.0, "1/s", "pressure loop gain: z3 = mu x5 decays at c3")
-    c4: float = gain(200.0, "1/s", "flow loop gain: z4 = q - alpha3 decays at c4")
+    The road disturbs the flow loop (h4 r); higher c3, c4 hold the force closer to zero, but
+    the loop must stay stable at the sample rate (1 kHz with delay: 500).
+    """
+
+    c3: float = gain(1000.0, "1/s", "pressure loop gain: z3 = mu x5 decays at c3")
+    c4: float = gain(1000.0, "1/s", "flow loop gain: z4 = q - alpha3 decays at c4")
 
 
 @dataclass(frozen=True)
@@ -160,12 +164,14 @@ GAIN_SETS: dict[str, str] = {
 }
 
 _PAPER_LITERAL = {"b3": 0.01, "b4": 0.01}
-# rig_1khz: see docs/controllers.md, "The rig_1khz gain set" (tools/rig_gain_study.py)
-_RIG_1KHZ_STEPS = {"c1": 50.0, "c2": 50.0, "c3": 50.0, "c4": 50.0}
+# rig_1khz: chosen by tools/rig_gain_study.py (docs/controllers.md, "The rig_1khz gain set"):
+# softer steps 1-2 (c1 = c2 = 30) keep the spool off its stop on the bump; c3 = c4 = 200 keep
+# the pressure loop stiff enough against a theta mismatch; I&I poles at 300 rad/s (p Ts = 0.3).
+_RIG_1KHZ_BACKSTEPPING = {"c1": 30.0, "c2": 30.0, "c3": 200.0, "c4": 200.0}
 
-PassiveGains.SETS = {"rig_1khz": {"c3": 50.0, "c4": 50.0}}
-BacksteppingGains.SETS = {"paper_literal": _PAPER_LITERAL, "rig_1khz": _RIG_1KHZ_STEPS}
-ImmersionInvarianceGains.SETS = {"rig_1khz": {"c1": 50.0, "c2": 50.0, "p1": 150.0, "p2": 150.0}}
+PassiveGains.SETS = {"rig_1khz": {"c3": 500.0, "c4": 500.0}}
+BacksteppingGains.SETS = {"paper_literal": _PAPER_LITERAL, "rig_1khz": _RIG_1KHZ_BACKSTEPPING}
+ImmersionInvarianceGains.SETS = {"rig_1khz": {"c1": 30.0, "c2": 30.0, "p1": 300.0, "p2": 300.0}}
 AdaptiveImmersionInvarianceGains.SETS = BacksteppingGains.SETS
 AdaptiveBacksteppingGains.SETS = BacksteppingGains.SETS
 

@@ -2,18 +2,26 @@
 
 Each run is the simplest digital loop: at t_k the plant state x_k goes to the controller,
 u_k = step(t_k, x_k, dt), and the plant (QuarterCarPlant, RK4 with 10 substeps) integrates
-over [t_k, t_k + dt] with the command held (ZOH) -- or, with ``delay=1``, with u_{k-1} (one
-extra sample of transport delay). The road is the paper's bump, r = a (1 - cos 8 pi t) for
-0.5 <= t <= 0.75 s, a = 0.04 m, held first-order between samples with its exact rate.
+over [t_k, t_k + dt] with the command held (ZOH) -- or, with one sample of extra delay, with
+u_{k-1}. The road is the paper's bump, r = a (1 - cos 8 pi t) for 0.5 <= t <= 0.75 s,
+a = 0.04 m, held first-order between samples with its exact rate. 0 to 3 s.
 
-A run is *stable* when it neither diverges nor leaves the +-8 cm travel band, and the body
-acceleration has died out in the last 0.5 s (RMS below 2 % of the peak). Adaptive laws start
-from thetahat(0) = 1.1 theta* (the paper's case 4).
+A run is *stable* when it neither diverges nor leaves the +-8 cm travel band and the body
+acceleration has died out in the last 0.5 s (RMS below 2 % of its peak). Adaptive laws start
+from thetahat(0) = 1.1 theta* unless stated (the paper's case 4).
+
+The small-signal table linearises the sampled loop (plant over one hold interval, the law,
+its filter update and the delay line) at the origin by central differences and reports the
+slowest decay rate -ln|lambda|/dt of the fast modes (the filter pole at -eps0 and the lightly
+damped wheel-hop pair near -4 +- 57j are the same for every gain and left out). At the origin
+an adaptive law behaves like backstepping with its estimate frozen, so backstepping is
+linearised with theta_law = 0.9, 1.0 and 1.1 theta*.
 
 Usage (repository root, PYTHONPATH with src/quarter_car_plant and src/suspension_controllers)::
 
-    python src/suspension_controllers/tools/rig_gain_study.py             # the table in the docs
-    python src/suspension_controllers/tools/rig_gain_study.py --sweep     # the candidate sweep
+    python src/suspension_controllers/tools/rig_gain_study.py            # the docs' tables (~1 min)
+    python src/suspension_controllers/tools/rig_gain_study.py --sweep    # the candidate grid (~3 min)
+    python src/suspension_controllers/tools/rig_gain_study.py --literal  # b3 = b4 = 0.01 (~1 min)
 """
 
 from __future__ import annotations
@@ -23,19 +31,23 @@ import math
 import sys
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.errors import PlantDivergedError
-from quarter_car_plant.model import outputs
+from quarter_car_plant.model import from_scaled, outputs
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import QuarterCarPlant
+from quarter_car_plant.plant import QuarterCarPlant, integrate_hold
+from suspension_controllers.backstepping import backstepping_terms
 from suspension_controllers.base import ControllerDivergedError
-from suspension_controllers.registry import make_controller
+from suspension_controllers.registry import make_controller, make_gains
 
 LAWS = ("backstepping", "ii", "adaptive_ii", "adaptive_backstepping")
 BUMP_HEIGHT = 0.04  # a [m]
 T_END = 3.0
+NOMINAL = PlantParameters()
 
 
 def bump(t: float) -> tuple[float, float]:
@@ -52,11 +64,12 @@ class RunResult:
     gains: str
     rate_hz: float
     delay: int
+    case: str
     stable: bool
     reason: str
     max_travel: float  # max |x1 - x3| [m]
     peak_accel: float  # max |x2'| [m/s^2]
-    tail_rms_accel: float  # RMS of x2' over the last 0.5 s [m/s^2]
+    max_force: float  # max |A x5| [N]
     spool_on_stop: float  # fraction of samples with the spool on its stop
 
 
@@ -65,108 +78,219 @@ def run(
     gain_set: str = "paper",
     rate_hz: float = 1000.0,
     delay: int = 0,
-    plant_params: PlantParameters | None = None,
-    t_end: float = T_END,
+    alpha_scale: float = 1.0,
+    theta0_scale: float = 1.1,
     label: str | None = None,
     **overrides: float,
 ) -> RunResult:
-    params = plant_params or PlantParameters()
-    ctrl = make_controller(law, params, gain_set, **overrides)
+    """One closed-loop bump run; the controller believes the nominal plant."""
+    plant_params = NOMINAL.with_alpha_scale(alpha_scale)
+    ctrl = make_controller(law, NOMINAL, gain_set, **overrides)
     dt = 1.0 / rate_hz
-    n = int(round(t_end * rate_hz))
-    plant = QuarterCarPlant(params, substeps=10)
+    n = int(round(T_END * rate_hz))
+    plant = QuarterCarPlant(plant_params, substeps=10)
     x = plant.state
-    ctrl.reset(x, theta_hat=1.1 * params.theta if ctrl.adaptive else None)
+    ctrl.reset(x, theta_hat=theta0_scale * plant_params.theta if ctrl.adaptive else None)
     pending = [0.0] * delay
-    travel = np.zeros(n)
-    accel = np.zeros(n)
+    travel, accel, force = np.zeros(n), np.zeros(n), np.zeros(n)
     on_stop = np.zeros(n, dtype=bool)
     reason = ""
     for k in range(n):
         t = k * dt
         r0, r_rate = bump(t)
         try:
-            u = ctrl.step(t, x, dt)
-        except ControllerDivergedError as exc:
-            reason = str(exc)
+            pending.append(ctrl.step(t, x, dt))
+            x = plant.step(pending.pop(0), dt, r0, r_rate)
+        except (ControllerDivergedError, PlantDivergedError) as exc:
+            reason = f"diverged: {str(exc)[:70]}"
             break
-        pending.append(u)
-        applied = pending.pop(0)
-        if not math.isfinite(applied) or abs(applied) > 1e6:
-            reason = f"command {applied:.3g} m at t={t:.3f} s"
+        except ValueError as exc:  # a non-finite command reaches the plant
+            reason = f"diverged: {str(exc)[:70]}"
             break
-        try:
-            x = plant.step(applied, dt, r0, r_rate)
-        except PlantDivergedError as exc:
-            reason = str(exc)
-            break
-        out = outputs(x, params)
-        travel[k], accel[k], on_stop[k] = out.suspension_travel, out.body_acceleration, out.spool_on_stop
+        out = outputs(x, plant_params)
+        travel[k], accel[k], force[k] = out.suspension_travel, out.body_acceleration, plant_params.area * x[4]
+        on_stop[k] = out.spool_on_stop
         if abs(out.suspension_travel) > 0.5:
-            reason = f"travel {out.suspension_travel:.3g} m at t={t:.3f} s"
+            reason = f"diverged: travel {out.suspension_travel:.3g} m at t={t:.3f} s"
             break
     tail = accel[n - int(0.5 * rate_hz) :]
     peak = float(np.max(np.abs(accel)))
     tail_rms = float(np.sqrt(np.mean(tail**2)))
     max_travel = float(np.max(np.abs(travel)))
-    if not reason and max_travel > params.travel_limit:
-        reason = f"travel {max_travel * 100:.1f} cm > {params.travel_limit * 100:.0f} cm"
+    if not reason and max_travel > plant_params.travel_limit:
+        reason = f"travel {max_travel * 100:.1f} cm > {plant_params.travel_limit * 100:.0f} cm"
     if not reason and tail_rms > 0.02 * peak:
-        reason = f"still oscillating: tail RMS {tail_rms:.3g} m/s^2 (peak {peak:.3g})"
+        reason = f"still oscillating: last 0.5 s RMS x2' {tail_rms:.3g} m/s^2"
+    case = f"alpha x{alpha_scale:g}" + (f", thetahat(0) = {theta0_scale:g} theta*" if ctrl.adaptive else "")
     return RunResult(
-        law, label or gain_set, rate_hz, delay, not reason, reason or "ok", max_travel, peak, tail_rms,
-        float(np.mean(on_stop)),
-    )
-
-
-def row(r: RunResult) -> str:
-    return (
-        f"| {r.law} | {r.gains} | {r.rate_hz / 1000:g} kHz | {r.delay} | {'yes' if r.stable else '**no**'} "
-        f"| {r.max_travel * 100:.2f} | {r.peak_accel:.2f} | {r.spool_on_stop * 100:.1f} | {r.reason} |"
+        law, label or gain_set, rate_hz, delay, case, not reason, reason or "ok", max_travel, peak,
+        float(np.max(np.abs(force))), float(np.mean(on_stop)),
     )
 
 
 HEADER = (
-    "| law | gains | rate | extra delay [samples] | stable | max travel [cm] | peak x2' [m/s^2] "
-    "| spool on stop [%] | note |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    "| law | gains | rate | extra delay | case | stable | max travel [cm] | peak x2' [m/s^2] "
+    "| max force [kN] | spool on stop [%] | note |\n"
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 )
+
+
+def row(r: RunResult) -> str:
+    return (
+        f"| {r.law} | {r.gains} | {r.rate_hz / 1000:g} kHz | {r.delay} | {r.case} "
+        f"| {'yes' if r.stable else '**no**'} | {r.max_travel * 100:.2f} | {r.peak_accel:.1f} "
+        f"| {r.max_force / 1000:.2f} | {r.spool_on_stop * 100:.1f} | {r.reason} |"
+    )
+
+
+# --- small-signal analysis ------------------------------------------------------------------
+
+
+def sampled_loop_jacobian(
+    law: str, gain_set: str, dt: float, delay: int, theta_scale: float = 1.0, **overrides: float
+) -> np.ndarray:
+    """Jacobian at the origin of one sample of the loop: (plant y, xb[, u_{k-1}]) -> next."""
+    ctrl = make_controller(law, NOMINAL, gain_set, **overrides)
+    theta = theta_scale * NOMINAL.theta
+
+    def step(y: np.ndarray) -> np.ndarray:
+        x = from_scaled(tuple(y[:6]), NOMINAL)
+        ev = ctrl.evaluate(x, y[6], theta, SCALAR)
+        xb, _ = ctrl.advance(x, y[6], theta, ev, dt, SCALAR)
+        applied = y[7] if delay else ev.u
+        y_next = integrate_hold(tuple(y[:6]), applied, 0.0, 0.0, dt, 10, NOMINAL, SCALAR)
+        return np.array([*y_next, xb, *([ev.u] if delay else [])])
+
+    n = 8 if delay else 7
+    steps = np.array([1e-6, 1e-5, 1e-6, 1e-5, 1e-6, 1e-7, 1e-6, 1e-7])[:n]  # y5 = mu x5
+    jac = np.zeros((n, n))
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = steps[i]
+        jac[:, i] = (step(d) - step(-d)) / (2.0 * steps[i])
+    return jac
+
+
+def fast_decay_rate(
+    law: str, gain_set: str, dt: float, delay: int, theta_scale: float = 1.0, **kw: Any
+) -> float:
+    """Slowest decay rate [1/s] of the gain-dependent modes (< 0: unstable)."""
+    lam = np.linalg.eigvals(sampled_loop_jacobian(law, gain_set, dt, delay, theta_scale, **kw))
+    lam = lam[np.abs(lam) > 1e-300]
+    rates = np.log(lam.astype(complex)) / dt
+    fast = lam[np.abs(rates) >= 70.0]  # leave out the filter pole and the wheel-hop pair
+    return float(-np.log(np.max(np.abs(fast))) / dt)
+
+
+def small_signal_table() -> None:
+    print("| law | gains | rate | extra delay | slowest fast-mode decay rate [1/s] |")
+    print("| --- | --- | --- | --- | --- |")
+    for law, scales in (("backstepping", (0.9, 1.0, 1.1)), ("ii", (1.0,))):
+        for gain_set in ("paper", "rig_1khz"):
+            for rate, delay in ((10000.0, 0), (1000.0, 0), (1000.0, 1)):
+                rates = [fast_decay_rate(law, gain_set, 1.0 / rate, delay, s) for s in scales]
+                text = ", ".join(
+                    (f"{r:.0f}" if r > 0 else f"**{r:.0f}**") + (f" (theta x{s:g})" if s != 1.0 else "")
+                    for r, s in zip(rates, scales)
+                )
+                print(f"| {law} | {gain_set} | {rate / 1000:g} kHz | {delay} | {text} |", flush=True)
+
+
+# --- tables ---------------------------------------------------------------------------------
 
 CONDITIONS = ((10000.0, 0), (1000.0, 0), (1000.0, 1))
 
 
-def table(gain_sets: tuple[str, ...] = ("paper", "rig_1khz")) -> list[RunResult]:
-    results = []
-    for gain_set in gain_sets:
+def bump_table() -> None:
+    print(HEADER)
+    for gain_set in ("paper", "rig_1khz"):
         for law in LAWS:
             for rate, delay in CONDITIONS:
-                results.append(run(law, gain_set, rate, delay))
-                print(row(results[-1]), flush=True)
-    return results
+                print(row(run(law, gain_set, rate, delay)), flush=True)
+
+
+def robustness_table() -> None:
+    print(HEADER)
+    for delay in (0, 1):
+        for law in ("backstepping", "ii"):
+            for alpha in (0.95, 1.05):
+                print(row(run(law, "rig_1khz", 1000.0, delay, alpha_scale=alpha)), flush=True)
+        for law in ("adaptive_ii", "adaptive_backstepping"):
+            print(row(run(law, "rig_1khz", 1000.0, delay, theta0_scale=0.9)), flush=True)
+
+
+def passive_table() -> None:
+    print(HEADER)
+    for gain_set in ("paper", "rig_1khz"):
+        for rate, delay in CONDITIONS:
+            print(row(run("passive", gain_set, rate, delay)), flush=True)
 
 
 def sweep() -> None:
-    """Candidate gains at 1 kHz with one sample of delay (the hard case), per law family."""
+    """The candidate grid at 1 kHz (ZOH, and one sample of delay)."""
     print(HEADER)
-    for c in (200.0, 100.0, 75.0, 50.0, 35.0, 25.0):
-        gains = {"c1": c, "c2": c, "c3": c, "c4": c}
+    for c12 in (20.0, 25.0, 30.0, 50.0, 100.0, 200.0):
+        for c34 in (100.0, 200.0, 250.0):
+            gains = {"c1": c12, "c2": c12, "c3": c34, "c4": c34}
+            label = f"c1,c2={c12:g} c3,c4={c34:g}"
+            for law in ("backstepping", "adaptive_ii", "adaptive_backstepping"):
+                for delay in (0, 1):
+                    print(row(run(law, "paper", 1000.0, delay, label=label, **gains)), flush=True)
+    for c12 in (20.0, 25.0, 30.0, 50.0, 100.0, 200.0):
+        for p in (150.0, 200.0, 300.0, 400.0, 600.0):
+            gains = {"c1": c12, "c2": c12, "p1": p, "p2": p}
+            for delay in (0, 1):
+                label = f"c1,c2={c12:g} p1,p2={p:g}"
+                print(row(run("ii", "paper", 1000.0, delay, label=label, **gains)), flush=True)
+
+
+def literal_study() -> None:
+    """How stiff b3 = b4 = 0.01 makes the loop: b h^2 along the b = 0 trajectory, and runs."""
+    ctrl = make_controller("backstepping", NOMINAL, "paper")
+    literal = make_gains("backstepping", "paper_literal")
+    plant = QuarterCarPlant(NOMINAL, substeps=10)
+    dt = 1e-4
+    x = plant.state
+    ctrl.reset(x)
+    d3, d4 = [], []
+    for k in range(int(T_END / dt)):
+        t = k * dt
+        # h4 depends on b3 (through alpha3): evaluate the literal law's h3, h4 on the b = 0 run
+        bt = backstepping_terms(tuple(x.tolist()), ctrl.internal_state()["xb_next"], NOMINAL.theta,
+                                literal, NOMINAL, SCALAR)
+        d3.append(literal.b3 * bt.h3**2)
+        d4.append(literal.b4 * bt.h4**2)
+        x = plant.step(ctrl.step(t, x, dt), dt, *bump(t))
+    for name, values in (("b3 h3^2", d3), ("b4 h4^2", d4)):
+        v = np.array(values)
+        print(f"| {name} [1/s], b = 0.01 | {v.min():.3g} | {np.median(v):.3g} | {v.max():.3g} |")
+    print(HEADER)
+    for rate in (1000.0, 10000.0, 100000.0):
         for law in ("backstepping", "adaptive_ii", "adaptive_backstepping"):
-            print(row(run(law, "paper", 1000.0, 1, label=f"c1..c4={c:g}", **gains)), flush=True)
-    for c in (200.0, 100.0, 50.0):
-        for p in (1200.0, 600.0, 300.0, 200.0, 150.0, 100.0):
-            gains = {"c1": c, "c2": c, "p1": p, "p2": p}
-            print(row(run("ii", "paper", 1000.0, 1, label=f"c1,c2={c:g} p1,p2={p:g}", **gains)), flush=True)
+            print(row(run(law, "paper_literal", rate, 0, label="paper_literal")), flush=True)
+            if rate >= 100000.0:
+                break
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sweep", action="store_true", help="sweep candidate gains (1 kHz, 1 sample delay)")
+    parser.add_argument("--sweep", action="store_true", help="the candidate gain grid at 1 kHz")
+    parser.add_argument("--literal", action="store_true", help="measure b3 = b4 = 0.01")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     if args.sweep:
         sweep()
+    elif args.literal:
+        literal_study()
     else:
-        print(HEADER)
-        table()
+        print("### Bump runs, paper and rig_1khz gains\n")
+        bump_table()
+        print("\n### rig_1khz robustness at 1 kHz\n")
+        robustness_table()
+        print("\n### Small-signal decay rates of the sampled loop\n")
+        small_signal_table()
+        print("\n### Passive (zero-force) law\n")
+        passive_table()
     print(f"\n({time.perf_counter() - start:.0f} s)", file=sys.stderr)
     return 0
 

@@ -65,13 +65,26 @@ def _register_record(subparsers: Any) -> None:
     p.add_argument("-o", "--output", help="bag directory to create (default rosbag2_<date>-<time>)")
     p.add_argument("topics", nargs="*", help="topics to record (default: every discovered topic)")
     p.add_argument("--sim-time", action="store_true", help="use /clock (use_sim_time) for the bag's timeline")
-    p.add_argument("--stamp-source", choices=("auto", "header", "receipt"), default="auto",
-                   help="log time: header stamp or receipt time (auto: header stamps under sim time)")
+    p.add_argument(
+        "--stamp-source",
+        choices=("auto", "header", "receipt"),
+        default="auto",
+        help="log time: header stamp or receipt time (auto: header stamps under sim time)",
+    )
     p.add_argument("--chunk-size", type=int, default=None, help="chunk size [bytes] (default 262144)")
-    p.add_argument("--flush-period", type=float, default=0.5,
-                   help="close the open chunk at least this often [s]: what a crash can lose")
-    p.add_argument("--custom-data", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="entries for metadata.yaml custom_data (e.g. theta_true=1.5e10)")
+    p.add_argument(
+        "--flush-period",
+        type=float,
+        default=0.5,
+        help="close the open chunk at least this often [s]: what a crash can lose",
+    )
+    p.add_argument(
+        "--custom-data",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="entries for metadata.yaml custom_data (e.g. theta_true=1.5e10)",
+    )
     p.add_argument("--status-period", type=float, default=0.0, help="log the message counts every S seconds")
     p.set_defaults(func=_run_record)
 
@@ -115,14 +128,28 @@ def _register_play(subparsers: Any) -> None:
     p.add_argument("-l", "--loop", action="store_true", help="start again at the end")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip this much of the bag's start [s]")
     p.add_argument("--topics", nargs="+", default=[], help="topics to play (default all)")
-    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
+    p.add_argument(
+        "--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name"
+    )
     p.add_argument("--clock", action="store_true", help="publish /clock with the bag's time")
-    p.add_argument("--clock-rate", type=float, default=0.0,
-                   help="/clock ticks per wall second; 0 = one before every message with a new time")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="start only when every played topic has N subscribers")
-    p.add_argument("--road-from-bag", action="store_true",
-                   help="act as the road node: answer /plant/state with the bag's /road, step by step")
+    p.add_argument(
+        "--clock-rate",
+        type=float,
+        default=0.0,
+        help="/clock ticks per wall second; 0 = one before every message with a new time",
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="start only when every played topic has N subscribers",
+    )
+    p.add_argument(
+        "--road-from-bag",
+        action="store_true",
+        help="act as the road node: answer /plant/state with the bag's /road, step by step",
+    )
     p.set_defaults(func=_run_play)
 
 
@@ -134,8 +161,14 @@ def _run_play(args: argparse.Namespace) -> int:
             if args.road_from_bag:
                 reader.require_topics(["/road"])
             else:
-                PlaybackPlan.create(reader, topics=args.topics, remaps=parse_remaps(args.remap), rate=args.rate,
-                                    start_offset=args.start_offset, drop_bag_clock=args.clock)
+                PlaybackPlan.create(
+                    reader,
+                    topics=args.topics,
+                    remaps=parse_remaps(args.remap),
+                    rate=args.rate,
+                    start_offset=args.start_offset,
+                    drop_bag_clock=args.clock,
+                )
         except (BagFormatError, ValueError) as exc:
             raise RigError(str(exc)) from None
     params = {
@@ -160,7 +193,9 @@ def _run_play(args: argparse.Namespace) -> int:
 
 
 def _register_info(subparsers: Any) -> None:
-    p = subparsers.add_parser("info", help="summarise a bag", description="Print a bag's files, times and topics.")
+    p = subparsers.add_parser(
+        "info", help="summarise a bag", description="Print a bag's files, times and topics."
+    )
     p.add_argument("bag", help="bag directory or .mcap file")
     p.set_defaults(func=_run_info)
 
@@ -168,7 +203,9 @@ def _register_info(subparsers: Any) -> None:
 def _time_text(ns: int) -> str:
     stamp = ns * 1e-9
     if ns > 10**18 // 2:  # a wall-clock epoch time, not a sim time near 0
-        return f"{_dt.datetime.fromtimestamp(stamp).isoformat(sep=' ', timespec='milliseconds')} ({stamp:.9f})"
+        return (
+            f"{_dt.datetime.fromtimestamp(stamp).isoformat(sep=' ', timespec='milliseconds')} ({stamp:.9f})"
+        )
     return f"{stamp:.9f} s"
 
 
@@ -187,10 +224,14 @@ def bag_info_text(reader: BagReader) -> str:
     width = max((len(n) for n in reader.topics), default=0)
     for name in sorted(reader.topics):
         topic = reader.topics[name]
-        lines.append(f"  Topic: {name:<{width}} | Type: {topic.info.type} | Count: {topic.message_count} | "
-                     f"Serialization Format: {topic.info.serialization_format}")
+        lines.append(
+            f"  Topic: {name:<{width}} | Type: {topic.info.type} | Count: {topic.message_count} | "
+            f"Serialization Format: {topic.info.serialization_format}"
+        )
     if reader.custom_data:
-        lines.append("Custom data:       " + ", ".join(f"{k}={v}" for k, v in sorted(reader.custom_data.items())))
+        lines.append(
+            "Custom data:       " + ", ".join(f"{k}={v}" for k, v in sorted(reader.custom_data.items()))
+        )
     return "\n".join(lines)
 
 
@@ -225,8 +266,10 @@ def _run_repair(args: argparse.Namespace) -> int:
         print(f"{report.mcap_file}: complete; metadata.yaml rewritten ({report.messages_recovered} messages)")
     else:
         backup = f"; damaged file kept as {report.backup.name}" if report.backup else ""
-        print(f"{report.mcap_file}: recovered {report.messages_recovered} messages in {report.chunks_recovered} "
-              f"complete chunks, discarded {report.bytes_discarded} trailing bytes{backup}")
+        print(
+            f"{report.mcap_file}: recovered {report.messages_recovered} messages in "
+            f"{report.chunks_recovered} complete chunks, discarded {report.bytes_discarded} bytes{backup}"
+        )
     return 0
 
 
@@ -238,16 +281,21 @@ def _register_compare(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "compare",
         help="overlay recorded runs: the paper's panels and a metrics table",
-        description="Plot the paper's figure panels of one or more recorded runs overlaid (one bag = one run, "
-        "labelled by controller) and write the metrics table as Markdown and CSV.",
+        description="Plot the paper's figure panels of one or more recorded runs overlaid (one bag = one "
+        "run, labelled by controller) and write the metrics table as Markdown and CSV.",
     )
     p.add_argument("bags", nargs="+", help="bag directories or .mcap files")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--name", default="comparison", help="file name stem of the outputs (default comparison)")
     p.add_argument("--title", help="figure and table title")
-    p.add_argument("--theta-true", type=float, help="the plant's true theta = alpha A [N/m^3] for theta_hat errors")
-    p.add_argument("--settle-reference", type=float,
-                   help="start of the settling-time window [s] (default: custom_data, else the road's end)")
+    p.add_argument(
+        "--theta-true", type=float, help="the plant's true theta = alpha A [N/m^3] for theta_hat errors"
+    )
+    p.add_argument(
+        "--settle-reference",
+        type=float,
+        help="start of the settling-time window [s] (default: custom_data, else the road's end)",
+    )
     p.set_defaults(func=_run_compare)
 
 
@@ -255,8 +303,14 @@ def _run_compare(args: argparse.Namespace) -> int:
     from suspension_rig.comparison import compare_bags
 
     try:
-        output = compare_bags(args.bags, args.out, title=args.title, name=args.name, theta_true=args.theta_true,
-                              settle_reference=args.settle_reference)
+        output = compare_bags(
+            args.bags,
+            args.out,
+            title=args.title,
+            name=args.name,
+            theta_true=args.theta_true,
+            settle_reference=args.settle_reference,
+        )
     except BagFormatError as exc:
         raise RigError(str(exc)) from None
     print(output.markdown.read_text(encoding="utf-8"))

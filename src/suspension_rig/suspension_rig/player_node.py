@@ -44,6 +44,7 @@ from suspension_rig.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
 PUBLISH_DEPTH = 1000
 SPIN_TIMEOUT = 0.05
 BUSY_WAIT = 0.0005  # [s] the last stretch before a message's time is spun, not slept
+PRELOAD_LIMIT = 2_000_000  # messages; a longer selection is read while playing
 
 
 def offered_qos(topic: bag_format.BagTopic) -> QoSProfile:
@@ -100,6 +101,7 @@ class PlayerNode(Node):
         if self.clock_rate < 0:
             raise ValueError(f"clock_rate must be >= 0 Hz, got {self.clock_rate}")
         self.published = 0
+        self._preloaded: list[bag_format.BagMessage] | None = None
         self.bag_publishers: dict[str, Any] = {}
         self.clock_publisher = None
         if self.road_mode:
@@ -155,7 +157,7 @@ class PlayerNode(Node):
         wall_start = time.perf_counter()
         last_clock = -1
         next_clock_wall = wall_start
-        for message in self.reader.messages(plan.bag_topics, start_time=plan.start_time):
+        for message in self.messages():
             if self.stop["requested"]:
                 return
             target = wall_start + plan.wall_offset(message.log_time)
@@ -177,6 +179,18 @@ class PlayerNode(Node):
                 last_clock = message.log_time
             self.bag_publishers[message.topic].publish(message.data)
             self.published += 1
+
+    def messages(self) -> Sequence[bag_format.BagMessage] | Any:
+        """The messages to play. A bag up to PRELOAD_LIMIT messages is read into memory first:
+        reading a chunk takes milliseconds, which would otherwise delay every chunk's first message."""
+        if self._preloaded is not None:
+            return self._preloaded
+        selected = sum(self.reader.topics[t].message_count for t in self.plan.bag_topics)
+        stream = self.reader.messages(self.plan.bag_topics, start_time=self.plan.start_time)
+        if selected > PRELOAD_LIMIT:
+            return stream
+        self._preloaded = list(stream)
+        return self._preloaded
 
     def finish(self) -> None:
         for publisher in [*self.bag_publishers.values(), self.clock_publisher]:
@@ -243,6 +257,7 @@ def main(args: Sequence[str] | None = None) -> int:
             except TimeoutError as exc:
                 print(f"player: error: {exc}", file=sys.stderr, flush=True)
                 return 2
+            node.messages()  # preload before the clock starts
             print(f"player ready: {len(node.bag_publishers)} topics from {node.reader.path}", flush=True)
             while not stop["requested"]:
                 node.play_once()

@@ -1,0 +1,295 @@
+"""Benchmark of the node graph: lockstep speed beside a bare rclpy ping-pong, and the realtime loop.
+
+One command, prints every figure (the machine is shared: rerun when the load average is high):
+
+    .venv/bin/python benchmarks/bench_graph.py              # full: about 2.5 minutes
+    .venv/bin/python benchmarks/bench_graph.py --quick      # shorter runs, about 40 s
+
+Measured in the same run, on their own ROS domains:
+1. ping-pong: two bare rclpy processes (EventsExecutor), one publishes a PlantState, the other
+   answers each with a ValveCommand: the floor for one lockstep step (one round trip).
+2. lockstep graph: road + plant + controller processes at 1 kHz (and at the paper cases' 10 kHz):
+   steps per second of the whole closed loop, and the factor over real time at that rate.
+3. realtime graph: 60 s at 1 kHz: share of late commands, p50 / p99 / max of the period and of
+   the command latency (from /plant/timing, read by a subscriber in this process), and CPU time
+   and peak memory of each node (from /proc while they run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+DOMAINS = {"pingpong": 201, "lockstep": 202, "lockstep10k": 203, "realtime": 204}
+
+PING_PONG_PEER = r"""
+import os, sys
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from suspension_interfaces.msg import PlantState, ValveCommand
+rclpy.init()
+node = rclpy.create_node("pong")
+qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+pub = node.create_publisher(ValveCommand, "/pong", qos)
+def answer(msg):
+    out = ValveCommand()
+    out.header.stamp = msg.header.stamp
+    out.state_step = msg.step
+    out.voltage = msg.body_position
+    pub.publish(out)
+node.create_subscription(PlantState, "/ping", answer, qos)
+ex = EventsExecutor()
+ex.add_node(node)
+try:
+    while rclpy.ok():
+        ex.spin_once(timeout_sec=0.1)
+except BaseException:  # SIGINT ends the peer
+    pass
+"""
+
+
+def percentile(values: list[float], q: float) -> float:
+    if not values:
+        return math.nan
+    ordered = sorted(values)
+    index = min(len(ordered) - 1, max(0, round(q / 100.0 * (len(ordered) - 1))))
+    return ordered[index]
+
+
+def ping_pong(steps: int) -> dict[str, float]:
+    """Round trips per second between this process and a bare peer process."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from suspension_interfaces.msg import PlantState, ValveCommand
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAINS["pingpong"]))
+    peer = subprocess.Popen([sys.executable, "-c", PING_PONG_PEER], env=env, start_new_session=True)
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAINS["pingpong"])
+    try:
+        node = rclpy.create_node("ping", context=context)
+        qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+        pub = node.create_publisher(PlantState, "/ping", qos)
+        got: list[int] = []
+        sub = node.create_subscription(ValveCommand, "/pong", lambda m: got.append(m.state_step), qos)
+        ex = EventsExecutor(context=context)
+        ex.add_node(node)
+        deadline = time.monotonic() + 30
+        while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+            if time.monotonic() > deadline:
+                raise RuntimeError("ping-pong peer not found")
+            ex.spin_once(timeout_sec=0.05)
+        latencies = []
+        t_start = time.perf_counter()
+        for k in range(steps):
+            msg = PlantState()
+            msg.step = k
+            msg.body_position = float(k)
+            sent = time.perf_counter()
+            pub.publish(msg)
+            while not got or got[-1] != k:
+                ex.spin_once(timeout_sec=1.0)
+            latencies.append(time.perf_counter() - sent)
+        wall = time.perf_counter() - t_start
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        peer.send_signal(2)
+        try:
+            peer.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            peer.kill()
+    return {"round_trips_per_second": steps / wall, "p50_round_trip": percentile(latencies, 50),
+            "p99_round_trip": percentile(latencies, 99)}
+
+
+class ProcSampler:
+    """CPU time and peak resident memory of the node processes, sampled from /proc."""
+
+    def __init__(self, period: float = 0.5) -> None:
+        self.period = period
+        self.peak_rss: dict[int, int] = {}
+        self.cpu: dict[int, float] = {}
+        self.cmd: dict[int, str] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._ticks = os.sysconf("SC_CLK_TCK")
+
+    def _children(self) -> list[int]:
+        me = str(os.getpid())
+        pids = []
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            ppid = stat.rsplit(")", 1)[1].split()[1]
+            if ppid == me:
+                pids.append(int(entry.name))
+        return pids
+
+    def _sample(self) -> None:
+        for pid in self._children():
+            try:
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                status = Path(f"/proc/{pid}/status").read_text()
+            except OSError:
+                continue
+            name = next((a.decode().split(":=", 1)[1] for a in cmdline if a.startswith(b"__node:=")), None)
+            if name is None:
+                continue
+            self.cmd[pid] = name
+            # utime + stime are fields 14 and 15 of stat; after the ")" they are at 11 and 12
+            self.cpu[pid] = (int(stat[11]) + int(stat[12])) / self._ticks
+            rss_kb = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS")), 0)
+            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss_kb)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._sample()
+            self._stop.wait(self.period)
+
+    def __enter__(self) -> "ProcSampler":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def per_node(self) -> dict[str, tuple[float, float]]:
+        """node -> (CPU seconds, peak RSS MiB)."""
+        return {self.cmd[pid]: (self.cpu.get(pid, 0.0), self.peak_rss.get(pid, 0) / 1024.0) for pid in self.cmd}
+
+
+def run_graph(scenario: str, domain: str, overrides: dict[str, Any]) -> tuple[Any, dict[str, tuple[float, float]]]:
+    from suspension_rig.launcher import run_scenario
+
+    with ProcSampler() as sampler:
+        result = run_scenario(scenario, domain_id=DOMAINS[domain], overrides=overrides,
+                              log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")))
+    return result, sampler.per_node()
+
+
+class TimingCollector:
+    """Subscribes to /plant/timing in this process (the plant waits for it: startup_subscribers 3)."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.experimental import EventsExecutor
+
+        from quarter_car_plant.ros_runtime import rig_qos
+        from suspension_interfaces.msg import PlantState, RigTiming
+
+        self.rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("timing_collector", context=self.context)
+        self.timing: list[Any] = []
+        qos = rig_qos(depth=1000)
+        self.node.create_subscription(RigTiming, "/plant/timing", self.timing.append, qos)
+        # an observer must also subscribe to the state and the clock to count as matched
+        self.node.create_subscription(PlantState, "/plant/state", lambda _m: None, qos)
+        from rosgraph_msgs.msg import Clock
+
+        self.node.create_subscription(Clock, "/clock", lambda _m: None, qos)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def report_nodes(per_node: dict[str, tuple[float, float]], wall: float) -> None:
+    for name, (cpu, rss) in sorted(per_node.items()):
+        print(f"    {name:16s} CPU {cpu:6.1f} s ({100.0 * cpu / wall:5.1f} % of one core), peak RSS {rss:6.1f} MiB")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs (about 40 s in all)")
+    parser.add_argument("--realtime-seconds", type=float, default=None, help="realtime run length [s] (60)")
+    args = parser.parse_args()
+    lock_seconds = 2.0 if args.quick else 5.0
+    rt_seconds = args.realtime_seconds or (10.0 if args.quick else 60.0)
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; figures vary with load)")
+
+    pp = ping_pong(2000 if args.quick else 5000)
+    print(f"bare rclpy ping-pong (2 processes, PlantState -> ValveCommand): "
+          f"{pp['round_trips_per_second']:.0f} round trips/s, p50 {pp['p50_round_trip'] * 1e6:.0f} us, "
+          f"p99 {pp['p99_round_trip'] * 1e6:.0f} us")
+
+    for domain, scenario, rate, gains, substeps in (
+        ("lockstep", "realtime_1khz_demo", 1000.0, "rig_1khz", 10),
+        ("lockstep10k", "paper_case1_nominal", 10000.0, "paper", 2),
+    ):
+        overrides = {"plant_node.mode": "lockstep", "duration": lock_seconds, "rate_hz": rate,
+                     "controller_node.gain_set": gains, "plant_node.substeps": substeps}
+        result, per_node = run_graph(scenario, domain, overrides)
+        s = result.summary
+        sps = s["steps_per_second"]
+        print(f"lockstep graph at {rate:g} Hz ({scenario}, {lock_seconds:g} s sim, {s['step']} steps): "
+              f"{sps:.0f} steps/s = {sps / rate:.2f} x real time = {sps / pp['round_trips_per_second']:.2f} x "
+              f"the ping-pong rate; fallback steps {s['fallback_steps']}")
+        report_nodes(per_node, result.wall_time)
+
+    collector = TimingCollector(DOMAINS["realtime"])
+    try:
+        overrides = {"duration": rt_seconds, "plant_node.startup_subscribers": 3}
+        result, per_node = run_graph("realtime_1khz_demo", "realtime", overrides)
+        time.sleep(0.5)
+    finally:
+        collector.close()
+    timing = [t for t in collector.timing if t.step > 0]
+    periods = [t.period for t in timing if math.isfinite(t.period)]
+    latencies = [t.command_latency for t in timing if math.isfinite(t.command_latency)]
+    s = result.summary
+    steps = max(1, s["step"])
+    print(f"realtime graph at 1 kHz, {rt_seconds:g} s ({s['step']} steps, {len(timing)} timing messages): "
+          f"late commands {s['late_commands']} = {100.0 * s['late_commands'] / steps:.2f} %, "
+          f"rejected {s['rejected_commands']}, schedule overruns {s['overruns']}")
+    if periods:
+        print(f"    period  p50 {percentile(periods, 50) * 1e3:.3f} ms, p99 {percentile(periods, 99) * 1e3:.3f} ms, "
+              f"max {max(periods) * 1e3:.3f} ms (stdev {statistics.pstdev(periods) * 1e6:.0f} us)")
+    if latencies:
+        print(f"    command latency p50 {percentile(latencies, 50) * 1e6:.0f} us, "
+              f"p99 {percentile(latencies, 99) * 1e6:.0f} us, max {max(latencies) * 1e6:.0f} us")
+    report_nodes(per_node, result.wall_time)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
