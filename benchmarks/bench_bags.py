@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 RIG_TOPICS = "['/clock','/road','/plant/state','/plant/timing','/controller/command','/controller/status']"
@@ -38,7 +39,7 @@ def publish(rate: float, seconds: float) -> int:
 
     rclpy.init()
     node = rclpy.create_node("bench_rig_publisher")
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=int(os.environ.get("BENCH_PUBLISHER_DEPTH", "200")), reliability=ReliabilityPolicy.RELIABLE)
     topics = {
         "/road": RoadSample,
         "/plant/state": PlantState,
@@ -103,7 +104,9 @@ def wait_for(path: Path, text: str, timeout: float = 30.0) -> None:
     raise RuntimeError(f"{path}: no {text!r}:\n{path.read_text(errors='replace') if path.exists() else ''}")
 
 
-def recorder_run(rate: float, seconds: float, domain: int, work: Path) -> dict[str, float]:
+def recorder_run(
+    rate: float, seconds: float, domain: int, work: Path, queue_depth: int = 0
+) -> dict[str, Any]:
     bag = work / f"bag_{int(rate)}"
     env = env_for(domain, work / "log")
     out = work / f"recorder_{int(rate)}.out"
@@ -119,6 +122,7 @@ def recorder_run(rate: float, seconds: float, domain: int, work: Path) -> dict[s
             "use_sim_time:=true",
             "-p",
             f"topics:={RIG_TOPICS}",
+            *(["-p", f"queue_depth:={queue_depth}"] if queue_depth else []),
         ],
         env=env,
         stdout=open(out, "w"),
@@ -142,8 +146,10 @@ def recorder_run(rate: float, seconds: float, domain: int, work: Path) -> dict[s
         published = int(done.stdout.split()[1])
         publish_seconds = float(done.stdout.split()[3])
     finally:
+        stop_at = time.monotonic()
         recorder.send_signal(2)
-        recorder.wait(timeout=60)
+        recorder.wait(timeout=120)
+        drain = time.monotonic() - stop_at
     text = out.read_text()
     recorded = int(text.split("wrote ", 1)[1].split()[0])
     size = sum(f.stat().st_size for f in bag.glob("*.mcap"))
@@ -157,6 +163,7 @@ def recorder_run(rate: float, seconds: float, domain: int, work: Path) -> dict[s
         "sim_seconds": seconds,
         "recorder_cpu": cpu / max(wall, 1e-9),
         "bag": str(bag),
+        "drain": drain,
     }
 
 
@@ -237,6 +244,7 @@ def main() -> int:
     pub.add_argument("--seconds", type=float, required=True)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated (and wall) seconds per run")
     parser.add_argument("--rates", default="1000,2000,4000", help="step rates [Hz] (x 6 messages per step)")
+    parser.add_argument("--queue-depth", type=int, default=0, help="recorder queue_depth (0: its default)")
     parser.add_argument("--keep", action="store_true", help="keep the bags")
     args = parser.parse_args()
     if args.cmd == "publish":
@@ -249,12 +257,12 @@ def main() -> int:
     try:
         results = []
         for rate in (float(r) for r in args.rates.split(",")):
-            r = recorder_run(rate, args.seconds, domains.acquire(), work)
+            r = recorder_run(rate, args.seconds, domains.acquire(), work, args.queue_depth)
             results.append(r)
             print(
                 f"recorder @ {rate:.0f} steps/s x 6 topics: published {r['published']} "
                 f"({r['publish_rate']:.0f} msg/s achieved), recorded {r['recorded']}, drops {r['drops']}, "
-                f"recorder CPU {100 * r['recorder_cpu']:.0f} %",
+                f"recorder CPU {100 * r['recorder_cpu']:.0f} %, stop took {r['drain']:.1f} s",
                 flush=True,
             )
         base = results[0]

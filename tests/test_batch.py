@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_simulator_support import LinearFeedback
 
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump, StepRoad
 from suspension_controllers.registry import make_controller
 from suspension_rig.batch import alpha_variations, simulate_batch
 from suspension_rig.simulator import simulate
+from test_simulator_support import LinearFeedback
 
 EARLY_BUMP = CosineBump(start=0.05, duration=0.1)
-SHORT = {"duration": 0.3}
+SHORT = {"duration": 0.2}
 NOMINAL = PlantParameters()
 
 
@@ -23,14 +23,15 @@ def assert_same_run(batch_member, single, rtol=0.0):
         if rtol == 0.0:
             np.testing.assert_array_equal(a, b, err_msg=name)
         else:
-            scale = np.max(np.abs(b), axis=0) + 1e-300
-            np.testing.assert_array_less(np.abs(a - b), rtol * scale + 1e-300, err_msg=name)
+            # each state component against its own largest excursion
+            scale = np.max(np.abs(b), axis=0)
+            assert np.all(np.abs(a - b) <= rtol * scale), (name, np.max(np.abs(a - b) / (scale + 1e-300)))
 
 
 def test_batch_members_equal_single_runs_bit_for_bit():
     params = [NOMINAL.with_alpha_scale(0.95), NOMINAL, NOMINAL.replace(m_b=320.0, c_a=1500.0)]
     batch = simulate_batch(LinearFeedback(), EARLY_BUMP, params, delay_steps=1, **SHORT)
-    assert batch.states.shape == (3, 301, 6) and batch.u.shape == (3, 301)
+    assert batch.states.shape == (3, 201, 6) and batch.u.shape == (3, 201)
     for i, p in enumerate(params):
         single = simulate(LinearFeedback(), EARLY_BUMP, p, delay_steps=1, **SHORT)
         assert_same_run(batch.member(i), single)
@@ -55,7 +56,8 @@ def test_batch_with_a_real_law_equals_single_runs(name):
     ctrl = make_controller(name, NOMINAL)
     batch = simulate_batch(ctrl, EARLY_BUMP, params, theta_hat0=1.05 * NOMINAL.theta, **SHORT)
     for i, p in enumerate(params):
-        single = simulate(make_controller(name, NOMINAL), EARLY_BUMP, p, theta_hat0=1.05 * NOMINAL.theta, **SHORT)
+        single = simulate(make_controller(name, NOMINAL), EARLY_BUMP, p, theta_hat0=1.05 * NOMINAL.theta,
+                          **SHORT)
         # numpy and math may round a power or a division differently in the last bit
         assert_same_run(batch.member(i), single, rtol=1e-9)
         assert batch.member(i).metrics.peak_body_acceleration == pytest.approx(
@@ -77,14 +79,14 @@ def test_a_diverging_member_is_masked_and_the_others_go_on():
 
 
 def test_a_diverging_law_member_does_not_stop_a_real_law_batch():
-    # the paper's I&I gains at 1 kHz blow up for some plants; the batch must not raise for all
+    # a law that blows up for one member must not raise for the whole batch
     params = alpha_variations([0.9, 1.0])
     ctrl = make_controller("backstepping", NOMINAL)
     x0 = np.zeros((2, 6))
     x0[0, 4] = 5.0 * NOMINAL.p_s  # an absurd initial pressure for member 0
     x0[0, 1] = 50.0
     batch = simulate_batch(ctrl, EARLY_BUMP, params, x0=x0, **SHORT)
-    assert not batch.diverged[1]
+    assert batch.diverged.tolist() == [True, False]
     single = simulate(make_controller("backstepping", NOMINAL), EARLY_BUMP, params[1], **SHORT)
     assert_same_run(batch.member(1), single, rtol=1e-9)
     assert ctrl.mask_divergence is False  # restored after the run

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from test_simulator_support import LinearFeedback
 
 from road_profile.profiles import CosineBump
 from suspension_rig.metrics import Metrics, compute_metrics, settling_time
 from suspension_rig.simulator import simulate
+from test_simulator_support import LinearFeedback
 
 T = np.linspace(0.0, 2.0, 2001)  # 1 kHz
 
@@ -84,7 +84,8 @@ def test_spool_saturation_time():
     m = metrics_of(np.zeros_like(T), spool=spool)
     assert m.spool_saturation_time == pytest.approx(0.3, abs=1.5e-3)
     flags = (T >= 1.0) & (T < 1.25)
-    assert metrics_of(np.zeros_like(T), spool_on_stop=flags).spool_saturation_time == pytest.approx(0.25, abs=1.5e-3)
+    flagged = metrics_of(np.zeros_like(T), spool_on_stop=flags)
+    assert flagged.spool_saturation_time == pytest.approx(0.25, abs=1.5e-3)
 
 
 def test_final_theta_hat_error_is_relative_to_the_true_theta():
@@ -120,7 +121,7 @@ def test_result_metrics_are_the_same_function_of_its_arrays():
     # a recorded bag feeds compute_metrics the same arrays
     result = simulate(LinearFeedback(), CosineBump(start=0.05, duration=0.1), duration=0.4)
     from_arrays = compute_metrics(
-        result.t, result.body_acceleration, result.suspension_travel, result.spool, result.u_applied,
+        result.t, result.body_acceleration, result.suspension_travel, result.spool, result.u,
         result.load_pressure, theta_hat=result.theta_hat, theta_true=result.theta_true,
         spool_on_stop=result.spool_on_stop, settle_reference=0.15,
     )

@@ -73,7 +73,9 @@ def test_jacobian_matches_the_hand_written_linearisation():
             for i in range(6):
                 # each row relative to its largest entry (rows mix units: Pa/s next to 1/s)
                 scale = np.max(np.abs(a[i] * STATE_SCALES)) + 1e-300
-                np.testing.assert_allclose(a_fd[i] * STATE_SCALES, a[i] * STATE_SCALES, rtol=0, atol=1e-6 * scale)
+                np.testing.assert_allclose(
+                    a_fd[i] * STATE_SCALES, a[i] * STATE_SCALES, rtol=0, atol=1e-6 * scale
+                )
             np.testing.assert_allclose(b_fd, b, rtol=1e-7, atol=1e-9)
             np.testing.assert_allclose(e_fd, e, rtol=1e-7, atol=1e-9)
 

@@ -49,7 +49,8 @@ def test_ii_with_the_papers_gains_misbehaves_at_1khz_but_not_at_20khz():
                     substeps=1)
     assert not fast.metrics.diverged
     assert fast.metrics.peak_suspension_travel < NOMINAL.travel_limit
-    assert slow.metrics.diverged or slow.metrics.peak_body_acceleration > 10 * fast.metrics.peak_body_acceleration
+    fast_peak = fast.metrics.peak_body_acceleration
+    assert slow.metrics.diverged or slow.metrics.peak_body_acceleration > 10 * fast_peak
 
 
 def test_registry_laws_all_run_through_the_simulator():

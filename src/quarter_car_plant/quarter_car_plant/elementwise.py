@@ -58,7 +58,7 @@ VECTOR = Ops(
     minimum=np.minimum,
     maximum=np.maximum,
     copysign=np.copysign,
-    any=np.any,
+    any=lambda a: a.any(),  # the method: np.any costs twice as much on small arrays
 )
 
 

@@ -79,7 +79,9 @@ def check_finite_command(u: Any) -> None:
             raise ValueError(f"valve command must be finite, got {u!r}")
     elif not np.all(np.isfinite(u)):
         bad = np.flatnonzero(~np.isfinite(np.atleast_1d(u)))
-        raise ValueError(f"valve command must be finite, got non-finite values for batch members {bad[:10].tolist()}")
+        raise ValueError(
+            f"valve command must be finite, got non-finite values for batch members {bad[:10].tolist()}"
+        )
 
 
 def _check_substeps(substeps: Any) -> int:
@@ -180,7 +182,7 @@ class BatchQuarterCarPlant:
     def reset(self, x0: np.ndarray | None = None, t: float = 0.0) -> None:
         """x0: one state (6,) for all members or one per member (N, 6)."""
         try:
-            x = np.zeros((self.size, 6)) if x0 is None else np.broadcast_to(np.asarray(x0, float), (self.size, 6))
+            x = np.broadcast_to(np.asarray(0.0 if x0 is None else x0, float), (self.size, 6))
         except ValueError:
             raise ValueError(f"initial states must have shape (6,) or ({self.size}, 6)") from None
         if not np.all(np.isfinite(x)):

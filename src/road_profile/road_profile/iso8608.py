@@ -55,7 +55,8 @@ class ISO8608Road:
             self.road_class in CLASS_PSD_AT_REFERENCE,
             f"iso8608 road_class must be one of {', '.join(CLASS_PSD_AT_REFERENCE)}, got {self.road_class!r}",
         )
-        for name in ("speed", "min_spatial_frequency", "max_spatial_frequency", "waviness", "fade_in", "start"):
+        real = ("speed", "min_spatial_frequency", "max_spatial_frequency", "waviness", "fade_in", "start")
+        for name in real:
             finite(f"iso8608 {name}", getattr(self, name))
         require(self.speed > 0.0, f"iso8608 speed must be > 0 m/s, got {self.speed!r}")
         require(self.fade_in >= 0.0, f"iso8608 fade_in must be >= 0 s, got {self.fade_in!r}")

@@ -22,7 +22,10 @@ class RoadProfile(Protocol):
     """A road height under the tyre as a function of time."""
 
     def sample(self, t: Any) -> tuple[Any, Any]:
-        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a scalar t, else arrays of t's shape."""
+        """(height [m], height rate [m/s]) at time(s) t [s].
+
+        Floats for a scalar t, else arrays of t's shape.
+        """
         ...
 
 
@@ -106,7 +109,9 @@ class StepRoad:
 
     height: float = field(default=0.05, metadata={"unit": "m", "doc": "step height"})
     start: float = field(default=0.5, metadata={"unit": "s", "doc": "time the step begins"})
-    rise_time: float = field(default=0.0, metadata={"unit": "s", "doc": "half-cosine rise time; 0 = ideal step"})
+    rise_time: float = field(
+        default=0.0, metadata={"unit": "s", "doc": "half-cosine rise time; 0 = ideal step"}
+    )
 
     def __post_init__(self) -> None:
         finite("step height", self.height)

@@ -48,7 +48,7 @@ def filter_rate(xb: Any, x3: Any, e: Any) -> Any:
 
 def advance_filter(xb: Any, x3: Any, e: Any, dt: float, ops: Ops) -> Any:
     """xb after dt with x3 and e held: the exact solution of the linear filter ODE."""
-    return xb - e * (xb - x3) * dt
+    return x3 + (xb - x3) * ops.exp(-e * dt)
 
 
 class TargetTerms(NamedTuple):

@@ -86,7 +86,8 @@ def _run_loop(
             u_rec[k] = u
             applied_rec[k] = sampled.next_applied_command(u)
             for key, value in internal_state().items():
-                internal.setdefault(key, []).append(np.broadcast_to(value, (size,)) if np.ndim(value) == 0 else value)
+                per_member = np.broadcast_to(value, (size,)) if np.ndim(value) == 0 else value
+                internal.setdefault(key, []).append(per_member)
             if k < n - 1:
                 sampled.advance(u, r_cols[k], rd_cols[k])
 
@@ -146,7 +147,9 @@ def simulate_batch(
         # the controller raising for the whole batch
         controller.mask_divergence = True  # type: ignore[attr-defined]
     try:
-        _run_loop(controller, sampled, plant, t_list, r_cols, rd_cols, dt, states, u_rec, applied_rec, internal)
+        _run_loop(
+            controller, sampled, plant, t_list, r_cols, rd_cols, dt, states, u_rec, applied_rec, internal
+        )
     finally:
         if masked:
             controller.mask_divergence = previous_mask  # type: ignore[attr-defined]
@@ -194,7 +197,9 @@ def simulate_batch(
     )
 
 
-def alpha_variations(scales: Sequence[float], nominal: PlantParameters | None = None) -> list[PlantParameters]:
+def alpha_variations(
+    scales: Sequence[float], nominal: PlantParameters | None = None
+) -> list[PlantParameters]:
     """The nominal plant with alpha scaled by each of ``scales`` (e.g. the +-5 % sweep)."""
     nominal = nominal or PlantParameters()
     out = []

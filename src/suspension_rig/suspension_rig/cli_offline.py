@@ -155,7 +155,8 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise RigError(str(exc)) from None
     table = [dict(r.__dict__, acceptable=r.acceptable) for r in rows]
-    columns = ("controller", "rate_hz", "delay_steps", "diverged", "deviation", "acceptable",
+    columns = ("controller", "rate_hz", "delay_steps", "diverged", "acceptable", "rms_change", "peak_change",
+               "deviation",
                "rms_body_acceleration", "peak_body_acceleration", "peak_suspension_travel", "spool_saturation_time")
     write_csv(table, columns, out / "rate_study.csv")
     needed = studies.required_rates(rows)
@@ -177,8 +178,11 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
         "bump with the plant integrated at a 50 us RK4 step and the controller sampled at the rate shown "
         "(zero-order hold), with 0 or 1 extra sample of command delay. *deviation* is the RMS of "
         "(x2' - x2'_ref) over the RMS of x2'_ref on a common 500 Hz grid, the reference being the same law at "
-        f"20 kHz without delay. A rate is *acceptable* when the run does not diverge, deviation <= "
-        f"{studies.NEEDS_TOLERANCE:.0%} and the suspension travel stays within 8 cm; *required rate* is the lowest studied rate "
+        "20 kHz without delay; *rms_change* and *peak_change* compare RMS and peak body acceleration with the "
+        f"reference's. A rate is *acceptable* when the run does not diverge, RMS within {studies.RMS_TOLERANCE:.0%}, "
+        f"peak within {studies.PEAK_TOLERANCE:.0%} and the suspension travel within 8 cm (metrics rather than "
+        "the pointwise deviation, because backstepping slides on the valve's sign switch and the timing of "
+        "its sharp spikes shifts with the rate); *required rate* is the lowest studied rate "
         "from which every faster one is acceptable (- if none).",
         "",
         "## Required rate",

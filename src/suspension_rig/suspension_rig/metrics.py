@@ -192,7 +192,8 @@ def compute_metrics(
 
     w = _trapezoid_weights(t) * np.isfinite(accel)
     total = np.sum(w, axis=-1)
-    mean_square = np.sum(np.where(np.isfinite(accel), accel, 0.0) ** 2 * w, axis=-1)
+    with np.errstate(over="ignore"):  # a diverging run may square to inf: that is its RMS
+        mean_square = np.sum(np.where(np.isfinite(accel), accel, 0.0) ** 2 * w, axis=-1)
     rms = np.where(total > 0.0, np.sqrt(mean_square / np.where(total > 0.0, total, 1.0)), np.nan)
     if t.size == 1:
         rms = np.abs(accel[..., 0])
@@ -203,7 +204,7 @@ def compute_metrics(
         on_stop = np.asarray(spool_on_stop, dtype=bool)
         if on_stop.shape[-1:] != t.shape:
             raise ValueError(f"spool_on_stop must have {t.size} samples on its last axis")
-    saturation = np.sum(on_stop * _interval_weights(t), axis=-1) if t.size > 1 else np.zeros(on_stop.shape[:-1])
+    saturation = np.sum(on_stop * _interval_weights(t), axis=-1)
 
     if theta_hat is None or theta_true is None:
         theta_error: Any = math.nan if accel.ndim == 1 else np.full(accel.shape[:-1], np.nan)

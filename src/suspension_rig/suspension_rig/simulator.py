@@ -63,7 +63,8 @@ class SimulationSettings:
         steps = self.duration * self.rate_hz
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise ValueError(
-                f"duration * rate_hz must be a whole number of samples, got {self.duration!r} s * {self.rate_hz!r} Hz"
+                "duration * rate_hz must be a whole number of samples, got "
+                f"{self.duration!r} s * {self.rate_hz!r} Hz"
             )
 
     @property
@@ -160,7 +161,7 @@ class SimulationResult:
             self.body_acceleration,
             self.suspension_travel,
             self.spool,
-            self.u_applied,
+            self.u,  # what the law asked for (the applied command is the same, delayed)
             self.load_pressure,
             theta_hat=self.theta_hat,
             theta_true=self.theta_true,
@@ -201,7 +202,9 @@ def with_overrides(settings: SimulationSettings | None, overrides: dict[str, Any
     names = {f.name for f in dataclasses.fields(SimulationSettings)}
     unknown = sorted(set(overrides) - names)
     if unknown:
-        raise ValueError(f"unknown simulation setting(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+        raise ValueError(
+            f"unknown simulation setting(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
+        )
     return dataclasses.replace(settings or SimulationSettings(), **overrides)
 
 

@@ -20,7 +20,11 @@ PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this
 STUDY_CONTROLLERS = ("backstepping", "ii", "adaptive_ii", "adaptive_backstepping")
 DEFAULT_RATES_HZ = (500.0, 1000.0, 2000.0, 4000.0, 5000.0, 10000.0)
 COMPARE_GRID_HZ = 500.0  # every rate above samples these instants, so runs compare point by point
-NEEDS_TOLERANCE = 0.05  # a rate "suffices" if its body acceleration is within 5 % (RMS) of the reference
+# A rate suffices if RMS and peak body acceleration stay within these of the 20 kHz reference.
+# Metrics, not the pointwise deviation: backstepping slides on the valve's sign switch (x6 = 0),
+# and the timing of those sharp spikes shifts with the rate even when the response is the same.
+RMS_TOLERANCE = 0.05
+PEAK_TOLERANCE = 0.10
 
 
 def _substeps_for(rate_hz: float) -> int:
@@ -50,6 +54,8 @@ class RateRow:
     delay_steps: int
     diverged: bool
     deviation: float  # relative RMS deviation of body acceleration from the 20 kHz reference
+    rms_change: float  # RMS body acceleration / reference's - 1
+    peak_change: float  # peak body acceleration / reference's - 1
     rms_body_acceleration: float
     peak_body_acceleration: float
     peak_suspension_travel: float
@@ -57,7 +63,12 @@ class RateRow:
 
     @property
     def acceptable(self) -> bool:
-        return (not self.diverged) and self.deviation <= NEEDS_TOLERANCE and self.peak_suspension_travel <= 0.08
+        return (
+            not self.diverged
+            and abs(self.rms_change) <= RMS_TOLERANCE
+            and abs(self.peak_change) <= PEAK_TOLERANCE
+            and self.peak_suspension_travel <= 0.08
+        )
 
 
 def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) -> SimulationResult:
@@ -82,6 +93,7 @@ def rate_study(
     done = 0
     for name in controllers:
         reference = _run(name, gain_set, REFERENCE_RATE_HZ, 0, duration)
+        ref = reference.metrics
         done += 1
         for rate in rates_hz:
             for delay in delays:
@@ -92,6 +104,8 @@ def rate_study(
                 m = run.metrics
                 rows.append(RateRow(
                     name, float(rate), int(delay), bool(run.diverged), acceleration_deviation(run, reference),
+                    float(m.rms_body_acceleration / ref.rms_body_acceleration - 1.0),
+                    float(m.peak_body_acceleration / ref.peak_body_acceleration - 1.0),
                     float(m.rms_body_acceleration), float(m.peak_body_acceleration),
                     float(m.peak_suspension_travel), float(m.spool_saturation_time),
                 ))

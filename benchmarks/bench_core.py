@@ -1,0 +1,110 @@
+"""Benchmark of the pure core: control-law call cost, one 3 s scenario, batch vs loop throughput.
+
+    python benchmarks/bench_core.py [--variations 256] [--loop-sample 16] [--full-loop]
+
+1. Microseconds per control-law call (``controller.step`` on a float state) for each law,
+   over the states of a recorded backstepping run of the paper's bump (median of 5 passes).
+2. Wall time of one 3 s scenario at 1 kHz with 10 plant substeps: the plant alone (valve
+   closed) and the offline simulator with each law (best of 3).
+3. Batch-vs-loop throughput for N plant variations (alpha 0.95..1.05, backstepping): one
+   ``simulate_batch`` call against N one-at-a-time ``simulate`` calls. The loop time is
+   measured on ``--loop-sample`` variations and scaled to N unless ``--full-loop``.
+
+Speed depends on the machine and its load: numbers go to the report, not to tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import QuarterCarPlant
+from road_profile.profiles import CosineBump
+from suspension_controllers.registry import CONTROLLERS, make_controller
+from suspension_rig.batch import alpha_variations, simulate_batch
+from suspension_rig.simulator import SimulationSettings, simulate
+
+NOMINAL = PlantParameters()
+SCENARIO = SimulationSettings(duration=3.0, rate_hz=1000.0, substeps=10)
+
+
+def law_call_cost(states: np.ndarray) -> dict[str, float]:
+    """Median microseconds per step() over a trajectory of float states."""
+    xs = [tuple(float(v) for v in x) for x in states]
+    costs = {}
+    for name in CONTROLLERS:
+        ctrl = make_controller(name, NOMINAL)
+        passes = []
+        for _ in range(5):
+            ctrl.reset(xs[0])
+            start = time.perf_counter()
+            for k, x in enumerate(xs):
+                ctrl.step(k * 1e-3, x, 1e-3)
+            passes.append((time.perf_counter() - start) / len(xs) * 1e6)
+        costs[name] = statistics.median(passes)
+    return costs
+
+
+def best_of(n: int, run) -> float:
+    best = float("inf")
+    for _ in range(n):
+        start = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def plant_alone() -> None:
+    plant = QuarterCarPlant(NOMINAL, substeps=SCENARIO.substeps)
+    r, rd = CosineBump().sample(SCENARIO.sample_times())
+    for k in range(SCENARIO.n_steps):
+        plant.step(0.0, SCENARIO.dt, float(r[k]), float(rd[k]))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variations", type=int, default=256)
+    parser.add_argument("--loop-sample", type=int, default=16)
+    parser.add_argument("--full-loop", action="store_true")
+    parser.add_argument("--law", default="backstepping", help="law of the batch benchmark")
+    args = parser.parse_args()
+
+    reference = simulate(make_controller("backstepping", NOMINAL), CosineBump(), NOMINAL, settings=SCENARIO)
+    print("1. control-law call (scalar path), us per step():")
+    for name, us in law_call_cost(reference.states).items():
+        print(f"   {name:24s} {us:7.1f} us")
+
+    print(f"2. one 3 s scenario, {SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps (best of 3):")
+    print(f"   {'plant alone':24s} {best_of(3, plant_alone):7.3f} s")
+    for name in CONTROLLERS:
+        wall = best_of(
+            3,
+            lambda name=name: simulate(make_controller(name, NOMINAL), CosineBump(), NOMINAL,
+                                       settings=SCENARIO, on_divergence="stop"),
+        )
+        print(f"   {name:24s} {wall:7.3f} s")
+
+    n = args.variations
+    params = alpha_variations(np.linspace(0.95, 1.05, n))
+    start = time.perf_counter()
+    batch = simulate_batch(make_controller(args.law, NOMINAL), CosineBump(), params, settings=SCENARIO)
+    batch_wall = time.perf_counter() - start
+    sample = params if args.full_loop else params[:: max(1, n // args.loop_sample)]
+    start = time.perf_counter()
+    for p in sample:
+        simulate(make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop")
+    loop_wall = (time.perf_counter() - start) * n / len(sample)
+    how = "measured" if args.full_loop else f"scaled from {len(sample)} runs"
+    print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each:")
+    ratio = loop_wall / batch_wall
+    print(f"   batch {batch_wall:7.2f} s   loop {loop_wall:7.2f} s ({how})   throughput ratio {ratio:5.1f}x")
+    print(f"   diverged members in the batch: {int(np.sum(batch.diverged))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
