@@ -29,7 +29,7 @@ RIG_TOPICS = "['/clock','/road','/plant/state','/plant/timing','/controller/comm
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
-def publish(rate: float, seconds: float) -> int:
+def publish(rate: float, seconds: float, depth: int) -> int:
     """Publisher process: the rig's topics, stamped t_k = k / rate, each step after its /clock."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -39,7 +39,9 @@ def publish(rate: float, seconds: float) -> int:
 
     rclpy.init()
     node = rclpy.create_node("bench_rig_publisher")
-    qos = QoSProfile(depth=int(os.environ.get("BENCH_PUBLISHER_DEPTH", "200")), reliability=ReliabilityPolicy.RELIABLE)
+    # The publishers' history is the window in which a recorder that fell behind still gets
+    # every sample retransmitted (the rig's nodes use RIG_QOS_DEPTH = 200).
+    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
     topics = {
         "/road": RoadSample,
         "/plant/state": PlantState,
@@ -105,7 +107,7 @@ def wait_for(path: Path, text: str, timeout: float = 30.0) -> None:
 
 
 def recorder_run(
-    rate: float, seconds: float, domain: int, work: Path, queue_depth: int = 0
+    rate: float, seconds: float, domain: int, work: Path, queue_depth: int = 0, publisher_depth: int = 200
 ) -> dict[str, Any]:
     bag = work / f"bag_{int(rate)}"
     env = env_for(domain, work / "log")
@@ -133,7 +135,17 @@ def recorder_run(
         cpu_before = _cpu_seconds(recorder.pid)
         t0 = time.monotonic()
         done = subprocess.run(
-            [sys.executable, __file__, "publish", "--rate", str(rate), "--seconds", str(seconds)],
+            [
+                sys.executable,
+                __file__,
+                "publish",
+                "--rate",
+                str(rate),
+                "--seconds",
+                str(seconds),
+                "--depth",
+                str(publisher_depth),
+            ],
             env=env,
             capture_output=True,
             text=True,
@@ -242,13 +254,15 @@ def main() -> int:
     pub = sub.add_parser("publish")
     pub.add_argument("--rate", type=float, required=True)
     pub.add_argument("--seconds", type=float, required=True)
+    pub.add_argument("--depth", type=int, default=200)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated (and wall) seconds per run")
     parser.add_argument("--rates", default="1000,2000,4000", help="step rates [Hz] (x 6 messages per step)")
     parser.add_argument("--queue-depth", type=int, default=0, help="recorder queue_depth (0: its default)")
+    parser.add_argument("--publisher-depth", type=int, default=200, help="publishers' QoS depth (rig: 200)")
     parser.add_argument("--keep", action="store_true", help="keep the bags")
     args = parser.parse_args()
     if args.cmd == "publish":
-        return publish(args.rate, args.seconds)
+        return publish(args.rate, args.seconds, args.depth)
     work = Path(tempfile.mkdtemp(prefix="bench_bags_"))
     sys.path.insert(0, str(REPO / "tests"))
     from ros_env import DomainIdAllocator  # the tests' domain locks: no other run shares a domain
@@ -257,7 +271,9 @@ def main() -> int:
     try:
         results = []
         for rate in (float(r) for r in args.rates.split(",")):
-            r = recorder_run(rate, args.seconds, domains.acquire(), work, args.queue_depth)
+            r = recorder_run(
+                rate, args.seconds, domains.acquire(), work, args.queue_depth, args.publisher_depth
+            )
             results.append(r)
             print(
                 f"recorder @ {rate:.0f} steps/s x 6 topics: published {r['published']} "

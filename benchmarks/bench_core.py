@@ -49,13 +49,15 @@ def law_call_cost(states: np.ndarray) -> dict[str, float]:
     return costs
 
 
-def best_of(n: int, run) -> float:
-    best = float("inf")
+def best_of(n: int, run) -> tuple[float, float]:
+    """Best wall time and best CPU time of this process over n runs [s]."""
+    wall = cpu = float("inf")
     for _ in range(n):
-        start = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         run()
-        best = min(best, time.perf_counter() - start)
-    return best
+        wall = min(wall, time.perf_counter() - w0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def plant_alone() -> None:
@@ -78,30 +80,33 @@ def main() -> int:
     for name, us in law_call_cost(reference.states).items():
         print(f"   {name:24s} {us:7.1f} us")
 
-    print(f"2. one 3 s scenario, {SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps (best of 3):")
-    print(f"   {'plant alone':24s} {best_of(3, plant_alone):7.3f} s")
+    setup = f"{SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps"
+    print(f"2. one 3 s scenario, {setup}, best of 3 (wall, CPU):")
+    wall, cpu = best_of(3, plant_alone)
+    print(f"   {'plant alone':24s} {wall:7.3f} s  {cpu:7.3f} s")
     for name in CONTROLLERS:
-        wall = best_of(
+        wall, cpu = best_of(
             3,
             lambda name=name: simulate(make_controller(name, NOMINAL), CosineBump(), NOMINAL,
                                        settings=SCENARIO, on_divergence="stop"),
         )
-        print(f"   {name:24s} {wall:7.3f} s")
+        print(f"   {name:24s} {wall:7.3f} s  {cpu:7.3f} s")
 
     n = args.variations
     params = alpha_variations(np.linspace(0.95, 1.05, n))
-    start = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     batch = simulate_batch(make_controller(args.law, NOMINAL), CosineBump(), params, settings=SCENARIO)
-    batch_wall = time.perf_counter() - start
+    batch_wall, batch_cpu = time.perf_counter() - w0, time.process_time() - c0
     sample = params if args.full_loop else params[:: max(1, n // args.loop_sample)]
-    start = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     for p in sample:
         simulate(make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop")
-    loop_wall = (time.perf_counter() - start) * n / len(sample)
+    scale = n / len(sample)
+    loop_wall, loop_cpu = (time.perf_counter() - w0) * scale, (time.process_time() - c0) * scale
     how = "measured" if args.full_loop else f"scaled from {len(sample)} runs"
-    print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each:")
-    ratio = loop_wall / batch_wall
-    print(f"   batch {batch_wall:7.2f} s   loop {loop_wall:7.2f} s ({how})   throughput ratio {ratio:5.1f}x")
+    print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each ({how}):")
+    for what, b, loop in (("wall", batch_wall, loop_wall), ("CPU ", batch_cpu, loop_cpu)):
+        print(f"   {what}: batch {b:7.2f} s   loop {loop:7.2f} s   throughput ratio {loop / b:5.1f}x")
     print(f"   diverged members in the batch: {int(np.sum(batch.diverged))}")
     return 0
 

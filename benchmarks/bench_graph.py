@@ -104,7 +104,10 @@ def ping_pong(steps: int) -> dict[str, float]:
             sent = time.perf_counter()
             pub.publish(msg)
             while not got or got[-1] != k:
-                ex.spin_once(timeout_sec=1.0)
+                ex.spin_once(timeout_sec=0.5)
+                if time.perf_counter() - sent > 1.0:  # not expected with reliable QoS; do not hang
+                    pub.publish(msg)
+                    sent = time.perf_counter()
             latencies.append(time.perf_counter() - sent)
         wall = time.perf_counter() - t_start
         ex.shutdown(timeout_sec=1.0)

@@ -84,8 +84,10 @@ def write_simulation_bag(
     gain_set: str = "paper",
     custom_data: dict[str, str] | None = None,
     drop: Sequence[str] = (),
+    missing_status_steps: Sequence[int] = (),
 ) -> Path:
-    """Write ``result`` (a SimulationResult) as a rig bag; ``drop`` leaves topics out."""
+    """Write ``result`` (a SimulationResult) as a rig bag; ``drop`` leaves topics out,
+    ``missing_status_steps`` the /controller/status of those steps."""
     writer = BagWriter(
         bag_dir, chunk_size=64 * 1024, definition_loader=load_definition, custom_data=custom_data
     )
@@ -150,6 +152,8 @@ def write_simulation_bag(
             },
         }
         for topic, message in messages.items():
+            if topic == "/controller/status" and k in missing_status_steps:
+                continue
             if topic in encoders:
                 writer.write(topic, time_ns, encoders[topic](message))
     writer.close()

@@ -133,3 +133,14 @@ def test_recorded_road_rejects_bad_samples() -> None:
         RecordedRoad(np.array([0.0, 0.0]), np.zeros(2), np.zeros(2))
     with pytest.raises(ValueError, match="non-finite"):
         RecordedRoad(np.array([0.0, 1.0]), np.array([0.0, np.nan]), np.zeros(2))
+
+
+def test_a_missing_status_holds_theta_hat_instead_of_flagging_divergence(runs, tmp_path: Path) -> None:
+    result, _ = runs["adaptive_ii"]
+    last = result.t.size - 1
+    bag = write_simulation_bag(tmp_path / "no_last_status", result, missing_status_steps=[5, last])
+    run = load_run(bag, theta_true=result.theta_true)
+    assert not run.metrics.diverged
+    assert run.series.theta_hat[last] == result.theta_hat[last - 1]
+    assert run.series.theta_hat[5] == result.theta_hat[4]
+    assert run.series.theta_hat[6] == result.theta_hat[6]

@@ -121,7 +121,7 @@ def test_result_metrics_are_the_same_function_of_its_arrays():
     # a recorded bag feeds compute_metrics the same arrays
     result = simulate(LinearFeedback(), CosineBump(start=0.05, duration=0.1), duration=0.4)
     from_arrays = compute_metrics(
-        result.t, result.body_acceleration, result.suspension_travel, result.spool, result.u,
+        result.t, result.body_acceleration, result.suspension_travel, result.spool, result.u_applied,
         result.load_pressure, theta_hat=result.theta_hat, theta_true=result.theta_true,
         spool_on_stop=result.spool_on_stop, settle_reference=0.15,
     )

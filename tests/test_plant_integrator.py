@@ -9,8 +9,8 @@ import pytest
 
 from quarter_car_plant.elementwise import SCALAR, VECTOR
 from quarter_car_plant.integrator import (
+    rk4_hold_scalar6,
     rk4_integrate,
-    rk4_integrate_scalar6,
     rk4_integrate_stacked,
 )
 from quarter_car_plant.model import scaled_vector_field, to_scaled
@@ -70,7 +70,7 @@ def test_unrolled_and_stacked_rk4_match_the_generic_scheme_bit_for_bit():
     p = PlantParameters()
     y0 = to_scaled(SMOOTH_STATE, p)
     generic = rk4_integrate(plant_field(p, SCALAR), 0.0, y0, 1e-3, 10)
-    unrolled = rk4_integrate_scalar6(plant_field(p, SCALAR), 0.0, y0, 1e-3, 10)
+    unrolled = rk4_hold_scalar6(scaled_vector_field, y0, 0.003, 0.01, 0.2, p, SCALAR, 1e-3, 10)
     assert generic == unrolled
 
     stacked_params = StackedParameters([p, p.with_alpha_scale(1.05)])
@@ -78,14 +78,16 @@ def test_unrolled_and_stacked_rk4_match_the_generic_scheme_bit_for_bit():
     y_batch = np.array([[v, v] for v in y0])
     stacked = rk4_integrate_stacked(plant_field(stacked_params, VECTOR, u=u), 0.0, y_batch, 1e-3, 10)
     assert tuple(stacked[:, 0].tolist()) == generic
-    alone = rk4_integrate_scalar6(plant_field(p.with_alpha_scale(1.05), SCALAR), 0.0, y0, 1e-3, 10)
+    alone = rk4_integrate(plant_field(p.with_alpha_scale(1.05), SCALAR), 0.0, y0, 1e-3, 10)
     assert tuple(stacked[:, 1].tolist()) == alone
 
 
 @pytest.mark.parametrize("substeps", [0, -1])
 def test_substeps_must_be_positive(substeps):
     with pytest.raises(ValueError, match="substeps"):
-        rk4_integrate_scalar6(oscillator, 0.0, (0.0,) * 6, 1e-3, substeps)
+        rk4_hold_scalar6(
+            scaled_vector_field, (0.0,) * 6, 0.0, 0.0, 0.0, PlantParameters(), SCALAR, 1e-3, substeps
+        )
 
 
 def test_dt_must_be_positive():

@@ -29,8 +29,9 @@ def test_wall_offsets_follow_rate_and_start_offset(reader) -> None:
 
 
 def test_selection_remap_and_clock(reader) -> None:
-    plan = PlaybackPlan.create(reader, topics=["/header", "/clock"], remaps={"/header": "/h2"},
-                               drop_bag_clock=True)
+    plan = PlaybackPlan.create(
+        reader, topics=["/header", "/clock"], remaps={"/header": "/h2"}, drop_bag_clock=True
+    )
     assert dict(plan.topic_map) == {"/header": "/h2"}
     assert sorted(PlaybackPlan.create(reader).topic_map) == ["/array", "/clock", "/header"]
 

@@ -4,8 +4,9 @@ Three forms of the same scheme, with the same floating-point operation order so 
 bit-identical results on the same numbers:
 
 - ``rk4_step`` / ``rk4_integrate``: generic, over tuples of components (floats or arrays);
-- ``rk4_integrate_scalar6``: six float components, unrolled. Tuple comprehensions and ``zip``
-  cost more than the 6-state vector field itself, so the scalar plant uses this form;
+- ``rk4_hold_scalar6``: six float components, unrolled, for a field with a held input and a
+  first-order-held road. Tuple comprehensions, ``zip`` and a closure per stage cost more than
+  the 6-state vector field itself, so the scalar plant uses this form;
 - ``rk4_integrate_stacked``: components stacked in one array of shape (n, ...), so a stage
   update is one numpy operation instead of one per component (the batch plant).
 
@@ -19,6 +20,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 Field = Callable[[float, Sequence[Any]], Sequence[Any]]
+# f(y, u, r, params, ops): a vector field with a held input u and the road height r
+HoldField = Callable[[Sequence[Any], Any, Any, Any, Any], Sequence[Any]]
 
 
 def rk4_step(f: Field, t: float, y: Sequence[Any], h: float) -> tuple[Any, ...]:
@@ -51,26 +54,37 @@ def rk4_integrate(f: Field, t: float, y: Sequence[Any], dt: float, substeps: int
     return y
 
 
-def rk4_integrate_scalar6(
-    f: Field, t: float, y: Sequence[float], dt: float, substeps: int
+def rk4_hold_scalar6(
+    f: HoldField, y: Sequence[float], u: float, r0: float, r_rate: float, p: Any, ops: Any,
+    dt: float, substeps: int,
 ) -> tuple[float, float, float, float, float, float]:
-    """``rk4_integrate`` for exactly six float components, unrolled (same arithmetic)."""
+    """``rk4_integrate`` of f(y, u, r0 + r_rate s, p, ops) over [0, dt] for six float components.
+
+    Unrolled, and the field is called directly (no closure per stage); the arithmetic, including
+    the stage times s and the road values r0 + r_rate s, is that of ``rk4_integrate``.
+    """
     _check_step(dt, substeps)
     h = dt / substeps
     hh = 0.5 * h
     h6 = h / 6.0
     y1, y2, y3, y4, y5, y6 = y
     for i in range(substeps):
-        ti = t + i * h
-        a1, a2, a3, a4, a5, a6 = f(ti, (y1, y2, y3, y4, y5, y6))
+        ti = 0.0 + i * h
+        r_start = r0 + r_rate * ti
+        r_mid = r0 + r_rate * (ti + hh)
+        r_end = r0 + r_rate * (ti + h)
+        a1, a2, a3, a4, a5, a6 = f((y1, y2, y3, y4, y5, y6), u, r_start, p, ops)
         b1, b2, b3, b4, b5, b6 = f(
-            ti + hh, (y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6)
+            (y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6),
+            u, r_mid, p, ops,
         )
         c1, c2, c3, c4, c5, c6 = f(
-            ti + hh, (y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6)
+            (y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6),
+            u, r_mid, p, ops,
         )
         d1, d2, d3, d4, d5, d6 = f(
-            ti + h, (y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6)
+            (y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6),
+            u, r_end, p, ops,
         )
         y1 = y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
         y2 = y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)

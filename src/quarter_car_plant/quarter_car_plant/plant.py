@@ -10,7 +10,7 @@ import numpy as np
 
 from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
 from quarter_car_plant.errors import PlantDivergedError
-from quarter_car_plant.integrator import rk4_integrate_scalar6, rk4_integrate_stacked
+from quarter_car_plant.integrator import rk4_hold_scalar6, rk4_integrate_stacked
 from quarter_car_plant.model import (
     STATE_NAMES,
     PlantOutputs,
@@ -61,14 +61,15 @@ def integrate_hold(
     scalar plant bit for bit.
     """
 
+    lim = params.spool_limit
+    if ops is SCALAR:
+        y1 = rk4_hold_scalar6(scaled_vector_field, y, u, r0, r_rate, params, ops, dt, substeps)
+        # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
+        return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
+
     def field(s: float, yy: Sequence[Any]) -> Sequence[Any]:
         return scaled_vector_field(yy, u, r0 + r_rate * s, params, ops)
 
-    lim = params.spool_limit
-    if ops is SCALAR:
-        y1 = rk4_integrate_scalar6(field, 0.0, y, dt, substeps)
-        # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
-        return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
     stacked = rk4_integrate_stacked(field, 0.0, np.array(y, dtype=float), dt, substeps)
     return (*stacked[:5], ops.minimum(ops.maximum(stacked[5], -lim), lim))
 

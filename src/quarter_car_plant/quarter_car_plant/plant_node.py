@@ -3,7 +3,8 @@
 Per step k (docs/architecture.md, rig timeline): publish /clock = t_k and /plant/state x_k; wait
 for the road sample and the valve command answering step k (matched by step index); integrate
 to x_{k+1} with ``SampledPlant.advance`` (the offline simulator's step, so lockstep equals the
-offline simulator bit for bit); publish /plant/timing for step k. After ``duration`` the node
+offline simulator bit for bit). /plant/timing for step k goes out right after state k+1, off the
+critical path of the handshake. After ``duration`` the node
 publishes the last state, prints a summary line and exits 0.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
@@ -104,7 +105,10 @@ class PlantNode(RigNode):
         self.k = 0  # the step whose answers are awaited
         self._command_received_at: float | None = None  # perf_counter time of step k's command
         self._state_sent_at = 0.0
-        self._previous_state_sent_at: float | None = None
+        self._state_msg = PlantState()
+        self._state_msg.header.frame_id = "quarter_car"
+        self._clock_msg = Clock()
+        self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt)
         self._last_valid_command_at = time.perf_counter()
         self.controller_lost = False
         self.road_lost = False
@@ -148,38 +152,36 @@ class PlantNode(RigNode):
         if reason:
             self._rejected_road_log(reason)
 
-    # --- outputs ---
+    # --- outputs (message objects are reused: building them costs more than filling them) ---
     def _publish_state(self, k: int, resend: bool = False) -> None:
-        stamp = stamp_for_step(k, self.rate_hz)
+        msg = self._state_msg
         if not resend:
-            self.clock_pub.publish(Clock(clock=stamp))
-        x = self.plant.state_tuple()
-        out = outputs(x, self.params)
-        msg = PlantState()
-        msg.header.stamp = stamp
-        msg.header.frame_id = "quarter_car"
-        msg.step = k
-        (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
-         msg.load_pressure, msg.spool_position) = (float(v) for v in x)
-        msg.body_acceleration = float(out.body_acceleration)
-        msg.suspension_travel = float(out.suspension_travel)
-        msg.road_height = self._held_road
-        msg.applied_command = self._last_applied
-        msg.spool_on_stop = bool(out.spool_on_stop)
-        msg.travel_limit_exceeded = bool(out.travel_exceeded)
-        msg.command_fallback = self._last_fallback
-        self.state_pub.publish(msg)
+            x = self.plant.state_tuple()
+            out = outputs(x, self.params)
+            stamp = stamp_for_step(k, self.rate_hz)
+            msg.header.stamp = stamp
+            msg.step = k
+            (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
+             msg.load_pressure, msg.spool_position) = (float(v) for v in x)
+            msg.body_acceleration = float(out.body_acceleration)
+            msg.suspension_travel = float(out.suspension_travel)
+            msg.road_height = self._held_road
+            msg.applied_command = self._last_applied
+            msg.spool_on_stop = bool(out.spool_on_stop)
+            msg.travel_limit_exceeded = bool(out.travel_exceeded)
+            msg.command_fallback = self._last_fallback
+        self.state_pub.publish(msg)  # first: the other nodes start on it at once
+        if not resend:
+            self._clock_msg.clock = msg.header.stamp
+            self.clock_pub.publish(self._clock_msg)
 
-    def _publish_timing(self, k: int, period: float) -> None:
-        msg = RigTiming()
+    def _publish_timing(self, k: int, period: float, latency: float) -> None:
+        msg = self._timing_msg
         msg.header.stamp = stamp_for_step(k, self.rate_hz)
         msg.step = k
-        msg.mode = self.mode
-        msg.nominal_period = self.dt
         msg.period = period
         msg.jitter = period - self.dt if math.isfinite(period) else math.nan
-        received = self._command_received_at
-        msg.command_latency = math.nan if received is None else received - self._state_sent_at
+        msg.command_latency = latency
         msg.late_commands = self.late_commands
         msg.rejected_commands = self.gate.rejected
         self.timing_pub.publish(msg)
@@ -210,31 +212,36 @@ class PlantNode(RigNode):
         wall_start = time.perf_counter()
         schedule_start = wall_start
         schedule_index = 0
+        pending_timing: tuple[int, float, float] | None = None  # published after the next state
+        previous_sent: float | None = None
         while rclpy.ok():
             k = self.k
             if realtime:
                 self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
             self._command_received_at = None
-            self._state_sent_at = time.perf_counter()
+            self._state_sent_at = sent = time.perf_counter()
             self._publish_state(k)
-            period = (math.nan if self._previous_state_sent_at is None
-                      else self._state_sent_at - self._previous_state_sent_at)
-            self._previous_state_sent_at = self._state_sent_at
+            if pending_timing is not None:
+                self._publish_timing(*pending_timing)
+            period = math.nan if previous_sent is None else sent - previous_sent
+            previous_sent = sent
             if k >= self.n_steps:
-                self._publish_timing(k, period)
+                self._publish_timing(k, period, math.nan)
                 break
             if realtime:
                 scheduled = schedule_start + (k - schedule_index) * self.dt
-                if self._state_sent_at - scheduled > REANCHOR_PERIODS * self.dt:
+                if sent - scheduled > REANCHOR_PERIODS * self.dt:
                     self.overruns += 1
-                    schedule_start, schedule_index = self._state_sent_at, k
-                    scheduled = self._state_sent_at
+                    schedule_start, schedule_index = sent, k
+                    scheduled = sent
                 late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt)
             else:
                 late = False
                 self._await_lockstep(executor, k)
             if not rclpy.ok():
                 break
+            received = self._command_received_at
+            pending_timing = (k, period, math.nan if received is None else received - sent)
             try:
                 self._step(k, late)
             except PlantDivergedError as exc:
@@ -242,7 +249,6 @@ class PlantNode(RigNode):
                 self._progress("summary", status="diverged", error=str(exc),
                                wall_time=time.perf_counter() - wall_start)
                 return 4
-            self._publish_timing(k, period)
             self.k = k + 1
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
@@ -251,7 +257,7 @@ class PlantNode(RigNode):
         rate = self.k / wall if wall else 0.0
         self._progress("summary", status=status, wall_time=wall, steps_per_second=rate)
         self.get_logger().info(
-            f"{status}: {self.k} steps in {wall:.2f} s wall ({self.k / wall if wall else 0:.0f} steps/s), "
+            f"{status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
             f"late {self.late_commands}, rejected {self.gate.rejected}, fallback steps {self.fallback_steps}"
         )
         return 0

@@ -45,7 +45,7 @@ def default_localhost_discovery() -> None:
 # Every rig topic is reliable and volatile. The depth is large enough for a recorder that falls
 # a little behind a lockstep run at several thousand steps per second (the handshake itself
 # never has more than a few messages in flight).
-RIG_QOS_DEPTH = 200
+RIG_QOS_DEPTH = 1000
 SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking for shutdown
 
 

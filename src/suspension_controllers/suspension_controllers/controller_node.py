@@ -74,7 +74,9 @@ class ControllerNode(RigNode):
         self._started = False
         self._last_step: int | None = None
         self._last_command: ValveCommand | None = None
-        self._rate_warned = False
+        self._rate_checked = False
+        self._command_msg = ValveCommand()
+        self._status_msg = ControllerStatus()
 
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
@@ -116,6 +118,8 @@ class ControllerNode(RigNode):
         handover = old.internal_state() if self._started else {}
         xb = _finite_or_none(handover.get("xb_next"))
         theta_hat = _finite_or_none(handover.get("theta_hat_next")) if new.adaptive else None
+        if theta_hat is None and new.adaptive and not self._started:
+            theta_hat = self._values["theta_hat_scale"] * self.nominal.theta
         new.reset(x, t, xb=xb, theta_hat=theta_hat)
         self.law = new
         self._started = True
@@ -131,12 +135,13 @@ class ControllerNode(RigNode):
             self.command_pub.publish(self._last_command)  # a re-sent state: same answer
             return
         t = sample_time(k, self.rate_hz)
-        if not self._rate_warned and abs(seconds(msg.header.stamp) - t) > 0.5 * self.dt:
-            self._rate_warned = True
-            self.get_logger().error(
-                f"state {k} is stamped {seconds(msg.header.stamp):.6f} s but k / rate_hz = {t:.6f} s: "
-                f"is rate_hz ({self.rate_hz:g}) the plant's?"
-            )
+        if not self._rate_checked:
+            self._rate_checked = True
+            if abs(seconds(msg.header.stamp) - t) > 0.5 * self.dt:
+                self.get_logger().error(
+                    f"state {k} is stamped {seconds(msg.header.stamp):.6f} s but k / rate_hz = {t:.6f} s: "
+                    f"is rate_hz ({self.rate_hz:g}) the plant's?"
+                )
         x = (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
              msg.load_pressure, msg.spool_position)
         if self._last_step is not None and k < self._last_step:
@@ -159,7 +164,7 @@ class ControllerNode(RigNode):
         compute_time = time.perf_counter() - started
         if k == self._values["test_nan_command_step"]:
             u = math.nan
-        command = ValveCommand()
+        command = self._command_msg  # reused: filling a message costs less than building one
         command.header.stamp = msg.header.stamp
         command.state_step = k
         command.voltage = u
@@ -174,7 +179,7 @@ class ControllerNode(RigNode):
         self._started = True
 
     def _publish_status(self, state: PlantState, k: int, u: float, compute_time: float) -> None:
-        status = ControllerStatus()
+        status = self._status_msg
         status.header.stamp = state.header.stamp
         status.state_step = k
         status.controller = self.law.name
@@ -190,6 +195,8 @@ class ControllerNode(RigNode):
         else:
             status.filter_state = math.nan
             status.theta_hat = math.nan
+            status.error_names = []
+            status.error_coordinates = []
         self.status_pub.publish(status)
 
 

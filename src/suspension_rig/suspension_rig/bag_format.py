@@ -780,13 +780,14 @@ class BagReader:
     def messages(
         self, topics: Iterable[str] | None = None, start_time: int | None = None, end_time: int | None = None
     ) -> Iterator[BagMessage]:
-        """Messages in log-time order (file order among equal times), optionally filtered."""
+        """Messages in log-time order (file order among equal times), optionally filtered to
+        ``start_time <= log_time < end_time`` [ns]."""
         selected = None if topics is None else list(topics)
         if selected is not None:
             self.require_topics(selected)
         try:
             for _schema, channel, message in self._reader.iter_messages(
-                topics=selected, start_time=start_time, end_time=end_time, log_time_order=True
+                topics=selected, starting_at=start_time, ending_before=end_time, log_time_order=True
             ):
                 yield BagMessage(
                     channel.topic,

@@ -22,6 +22,7 @@ def register(subparsers: Any) -> None:
     _register_info(subparsers)
     _register_repair(subparsers)
     _register_compare(subparsers)
+    _register_report(subparsers)
 
 
 def _ros_value(value: Any) -> str:
@@ -316,3 +317,81 @@ def _run_compare(args: argparse.Namespace) -> int:
     print(output.markdown.read_text(encoding="utf-8"))
     print(f"wrote {output.figure}, {output.markdown}, {output.csv}")
     return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# report: the main job
+
+
+def _register_report(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "report",
+        help="the main job: the paper's five cases through the ROS graph, recorded and compared",
+        description="Run every paper case (ros2_ws/scenarios/paper_case*.yaml) and each of its laws through "
+        "the ROS node graph in lockstep, recording into BAGS/<case>/<controller>/, then write the "
+        "comparison figures and metrics tables (from the bags) into the report folder.",
+    )
+    p.add_argument("--out", default="report", help="report folder (default report/)")
+    p.add_argument("--bags", default="bags", help="bag folder (default bags/)")
+    p.add_argument("--cases", nargs="+", default=[], metavar="CASE", help="case numbers or scenario names")
+    p.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="NODE.PARAM=VALUE",
+        dest="overrides",
+        help="scenario overrides for every run, e.g. rate_hz=2000.0 duration=1.0 plant_node.substeps=4",
+    )
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID of the runs (default: $ROS_DOMAIN_ID, else 0)",
+    )
+    p.add_argument(
+        "--compare-only", action="store_true", help="do not run the graph: compare the existing bags"
+    )
+    p.set_defaults(func=_run_report)
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    import os
+
+    from suspension_rig.graph_report import run_report
+    from suspension_rig.scenario import ScenarioError
+
+    domain_id = (
+        args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    )
+    overrides: dict[str, Any] = {}
+    for item in args.overrides:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise RigError(f"override {item!r} is not of the form NODE.PARAM=VALUE")
+        overrides[key] = _parse_value(value)
+    try:
+        result = run_report(
+            Path(args.out),
+            Path(args.bags),
+            domain_id=domain_id,
+            cases=args.cases,
+            overrides=overrides,
+            run_graph=not args.compare_only,
+            progress=lambda m: print(m, flush=True),
+        )
+    except (ValueError, ScenarioError, BagFormatError) as exc:
+        raise RigError(str(exc)) from None
+    print(f"wrote {result.index} ({len(result.comparisons)} cases, {len(result.runs)} runs)")
+    if result.failures:
+        failed = ", ".join(f"{r.case}/{r.controller}" for r in result.failures)
+        raise RigError(f"{len(result.failures)} run(s) failed: {failed} (see {result.index})")
+    return 0
+
+
+def _parse_value(text: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text

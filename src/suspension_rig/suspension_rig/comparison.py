@@ -141,7 +141,7 @@ def load_run(
 
     # Every law reports theta_hat (the nominal theta if not adaptive): the metrics use it for all,
     # the panels draw it for the adaptive laws only, as the paper does.
-    theta_hat = np.array([theta_by_step.get(int(k), math.nan) for k in steps]) if theta_by_step else None
+    theta_hat = _held_series(steps, theta_by_step) if theta_by_step else None
     panel_theta_hat = theta_hat if controller in ADAPTIVE_CONTROLLERS else None
     theta_true = theta_true if theta_true is not None else _custom_float(custom, "theta_true", bag_dir)
     if settle_reference is None:
@@ -201,6 +201,17 @@ def load_run(
         on_stop,
         metrics,
     )
+
+
+def _held_series(steps: np.ndarray, by_step: dict[int, float]) -> np.ndarray:
+    """Values per state step; a step without one (e.g. the answer to the final state, which the
+    launcher may stop the controller before it is recorded) holds the previous value."""
+    values = np.full(steps.size, math.nan)
+    last = math.nan
+    for i, k in enumerate(steps.tolist()):
+        last = by_step.get(int(k), last)
+        values[i] = last
+    return values
 
 
 def _default_limits() -> dict[str, float]:

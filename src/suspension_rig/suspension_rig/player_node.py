@@ -218,7 +218,7 @@ class PlayerNode(Node):
         height, rate = self.road.sample(stamp.sec + stamp.nanosec * 1e-9)
         sample = self.road_message()
         sample.header.stamp = stamp
-        sample.header.frame_id = state.header.frame_id
+        sample.header.frame_id = "road"
         sample.step = state.step
         sample.height = height
         sample.height_rate = rate

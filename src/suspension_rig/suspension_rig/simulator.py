@@ -161,7 +161,7 @@ class SimulationResult:
             self.body_acceleration,
             self.suspension_travel,
             self.spool,
-            self.u,  # what the law asked for (the applied command is the same, delayed)
+            self.u_applied,  # what the valve got, as a bag's PlantState.applied_command records it
             self.load_pressure,
             theta_hat=self.theta_hat,
             theta_true=self.theta_true,

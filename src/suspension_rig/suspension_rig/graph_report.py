@@ -1,0 +1,236 @@
+"""The main job: the paper's five cases through the ROS node graph, recorded, then compared.
+
+For every paper case scenario (``ros2_ws/scenarios/paper_case*.yaml``) and every law of its
+``rig.controllers``: ``launcher.run_scenario`` runs road, plant, controller and recorder in
+lockstep, recording into ``<bags>/<case>/<controller>/``; the bag's ``custom_data`` is annotated
+with what the comparison needs and a bag does not carry (scenario, true theta, settling
+reference, limits). Then ``comparison.compare_bags`` writes one figure and metrics table per case
+into the report folder, and ``report.md`` / ``metrics.csv`` collect them.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from quarter_car_plant.parameters import PlantParameters
+from suspension_rig import bag_format
+from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
+
+Progress = Callable[[str], None]
+PAPER_CASE_PREFIX = "paper_case"
+
+
+@dataclass
+class RunRecord:
+    case: str
+    controller: str
+    bag: Path
+    ok: bool
+    wall_time: float = 0.0
+    summary: dict[str, Any] = field(default_factory=dict)
+    error: str = ""
+
+
+@dataclass
+class ReportResult:
+    out_dir: Path
+    runs: list[RunRecord]
+    comparisons: dict[str, ComparisonOutput]
+    index: Path
+
+    @property
+    def failures(self) -> list[RunRecord]:
+        return [r for r in self.runs if not r.ok]
+
+
+def paper_scenarios(selection: Sequence[str] = ()) -> list[Scenario]:
+    """The paper case scenarios in case order; ``selection`` by number (``2``) or name."""
+    names = sorted(n for n in available() if n.startswith(PAPER_CASE_PREFIX))
+    if not names:
+        raise ValueError("no paper_case*.yaml scenarios found (ros2_ws/scenarios or RIG_SCENARIO_PATH)")
+    if selection:
+        chosen = []
+        for item in selection:
+            match = [n for n in names if n == item or n.startswith(f"{PAPER_CASE_PREFIX}{item}_")]
+            if not match:
+                raise ValueError(
+                    f"unknown paper case {item!r}; known: {', '.join(names)} (or 1-{len(names)})"
+                )
+            chosen += [m for m in match if m not in chosen]
+        names = chosen
+    return [resolve(n) for n in names]
+
+
+def plant_facts(scenario: Scenario) -> dict[str, str]:
+    """What the comparison needs about a run that its bag does not carry (bag custom_data)."""
+    from road_profile.registry import make_profile
+    from road_profile.road_node_parameters import profile_values
+    from suspension_rig.simulator import disturbance_end
+
+    plant = scenario.effective(PLANT_NODE)
+    model = {k.split(".", 1)[1]: v for k, v in plant.items() if k.startswith("model.")}
+    params = PlantParameters(**model).with_alpha_scale(float(plant["alpha_scale"]))
+    road_values = scenario.effective(ROAD_NODE)
+    road = make_profile(road_values["profile"], **profile_values(road_values, road_values["profile"]))
+    return {
+        "scenario": scenario.name,
+        "theta_true": repr(float(params.theta)),
+        "settle_reference": repr(disturbance_end(road)),
+        "travel_limit": repr(float(params.travel_limit)),
+        "spool_limit": repr(float(params.spool_limit)),
+    }
+
+
+def annotate_bag(bag: Path, entries: dict[str, str]) -> None:
+    """Add ``entries`` to the bag's metadata.yaml custom_data (a complete bag only)."""
+    import yaml
+
+    path = bag / bag_format.METADATA_FILE
+    info = yaml.safe_load(path.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+    custom = dict(info.get("custom_data") or {})
+    custom.update(entries)
+    info["custom_data"] = custom
+    bag_format.write_metadata_yaml(bag, info)
+
+
+def _clear_bag_dir(bag: Path) -> None:
+    """Remove an earlier run's bag (only something that looks like a bag)."""
+    if not bag.exists():
+        return
+    if not bag.is_dir() or any(p.suffix not in (".mcap", ".yaml", ".damaged") for p in bag.iterdir()):
+        raise ValueError(f"{bag} exists and is not a bag of an earlier report; move it away")
+    shutil.rmtree(bag)
+
+
+def run_report(
+    out_dir: Path,
+    bags_dir: Path,
+    *,
+    domain_id: int,
+    cases: Sequence[str] = (),
+    overrides: dict[str, Any] | None = None,
+    run_graph: bool = True,
+    progress: Progress | None = None,
+) -> ReportResult:
+    """Run (unless ``run_graph`` is False: compare existing bags) and write the report."""
+    from suspension_rig.cli import RigError
+    from suspension_rig.launcher import run_scenario
+
+    say = progress or (lambda _m: None)
+    scenarios = paper_scenarios(cases)
+    plan = [(sc, law) for sc in scenarios for law in (sc.rig.controllers or (sc.controller,))]
+    runs: list[RunRecord] = []
+    started = time.monotonic()
+    for index, (sc, law) in enumerate(plan, start=1):
+        case_overrides = {f"{CONTROLLER_NODE}.controller": law, **(overrides or {})}
+        run_sc = sc.with_overrides(case_overrides)
+        bag = bags_dir / sc.name / law
+        record = RunRecord(sc.name, law, bag, ok=False)
+        runs.append(record)
+        if not run_graph:
+            record.ok = bag.exists()
+            record.error = "" if record.ok else f"no bag {bag} (run without --compare-only first)"
+            continue
+        say(
+            f"[{index}/{len(plan)}] {sc.name}: {law} ({run_sc.steps} steps at {run_sc.rate_hz:g} Hz), "
+            f"recording to {bag}"
+        )
+        _clear_bag_dir(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            result = run_scenario(
+                run_sc, domain_id=domain_id, record_dir=bag, progress=lambda m: say(f"  {m}")
+            )
+        except RigError as exc:
+            record.error = str(exc).splitlines()[0]
+            say(f"  FAILED: {record.error}")
+            continue
+        record.ok = True
+        record.wall_time = result.wall_time
+        record.summary = dict(result.summary)
+        annotate_bag(bag, {**plant_facts(run_sc), "controller": law})
+        say(f"  done in {result.wall_time:.1f} s ({result.summary.get('steps_per_second', 0):.0f} steps/s)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    comparisons: dict[str, ComparisonOutput] = {}
+    for sc in scenarios:
+        bags = [r.bag for r in runs if r.case == sc.name and r.ok]
+        if not bags:
+            continue
+        title = _case_title(sc.with_overrides(overrides or None))
+        say(f"comparing {sc.name}: {len(bags)} runs -> {out_dir / sc.name}.png")
+        comparisons[sc.name] = compare_bags(bags, out_dir, title=title, name=sc.name)
+    index = _write_index(out_dir, scenarios, runs, comparisons, time.monotonic() - started, run_graph)
+    _write_all_metrics(out_dir / "metrics.csv", comparisons)
+    return ReportResult(out_dir, runs, comparisons, index)
+
+
+def _case_title(sc: Scenario) -> str:
+    case = f"case {sc.rig.paper_case}: " if sc.rig.paper_case else ""
+    return f"{case}{sc.rig.description or sc.name} (ROS graph, lockstep {sc.rate_hz:g} Hz)"
+
+
+def _write_all_metrics(path: Path, comparisons: dict[str, ComparisonOutput]) -> None:
+    rows = [{"case": case, **row} for case, comp in comparisons.items() for row in metrics_rows(comp.runs)]
+    if not rows:
+        return
+    with open(path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def _write_index(
+    out_dir: Path,
+    scenarios: Sequence[Scenario],
+    runs: Sequence[RunRecord],
+    comparisons: dict[str, ComparisonOutput],
+    wall: float,
+    ran: bool,
+) -> Path:
+    lines = [
+        "# The paper's five cases through the ROS 2 node graph",
+        "",
+        "Generated by `rig report`: every case and law ran as separate road, plant, controller and "
+        "recorder processes in lockstep (real DDS), recorded into rosbag2 MCAP bags; figures and "
+        "metrics are computed from the bags (`rig compare`), with the same code as the offline simulator.",
+        "",
+        f"{len(runs)} runs, {sum(r.ok for r in runs)} succeeded"
+        + (f", {wall:.0f} s wall time." if ran else "."),
+        "",
+        "| case | controller | bag | wall time [s] | steps/s | late | rejected | fallback steps | result |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in runs:
+        s = r.summary
+        cells = [
+            r.case,
+            r.controller,
+            f"`{r.bag}`",
+            f"{r.wall_time:.1f}",
+            f"{s.get('steps_per_second', 0):.0f}",
+            s.get("late_commands", "-"),
+            s.get("rejected_commands", "-"),
+            s.get("fallback_steps", "-"),
+            "ok" if r.ok else "FAILED: " + r.error,
+        ]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    for sc in scenarios:
+        comp = comparisons.get(sc.name)
+        if comp is None:
+            continue
+        lines += [
+            "",
+            comp.markdown.read_text(encoding="utf-8").strip(),
+            "",
+            f"![{sc.name}]({comp.figure.name})",
+        ]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path

@@ -1,0 +1,372 @@
+"""The node graph with real processes and real DDS: road, plant and controller via the launcher.
+
+Every test has its own ROS_DOMAIN_ID (conftest ``ros_domain_id``), LOCALHOST discovery and a few
+hundred sim milliseconds of work. An observer node in the test process subscribes to the plant's
+and the controller's topics (the plant waits for it: ``startup_subscribers`` 3) and, where a
+test needs it, changes parameters through the controller's parameter service while the graph
+runs in a background thread.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("suspension_interfaces.msg")
+
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from ros_env import clean_shared_memory  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from quarter_car_plant.parameters import PlantParameters  # noqa: E402
+from quarter_car_plant.ros_runtime import rig_qos  # noqa: E402
+from road_profile.registry import make_profile  # noqa: E402
+from suspension_controllers.registry import make_controller  # noqa: E402
+from suspension_interfaces.msg import ControllerStatus, PlantState, RigTiming  # noqa: E402
+from suspension_rig.launcher import GraphRunError, GraphRunResult, run_scenario  # noqa: E402
+from suspension_rig.simulator import simulate  # noqa: E402
+
+RATE_HZ = 2000.0
+DURATION = 0.2  # [s] sim time: the bump below is over by then
+PARAMETER_TEST_DURATION = 0.5  # [s] room for parameter service calls while the graph runs
+BUMP = {"amplitude": 0.04, "start": 0.02, "duration": 0.1}
+STATE_FIELDS = ("body_position", "body_velocity", "wheel_position", "wheel_velocity", "load_pressure",
+                "spool_position")
+
+
+def graph_overrides(**extra: Any) -> dict[str, Any]:
+    """A short run with an early bump; the observer is the third subscriber the plant waits for."""
+    overrides: dict[str, Any] = {
+        "rate_hz": RATE_HZ,
+        "duration": DURATION,
+        "plant_node.substeps": 10,
+        "plant_node.startup_subscribers": 3,
+        **{f"road_node.bump.{k}": v for k, v in BUMP.items()},
+    }
+    overrides.update(extra)
+    return overrides
+
+
+class Observer:
+    """Collects /plant/state, /plant/timing and /controller/status; calls parameter services.
+
+    The plant starts stepping once the observer subscribes (it is the third subscriber the plant
+    waits for), so a test that changes parameters first waits for the controller's services and
+    subscribes after: the run cannot be over before the first call can be made.
+    """
+
+    def __init__(self, context: Any) -> None:
+        self.node = rclpy.create_node("graph_test_observer", context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.states: dict[int, PlantState] = {}
+        self.statuses: dict[int, ControllerStatus] = {}
+        self.timings: dict[int, RigTiming] = {}
+        self.set_client = self.node.create_client(SetParameters, "/controller_node/set_parameters")
+        self.get_client = self.node.create_client(GetParameters, "/controller_node/get_parameters")
+
+    def subscribe(self) -> None:
+        qos = rig_qos(depth=5000)
+        self.node.create_subscription(PlantState, "/plant/state", lambda m: self.states.setdefault(m.step, m), qos)
+        self.node.create_subscription(RigTiming, "/plant/timing", lambda m: self.timings.setdefault(m.step, m), qos)
+        self.node.create_subscription(Clock, "/clock", lambda _m: None, qos)
+        self.node.create_subscription(
+            ControllerStatus, "/controller/status", lambda m: self.statuses.__setitem__(m.state_step, m), qos
+        )
+
+    def wait_for_parameter_services(self, timeout: float = 60.0) -> None:
+        for client in (self.set_client, self.get_client):
+            self.spin_until(client.service_is_ready, timeout, f"service {client.srv_name}")
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def _call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f"the answer of {client.srv_name}")
+        return future.result()
+
+    def set_parameters(self, values: dict[str, Any]) -> list[Any]:
+        request = SetParameters.Request()
+        request.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        return list(self._call(self.set_client, request).results)
+
+    def get_parameters(self, names: list[str]) -> list[Any]:
+        values = self._call(self.get_client, GetParameters.Request(names=names)).values
+        return [Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value for n, v in zip(names, values)]
+
+    def state_array(self) -> np.ndarray:
+        steps = sorted(self.states)
+        assert steps == list(range(len(steps))), f"missing states: got {len(steps)} of 0..{steps[-1]}"
+        return np.array([[getattr(self.states[k], f) for f in STATE_FIELDS] for k in steps])
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+class GraphThread(threading.Thread):
+    """run_scenario in the background, so the test thread can spin the observer meanwhile."""
+
+    def __init__(self, domain_id: int, log_dir: Path, overrides: dict[str, Any],
+                 scenario: str = "paper_case1_nominal") -> None:
+        super().__init__(daemon=True)
+        self.kwargs = {"domain_id": domain_id, "log_dir": log_dir, "overrides": overrides}
+        self.scenario = scenario
+        self.duration = float(overrides.get("duration", DURATION))
+        self.messages: list[str] = []
+        self.result: GraphRunResult | None = None
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            self.result = run_scenario(self.scenario, progress=self.messages.append, **self.kwargs)
+        except BaseException as exc:  # handed to the test thread
+            self.error = exc
+
+    def pid_of(self, node: str) -> int:
+        for message in self.messages:
+            match = re.fullmatch(rf"started {node} \(pid (\d+)\)", message)
+            if match:
+                return int(match.group(1))
+        raise AssertionError(f"{node} was not started: {self.messages}")
+
+
+def run_observed(
+    context: Any, domain_id: int, tmp_path: Path, overrides: dict[str, Any],
+    during: Callable[[Observer, GraphThread], None] | None = None,
+) -> tuple[Observer, GraphThread]:
+    observer = Observer(context)
+    graph = GraphThread(domain_id, tmp_path / "logs", overrides)
+    graph.start()
+    try:
+        if during is not None:
+            observer.wait_for_parameter_services()
+        observer.subscribe()
+        if during is not None:
+            during(observer, graph)
+        observer.spin_until(lambda: not graph.is_alive(), 120.0, "the graph run to end")
+        # the last messages may still be in flight when the plant exits
+        last = round(graph.duration * RATE_HZ)
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and (last not in observer.states or last - 1 not in observer.statuses):
+            observer.executor.spin_once(timeout_sec=0.05)
+    except BaseException:
+        graph.join(timeout=60)
+        observer.close()
+        raise
+    return observer, graph
+
+
+def offline(
+    controller: str, alpha_scale: float = 1.0, theta_hat_scale: float | None = None, duration: float = DURATION
+) -> Any:
+    nominal = PlantParameters()
+    law = make_controller(controller, nominal, "paper")
+    theta0 = theta_hat_scale * nominal.theta if theta_hat_scale is not None else None
+    return simulate(law, make_profile("bump", **BUMP), plant_alpha_scale=alpha_scale, theta_hat0=theta0,
+                    rate_hz=RATE_HZ, duration=duration, substeps=10)
+
+
+def test_lockstep_graph_equals_the_offline_simulator_bit_for_bit(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "plant_node.alpha_scale": 1.05})
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
+    try:
+        assert graph.error is None, graph.error
+        states = observer.state_array()
+        reference = offline("ii", alpha_scale=1.05)
+        assert states.shape == reference.states.shape
+        worst = np.max(np.abs(states - reference.states) / (np.abs(reference.states) + 1e-300))
+        assert np.array_equal(states, reference.states), f"largest relative state difference {worst:.3e}"
+        commands = np.array([observer.statuses[k].command for k in range(len(reference.u) - 1)])
+        assert np.array_equal(commands, reference.u[:-1])
+        applied = np.array([observer.states[k].applied_command for k in range(1, len(reference.u))])
+        assert np.array_equal(applied, reference.u_applied[:-1])
+        assert not any(s.command_fallback for s in observer.states.values())
+        summary = graph.result.summary
+        assert summary["status"] == "done" and summary["fallback_steps"] == 0
+        assert summary["rejected_commands"] == 0 and summary["road_missing_steps"] == 0
+        # the body really moved: an all-zero trajectory would match trivially
+        assert np.max(np.abs(states[:, 0])) > 1e-3
+    finally:
+        observer.close()
+
+
+def test_two_lockstep_runs_are_bit_identical(rclpy_context: Any, ros_domain_id: int, tmp_path: Path) -> None:
+    overrides = graph_overrides(**{"controller_node.controller": "adaptive_backstepping",
+                                   "controller_node.theta_hat_scale": 1.1})
+    runs = []
+    for i in range(2):
+        observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path / f"run{i}", overrides)
+        try:
+            assert graph.error is None, graph.error
+            theta = [observer.statuses[k].theta_hat for k in sorted(observer.statuses)]
+            runs.append((observer.state_array(), np.array(theta)))
+        finally:
+            observer.close()
+    (states_a, theta_a), (states_b, theta_b) = runs
+    assert np.array_equal(states_a, states_b)
+    assert np.array_equal(theta_a, theta_b)
+    assert theta_a[0] == pytest.approx(1.1 * PlantParameters().theta)  # the scaled initial estimate
+
+
+def test_controller_switch_mid_run_is_bumpless_and_bounded(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    switch_at = 120  # [steps] during the bump
+
+    def switch(observer: Observer, graph: GraphThread) -> None:
+        observer.spin_until(lambda: len(observer.states) > switch_at, 60.0, f"state {switch_at}")
+        results = observer.set_parameters({"controller": "backstepping"})
+        assert results[0].successful, results[0].reason
+
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "duration": PARAMETER_TEST_DURATION})
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=switch)
+    try:
+        assert graph.error is None, graph.error
+        names = [observer.statuses[k].controller for k in sorted(observer.statuses)]
+        first_new = names.index("backstepping")
+        assert first_new > switch_at and set(names[:first_new]) == {"ii"} and set(names[first_new:]) == {
+            "backstepping"}
+        commands = np.array([observer.statuses[k].command for k in sorted(observer.statuses)])
+        assert np.all(np.isfinite(commands))
+        xb = np.array([observer.statuses[k].filter_state for k in sorted(observer.statuses)])
+        # the filter state is handed over: no jump at the switch beyond its normal per-step change
+        per_step = np.abs(np.diff(xb))
+        assert per_step[first_new - 1] <= 10 * np.max(per_step[: first_new - 1]) + 1e-12
+        states = observer.state_array()
+        assert np.all(np.isfinite(states))
+        # bounded: no worse than either law alone on this (sharp, 0.1 s) bump, with a margin
+        alone = [offline(law, duration=PARAMETER_TEST_DURATION) for law in ("ii", "backstepping")]
+        for column, what in ((0, "body position"), (2, "wheel position")):
+            limit = 1.1 * max(np.max(np.abs(r.states[:, column])) for r in alone)
+            assert np.max(np.abs(states[:, column])) <= limit, what
+        travel_limit = 1.1 * max(np.max(np.abs(r.suspension_travel)) for r in alone)
+        assert np.max(np.abs(states[:, 0] - states[:, 2])) <= travel_limit
+        assert not any(s.command_fallback for s in observer.states.values())
+    finally:
+        observer.close()
+
+
+def test_rejected_parameters_leave_the_running_controller_untouched(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    replies: dict[str, Any] = {}
+
+    def try_bad_values(observer: Observer, graph: GraphThread) -> None:
+        observer.spin_until(lambda: len(observer.states) > 50, 60.0, "state 50")
+        replies["gain"] = observer.set_parameters({"ii.p1": -5.0})[0]
+        replies["law"] = observer.set_parameters({"controller": "lqr"})[0]
+        replies["type"] = observer.set_parameters({"ii.p2": "fast"})[0]
+        replies["read_only"] = observer.set_parameters({"gain_set": "rig_1khz"})[0]
+        replies["after"] = observer.get_parameters(["ii.p1", "controller", "gain_set"])
+
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "duration": PARAMETER_TEST_DURATION})
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=try_bad_values)
+    try:
+        assert graph.error is None, graph.error
+        assert not replies["gain"].successful and "p1" in replies["gain"].reason
+        assert not replies["law"].successful and "lqr" in replies["law"].reason
+        assert not replies["type"].successful
+        assert not replies["read_only"].successful
+        assert replies["after"] == [1200.0, "ii", "paper"]
+        # untouched means untouched: the whole run is still the offline simulator's, bit for bit
+        reference = offline("ii", duration=PARAMETER_TEST_DURATION)
+        assert np.array_equal(observer.state_array(), reference.states)
+    finally:
+        observer.close()
+
+
+def test_nan_command_never_reaches_the_integrator_and_the_plant_says_so(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    nan_step = 60
+    overrides = graph_overrides(**{"controller_node.controller": "ii",
+                                   "controller_node.test_nan_command_step": nan_step,
+                                   "plant_node.fallback_command": "zero"})
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
+    try:
+        assert graph.error is None, graph.error
+        assert math.isnan(observer.statuses[nan_step].command)  # it was sent
+        flagged = [k for k, s in observer.states.items() if s.command_fallback]
+        assert flagged == [nan_step + 1]  # the state after the step that used the fallback
+        assert observer.states[nan_step + 1].applied_command == 0.0
+        assert all(math.isfinite(s.applied_command) for s in observer.states.values())
+        assert np.all(np.isfinite(observer.state_array()))
+        assert observer.timings[nan_step + 1].rejected_commands == 1
+        summary = graph.result.summary
+        assert summary["rejected_commands"] == 1 and summary["fallback_steps"] == 1
+        log = (tmp_path / "logs" / "plant_node.log").read_text()
+        assert f"non-finite command nan for step {nan_step}" in log
+        # before the NaN the run is the offline one; after it, it is not
+        reference = offline("ii")
+        states = observer.state_array()
+        assert np.array_equal(states[: nan_step + 1], reference.states[: nan_step + 1])
+        assert not np.array_equal(states[nan_step + 1], reference.states[nan_step + 1])
+    finally:
+        observer.close()
+
+
+def test_killed_controller_leaves_the_plant_on_its_fallback_and_the_launcher_reports_it(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    kill_at = 80
+
+    def kill_controller(observer: Observer, graph: GraphThread) -> None:
+        observer.spin_until(lambda: len(observer.states) > kill_at, 60.0, f"state {kill_at}")
+        os.kill(graph.pid_of("controller_node"), signal.SIGKILL)
+
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "plant_node.command_timeout": 0.2})
+    try:
+        observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=kill_controller)
+    finally:
+        clean_shared_memory()
+    try:
+        assert isinstance(graph.error, GraphRunError), graph.error
+        assert "controller_node exited with code -9" in str(graph.error)
+        result = graph.error.result
+        assert result.nodes["plant_node"].returncode == 0
+        assert result.summary["status"] == "done"
+        steps = round(DURATION * RATE_HZ)
+        assert result.summary["step"] == steps
+        assert result.summary["fallback_steps"] > 0
+        assert len(observer.states) == steps + 1
+        assert observer.states[steps].command_fallback  # still on the fallback at the end
+        assert np.all(np.isfinite(observer.state_array()))
+        assert "controller lost" in (tmp_path / "logs" / "plant_node.log").read_text()
+    finally:
+        observer.close()
+
+
+def test_a_node_that_fails_at_startup_stops_the_run_with_its_name(ros_domain_id: int, tmp_path: Path) -> None:
+    # passes the parameter table, fails in the profile's own check: the road node exits 2
+    bad_road = {"road_node.profile": "iso8608", "road_node.iso8608.min_spatial_frequency": 5.0,
+                "road_node.iso8608.max_spatial_frequency": 1.0}
+    started = time.monotonic()
+    with pytest.raises(GraphRunError, match=r"road_node exited with code 2") as info:
+        run_scenario("paper_case1_nominal", domain_id=ros_domain_id, log_dir=tmp_path,
+                     overrides={"duration": 0.05, **bad_road})
+    assert "min_spatial_frequency" in str(info.value)
+    assert time.monotonic() - started < 30  # not the plant's 30 s startup timeout
+    assert all(code is not None for code in info.value.result.returncodes.values())

@@ -1,0 +1,59 @@
+"""The main job's report assembly: paper scenarios, plant facts, annotated bags, the index."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bag_fixtures import write_simulation_bag
+from quarter_car_plant.parameters import PlantParameters
+from suspension_controllers.registry import make_controller
+from suspension_rig.graph_report import annotate_bag, paper_scenarios, plant_facts, run_report
+from suspension_rig.simulator import simulate
+
+
+def test_paper_scenarios_and_their_plant_facts() -> None:
+    scenarios = paper_scenarios()
+    assert [s.rig.paper_case for s in scenarios] == [1, 2, 3, 4, 5]
+    assert [s.name for s in paper_scenarios(["2", "paper_case5_adaptive_low"])] == [
+        "paper_case2_alpha_plus5",
+        "paper_case5_adaptive_low",
+    ]
+    with pytest.raises(ValueError, match="unknown paper case '9'"):
+        paper_scenarios(["9"])
+    facts = plant_facts(paper_scenarios(["2"])[0])
+    assert float(facts["theta_true"]) == pytest.approx(PlantParameters().with_alpha_scale(1.05).theta)
+    assert float(facts["settle_reference"]) == pytest.approx(0.75)  # end of the paper's bump
+
+
+def test_compare_only_report_from_existing_bags(tmp_path: Path) -> None:
+    bags = tmp_path / "bags"
+    params = PlantParameters()
+    scenario = paper_scenarios(["1"])[0]
+    for law in scenario.rig.controllers:
+        result = simulate(make_controller(law, params, gain_set="rig_1khz"), duration=0.8)
+        bag = write_simulation_bag(bags / scenario.name / law, result)
+        annotate_bag(bag, {**plant_facts(scenario), "controller": law})
+    info = yaml.safe_load((bags / scenario.name / "ii" / "metadata.yaml").read_text())
+    assert info["rosbag2_bagfile_information"]["custom_data"]["scenario"] == scenario.name
+
+    report = run_report(tmp_path / "report", bags, domain_id=0, cases=["1"], run_graph=False)
+    assert not report.failures
+    text = report.index.read_text()
+    assert (
+        "| paper_case1_nominal | ii |" in text and "![paper_case1_nominal](paper_case1_nominal.png)" in text
+    )
+    assert (tmp_path / "report" / "paper_case1_nominal.png").stat().st_size > 0
+    with open(tmp_path / "report" / "metrics.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [(r["case"], r["controller"]) for r in rows] == [
+        ("paper_case1_nominal", "ii"),
+        ("paper_case1_nominal", "backstepping"),
+    ]
+    assert float(rows[0]["final_theta_hat_error"]) == pytest.approx(0.0, abs=1e-12)  # nominal plant
+
+    missing = run_report(tmp_path / "report2", bags, domain_id=0, cases=["2"], run_graph=False)
+    assert len(missing.failures) == 2 and "no bag" in missing.failures[0].error

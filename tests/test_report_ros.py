@@ -1,0 +1,50 @@
+"""`rig report` end to end on a short run: the ROS graph in lockstep, recorded, compared."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bag_fixtures import with_pythonpath
+from suspension_rig.bag_format import BagReader
+
+pytestmark = pytest.mark.ros
+
+
+def test_report_runs_case_1_through_the_graph(ros_env, ros_domain_id: int, tmp_path: Path) -> None:
+    out, bags = tmp_path / "report", tmp_path / "bags"
+    command = [
+        sys.executable,
+        "-m",
+        "suspension_rig.cli",
+        "report",
+        "--out",
+        str(out),
+        "--bags",
+        str(bags),
+        "--cases",
+        "1",
+        "--domain-id",
+        str(ros_domain_id),
+        "--set",
+        "rate_hz=1000.0",
+        "duration=0.3",
+        "controller_node.gain_set=rig_1khz",
+    ]
+    done = subprocess.run(command, env=with_pythonpath(ros_env), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert (
+        "[1/2] paper_case1_nominal: ii" in done.stdout
+        and "[2/2] paper_case1_nominal: backstepping" in done.stdout
+    )
+    for law in ("ii", "backstepping"):
+        with BagReader(bags / "paper_case1_nominal" / law) as reader:
+            assert reader.topics["/plant/state"].message_count == 301  # steps 0..300
+            assert reader.custom_data["controller"] == law
+            assert reader.end_time == 300_000_000  # the sim timeline: t = 0.3 s at the last state
+    text = (out / "report.md").read_text()
+    assert "2 runs, 2 succeeded" in text
+    assert (out / "paper_case1_nominal.png").stat().st_size > 0
