@@ -164,7 +164,8 @@ class ProcSampler:
             self.cmd[pid] = name
             # utime + stime are fields 14 and 15 of stat; after the ")" they are at 11 and 12
             self.cpu[pid] = (int(stat[11]) + int(stat[12])) / self._ticks
-            rss_kb = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS")), 0)
+            rss = [int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS")]
+            rss_kb = rss[0] if rss else 0
             self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss_kb)
 
     def _run(self) -> None:
@@ -182,10 +183,14 @@ class ProcSampler:
 
     def per_node(self) -> dict[str, tuple[float, float]]:
         """node -> (CPU seconds, peak RSS MiB)."""
-        return {self.cmd[pid]: (self.cpu.get(pid, 0.0), self.peak_rss.get(pid, 0) / 1024.0) for pid in self.cmd}
+        return {
+            self.cmd[pid]: (self.cpu.get(pid, 0.0), self.peak_rss.get(pid, 0) / 1024.0) for pid in self.cmd
+        }
 
 
-def run_graph(scenario: str, domain: str, overrides: dict[str, Any]) -> tuple[Any, dict[str, tuple[float, float]]]:
+def run_graph(
+    scenario: str, domain: str, overrides: dict[str, Any]
+) -> tuple[Any, dict[str, tuple[float, float]]]:
     from suspension_rig.launcher import run_scenario
 
     with ProcSampler() as sampler:
@@ -237,7 +242,8 @@ class TimingCollector:
 
 def report_nodes(per_node: dict[str, tuple[float, float]], wall: float) -> None:
     for name, (cpu, rss) in sorted(per_node.items()):
-        print(f"    {name:16s} CPU {cpu:6.1f} s ({100.0 * cpu / wall:5.1f} % of one core), peak RSS {rss:6.1f} MiB")
+        share = 100.0 * cpu / wall
+        print(f"    {name:16s} CPU {cpu:6.1f} s ({share:5.1f} % of one core), peak RSS {rss:6.1f} MiB")
 
 
 def main() -> int:
@@ -263,8 +269,9 @@ def main() -> int:
         result, per_node = run_graph(scenario, domain, overrides)
         s = result.summary
         sps = s["steps_per_second"]
+        versus_ping_pong = sps / pp["round_trips_per_second"]
         print(f"lockstep graph at {rate:g} Hz ({scenario}, {lock_seconds:g} s sim, {s['step']} steps): "
-              f"{sps:.0f} steps/s = {sps / rate:.2f} x real time = {sps / pp['round_trips_per_second']:.2f} x "
+              f"{sps:.0f} steps/s = {sps / rate:.2f} x real time = {versus_ping_pong:.2f} x "
               f"the ping-pong rate; fallback steps {s['fallback_steps']}")
         report_nodes(per_node, result.wall_time)
 
@@ -284,7 +291,8 @@ def main() -> int:
           f"late commands {s['late_commands']} = {100.0 * s['late_commands'] / steps:.2f} %, "
           f"rejected {s['rejected_commands']}, schedule overruns {s['overruns']}")
     if periods:
-        print(f"    period  p50 {percentile(periods, 50) * 1e3:.3f} ms, p99 {percentile(periods, 99) * 1e3:.3f} ms, "
+        p50, p99 = percentile(periods, 50), percentile(periods, 99)
+        print(f"    period  p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, "
               f"max {max(periods) * 1e3:.3f} ms (stdev {statistics.pstdev(periods) * 1e6:.0f} us)")
     if latencies:
         print(f"    command latency p50 {percentile(latencies, 50) * 1e6:.0f} us, "

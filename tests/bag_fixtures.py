@@ -85,6 +85,7 @@ def write_simulation_bag(
     custom_data: dict[str, str] | None = None,
     drop: Sequence[str] = (),
     missing_status_steps: Sequence[int] = (),
+    missing_state_steps: Sequence[int] = (),
 ) -> Path:
     """Write ``result`` (a SimulationResult) as a rig bag; ``drop`` leaves topics out,
     ``missing_status_steps`` the /controller/status of those steps."""
@@ -153,6 +154,8 @@ def write_simulation_bag(
         }
         for topic, message in messages.items():
             if topic == "/controller/status" and k in missing_status_steps:
+                continue
+            if topic == "/plant/state" and k in missing_state_steps:
                 continue
             if topic in encoders:
                 writer.write(topic, time_ns, encoders[topic](message))

@@ -45,6 +45,11 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ["ROS_DOMAIN_ID"] = str(_allocator.acquire())
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # The workspace build is the longest test: started first, it overlaps the rest under xdist.
+    items.sort(key=lambda item: item.get_closest_marker("colcon") is None)
+
+
 def pytest_unconfigure(config: pytest.Config) -> None:
     if _allocator is not None:
         _allocator.release_all()

@@ -201,9 +201,17 @@ def stop_process(
 class RosProcesses:
     """The processes one test started; ``stop_all`` (run by the fixture) leaves none behind."""
 
-    def __init__(self, env: Mapping[str, str], log_dir: Path) -> None:
+    def __init__(
+        self,
+        env: Mapping[str, str],
+        log_dir: Path,
+        interrupt_timeout: float = 5.0,
+        terminate_timeout: float = 3.0,
+    ) -> None:
         self.env = dict(env)
         self.log_dir = log_dir
+        self.interrupt_timeout = interrupt_timeout
+        self.terminate_timeout = terminate_timeout
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self._processes: dict[str, subprocess.Popen] = {}
 
@@ -266,14 +274,14 @@ class RosProcesses:
     def stop(self, name: str) -> int:
         """Stop process ``name`` (SIGINT first) and return its exit code."""
         process = self._processes[name]
-        if stop_process(process):
+        if stop_process(process, self.interrupt_timeout, self.terminate_timeout):
             clean_shared_memory()
         return process.returncode
 
     def stop_all(self) -> None:
         killed = False
         for process in reversed(list(self._processes.values())):
-            killed |= stop_process(process)
+            killed |= stop_process(process, self.interrupt_timeout, self.terminate_timeout)
         if killed:
             clean_shared_memory()
 

@@ -144,3 +144,13 @@ def test_a_missing_status_holds_theta_hat_instead_of_flagging_divergence(runs, t
     assert run.series.theta_hat[last] == result.theta_hat[last - 1]
     assert run.series.theta_hat[5] == result.theta_hat[4]
     assert run.series.theta_hat[6] == result.theta_hat[6]
+
+
+def test_missing_plant_states_are_counted(runs, tmp_path: Path) -> None:
+    result, bag = runs["backstepping"]
+    assert load_run(bag).missing_steps == 0
+    gappy = write_simulation_bag(tmp_path / "gappy", result, missing_state_steps=[10, 11, 500])
+    run = load_run(gappy)
+    assert run.missing_steps == 3 and run.steps.size == result.t.size - 3
+    output = compare_bags([gappy], tmp_path / "out")
+    assert "| 998 | 3 |" in output.markdown.read_text()

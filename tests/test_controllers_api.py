@@ -23,7 +23,7 @@ from suspension_controllers.registry import (
     make_gains,
 )
 
-NAMES = ("passive", "backstepping", "ii", "adaptive_ii", "adaptive_backstepping")
+NAMES = ("passive", "zero_force", "backstepping", "ii", "adaptive_ii", "adaptive_backstepping")
 NOMINAL = PlantParameters()
 
 
@@ -40,11 +40,12 @@ def states(n: int, seed: int = 0) -> np.ndarray:
     return x
 
 
-def test_registry_has_the_five_laws() -> None:
+def test_registry_has_every_law() -> None:
     assert tuple(CONTROLLERS) == NAMES
     for name, cls in CONTROLLERS.items():
         assert cls.name == name
-        assert cls.error_names
+        # u = 0 has no error coordinates; every designed law has some
+        assert bool(cls.error_names) == (name != "passive")
 
 
 def test_unknown_controller_names_it_and_lists_valid_ones() -> None:
@@ -71,7 +72,7 @@ def test_unknown_gain_names_it_and_lists_valid_ones() -> None:
         ("backstepping", "b3", -0.01, "must be >= 0"),
         ("adaptive_ii", "k", math.inf, "must be finite"),
         ("adaptive_backstepping", "adaptation_gain", 0.0, "must be > 0"),
-        ("passive", "c4", "fast", "must be a number"),
+        ("zero_force", "c4", "fast", "must be a number"),
         ("backstepping", "m2", 0.0, "must be > 0"),
     ],
 )
@@ -104,7 +105,7 @@ def test_gain_parameters_for_the_node() -> None:
     assert by_name["ii.p1"].unit == "1/s"
     assert by_name["adaptive_ii.k"].unit == "1/m"
     assert by_name["backstepping.b3"].constraint == "non_negative"
-    assert {p.controller for p in params} == set(NAMES)
+    assert {p.controller for p in params} == set(NAMES) - {"passive"}  # u = 0 has no gains
     assert all(p.doc and p.unit for p in params)
     assert set(gain_sets()) == {"paper", "paper_literal", "rig_1khz"}
     assert describe()["controllers"]["ii"]["error_names"] == ("eta1", "eta2")
@@ -247,7 +248,9 @@ def test_adaptive_seed_is_the_estimate_the_law_uses() -> None:
         assert ctrl.internal_state()["theta_hat"] == pytest.approx(1.1 * NOMINAL.theta, rel=1e-15)
 
 
-def integrate_internal(ctrl, x: tuple, xb: float, est: float, dt: float, n: int = 2000) -> tuple[float, float]:
+def integrate_internal(
+    ctrl, x: tuple, xb: float, est: float, dt: float, n: int = 2000
+) -> tuple[float, float]:
     """RK4 of the internal-state ODE with x held."""
 
     def f(y: np.ndarray) -> np.ndarray:

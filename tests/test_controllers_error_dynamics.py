@@ -118,14 +118,16 @@ def test_backstepping_error_dynamics_with_road(gain_set: str) -> None:
 
 
 def test_backstepping_nonlinear_damping_terms() -> None:
-    """b3 h3^2 and b4 h4^2 enter as promised (small b: the paper's 0.01 is too stiff to difference)."""
-    ctrl = make_controller("backstepping", NOMINAL, b3=1e-9, b4=1e-9)
-    checked = 0
+    """b3 h3^2 and b4 h4^2 enter as promised (b chosen so b h^2 ~ c; the paper's 0.01 is too stiff)."""
+    ctrl = make_controller("backstepping", NOMINAL, b3=1e-4, b4=1e-7)
+    g = ctrl.gains
+    active = [0, 0]
     for X, r, F, ev in random_states(ctrl, NOMINAL, seed=2, with_road=True):
         numeric = time_derivative(errors_of(ctrl), X, F)
         assert_matches(numeric, backstepping_dynamics(ctrl, ev, ev.aux, r), "backstepping z' with b")
-        checked += abs(ctrl.gains.b3 * ev.aux.h3**2) > 1e-3 * ctrl.gains.c3
-    assert checked > 0, "the damping terms were too small to be tested"
+        active[0] += g.b3 * ev.aux.h3**2 > 0.05 * g.c3
+        active[1] += g.b4 * ev.aux.h4**2 > 0.05 * g.c4
+    assert min(active) >= SAMPLES // 2, f"damping terms too small to be tested: {active}"
 
 
 def test_tuning_function_error_dynamics_and_lyapunov() -> None:
@@ -196,7 +198,7 @@ def test_immersion_condition_on_the_manifold() -> None:
     p, g = ctrl.params, ctrl.gains
 
     def z12(XX: np.ndarray) -> np.ndarray:
-        tt = target_terms(tuple(XX[:6]), XX[6], g, SCALAR, p)
+        tt = target_terms(tuple(XX[:6]), XX[6], g, p, SCALAR)
         return np.array([tt.z1, tt.z2])
 
     rng = np.random.default_rng(6)
@@ -240,8 +242,16 @@ def test_adaptive_ii_estimation_error(alpha_scale: float) -> None:
         assert_matches(time_derivative(z, X, F), [[-ctrl.gains.k * abs(s) * z0]], "adaptive I&I z'")
 
 
-def test_passive_error_dynamics_with_road() -> None:
+def test_passive_commands_a_closed_valve() -> None:
     ctrl = make_controller("passive", NOMINAL)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = rng.normal(size=6) * np.array([0.05, 1.0, 0.05, 1.0, 5e6, 0.005])
+        assert ctrl.step(0.0, x, 1e-3) == 0.0
+
+
+def test_zero_force_error_dynamics_with_road() -> None:
+    ctrl = make_controller("zero_force", NOMINAL)
     g, p = ctrl.gains, ctrl.params
     for X, r, F, ev in random_states(ctrl, NOMINAL, seed=8, with_road=True):
         z3, z4 = ev.errors
@@ -249,4 +259,4 @@ def test_passive_error_dynamics_with_road() -> None:
         mu_gamma = p.mu * p.gamma
         numeric = time_derivative(errors_of(ctrl), X, F)
         promised = [[-g.c3 * z3, mu_gamma * z4], [-g.c4 * z4, -mu_gamma * z3, h4 * r]]
-        assert_matches(numeric, promised, "passive z'")
+        assert_matches(numeric, promised, "zero_force z'")

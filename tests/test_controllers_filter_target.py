@@ -27,7 +27,10 @@ def phi_paper(zeta: float) -> float:
     return 0.0
 
 
-@pytest.mark.parametrize("zeta", [-0.08, -0.0565, -0.0551, -0.055, -0.03, 0.0, 0.03, 0.055, 0.0551, 0.0565, 0.08])
+EDGES = [-0.08, -0.0565, -0.0551, -0.055, -0.03, 0.0, 0.03, 0.055, 0.0551, 0.0565, 0.08]
+
+
+@pytest.mark.parametrize("zeta", EDGES)
 def test_phi_matches_the_paper(zeta: float) -> None:
     assert phi_derivatives(zeta, M1, M2, SCALAR)[0] == pytest.approx(phi_paper(zeta), rel=1e-12, abs=1e-300)
 

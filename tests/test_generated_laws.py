@@ -25,7 +25,7 @@ def test_checked_in_module_is_regenerated_byte_for_byte(generator) -> None:
     assert generator.OUTPUT == GENERATED
     regenerated = generator.render()
     checked_in = GENERATED.read_text()
-    assert regenerated == checked_in, "generated_laws.py is stale: run src/suspension_controllers/tools/generate_laws.py"
+    assert regenerated == checked_in, f"{GENERATED.name} is stale: run {GENERATOR}"
 
 
 def test_generated_code_uses_no_module_level_state(generator) -> None:

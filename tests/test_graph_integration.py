@@ -30,12 +30,12 @@ from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from ros_env import clean_shared_memory  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from quarter_car_plant.parameters import PlantParameters  # noqa: E402
 from quarter_car_plant.ros_runtime import rig_qos  # noqa: E402
 from road_profile.registry import make_profile  # noqa: E402
+from ros_env import clean_shared_memory  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402
 from suspension_interfaces.msg import ControllerStatus, PlantState, RigTiming  # noqa: E402
 from suspension_rig.launcher import GraphRunError, GraphRunResult, run_scenario  # noqa: E402
@@ -56,6 +56,7 @@ def graph_overrides(**extra: Any) -> dict[str, Any]:
         "duration": DURATION,
         "plant_node.substeps": 10,
         "plant_node.startup_subscribers": 3,
+        "plant_node.startup_settle": 0.0,  # the observer matches the other nodes' topics itself
         **{f"road_node.bump.{k}": v for k, v in BUMP.items()},
     }
     overrides.update(extra)
@@ -80,14 +81,19 @@ class Observer:
         self.set_client = self.node.create_client(SetParameters, "/controller_node/set_parameters")
         self.get_client = self.node.create_client(GetParameters, "/controller_node/get_parameters")
 
-    def subscribe(self) -> None:
+    def subscribe(self, timeout: float = 60.0) -> None:
         qos = rig_qos(depth=5000)
-        self.node.create_subscription(PlantState, "/plant/state", lambda m: self.states.setdefault(m.step, m), qos)
-        self.node.create_subscription(RigTiming, "/plant/timing", lambda m: self.timings.setdefault(m.step, m), qos)
-        self.node.create_subscription(Clock, "/clock", lambda _m: None, qos)
-        self.node.create_subscription(
+        status = self.node.create_subscription(
             ControllerStatus, "/controller/status", lambda m: self.statuses.__setitem__(m.state_step, m), qos
         )
+        # the plant does not wait for this one: match it before the plant's topics release the run
+        self.spin_until(lambda: status.get_publisher_count() > 0, timeout, "the controller's status")
+        for msg_type, topic, store in (
+            (PlantState, "/plant/state", self.states),
+            (RigTiming, "/plant/timing", self.timings),
+        ):
+            self.node.create_subscription(msg_type, topic, lambda m, d=store: d.setdefault(m.step, m), qos)
+        self.node.create_subscription(Clock, "/clock", lambda _m: None, qos)
 
     def wait_for_parameter_services(self, timeout: float = 60.0) -> None:
         for client in (self.set_client, self.get_client):
@@ -112,7 +118,9 @@ class Observer:
 
     def get_parameters(self, names: list[str]) -> list[Any]:
         values = self._call(self.get_client, GetParameters.Request(names=names)).values
-        return [Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value for n, v in zip(names, values)]
+        return [
+            Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value for n, v in zip(names, values)
+        ]
 
     def state_array(self) -> np.ndarray:
         steps = sorted(self.states)
@@ -168,7 +176,7 @@ def run_observed(
         # the last messages may still be in flight when the plant exits
         last = round(graph.duration * RATE_HZ)
         deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline and (last not in observer.states or last - 1 not in observer.statuses):
+        while time.monotonic() < deadline and not (last in observer.states and last - 1 in observer.statuses):
             observer.executor.spin_once(timeout_sec=0.05)
     except BaseException:
         graph.join(timeout=60)
@@ -178,7 +186,8 @@ def run_observed(
 
 
 def offline(
-    controller: str, alpha_scale: float = 1.0, theta_hat_scale: float | None = None, duration: float = DURATION
+    controller: str, alpha_scale: float = 1.0, theta_hat_scale: float | None = None,
+    duration: float = DURATION,
 ) -> Any:
     nominal = PlantParameters()
     law = make_controller(controller, nominal, "paper")
@@ -339,7 +348,9 @@ def test_killed_controller_leaves_the_plant_on_its_fallback_and_the_launcher_rep
 
     overrides = graph_overrides(**{"controller_node.controller": "ii", "plant_node.command_timeout": 0.2})
     try:
-        observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=kill_controller)
+        observer, graph = run_observed(
+            rclpy_context, ros_domain_id, tmp_path, overrides, during=kill_controller
+        )
     finally:
         clean_shared_memory()
     try:

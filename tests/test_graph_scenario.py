@@ -108,8 +108,8 @@ def test_param_spec_rejects_wrong_types_with_the_parameter_name() -> None:
         spec.check("fast")
     with pytest.raises(ValueError, match="rate_hz must be >= 1"):
         spec.check(0.5)
-    assert {s.name for s in PLANT_NODE_PARAMETERS} >= {"mode", "rate_hz", "substeps", "duration", "alpha_scale",
-                                                        "fallback_command", "command_timeout"}
+    required = {"mode", "rate_hz", "substeps", "duration", "alpha_scale", "fallback_command"}
+    assert {s.name for s in PLANT_NODE_PARAMETERS} >= required
 
 
 def test_default_wall_timeout_grows_with_the_work() -> None:

@@ -261,6 +261,8 @@ def test_colcon_build_of_workspace_creates_the_executables(tmp_path: Path) -> No
     )
     assert result.returncode == 0, f"colcon build failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
     assert f"Summary: {len(ALL_PACKAGES)} packages finished" in result.stdout
+    # A data file outside its package would be symlinked outside the build base.
+    assert {p.name for p in tmp_path.iterdir()} == {"build", "install", "log"}
 
     for package, executable, _ in _entry_points():
         script = install_base / package / "lib" / package / executable
@@ -269,6 +271,9 @@ def test_colcon_build_of_workspace_creates_the_executables(tmp_path: Path) -> No
         assert (install_base / package / "share" / package / "package.xml").exists()
         marker = install_base / package / "share" / "ament_index" / "resource_index" / "packages" / package
         assert marker.exists()
+    scenarios = {p.name for p in (REPO / "ros2_ws" / "scenarios").glob("*.yaml")}
+    installed = install_base / "suspension_rig" / "share" / "suspension_rig" / "scenarios"
+    assert {p.name for p in installed.glob("*.yaml")} == scenarios
 
     # With the workspace sourced, the messages come from the workspace, not from the venv.
     probe = subprocess.run(

@@ -7,6 +7,8 @@
   <maintainer email="rig@example.org">Active suspension rig maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- road_node uses quarter_car_plant's node helpers (ros_runtime, node_parameters, sampled_plant) -->
+  <exec_depend>quarter_car_plant</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>suspension_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -22,8 +22,9 @@ setup(
         # Globbed so launch files, configs and scenarios added later are installed without editing this file.
         (f"share/{package_name}/launch", glob("launch/*.launch.py")),
         (f"share/{package_name}/config", glob("config/*.yaml")),
-        # The scenario files live in ros2_ws/scenarios; installed here so `ros2 run` users find them too.
-        (f"share/{package_name}/scenarios", sorted(glob("../../ros2_ws/scenarios/*.yaml"))),
+        # scenarios/ is a symlink to ros2_ws/scenarios: data files must lie inside the package for
+        # colcon --symlink-install (a ../ path would be linked outside its build directory).
+        (f"share/{package_name}/scenarios", sorted(glob("scenarios/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

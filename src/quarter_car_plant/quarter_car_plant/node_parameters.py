@@ -54,10 +54,10 @@ class ParamSpec:
             return "str"
         return "float_array"
 
-    def describe(self) -> str:
+    def describe(self, with_unit: bool = True) -> str:
         """Description with unit and allowed values, as shown by `ros2 param describe`."""
         parts = [self.description]
-        if self.unit:
+        if self.unit and with_unit:
             parts.append(f"[{self.unit}]")
         if self.choices:
             parts.append(f"one of: {', '.join(self.choices)}")

@@ -171,11 +171,15 @@ class PlantNode(RigNode):
             msg.travel_limit_exceeded = bool(out.travel_exceeded)
             msg.command_fallback = self._last_fallback
         self.state_pub.publish(msg)  # first: the other nodes start on it at once
-        if not resend:
+        # /clock and /plant/timing cost a publish each step even with no reader: skip them then
+        # (observers that must see every message subscribe before step 0, see startup_subscribers)
+        if not resend and self.clock_pub.get_subscription_count():
             self._clock_msg.clock = msg.header.stamp
             self.clock_pub.publish(self._clock_msg)
 
     def _publish_timing(self, k: int, period: float, latency: float) -> None:
+        if not self.timing_pub.get_subscription_count():
+            return
         msg = self._timing_msg
         msg.header.stamp = stamp_for_step(k, self.rate_hz)
         msg.step = k

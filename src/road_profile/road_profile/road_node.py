@@ -1,7 +1,9 @@
 """road_node: publishes the road under the tyre (RoadSample on /road) from a profile of the core.
 
 timing ``on_state`` (default): each /plant/state k is answered with the sample for t_k, so the
-plant gets exactly the road of its own timeline (lockstep and realtime alike). timing ``timer``:
+plant gets exactly the road of its own timeline (lockstep and realtime alike), and with the
+samples up to k + lookahead_steps not sent yet: the road does not depend on the plant, so
+sending it ahead takes this node off the critical path of the plant's handshake. timing ``timer``:
 a free-running timer at rate_hz on the sim clock (needs use_sim_time:=true, so the road's time
 is the plant's /clock); each sample is stamped with, and numbered after, the clock time it was
 taken at, and the plant extrapolates the latest sample to its own t_k.
@@ -46,7 +48,12 @@ class RoadNode(RigNode):
         heights, rates = self.profile.sample(np.arange(n) / self.rate_hz)
         self._table = (np.asarray(heights, dtype=float).tolist(), np.asarray(rates, dtype=float).tolist())
         self.road_pub = self.create_publisher(RoadSample, "/road", rig_qos())
-        self._last_step: int | None = None
+        self._last_step: int | None = None  # timer mode: the last sample published
+        self._sent_up_to = -1  # on_state: every sample up to this step has been sent
+        self._last_state = -1
+        self.lookahead: int = values["lookahead_steps"]
+        self._msg = RoadSample()
+        self._msg.header.frame_id = "road"
         if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
             raise NodeConfigError("road_node: timing timer needs use_sim_time:=true (road time = /clock)")
         if self.timing == "on_state":
@@ -61,9 +68,8 @@ class RoadNode(RigNode):
             height, rate = heights[k], rates[k]
         else:
             height, rate = self.profile.sample(sample_time(k, self.rate_hz))
-        msg = RoadSample()
+        msg = self._msg  # reused: filling a message costs less than building one
         msg.header.stamp = stamp_for_step(k, self.rate_hz)
-        msg.header.frame_id = "road"
         msg.step = k
         msg.height = float(height)
         msg.height_rate = float(rate)
@@ -71,7 +77,15 @@ class RoadNode(RigNode):
         self._last_step = k
 
     def _on_state(self, msg: PlantState) -> None:
-        self._publish(int(msg.step))  # a re-sent state gets the same (deterministic) sample again
+        k = int(msg.step)
+        if k == self._last_state:
+            self._publish(k)  # a re-sent state: its answer may have been lost, send it again
+        elif k < self._last_state:  # the plant started again
+            self._sent_up_to = -1
+        self._last_state = k
+        for step in range(max(k, self._sent_up_to + 1), k + self.lookahead + 1):
+            self._publish(step)
+        self._sent_up_to = max(self._sent_up_to, k + self.lookahead)
 
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9

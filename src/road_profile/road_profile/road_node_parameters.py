@@ -20,11 +20,17 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
         ParamSpec(
             "timing", "on_state", "",
             "on_state: answer each /plant/state with the sample for its step (lockstep and realtime); "
-            "timer: free-running timer at rate_hz on the node clock (sample time = clock time)",
+            "timer: free-running timer at rate_hz on the sim clock (needs use_sim_time:=true; the plant "
+            "extrapolates the latest sample to its t_k)",
             choices=ROAD_TIMINGS, read_only=True,
         ),
         ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate, t_k = k / rate_hz",
                   minimum=1.0, maximum=1.0e6, read_only=True),
+        ParamSpec("lookahead_steps", 1, "samples",
+                  "on_state: answering state k, also send the samples up to k + lookahead_steps, so the "
+                  "plant has the road of its next step before it asks (the road does not depend on the "
+                  "plant); 0 sends exactly the state's sample",
+                  minimum=0, maximum=1000, read_only=True),
         ParamSpec("duration", 3.0, "s",
                   "the samples of t = 0..duration are computed at startup as one array, as the offline "
                   "simulator does (same numbers bit for bit); later ones one at a time",

@@ -48,7 +48,7 @@ def backstepping_terms(
 ) -> BacksteppingTerms:
     """Steps 1-4 of the backstepping design with the given theta (nominal or an estimate)."""
     x1, x2, x3, x4, x5, x6 = x
-    tt = target_terms(x, xb, g, ops, p)
+    tt = target_terms(x, xb, g, p, ops)
     w3 = flow_factor(x5, x6, p.p_s, ops)
     w3c = clamped_flow_factor(w3, ops)
     q = x6 * w3

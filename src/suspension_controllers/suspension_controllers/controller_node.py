@@ -179,6 +179,8 @@ class ControllerNode(RigNode):
         self._started = True
 
     def _publish_status(self, state: PlantState, k: int, u: float, compute_time: float) -> None:
+        if not self.status_pub.get_subscription_count():
+            return  # a publish costs even without a reader (recorders subscribe before step 0)
         status = self._status_msg
         status.header.stamp = state.header.stamp
         status.state_step = k

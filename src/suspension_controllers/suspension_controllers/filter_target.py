@@ -63,7 +63,7 @@ class TargetTerms(NamedTuple):
     f_d: Any  # desired actuator force F_d [N]
 
 
-def target_terms(x: Any, xb: Any, g: TargetGains, ops: Ops, p: PlantParameters) -> TargetTerms:
+def target_terms(x: Any, xb: Any, g: TargetGains, p: PlantParameters, ops: Ops) -> TargetTerms:
     """z1, z2 and F_d of steps 1-2 for the physical state x (x1..x4 used) and filter state xb."""
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     zeta = x1 - x3

@@ -115,6 +115,11 @@ class TargetGains(ControllerGains):
 
 @dataclass(frozen=True)
 class PassiveGains(ControllerGains):
+    """The passive law u = 0 has no gains."""
+
+
+@dataclass(frozen=True)
+class ZeroForceGains(ControllerGains):
     """Zero-force law: the actuator holds P_L near 0 so mainly K_a, C_a act (not in the paper).
 
     The road disturbs the flow loop (h4 r); higher c3, c4 hold the force closer to zero, but
@@ -164,14 +169,16 @@ GAIN_SETS: dict[str, str] = {
 }
 
 _PAPER_LITERAL = {"b3": 0.01, "b4": 0.01}
-# rig_1khz: chosen by tools/rig_gain_study.py (docs/controllers.md, "The rig_1khz gain set"):
-# softer steps 1-2 (c1 = c2 = 30) keep the spool off its stop on the bump; c3 = c4 = 200 keep
-# the pressure loop stiff enough against a theta mismatch; I&I poles at 300 rad/s (p Ts = 0.3).
-_RIG_1KHZ_BACKSTEPPING = {"c1": 30.0, "c2": 30.0, "c3": 200.0, "c4": 200.0}
+# rig_1khz: chosen by tools/rig_gain_study.py (docs/controllers.md, "The rig_1khz gain set").
+# A faster filter (eps0 = 10) and softer steps 1-2 (c1 = c2 = 50) keep the spool off its stop
+# on the bump and keep the wheel-hop mode damped when alpha is off by 5 %; the I&I poles sit
+# at 300 rad/s (p Ts = 0.3 at 1 kHz).
+_RIG_1KHZ_TARGET = {"eps0": 10.0, "c1": 50.0, "c2": 50.0}
+_RIG_1KHZ_BACKSTEPPING = {**_RIG_1KHZ_TARGET, "c3": 200.0, "c4": 200.0}
 
-PassiveGains.SETS = {"rig_1khz": {"c3": 500.0, "c4": 500.0}}
+ZeroForceGains.SETS = {"rig_1khz": {"c3": 500.0, "c4": 500.0}}
 BacksteppingGains.SETS = {"paper_literal": _PAPER_LITERAL, "rig_1khz": _RIG_1KHZ_BACKSTEPPING}
-ImmersionInvarianceGains.SETS = {"rig_1khz": {"c1": 30.0, "c2": 30.0, "p1": 300.0, "p2": 300.0}}
+ImmersionInvarianceGains.SETS = {"rig_1khz": {**_RIG_1KHZ_TARGET, "p1": 300.0, "p2": 300.0}}
 AdaptiveImmersionInvarianceGains.SETS = BacksteppingGains.SETS
 AdaptiveBacksteppingGains.SETS = BacksteppingGains.SETS
 

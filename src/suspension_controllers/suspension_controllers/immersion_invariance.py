@@ -40,7 +40,7 @@ class ImmersionInvariance(FilteredLaw):
         p, g = self.params, self.gains
         x1, x2, x3, x4, x5, x6 = x
         theta = estimator
-        tt = target_terms(x, xb, g, ops, p)
+        tt = target_terms(x, xb, g, p, ops)
         w3 = flow_factor(x5, x6, p.p_s, ops)
         w3c = clamped_flow_factor(w3, ops)
         q = x6 * w3

@@ -1,15 +1,8 @@
-"""The passive baseline: the actuator holds zero force, so only K_a and C_a act.
+"""The passive law of the issue list: u = 0, the servovalve commanded closed.
 
-A closed valve (u = 0) is not a passive suspension: it locks the piston behind a hydraulic
-spring of stiffness A^2 alpha ~ 5e6 N/m. This law instead drives the load pressure to zero,
-with steps 3-4 of the backstepping design for F_d = 0 (no filter, no steps 1-2):
-
-    z3 = mu x5,   alpha3 = ((beta - c3) x5 + theta s)/gamma,   z4 = q - alpha3
-    alpha4 = -c4 z4 - mu gamma z3 + q/tau + |x6| w2/(2|w3c|) + L(alpha3),   u = tau alpha4 / w3c
-    L(alpha3) = [(beta - c3) w2 + theta (x2' - x4')]/gamma   (known field, r = 0)
-
-Closed loop: z3' = -c3 z3 + mu gamma z4,  z4' = -c4 z4 - mu gamma z3 + h4 r,
-h4 = (theta/gamma)(K_t/M_us). The law has no filter: it reports xb = x3.
+With the spool centred the piston is locked behind the oil column (a hydraulic spring of
+A^2 alpha ~ 5e6 N/m in parallel with K_a and C_a), so this is the "actuator does nothing"
+baseline, not a soft passive suspension; ``zero_force`` holds P_L near 0 instead.
 """
 
 from __future__ import annotations
@@ -17,43 +10,19 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from quarter_car_plant.elementwise import Ops
-from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_controllers.base import Controller, LawEvaluation
 from suspension_controllers.gains import PassiveGains
 
 
 class Passive(Controller):
-    """Zero actuator force (P_L -> 0): the passive spring-damper suspension."""
+    """u = 0 at every sample; no filter (reports xb = x3) and no estimate."""
 
     name = "passive"
-    error_names = ("z3", "z4")
+    error_names = ()
     gains_type = PassiveGains
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
-        p, g = self.params, self.gains
-        x1, x2, x3, x4, x5, x6 = x
-        theta = estimator
-        s = x2 - x4
-        zeta = x1 - x3
-        w3 = flow_factor(x5, x6, p.p_s, ops)
-        w3c = clamped_flow_factor(w3, ops)
-        q = x6 * w3
-        w2 = -p.beta * x5 - theta * s + p.gamma * q
-        z3 = p.mu * x5
-        alpha3 = ((p.beta - g.c3) * x5 + theta * s) / p.gamma
-        z4 = q - alpha3
-        spring_damper = p.k_a * zeta + p.c_a * s
-        force = p.area * x5
-        s_dot = (force - spring_damper) / p.m_b - (spring_damper - p.k_t * x3 - force) / p.m_us
-        lie_alpha3 = ((p.beta - g.c3) * w2 + theta * s_dot) / p.gamma
-        alpha4 = (
-            -g.c4 * z4
-            - p.mu * p.gamma * z3
-            + q / p.tau
-            + ops.fabs(x6) * w2 / (2.0 * ops.fabs(w3c))
-            + lie_alpha3
-        )
-        return LawEvaluation(p.tau * alpha4 / w3c, (z3, z4), theta, None)
+        return LawEvaluation(0.0 * x[0], (), estimator, None)
 
     def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
         return x[2], estimator

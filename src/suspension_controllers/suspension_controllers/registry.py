@@ -13,10 +13,13 @@ from suspension_controllers.base import Controller
 from suspension_controllers.gains import GAIN_SETS, ControllerGains
 from suspension_controllers.immersion_invariance import ImmersionInvariance
 from suspension_controllers.passive import Passive
+from suspension_controllers.zero_force import ZeroForce
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
-    for cls in (Passive, Backstepping, ImmersionInvariance, AdaptiveImmersionInvariance, AdaptiveBackstepping)
+    for cls in (
+        Passive, ZeroForce, Backstepping, ImmersionInvariance, AdaptiveImmersionInvariance, AdaptiveBackstepping
+    )
 }
 
 

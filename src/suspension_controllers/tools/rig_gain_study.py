@@ -12,15 +12,14 @@ from thetahat(0) = 1.1 theta* unless stated (the paper's case 4).
 
 The small-signal table linearises the sampled loop (plant over one hold interval, the law,
 its filter update and the delay line) at the origin by central differences and reports the
-slowest decay rate -ln|lambda|/dt of the fast modes (the filter pole at -eps0 and the lightly
-damped wheel-hop pair near -4 +- 57j are the same for every gain and left out). At the origin
-an adaptive law behaves like backstepping with its estimate frozen, so backstepping is
-linearised with theta_law = 0.9, 1.0 and 1.1 theta*.
+slowest decay rate -ln|lambda|/dt of the modes that depend on the gains (the filter pole at
+-eps0 is left out), worst over plant alpha x0.95, x1, x1.05 with the law on the nominal alpha.
+At the origin an adaptive law behaves like backstepping with its estimate frozen.
 
 Usage (repository root, PYTHONPATH with src/quarter_car_plant and src/suspension_controllers)::
 
     python src/suspension_controllers/tools/rig_gain_study.py            # the docs' tables (~1 min)
-    python src/suspension_controllers/tools/rig_gain_study.py --sweep    # the candidate grid (~3 min)
+    python src/suspension_controllers/tools/rig_gain_study.py --sweep    # the candidate grid (~5 min)
     python src/suspension_controllers/tools/rig_gain_study.py --literal  # b3 = b4 = 0.01 (~1 min)
 """
 
@@ -136,10 +135,16 @@ HEADER = (
 
 
 def row(r: RunResult) -> str:
+    if r.reason.startswith("diverged"):
+        numbers = "- | - | - | -"
+    else:
+        numbers = (
+            f"{r.max_travel * 100:.2f} | {r.peak_accel:.1f} | {r.max_force / 1000:.2f} "
+            f"| {r.spool_on_stop * 100:.1f}"
+        )
     return (
         f"| {r.law} | {r.gains} | {r.rate_hz / 1000:g} kHz | {r.delay} | {r.case} "
-        f"| {'yes' if r.stable else '**no**'} | {r.max_travel * 100:.2f} | {r.peak_accel:.1f} "
-        f"| {r.max_force / 1000:.2f} | {r.spool_on_stop * 100:.1f} | {r.reason} |"
+        f"| {'yes' if r.stable else '**no**'} | {numbers} | {r.reason} |"
     )
 
 
@@ -171,28 +176,37 @@ def sampled_loop_jacobian(
     return jac
 
 
-def fast_decay_rate(
+def decay_rates(
     law: str, gain_set: str, dt: float, delay: int, theta_scale: float = 1.0, **kw: Any
-) -> float:
-    """Slowest decay rate [1/s] of the gain-dependent modes (< 0: unstable)."""
+) -> tuple[float, float]:
+    """(slowest, slowest fast) decay rate [1/s] of the gain-dependent modes; < 0 is unstable.
+
+    The filter pole (real, near -eps0) is left out. *Fast* modes are those with |rate| >= 150
+    1/s (what the hold and the delay threaten); the slowest mode is usually the wheel hop.
+    """
+    eps0 = make_gains(law, gain_set, **kw).eps0
     lam = np.linalg.eigvals(sampled_loop_jacobian(law, gain_set, dt, delay, theta_scale, **kw))
     lam = lam[np.abs(lam) > 1e-300]
     rates = np.log(lam.astype(complex)) / dt
-    fast = lam[np.abs(rates) >= 70.0]  # leave out the filter pole and the wheel-hop pair
-    return float(-np.log(np.max(np.abs(fast))) / dt)
+    filter_pole = (np.abs(rates.imag) < 1e-6) & (np.abs(rates.real + eps0) < 0.3 * eps0)
+    rates = rates[~filter_pole]
+    fast = rates[np.abs(rates) >= 150.0]
+    return float(-rates.real.max()), float(-fast.real.max()) if fast.size else math.inf
+
+
+# plant alpha x1.05, x1, x0.95 seen by a law that believes the nominal alpha
+THETA_SCALES = (1.0 / 1.05, 1.0, 1.0 / 0.95)
 
 
 def small_signal_table() -> None:
-    print("| law | gains | rate | extra delay | slowest fast-mode decay rate [1/s] |")
-    print("| --- | --- | --- | --- | --- |")
-    for law, scales in (("backstepping", (0.9, 1.0, 1.1)), ("ii", (1.0,))):
+    print("| law | gains | rate | extra delay | slowest mode [1/s] | slowest fast mode [1/s] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for law in ("backstepping", "ii"):
         for gain_set in ("paper", "rig_1khz"):
             for rate, delay in ((10000.0, 0), (1000.0, 0), (1000.0, 1)):
-                rates = [fast_decay_rate(law, gain_set, 1.0 / rate, delay, s) for s in scales]
-                text = ", ".join(
-                    (f"{r:.0f}" if r > 0 else f"**{r:.0f}**") + (f" (theta x{s:g})" if s != 1.0 else "")
-                    for r, s in zip(rates, scales)
-                )
+                rates = [decay_rates(law, gain_set, 1.0 / rate, delay, s) for s in THETA_SCALES]
+                worst = np.min(rates, axis=0)
+                text = " | ".join(f"{r:.1f}" if r > 0 else f"**{r:.1f}**" for r in worst)
                 print(f"| {law} | {gain_set} | {rate / 1000:g} kHz | {delay} | {text} |", flush=True)
 
 
@@ -226,22 +240,45 @@ def passive_table() -> None:
             print(row(run("passive", gain_set, rate, delay)), flush=True)
 
 
+BATTERY_BACKSTEPPING = (
+    *(("backstepping", alpha, 1.0) for alpha in (0.95, 1.0, 1.05)),
+    *((law, 1.0, theta0) for law in ("adaptive_ii", "adaptive_backstepping") for theta0 in (0.9, 1.1)),
+)
+BATTERY_II = tuple(("ii", alpha, 1.0) for alpha in (0.95, 1.0, 1.05))
+
+
+def battery(cases: tuple[tuple[str, float, float], ...], **gains: float) -> str:
+    """A candidate on the paper's cases 1-5 at 1 kHz, with and without one sample of delay."""
+    runs = [
+        run(law, "paper", 1000.0, delay, alpha_scale=alpha, theta0_scale=theta0, **gains)
+        for law, alpha, theta0 in cases
+        for delay in (0, 1)
+    ]
+    stable = [r for r in runs if r.stable]
+    worst = (
+        f"{max(r.max_travel for r in stable) * 100:.1f} | {max(r.peak_accel for r in stable):.0f} "
+        f"| {max(r.spool_on_stop for r in stable) * 100:.0f}"
+        if stable
+        else "- | - | -"
+    )
+    return f"{len(stable)}/{len(runs)} | {worst}"
+
+
 def sweep() -> None:
-    """The candidate grid at 1 kHz (ZOH, and one sample of delay)."""
-    print(HEADER)
-    for c12 in (20.0, 25.0, 30.0, 50.0, 100.0, 200.0):
-        for c34 in (100.0, 200.0, 250.0):
-            gains = {"c1": c12, "c2": c12, "c3": c34, "c4": c34}
-            label = f"c1,c2={c12:g} c3,c4={c34:g}"
-            for law in ("backstepping", "adaptive_ii", "adaptive_backstepping"):
-                for delay in (0, 1):
-                    print(row(run(law, "paper", 1000.0, delay, label=label, **gains)), flush=True)
-    for c12 in (20.0, 25.0, 30.0, 50.0, 100.0, 200.0):
-        for p in (150.0, 200.0, 300.0, 400.0, 600.0):
-            gains = {"c1": c12, "c2": c12, "p1": p, "p2": p}
-            for delay in (0, 1):
-                label = f"c1,c2={c12:g} p1,p2={p:g}"
-                print(row(run("ii", "paper", 1000.0, delay, label=label, **gains)), flush=True)
+    """The candidate grid; every candidate runs the paper's cases at 1 kHz, delay 0 and 1."""
+    print("| law family | eps0 | c1 = c2 | c3 = c4 or p1 = p2 | stable runs | max travel [cm] "
+          "| max peak x2' [m/s^2] | max spool on stop [%] |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for eps0 in (1.5, 5.0, 10.0):
+        for c12 in (30.0, 50.0, 100.0, 200.0):
+            gains = {"eps0": eps0, "c1": c12, "c2": c12, "c3": 200.0, "c4": 200.0}
+            result = battery(BATTERY_BACKSTEPPING, **gains)
+            print(f"| backstepping, adaptive | {eps0:g} | {c12:g} | 200 | {result} |", flush=True)
+    for eps0 in (1.5, 10.0):
+        for c12 in (50.0, 200.0):
+            for p in (300.0, 400.0, 1200.0):
+                gains = {"eps0": eps0, "c1": c12, "c2": c12, "p1": p, "p2": p}
+                print(f"| ii | {eps0:g} | {c12:g} | {p:g} | {battery(BATTERY_II, **gains)} |", flush=True)
 
 
 def literal_study() -> None:

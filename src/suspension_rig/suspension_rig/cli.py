@@ -31,7 +31,8 @@ class RigError(Exception):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rig",
-        description="Active-suspension HIL rig on ROS 2 Jazzy: simulate, run the node graph, record, compare.",
+        description="Active-suspension HIL rig on ROS 2 Jazzy: simulate, run the node graph, record, "
+        "compare.",
     )
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     for name in VERB_MODULES:
@@ -62,4 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m suspension_rig.cli` runs this file as __main__: dispatch through the imported
+    # module, so the RigError the verb modules raise is the class main() catches
+    from suspension_rig.cli import main as _main
+
+    sys.exit(_main())

@@ -65,6 +65,11 @@ class BagRun:
     def label(self) -> str:
         return self.series.label or self.controller
 
+    @property
+    def missing_steps(self) -> int:
+        """Plant states absent between the first and the last recorded step (0 for a complete run)."""
+        return int(self.steps[-1] - self.steps[0] + 1 - self.steps.size) if self.steps.size else 0
+
 
 def _stamp_seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
@@ -250,7 +255,8 @@ TABLE_COLUMNS = (
 def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
     rows = []
     for run in runs:
-        row: dict[str, Any] = {"bag": run.bag.name, "controller": run.label, "samples": int(run.steps.size)}
+        row: dict[str, Any] = {"bag": run.bag.name, "controller": run.label, "samples": int(run.steps.size),
+                               "missing": run.missing_steps}
         row.update({name: run.metrics.as_dict()[name] for name in TABLE_COLUMNS})
         rows.append(row)
     return rows
@@ -271,7 +277,7 @@ def _format(value: Any) -> str:
 def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
     """The metrics table as Markdown (one row per run, units in the header)."""
     rows = metrics_rows(runs)
-    header = ["bag", "controller", "samples"] + [
+    header = ["bag", "controller", "samples", "missing"] + [
         f"{name} [{METRIC_UNITS[name]}]" if METRIC_UNITS.get(name) not in (None, "bool", "1") else name
         for name in TABLE_COLUMNS
     ]
@@ -281,7 +287,7 @@ def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
     for row in rows:
         lines.append(
             "| "
-            + " | ".join(_format(row[k]) for k in ["bag", "controller", "samples", *TABLE_COLUMNS])
+            + " | ".join(_format(row[k]) for k in ["bag", "controller", "samples", "missing", *TABLE_COLUMNS])
             + " |"
         )
     return "\n".join(lines) + "\n"
@@ -292,7 +298,7 @@ def write_metrics_csv(runs: Sequence[BagRun], path: Path) -> Path:
     rows = metrics_rows(runs)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.DictWriter(stream, fieldnames=["bag", "controller", "samples", *TABLE_COLUMNS])
+        writer = csv.DictWriter(stream, fieldnames=["bag", "controller", "samples", "missing", *TABLE_COLUMNS])
         writer.writeheader()
         for row in rows:
             writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})

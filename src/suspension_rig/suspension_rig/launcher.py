@@ -353,6 +353,7 @@ def _check_outcome(result: GraphRunResult) -> None:
     first_lines = [f.splitlines()[0] for f in result.failures]
     detail = "\n".join(result.failures)
     raise GraphRunError(
-        f"graph run of {result.scenario} failed: {'; '.join(first_lines)} (logs in {result.log_dir})\n{detail}",
+        f"graph run of {result.scenario} failed: {'; '.join(first_lines)} "
+        f"(logs in {result.log_dir})\n{detail}",
         result,
     )

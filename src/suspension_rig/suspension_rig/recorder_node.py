@@ -109,7 +109,7 @@ class RecorderNode(Node):
         self.declare_parameter("chunk_size", bag_format.DEFAULT_CHUNK_SIZE)
         self.declare_parameter("compression", "zstd")
         self.declare_parameter("stamp_source", "auto")
-        self.declare_parameter("queue_depth", 2000)
+        self.declare_parameter("queue_depth", 20000)
         self.declare_parameter("status_period", 0.0)
         self.declare_parameter("custom_data", [""])
 
@@ -201,7 +201,6 @@ class RecorderNode(Node):
     # -- messages ---------------------------------------------------------------------------
 
     def on_message(self, recording: _TopicRecording, data: bytes) -> None:
-        receipt_ns = self.get_clock().now().nanoseconds
         stamp_ns = None
         if recording.stamped:
             try:
@@ -211,7 +210,7 @@ class RecorderNode(Node):
         if self.use_stamps and stamp_ns is not None:
             log_ns = stamp_ns
         else:
-            log_ns = max(receipt_ns, recording.last_log_time)
+            log_ns = max(self.get_clock().now().nanoseconds, recording.last_log_time)
         if not self.writer.has_topic(recording.name):
             self._register_in_bag(recording)
         self.writer.write(

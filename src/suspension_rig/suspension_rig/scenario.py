@@ -129,7 +129,8 @@ class Scenario:
     def write_params_file(self, path: Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        header = f"# rig scenario {self.name} (generated from {self.path or 'a dict'}; the rig: section is left out)\n"
+        source = self.path or "a dict"
+        header = f"# rig scenario {self.name} (generated from {source}; the rig: section is left out)\n"
         path.write_text(header + yaml.safe_dump(self.params_document(), sort_keys=False))
         return path
 
@@ -189,19 +190,25 @@ def _rig_settings(raw: Any, where: str) -> RigSettings:
         raise ScenarioError(f"{where}: the rig section must be a mapping, got {raw!r}")
     unknown = sorted(set(raw) - set(RIG_KEYS))
     if unknown:
-        raise ScenarioError(f"{where}: unknown rig setting(s) {', '.join(unknown)}; known: {', '.join(RIG_KEYS)}")
+        raise ScenarioError(
+            f"{where}: unknown rig setting(s) {', '.join(unknown)}; known: {', '.join(RIG_KEYS)}"
+        )
     controllers = raw.get("controllers", ())
     if isinstance(controllers, str):
         controllers = (controllers,)
     if not isinstance(controllers, (list, tuple)) or not all(isinstance(c, str) for c in controllers):
-        raise ScenarioError(f"{where}: rig.controllers must be a list of controller names, got {controllers!r}")
+        raise ScenarioError(
+            f"{where}: rig.controllers must be a list of controller names, got {controllers!r}"
+        )
     paper_case = raw.get("paper_case")
     if paper_case is not None and (isinstance(paper_case, bool) or paper_case not in (1, 2, 3, 4, 5)):
         raise ScenarioError(f"{where}: rig.paper_case must be 1..5, got {paper_case!r}")
     timeout = raw.get("wall_timeout")
     if timeout is not None:
         if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
-            raise ScenarioError(f"{where}: rig.wall_timeout must be a positive number of seconds, got {timeout!r}")
+            raise ScenarioError(
+                f"{where}: rig.wall_timeout must be a positive number of seconds, got {timeout!r}"
+            )
         timeout = float(timeout)
     return RigSettings(
         description=str(raw.get("description", "")),
@@ -218,7 +225,8 @@ def _sections_from_document(doc: Mapping[str, Any], where: str) -> dict[str, dic
             continue
         if key not in (*NODES, ALL_NODES):
             raise ScenarioError(
-                f"{where}: unknown section {key!r}; sections are {', '.join((RIG_SECTION, ALL_NODES, *NODES))}"
+                f"{where}: unknown section {key!r}; "
+                f"sections are {', '.join((RIG_SECTION, ALL_NODES, *NODES))}"
             )
         if body is None:
             continue
@@ -269,15 +277,20 @@ def build(
         values = {node: scenario.effective(node)[pname] for node in NODES}
         if len(set(values.values())) != 1:
             detail = ", ".join(f"{n} {v}" for n, v in values.items())
-            raise ScenarioError(f"{where}: {pname} differs between nodes ({detail}); set it in the {ALL_NODES} section")
+            raise ScenarioError(
+                f"{where}: {pname} differs between nodes ({detail}); set it in the {ALL_NODES} section"
+            )
     known = set(tables[CONTROLLER_NODE]["controller"].choices)
     for law in rig.controllers:
         if law not in known:
-            raise ScenarioError(f"{where}: rig.controllers: unknown controller {law!r}; known: {', '.join(sorted(known))}")
+            raise ScenarioError(
+                f"{where}: rig.controllers: unknown controller {law!r}; known: {', '.join(sorted(known))}"
+            )
     steps = scenario.duration * scenario.rate_hz
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         raise ScenarioError(
-            f"{where}: duration {scenario.duration} s is not a whole number of samples at {scenario.rate_hz} Hz"
+            f"{where}: duration {scenario.duration} s is not a whole number of samples "
+            f"at {scenario.rate_hz} Hz"
         )
     return scenario
 
@@ -285,7 +298,9 @@ def build(
 def from_document(doc: Any, name: str = "scenario", path: Path | None = None) -> Scenario:
     where = str(path) if path else name
     if not isinstance(doc, Mapping):
-        raise ScenarioError(f"{where}: a scenario must be a YAML mapping of sections, got {type(doc).__name__}")
+        raise ScenarioError(
+            f"{where}: a scenario must be a YAML mapping of sections, got {type(doc).__name__}"
+        )
     rig = _rig_settings(doc.get(RIG_SECTION), where)
     return build(name, path, rig, _sections_from_document(doc, where))
 

@@ -1,0 +1,212 @@
+"""`rig graph ...`: run the ROS node graph of a scenario, list and inspect scenarios and parameters.
+
+    rig graph list                                   the scenarios and what they are
+    rig graph run paper_case1_nominal                every law the case compares, one run each
+    rig graph run realtime_1khz_demo --set duration=60.0 --domain-id 42
+    rig graph run paper_case2_alpha_plus5 --controller ii --record bags/
+    rig graph show paper_case1_nominal --set plant_node.alpha_scale=1.1   the params file it would use
+    rig graph params controller_node                 parameter table (name, default, unit, meaning)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from suspension_rig.cli import RigError
+
+EPILOG = """\
+--set takes node.parameter=value (value in YAML: 2000.0, true, [0.0, 0.0]); a name without a node
+(rate_hz=2000.0, duration=0.5) goes to the /** section all nodes read. Integers given for float
+parameters are widened, so --set plant_node.alpha_scale=1 is 1.0.
+"""
+
+
+def _progress(quiet: bool) -> Any:
+    if quiet:
+        return None
+    return lambda message: print(f"  {message}", file=sys.stderr, flush=True)
+
+
+def _scenario(name: str, overrides: list[str]) -> Any:
+    from suspension_rig.scenario import ScenarioError, resolve
+
+    try:
+        return resolve(name).with_overrides(overrides)
+    except ScenarioError as exc:
+        raise RigError(str(exc)) from None
+
+
+def _default_domain_id() -> int:
+    text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+    try:
+        return int(text)
+    except ValueError:
+        raise RigError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from suspension_rig.launcher import GraphRunError, run_scenario
+    from suspension_rig.scenario import CONTROLLER_NODE
+
+    sc = _scenario(args.scenario, args.set)
+    overridden = any(s.split("=", 1)[0] in (f"{CONTROLLER_NODE}.controller",) for s in args.set)
+    compared = list(sc.rig.controllers or (sc.controller,))
+    laws = args.controller or ([sc.controller] if overridden else compared)
+    domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
+    say = _progress(args.quiet)
+    failed: list[str] = []
+    for index, law in enumerate(laws, start=1):
+        run_sc = sc.with_overrides({f"{CONTROLLER_NODE}.controller": law})
+        record_dir = Path(args.record) / sc.name / law if args.record else None
+        log_dir = Path(args.log_dir) / sc.name / law if args.log_dir else None
+        print(f"[{index}/{len(laws)}] {sc.name}: {law}", file=sys.stderr, flush=True)
+        try:
+            result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
+                                  log_dir=log_dir)
+        except GraphRunError as exc:
+            print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
+            if not args.quiet:
+                print("\n".join(str(exc).splitlines()[1:]), file=sys.stderr, flush=True)
+            failed.append(law)
+            continue
+        s = result.summary
+        line = (f"{sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
+                f"{result.wall_time:.1f} s, {s.get('steps_per_second', 0.0):.0f} steps/s, "
+                f"late {s.get('late_commands')}, rejected {s.get('rejected_commands')}, "
+                f"fallback steps {s.get('fallback_steps')}")
+        if record_dir:
+            line += f", bag {record_dir}"
+        print(line, flush=True)
+    if failed:
+        raise RigError(f"{len(failed)} of {len(laws)} runs failed: {', '.join(failed)}", code=1)
+    return 0
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from suspension_rig.scenario import ScenarioError, available, load
+
+    found = available()
+    if not found:
+        raise RigError("no scenarios found (ros2_ws/scenarios, or directories in RIG_SCENARIO_PATH)")
+    for name, path in found.items():
+        try:
+            sc = load(path)
+        except ScenarioError as exc:
+            print(f"{name:28s} INVALID: {exc}")
+            continue
+        laws = ", ".join(sc.rig.controllers or (sc.controller,))
+        timing = f"{sc.mode:8s} {sc.rate_hz:7g} Hz {sc.duration:5g} s"
+        print(f"{name:28s} {timing}  [{laws}]  {sc.rig.description}")
+        if args.verbose:
+            print(f"{'':28s} {path}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    sc = _scenario(args.scenario, args.set)
+    print(f"# {sc.name}: {sc.rig.description}")
+    print(f"# laws: {', '.join(sc.rig.controllers or (sc.controller,))}; {sc.steps} steps")
+    print(yaml.safe_dump(sc.params_document(), sort_keys=False), end="")
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from suspension_rig.scenario import NODES, ScenarioError, node_specs
+
+    nodes = [args.node] if args.node else list(NODES)
+    for node in nodes:
+        try:
+            specs = node_specs(node, args.gain_set)
+        except (ScenarioError, ValueError) as exc:
+            raise RigError(str(exc)) from None
+        print(f"## {node}\n")
+        print("| parameter | default | unit | description |")
+        print("| --- | --- | --- | --- |")
+        for spec in specs.values():
+            if not args.all and spec.name.split(".", 1)[0] in _namespaces_hidden(node):
+                continue
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            text = spec.describe(with_unit=False).replace("|", "/")
+            if spec.read_only:
+                text += " (read-only)"
+            print(f"| `{spec.name}` | {default} | {spec.unit} | {text} |")
+        print()
+    return 0
+
+
+def _namespaces_hidden(node: str) -> set[str]:
+    """Long per-law / per-profile / model tables are summarised unless --all is given."""
+    from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE
+
+    if node == PLANT_NODE:
+        return {"model"}
+    if node == CONTROLLER_NODE:
+        from suspension_controllers.registry import CONTROLLERS
+
+        return {"nominal", *CONTROLLERS}
+    if node == ROAD_NODE:
+        from road_profile.registry import PROFILES
+
+        return set(PROFILES)
+    return set()
+
+
+def register(subparsers: Any) -> None:
+    graph = subparsers.add_parser(
+        "graph", help="run the ROS 2 node graph (road, plant, controller) for a scenario",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    verbs = graph.add_subparsers(dest="graph_verb", metavar="VERB")
+    graph.set_defaults(func=lambda _args: (graph.print_help(), 2)[1])
+
+    run = verbs.add_parser(
+        "run", help="run a scenario's graph until the plant finishes (one run per compared law)",
+        description="Start road_node, plant_node and controller_node as separate processes on one "
+                    "ROS domain (discovery LOCALHOST), follow the plant, stop every node cleanly. "
+                    "A case that compares several laws (rig.controllers) runs each in turn.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_argument("scenario", metavar="SCENARIO", help="scenario name (rig graph list) or YAML file")
+    run.add_argument("--domain-id", type=int, default=None,
+                     help="ROS_DOMAIN_ID for the nodes, 0-232 (default: $ROS_DOMAIN_ID or 0)")
+    run.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                     help="override a parameter (repeatable)")
+    run.add_argument("--controller", action="append", default=[], metavar="LAW",
+                     help="run this law instead of the case's list (repeatable)")
+    run.add_argument("--record", metavar="DIR",
+                     help="record each run with the recorder node into DIR/SCENARIO/LAW (rosbag2 MCAP)")
+    run.add_argument("--log-dir", metavar="DIR",
+                     help="node logs and params file in DIR/SCENARIO/LAW (default: a temporary directory)")
+    run.add_argument("--quiet", action="store_true", help="only the result line of each run")
+    run.set_defaults(func=cmd_run)
+
+    listing = verbs.add_parser("list", help="list the scenarios", description="List the scenarios found.")
+    listing.add_argument("-v", "--verbose", action="store_true", help="also print each file's path")
+    listing.set_defaults(func=cmd_list)
+
+    show = verbs.add_parser(
+        "show", help="print the ROS params file a scenario (with overrides) gives the nodes",
+        description="Validate a scenario with its overrides and print the params file.", epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    show.add_argument("scenario", metavar="SCENARIO", help="scenario name or YAML file")
+    show.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                      help="override a parameter (repeatable)")
+    show.set_defaults(func=cmd_show)
+
+    params = verbs.add_parser(
+        "params", help="print a node's parameter table (markdown)",
+        description="Parameters of the rig's nodes: name, default, unit, description, range.",
+    )
+    params.add_argument("node", nargs="?", choices=("road_node", "plant_node", "controller_node"),
+                        help="one node (default: all three)")
+    params.add_argument("--gain-set", default="paper", help="gain set the gain defaults come from")
+    params.add_argument("--all", action="store_true",
+                        help="include every per-law gain, per-profile and model parameter")
+    params.set_defaults(func=cmd_params)
