@@ -237,7 +237,7 @@ def passive_table() -> None:
     print(HEADER)
     for gain_set in ("paper", "rig_1khz"):
         for rate, delay in CONDITIONS:
-            print(row(run("passive", gain_set, rate, delay)), flush=True)
+            print(row(run("zero_force", gain_set, rate, delay)), flush=True)
 
 
 BATTERY_BACKSTEPPING = (
