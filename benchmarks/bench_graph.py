@@ -277,7 +277,8 @@ def main() -> int:
 
     collector = TimingCollector(DOMAINS["realtime"])
     try:
-        overrides = {"duration": rt_seconds, "plant_node.startup_subscribers": 3}
+        overrides = {"duration": rt_seconds, "plant_node.startup_subscribers": 3,
+                     "plant_node.startup_observers": 1}
         result, per_node = run_graph("realtime_1khz_demo", "realtime", overrides)
         time.sleep(0.5)
     finally:

@@ -56,6 +56,7 @@ def graph_overrides(**extra: Any) -> dict[str, Any]:
         "duration": DURATION,
         "plant_node.substeps": 10,
         "plant_node.startup_subscribers": 3,
+        "plant_node.startup_observers": 1,
         "plant_node.startup_settle": 0.0,  # the observer matches the other nodes' topics itself
         **{f"road_node.bump.{k}": v for k, v in BUMP.items()},
     }

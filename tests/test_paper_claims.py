@@ -59,7 +59,9 @@ def test_every_case_ran_without_divergence(case_results):
 def test_claim(claims, key):
     claim = claims[key]
     if key in FINDINGS:
-        assert not claim.holds, f"finding changed, revisit docs: {claim.statement} now holds ({claim.measured})"
+        assert not claim.holds, (
+            f"finding changed, revisit docs: {claim.statement} now holds ({claim.measured})"
+        )
     else:
         assert claim.holds, f"{claim.statement}: {claim.measured}"
 

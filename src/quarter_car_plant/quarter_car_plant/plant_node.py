@@ -89,6 +89,7 @@ class PlantNode(RigNode):
         self.resend_interval: float = values["resend_interval"]
         self.progress_interval: float = values["progress_interval"]
         self.startup_subscribers: int = values["startup_subscribers"]
+        self.startup_observers: int = values["startup_observers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
         self.road = RoadInput()
@@ -269,7 +270,7 @@ class PlantNode(RigNode):
     def _wait_for_peers(self, executor: Any) -> bool:
         if self.startup_subscribers == 0:
             return True
-        extra = self.startup_subscribers - 2
+        observers = self.startup_observers
         give_up = time.monotonic() + self.startup_timeout
 
         def ready() -> bool:
@@ -277,8 +278,8 @@ class PlantNode(RigNode):
                 self.state_pub.get_subscription_count() >= self.startup_subscribers
                 and self.road_sub.get_publisher_count() >= 1
                 and self.command_sub.get_publisher_count() >= 1
-                and (extra <= 0 or (self.timing_pub.get_subscription_count() >= extra
-                                    and self.clock_pub.get_subscription_count() >= extra))
+                and self.timing_pub.get_subscription_count() >= observers
+                and self.clock_pub.get_subscription_count() >= observers
             )
 
         while rclpy.ok() and not ready():
@@ -287,13 +288,14 @@ class PlantNode(RigNode):
                     f"after {self.startup_timeout:g} s: /plant/state has "
                     f"{self.state_pub.get_subscription_count()} of {self.startup_subscribers} subscribers, "
                     f"/road {self.road_sub.get_publisher_count()} publishers, /controller/command "
-                    f"{self.command_sub.get_publisher_count()} publishers; are road_node and "
+                    f"{self.command_sub.get_publisher_count()} publishers, /plant/timing "
+                    f"{self.timing_pub.get_subscription_count()} of {observers} observers; are road_node and "
                     f"controller_node running on ROS_DOMAIN_ID the same as this node?"
                 )
                 self._progress("summary", status="no_peers")
                 return False
             executor.spin_once(timeout_sec=0.02)
-        if extra > 0:
+        if observers > 0:
             # observers (recorders) also subscribe to the other nodes' topics; let those match
             settle = time.monotonic() + self.startup_settle
             while rclpy.ok() and time.monotonic() < settle:

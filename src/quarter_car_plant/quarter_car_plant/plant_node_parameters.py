@@ -46,15 +46,18 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "are matched by step, repeats are harmless)",
               minimum=0.0, exclusive_minimum=True),
     ParamSpec("startup_subscribers", 2, "1",
-              "matched subscriptions of /plant/state to wait for before step 0 (road and controller "
-              "= 2; one more per recorder or observer, which must also subscribe to /plant/timing and "
-              "/clock)",
+              "matched subscriptions of /plant/state to wait for before step 0 (controller and road = 2, "
+              "1 with a timer-driven road; one more per recorder or observer); 0 starts at once",
+              minimum=0, maximum=100, read_only=True),
+    ParamSpec("startup_observers", 0, "1",
+              "recorders or observers that must also have subscribed to /plant/timing and /clock before "
+              "step 0 (those topics are not published while nobody subscribes)",
               minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
               minimum=0.0, exclusive_minimum=True, read_only=True),
     ParamSpec("startup_settle", 1.0, "s",
-              "with more than 2 startup_subscribers: wall time to wait after they matched, so observers "
-              "also match the road's and controller's topics (a recorder rediscovers every 0.5 s)",
+              "with startup_observers: wall time to wait after they matched, so they also match the road's "
+              "and controller's topics (a recorder rediscovers every 0.5 s)",
               minimum=0.0, read_only=True),
     ParamSpec("progress_interval", 0.5, "s", "sim time between progress lines on stdout",
               minimum=0.0, exclusive_minimum=True),

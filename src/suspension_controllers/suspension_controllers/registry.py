@@ -18,7 +18,12 @@ from suspension_controllers.zero_force import ZeroForce
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
     for cls in (
-        Passive, ZeroForce, Backstepping, ImmersionInvariance, AdaptiveImmersionInvariance, AdaptiveBackstepping
+        Passive,
+        ZeroForce,
+        Backstepping,
+        ImmersionInvariance,
+        AdaptiveImmersionInvariance,
+        AdaptiveBackstepping,
     )
 }
 

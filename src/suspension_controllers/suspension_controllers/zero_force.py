@@ -1,8 +1,8 @@
 """The zero-force baseline: the actuator holds zero force, so only K_a and C_a act.
 
 The ``passive`` law (u = 0, a closed valve) is not a passive spring-damper suspension: it locks
-the piston behind a hydraulic spring of stiffness A^2 alpha ~ 5e6 N/m. This law instead drives the load pressure to zero,
-with steps 3-4 of the backstepping design for F_d = 0 (no filter, no steps 1-2):
+the piston behind a hydraulic spring of stiffness A^2 alpha ~ 5e6 N/m. This law instead drives
+the load pressure to zero, with steps 3-4 of the backstepping design for F_d = 0 (no filter, no steps 1-2):
 
     z3 = mu x5,   alpha3 = ((beta - c3) x5 + theta s)/gamma,   z4 = q - alpha3
     alpha4 = -c4 z4 - mu gamma z3 + q/tau + |x6| w2/(2|w3c|) + L(alpha3),   u = tau alpha4 / w3c

@@ -39,12 +39,22 @@ PAPER_CASES: tuple[PaperCase, ...] = (
     PaperCase("case2_alpha_plus5", 3, "Fig. 3: plant alpha +5 %", 1.05, ("ii", "backstepping"), "ii"),
     PaperCase("case3_alpha_minus5", 4, "Fig. 4: plant alpha -5 %", 0.95, ("ii", "backstepping"), "ii"),
     PaperCase(
-        "case4_adaptive_high", 5, "Fig. 5: adaptive, θ̂(0) = 1.1 θ*", 1.0,
-        ("adaptive_ii", "adaptive_backstepping", "backstepping"), "backstepping", 1.1,
+        "case4_adaptive_high",
+        5,
+        "Fig. 5: adaptive, θ̂(0) = 1.1 θ*",
+        1.0,
+        ("adaptive_ii", "adaptive_backstepping", "backstepping"),
+        "backstepping",
+        1.1,
     ),
     PaperCase(
-        "case5_adaptive_low", 6, "Fig. 6: adaptive, θ̂(0) = 0.9 θ*", 1.0,
-        ("adaptive_ii", "adaptive_backstepping", "backstepping"), "backstepping", 0.9,
+        "case5_adaptive_low",
+        6,
+        "Fig. 6: adaptive, θ̂(0) = 0.9 θ*",
+        1.0,
+        ("adaptive_ii", "adaptive_backstepping", "backstepping"),
+        "backstepping",
+        0.9,
     ),
 )
 

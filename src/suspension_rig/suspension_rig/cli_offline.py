@@ -15,8 +15,15 @@ from suspension_rig.cli import RigError
 from suspension_rig.tables import markdown_table, write_csv
 
 METRIC_COLUMNS = (
-    "peak_body_acceleration", "rms_body_acceleration", "peak_suspension_travel", "peak_spool",
-    "peak_command", "peak_load_pressure", "settling_time", "spool_saturation_time", "final_theta_hat_error",
+    "peak_body_acceleration",
+    "rms_body_acceleration",
+    "peak_suspension_travel",
+    "peak_spool",
+    "peak_command",
+    "peak_load_pressure",
+    "settling_time",
+    "spool_saturation_time",
+    "final_theta_hat_error",
 )
 METRIC_HEADERS = {
     "peak_body_acceleration": "peak abs x2' [m/s²]",
@@ -56,7 +63,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     try:
         nominal = PlantParameters()
-        controller = make_controller(args.controller, nominal, args.gain_set, **_key_values(args.gain, "--gain"))
+        controller = make_controller(
+            args.controller, nominal, args.gain_set, **_key_values(args.gain, "--gain")
+        )
         road = make_profile(args.road, **_key_values(args.road_param, "--road-param"))
         rate = args.rate_hz
         if rate is not None and not rate > 0:
@@ -64,16 +73,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         theta0 = None if args.theta_hat_scale is None else args.theta_hat_scale * nominal.theta
         t0 = time.perf_counter()
         result = simulate(
-            controller, road, nominal, plant_alpha_scale=args.alpha_scale, theta_hat0=theta0,
-            duration=args.duration, rate_hz=rate, substeps=args.substeps, delay_steps=args.delay,
+            controller,
+            road,
+            nominal,
+            plant_alpha_scale=args.alpha_scale,
+            theta_hat0=theta0,
+            duration=args.duration,
+            rate_hz=rate,
+            substeps=args.substeps,
+            delay_steps=args.delay,
             on_divergence="stop",
         )
         wall = time.perf_counter() - t0
     except ValueError as exc:
         raise RigError(str(exc)) from None
     row = {"controller": args.controller, **result.metrics.as_dict()}
-    print(f"{args.controller} on {args.road}: {result.settings.n_steps} steps at {rate:g} Hz, "
-          f"{args.substeps} substeps, delay {args.delay}, plant alpha x{args.alpha_scale:g} ({wall:.2f} s wall)")
+    print(
+        f"{args.controller} on {args.road}: {result.settings.n_steps} steps at {rate:g} Hz, "
+        f"{args.substeps} substeps, delay {args.delay}, plant alpha x{args.alpha_scale:g} ({wall:.2f} s wall)"
+    )
     if result.diverged:
         print(f"DIVERGED at t = {result.diverged_at:.4f} s")
     print(markdown_table([row], ("controller", *METRIC_COLUMNS), METRIC_HEADERS), end="")
@@ -81,8 +99,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from suspension_rig.cases import panel_series
         from suspension_rig.figures import plot_paper_panels
 
-        path = plot_paper_panels([panel_series(result, bool(result.extra) or theta0 is not None)],
-                                 f"{args.controller}, {args.road}", Path(args.plot))
+        path = plot_paper_panels(
+            [panel_series(result, bool(result.extra) or theta0 is not None)],
+            f"{args.controller}, {args.road}",
+            Path(args.plot),
+        )
         print(f"wrote {path}")
     return 1 if result.diverged else 0
 
@@ -91,8 +112,14 @@ def _case_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for case_key, runs in results.items():
         for name, result in runs.items():
-            rows.append({"case": case_key, "controller": name, "diverged": bool(result.diverged),
-                         **result.metrics.as_dict()})
+            rows.append(
+                {
+                    "case": case_key,
+                    "controller": name,
+                    "diverged": bool(result.diverged),
+                    **result.metrics.as_dict(),
+                }
+            )
     return rows
 
 
@@ -111,13 +138,17 @@ def cmd_paper(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     for i, case in enumerate(cases):
         print(f"[{i + 1}/{len(cases)}] {case.title}", file=sys.stderr, flush=True)
-        runs = run_case(case, rate_hz=args.rate_hz, substeps=args.substeps, gain_set=args.gain_set,
-                        progress=progress)
+        runs = run_case(
+            case, rate_hz=args.rate_hz, substeps=args.substeps, gain_set=args.gain_set, progress=progress
+        )
         results[case.key] = runs
         adaptive = case.theta_hat0_scale is not None
-        fig = plot_paper_panels([panel_series(r, adaptive) for r in runs.values()],
-                                f"{case.title} (offline, {args.rate_hz:g} Hz, gains '{args.gain_set}')",
-                                out / f"{case.key}.png", emphasise=case.emphasise)
+        fig = plot_paper_panels(
+            [panel_series(r, adaptive) for r in runs.values()],
+            f"{case.title} (offline, {args.rate_hz:g} Hz, gains '{args.gain_set}')",
+            out / f"{case.key}.png",
+            emphasise=case.emphasise,
+        )
         print(f"  wrote {fig}", file=sys.stderr)
     rows = _case_rows(results)
     columns = ("case", "controller", "diverged", *METRIC_COLUMNS)
@@ -134,7 +165,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if len(cases) == len(PAPER_CASES):
         claims = paper_claims.evaluate(results)
         lines += ["## The paper's claims, checked", "", "| claim | holds | measured |", "| --- | --- | --- |"]
-        lines += [f"| {c.statement} | {'yes' if c.holds else '**no (finding)**'} | {c.measured} |" for c in claims]
+        lines += [
+            f"| {c.statement} | {'yes' if c.holds else '**no (finding)**'} | {c.measured} |" for c in claims
+        ]
         lines.append("")
     lines += [f"![{c.title}]({c.key}.png)" for c in cases]
     (out / "paper_cases.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -149,38 +182,61 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:
         rows = studies.rate_study(
-            controllers=args.controllers, rates_hz=args.rates or studies.DEFAULT_RATES_HZ, gain_set=args.gain_set,
-            duration=args.duration, progress=progress,
+            controllers=args.controllers,
+            rates_hz=args.rates or studies.DEFAULT_RATES_HZ,
+            gain_set=args.gain_set,
+            duration=args.duration,
+            progress=progress,
         )
     except ValueError as exc:
         raise RigError(str(exc)) from None
     table = [dict(r.__dict__, acceptable=r.acceptable) for r in rows]
-    columns = ("controller", "rate_hz", "delay_steps", "diverged", "acceptable", "rms_change", "peak_change",
-               "deviation",
-               "rms_body_acceleration", "peak_body_acceleration", "peak_suspension_travel", "spool_saturation_time")
+    columns = (
+        "controller",
+        "rate_hz",
+        "delay_steps",
+        "diverged",
+        "acceptable",
+        "rms_change",
+        "peak_change",
+        "deviation",
+        "rms_body_acceleration",
+        "peak_body_acceleration",
+        "peak_suspension_travel",
+        "spool_saturation_time",
+    )
     write_csv(table, columns, out / "rate_study.csv")
     needed = studies.required_rates(rows)
     need_rows = [{"controller": c, "delay_steps": d, "required_rate_hz": v} for (c, d), v in needed.items()]
     for delay in sorted({r.delay_steps for r in rows}):
         series = {}
         for name in args.controllers:
-            ladder = sorted((r for r in rows if r.controller == name and r.delay_steps == delay),
-                            key=lambda r: r.rate_hz)
+            ladder = sorted(
+                (r for r in rows if r.controller == name and r.delay_steps == delay), key=lambda r: r.rate_hz
+            )
             series[name] = np.array([min(r.deviation, 10.0) for r in ladder])
         rates = np.array(sorted({r.rate_hz for r in rows}))
-        plot_xy_table(rates, series, "control rate [Hz]", "relative RMS deviation of x2' from 20 kHz (capped at 10)",
-                      f"Rate study, gains '{args.gain_set}', {delay} extra sample(s) of delay",
-                      out / f"rate_study_delay{delay}.png", logy=True)
+        plot_xy_table(
+            rates,
+            series,
+            "control rate [Hz]",
+            "relative RMS deviation of x2' from 20 kHz (capped at 10)",
+            f"Rate study, gains '{args.gain_set}', {delay} extra sample(s) of delay",
+            out / f"rate_study_delay{delay}.png",
+            logy=True,
+        )
     text = [
         f"# Sample-rate and delay study (gains '{args.gain_set}')",
         "",
-        f"Generated by `./rig rate-study --out {args.out} --gain-set {args.gain_set}`. Each law runs the paper's "
-        "bump with the plant integrated at a 50 us RK4 step and the controller sampled at the rate shown "
-        "(zero-order hold), with 0 or 1 extra sample of command delay. *deviation* is the RMS of "
-        "(x2' - x2'_ref) over the RMS of x2'_ref on a common 500 Hz grid, the reference being the same law at "
-        "20 kHz without delay; *rms_change* and *peak_change* compare RMS and peak body acceleration with the "
-        f"reference's. A rate is *acceptable* when the run does not diverge, RMS within {studies.RMS_TOLERANCE:.0%}, "
-        f"peak within {studies.PEAK_TOLERANCE:.0%} and the suspension travel within 8 cm (metrics rather than "
+        f"Generated by `./rig rate-study --out {args.out} --gain-set {args.gain_set}`. "
+        "Each law runs the paper's bump with the plant integrated at a 50 us RK4 step and the "
+        "controller sampled at the rate shown (zero-order hold), with 0 or 1 extra sample of command "
+        "delay. *deviation* is the RMS of (x2' - x2'_ref) over the RMS of x2'_ref on a common 500 Hz "
+        "grid, the reference being the same law at 20 kHz without delay; *rms_change* and "
+        "*peak_change* compare RMS and peak body acceleration with the reference's. A rate is "
+        f"*acceptable* when the run does not diverge, RMS within {studies.RMS_TOLERANCE:.0%}, "
+        f"peak within {studies.PEAK_TOLERANCE:.0%} and the suspension travel within 8 cm "
+        "(metrics rather than "
         "the pointwise deviation, because backstepping slides on the valve's sign switch and the timing of "
         "its sharp spikes shifts with the rate); *required rate* is the lowest studied rate "
         "from which every faster one is acceptable (- if none).",
@@ -207,34 +263,64 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out)
     scales = np.round(np.linspace(args.min_scale, args.max_scale, args.points), 6)
     try:
-        sweeps = studies.alpha_sweep(controllers=args.controllers, scales=tuple(scales), rate_hz=args.rate_hz,
-                                     gain_set=args.gain_set, duration=args.duration, progress=progress)
+        sweeps = studies.alpha_sweep(
+            controllers=args.controllers,
+            scales=tuple(scales),
+            rate_hz=args.rate_hz,
+            gain_set=args.gain_set,
+            duration=args.duration,
+            progress=progress,
+        )
     except ValueError as exc:
         raise RigError(str(exc)) from None
     rows = []
     for s in sweeps:
         change = s.relative_rms_change()
         for j, scale in enumerate(s.alpha_scales):
-            rows.append({"controller": s.controller, "alpha_scale": float(scale),
-                         "rms_body_acceleration": float(s.rms_body_acceleration[j]),
-                         "rms_change_vs_nominal": float(change[j]),
-                         "peak_body_acceleration": float(s.peak_body_acceleration[j]),
-                         "peak_suspension_travel": float(s.peak_suspension_travel[j]),
-                         "diverged": bool(s.diverged[j])})
-    columns = ("controller", "alpha_scale", "rms_body_acceleration", "rms_change_vs_nominal",
-               "peak_body_acceleration", "peak_suspension_travel", "diverged")
+            rows.append(
+                {
+                    "controller": s.controller,
+                    "alpha_scale": float(scale),
+                    "rms_body_acceleration": float(s.rms_body_acceleration[j]),
+                    "rms_change_vs_nominal": float(change[j]),
+                    "peak_body_acceleration": float(s.peak_body_acceleration[j]),
+                    "peak_suspension_travel": float(s.peak_suspension_travel[j]),
+                    "diverged": bool(s.diverged[j]),
+                }
+            )
+    columns = (
+        "controller",
+        "alpha_scale",
+        "rms_body_acceleration",
+        "rms_change_vs_nominal",
+        "peak_body_acceleration",
+        "peak_suspension_travel",
+        "diverged",
+    )
     write_csv(rows, columns, out / "alpha_sweep.csv")
     x = sweeps[0].alpha_scales
-    plot_xy_table(x, {s.controller: s.rms_body_acceleration for s in sweeps}, "plant alpha / nominal alpha",
-                  "RMS body acceleration [m/s²]", f"Robustness to alpha ({args.rate_hz:g} Hz, gains '{args.gain_set}')",
-                  out / "alpha_sweep_rms.png")
-    plot_xy_table(x, {s.controller: s.peak_suspension_travel * 100 for s in sweeps}, "plant alpha / nominal alpha",
-                  "peak suspension travel [cm]", "Peak suspension travel vs alpha", out / "alpha_sweep_travel.png")
+    plot_xy_table(
+        x,
+        {s.controller: s.rms_body_acceleration for s in sweeps},
+        "plant alpha / nominal alpha",
+        "RMS body acceleration [m/s²]",
+        f"Robustness to alpha ({args.rate_hz:g} Hz, gains '{args.gain_set}')",
+        out / "alpha_sweep_rms.png",
+    )
+    plot_xy_table(
+        x,
+        {s.controller: s.peak_suspension_travel * 100 for s in sweeps},
+        "plant alpha / nominal alpha",
+        "peak suspension travel [cm]",
+        "Peak suspension travel vs alpha",
+        out / "alpha_sweep_travel.png",
+    )
     text = [
         f"# Robustness sweep over plant alpha (gains '{args.gain_set}')",
         "",
         f"Generated by `./rig sweep --out {args.out} --rate-hz {args.rate_hz:g}`: every controller keeps the "
-        f"nominal alpha while the true plant's alpha runs from {args.min_scale:g} to {args.max_scale:g} times "
+        f"nominal alpha while the true plant's alpha runs from {args.min_scale:g} to "
+        f"{args.max_scale:g} times "
         "nominal, all plants of one controller in one vectorised batch run, paper's bump road.",
         "",
         markdown_table(rows, columns),
@@ -261,7 +347,9 @@ def register(sub: Any) -> None:
     p = sub.add_parser("simulate", help="run one scenario offline (no ROS) and print its metrics")
     p.add_argument("--controller", default="ii", choices=names)
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
-    p.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE", help="override one gain, e.g. p1=800")
+    p.add_argument(
+        "--gain", action="append", default=[], metavar="NAME=VALUE", help="override one gain, e.g. p1=800"
+    )
     p.add_argument("--road", default="bump", help="road profile (bump, step, sine, iso8608, flat)")
     p.add_argument("--road-param", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--rate-hz", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
@@ -269,28 +357,41 @@ def register(sub: Any) -> None:
     p.add_argument("--delay", type=int, default=0, help="extra samples of command delay")
     p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
     p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
-    p.add_argument("--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*")
+    p.add_argument(
+        "--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
+    )
     p.add_argument("--plot", default=None, help="write the paper's panels to this PNG")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("paper", help="the paper's five cases offline: figures, metrics table, claims")
     p.add_argument("--out", default="docs/results/offline")
-    p.add_argument("--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')")
+    p.add_argument(
+        "--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')"
+    )
     p.add_argument("--substeps", type=int, default=1)
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
     p.set_defaults(func=cmd_paper)
 
-    p = sub.add_parser("rate-study", help="which control rate each law needs, with and without one sample of delay")
+    p = sub.add_parser(
+        "rate-study", help="which control rate each law needs, with and without one sample of delay"
+    )
     p.add_argument("--out", default="docs/results/rate_study")
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--controllers", nargs="+", default=list(STUDY_CONTROLLERS), choices=names)
-    p.add_argument("--rates", nargs="+", type=_positive, default=None,
-                   help="rates [Hz] dividing 20000 (default 500 1000 2000 4000 5000 10000)")
+    p.add_argument(
+        "--rates",
+        nargs="+",
+        type=_positive,
+        default=None,
+        help="rates [Hz] dividing 20000 (default 500 1000 2000 4000 5000 10000)",
+    )
     p.add_argument("--duration", type=_positive, default=3.0)
     p.set_defaults(func=cmd_rate_study)
 
-    p = sub.add_parser("sweep", help="robustness sweep over the plant's alpha for all controllers (batch mode)")
+    p = sub.add_parser(
+        "sweep", help="robustness sweep over the plant's alpha for all controllers (batch mode)"
+    )
     p.add_argument("--out", default="docs/results/alpha_sweep")
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--controllers", nargs="+", default=["passive", *STUDY_CONTROLLERS], choices=names)

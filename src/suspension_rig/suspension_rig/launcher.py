@@ -172,6 +172,19 @@ def _fastdds_shm_clean() -> None:
         subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
+def _with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
+    """The plant waits for every subscriber of /plant/state: a timer road has none, a recorder is one
+    more (and an observer of /plant/timing and /clock), so the bag starts at step 0."""
+    plant = sc.effective(PLANT_NODE)
+    subscribers, observers = plant["startup_subscribers"], plant["startup_observers"]
+    if subscribers and sc.effective(ROAD_NODE)["timing"] == "timer":
+        subscribers -= 1
+    if with_recorder:
+        subscribers, observers = subscribers + 1, observers + 1
+    return sc.with_overrides({f"{PLANT_NODE}.startup_subscribers": subscribers,
+                              f"{PLANT_NODE}.startup_observers": observers})
+
+
 def run_scenario(
     scenario: Path | str | Mapping[str, Any] | Scenario,
     *,
@@ -197,10 +210,7 @@ def run_scenario(
     with_recorder = record_dir is not None
     if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
         raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
-    if with_recorder:
-        # the plant waits for the recorder's subscriptions too, so the bag starts at step 0
-        plant = sc.effective(PLANT_NODE)
-        sc = sc.with_overrides({"plant_node.startup_subscribers": plant["startup_subscribers"] + 1})
+    sc = _with_startup_counts(sc, with_recorder)
 
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)

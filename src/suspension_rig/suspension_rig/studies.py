@@ -74,8 +74,14 @@ class RateRow:
 def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) -> SimulationResult:
     nominal = PlantParameters()
     return simulate(
-        make_controller(name, nominal, gain_set), CosineBump(), nominal, duration=duration,
-        rate_hz=rate_hz, substeps=_substeps_for(rate_hz), delay_steps=delay, on_divergence="stop",
+        make_controller(name, nominal, gain_set),
+        CosineBump(),
+        nominal,
+        duration=duration,
+        rate_hz=rate_hz,
+        substeps=_substeps_for(rate_hz),
+        delay_steps=delay,
+        on_divergence="stop",
     )
 
 
@@ -102,13 +108,21 @@ def rate_study(
                     progress(f"[{done}/{total}] {name} at {rate:g} Hz, delay {delay}")
                 run = _run(name, gain_set, rate, delay, duration)
                 m = run.metrics
-                rows.append(RateRow(
-                    name, float(rate), int(delay), bool(run.diverged), acceleration_deviation(run, reference),
-                    float(m.rms_body_acceleration / ref.rms_body_acceleration - 1.0),
-                    float(m.peak_body_acceleration / ref.peak_body_acceleration - 1.0),
-                    float(m.rms_body_acceleration), float(m.peak_body_acceleration),
-                    float(m.peak_suspension_travel), float(m.spool_saturation_time),
-                ))
+                rows.append(
+                    RateRow(
+                        name,
+                        float(rate),
+                        int(delay),
+                        bool(run.diverged),
+                        acceleration_deviation(run, reference),
+                        float(m.rms_body_acceleration / ref.rms_body_acceleration - 1.0),
+                        float(m.peak_body_acceleration / ref.peak_body_acceleration - 1.0),
+                        float(m.rms_body_acceleration),
+                        float(m.peak_body_acceleration),
+                        float(m.peak_suspension_travel),
+                        float(m.spool_saturation_time),
+                    )
+                )
     return rows
 
 
@@ -159,14 +173,26 @@ def alpha_sweep(
     out = []
     for i, name in enumerate(controllers):
         if progress:
-            progress(f"[{i + 1}/{len(controllers)}] {name}: {scales_arr.size} plants at {rate_hz:g} Hz (batch)")
+            progress(
+                f"[{i + 1}/{len(controllers)}] {name}: {scales_arr.size} plants at {rate_hz:g} Hz (batch)"
+            )
         result = simulate_batch(
-            make_controller(name, nominal, gain_set), CosineBump(), plants, duration=duration,
-            rate_hz=rate_hz, substeps=_substeps_for(rate_hz),
+            make_controller(name, nominal, gain_set),
+            CosineBump(),
+            plants,
+            duration=duration,
+            rate_hz=rate_hz,
+            substeps=_substeps_for(rate_hz),
         )
         m = result.metrics
-        out.append(SweepResult(
-            name, scales_arr, np.asarray(m.rms_body_acceleration, float), np.asarray(m.peak_body_acceleration, float),
-            np.asarray(m.peak_suspension_travel, float), np.asarray(result.diverged, bool),
-        ))
+        out.append(
+            SweepResult(
+                name,
+                scales_arr,
+                np.asarray(m.rms_body_acceleration, float),
+                np.asarray(m.peak_body_acceleration, float),
+                np.asarray(m.peak_suspension_travel, float),
+                np.asarray(result.diverged, bool),
+            )
+        )
     return out
