@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+RIG_QOS_DEPTH = 1000  # quarter_car_plant.ros_runtime.RIG_QOS_DEPTH when this was measured
 RIG_TOPICS = "['/clock','/road','/plant/state','/plant/timing','/controller/command','/controller/status']"
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -40,7 +41,7 @@ def publish(rate: float, seconds: float, depth: int) -> int:
     rclpy.init()
     node = rclpy.create_node("bench_rig_publisher")
     # The publishers' history is the window in which a recorder that fell behind still gets
-    # every sample retransmitted (the rig's nodes use RIG_QOS_DEPTH = 200).
+    # every sample retransmitted (the rig's nodes use ros_runtime.RIG_QOS_DEPTH).
     qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
     topics = {
         "/road": RoadSample,
@@ -254,11 +255,16 @@ def main() -> int:
     pub = sub.add_parser("publish")
     pub.add_argument("--rate", type=float, required=True)
     pub.add_argument("--seconds", type=float, required=True)
-    pub.add_argument("--depth", type=int, default=200)
+    pub.add_argument("--depth", type=int, default=RIG_QOS_DEPTH)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated (and wall) seconds per run")
     parser.add_argument("--rates", default="1000,2000,4000", help="step rates [Hz] (x 6 messages per step)")
     parser.add_argument("--queue-depth", type=int, default=0, help="recorder queue_depth (0: its default)")
-    parser.add_argument("--publisher-depth", type=int, default=200, help="publishers' QoS depth (rig: 200)")
+    parser.add_argument(
+        "--publisher-depth",
+        type=int,
+        default=RIG_QOS_DEPTH,
+        help="publishers' QoS depth (default: the rig's)",
+    )
     parser.add_argument("--keep", action="store_true", help="keep the bags")
     args = parser.parse_args()
     if args.cmd == "publish":

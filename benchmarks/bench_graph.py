@@ -10,9 +10,10 @@ Measured in the same run, on their own ROS domains:
    answers each with a ValveCommand: the floor for one lockstep step (one round trip).
 2. lockstep graph: road + plant + controller processes at 1 kHz (and at the paper cases' 10 kHz):
    steps per second of the whole closed loop, and the factor over real time at that rate.
-3. realtime graph: 60 s at 1 kHz: share of late commands, p50 / p99 / max of the period and of
-   the command latency (from /plant/timing, read by a subscriber in this process), and CPU time
-   and peak memory of each node (from /proc while they run).
+3. realtime graph: 60 s at 1 kHz (realtime_1khz_demo): share of late commands, p50 / p99 / max
+   of the period and of the command latency (the plant's own statistics, in its summary line; a
+   subscriber here would be a fourth process competing for the 2 cores), and CPU time and peak
+   memory of each node (from /proc while they run).
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -31,7 +31,7 @@ from typing import Any
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-DOMAINS = {"pingpong": 201, "lockstep": 202, "lockstep10k": 203, "realtime": 204}
+DOMAINS = {"pingpong": 201, "lockstep": 202, "lockstep10k": 203, "realtime": 204}  # one each
 
 PING_PONG_PEER = r"""
 import os, sys
@@ -199,47 +199,6 @@ def run_graph(
     return result, sampler.per_node()
 
 
-class TimingCollector:
-    """Subscribes to /plant/timing in this process (the plant waits for it: startup_subscribers 3)."""
-
-    def __init__(self, domain_id: int) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
-
-        from quarter_car_plant.ros_runtime import rig_qos
-        from suspension_interfaces.msg import PlantState, RigTiming
-
-        self.rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("timing_collector", context=self.context)
-        self.timing: list[Any] = []
-        qos = rig_qos(depth=1000)
-        self.node.create_subscription(RigTiming, "/plant/timing", self.timing.append, qos)
-        # an observer must also subscribe to the state and the clock to count as matched
-        self.node.create_subscription(PlantState, "/plant/state", lambda _m: None, qos)
-        from rosgraph_msgs.msg import Clock
-
-        self.node.create_subscription(Clock, "/clock", lambda _m: None, qos)
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
-
-
 def report_nodes(per_node: dict[str, tuple[float, float]], wall: float) -> None:
     for name, (cpu, rss) in sorted(per_node.items()):
         share = 100.0 * cpu / wall
@@ -275,29 +234,20 @@ def main() -> int:
               f"the ping-pong rate; fallback steps {s['fallback_steps']}")
         report_nodes(per_node, result.wall_time)
 
-    collector = TimingCollector(DOMAINS["realtime"])
-    try:
-        overrides = {"duration": rt_seconds, "plant_node.startup_subscribers": 3,
-                     "plant_node.startup_observers": 1}
-        result, per_node = run_graph("realtime_1khz_demo", "realtime", overrides)
-        time.sleep(0.5)
-    finally:
-        collector.close()
-    timing = [t for t in collector.timing if t.step > 0]
-    periods = [t.period for t in timing if math.isfinite(t.period)]
-    latencies = [t.command_latency for t in timing if math.isfinite(t.command_latency)]
+    overrides = {"duration": rt_seconds}
+    result, per_node = run_graph("realtime_1khz_demo", "realtime", overrides)
     s = result.summary
     steps = max(1, s["step"])
-    print(f"realtime graph at 1 kHz, {rt_seconds:g} s ({s['step']} steps, {len(timing)} timing messages): "
+    from suspension_rig.scenario import PLANT_NODE, resolve
+
+    deadline = resolve("realtime_1khz_demo").effective(PLANT_NODE)["deadline_fraction"]
+    print(f"realtime graph at 1 kHz, {rt_seconds:g} s ({s['step']} steps, deadline {deadline:g} x period): "
           f"late commands {s['late_commands']} = {100.0 * s['late_commands'] / steps:.2f} %, "
           f"rejected {s['rejected_commands']}, schedule overruns {s['overruns']}")
-    if periods:
-        p50, p99 = percentile(periods, 50), percentile(periods, 99)
-        print(f"    period  p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, "
-              f"max {max(periods) * 1e3:.3f} ms (stdev {statistics.pstdev(periods) * 1e6:.0f} us)")
-    if latencies:
-        print(f"    command latency p50 {percentile(latencies, 50) * 1e6:.0f} us, "
-              f"p99 {percentile(latencies, 99) * 1e6:.0f} us, max {max(latencies) * 1e6:.0f} us")
+    print(f"    period  p50 {s['period_p50'] * 1e3:.3f} ms, p99 {s['period_p99'] * 1e3:.3f} ms, "
+          f"max {s['period_max'] * 1e3:.3f} ms")
+    print(f"    command latency (commands in time) p50 {s['command_latency_p50'] * 1e6:.0f} us, "
+          f"p99 {s['command_latency_p99'] * 1e6:.0f} us, max {s['command_latency_max'] * 1e6:.0f} us")
     report_nodes(per_node, result.wall_time)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0

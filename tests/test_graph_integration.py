@@ -382,3 +382,33 @@ def test_a_node_that_fails_at_startup_stops_the_run_with_its_name(ros_domain_id:
     assert "min_spatial_frequency" in str(info.value)
     assert time.monotonic() - started < 30  # not the plant's 30 s startup timeout
     assert all(code is not None for code in info.value.result.returncodes.values())
+
+
+def test_realtime_mode_runs_to_the_end_and_accounts_for_every_step(
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+) -> None:
+    # no timing assertions (the machine is shared): only that the mode runs, stops after its
+    # duration and that its counters add up. A flat road keeps the loop at rest whatever is late.
+    steps = 300
+    overrides = graph_overrides(**{
+        "rate_hz": 1000.0, "duration": steps / 1000.0, "plant_node.mode": "realtime",
+        "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
+    })
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
+    try:
+        assert graph.error is None, graph.error
+        summary = graph.result.summary
+        assert summary["status"] == "done" and summary["step"] == steps
+        assert sorted(observer.states) == list(range(steps + 1))
+        timing = observer.timings
+        assert {t.mode for t in timing.values()} == {"realtime"}
+        assert all(t.nominal_period == 1e-3 for t in timing.values())
+        last = timing[max(timing)]
+        assert last.late_commands == summary["late_commands"]
+        # a late step has no latency; every other step got its own command in time
+        in_time = [k for k, t in timing.items() if math.isfinite(t.command_latency)]
+        assert len(in_time) + summary["late_commands"] == steps
+        flagged = sum(observer.states[k + 1].command_fallback for k in range(steps))
+        assert flagged == summary["fallback_steps"] >= summary["late_commands"]
+    finally:
+        observer.close()

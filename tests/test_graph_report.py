@@ -11,7 +11,15 @@ import yaml
 from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import make_controller
-from suspension_rig.graph_report import annotate_bag, paper_scenarios, plant_facts, run_report
+from suspension_rig.cases import PAPER_CASES, run_case
+from suspension_rig.comparison import compare_bags
+from suspension_rig.graph_report import (
+    annotate_bag,
+    offline_agreement,
+    paper_scenarios,
+    plant_facts,
+    run_report,
+)
 from suspension_rig.simulator import simulate
 
 
@@ -40,7 +48,9 @@ def test_compare_only_report_from_existing_bags(tmp_path: Path) -> None:
     info = yaml.safe_load((bags / scenario.name / "ii" / "metadata.yaml").read_text())
     assert info["rosbag2_bagfile_information"]["custom_data"]["scenario"] == scenario.name
 
-    report = run_report(tmp_path / "report", bags, domain_id=0, cases=["1"], run_graph=False)
+    report = run_report(
+        tmp_path / "report", bags, domain_id=0, cases=["1"], run_graph=False, offline_check=False
+    )
     assert not report.failures
     text = report.index.read_text()
     assert (
@@ -55,5 +65,23 @@ def test_compare_only_report_from_existing_bags(tmp_path: Path) -> None:
     ]
     assert float(rows[0]["final_theta_hat_error"]) == pytest.approx(0.0, abs=1e-12)  # nominal plant
 
-    missing = run_report(tmp_path / "report2", bags, domain_id=0, cases=["2"], run_graph=False)
+    missing = run_report(
+        tmp_path / "report2", bags, domain_id=0, cases=["2"], run_graph=False, offline_check=False
+    )
     assert len(missing.failures) == 2 and "no bag" in missing.failures[0].error
+
+
+def test_offline_agreement_is_zero_for_the_simulators_own_runs(tmp_path: Path) -> None:
+    overrides = {"rate_hz": 1000.0, "duration": 0.7, "controller_node.gain_set": "rig_1khz"}
+    scenario = paper_scenarios(["4"])[0].with_overrides(overrides)
+    results = run_case(PAPER_CASES[3], rate_hz=1000.0, substeps=2, gain_set="rig_1khz", duration=0.7)
+    bags = [write_simulation_bag(tmp_path / law, r) for law, r in results.items()]
+    comparison = compare_bags(bags, tmp_path / "out")
+    agreement = offline_agreement(scenario, comparison)
+    assert [a.controller for a in agreement] == list(results)
+    assert all(a.steps == 701 and a.body_acceleration == 0.0 and a.body_travel == 0.0 for a in agreement)
+    # a different plant is noticed
+    other = run_case(PAPER_CASES[1], rate_hz=1000.0, substeps=2, gain_set="rig_1khz", duration=0.7)
+    bag = write_simulation_bag(tmp_path / "alpha_plus5", other["backstepping"])
+    worse = offline_agreement(scenario, compare_bags([bag], tmp_path / "out2"))
+    assert worse[0].body_acceleration > 1e-6

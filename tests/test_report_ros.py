@@ -10,6 +10,7 @@ import pytest
 
 from bag_fixtures import with_pythonpath
 from suspension_rig.bag_format import BagReader
+from suspension_rig.comparison import load_run
 
 pytestmark = pytest.mark.ros
 
@@ -42,9 +43,18 @@ def test_report_runs_case_1_through_the_graph(ros_env, ros_domain_id: int, tmp_p
     )
     for law in ("ii", "backstepping"):
         with BagReader(bags / "paper_case1_nominal" / law) as reader:
-            assert reader.topics["/plant/state"].message_count == 301  # steps 0..300
             assert reader.custom_data["controller"] == law
-            assert reader.end_time == 300_000_000  # the sim timeline: t = 0.3 s at the last state
+            state_times = [m.log_time for m in reader.messages(["/plant/state"])]
+        assert state_times[0] == 0 and max(state_times) == 300_000_000  # sim timeline: t_300 = 0.3 s
+        # every step once at least (the plant re-sends a state that was not answered in time)
+        assert load_run(bags / "paper_case1_nominal" / law).steps.tolist() == list(range(301))
     text = (out / "report.md").read_text()
     assert "2 runs, 2 succeeded" in text
+    # the graph run is the offline simulator's run, step for step
+    rows = [
+        line
+        for line in text.splitlines()
+        if line.startswith("| paper_case1_nominal | ") and "| 301 |" in line
+    ]
+    assert len(rows) == 2 and all(line.endswith("| 0 | 0 |") for line in rows), text
     assert (out / "paper_case1_nominal.png").stat().st_size > 0

@@ -2,7 +2,10 @@
 # Each period the plant publishes its state and waits up to deadline_fraction of the period for
 # the command answering it; a later command is replaced by the previous one (counted in
 # /plant/timing late_commands). The paper's gains are not stable in a 1 kHz loop (spec section
-# 10), so the controller runs the rig_1khz gain set.
+# 10), so the controller runs the rig_1khz gain set. The deadline is 0.9 of the period: on the
+# shared 2-core VM this was measured on, waking an idle process costs a few hundred microseconds,
+# and the command of a 1 kHz loop paced by the wall clock arrives after a median of about 0.5 ms
+# (docs/nodes.md, "Measured figures"); the integration after the deadline takes about 65 us.
 rig:
   description: "1 kHz real-time loop, I&I with the rig_1khz gains, paper bump, 10 s"
 /**:
@@ -20,7 +23,7 @@ plant_node:
   ros__parameters:
     mode: realtime
     substeps: 10
-    deadline_fraction: 0.7   # wait up to 0.7 ms for the command of the current state
+    deadline_fraction: 0.9   # wait up to 0.9 ms for the command of the current state
     fallback_command: hold
 controller_node:
   ros__parameters:

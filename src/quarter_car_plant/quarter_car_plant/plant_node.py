@@ -20,6 +20,7 @@ import sys
 import time
 from typing import Any, Sequence
 
+import numpy as np
 import rclpy
 from rosgraph_msgs.msg import Clock
 
@@ -44,6 +45,17 @@ from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, ValveCo
 LOG_FIRST = 10  # log this many of each kind of incident, then every LOG_EVERY-th
 LOG_EVERY = 1000
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
+
+
+def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str, float]:
+    """p50 / p99 / max of the loop period and the command latency [s] (NaN entries left out)."""
+    out: dict[str, float] = {}
+    for name, values in (("period", periods), ("command_latency", latencies)):
+        finite = np.asarray(values, dtype=float)
+        finite = finite[np.isfinite(finite)]
+        for label, q in (("p50", 50.0), ("p99", 99.0), ("max", 100.0)):
+            out[f"{name}_{label}"] = float(np.percentile(finite, q)) if finite.size else math.nan
+    return out
 
 
 class IncidentLog:
@@ -110,6 +122,8 @@ class PlantNode(RigNode):
         self._state_msg.header.frame_id = "quarter_car"
         self._clock_msg = Clock()
         self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt)
+        self._periods: list[float] = []  # [s] per step, for the summary's statistics
+        self._latencies: list[float] = []
         self._last_valid_command_at = time.perf_counter()
         self.controller_lost = False
         self.road_lost = False
@@ -221,7 +235,7 @@ class PlantNode(RigNode):
         previous_sent: float | None = None
         while rclpy.ok():
             k = self.k
-            if realtime:
+            if realtime and k > 0:
                 self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
             self._command_received_at = None
             self._state_sent_at = sent = time.perf_counter()
@@ -233,7 +247,14 @@ class PlantNode(RigNode):
             if k >= self.n_steps:
                 self._publish_timing(k, period, math.nan)
                 break
-            if realtime:
+            if realtime and k == 0:
+                # step 0 is a handshake, as in lockstep: the clock starts once the controller has
+                # answered (and is warm), not while it is still importing its law
+                self._await_lockstep(executor, 0)
+                late = False
+                schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
+                schedule_index = 0
+            elif realtime:
                 scheduled = schedule_start + (k - schedule_index) * self.dt
                 if sent - scheduled > REANCHOR_PERIODS * self.dt:
                     self.overruns += 1
@@ -246,7 +267,10 @@ class PlantNode(RigNode):
             if not rclpy.ok():
                 break
             received = self._command_received_at
-            pending_timing = (k, period, math.nan if received is None else received - sent)
+            latency = math.nan if received is None else received - sent
+            pending_timing = (k, period, latency)
+            self._periods.append(period)
+            self._latencies.append(latency)
             try:
                 self._step(k, late)
             except PlantDivergedError as exc:
@@ -260,7 +284,8 @@ class PlantNode(RigNode):
         wall = time.perf_counter() - wall_start
         status = "done" if self.k >= self.n_steps else "interrupted"
         rate = self.k / wall if wall else 0.0
-        self._progress("summary", status=status, wall_time=wall, steps_per_second=rate)
+        self._progress("summary", status=status, wall_time=wall, steps_per_second=rate,
+                       **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
             f"late {self.late_commands}, rejected {self.gate.rejected}, fallback steps {self.fallback_steps}"

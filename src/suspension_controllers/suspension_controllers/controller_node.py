@@ -70,6 +70,7 @@ class ControllerNode(RigNode):
             self.law = self._build(self._values["controller"], self._values)
         except ValueError as exc:
             raise NodeConfigError(f"controller_node: {exc}") from None
+        self._warm_up()
         self._pending_rebuild = False
         self._started = False
         self._last_step: int | None = None
@@ -81,10 +82,22 @@ class ControllerNode(RigNode):
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
-        self.state_sub = self.create_subscription(PlantState, "/plant/state", self._on_state, qos)
+        # depth 1: a controller that fell behind answers the newest state and skips the backlog
+        # (the plant has moved on; in lockstep there is never more than one state in flight)
+        self.state_sub = self.create_subscription(
+            PlantState, "/plant/state", self._on_state, rig_qos(depth=1)
+        )
         self.get_logger().info(
             f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz: {self.law.gains}"
         )
+
+    def _warm_up(self) -> None:
+        """Run a throwaway copy of the law once: the first evaluation pays for lazy imports and
+        caches, which a real-time plant must not wait for at its first state."""
+        law = self._build(self._values["controller"], self._values)
+        law.reset((0.0,) * 6, 0.0)
+        law.step(0.0, (0.0,) * 6, self.dt)
+        law.internal_state()
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:

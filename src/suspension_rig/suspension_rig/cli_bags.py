@@ -351,6 +351,11 @@ def _register_report(subparsers: Any) -> None:
     p.add_argument(
         "--compare-only", action="store_true", help="do not run the graph: compare the existing bags"
     )
+    p.add_argument(
+        "--no-offline-check",
+        action="store_true",
+        help="skip comparing every run with the offline simulator's run of the same case",
+    )
     p.set_defaults(func=_run_report)
 
 
@@ -377,6 +382,7 @@ def _run_report(args: argparse.Namespace) -> int:
             cases=args.cases,
             overrides=overrides,
             run_graph=not args.compare_only,
+            offline_check=not args.no_offline_check,
             progress=lambda m: print(m, flush=True),
         )
     except (ValueError, ScenarioError, BagFormatError) as exc:

@@ -238,6 +238,7 @@ def label_runs(runs: Sequence[BagRun]) -> None:
 # ---------------------------------------------------------------------------------------------
 # Tables
 
+ROW_KEYS = ("bag", "controller", "samples", "missing")
 TABLE_COLUMNS = (
     "peak_body_acceleration",
     "rms_body_acceleration",
@@ -255,8 +256,12 @@ TABLE_COLUMNS = (
 def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
     rows = []
     for run in runs:
-        row: dict[str, Any] = {"bag": run.bag.name, "controller": run.label, "samples": int(run.steps.size),
-                               "missing": run.missing_steps}
+        row: dict[str, Any] = {
+            "bag": run.bag.name,
+            "controller": run.label,
+            "samples": int(run.steps.size),
+            "missing": run.missing_steps,
+        }
         row.update({name: run.metrics.as_dict()[name] for name in TABLE_COLUMNS})
         rows.append(row)
     return rows
@@ -277,7 +282,7 @@ def _format(value: Any) -> str:
 def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
     """The metrics table as Markdown (one row per run, units in the header)."""
     rows = metrics_rows(runs)
-    header = ["bag", "controller", "samples", "missing"] + [
+    header = list(ROW_KEYS) + [
         f"{name} [{METRIC_UNITS[name]}]" if METRIC_UNITS.get(name) not in (None, "bool", "1") else name
         for name in TABLE_COLUMNS
     ]
@@ -285,11 +290,7 @@ def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
     lines.append("| " + " | ".join(header) + " |")
     lines.append("|" + "|".join(" --- " for _ in header) + "|")
     for row in rows:
-        lines.append(
-            "| "
-            + " | ".join(_format(row[k]) for k in ["bag", "controller", "samples", "missing", *TABLE_COLUMNS])
-            + " |"
-        )
+        lines.append("| " + " | ".join(_format(row[k]) for k in [*ROW_KEYS, *TABLE_COLUMNS]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -298,7 +299,7 @@ def write_metrics_csv(runs: Sequence[BagRun], path: Path) -> Path:
     rows = metrics_rows(runs)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.DictWriter(stream, fieldnames=["bag", "controller", "samples", "missing", *TABLE_COLUMNS])
+        writer = csv.DictWriter(stream, fieldnames=[*ROW_KEYS, *TABLE_COLUMNS])
         writer.writeheader()
         for row in rows:
             writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})

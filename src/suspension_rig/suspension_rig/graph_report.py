@@ -116,6 +116,7 @@ def run_report(
     cases: Sequence[str] = (),
     overrides: dict[str, Any] | None = None,
     run_graph: bool = True,
+    offline_check: bool = True,
     progress: Progress | None = None,
 ) -> ReportResult:
     """Run (unless ``run_graph`` is False: compare existing bags) and write the report."""
@@ -165,14 +166,79 @@ def run_report(
         title = _case_title(sc.with_overrides(overrides or None))
         say(f"comparing {sc.name}: {len(bags)} runs -> {out_dir / sc.name}.png")
         comparisons[sc.name] = compare_bags(bags, out_dir, title=title, name=sc.name)
-    index = _write_index(out_dir, scenarios, runs, comparisons, time.monotonic() - started, run_graph)
+    agreement: list[OfflineAgreement] = []
+    if offline_check:
+        for sc in scenarios:
+            if sc.name in comparisons:
+                say(f"offline simulator check of {sc.name}")
+                agreement += offline_agreement(sc.with_overrides(overrides or None), comparisons[sc.name])
+    index = _write_index(
+        out_dir, scenarios, runs, comparisons, time.monotonic() - started, run_graph, agreement
+    )
     _write_all_metrics(out_dir / "metrics.csv", comparisons)
     return ReportResult(out_dir, runs, comparisons, index)
 
 
+@dataclass(frozen=True)
+class OfflineAgreement:
+    """How far a recorded graph run is from the offline simulator's run of the same case."""
+
+    case: str
+    controller: str
+    steps: int
+    body_acceleration: float  # max |x2' graph - x2' offline| [m/s^2]
+    body_travel: float  # max |x1 graph - x1 offline| [m]
+
+
+def offline_agreement(sc: Scenario, comparison: ComparisonOutput) -> list[OfflineAgreement]:
+    """Run the case offline (``cases.run_case``) at the scenario's rate, substeps, delay and gain
+    set and compare every recorded run with it, step by step. The lockstep rig steps the same
+    SampledPlant as the simulator, so the expected difference is zero."""
+    import numpy as np
+
+    from suspension_rig.cases import PAPER_CASES, run_case
+
+    n = sc.rig.paper_case
+    if not n or not 1 <= n <= len(PAPER_CASES):
+        return []
+    plant = sc.effective(PLANT_NODE)
+    results = run_case(
+        PAPER_CASES[n - 1],
+        rate_hz=sc.rate_hz,
+        substeps=int(plant["substeps"]),
+        delay_steps=int(plant["command_delay_steps"]),
+        gain_set=str(sc.effective(CONTROLLER_NODE)["gain_set"]),
+        duration=sc.duration,
+    )
+    out = []
+    for run in comparison.runs:
+        offline = results.get(run.controller)
+        if offline is None:
+            continue
+        steps = run.steps[run.steps < offline.t.size]
+        graph_index = np.searchsorted(run.steps, steps)
+        accel = run.series.body_acceleration[graph_index] - offline.body_acceleration[steps]
+        travel = run.series.body_travel[graph_index] - offline.states[steps, 0]
+        out.append(
+            OfflineAgreement(
+                sc.name,
+                run.controller,
+                int(steps.size),
+                float(np.nanmax(np.abs(accel))),
+                float(np.nanmax(np.abs(travel))),
+            )
+        )
+    return out
+
+
 def _case_title(sc: Scenario) -> str:
-    case = f"case {sc.rig.paper_case}: " if sc.rig.paper_case else ""
-    return f"{case}{sc.rig.description or sc.name} (ROS graph, lockstep {sc.rate_hz:g} Hz)"
+    """Short enough for a figure title: the paper's figure caption (cases.PAPER_CASES) and the rig."""
+    from suspension_rig.cases import PAPER_CASES
+
+    n = sc.rig.paper_case
+    known = bool(n) and 1 <= n <= len(PAPER_CASES)
+    caption = PAPER_CASES[n - 1].title if known else (sc.rig.description or sc.name)
+    return f"{caption} (ROS graph, lockstep {sc.rate_hz:g} Hz)"
 
 
 def _write_all_metrics(path: Path, comparisons: dict[str, ComparisonOutput]) -> None:
@@ -193,6 +259,7 @@ def _write_index(
     comparisons: dict[str, ComparisonOutput],
     wall: float,
     ran: bool,
+    agreement: Sequence[OfflineAgreement] = (),
 ) -> Path:
     lines = [
         "# The paper's five cases through the ROS 2 node graph",
@@ -221,6 +288,22 @@ def _write_index(
             "ok" if r.ok else "FAILED: " + r.error,
         ]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    if agreement:
+        lines += [
+            "",
+            "## Agreement with the offline simulator",
+            "",
+            "Each recorded run against `rig paper`'s simulator run of the same case at the same rate, "
+            "substeps, delay and gain set, step by step (the lockstep rig steps the same plant code: "
+            "expected 0).",
+            "",
+            "| case | controller | steps compared | max abs diff x2' [m/s^2] | max abs diff x1 [m] |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        lines += [
+            f"| {a.case} | {a.controller} | {a.steps} | {a.body_acceleration:.3g} | {a.body_travel:.3g} |"
+            for a in agreement
+        ]
     for sc in scenarios:
         comp = comparisons.get(sc.name)
         if comp is None:
