@@ -42,6 +42,9 @@ def test_sim_time_recording_is_complete_monotonic_and_readable(ros_processes, tm
     assert published_count(out) == 3 * COUNT
     assert ros_processes.stop("recorder") == 0
     assert f"wrote {3 * COUNT} messages on 3 topics" in ros_processes.output("recorder")
+    # the rig's topics were subscribed at start, before any of their publishers existed
+    first_line = ros_processes.output("recorder").splitlines()[0]
+    assert "/controller/status" in first_line and "/plant/state" in first_line
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
     by_topic: dict[str, list[tuple[int, object]]] = {}

@@ -77,16 +77,17 @@ class PlantNode(RigNode):
         super().__init__("plant_node")
         self._specs = spec_table(PLANT_NODE_PARAMETERS)
         values = declare_from_specs(self, PLANT_NODE_PARAMETERS)
-        self.add_on_set_parameters_callback(table_validator(self._specs, self._check_change))
+        self.add_on_set_parameters_callback(table_validator(self._specs))
         self.add_post_set_parameters_callback(self._apply_change)
 
         self.mode: str = values["mode"]
         self.rate_hz: float = values["rate_hz"]
         self.dt = 1.0 / self.rate_hz
         self.n_steps = round(values["duration"] * self.rate_hz)
-        if self.n_steps < 1:
+        if self.n_steps < 1 or abs(values["duration"] * self.rate_hz - self.n_steps) > 1e-6 * self.n_steps:
             raise NodeConfigError(
-                f"plant_node: duration {values['duration']} s is shorter than one sample at {self.rate_hz} Hz"
+                f"plant_node: duration {values['duration']} s is not a whole number (>= 1) of samples "
+                f"at {self.rate_hz} Hz"
             )
         try:
             params = PlantParameters().replace(**model_values(values, "model"))
@@ -143,10 +144,8 @@ class PlantNode(RigNode):
             f"fallback {self.gate.fallback}, delay {self.sampled.delay_steps} samples"
         )
 
-    # --- parameters changed at run time (validated without side effects, applied after) ---
-    def _check_change(self, changes: dict[str, Any]) -> str | None:
-        return None  # the table's rules are all there is; read-only ones are refused by rclpy
-
+    # --- parameters changed at run time: the table validates (rclpy refuses read-only ones),
+    # this applies after the change was accepted ---
     def _apply_change(self, params: Sequence[Any]) -> None:
         for p in params:
             if p.name == "fallback_command":

@@ -26,11 +26,12 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
         ),
         ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate, t_k = k / rate_hz",
                   minimum=1.0, maximum=1.0e6, read_only=True),
-        ParamSpec("lookahead_steps", 1, "samples",
-                  "on_state: answering state k, also send the samples up to k + lookahead_steps, so the "
-                  "plant has the road of its next step before it asks (the road does not depend on the "
-                  "plant); 0 sends exactly the state's sample",
-                  minimum=0, maximum=1000, read_only=True),
+        ParamSpec("lookahead_steps", 100, "samples",
+                  "on_state: the road does not depend on the plant, so answering state k the node also "
+                  "sends samples ahead, in blocks up to k + lookahead_steps whenever fewer than half of "
+                  "that are left: the plant has its road before it asks and takes a block per wake-up; "
+                  "0 sends exactly each state's sample",
+                  minimum=0, maximum=500, read_only=True),
         ParamSpec("duration", 3.0, "s",
                   "the samples of t = 0..duration are computed at startup as one array, as the offline "
                   "simulator does (same numbers bit for bit); later ones one at a time",

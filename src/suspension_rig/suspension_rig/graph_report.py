@@ -99,6 +99,28 @@ def annotate_bag(bag: Path, entries: dict[str, str]) -> None:
     bag_format.write_metadata_yaml(bag, info)
 
 
+RUN_INFO_KEYS = ("steps_per_second", "late_commands", "rejected_commands", "fallback_steps")
+
+
+def _run_info(record: RunRecord) -> dict[str, str]:
+    """How the run went, kept in the bag so a --compare-only report can show it again."""
+    info = {"run_wall_time": repr(record.wall_time)}
+    info.update({f"run_{k}": repr(record.summary[k]) for k in RUN_INFO_KEYS if k in record.summary})
+    return info
+
+
+def _restore_run_info(record: RunRecord) -> None:
+    custom = bag_format.read_custom_data(record.bag)
+    try:
+        record.wall_time = float(custom.get("run_wall_time", "nan"))
+        for key in RUN_INFO_KEYS:
+            if f"run_{key}" in custom:
+                value = float(custom[f"run_{key}"])
+                record.summary[key] = value if key == "steps_per_second" else int(value)
+    except ValueError:
+        pass  # a hand-edited bag: the table shows what is left
+
+
 def _clear_bag_dir(bag: Path) -> None:
     """Remove an earlier run's bag (only something that looks like a bag)."""
     if not bag.exists():
@@ -137,6 +159,8 @@ def run_report(
         if not run_graph:
             record.ok = bag.exists()
             record.error = "" if record.ok else f"no bag {bag} (run without --compare-only first)"
+            if record.ok:
+                _restore_run_info(record)
             continue
         say(
             f"[{index}/{len(plan)}] {sc.name}: {law} ({run_sc.steps} steps at {run_sc.rate_hz:g} Hz), "
@@ -155,7 +179,7 @@ def run_report(
         record.ok = True
         record.wall_time = result.wall_time
         record.summary = dict(result.summary)
-        annotate_bag(bag, {**plant_facts(run_sc), "controller": law})
+        annotate_bag(bag, {**plant_facts(run_sc), "controller": law, **_run_info(record)})
         say(f"  done in {result.wall_time:.1f} s ({result.summary.get('steps_per_second', 0):.0f} steps/s)")
     out_dir.mkdir(parents=True, exist_ok=True)
     comparisons: dict[str, ComparisonOutput] = {}

@@ -156,16 +156,28 @@ class RecorderNode(Node):
         """Subscribe to every wanted topic whose type is known (discovered or a rig topic)."""
         discovered = {name: types for name, types in self.get_topic_names_and_types()}
         candidates = set(discovered)
-        # A requested rig topic can be subscribed before its publisher exists: the type is known.
-        candidates.update(t for t in self.topics_requested if t in RIG_TOPIC_TYPES)
+        # The rig's topics are subscribed at once, before their publishers are discovered (the
+        # types are known): discovery can take seconds on a loaded machine, and a lockstep run
+        # that started meanwhile would lose its first steps on a topic found late.
+        candidates.update(RIG_TOPIC_TYPES)
         for topic in sorted(candidates):
             if topic in self.recordings or topic in self.unrecordable or not self.wanted(topic):
                 continue
             types = discovered.get(topic) or [RIG_TOPIC_TYPES[topic]]
+            if topic not in discovered and not self._type_available(types[0]):
+                continue  # a rig topic whose interface package is not installed here
             if len(types) > 1:
                 self._skip(topic, f"has several types {types}")
                 continue
             self._subscribe(topic, types[0])
+
+    @staticmethod
+    def _type_available(type_name: str) -> bool:
+        try:
+            message_class(type_name)
+        except ImportError:
+            return False
+        return True
 
     def _skip(self, topic: str, reason: str) -> None:
         self.unrecordable[topic] = reason
