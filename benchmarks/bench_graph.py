@@ -191,11 +191,19 @@ class ProcSampler:
 def run_graph(
     scenario: str, domain: str, overrides: dict[str, Any]
 ) -> tuple[Any, dict[str, tuple[float, float]]]:
-    from suspension_rig.launcher import run_scenario
+    """Run the graph; a failed run (e.g. a realtime loop starved into divergence on a loaded
+    machine) is reported with what it measured up to the failure instead of ending the benchmark."""
+    from suspension_rig.launcher import GraphRunError, run_scenario
 
     with ProcSampler() as sampler:
-        result = run_scenario(scenario, domain_id=DOMAINS[domain], overrides=overrides,
-                              log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")))
+        try:
+            result = run_scenario(scenario, domain_id=DOMAINS[domain], overrides=overrides,
+                                  log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")))
+        except GraphRunError as exc:
+            result = exc.result
+            print(f"    RUN FAILED: {str(exc).splitlines()[0]}")
+            if result.summary.get("error"):
+                print(f"    ({result.summary['error']})")
     return result, sampler.per_node()
 
 

@@ -4,8 +4,8 @@ Per step k (docs/architecture.md, rig timeline): publish /clock = t_k and /plant
 for the road sample and the valve command answering step k (matched by step index); integrate
 to x_{k+1} with ``SampledPlant.advance`` (the offline simulator's step, so lockstep equals the
 offline simulator bit for bit). /plant/timing for step k goes out right after state k+1, off the
-critical path of the handshake. After ``duration`` the node
-publishes the last state, prints a summary line and exits 0.
+critical path of the handshake. After ``duration`` the node publishes the last state, prints a
+summary line and exits 0. Modes, fallback and timeouts: docs/nodes.md.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
 last, ``RIG summary {...}``. Exit codes: 0 done, 2 invalid parameters, 3 peers not found at
@@ -274,8 +274,10 @@ class PlantNode(RigNode):
                 self._step(k, late)
             except PlantDivergedError as exc:
                 self.get_logger().error(f"plant diverged: {exc}")
-                self._progress("summary", status="diverged", error=str(exc),
-                               wall_time=time.perf_counter() - wall_start)
+                wall = time.perf_counter() - wall_start
+                self._progress("summary", status="diverged", error=str(exc), wall_time=wall,
+                               steps_per_second=k / wall if wall else 0.0,
+                               **timing_statistics(self._periods, self._latencies))
                 return 4
             self.k = k + 1
             if self.k % progress_every == 0:
@@ -405,7 +407,7 @@ class PlantNode(RigNode):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return main_for(PlantNode, args)
+    return main_for(PlantNode, args, __doc__ or "", lambda: PLANT_NODE_PARAMETERS)
 
 
 if __name__ == "__main__":

@@ -151,12 +151,36 @@ class RigNode(Node):
         return 0
 
 
-def main_for(node_factory: Callable[[], RigNode], args: Sequence[str] | None = None) -> int:
-    """Init rclpy, build the node, run it with an EventsExecutor, shut down cleanly."""
+def print_help(description: str, specs: Iterable[ParamSpec]) -> None:
+    """The node's purpose and its parameter table (for ``--help`` before ``--ros-args``)."""
+    print(description.strip())
+    print("\nusage: ros2 run <package> <executable> --ros-args [--params-file FILE] [-p NAME:=VALUE ...] "
+          "[-r __node:=NAME]\n\nparameters:")
+    for spec in specs:
+        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        ro = ", read-only" if spec.read_only else ""
+        print(f"  {spec.name} ({spec.kind}, default {default}{ro}): {spec.describe()}")
+
+
+def main_for(
+    node_factory: Callable[[], RigNode],
+    args: Sequence[str] | None = None,
+    description: str = "",
+    specs: Callable[[], Iterable[ParamSpec]] | None = None,
+) -> int:
+    """Init rclpy, build the node, run it with an EventsExecutor, shut down cleanly.
+
+    ``-h``/``--help`` before ``--ros-args`` prints ``description`` and the parameter table.
+    """
     from rclpy.experimental import EventsExecutor
 
+    argv = list(sys.argv if args is None else args)
+    own = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in own or "--help" in own:
+        print_help(description, specs() if specs else ())
+        return 0
     default_localhost_discovery()
-    rclpy.init(args=list(sys.argv if args is None else args))
+    rclpy.init(args=argv)
     node: RigNode | None = None
     executor = None
     code = 0

@@ -101,7 +101,7 @@ class RoadNode(RigNode):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return main_for(RoadNode, args)
+    return main_for(RoadNode, args, __doc__ or "", road_node_specs)
 
 
 if __name__ == "__main__":

@@ -216,7 +216,7 @@ class ControllerNode(RigNode):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return main_for(ControllerNode, args)
+    return main_for(ControllerNode, args, __doc__ or "", controller_node_specs)
 
 
 if __name__ == "__main__":
