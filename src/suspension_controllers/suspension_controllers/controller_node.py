@@ -95,9 +95,12 @@ class ControllerNode(RigNode):
         """Run a throwaway copy of the law once: the first evaluation pays for lazy imports and
         caches, which a real-time plant must not wait for at its first state."""
         law = self._build(self._values["controller"], self._values)
-        law.reset((0.0,) * 6, 0.0)
-        law.step(0.0, (0.0,) * 6, self.dt)
-        law.internal_state()
+        try:
+            law.reset((0.0,) * 6, 0.0)
+            law.step(0.0, (0.0,) * 6, self.dt)
+            law.internal_state()
+        except (ValueError, ArithmeticError):
+            pass  # only a warm-up: the real first state is handled (and reported) as any other
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:

@@ -278,12 +278,13 @@ def _follow(
                 continue
             outcome.exited_early = True
             outcome.returncode = proc.returncode
-            message = f"{name} exited with code {proc.returncode} while the plant was running"
+            when = "while the plant was running" if plant_log.started else "before the run started"
+            message = f"{name} exited with code {proc.returncode} {when}"
             result.failures.append(message + ("\n" + _tail(outcome.log) if _tail(outcome.log) else ""))
             if plant_log.started:
                 say(f"{message}; the plant carries on with its fallback")
             else:
-                say(f"{message}, before the run started: stopping")
+                say(f"{message}: stopping")
                 return
         if plant.poll() is not None:
             plant_log.poll()
