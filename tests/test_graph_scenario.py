@@ -118,3 +118,23 @@ def test_default_wall_timeout_grows_with_the_work() -> None:
     assert default_wall_timeout(long) > default_wall_timeout(short)
     realtime = sc.resolve("realtime_1khz_demo")
     assert default_wall_timeout(realtime) > realtime.duration
+
+
+@pytest.mark.parametrize("ament_prefix_path", [None, "", "empty_prefix"])
+def test_scenario_names_resolve_without_a_usable_ament_index(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, ament_prefix_path: str | None
+) -> None:
+    # unset or empty: ament_index raises OSError; a prefix without the package: PackageNotFoundError
+    monkeypatch.delenv(sc.SCENARIO_PATH_VARIABLE, raising=False)
+    if ament_prefix_path is None:
+        monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    elif ament_prefix_path == "empty_prefix":
+        monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    else:
+        monkeypatch.setenv("AMENT_PREFIX_PATH", ament_prefix_path)
+    dirs = sc.scenario_dirs()
+    assert SCENARIO_DIR.resolve() in {d.resolve() for d in dirs}
+    assert len({d.resolve() for d in dirs}) == len(dirs)  # the package's symlinked dir is not repeated
+    names = sc.available()
+    assert {f.stem for f in SCENARIO_DIR.glob("*.yaml")} <= set(names)
+    assert sc.resolve("paper_case1_nominal").rig.paper_case == 1

@@ -42,10 +42,11 @@ def default_localhost_discovery() -> None:
     os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
 
 
-# Every rig topic is reliable and volatile. The depth is large enough for a recorder that falls
-# a little behind a lockstep run at several thousand steps per second (the handshake itself
-# never has more than a few messages in flight).
-RIG_QOS_DEPTH = 1000
+# Every rig topic is reliable and volatile. The depth is the window in which a lagging recorder
+# still gets samples resent: several seconds of a lockstep run at a few thousand steps per second
+# (the handshake itself never has more than a few messages in flight). It costs memory only while
+# a reader lags: acknowledged samples are not kept (measured: no RSS growth after 20 000 publishes).
+RIG_QOS_DEPTH = 10000
 SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking for shutdown
 
 

@@ -226,3 +226,18 @@ class Controller(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(gains={self.gains!r})"
+
+
+class FilterlessController(Controller):
+    """A law without the nonlinear filter: it reports xb = x3 and keeps its estimator state."""
+
+    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
+        return x[2], estimator
+
+    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+        super().reset(x, t, xb=None, theta_hat=theta_hat)
+
+    def internal_state(self) -> dict[str, Any]:
+        state = super().internal_state()
+        state["xb"] = self._last_x[2] if self._last_x is not None else state["xb"]
+        return state

@@ -10,11 +10,11 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from quarter_car_plant.elementwise import Ops
-from suspension_controllers.base import Controller, LawEvaluation
+from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import PassiveGains
 
 
-class Passive(Controller):
+class Passive(FilterlessController):
     """u = 0 at every sample; no filter (reports xb = x3) and no estimate."""
 
     name = "passive"
@@ -23,14 +23,3 @@ class Passive(Controller):
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         return LawEvaluation(0.0 * x[0], (), estimator, None)
-
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
-        return x[2], estimator
-
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
-        super().reset(x, t, xb=None, theta_hat=theta_hat)
-
-    def internal_state(self) -> dict[str, Any]:
-        state = super().internal_state()
-        state["xb"] = self._last_x[2] if self._last_x is not None else state["xb"]
-        return state

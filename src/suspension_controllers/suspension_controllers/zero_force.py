@@ -18,11 +18,11 @@ from typing import Any, Sequence
 
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
-from suspension_controllers.base import Controller, LawEvaluation
+from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import ZeroForceGains
 
 
-class ZeroForce(Controller):
+class ZeroForce(FilterlessController):
     """Zero actuator force (P_L -> 0): close to the passive spring-damper suspension."""
 
     name = "zero_force"
@@ -54,14 +54,3 @@ class ZeroForce(Controller):
             + lie_alpha3
         )
         return LawEvaluation(p.tau * alpha4 / w3c, (z3, z4), theta, None)
-
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
-        return x[2], estimator
-
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
-        super().reset(x, t, xb=None, theta_hat=theta_hat)
-
-    def internal_state(self) -> dict[str, Any]:
-        state = super().internal_state()
-        state["xb"] = self._last_x[2] if self._last_x is not None else state["xb"]
-        return state

@@ -317,20 +317,33 @@ def load(path: Path | str) -> Scenario:
 
 
 def scenario_dirs() -> list[Path]:
-    """Where scenario names are looked up: $RIG_SCENARIO_PATH, the source tree, the ament share."""
+    """Where scenario names are looked up: $RIG_SCENARIO_PATH, the source tree, the package's own
+    scenarios (a symlink to the source tree's), the ament share; existing ones, without repeats."""
     dirs = [Path(p) for p in os.environ.get(SCENARIO_PATH_VARIABLE, "").split(os.pathsep) if p]
-    repo_dir = Path(__file__).resolve().parents[3] / "ros2_ws" / "scenarios"
-    dirs.append(repo_dir)
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    dirs.append(Path(__file__).resolve().parents[3] / "ros2_ws" / "scenarios")
+    dirs.append(Path(__file__).resolve().parents[1] / "scenarios")
+    share = _ament_share_dir()
+    if share is not None:
+        dirs.append(share / "scenarios")
+    unique: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in {u.resolve() for u in unique}:
+            unique.append(d)
+    return unique
 
-        try:
-            dirs.append(Path(get_package_share_directory("suspension_rig")) / "scenarios")
-        except PackageNotFoundError:
-            pass
+
+def _ament_share_dir() -> Path | None:
+    """The installed package's share directory, or None without a usable ament index."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
     except ImportError:
-        pass
-    return [d for d in dirs if d.is_dir()]
+        return None
+    try:
+        return Path(get_package_share_directory("suspension_rig"))
+    except (LookupError, OSError, ValueError):
+        # PackageNotFoundError is a KeyError (LookupError); an unset or empty AMENT_PREFIX_PATH
+        # raises EnvironmentError (OSError): the source tree's scenarios still work without it
+        return None
 
 
 def available() -> dict[str, Path]:
