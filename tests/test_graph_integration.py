@@ -57,7 +57,10 @@ def graph_overrides(**extra: Any) -> dict[str, Any]:
         "plant_node.substeps": 10,
         "plant_node.startup_subscribers": 3,
         "plant_node.startup_observers": 1,
-        "plant_node.startup_settle": 0.0,  # the observer matches the other nodes' topics itself
+        # the observer matches /controller/status before it subscribes to the plant, but only from its
+        # side: the controller publishes status only once it sees the reader too, so settle a little
+        # (without it the controller sometimes skipped the first ~100 statuses under load)
+        "plant_node.startup_settle": 0.5,
         **{f"road_node.bump.{k}": v for k, v in BUMP.items()},
     }
     overrides.update(extra)

@@ -13,7 +13,9 @@ from suspension_rig.cases import PAPER_CASES
 SCENARIOS = Path(__file__).resolve().parents[1] / "ros2_ws" / "scenarios"
 
 
-@pytest.mark.parametrize("index,case", list(enumerate(PAPER_CASES, start=1)), ids=[c.key for c in PAPER_CASES])
+@pytest.mark.parametrize(
+    "index,case", list(enumerate(PAPER_CASES, start=1)), ids=[c.key for c in PAPER_CASES]
+)
 def test_scenario_file_matches_case(index, case):
     files = sorted(SCENARIOS.glob(f"paper_case{index}_*.yaml"))
     assert len(files) == 1, f"expected one scenario file for paper case {index}, found {files}"

@@ -21,7 +21,6 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
-import rclpy
 from rosgraph_msgs.msg import Clock
 
 from quarter_car_plant.command_gate import CommandGate, RoadInput
@@ -232,7 +231,7 @@ class PlantNode(RigNode):
         schedule_index = 0
         pending_timing: tuple[int, float, float] | None = None  # published after the next state
         previous_sent: float | None = None
-        while rclpy.ok():
+        while self.running():
             k = self.k
             if realtime and k > 0:
                 self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
@@ -263,7 +262,7 @@ class PlantNode(RigNode):
             else:
                 late = False
                 self._await_lockstep(executor, k)
-            if not rclpy.ok():
+            if not self.running():
                 break
             received = self._command_received_at
             latency = math.nan if received is None else received - sent
@@ -308,7 +307,7 @@ class PlantNode(RigNode):
                 and self.clock_pub.get_subscription_count() >= observers
             )
 
-        while rclpy.ok() and not ready():
+        while self.running() and not ready():
             if time.monotonic() > give_up:
                 self.get_logger().error(
                     f"after {self.startup_timeout:g} s: /plant/state has "
@@ -324,16 +323,16 @@ class PlantNode(RigNode):
         if observers > 0:
             # observers (recorders) also subscribe to the other nodes' topics; let those match
             settle = time.monotonic() + self.startup_settle
-            while rclpy.ok() and time.monotonic() < settle:
+            while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
-        return rclpy.ok()
+        return self.running()
 
     def _await_lockstep(self, executor: Any, k: int) -> None:
         """Spin until step k's command and road sample are in, or the timeout passes."""
         started = time.perf_counter()
         give_up = started + self.command_timeout
         resend_at = started + self.resend_interval
-        while rclpy.ok():
+        while self.running():
             need_command = not self.gate.answered(k)
             need_road = not self.road.has(k)
             if self.controller_lost and not need_command:
@@ -369,7 +368,7 @@ class PlantNode(RigNode):
 
     def _await_realtime(self, executor: Any, k: int, deadline: float) -> bool:
         """Spin until step k's answers are in or the deadline passes; True if the command is late."""
-        while rclpy.ok():
+        while self.running():
             if self.gate.answered(k) and self.road.has(k):
                 return False
             now = time.perf_counter()
@@ -380,7 +379,7 @@ class PlantNode(RigNode):
 
     def _sleep_until(self, executor: Any, wake: float) -> None:
         # spin while waiting so late answers are drained (and counted) before the next state
-        while rclpy.ok():
+        while self.running():
             now = time.perf_counter()
             if now >= wake:
                 return

@@ -6,13 +6,18 @@ plant, road and controller nodes can all use it (see ``node_parameters`` for why
 Traps handled once here (docs/ros2_rig_notes.md): discovery stays on this machine unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``; the EventsExecutor is only ever spun with a
 timeout (without one it hangs at 100 % CPU and ignores SIGINT); SIGINT/SIGTERM and external
-shutdown end the loop cleanly with exit code 0.
+shutdown end the loop cleanly with exit code 0. SIGINT/SIGTERM are handled here, not by rclpy
+(whose handler shuts the context down at once): the node's loop ends, then its publishers wait
+(bounded) until every reader has acknowledged what was published, so a recorder still gets the
+last messages of a node that exits right after sending them.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import time
 from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
@@ -23,11 +28,13 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from quarter_car_plant.node_parameters import NodeConfigError, ParamSpec
 
@@ -48,6 +55,12 @@ def default_localhost_discovery() -> None:
 # a reader lags: acknowledged samples are not kept (measured: no RSS growth after 20 000 publishes).
 RIG_QOS_DEPTH = 10000
 SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking for shutdown
+# [s] in all, for readers to acknowledge a node's last messages before it exits. Measured: the
+# plant waits 1.6-2.7 s for a recorder behind a 10 kHz lockstep run on 2 cores; the launcher
+# allows SIGINT_TIMEOUT (8 s) for a node to stop.
+FLUSH_TIMEOUT = 5.0
+# rclpy's own publishers: nobody records them, and /rosout's transient-local history need not drain
+_NOT_FLUSHED = ("/rosout", "/parameter_events")
 
 
 def rig_qos(depth: int = RIG_QOS_DEPTH) -> QoSProfile:
@@ -143,13 +156,47 @@ def table_validator(
     return validate
 
 
+class _StopRequest:
+    """Set by SIGINT/SIGTERM; the rclpy context stays valid so publishers can still be flushed."""
+
+    requested = False
+
+    @classmethod
+    def handle(cls, _signum: int, _frame: object) -> None:
+        cls.requested = True
+
+
 class RigNode(Node):
     """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code."""
 
+    def running(self) -> bool:
+        """False once SIGINT/SIGTERM arrived or the context was shut down: loops end on this."""
+        return rclpy.ok() and not _StopRequest.requested
+
     def run(self, executor: Any) -> int:
-        while rclpy.ok():
+        while self.running():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         return 0
+
+    def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:
+        """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
+        them together; returns the topics that were not (a reader that died without leaving keeps
+        its writer waiting until then). Needs no executor: the acknowledgements are DDS's own."""
+        if not rclpy.ok():
+            return []  # an invalid context: rcl refuses the call
+        deadline = time.monotonic() + timeout
+        late = []
+        for pub in self.publishers:
+            if pub.topic_name in _NOT_FLUSHED:
+                continue
+            remaining = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=remaining)):
+                late.append(pub.topic_name)
+        if late:
+            self.get_logger().warning(
+                f"exiting with messages not acknowledged within {timeout:g} s on {', '.join(late)}"
+            )
+        return late
 
 
 def print_help(description: str, specs: Iterable[ParamSpec]) -> None:
@@ -181,7 +228,9 @@ def main_for(
         print_help(description, specs() if specs else ())
         return 0
     default_localhost_discovery()
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _StopRequest.handle)
+    signal.signal(signal.SIGTERM, _StopRequest.handle)
     node: RigNode | None = None
     executor = None
     code = 0
@@ -190,6 +239,7 @@ def main_for(
         executor = EventsExecutor()
         executor.add_node(node)
         code = node.run(executor)
+        node.flush_publishers()
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except (NodeConfigError, ParameterException) as exc:  # bad parameters: one line, no traceback

@@ -3,8 +3,8 @@
 ``run_scenario`` (docs/architecture.md) writes the scenario's ROS params file, starts every node
 with ``sys.executable -m <module> --ros-args --params-file ... -r __node:=<name>`` on the given
 ROS_DOMAIN_ID (discovery LOCALHOST unless the caller's environment says otherwise), follows the
-plant's progress lines, and when the plant exits stops the others: SIGINT, then SIGTERM, then
-SIGKILL (each after a timeout; ``fastdds shm clean`` after a SIGKILL). Any node that exits
+plant's progress lines, and when the plant exits stops the others, the recorder last: SIGINT,
+then SIGTERM, then SIGKILL (each after a timeout; ``fastdds shm clean`` after a SIGKILL). Any node that exits
 before it is asked to, exits non-zero, or has to be killed is a failure: ``GraphRunError`` (a
 ``RigError``) names it, quotes the end of its log and carries the ``GraphRunResult``.
 
@@ -326,26 +326,34 @@ def _wait(processes: list[tuple[str, subprocess.Popen]], timeout: float) -> None
 
 
 def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, say: Progress) -> None:
-    """SIGINT every running node; SIGTERM, then SIGKILL, whatever is still there."""
-    running = [(n, p) for n, p in processes.items() if p.poll() is None]
-    if running:
-        say(f"stopping {', '.join(n for n, _ in running)}")
-    for sig, timeout in ((signal.SIGINT, SIGINT_TIMEOUT), (signal.SIGTERM, SIGTERM_TIMEOUT)):
-        running = [(n, p) for n, p in running if p.poll() is None]
-        if not running:
-            break
-        for _name, proc in running:
-            try:
-                proc.send_signal(sig)
-            except ProcessLookupError:
-                pass
-        _wait(running, timeout)
-    killed = [(n, p) for n, p in processes.items() if p.poll() is None]
-    for name, proc in killed:
-        proc.kill()
-        proc.wait(timeout=10)
-        result.nodes[name].killed = True
-        result.failures.append(f"{name} did not stop on SIGINT or SIGTERM and was killed")
+    """SIGINT every running node; SIGTERM, then SIGKILL, whatever is still there.
+
+    The recorder goes last: the nodes wait for its acknowledgements of their last messages before
+    they exit, and it drains what DDS still holds only after its SIGINT.
+    """
+    groups = [[n for n in processes if n != RECORDER_NODE], [n for n in processes if n == RECORDER_NODE]]
+    killed: list[tuple[str, subprocess.Popen]] = []
+    for group in groups:
+        running = [(n, processes[n]) for n in group if processes[n].poll() is None]
+        if running:
+            say(f"stopping {', '.join(n for n, _ in running)}")
+        for sig, timeout in ((signal.SIGINT, SIGINT_TIMEOUT), (signal.SIGTERM, SIGTERM_TIMEOUT)):
+            running = [(n, p) for n, p in running if p.poll() is None]
+            if not running:
+                break
+            for _name, proc in running:
+                try:
+                    proc.send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            _wait(running, timeout)
+        for name, proc in running:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+                result.nodes[name].killed = True
+                result.failures.append(f"{name} did not stop on SIGINT or SIGTERM and was killed")
+                killed.append((name, proc))
     if killed or any(p.returncode == -signal.SIGKILL for p in processes.values()):
         _fastdds_shm_clean()
     for name, proc in processes.items():
