@@ -20,7 +20,6 @@ after the road's last non-zero rate (the end of a bump).
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from suspension_rig.bag_format import BagFormatError, BagReader
 from suspension_rig.figures import PanelSeries, plot_paper_panels
 from suspension_rig.metrics import METRIC_UNITS, Metrics, compute_metrics
 from suspension_rig.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD
+from suspension_rig.tables import markdown_table, write_csv
 
 ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
 _STATE_FIELDS = (
@@ -267,43 +267,21 @@ def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
     return rows
 
 
-def _format(value: Any) -> str:
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "-"
-        if math.isinf(value):
-            return "not settled"
-        return f"{value:.4g}"
-    return str(value)
-
-
 def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
     """The metrics table as Markdown (one row per run, units in the header)."""
-    rows = metrics_rows(runs)
-    header = list(ROW_KEYS) + [
-        f"{name} [{METRIC_UNITS[name]}]" if METRIC_UNITS.get(name) not in (None, "bool", "1") else name
+    columns = [*ROW_KEYS, *TABLE_COLUMNS]
+    headers = {
+        name: f"{name} [{METRIC_UNITS[name]}]"
         for name in TABLE_COLUMNS
-    ]
-    lines = [f"## {title}", ""] if title else []
-    lines.append("| " + " | ".join(header) + " |")
-    lines.append("|" + "|".join(" --- " for _ in header) + "|")
-    for row in rows:
-        lines.append("| " + " | ".join(_format(row[k]) for k in [*ROW_KEYS, *TABLE_COLUMNS]) + " |")
-    return "\n".join(lines) + "\n"
+        if METRIC_UNITS.get(name) not in (None, "bool", "1")
+    }
+    heading = f"## {title}\n\n" if title else ""
+    return heading + markdown_table(metrics_rows(runs), columns, headers)
 
 
 def write_metrics_csv(runs: Sequence[BagRun], path: Path) -> Path:
     """The metrics table as CSV (SI values, full precision, inf/nan spelled out)."""
-    rows = metrics_rows(runs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.DictWriter(stream, fieldnames=[*ROW_KEYS, *TABLE_COLUMNS])
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    return path
+    return write_csv(metrics_rows(runs), [*ROW_KEYS, *TABLE_COLUMNS], path)
 
 
 # ---------------------------------------------------------------------------------------------
