@@ -81,16 +81,21 @@ def main() -> int:
         print(f"   {name:24s} {us:7.1f} us")
 
     setup = f"{SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps"
-    print(f"2. one 3 s scenario, {setup}, best of 3 (wall, CPU):")
+    print(f"2. one 3 s scenario, {setup}, gain set rig_1khz, best of 3 (wall, CPU):")
     wall, cpu = best_of(3, plant_alone)
     print(f"   {'plant alone':24s} {wall:7.3f} s  {cpu:7.3f} s")
+    # the paper's gains are unstable at 1 kHz (I&I diverges and would end its run early, looking
+    # fast): the scenario uses the gain set made for the 1 kHz rig, and says if a run diverged
     for name in CONTROLLERS:
-        wall, cpu = best_of(
-            3,
-            lambda name=name: simulate(make_controller(name, NOMINAL), CosineBump(), NOMINAL,
-                                       settings=SCENARIO, on_divergence="stop"),
-        )
-        print(f"   {name:24s} {wall:7.3f} s  {cpu:7.3f} s")
+        runs: list = []
+
+        def one(name: str = name, runs: list = runs) -> None:
+            runs.append(simulate(make_controller(name, NOMINAL, "rig_1khz"), CosineBump(), NOMINAL,
+                                 settings=SCENARIO, on_divergence="stop"))
+
+        wall, cpu = best_of(3, one)
+        note = "  (diverged)" if runs[-1].diverged else ""
+        print(f"   {name:24s} {wall:7.3f} s  {cpu:7.3f} s{note}")
 
     n = args.variations
     params = alpha_variations(np.linspace(0.95, 1.05, n))
