@@ -92,3 +92,14 @@ def rclpy_context(ros_domain_id: int) -> Iterator[Any]:
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope="module")
+def module_ros_env(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
+    """``ros_env`` for module-scoped fixtures: one graph run shared by several tests."""
+    assert _allocator is not None, "pytest_configure did not run"
+    domain_id = _allocator.acquire()
+    try:
+        yield ros_environment(domain_id, tmp_path_factory.mktemp("ros_log"))
+    finally:
+        _allocator.release(domain_id)
