@@ -24,6 +24,7 @@ from suspension_rig.simulator import simulate
 pytestmark = pytest.mark.ros
 
 RATE_HZ, DURATION, SUBSTEPS = 1000.0, 0.3, 10
+BUMP_START = 0.05  # [s] the bump is on the road from 0.05 to 0.3 s, so the states are not all zero
 STEPS = int(RATE_HZ * DURATION)
 PERIOD_NS = int(1e9 / RATE_HZ)
 STEPPED_TOPICS = ("/plant/state", "/road", "/controller/command", "/controller/status", "/plant/timing")
@@ -62,6 +63,8 @@ def graph_bag(tmp_path_factory: pytest.TempPathFactory, module_ros_env: dict[str
         f"plant_node.substeps={SUBSTEPS}",
         "--set",
         "controller_node.gain_set=rig_1khz",
+        "--set",
+        f"road_node.bump.start={BUMP_START}",
     ]
     done = subprocess.run(
         command, env=with_pythonpath(module_ros_env), capture_output=True, text=True, timeout=300
@@ -114,13 +117,14 @@ def test_recorded_states_equal_the_offline_simulator(graph_bag: Path) -> None:
     nominal = PlantParameters()
     offline = simulate(
         make_controller("ii", nominal, "rig_1khz"),
-        CosineBump(),
+        CosineBump(start=BUMP_START),
         nominal,
         duration=DURATION,
         rate_hz=RATE_HZ,
         substeps=SUBSTEPS,
     )
     expected = offline.states[:, [0, 2, 1, 3, 4, 5]]
+    assert np.max(np.abs(expected[:, 0])) > 1e-3  # the body moved: the comparison means something
     assert np.array_equal(recorded, expected), np.max(np.abs(recorded - expected))
     commands = {int(m.state_step): m.voltage for _t, m in topics["/controller/command"]}
     assert np.array_equal([commands[k] for k in range(STEPS + 1)], offline.u)

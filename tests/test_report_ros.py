@@ -34,6 +34,7 @@ def test_report_runs_case_1_through_the_graph(ros_env, ros_domain_id: int, tmp_p
         "rate_hz=1000.0",
         "duration=0.3",
         "controller_node.gain_set=rig_1khz",
+        "road_node.bump.start=0.05",  # the bump inside the 0.3 s run, so the states are not all zero
     ]
     done = subprocess.run(command, env=with_pythonpath(ros_env), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]

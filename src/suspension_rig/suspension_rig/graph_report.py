@@ -214,26 +214,45 @@ class OfflineAgreement:
     body_travel: float  # max |x1 graph - x1 offline| [m]
 
 
-def offline_agreement(sc: Scenario, comparison: ComparisonOutput) -> list[OfflineAgreement]:
-    """Run the case offline (``cases.run_case``) at the scenario's rate, substeps, delay and gain
-    set and compare every recorded run with it, step by step. The lockstep rig steps the same
-    SampledPlant as the simulator, so the expected difference is zero."""
-    import numpy as np
+def offline_run(sc: Scenario, controller: str) -> Any:
+    """The offline simulator's run of ``sc`` with ``controller``: the same effective parameters
+    the nodes get (true plant, alpha scale, initial state, road, nominal model, gain set and gain
+    overrides, theta_hat scale, rate, substeps, delay), so a lockstep run must equal it exactly."""
+    from road_profile.registry import make_profile
+    from road_profile.road_node_parameters import profile_values
+    from suspension_controllers.registry import CONTROLLERS, make_controller
+    from suspension_rig.simulator import simulate
 
-    from suspension_rig.cases import PAPER_CASES, run_case
+    def prefixed(values: dict[str, Any], prefix: str) -> dict[str, Any]:
+        return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
 
-    n = sc.rig.paper_case
-    if not n or not 1 <= n <= len(PAPER_CASES):
-        return []
     plant = sc.effective(PLANT_NODE)
-    results = run_case(
-        PAPER_CASES[n - 1],
+    ctrl = sc.effective(CONTROLLER_NODE)
+    road_values = sc.effective(ROAD_NODE)
+    nominal = PlantParameters(**prefixed(ctrl, "nominal."))
+    law = make_controller(controller, nominal, str(ctrl["gain_set"]), **prefixed(ctrl, f"{controller}."))
+    theta0 = float(ctrl["theta_hat_scale"]) * nominal.theta if CONTROLLERS[controller].adaptive else None
+    return simulate(
+        law,
+        make_profile(road_values["profile"], **profile_values(road_values, road_values["profile"])),
+        PlantParameters(**prefixed(plant, "model.")),
+        plant_alpha_scale=float(plant["alpha_scale"]),
+        x0=[float(v) for v in plant["initial_state"]],
+        theta_hat0=theta0,
+        duration=sc.duration,
         rate_hz=sc.rate_hz,
         substeps=int(plant["substeps"]),
         delay_steps=int(plant["command_delay_steps"]),
-        gain_set=str(sc.effective(CONTROLLER_NODE)["gain_set"]),
-        duration=sc.duration,
+        on_divergence="stop",
     )
+
+
+def offline_agreement(sc: Scenario, comparison: ComparisonOutput) -> list[OfflineAgreement]:
+    """Compare every recorded run of ``sc`` with ``offline_run``, step by step. The lockstep rig
+    steps the same SampledPlant as the simulator, so the expected difference is zero."""
+    import numpy as np
+
+    results = {run.controller: offline_run(sc, run.controller) for run in comparison.runs}
     out = []
     for run in comparison.runs:
         offline = results.get(run.controller)
@@ -317,9 +336,9 @@ def _write_index(
             "",
             "## Agreement with the offline simulator",
             "",
-            "Each recorded run against `rig paper`'s simulator run of the same case at the same rate, "
-            "substeps, delay and gain set, step by step (the lockstep rig steps the same plant code: "
-            "expected 0).",
+            "Each recorded run against the offline simulator run with the scenario's effective "
+            "parameters (plant, road, nominal model, gains, rate, substeps, delay), step by step "
+            "(the lockstep rig steps the same plant code: expected 0).",
             "",
             "| case | controller | steps compared | max abs diff x2' [m/s^2] | max abs diff x1 [m] |",
             "| --- | --- | --- | --- | --- |",
