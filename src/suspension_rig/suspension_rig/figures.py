@@ -28,6 +28,25 @@ LINE_STYLES: dict[str, dict[str, object]] = {
 }
 
 
+def _pyplot():
+    """pyplot on the Agg backend (files only: the rig runs headless)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
 @dataclass
 class PanelSeries:
     """One run's time series for the paper's panels, SI units."""
@@ -63,10 +82,7 @@ def plot_paper_panels(
 ) -> Path:
     """Write the paper's panels (body acceleration, body, suspension and wheel travel, and
     theta_hat when any run carries it) to a PNG and return its path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     if not runs:
         raise ValueError("plot_paper_panels needs at least one run")
@@ -103,12 +119,7 @@ def plot_paper_panels(
     ax[0].legend(fontsize=8)
     ax[3].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_xy_table(
@@ -121,10 +132,7 @@ def plot_xy_table(
     logy: bool = False,
 ) -> Path:
     """A simple line plot of study results (one line per controller)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, a = plt.subplots(figsize=(7, 4.2))
     for name, y in series.items():
@@ -137,9 +145,4 @@ def plot_xy_table(
     a.set_title(title)
     a.grid(True, alpha=0.3)
     a.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
