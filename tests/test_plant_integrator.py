@@ -7,12 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from quarter_car_plant.elementwise import SCALAR, VECTOR
-from quarter_car_plant.integrator import (
-    rk4_hold_scalar6,
-    rk4_integrate,
-    rk4_integrate_stacked,
-)
+from quarter_car_plant.batch_integrator import StackedHoldIntegrator
+from quarter_car_plant.elementwise import SCALAR
+from quarter_car_plant.integrator import rk4_hold_scalar6, rk4_integrate
 from quarter_car_plant.model import scaled_vector_field, to_scaled
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import StackedParameters, integrate_hold
@@ -48,10 +45,10 @@ SMOOTH_STATE = (0.01, 0.2, 0.004, -0.3, 2.0e6, 0.002)
 def test_rk4_error_ratio_is_16_on_the_plant():
     p = PlantParameters()
     y0 = to_scaled(SMOOTH_STATE, p)
-    reference = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, 1024, p, SCALAR)
+    reference = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, 1024, p)
     errors = []
     for substeps in (8, 16, 32):
-        y = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, substeps, p, SCALAR)
+        y = integrate_hold(y0, 0.003, 0.01, 0.2, 0.005, substeps, p)
         assert 0.0 < y[5] < p.spool_limit  # the run stayed in the smooth region
         # error relative to each component's scale
         errors.append(max(abs(a - b) / max(abs(b), 1e-12) for a, b in zip(y, reference)))
@@ -66,7 +63,7 @@ def plant_field(p, ops, u=0.003, r0=0.01, r_rate=0.2):
     return f
 
 
-def test_unrolled_and_stacked_rk4_match_the_generic_scheme_bit_for_bit():
+def test_unrolled_and_batch_rk4_match_the_generic_scheme_bit_for_bit():
     p = PlantParameters()
     y0 = to_scaled(SMOOTH_STATE, p)
     generic = rk4_integrate(plant_field(p, SCALAR), 0.0, y0, 1e-3, 10)
@@ -74,12 +71,43 @@ def test_unrolled_and_stacked_rk4_match_the_generic_scheme_bit_for_bit():
     assert generic == unrolled
 
     stacked_params = StackedParameters([p, p.with_alpha_scale(1.05)])
-    u = np.full(2, 0.003)
     y_batch = np.array([[v, v] for v in y0])
-    stacked = rk4_integrate_stacked(plant_field(stacked_params, VECTOR, u=u), 0.0, y_batch, 1e-3, 10)
-    assert tuple(stacked[:, 0].tolist()) == generic
+    batch = StackedHoldIntegrator(stacked_params, 10).integrate(y_batch, np.full(2, 0.003), 0.01, 0.2, 1e-3)
+    assert tuple(batch[:, 0].tolist()) == generic
     alone = rk4_integrate(plant_field(p.with_alpha_scale(1.05), SCALAR), 0.0, y0, 1e-3, 10)
-    assert tuple(stacked[:, 1].tolist()) == alone
+    assert tuple(batch[:, 1].tolist()) == alone
+    np.testing.assert_array_equal(y_batch[:, 0], y0)  # the input block is left as it was
+
+
+class EveryStageTestsTheStop(StackedHoldIntegrator):
+    """The plain rule of servovalve.spool_rate at every stage, without the per-interval plan."""
+
+    def _spool_plan(self, x6, u, dt, h):
+        np.copyto(self._u, u)
+        return True
+
+
+def test_batch_rk4_skips_the_stop_test_only_where_it_cannot_matter():
+    """The per-interval spool plan must give what testing the stop at every stage gives."""
+    rng = np.random.default_rng(11)
+    n = 64
+    params = StackedParameters([PlantParameters().with_alpha_scale(s) for s in rng.uniform(0.9, 1.1, n)])
+    lim = params.spool_limit
+    y = np.empty((6, n))
+    y[:4] = rng.uniform(-0.05, 0.05, (4, n))
+    y[4] = rng.uniform(-1.2, 1.2, n) * params.p_s * params.mu
+    y[5] = rng.uniform(-1.0, 1.0, n) * lim
+    y[5, :4] = [lim, -lim, lim * (1 - 1e-12), 0.0]  # on, at and just inside the stops
+    skipped = 0
+    for u in (rng.uniform(-0.99, 0.99, n) * lim, rng.uniform(-1.5, 1.5, n) * lim, np.full(n, lim)):
+        fast = StackedHoldIntegrator(params, 10)
+        checked = EveryStageTestsTheStop(params, 10)
+        for y0 in (y, y * np.array([[1.0]] * 5 + [[0.5]])):  # all spools inside the stops
+            skipped += not fast._spool_plan(y0[5], u, 1e-3, 1e-4)
+            with np.errstate(all="ignore"):
+                np.testing.assert_array_equal(fast.integrate(y0, u, 0.01, 0.3, 1e-3),
+                                              checked.integrate(y0, u, 0.01, 0.3, 1e-3))
+    assert skipped >= 1  # the shortcut was exercised, not only the full test
 
 
 @pytest.mark.parametrize("substeps", [0, -1])

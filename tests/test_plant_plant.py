@@ -8,7 +8,6 @@ import re
 import numpy as np
 import pytest
 
-from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.model import STATE_NAMES, to_scaled
 from quarter_car_plant.parameters import PlantParameters
@@ -80,7 +79,7 @@ def test_divergence_raises_and_names_the_first_bad_state():
     plant = QuarterCarPlant(p)
     with pytest.raises(PlantDivergedError) as info:
         plant.step(1e308, 1e-3)
-    y = integrate_hold(to_scaled([0.0] * 6, p), 1e308, 0.0, 0.0, 1e-3, 10, p, SCALAR)
+    y = integrate_hold(to_scaled([0.0] * 6, p), 1e308, 0.0, 0.0, 1e-3, 10, p)
     first_bad = next(name for name, v in zip(STATE_NAMES, y) if not math.isfinite(v))
     assert re.search(rf"plant state {first_bad} became (nan|inf|-inf)", str(info.value))
     assert plant.t == 0.0  # the bad state was not taken

@@ -1,14 +1,13 @@
 """Classical fixed-step fourth-order Runge-Kutta.
 
-Three forms of the same scheme, with the same floating-point operation order so that they give
-bit-identical results on the same numbers:
+Two forms of the same scheme, with the same floating-point operation order so that they give
+bit-identical results on the same numbers (the batch plant's third, on a (6, N) block with
+buffers, is ``batch_integrator``):
 
 - ``rk4_step`` / ``rk4_integrate``: generic, over tuples of components (floats or arrays);
 - ``rk4_hold_scalar6``: six float components, unrolled, for a field with a held input and a
   first-order-held road. Tuple comprehensions, ``zip`` and a closure per stage cost more than
-  the 6-state vector field itself, so the scalar plant uses this form;
-- ``rk4_integrate_stacked``: components stacked in one array of shape (n, ...), so a stage
-  update is one numpy operation instead of one per component (the batch plant).
+  the 6-state vector field itself, so the scalar plant uses this form.
 
 The field is ``f(t, y) -> sequence of components``.
 """
@@ -16,8 +15,6 @@ The field is ``f(t, y) -> sequence of components``.
 from __future__ import annotations
 
 from typing import Any, Callable, Sequence
-
-import numpy as np
 
 Field = Callable[[float, Sequence[Any]], Sequence[Any]]
 # f(y, u, r, params, ops): a vector field with a held input u and the road height r
@@ -93,24 +90,3 @@ def rk4_hold_scalar6(
         y5 = y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
         y6 = y6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
     return (y1, y2, y3, y4, y5, y6)
-
-
-def rk4_integrate_stacked(f: Field, t: float, y: np.ndarray, dt: float, substeps: int) -> np.ndarray:
-    """``rk4_integrate`` with the components stacked along axis 0 of ``y`` (same arithmetic).
-
-    ``f`` receives the stacked array (its rows are the components) and may return a tuple of
-    components; it is stacked again here.
-    """
-    _check_step(dt, substeps)
-    h = dt / substeps
-    hh = 0.5 * h
-    h6 = h / 6.0
-    y = np.asarray(y, dtype=float)
-    for i in range(substeps):
-        ti = t + i * h
-        k1 = np.array(f(ti, y))
-        k2 = np.array(f(ti + hh, y + hh * k1))
-        k3 = np.array(f(ti + hh, y + hh * k2))
-        k4 = np.array(f(ti + h, y + h * k3))
-        y = y + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return y

@@ -8,9 +8,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
+from quarter_car_plant.batch_integrator import StackedHoldIntegrator
+from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.errors import PlantDivergedError
-from quarter_car_plant.integrator import rk4_hold_scalar6, rk4_integrate_stacked
+from quarter_car_plant.integrator import rk4_hold_scalar6
 from quarter_car_plant.model import (
     STATE_NAMES,
     PlantOutputs,
@@ -44,34 +45,23 @@ class StackedParameters:
 
 
 def integrate_hold(
-    y: Sequence[Any],
-    u: Any,
-    r0: Any,
-    r_rate: Any,
+    y: Sequence[float],
+    u: float,
+    r0: float,
+    r_rate: float,
     dt: float,
     substeps: int,
-    params: Any,
-    ops: Ops,
-) -> tuple[Any, ...]:
-    """Advance the scaled state over one hold interval: u constant, r(t0+s) = r0 + r_rate s.
+    params: PlantParameters,
+) -> tuple[float, ...]:
+    """Advance one scaled state over one hold interval: u constant, r(t0+s) = r0 + r_rate s.
 
-    With ``SCALAR`` ops the components are floats and the unrolled RK4 runs; otherwise they
-    are arrays with a leading batch axis and the stacked RK4 runs. Both evaluate the same
-    ``scaled_vector_field`` with the same operation order, so a batch member reproduces the
-    scalar plant bit for bit.
+    Floats and the unrolled RK4; the batch plant runs the same operations on a (6, N) block
+    (``batch_integrator``), so a batch member reproduces this bit for bit.
     """
-
     lim = params.spool_limit
-    if ops is SCALAR:
-        y1 = rk4_hold_scalar6(scaled_vector_field, y, u, r0, r_rate, params, ops, dt, substeps)
-        # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
-        return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
-
-    def field(s: float, yy: Sequence[Any]) -> Sequence[Any]:
-        return scaled_vector_field(yy, u, r0 + r_rate * s, params, ops)
-
-    stacked = rk4_integrate_stacked(field, 0.0, np.array(y, dtype=float), dt, substeps)
-    return (*stacked[:5], ops.minimum(ops.maximum(stacked[5], -lim), lim))
+    y1 = rk4_hold_scalar6(scaled_vector_field, y, u, r0, r_rate, params, SCALAR, dt, substeps)
+    # RK4 stages may step a hair past the stop; the stop is rigid, so put the spool back on it.
+    return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
 
 
 def check_finite_command(u: Any) -> None:
@@ -146,7 +136,7 @@ class QuarterCarPlant:
             raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
         if not dt > 0.0:
             _check_dt(dt)
-        y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, SCALAR)
+        y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params)
         for name, v in zip(STATE_NAMES, y):
             if not math.isfinite(v):
                 raise PlantDivergedError(
@@ -175,10 +165,12 @@ class BatchQuarterCarPlant:
         self.size = self.params.size
         self.substeps = _check_substeps(substeps)
         self.allow_divergence = bool(allow_divergence)
+        self._integrator = StackedHoldIntegrator(self.params, self.substeps)
         self.t = 0.0
-        self._y: tuple[np.ndarray, ...] = tuple(np.zeros(self.size) for _ in range(6))
+        self._y = np.zeros((6, self.size))  # scaled states, one column per member; never mutated
         self.diverged = np.zeros(self.size, dtype=bool)
         self.diverged_at = np.full(self.size, np.nan)
+        self._any_diverged = False
 
     def reset(self, x0: np.ndarray | None = None, t: float = 0.0) -> None:
         """x0: one state (6,) for all members or one per member (N, 6)."""
@@ -188,53 +180,71 @@ class BatchQuarterCarPlant:
             raise ValueError(f"initial states must have shape (6,) or ({self.size}, 6)") from None
         if not np.all(np.isfinite(x)):
             raise ValueError("initial states must be finite")
-        self._y = to_scaled(tuple(x[:, i].copy() for i in range(6)), self.params)
+        self._y = np.array(to_scaled(tuple(x[:, i].copy() for i in range(6)), self.params))
         self.t = float(t)
         self.diverged = np.zeros(self.size, dtype=bool)
         self.diverged_at = np.full(self.size, np.nan)
+        self._any_diverged = False
 
     @property
     def state(self) -> np.ndarray:
         """Physical states, shape (N, 6)."""
-        return np.stack(from_scaled(self._y, self.params), axis=-1)
+        return self.physical_block().T
+
+    def physical_block(self) -> np.ndarray:
+        """Physical states as a new (6, N) array: row i is x_{i+1} of every member."""
+        x = self._y.copy()
+        np.divide(x[4], self.params.mu, x[4])  # as from_scaled
+        return x
 
     def state_tuple(self) -> tuple[np.ndarray, ...]:
         """Physical state components x1..x6, each of shape (N,)."""
-        return from_scaled(self._y, self.params)
+        return tuple(self.physical_block())
 
     def outputs(self) -> PlantOutputs:
-        return outputs(from_scaled(self._y, self.params), self.params)
+        return outputs(self.state_tuple(), self.params)
 
     def step(self, u: np.ndarray, dt: float, r0: Any = 0.0, r_rate: Any = 0.0) -> np.ndarray:
         """Advance every member over dt; u, r0, r_rate are scalars or arrays of shape (N,)."""
         dt = _check_dt(dt)
-        u = np.broadcast_to(np.asarray(u, float), (self.size,))
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.size,):
+            u = np.broadcast_to(u, (self.size,))
         if self.allow_divergence:
-            # a non-finite command diverges that member only (a controller blew up on it)
-            bad_u = ~np.isfinite(u) & ~self.diverged
-            if np.any(bad_u):
+            finite_u = np.isfinite(u)
+            if not finite_u.all():
+                # a non-finite command diverges that member only (a controller blew up on it)
+                bad_u = ~finite_u & ~self.diverged
                 self.diverged = self.diverged | bad_u
                 self.diverged_at = np.where(bad_u, self.t, self.diverged_at)
-            u = np.where(self.diverged, 0.0, u)
+                self._any_diverged = True
+            if self._any_diverged:
+                u = np.where(self.diverged, 0.0, u)
         else:
             check_finite_command(u)
-        if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(r_rate))):
+        if not (np.isfinite(r0).all() and np.isfinite(r_rate).all()):
             raise ValueError("road samples must be finite")
+        lim = self.params.spool_limit
         with np.errstate(all="ignore"):  # non-finite members are detected and reported below
-            y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params, VECTOR)
-        bad = ~np.all(np.isfinite(np.stack(y)), axis=0) & ~self.diverged
-        if np.any(bad):
-            if not self.allow_divergence:
-                first = int(np.flatnonzero(bad)[0])
-                name = next(n for n, v in zip(STATE_NAMES, y) if not np.isfinite(v[first]))
-                raise PlantDivergedError(
-                    f"batch members {np.flatnonzero(bad)[:10].tolist()} diverged at t={self.t + dt:.6f} s"
-                    f" (member {first}: plant state {name} became {y[STATE_NAMES.index(name)][first]})"
-                )
-            self.diverged = self.diverged | bad
-            self.diverged_at = np.where(bad, self.t + dt, self.diverged_at)
-        if np.any(self.diverged):
-            y = tuple(np.where(self.diverged, old, new) for old, new in zip(self._y, y))
+            y = self._integrator.integrate(self._y, u, r0, r_rate, dt)
+            # RK4 stages may step a hair past the stop; the stop is rigid (as integrate_hold)
+            np.clip(y[5], -lim, lim, out=y[5])
+        if not np.isfinite(y.sum()):  # one reduction in the common case; then find who
+            finite = np.isfinite(y).all(axis=0)
+            bad = ~finite & ~self.diverged
+            if np.any(bad):
+                if not self.allow_divergence:
+                    first = int(np.flatnonzero(bad)[0])
+                    row = int(np.flatnonzero(~np.isfinite(y[:, first]))[0])
+                    raise PlantDivergedError(
+                        f"batch members {np.flatnonzero(bad)[:10].tolist()} diverged at t={self.t + dt:.6f} s"
+                        f" (member {first}: plant state {STATE_NAMES[row]} became {y[row, first]})"
+                    )
+                self.diverged = self.diverged | bad
+                self.diverged_at = np.where(bad, self.t + dt, self.diverged_at)
+                self._any_diverged = True
+        if self._any_diverged:
+            y = np.where(self.diverged, self._y, y)
         self._y = y
         self.t += dt
         return self.state

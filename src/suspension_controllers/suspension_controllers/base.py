@@ -60,13 +60,21 @@ def state_components(x: Any) -> tuple[tuple[Any, ...], Ops]:
         if len(comps) != 6:
             raise ValueError(f"state must have 6 components x1..x6, got {len(comps)}")
     if any(isinstance(c, np.ndarray) and c.ndim > 0 for c in comps):
-        arrays = np.broadcast_arrays(*(np.asarray(c, dtype=float) for c in comps))
+        first = comps[0]
+        if all(isinstance(c, np.ndarray) and c.dtype == np.float64 and c.shape == first.shape for c in comps):
+            arrays = comps  # the batch loop's rows: nothing to convert (this runs every sample)
+        else:
+            arrays = tuple(np.broadcast_arrays(*(np.asarray(c, dtype=float) for c in comps)))
         if arrays[0].ndim != 1:
             raise ValueError(f"batch state components must have shape (N,), got {arrays[0].shape}")
-        bad = ~np.isfinite(np.stack(arrays))
-        if bad.any():
-            i, n = np.argwhere(bad)[0]
-            raise ValueError(f"state {STATE_NAMES[i]} of batch member {n} is not finite: {arrays[i][n]!r}")
+        stacked = np.stack(arrays)
+        if not np.isfinite(stacked.sum()):  # one reduction when all is well; then find which
+            bad = ~np.isfinite(stacked)
+            if bad.any():
+                i, n = np.argwhere(bad)[0]
+                raise ValueError(
+                    f"state {STATE_NAMES[i]} of batch member {n} is not finite: {arrays[i][n]!r}"
+                )
         return tuple(arrays), VECTOR
     try:
         comps = tuple(float(c) for c in comps)

@@ -163,7 +163,7 @@ def sampled_loop_jacobian(
         ev = ctrl.evaluate(x, y[6], theta, SCALAR)
         xb, _ = ctrl.advance(x, y[6], theta, ev, dt, SCALAR)
         applied = y[7] if delay else ev.u
-        y_next = integrate_hold(tuple(y[:6]), applied, 0.0, 0.0, dt, 10, NOMINAL, SCALAR)
+        y_next = integrate_hold(tuple(y[:6]), applied, 0.0, 0.0, dt, 10, NOMINAL)
         return np.array([*y_next, xb, *([ev.u] if delay else [])])
 
     n = 8 if delay else 7

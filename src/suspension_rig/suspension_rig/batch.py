@@ -80,9 +80,11 @@ def _run_loop(
     n = len(t_list)
     with np.errstate(all="ignore"):  # diverged members may overflow in the controller; they are masked
         for k in range(n):
-            x = plant.state_tuple()
-            u = np.broadcast_to(np.asarray(step(t_list[k], x, dt), dtype=float), (size,))
-            states[k] = x
+            block = plant.physical_block()
+            states[k] = block
+            u = np.asarray(step(t_list[k], tuple(block), dt), dtype=float)
+            if u.shape != (size,):
+                u = np.broadcast_to(u, (size,))
             u_rec[k] = u
             applied_rec[k] = sampled.next_applied_command(u)
             for key, value in internal_state().items():
