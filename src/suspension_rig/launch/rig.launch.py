@@ -6,9 +6,13 @@
 
 ``scenario`` is a name (share/suspension_rig/scenarios, ros2_ws/scenarios, $RIG_SCENARIO_PATH)
 or a YAML file. The scenario is validated and its ROS params file written without the ``rig:``
-section (rcl refuses a section without ros__parameters); road_node, controller_node and
-plant_node get it with ``--params-file``. The launch ends when the plant finishes its
-``duration`` (its exit shuts the launch down, which stops the other nodes with SIGINT).
+section (rcl refuses a section without ros__parameters); every node gets it with
+``--params-file``. Which nodes, their parameters and the stop order come from
+``suspension_rig.launch_plan`` (shared with ``rig graph run``); this file only turns them into
+launch actions. The stop order: the plant exits when it has finished ``duration``; then the road
+and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later); when both have
+exited, the recorder; when it has exited, the launch shuts down. A node that exits before the
+plant is done is logged as a failure. (Ctrl-C in the terminal still reaches every node at once.)
 
 Without a ROS install (the PyPI wheels have no ros2launch) use ``rig graph run``, which does the
 same through ``suspension_rig.launcher``.
@@ -23,45 +27,53 @@ from pathlib import Path
 
 from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
-from launch.events import Shutdown
+from launch.events import Shutdown, matches_action
+from launch.events.process import ShutdownProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchContext, LaunchDescription
-from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, resolve
+from suspension_rig.launch_plan import Finish, Log, Step, Stop, StopSequence, plan_launch
+
+
+def _actions(steps: list[Step], nodes: dict[str, Node]) -> list:
+    actions: list = []
+    for step in steps:
+        if isinstance(step, Log):
+            # LogInfo is the only log action in Jazzy's launch: failures carry a prefix instead of a level
+            actions.append(LogInfo(msg=("[rig] FAILURE: " if step.failure else "[rig] ") + step.message))
+        elif isinstance(step, Stop):
+            actions.extend(EmitEvent(event=ShutdownProcess(process_matcher=matches_action(nodes[name])))
+                           for name in step.nodes)
+        elif isinstance(step, Finish):
+            actions.append(EmitEvent(event=Shutdown(reason=step.reason)))
+    return actions
 
 
 def _graph(context: LaunchContext) -> list:
-    scenario = resolve(LaunchConfiguration("scenario").perform(context))
-    overrides = shlex.split(LaunchConfiguration("set").perform(context))
-    record = LaunchConfiguration("record").perform(context)
-    if record:
-        subscribers = scenario.with_overrides(overrides).effective(PLANT_NODE)["startup_subscribers"]
-        overrides.append(f"{PLANT_NODE}.startup_subscribers={subscribers + 1}")
-    scenario = scenario.with_overrides(overrides)
-    params_dir = Path(tempfile.mkdtemp(prefix="rig-launch-"))
-    params = scenario.write_params_file(params_dir / f"{scenario.name}.yaml")
-    nodes = [
-        Node(package="road_profile", executable="road_node", name=ROAD_NODE,
-             parameters=[str(params)], output="screen"),
-        Node(package="suspension_controllers", executable="controller_node", name=CONTROLLER_NODE,
-             parameters=[str(params)], output="screen"),
-    ]
-    if record:
-        nodes.append(Node(package="suspension_rig", executable="recorder_node", name="recorder",
-                          parameters=[{"output": record, "use_sim_time": True}], output="screen"))
-    plant = Node(package="quarter_car_plant", executable="plant_node", name=PLANT_NODE,
-                 parameters=[str(params)], output="screen")
-    return [
-        LogInfo(msg=f"rig scenario {scenario.name}: {scenario.controller}, {scenario.mode} at "
-                    f"{scenario.rate_hz:g} Hz for {scenario.duration:g} s (params {params})"),
-        *nodes,
-        plant,
-        RegisterEventHandler(OnProcessExit(
-            target_action=plant,
-            on_exit=[EmitEvent(event=Shutdown(reason="plant_node finished the scenario"))],
-        )),
-    ]
+    plan = plan_launch(
+        LaunchConfiguration("scenario").perform(context),
+        params_dir=Path(tempfile.mkdtemp(prefix="rig-launch-")),
+        overrides=shlex.split(LaunchConfiguration("set").perform(context)),
+        record_dir=LaunchConfiguration("record").perform(context) or None,
+    )
+    nodes = {
+        n.name: Node(package=n.package, executable=n.executable, name=n.name,
+                     parameters=list(n.parameters),
+                     output="screen", sigterm_timeout=str(n.sigterm_timeout),
+                     sigkill_timeout=str(n.sigkill_timeout))
+        for n in plan.nodes
+    }
+    sequence = StopSequence(plan.names)
+
+    def on_exit(name: str):
+        return lambda event, ctx: _actions(
+            sequence.exited(name, event.returncode, shutting_down=ctx.is_shutdown), nodes)
+
+    handlers = [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit(name)))
+                for name, node in nodes.items()]
+    # handlers first: a node that dies at once must still be seen
+    return [LogInfo(msg="[rig] " + plan.summary()), *handlers, *nodes.values()]
 
 
 def generate_launch_description() -> LaunchDescription:

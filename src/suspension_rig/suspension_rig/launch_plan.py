@@ -1,0 +1,208 @@
+"""What ``rig.launch.py`` starts, with which parameters, and in which order it stops it.
+
+Pure Python (no ``launch`` import) so the launch file stays a thin translation into launch
+actions and this logic is unit-tested without a ROS install (tests/test_launch_file.py). The node
+set, the startup counts and the stop order are the launcher's (``suspension_rig.launcher``), so
+``ros2 launch`` and ``rig graph run`` start the same graph and stop it the same way:
+
+1. the plant exits when it has published the state at t = ``duration`` (or fails);
+2. then the road and controller nodes are asked to stop (SIGINT, SIGTERM after
+   ``SIGINT_TIMEOUT``, SIGKILL ``SIGTERM_TIMEOUT`` later);
+3. when both have exited, the recorder is asked to stop: it is last so that the bag holds every
+   message the others sent before they exited (they wait for its acknowledgements);
+4. when every node has exited, the launch shuts down.
+
+A node other than the plant that exits before the plant is done is a failure: it is logged (the
+plant carries on with its fallback command, as under the launcher) and the stop order is kept.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+from suspension_rig.launcher import (
+    NODE_MODULES,
+    PLANT_EXIT_MEANINGS,
+    RECORDER_MODULE,
+    RECORDER_NODE,
+    SIGINT_TIMEOUT,
+    SIGTERM_TIMEOUT,
+    _with_startup_counts,  # the launcher's own rule, shared so both start the same graph
+)
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
+
+# start order: the plant last, so its startup wait finds the others already subscribing
+START_ORDER = (ROAD_NODE, CONTROLLER_NODE, RECORDER_NODE, PLANT_NODE)
+LAST_TO_STOP = (RECORDER_NODE,)
+
+ParameterSource = str | Mapping[str, Any]  # a params file path, or a dict of parameters
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node process: ``ros2 run <package> <executable> --ros-args -r __node:=<name> ...``."""
+
+    name: str
+    package: str
+    executable: str
+    parameters: tuple[ParameterSource, ...]
+    sigterm_timeout: float = SIGINT_TIMEOUT  # [s] after SIGINT until SIGTERM
+    sigkill_timeout: float = SIGTERM_TIMEOUT  # [s] after SIGTERM until SIGKILL
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    scenario: Scenario  # with the overrides and the startup counts applied
+    params_file: Path
+    nodes: tuple[NodeLaunch, ...]  # in start order
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n.name for n in self.nodes)
+
+    def node(self, name: str) -> NodeLaunch:
+        return next(n for n in self.nodes if n.name == name)
+
+    def summary(self) -> str:
+        sc = self.scenario
+        return (f"rig scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for "
+                f"{sc.duration:g} s ({sc.steps} steps), nodes {', '.join(self.names)}, "
+                f"params {self.params_file}")
+
+
+def _package_and_executable(module: str) -> tuple[str, str]:
+    # every node module is <package>.<executable> with a console script <executable> = module:main
+    package, _, executable = module.partition(".")
+    return package, executable
+
+
+def plan_launch(
+    scenario: Path | str | Mapping[str, Any] | Scenario,
+    *,
+    params_dir: Path,
+    overrides: Mapping[str, Any] | Iterable[str] | None = None,
+    record_dir: str | Path | None = None,
+) -> LaunchPlan:
+    """The nodes to start for ``scenario``; writes its params file into ``params_dir``.
+
+    ``overrides`` as ``Scenario.with_overrides`` (``["plant_node.alpha_scale=1.05"]``);
+    ``record_dir``: also start the recorder, writing its bag there. ScenarioError if invalid.
+    """
+    with_recorder = bool(record_dir)
+    sc = _with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
+    params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
+    modules = dict(NODE_MODULES)
+    if with_recorder:
+        modules[RECORDER_NODE] = RECORDER_MODULE
+    nodes = []
+    for name in START_ORDER:
+        if name not in modules:
+            continue
+        params: tuple[ParameterSource, ...] = (str(params_file),)
+        if name == RECORDER_NODE:
+            # as the launcher's -p output:=... -p use_sim_time:=true (bag stamps on sim time)
+            params += ({"output": str(record_dir), "use_sim_time": True},)
+        nodes.append(NodeLaunch(name, *_package_and_executable(modules[name]), params))
+    return LaunchPlan(sc, params_file, tuple(nodes))
+
+
+def stop_stages(names: Sequence[str]) -> list[tuple[str, ...]]:
+    """After the plant: everything but the recorder, then the recorder (empty stages left out)."""
+    first = tuple(n for n in names if n != PLANT_NODE and n not in LAST_TO_STOP)
+    last = tuple(n for n in names if n in LAST_TO_STOP)
+    return [stage for stage in (first, last) if stage]
+
+
+@dataclass(frozen=True)
+class Log:
+    message: str
+    failure: bool = False
+
+
+@dataclass(frozen=True)
+class Stop:
+    nodes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Finish:
+    reason: str
+
+
+Step = Log | Stop | Finish
+
+
+@dataclass
+class StopSequence:
+    """Decides, at each node's exit, what the launch does next (``exited`` returns the steps)."""
+
+    names: tuple[str, ...]
+    running: set[str] = field(init=False)
+    asked_to_stop: set[str] = field(default_factory=set, init=False)
+    plant_done: bool = field(default=False, init=False)
+    finished: bool = field(default=False, init=False)
+    failures: list[str] = field(default_factory=list, init=False)
+
+    def __post_init__(self) -> None:
+        if PLANT_NODE not in self.names:
+            raise ValueError(f"the stop sequence is driven by {PLANT_NODE}, which is not among {self.names}")
+        self.running = set(self.names)
+
+    def exited(self, name: str, returncode: int, *, shutting_down: bool = False) -> list[Step]:
+        """``name`` exited with ``returncode``. ``shutting_down``: the launch is already shutting
+        down (Ctrl-C): every node got SIGINT at once, so only failures are logged."""
+        self.running.discard(name)
+        steps: list[Step] = []
+        if name == PLANT_NODE:
+            self.plant_done = True
+            if returncode == 0:
+                steps.append(Log(f"{PLANT_NODE} finished the scenario"))
+            else:
+                meaning = PLANT_EXIT_MEANINGS.get(returncode, _signal_meaning(returncode) or "see its output")
+                steps.append(self._failure(f"{PLANT_NODE} exited with code {returncode} ({meaning})"))
+        elif not self.plant_done and not shutting_down:
+            steps.append(self._failure(
+                f"{name} exited with code {returncode} before {PLANT_NODE} finished "
+                f"({_signal_meaning(returncode) or 'nobody asked it to stop'}); the plant carries on "
+                f"with its fallback and the others are stopped in order when it is done"
+            ))
+        elif returncode != 0:
+            meaning = _signal_meaning(returncode)
+            steps.append(self._failure(f"{name} exited with code {returncode} when stopped"
+                                       + (f" ({meaning})" if meaning else "")))
+        if self.plant_done and not shutting_down:
+            steps.extend(self._advance())
+        return steps
+
+    def _failure(self, message: str) -> Log:
+        self.failures.append(message)
+        return Log(message, failure=True)
+
+    def _advance(self) -> list[Step]:
+        for stage in stop_stages(self.names):
+            alive = [n for n in stage if n in self.running]
+            if alive:
+                ask = tuple(n for n in alive if n not in self.asked_to_stop)
+                self.asked_to_stop.update(ask)
+                return [Stop(ask)] if ask else []  # wait until this stage has exited
+        if self.finished:
+            return []
+        self.finished = True
+        if self.failures:
+            return [Log(f"rig: {len(self.failures)} failure(s): " + "; ".join(self.failures), failure=True),
+                    Finish(f"rig done with {len(self.failures)} failure(s)")]
+        return [Finish("rig done: every node exited cleanly")]
+
+
+def _signal_meaning(returncode: int) -> str:
+    if returncode >= 0:
+        return ""
+    try:
+        name = signal.Signals(-returncode).name
+    except ValueError:
+        return f"killed by signal {-returncode}"
+    hint = "; `fastdds shm clean` removes the shared memory it left" if name == "SIGKILL" else ""
+    return f"killed by {name}{hint}"

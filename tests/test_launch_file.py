@@ -1,0 +1,422 @@
+"""rig.launch.py against stub ``launch`` / ``launch_ros`` modules: the node set, parameters and stop order.
+
+This checks the launch file's logic against stubs, NOT a real launch: ``launch``/``launch_ros``
+are not installable here (not on PyPI, not in Debian), so the stubs below record the actions the
+file constructs. Their constructors have the keyword signatures of launch 3.4 / launch_ros (Jazzy),
+checked against ros2/launch and ros2/launch_ros sources (EmitEvent(*, event), ShutdownProcess(*,
+process_matcher), OnProcessExit(*, target_action, on_exit), Node(*, executable, package, name,
+parameters, ...), launch.events.matches_action), so a wrong call form fails here too; whether
+the real launch system then behaves as assumed (ShutdownProcess = SIGINT, then SIGTERM after
+sigterm_timeout, ...) is not tested.
+
+Also pinned: ``suspension_rig.launch_plan`` (the pure logic the launch file uses) and that the
+launcher's ``_stop_all`` stops the recorder last, the same order.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Callable
+
+import pytest
+import yaml
+
+from suspension_rig import launch_plan, launcher
+from suspension_rig.launch_plan import Finish, Log, Stop, StopSequence
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, available, load
+
+REPO = Path(__file__).resolve().parents[1]
+LAUNCH_FILE = REPO / "src" / "suspension_rig" / "launch" / "rig.launch.py"
+SCENARIOS = sorted(p.stem for p in (REPO / "ros2_ws" / "scenarios").glob("*.yaml"))
+RECORDER = launcher.RECORDER_NODE
+THREE = {ROAD_NODE, CONTROLLER_NODE, PLANT_NODE}
+
+# ---- stubs with the real constructor signatures ---------------------------------------------------
+
+# ExecuteProcess / ExecuteLocal keyword arguments a Node forwards (launch 3.4)
+EXECUTE_KWARGS = {"shell", "sigterm_timeout", "sigkill_timeout", "emulate_tty", "output", "output_format",
+                  "cached_output", "log_cmd", "on_exit", "respawn", "respawn_delay", "respawn_max_retries",
+                  "cwd", "env", "additional_env", "prefix", "condition"}
+
+
+class Action:
+    def __init__(self, **kwargs: Any) -> None:
+        assert set(kwargs) <= {"condition"}, f"{type(self).__name__}: unexpected {sorted(kwargs)}"
+
+
+class DeclareLaunchArgument(Action):
+    def __init__(self, name: str, *, default_value: Any = None, description: str | None = None,
+                 choices: list[str] | None = None, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.name, self.default_value, self.description = name, default_value, description
+
+
+class EmitEvent(Action):
+    def __init__(self, *, event: Any) -> None:
+        super().__init__()
+        assert isinstance(event, Event), event
+        self.event = event
+
+
+class LogInfo(Action):
+    def __init__(self, *, msg: Any, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.msg = msg
+
+
+class OpaqueFunction(Action):
+    def __init__(self, *, function: Callable, args: Any = None, kwargs: dict | None = None) -> None:
+        super().__init__()
+        self.function = function
+
+
+class RegisterEventHandler(Action):
+    def __init__(self, event_handler: Any, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.event_handler = event_handler
+
+
+class OnProcessExit:
+    def __init__(self, *, target_action: Any = None, on_exit: Any, **kwargs: Any) -> None:
+        assert target_action is None or isinstance(target_action, Node) or callable(target_action)
+        self.target_action, self.on_exit = target_action, on_exit
+
+
+class Event:
+    pass
+
+
+class Shutdown(Event):
+    def __init__(self, *, reason: str = "reason not given", due_to_sigint: bool = False) -> None:
+        self.reason, self.due_to_sigint = reason, due_to_sigint
+
+
+class ShutdownProcess(Event):
+    def __init__(self, *, process_matcher: Callable[[Any], bool]) -> None:
+        self.process_matcher = process_matcher
+
+
+def matches_action(target_action: Any) -> Callable[[Any], bool]:
+    return lambda action: action == target_action
+
+
+class LaunchConfiguration:
+    def __init__(self, variable_name: str, *, default: Any = None) -> None:
+        self.variable_name = variable_name
+
+    def perform(self, context: FakeContext) -> str:
+        return context.launch_configurations[self.variable_name]
+
+
+class Node(Action):
+    def __init__(self, *, executable: str, package: str | None = None, name: str | None = None,
+                 namespace: str | None = None, exec_name: str | None = None, parameters: list | None = None,
+                 remappings: list | None = None, ros_arguments: list | None = None,
+                 arguments: list | None = None, **kwargs: Any) -> None:
+        super().__init__()
+        unknown = set(kwargs) - EXECUTE_KWARGS
+        assert not unknown, f"Node: not ExecuteProcess arguments: {unknown}"
+        assert parameters is None or isinstance(parameters, list)  # launch_ros insists on a list
+        self.executable, self.package, self.name, self.parameters = executable, package, name, parameters
+        self.kwargs = kwargs
+
+
+class LaunchDescription:
+    def __init__(self, initial_entities: list | None = None, *, deprecated_reason: str | None = None) -> None:
+        self.entities = list(initial_entities or [])
+
+
+class LaunchContext:
+    pass
+
+
+@dataclass
+class FakeContext:
+    launch_configurations: dict[str, str]
+    is_shutdown: bool = False
+
+
+@dataclass
+class FakeExit:  # launch.events.process.ProcessExited: .action and .returncode
+    action: Node
+    returncode: int
+
+
+def _module(name: str, **members: Any) -> ModuleType:
+    module = ModuleType(name)
+    module.__dict__.update(members)
+    return module
+
+
+@pytest.fixture
+def rig_launch(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
+    """rig.launch.py loaded with the stubs in sys.modules (removed again after the test)."""
+    stubs = {
+        "launch": _module("launch", LaunchContext=LaunchContext, LaunchDescription=LaunchDescription),
+        "launch.actions": _module("launch.actions", DeclareLaunchArgument=DeclareLaunchArgument,
+                                  EmitEvent=EmitEvent, LogInfo=LogInfo, OpaqueFunction=OpaqueFunction,
+                                  RegisterEventHandler=RegisterEventHandler),
+        "launch.event_handlers": _module("launch.event_handlers", OnProcessExit=OnProcessExit),
+        "launch.events": _module("launch.events", Shutdown=Shutdown, matches_action=matches_action),
+        "launch.events.process": _module("launch.events.process", ShutdownProcess=ShutdownProcess),
+        "launch.substitutions": _module("launch.substitutions", LaunchConfiguration=LaunchConfiguration),
+        "launch_ros": _module("launch_ros"),
+        "launch_ros.actions": _module("launch_ros.actions", Node=Node),
+    }
+    for name, module in stubs.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location("rig_launch_under_test", LAUNCH_FILE)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@dataclass
+class Launched:
+    """What the OpaqueFunction returned, and a way to play process exits through the handlers."""
+
+    actions: list
+    context: FakeContext
+    nodes: dict[str, Node] = field(init=False)
+    handlers: dict[str, OnProcessExit] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.nodes = {a.name: a for a in self.actions if isinstance(a, Node)}
+        self.handlers = {}
+        for action in self.actions:
+            if isinstance(action, RegisterEventHandler) and isinstance(action.event_handler, OnProcessExit):
+                target = action.event_handler.target_action
+                name = next(n for n, node in self.nodes.items() if node is target)
+                self.handlers[name] = action.event_handler
+
+    def exit(self, name: str, returncode: int = 0) -> list:
+        return list(self.handlers[name].on_exit(FakeExit(self.nodes[name], returncode), self.context) or [])
+
+    def stopped(self, actions: list) -> set[str]:
+        """The nodes the ShutdownProcess events among ``actions`` target."""
+        events = [a.event for a in actions
+                  if isinstance(a, EmitEvent) and isinstance(a.event, ShutdownProcess)]
+        return {n for n, node in self.nodes.items() for e in events if e.process_matcher(node)}
+
+
+def _launch(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **arguments: str
+) -> Launched:
+    # the params file goes into the test's tmp dir instead of a new /tmp/rig-launch-*
+    monkeypatch.setattr(rig_launch.tempfile, "mkdtemp", lambda prefix="": str(tmp_path / "params"))
+    description = rig_launch.generate_launch_description()
+    context = FakeContext(dict(arguments))
+    for entity in description.entities:  # as DeclareLaunchArgument.execute: the default if not given
+        if isinstance(entity, DeclareLaunchArgument):
+            context.launch_configurations.setdefault(entity.name, entity.default_value)
+    (opaque,) = [e for e in description.entities if isinstance(e, OpaqueFunction)]
+    return Launched(opaque.function(context), context)
+
+
+def _shutdowns(actions: list) -> list[Shutdown]:
+    return [a.event for a in actions if isinstance(a, EmitEvent) and isinstance(a.event, Shutdown)]
+
+
+def _logs(actions: list) -> list[str]:
+    return [a.msg for a in actions if isinstance(a, LogInfo)]
+
+
+def _console_scripts(package: str) -> dict[str, str]:
+    script = REPO / "scripts" / "install_ament_data.py"
+    spec = importlib.util.spec_from_file_location("install_ament_data", script)
+    assert spec is not None and spec.loader is not None
+    ament_data = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ament_data)
+    return ament_data.console_scripts(ament_data.read_setup_kwargs(REPO / "src" / package))
+
+
+# ---- the node set and parameters --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("record", [False, True], ids=["no-record", "record"])
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_node_set_per_scenario_each_with_the_scenarios_params_file(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, scenario: str, record: bool
+) -> None:
+    bag = str(tmp_path / "bag")
+    extra = {"record": bag} if record else {}
+    launched = _launch(rig_launch, tmp_path, monkeypatch, scenario=scenario, **extra)
+    assert set(launched.nodes) == THREE | ({RECORDER} if record else set())
+    assert list(launched.nodes)[-1] == PLANT_NODE, "the plant starts last (it waits for the others)"
+    assert set(launched.handlers) == set(launched.nodes), "every node's exit is watched"
+    files = {node.parameters[0] for node in launched.nodes.values()}
+    assert len(files) == 1, "one params file for every node"
+    params_file = Path(files.pop())
+    assert params_file.parent == tmp_path / "params" and params_file.is_file()
+    doc = yaml.safe_load(params_file.read_text())
+    assert doc and set(doc) <= {"/**", *THREE}, f"only ROS sections, no rig: section: {set(doc)}"
+    for section, body in doc.items():
+        assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), section
+    expected = launcher._with_startup_counts(load(available()[scenario]), record)
+    assert doc == expected.params_document(), "the scenario's parameters, and the launcher's startup counts"
+    for name, node in launched.nodes.items():
+        assert node.name == name and node.kwargs["output"] == "screen"
+    if record:
+        assert launched.nodes[RECORDER].parameters[1] == {"output": bag, "use_sim_time": True}
+
+
+def test_package_and_executable_are_console_scripts_of_the_packages(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    modules = {**launcher.NODE_MODULES, RECORDER: launcher.RECORDER_MODULE}
+    for name, node in launched.nodes.items():
+        scripts = _console_scripts(node.package)
+        assert node.executable in scripts, f"{node.package} has no console script {node.executable}"
+        # the same module the launcher runs with python -m
+        assert scripts[node.executable] == f"{modules[name]}:main"
+
+
+def test_set_overrides_and_startup_counts_reach_the_params_file(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, scenario="paper_case1_nominal",
+                       set="duration=0.5 controller_node.controller=backstepping road_node.timing=timer",
+                       record=str(tmp_path / "bag"))
+    doc = yaml.safe_load(Path(launched.nodes[PLANT_NODE].parameters[0]).read_text())
+    assert doc["/**"]["ros__parameters"]["duration"] == 0.5
+    assert doc[CONTROLLER_NODE]["ros__parameters"]["controller"] == "backstepping"
+    plant = doc[PLANT_NODE]["ros__parameters"]
+    # as the launcher: a timer road does not subscribe to /plant/state, a recorder does and observes
+    assert (plant["startup_subscribers"], plant["startup_observers"]) == (2, 1)
+
+
+def test_stop_timeouts_are_the_launchers(rig_launch: ModuleType, tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    for node in launched.nodes.values():
+        assert float(node.kwargs["sigterm_timeout"]) == launcher.SIGINT_TIMEOUT
+        assert float(node.kwargs["sigkill_timeout"]) == launcher.SIGTERM_TIMEOUT
+
+
+def test_discovery_range_defaults_to_localhost_and_a_given_one_is_kept(
+    rig_launch: ModuleType, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
+    rig_launch.generate_launch_description()
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+    rig_launch.generate_launch_description()
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+
+
+# ---- the stop chain ----------------------------------------------------------------------------------
+
+
+def test_plant_exit_stops_controller_and_road_then_the_recorder_last_then_shutdown(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    after_plant = launched.exit(PLANT_NODE, 0)
+    assert launched.stopped(after_plant) == {ROAD_NODE, CONTROLLER_NODE}
+    assert not _shutdowns(after_plant)
+    after_road = launched.exit(ROAD_NODE, 0)
+    assert launched.stopped(after_road) == set() and not _shutdowns(after_road), "the controller still runs"
+    after_controller = launched.exit(CONTROLLER_NODE, 0)
+    assert launched.stopped(after_controller) == {RECORDER} and not _shutdowns(after_controller)
+    after_recorder = launched.exit(RECORDER, 0)
+    assert launched.stopped(after_recorder) == set()
+    assert len(_shutdowns(after_recorder)) == 1
+    everything = after_plant + after_road + after_controller + after_recorder
+    assert not any("FAILURE" in m for m in _logs(everything))
+
+
+def test_without_recorder_the_launch_shuts_down_when_road_and_controller_have_exited(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch)
+    assert launched.stopped(launched.exit(PLANT_NODE, 0)) == {ROAD_NODE, CONTROLLER_NODE}
+    assert not _shutdowns(launched.exit(CONTROLLER_NODE, 0))
+    assert len(_shutdowns(launched.exit(ROAD_NODE, 0))) == 1
+
+
+def test_a_node_dying_before_the_plant_is_done_is_logged_and_the_order_is_kept(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    early = launched.exit(CONTROLLER_NODE, 1)
+    failures = [m for m in _logs(early) if "FAILURE" in m]
+    assert len(failures) == 1 and "controller_node exited with code 1" in failures[0]
+    assert launched.stopped(early) == set() and not _shutdowns(early), "the plant carries on"
+    assert launched.stopped(launched.exit(PLANT_NODE, 0)) == {ROAD_NODE}
+    assert launched.stopped(launched.exit(ROAD_NODE, 0)) == {RECORDER}
+    last = launched.exit(RECORDER, 0)
+    assert len(_shutdowns(last)) == 1
+    assert any("1 failure" in m and "controller_node" in m for m in _logs(last))
+
+
+def test_ctrl_c_shutdown_adds_no_stop_events(rig_launch: ModuleType, tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    launched.context.is_shutdown = True  # launch got SIGINT: every node has it already
+    order = (RECORDER, CONTROLLER_NODE, PLANT_NODE, ROAD_NODE)
+    actions = [a for name in order for a in launched.exit(name, 0)]
+    assert launched.stopped(actions) == set() and not _shutdowns(actions)
+    assert not any("FAILURE" in m for m in _logs(actions))
+
+
+# ---- launch_plan directly ------------------------------------------------------------------------
+
+
+def test_stop_sequence_plant_failure_and_killed_node_are_reported() -> None:
+    seq = StopSequence((ROAD_NODE, CONTROLLER_NODE, PLANT_NODE))
+    steps = seq.exited(PLANT_NODE, 3)
+    assert steps[0] == Log(f"{PLANT_NODE} exited with code 3 (the other nodes were not found)", failure=True)
+    assert steps[1] == Stop((ROAD_NODE, CONTROLLER_NODE))
+    assert seq.exited(ROAD_NODE, 0) == []
+    steps = seq.exited(CONTROLLER_NODE, -signal.SIGKILL)
+    assert "killed by SIGKILL" in steps[0].message and "fastdds shm clean" in steps[0].message
+    assert isinstance(steps[-1], Finish) and "2 failure" in steps[-1].reason
+    assert seq.exited(CONTROLLER_NODE, 0) == [], "finishes once"
+
+
+def test_stop_stages_are_others_then_the_recorder() -> None:
+    names = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
+    assert launch_plan.stop_stages(names) == [(ROAD_NODE, CONTROLLER_NODE), (RECORDER,)]
+    assert launch_plan.stop_stages(names[:2] + names[3:]) == [(ROAD_NODE, CONTROLLER_NODE)]
+    with pytest.raises(ValueError):
+        StopSequence((ROAD_NODE, CONTROLLER_NODE))
+
+
+class _FakeProcess:
+    """Enough of subprocess.Popen for launcher._stop_all: exits at once on SIGINT."""
+
+    def __init__(self, name: str, order: list[str], returncode: int | None = None) -> None:
+        self.name, self.order, self.returncode, self.pid = name, order, returncode, 0
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        self.order.append(f"{self.name}:{signal.Signals(sig).name}")
+        self.returncode = 0
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        return self.returncode
+
+    def kill(self) -> None:
+        raise AssertionError("nothing should need SIGKILL here")
+
+
+def test_the_launcher_stops_in_the_same_order(tmp_path: Path) -> None:
+    order: list[str] = []
+    names = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
+    processes = {n: _FakeProcess(n, order, 0 if n == PLANT_NODE else None) for n in names}
+    result = launcher.GraphRunResult("s", "ii", "lockstep", 170, tmp_path / "p.yaml", tmp_path, None)
+    result.nodes = {n: launcher.NodeOutcome(n, "m", 0, tmp_path / f"{n}.log") for n in names}
+    launcher._stop_all(processes, result, lambda _m: None)  # type: ignore[arg-type]
+    stages = [sorted(s) for s in launch_plan.stop_stages(names)]
+    assert [sorted(order[:2]), order[2:]] == [[f"{n}:SIGINT" for n in stage] for stage in stages]
+    assert result.ok
