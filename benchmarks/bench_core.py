@@ -1,6 +1,6 @@
 """Benchmark of the pure core: control-law call cost, one 3 s scenario, batch vs loop throughput.
 
-    python benchmarks/bench_core.py [--variations 256] [--loop-sample 16] [--full-loop]
+    python benchmarks/bench_core.py [--variations 256] [--loop-sample 16] [--full-loop] [--repeats 2]
 
 1. Microseconds per control-law call (``controller.step`` on a float state) for each law,
    over the states of a recorded backstepping run of the paper's bump (median of 5 passes).
@@ -8,7 +8,8 @@
    closed) and the offline simulator with each law (best of 3).
 3. Batch-vs-loop throughput for N plant variations (alpha 0.95..1.05, backstepping): one
    ``simulate_batch`` call against N one-at-a-time ``simulate`` calls. The loop time is
-   measured on ``--loop-sample`` variations and scaled to N unless ``--full-loop``.
+   measured on ``--loop-sample`` variations and scaled to N unless ``--full-loop``; both sides
+   take the best of ``--repeats`` runs, so a burst of load on a shared machine hits neither.
 
 Speed depends on the machine and its load: numbers go to the report, not to tests.
 """
@@ -73,6 +74,8 @@ def main() -> int:
     parser.add_argument("--loop-sample", type=int, default=16)
     parser.add_argument("--full-loop", action="store_true")
     parser.add_argument("--law", default="backstepping", help="law of the batch benchmark")
+    parser.add_argument("--repeats", type=int, default=2,
+                        help="best of this many runs for the batch and for each loop run (noisy machines)")
     args = parser.parse_args()
 
     reference = simulate(make_controller("backstepping", NOMINAL), CosineBump(), NOMINAL, settings=SCENARIO)
@@ -99,17 +102,25 @@ def main() -> int:
 
     n = args.variations
     params = alpha_variations(np.linspace(0.95, 1.05, n))
-    w0, c0 = time.perf_counter(), time.process_time()
-    batch = simulate_batch(make_controller(args.law, NOMINAL), CosineBump(), params, settings=SCENARIO)
-    batch_wall, batch_cpu = time.perf_counter() - w0, time.process_time() - c0
+    batches: list = []
+
+    def batch_run() -> None:
+        ctrl = make_controller(args.law, NOMINAL)
+        batches.append(simulate_batch(ctrl, CosineBump(), params, settings=SCENARIO))
+
+    batch_wall, batch_cpu = best_of(args.repeats, batch_run)
+    batch = batches[-1]
     sample = params if args.full_loop else params[:: max(1, n // args.loop_sample)]
-    w0, c0 = time.perf_counter(), time.process_time()
+    loop_wall = loop_cpu = 0.0
     for p in sample:
-        simulate(make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop")
+        wall, cpu = best_of(args.repeats, lambda p=p: simulate(
+            make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop"))
+        loop_wall, loop_cpu = loop_wall + wall, loop_cpu + cpu
     scale = n / len(sample)
-    loop_wall, loop_cpu = (time.perf_counter() - w0) * scale, (time.process_time() - c0) * scale
+    loop_wall, loop_cpu = loop_wall * scale, loop_cpu * scale
     how = "measured" if args.full_loop else f"scaled from {len(sample)} runs"
-    print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each ({how}):")
+    print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each ({how}; best of {args.repeats}"
+          " for the batch and for each run of the loop):")
     for what, b, loop in (("wall", batch_wall, loop_wall), ("CPU ", batch_cpu, loop_cpu)):
         print(f"   {what}: batch {b:7.2f} s   loop {loop:7.2f} s   throughput ratio {loop / b:5.1f}x")
     print(f"   diverged members in the batch: {int(np.sum(batch.diverged))}")

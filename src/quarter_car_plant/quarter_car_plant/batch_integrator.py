@@ -64,56 +64,74 @@ class StackedHoldIntegrator:
         self._zs = np.empty((2, n))  # zeta, s
         self._spring = np.empty((2, n))  # k_a zeta, c_a s
         self._x5, self._sd, self._force, self._w3, self._a, self._b, self._d = np.empty((7, n))
-        self._y_views = (*self._y, self._y[0:2], self._y[2:4])
-        self._stage_views = (*self._stage, self._stage[0:2], self._stage[2:4])
-        self._k_views = [tuple(k) for k in self._k]
+        y_views = (*self._y, self._y[0:2], self._y[2:4])
+        stage_views = (*self._stage, self._stage[0:2], self._stage[2:4])
+        # the four stages: k1 at y, k2..k4 at the stage values
+        self._fields = [self._make_field(iv, tuple(k)) for iv, k in zip(
+            (y_views, stage_views, stage_views, stage_views), self._k
+        )]
 
-    def _field(self, iv: tuple[np.ndarray, ...], kv: tuple[np.ndarray, ...], r: np.ndarray,
-               check_stop: bool) -> None:
-        """kv = dy/dt at iv (the operations of ``model.scaled_vector_field``, in its order)."""
+    def _make_field(self, iv: tuple[np.ndarray, ...], kv: tuple[np.ndarray, ...]) -> Any:
+        """field(r, check_stop): kv = dy/dt at iv, the operations of ``model.scaled_vector_field``
+        in its order. A closure: its buffers and constants are cell variables, quicker to load
+        than attributes (a third of the field's own time at N = 256 was lookups)."""
         add, sub, mul, div = np.add, np.subtract, np.multiply, np.divide
+        sign, absolute, sqrt, copysign, positive, copyto = (
+            np.sign, np.absolute, np.sqrt, np.copysign, np.positive, np.copyto
+        )
         x1, x2, x3, x4, y5, x6, x12, x34 = iv
         k1, k2, k3, k4, k5, k6 = kv
         x5, zs, spring, sd, force, w3, a, b, d = (
             self._x5, self._zs, self._spring, self._sd, self._force, self._w3, self._a, self._b, self._d
         )
-        div(y5, self._mu, x5)
-        sub(x12, x34, zs)
-        mul(self._k_c, zs, spring)
-        add(spring[0], spring[1], sd)
-        mul(self._area, x5, force)
-        # w3 = copysign(sqrt(|d|), d), d = p_s - sgn(x6) x5   (servovalve.flow_factor)
-        np.sign(x6, a)
-        mul(a, x5, a)
-        sub(self._p_s, a, d)
-        np.absolute(d, a)
-        np.sqrt(a, a)
-        np.copysign(a, d, w3)
-        # mu * (gamma x6 w3 - beta x5 - alpha A s)
-        mul(self._gamma, x6, a)
-        mul(a, w3, a)
-        mul(self._beta, x5, b)
-        sub(a, b, a)
-        mul(self._theta, zs[1], b)
-        sub(a, b, a)
-        mul(self._mu, a, k5)
-        # (force - spring_damper) / m_b and (spring_damper - k_t (x3 - r) - force) / m_us
-        sub(force, sd, k2)
-        div(k2, self._m_b, k2)
-        sub(x3, r, b)
-        mul(self._k_t, b, b)
-        sub(sd, b, b)
-        sub(b, force, k4)
-        div(k4, self._m_us, k4)
-        np.positive(x2, k1)  # x1' = x2, x3' = x4 (a copy, faster than copyto)
-        np.positive(x4, k3)
-        # (u - x6) / tau, zero on the stop when pushed outward   (servovalve.spool_rate)
-        sub(self._u, x6, k6)
-        div(k6, self._tau, k6)
-        if check_stop:
-            np.absolute(x6, a)
-            if a.max() >= self.spool_limit:
-                np.copyto(k6, self._zero, where=(a >= self.spool_limit) & (x6 * k6 > 0.0))
+        spring_a, spring_c, s = spring[0], spring[1], zs[1]
+        mu, p_s, k_c, area, gamma, beta, theta = (
+            self._mu, self._p_s, self._k_c, self._area, self._gamma, self._beta, self._theta
+        )
+        m_b, m_us, k_t, tau, u, zero, limit = (
+            self._m_b, self._m_us, self._k_t, self._tau, self._u, self._zero, self.spool_limit
+        )
+
+        def field(r: np.ndarray, check_stop: bool) -> None:
+            div(y5, mu, x5)
+            sub(x12, x34, zs)
+            mul(k_c, zs, spring)
+            add(spring_a, spring_c, sd)
+            mul(area, x5, force)
+            # w3 = copysign(sqrt(|d|), d), d = p_s - sgn(x6) x5   (servovalve.flow_factor)
+            sign(x6, a)
+            mul(a, x5, a)
+            sub(p_s, a, d)
+            absolute(d, a)
+            sqrt(a, a)
+            copysign(a, d, w3)
+            # mu * (gamma x6 w3 - beta x5 - alpha A s)
+            mul(gamma, x6, a)
+            mul(a, w3, a)
+            mul(beta, x5, b)
+            sub(a, b, a)
+            mul(theta, s, b)
+            sub(a, b, a)
+            mul(mu, a, k5)
+            # (force - spring_damper) / m_b and (spring_damper - k_t (x3 - r) - force) / m_us
+            sub(force, sd, k2)
+            div(k2, m_b, k2)
+            sub(x3, r, b)
+            mul(k_t, b, b)
+            sub(sd, b, b)
+            sub(b, force, k4)
+            div(k4, m_us, k4)
+            positive(x2, k1)  # x1' = x2, x3' = x4 (a copy, faster than copyto)
+            positive(x4, k3)
+            # (u - x6) / tau, zero on the stop when pushed outward   (servovalve.spool_rate)
+            sub(u, x6, k6)
+            div(k6, tau, k6)
+            if check_stop:
+                absolute(x6, a)
+                if a.max() >= limit:
+                    copyto(k6, zero, where=(a >= limit) & (x6 * k6 > 0.0))
+
+        return field
 
     def _spool_plan(self, x6: np.ndarray, u: np.ndarray, dt: float, h: float) -> bool:
         """Set the command the spool sees; return whether stages must test the stop.
@@ -154,23 +172,22 @@ class StackedHoldIntegrator:
         road = np.add(r0, np.multiply(r_rate, np.array(times)[:, None]))
         road = np.broadcast_to(road, (3 * substeps, self.size))
         check_stop = self._spool_plan(y[5], u, dt, h)
-        field = self._field
-        y_now, yv, stage, sv = self._y, self._y_views, self._stage, self._stage_views
+        field1, field2, field3, field4 = self._fields
+        y_now, stage = self._y, self._stage
         k_all, twice, acc = self._k, self._twice, self._acc
         k1, k2, k3, k4 = k_all
-        kv1, kv2, kv3, kv4 = self._k_views
         np.copyto(y_now, y)
         for i in range(substeps):
-            field(yv, kv1, road[3 * i], check_stop)
+            field1(road[3 * i], check_stop)
             mul(hh_a, k1, stage)
             add(y_now, stage, stage)
-            field(sv, kv2, road[3 * i + 1], check_stop)
+            field2(road[3 * i + 1], check_stop)
             mul(hh_a, k2, stage)
             add(y_now, stage, stage)
-            field(sv, kv3, road[3 * i + 1], check_stop)
+            field3(road[3 * i + 1], check_stop)
             mul(h_a, k3, stage)
             add(y_now, stage, stage)
-            field(sv, kv4, road[3 * i + 2], check_stop)
+            field4(road[3 * i + 2], check_stop)
             # y + h6 * (k1 + 2 k2 + 2 k3 + k4), summed left to right as in the scalar form
             mul(two, k_all[1:3], twice)
             add(k1, twice[0], acc)
