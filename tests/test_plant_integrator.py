@@ -84,6 +84,7 @@ class EveryStageTestsTheStop(StackedHoldIntegrator):
 
     def _spool_plan(self, x6, u, dt, h):
         np.copyto(self._u, u)
+        self._threshold.fill(self.spool_limit)
         return True
 
 
@@ -99,6 +100,9 @@ def test_batch_rk4_skips_the_stop_test_only_where_it_cannot_matter():
     y[5] = rng.uniform(-1.0, 1.0, n) * lim
     y[5, :4] = [lim, -lim, lim * (1 - 1e-12), 0.0]  # on, at and just inside the stops
     skipped = 0
+    # the members that matter: pushing outward on a stop, arriving at one, leaving one
+    special = {4: (lim, 1.5 * lim), 5: (-lim, -1.2 * lim), 6: (0.99 * lim, 2.0 * lim),
+               7: (-0.995 * lim, -3.0 * lim), 8: (lim, 0.0), 9: (-lim, 0.5 * lim)}
     for u in (rng.uniform(-0.99, 0.99, n) * lim, rng.uniform(-1.5, 1.5, n) * lim, np.full(n, lim)):
         fast = StackedHoldIntegrator(params, 10)
         checked = EveryStageTestsTheStop(params, 10)
@@ -107,6 +111,17 @@ def test_batch_rk4_skips_the_stop_test_only_where_it_cannot_matter():
             with np.errstate(all="ignore"):
                 np.testing.assert_array_equal(fast.integrate(y0, u, 0.01, 0.3, 1e-3),
                                               checked.integrate(y0, u, 0.01, 0.3, 1e-3))
+    y0, u = y.copy(), rng.uniform(-0.5, 0.5, n) * lim
+    for i, (x6, ui) in special.items():
+        y0[5, i], u[i] = x6, ui
+    fast, checked = StackedHoldIntegrator(params, 10), EveryStageTestsTheStop(params, 10)
+    with np.errstate(all="ignore"):
+        expected = checked.integrate(y0, u, 0.01, 0.3, 1e-3)
+        np.testing.assert_array_equal(fast.integrate(y0, u, 0.01, 0.3, 1e-3), expected)
+    # the reference really applies the stop: pushed spools stay put, arriving ones stop near it
+    assert expected[5, 4] == lim and expected[5, 5] == -lim
+    assert lim < expected[5, 6] < 1.01 * lim and -1.01 * lim < expected[5, 7] < -lim
+    assert expected[5, 8] < lim and expected[5, 9] > -lim
     assert skipped >= 1  # the shortcut was exercised, not only the full test
 
 

@@ -56,6 +56,7 @@ class StackedHoldIntegrator:
         self._zero = np.array(0.0)
         self._two = np.array(2.0)
         self._u = np.zeros(n)  # the command the spool sees over the interval (see _spool_plan)
+        self._threshold = np.full(n, np.inf)  # |x6| at which a stage tests the stop (_spool_plan)
         self._y = np.empty((6, n))
         self._stage = np.empty((6, n))
         self._k = np.empty((4, 6, n))  # k1..k4; k2, k3 adjacent so 2 k2, 2 k3 is one operation
@@ -88,8 +89,8 @@ class StackedHoldIntegrator:
         mu, p_s, k_c, area, gamma, beta, theta = (
             self._mu, self._p_s, self._k_c, self._area, self._gamma, self._beta, self._theta
         )
-        m_b, m_us, k_t, tau, u, zero, limit = (
-            self._m_b, self._m_us, self._k_t, self._tau, self._u, self._zero, self.spool_limit
+        m_b, m_us, k_t, tau, u, zero, threshold = (
+            self._m_b, self._m_us, self._k_t, self._tau, self._u, self._zero, self._threshold
         )
 
         def field(r: np.ndarray, check_stop: bool) -> None:
@@ -127,34 +128,41 @@ class StackedHoldIntegrator:
             sub(u, x6, k6)
             div(k6, tau, k6)
             if check_stop:
+                # |x6| - (limit for a member that may reach a stop in this interval, else inf)
                 absolute(x6, a)
-                if a.max() >= limit:
-                    copyto(k6, zero, where=(a >= limit) & (x6 * k6 > 0.0))
+                sub(a, threshold, a)
+                if a.max() >= 0.0:
+                    copyto(k6, zero, where=(a >= 0.0) & (x6 * k6 > 0.0))
 
         return field
 
     def _spool_plan(self, x6: np.ndarray, u: np.ndarray, dt: float, h: float) -> bool:
-        """Set the command the spool sees; return whether stages must test the stop.
+        """Set the command the spool sees and who tests the stop; return whether any stage must.
 
         The spool obeys x6' = (u - x6)/tau alone, no other state enters. For h <= tau:
         - a spool on its stop and pushed outward has its rate zeroed at the first stage, so it
           stays exactly where it is and every later stage zeroes it again: the same as holding
           u = x6, whose rate (x6 - x6)/tau is that +0.0. Those members get u = x6.
         - every other spool moves toward u, each stage value within (dt/tau)|u - x6| of the
-          start; if that cannot reach a stop for any member, no stage's test can be true.
-        Otherwise (a spool arriving at or leaving a stop within the interval) every stage tests.
+          start; a member for which that cannot reach a stop never has a true stop test.
+        The rest (a spool arriving at or leaving a stop within the interval) test at every stage:
+        their threshold is the limit, everyone else's is inf. With h > tau all test.
         """
         lim = self.spool_limit
         np.copyto(self._u, u)
         if h > self._tau_min:
+            self._threshold.fill(lim)
             return True
         pushing = np.abs(x6) >= lim
         if pushing.any():
             pushing &= x6 * (u - x6) > 0.0
             np.copyto(self._u, x6, where=pushing)
-        moving = ~pushing
-        reach = np.abs(x6) + (dt / self._tau) * np.abs(u - x6)
-        return bool(np.any(reach[moving] >= lim * _STOP_MARGIN))
+        risky = (np.abs(x6) + (dt / self._tau) * np.abs(u - x6) >= lim * _STOP_MARGIN) & ~pushing
+        if not risky.any():
+            return False
+        self._threshold.fill(np.inf)
+        self._threshold[risky] = lim
+        return True
 
     def integrate(self, y: np.ndarray, u: np.ndarray, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
