@@ -13,7 +13,14 @@ Measured in the same run, on their own ROS domains:
 3. realtime graph: 60 s at 1 kHz (realtime_1khz_demo): share of late commands, p50 / p99 / max
    of the period and of the command latency (the plant's own statistics, in its summary line; a
    subscriber here would be a fourth process competing for the 2 cores), and CPU time and peak
-   memory of each node (from /proc while they run).
+   memory of each node (from /proc while they run). The nodes run with the launcher's
+   ``process_tuning`` preset ``--tuning`` (default ``realtime``: plant and controller on
+   SCHED_FIFO where the OS allows it, docs/nodes.md "Realtime tuning"); ``--only realtime`` runs
+   this section alone, ``--set``/``--tune`` change its parameters and tuning.
+
+Every section also prints the hypervisor's steal time over its run: when other VMs on the host
+take the CPUs (steal of several %), latencies grow whatever runs inside this VM.
+ROS domains: ``--domain-base`` and the next three (default 201-204).
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ from typing import Any
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-DOMAINS = {"pingpong": 201, "lockstep": 202, "lockstep10k": 203, "realtime": 204}  # one each
+DOMAIN_OFFSETS = {"pingpong": 0, "lockstep": 1, "lockstep10k": 2, "realtime": 3}  # one each
+DOMAINS = {name: 201 + offset for name, offset in DOMAIN_OFFSETS.items()}  # --domain-base moves them
 
 PING_PONG_PEER = r"""
 import os, sys
@@ -189,22 +197,46 @@ class ProcSampler:
 
 
 def run_graph(
-    scenario: str, domain: str, overrides: dict[str, Any]
-) -> tuple[Any, dict[str, tuple[float, float]]]:
-    """Run the graph; a failed run (e.g. a realtime loop starved into divergence on a loaded
+    scenario: str,
+    domain: str,
+    overrides: dict[str, Any] | list[str],
+    tuning: str | dict[str, str] | None = None,
+) -> tuple[Any, dict[str, tuple[float, float]], float]:
+    """Run the graph: (result, node -> (CPU s, peak RSS MiB), steal share). A failed run (e.g. a
+    realtime loop starved into divergence on a loaded
     machine) is reported with what it measured up to the failure instead of ending the benchmark."""
     from suspension_rig.launcher import GraphRunError, run_scenario
 
+    ticks = cpu_ticks()
     with ProcSampler() as sampler:
         try:
             result = run_scenario(scenario, domain_id=DOMAINS[domain], overrides=overrides,
-                                  log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")))
+                                  log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")),
+                                  process_tuning=tuning)
         except GraphRunError as exc:
             result = exc.result
             print(f"    RUN FAILED: {str(exc).splitlines()[0]}")
             if result.summary.get("error"):
                 print(f"    ({result.summary['error']})")
-    return result, sampler.per_node()
+    return result, sampler.per_node(), steal_share(ticks, cpu_ticks())
+
+
+def cpu_ticks() -> list[int]:
+    """The machine's CPU time counters (user nice system idle iowait irq softirq steal), /proc/stat."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return []
+
+
+def steal_share(before: list[int], after: list[int]) -> float:
+    """Share of the CPU time the hypervisor gave to other guests (steal): when it is high, this VM's
+    vCPUs were descheduled and no setting inside the VM shortens the latency."""
+    if len(before) < 8 or len(after) < 8:
+        return math.nan
+    total = sum(after) - sum(before)
+    return (after[7] - before[7]) / total if total > 0 else math.nan
 
 
 def report_nodes(per_node: dict[str, tuple[float, float]], wall: float) -> None:
@@ -217,12 +249,44 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (about 40 s in all)")
     parser.add_argument("--realtime-seconds", type=float, default=None, help="realtime run length [s] (60)")
+    parser.add_argument("--domain-base", type=int, default=201,
+                        help="ROS_DOMAIN_ID of the first run; the four runs use it and the next three (201)")
+    parser.add_argument("--only", choices=("all", "realtime"), default="all",
+                        help="realtime: only section 3 (the realtime graph), to compare settings quickly")
+    parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                        help="override for the realtime run (repeatable): plant_node.deadline_fraction=0.7")
+    parser.add_argument("--tuning", default="realtime", metavar="PRESET",
+                        help="the launcher's process_tuning preset for the realtime run: realtime "
+                             "(SCHED_FIFO for plant and controller where allowed) or none (realtime)")
+    parser.add_argument("--tune", action="append", default=[], metavar="NODE=TUNING",
+                        help="instead of the preset's entry for NODE (repeatable): "
+                             "plant_node=fifo=50,cpus=1; NODE= for none")
     args = parser.parse_args()
+    if not 0 <= args.domain_base <= 232 - max(DOMAIN_OFFSETS.values()):
+        parser.error(f"--domain-base must leave room for {len(DOMAINS)} domains in 0..232")
+    DOMAINS.update({name: args.domain_base + offset for name, offset in DOMAIN_OFFSETS.items()})
     lock_seconds = 2.0 if args.quick else 5.0
     rt_seconds = args.realtime_seconds or (10.0 if args.quick else 60.0)
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; figures vary with load)")
 
-    pp = ping_pong(2000 if args.quick else 5000)
+    if args.only == "all":
+        lockstep_sections(args.quick, lock_seconds)
+    tuning: str | dict[str, str] = args.tuning
+    if args.tune:
+        from suspension_rig.launcher import resolve_tuning
+
+        tuning = resolve_tuning(args.tuning)
+        for item in args.tune:
+            node, _, text = item.partition("=")
+            tuning[node] = text
+    realtime_section(rt_seconds, args.set, tuning)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+def lockstep_sections(quick: bool, lock_seconds: float) -> None:
+    """Sections 1 and 2: the ping-pong floor and the lockstep graph beside it."""
+    pp = ping_pong(2000 if quick else 5000)
     print(f"bare rclpy ping-pong (2 processes, PlantState -> ValveCommand): "
           f"{pp['round_trips_per_second']:.0f} round trips/s, p50 {pp['p50_round_trip'] * 1e6:.0f} us, "
           f"p99 {pp['p99_round_trip'] * 1e6:.0f} us")
@@ -233,32 +297,39 @@ def main() -> int:
     ):
         overrides = {"plant_node.mode": "lockstep", "duration": lock_seconds, "rate_hz": rate,
                      "controller_node.gain_set": gains, "plant_node.substeps": substeps}
-        result, per_node = run_graph(scenario, domain, overrides)
+        result, per_node, steal = run_graph(scenario, domain, overrides)
         s = result.summary
         sps = s["steps_per_second"]
         versus_ping_pong = sps / pp["round_trips_per_second"]
         print(f"lockstep graph at {rate:g} Hz ({scenario}, {lock_seconds:g} s sim, {s['step']} steps): "
               f"{sps:.0f} steps/s = {sps / rate:.2f} x real time = {versus_ping_pong:.2f} x "
-              f"the ping-pong rate; fallback steps {s['fallback_steps']}")
+              f"the ping-pong rate; fallback steps {s['fallback_steps']}; steal {100.0 * steal:.1f} %")
         report_nodes(per_node, result.wall_time)
 
-    overrides = {"duration": rt_seconds}
-    result, per_node = run_graph("realtime_1khz_demo", "realtime", overrides)
-    s = result.summary
-    steps = max(1, s["step"])
+
+def realtime_section(rt_seconds: float, extra: list[str], tuning: str | dict[str, str]) -> None:
+    """Section 3: the realtime graph at 1 kHz, with the scenario's settings and ``extra`` overrides,
+    the nodes tuned with the launcher's preset ``tuning``."""
     from suspension_rig.scenario import PLANT_NODE, resolve
 
-    deadline = resolve("realtime_1khz_demo").effective(PLANT_NODE)["deadline_fraction"]
+    overrides = [f"duration={rt_seconds!r}", *extra]
+    if extra:
+        print(f"realtime overrides: {' '.join(extra)}")
+    result, per_node, steal = run_graph("realtime_1khz_demo", "realtime", overrides, tuning)
+    s = result.summary
+    steps = max(1, s["step"])
+    scenario = resolve("realtime_1khz_demo").with_overrides(overrides)
+    deadline = scenario.effective(PLANT_NODE)["deadline_fraction"]
     print(f"realtime graph at 1 kHz, {rt_seconds:g} s ({s['step']} steps, deadline {deadline:g} x period): "
           f"late commands {s['late_commands']} = {100.0 * s['late_commands'] / steps:.2f} %, "
           f"rejected {s['rejected_commands']}, schedule overruns {s['overruns']}")
+    print(f"    process tuning {tuning}: plant in effect {s.get('process_tuning', '?')}; "
+          f"steal time {100.0 * steal:.1f} % of the CPU time (other VMs on the host)")
     print(f"    period  p50 {s['period_p50'] * 1e3:.3f} ms, p99 {s['period_p99'] * 1e3:.3f} ms, "
           f"max {s['period_max'] * 1e3:.3f} ms")
     print(f"    command latency (commands in time) p50 {s['command_latency_p50'] * 1e6:.0f} us, "
           f"p99 {s['command_latency_p99'] * 1e6:.0f} us, max {s['command_latency_max'] * 1e6:.0f} us")
     report_nodes(per_node, result.wall_time)
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -6,6 +6,10 @@
 # shared 2-core VM this was measured on, waking an idle process costs a few hundred microseconds,
 # and the command of a 1 kHz loop paced by the wall clock arrives after a median of about 0.5 ms
 # (docs/nodes.md, "Measured figures"); the integration after the deadline takes about 65 us.
+# Run it with the launcher's process_tuning="realtime" (plant and controller on SCHED_FIFO where
+# the OS allows it; benchmarks/bench_graph.py does by default): late commands drop 4-13-fold
+# on that VM, to 0.8-2.4 % in 60 s runs (docs/nodes.md, "Realtime tuning"). Without privileges
+# nothing changes.
 rig:
   description: "1 kHz real-time loop, I&I with the rig_1khz gains, paper bump, 10 s"
 /**:

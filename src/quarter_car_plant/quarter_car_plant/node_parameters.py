@@ -193,3 +193,90 @@ def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:
 
 def names(specs: Sequence[ParamSpec]) -> list[str]:
     return [s.name for s in specs]
+
+
+# --- process tuning of a node (scheduling, CPUs, garbage collector), set per process ---
+# It is read from the environment, not from ROS parameters, because it must be applied before
+# rclpy.init: the DDS threads created there inherit the scheduling policy of the main thread.
+PROCESS_TUNING_VARIABLE = "RIG_PROCESS_TUNING"
+FIFO_PRIORITY_RANGE = (1, 99)
+NICE_RANGE = (-20, 19)
+
+
+@dataclass(frozen=True)
+class ProcessTuning:
+    """What a node process asks of the OS scheduler; None = leave it alone.
+
+    Text form (``RIG_PROCESS_TUNING``, the launcher's ``scheduling`` option): comma-separated
+    items ``fifo=P`` (SCHED_FIFO priority 1..99), ``nice=N`` (-20..19; below the current value
+    needs privileges), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity).
+    """
+
+    fifo_priority: int | None = None
+    nice: int | None = None
+    cpus: tuple[int, ...] | None = None
+
+    @property
+    def empty(self) -> bool:
+        return self == ProcessTuning()
+
+    def text(self) -> str:
+        """The text form, parsed back by ``parse``."""
+        items = []
+        if self.fifo_priority is not None:
+            items.append(f"fifo={self.fifo_priority}")
+        if self.nice is not None:
+            items.append(f"nice={self.nice}")
+        if self.cpus is not None:
+            items.append("cpus=" + "+".join(str(c) for c in self.cpus))
+        return ",".join(items)
+
+    @classmethod
+    def parse(cls, text: str | None) -> "ProcessTuning":
+        """``ValueError`` naming the bad item; an empty or None text is no tuning."""
+        fields: dict[str, Any] = {}
+        for item in (text or "").split(","):
+            item = item.strip()
+            if not item:
+                continue
+            key, sep, value = item.partition("=")
+            key, value = key.strip(), value.strip()
+            if not sep or not value:
+                raise ValueError(f"process tuning item {item!r} is not key=value")
+            if key in fields:
+                raise ValueError(f"process tuning item {key} given twice")
+            if key == "fifo":
+                fields["fifo_priority"] = _int_in(key, value, FIFO_PRIORITY_RANGE)
+            elif key == "nice":
+                fields["nice"] = _int_in(key, value, NICE_RANGE)
+            elif key == "cpus":
+                fields["cpus"] = _cpu_list(value)
+            else:
+                raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, cpus")
+        if "fifo_priority" in fields and "nice" in fields:
+            raise ValueError("process tuning: fifo and nice exclude each other (nice is for SCHED_OTHER)")
+        return cls(**fields)
+
+
+def _int_in(key: str, value: str, bounds: tuple[int, int]) -> int:
+    try:
+        number = int(value)
+    except ValueError:
+        raise ValueError(f"process tuning {key} must be an integer, got {value!r}") from None
+    if not bounds[0] <= number <= bounds[1]:
+        raise ValueError(f"process tuning {key} must be in {bounds[0]}..{bounds[1]}, got {number}")
+    return number
+
+
+def _cpu_list(value: str) -> tuple[int, ...]:
+    cpus: set[int] = set()
+    for part in value.split("+"):
+        low, dash, high = part.strip().partition("-")
+        try:
+            first, last = int(low), int(high) if dash else int(low)
+        except ValueError:
+            raise ValueError(f"process tuning cpus must be like 1, 0-1 or 0+2, got {value!r}") from None
+        if first < 0 or last < first:
+            raise ValueError(f"process tuning cpus: bad range {part!r}")
+        cpus.update(range(first, last + 1))
+    return tuple(sorted(cpus))

@@ -23,6 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 from rosgraph_msgs.msg import Clock
 
+from quarter_car_plant import ros_runtime
 from quarter_car_plant.command_gate import CommandGate, RoadInput
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.model import outputs
@@ -216,6 +217,8 @@ class PlantNode(RigNode):
             "overruns": self.overruns,
             **extra,
         }
+        if kind != "progress":  # what RIG_PROCESS_TUNING achieved (refusals are in the log)
+            record["process_tuning"] = ros_runtime.PROCESS_TUNING_IN_EFFECT
         print(f"RIG {kind} {json.dumps(record)}", flush=True)
 
     # --- the loop ---

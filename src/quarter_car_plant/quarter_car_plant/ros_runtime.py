@@ -10,6 +10,12 @@ shutdown end the loop cleanly with exit code 0. SIGINT/SIGTERM are handled here,
 (whose handler shuts the context down at once): the node's loop ends, then its publishers wait
 (bounded) until every reader has acknowledged what was published, so a recorder still gets the
 last messages of a node that exits right after sending them.
+
+Process tuning (``RIG_PROCESS_TUNING``, see ``ProcessTuning``): SCHED_FIFO, nice or CPU affinity
+for a node whose wake-up latency matters (the realtime plant and controller) or does not (road,
+recorder). It is applied before rclpy.init, so the DDS threads inherit it; what the OS refuses
+(SCHED_FIFO and a lower nice need CAP_SYS_NICE or an rtprio/nice rlimit) is logged on stderr and
+the node runs on without it.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
@@ -36,7 +43,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from quarter_car_plant.node_parameters import NodeConfigError, ParamSpec
+from quarter_car_plant.node_parameters import (
+    PROCESS_TUNING_VARIABLE,
+    NodeConfigError,
+    ParamSpec,
+    ProcessTuning,
+)
 
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 
@@ -156,6 +168,76 @@ def table_validator(
     return validate
 
 
+def _thread_ids() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:  # not Linux: the calling thread only
+        return [0]
+
+
+def apply_process_tuning(tuning: ProcessTuning) -> tuple[str, list[str]]:
+    """Apply the scheduling part of ``tuning`` to every thread of this process.
+
+    Returns (what is in effect, e.g. ``"fifo=50,cpus=1"``, and one message per refused item).
+    Never raises for a refusal: a node without privileges runs as it would have without tuning.
+    """
+    applied: dict[str, Any] = {}
+    refused: list[str] = []
+    threads = _thread_ids()
+    if tuning.cpus is not None:
+        try:
+            for tid in threads:
+                os.sched_setaffinity(tid, tuning.cpus)
+            applied["cpus"] = tuning.cpus
+        except (OSError, AttributeError) as exc:
+            refused.append(f"CPU affinity {tuning.cpus} refused ({exc})")
+    if tuning.fifo_priority is not None:
+        try:
+            for tid in threads:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(tuning.fifo_priority))
+            applied["fifo_priority"] = tuning.fifo_priority
+        except (OSError, AttributeError) as exc:
+            refused.append(
+                f"SCHED_FIFO priority {tuning.fifo_priority} refused ({exc}): needs CAP_SYS_NICE or "
+                "an rtprio limit (ulimit -r); running with the default scheduler"
+            )
+    if tuning.nice is not None:
+        try:
+            for tid in threads:  # per thread: on Linux a nice value belongs to a thread
+                os.setpriority(os.PRIO_PROCESS, tid, tuning.nice)
+            applied["nice"] = tuning.nice
+        except (OSError, AttributeError) as exc:
+            refused.append(f"nice {tuning.nice} refused ({exc}): a lower nice value needs CAP_SYS_NICE")
+    return ProcessTuning(**applied).text() or "default", refused
+
+
+def process_tuning_from_environment() -> ProcessTuning:
+    """The tuning ``RIG_PROCESS_TUNING`` asks for; ``NodeConfigError`` if it does not parse."""
+    try:
+        return ProcessTuning.parse(os.environ.get(PROCESS_TUNING_VARIABLE))
+    except ValueError as exc:
+        raise NodeConfigError(f"{PROCESS_TUNING_VARIABLE}: {exc}") from None
+
+
+def tune_process(name: str) -> str:
+    """Apply ``RIG_PROCESS_TUNING`` (call before rclpy.init); log the outcome on stderr.
+
+    Returns what is in effect (``"default"`` for nothing).
+    """
+    tuning = process_tuning_from_environment()
+    if tuning.empty:
+        return "default"
+    applied, refused = apply_process_tuning(tuning)
+    for message in refused:
+        print(f"{name}: process tuning: {message}", file=sys.stderr, flush=True)
+    print(f"{name}: process tuning {tuning.text()} requested, in effect: {applied}",
+          file=sys.stderr, flush=True)
+    return applied
+
+
+PROCESS_TUNING_IN_EFFECT = "default"  # set by main_for: what the node reports in its summary
+
+
 class _StopRequest:
     """Set by SIGINT/SIGTERM; the rclpy context stays valid so publishers can still be flushed."""
 
@@ -227,6 +309,12 @@ def main_for(
     if "-h" in own or "--help" in own:
         print_help(description, specs() if specs else ())
         return 0
+    global PROCESS_TUNING_IN_EFFECT
+    try:
+        PROCESS_TUNING_IN_EFFECT = tune_process(Path(argv[0]).stem if argv else "node")
+    except NodeConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 2
     default_localhost_discovery()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _StopRequest.handle)

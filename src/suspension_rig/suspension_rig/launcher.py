@@ -8,6 +8,13 @@ then SIGTERM, then SIGKILL (each after a timeout; ``fastdds shm clean`` after a 
 before it is asked to, exits non-zero, or has to be killed is a failure: ``GraphRunError`` (a
 ``RigError``) names it, quotes the end of its log and carries the ``GraphRunResult``.
 
+``process_tuning`` (default: none) sets ``RIG_PROCESS_TUNING`` per node (``ProcessTuning``): the
+preset ``"realtime"`` (``REALTIME_TUNING``) runs the plant and controller, the realtime loop's
+critical pair, with SCHED_FIFO, and the road and recorder, which are not on its critical path, at
+nice 10. A node that may not raise its priority logs that and runs without it; the plant's summary
+says what was in effect (``process_tuning``). The caller's own ``RIG_PROCESS_TUNING`` is not
+passed on.
+
 A node that dies after the run started does not stop the run: the plant keeps stepping on its
 fallback command and the failure is reported when the plant is done. A node that dies before the
 plant started stepping ends the run at once (nothing can run without it).
@@ -27,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, ProcessTuning
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
@@ -51,6 +59,21 @@ LOG_TAIL_LINES = 12
 PLANT_EXIT_MEANINGS = {2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged"}
 MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
 STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
+
+# Measured on the shared 2-core VM (docs/nodes.md, "Realtime tuning"): with the critical pair on
+# SCHED_FIFO the late commands of the 1 kHz demo drop 4-13-fold (60 s runs: 0.8-2.4 % against
+# 8.5-10.1 %; 20 s runs 0.3-1.2 % against 5-26 %): the woken plant and controller no longer wait
+# behind other processes. Both at the same priority
+# (50, the middle of the range; 60 for either one measured the same); pinning them to CPUs made it
+# worse. nice 10 for road and recorder is what an unprivileged user can still do (alone it
+# changes little).
+REALTIME_TUNING = {
+    PLANT_NODE: "fifo=50",
+    CONTROLLER_NODE: "fifo=50",
+    ROAD_NODE: "nice=10",
+    RECORDER_NODE: "nice=10",
+}
+TUNING_PRESETS = {"none": {}, "realtime": REALTIME_TUNING}
 
 Progress = Callable[[str], None]
 
@@ -157,6 +180,27 @@ class _PlantLog:
                 self.summary = record
 
 
+def resolve_tuning(process_tuning: str | Mapping[str, str] | None) -> dict[str, str]:
+    """node -> RIG_PROCESS_TUNING text, from a preset name or a mapping; ``RigError`` if invalid."""
+    if process_tuning is None:
+        return {}
+    if isinstance(process_tuning, str):
+        if process_tuning not in TUNING_PRESETS:
+            raise RigError(f"process_tuning preset must be one of {', '.join(TUNING_PRESETS)}, "
+                           f"got {process_tuning!r}")
+        return dict(TUNING_PRESETS[process_tuning])
+    known = (*NODE_MODULES, RECORDER_NODE)
+    tuning = {}
+    for node, text in process_tuning.items():
+        if node not in known:
+            raise RigError(f"process_tuning: unknown node {node!r}; the nodes are {', '.join(known)}")
+        try:
+            tuning[node] = ProcessTuning.parse(text).text()
+        except ValueError as exc:
+            raise RigError(f"process_tuning of {node}: {exc}") from None
+    return tuning
+
+
 def _child_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -193,12 +237,14 @@ def run_scenario(
     overrides: Mapping[str, Any] | None = None,
     progress: Progress | None = None,
     log_dir: Path | None = None,
+    process_tuning: str | Mapping[str, str] | None = None,
 ) -> GraphRunResult:
     """Run the graph until the plant finishes; ``GraphRunError`` if any node failed.
 
     ``overrides``: ``{"plant_node.alpha_scale": 1.05}`` or ``{"plant_node": {...}}`` (see
     ``Scenario.with_overrides``). ``log_dir``: where the params file and one log per node go (a
     new temporary directory if None). ``record_dir``: bag directory for the recorder.
+    ``process_tuning``: a preset (``"realtime"``, ``"none"``) or node -> ``ProcessTuning`` text.
     """
     say = progress or (lambda _message: None)
     if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= 232:
@@ -211,6 +257,7 @@ def run_scenario(
     if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
         raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
     sc = _with_startup_counts(sc, with_recorder)
+    tuning = resolve_tuning(process_tuning)
 
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -243,14 +290,18 @@ def run_scenario(
             log_path = log_dir / f"{name}.log"
             cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
                    "-r", f"__node:={name}", *extra]
+            node_env = dict(env)
+            node_env.pop(PROCESS_TUNING_VARIABLE, None)  # the option decides, not the caller's shell
+            if tuning.get(name):
+                node_env[PROCESS_TUNING_VARIABLE] = tuning[name]
             with log_path.open("w") as log:
                 # own session: a Ctrl-C in the terminal reaches the launcher, which stops the
                 # nodes in order instead of all of them dying at once
-                proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=node_env,
                                         stdin=subprocess.DEVNULL, start_new_session=True)
             processes[name] = proc
             result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
-            say(f"started {name} (pid {proc.pid})")
+            say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
         _follow(sc, processes, result, wall_timeout, started_at, say)
     finally:
         _stop_all(processes, result, say)

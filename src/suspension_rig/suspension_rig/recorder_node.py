@@ -40,6 +40,8 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
+from quarter_car_plant.node_parameters import NodeConfigError  # noqa: E402
+from quarter_car_plant.ros_runtime import tune_process  # noqa: E402
 from suspension_rig import bag_format  # noqa: E402
 from suspension_rig.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
 
@@ -255,6 +257,13 @@ def main(args: Sequence[str] | None = None) -> int:
     def request_stop(_signum: int, _frame: object) -> None:
         stop["requested"] = True
 
+    # RIG_PROCESS_TUNING (the launcher's realtime preset: nice 10, off the loop's critical path);
+    # before rclpy.init so the DDS threads inherit it
+    try:
+        tune_process("recorder")
+    except NodeConfigError as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
+        return 2
     # Own signal handling: a SIGINT must end the loop but leave the context alive, so the
     # messages already in flight can still be taken and written before the bag is closed.
     rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
