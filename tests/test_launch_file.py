@@ -28,6 +28,7 @@ import pytest
 import yaml
 
 from suspension_rig import launch_plan, launcher
+from suspension_rig.cli import RigError
 from suspension_rig.launch_plan import Finish, Log, Stop, StopSequence
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, available, load
 
@@ -299,6 +300,18 @@ def test_stop_timeouts_are_the_launchers(rig_launch: ModuleType, tmp_path: Path,
     for node in launched.nodes.values():
         assert float(node.kwargs["sigterm_timeout"]) == launcher.SIGINT_TIMEOUT
         assert float(node.kwargs["sigkill_timeout"]) == launcher.SIGTERM_TIMEOUT
+
+
+def test_tuning_reaches_each_node_as_the_launchers_preset(rig_launch: ModuleType, tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    untuned = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    assert all(node.kwargs["additional_env"] == {} for node in untuned.nodes.values())
+    tuned = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"), tuning="realtime")
+    assert {name: node.kwargs["additional_env"] for name, node in tuned.nodes.items()} == {
+        name: {"RIG_PROCESS_TUNING": text} for name, text in launcher.REALTIME_TUNING.items()
+    }
+    with pytest.raises(RigError, match="preset"):
+        _launch(rig_launch, tmp_path, monkeypatch, tuning="fast")
 
 
 def test_discovery_range_defaults_to_localhost_and_a_given_one_is_kept(

@@ -56,12 +56,13 @@ def _graph(context: LaunchContext) -> list:
         params_dir=Path(tempfile.mkdtemp(prefix="rig-launch-")),
         overrides=shlex.split(LaunchConfiguration("set").perform(context)),
         record_dir=LaunchConfiguration("record").perform(context) or None,
+        tuning=LaunchConfiguration("tuning").perform(context),
     )
     nodes = {
         n.name: Node(package=n.package, executable=n.executable, name=n.name,
                      parameters=list(n.parameters),
                      output="screen", sigterm_timeout=str(n.sigterm_timeout),
-                     sigkill_timeout=str(n.sigkill_timeout))
+                     sigkill_timeout=str(n.sigkill_timeout), additional_env=dict(n.environment))
         for n in plan.nodes
     }
     sequence = StopSequence(plan.names)
@@ -87,5 +88,8 @@ def generate_launch_description() -> LaunchDescription:
                                           "(as rig graph run --set)"),
         DeclareLaunchArgument("record", default_value="",
                               description="bag directory: also start the recorder (rosbag2 MCAP)"),
+        DeclareLaunchArgument("tuning", default_value="none", choices=["none", "realtime"],
+                              description="process tuning: realtime = plant and controller on "
+                                          "SCHED_FIFO where allowed, road and recorder at nice 10"),
         OpaqueFunction(function=_graph),
     ])

@@ -68,7 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"[{index}/{len(laws)}] {sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir)
+                                  log_dir=log_dir, process_tuning=args.tuning)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
             if not args.quiet:
@@ -184,6 +184,9 @@ def register(subparsers: Any) -> None:
     run.add_argument("--log-dir", metavar="DIR",
                      help="node logs and params file in DIR/SCENARIO/LAW (default: a temporary directory)")
     run.add_argument("--quiet", action="store_true", help="only the result line of each run")
+    run.add_argument("--tuning", choices=("none", "realtime"), default="none",
+                     help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
+                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning)")
     run.set_defaults(func=cmd_run)
 
     listing = verbs.add_parser("list", help="list the scenarios", description="List the scenarios found.")

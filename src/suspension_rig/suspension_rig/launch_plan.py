@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE
 from suspension_rig.launcher import (
     NODE_MODULES,
     PLANT_EXIT_MEANINGS,
@@ -31,6 +32,7 @@ from suspension_rig.launcher import (
     SIGINT_TIMEOUT,
     SIGTERM_TIMEOUT,
     _with_startup_counts,  # the launcher's own rule, shared so both start the same graph
+    resolve_tuning,
 )
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
@@ -51,6 +53,7 @@ class NodeLaunch:
     parameters: tuple[ParameterSource, ...]
     sigterm_timeout: float = SIGINT_TIMEOUT  # [s] after SIGINT until SIGTERM
     sigkill_timeout: float = SIGTERM_TIMEOUT  # [s] after SIGTERM until SIGKILL
+    environment: tuple[tuple[str, str], ...] = ()  # added to the launch's (RIG_PROCESS_TUNING)
 
 
 @dataclass(frozen=True)
@@ -85,12 +88,16 @@ def plan_launch(
     params_dir: Path,
     overrides: Mapping[str, Any] | Iterable[str] | None = None,
     record_dir: str | Path | None = None,
+    tuning: str | Mapping[str, str] | None = None,
 ) -> LaunchPlan:
     """The nodes to start for ``scenario``; writes its params file into ``params_dir``.
 
     ``overrides`` as ``Scenario.with_overrides`` (``["plant_node.alpha_scale=1.05"]``);
-    ``record_dir``: also start the recorder, writing its bag there. ScenarioError if invalid.
+    ``record_dir``: also start the recorder, writing its bag there; ``tuning``: the launcher's
+    process tuning (a preset ``none``/``realtime`` or node -> text, ``RIG_PROCESS_TUNING`` of
+    each node). ScenarioError or RigError if invalid.
     """
+    per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
     sc = _with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
@@ -105,7 +112,9 @@ def plan_launch(
         if name == RECORDER_NODE:
             # as the launcher's -p output:=... -p use_sim_time:=true (bag stamps on sim time)
             params += ({"output": str(record_dir), "use_sim_time": True},)
-        nodes.append(NodeLaunch(name, *_package_and_executable(modules[name]), params))
+        environment = ((PROCESS_TUNING_VARIABLE, per_node[name]),) if per_node.get(name) else ()
+        nodes.append(NodeLaunch(name, *_package_and_executable(modules[name]), params,
+                                environment=environment))
     return LaunchPlan(sc, params_file, tuple(nodes))
 
 
