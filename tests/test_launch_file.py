@@ -260,7 +260,7 @@ def test_node_set_per_scenario_each_with_the_scenarios_params_file(
     assert doc and set(doc) <= {"/**", *THREE}, f"only ROS sections, no rig: section: {set(doc)}"
     for section, body in doc.items():
         assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), section
-    expected = launcher._with_startup_counts(load(available()[scenario]), record)
+    expected = launcher.with_startup_counts(load(available()[scenario]), record)
     assert doc == expected.params_document(), "the scenario's parameters, and the launcher's startup counts"
     for name, node in launched.nodes.items():
         assert node.name == name and node.kwargs["output"] == "screen"

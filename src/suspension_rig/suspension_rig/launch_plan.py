@@ -31,8 +31,8 @@ from suspension_rig.launcher import (
     RECORDER_NODE,
     SIGINT_TIMEOUT,
     SIGTERM_TIMEOUT,
-    _with_startup_counts,  # the launcher's own rule, shared so both start the same graph
     resolve_tuning,
+    with_startup_counts,  # the launcher's own rule, shared so both start the same graph
 )
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
@@ -99,7 +99,7 @@ def plan_launch(
     """
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
-    sc = _with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
+    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     modules = dict(NODE_MODULES)
     if with_recorder:

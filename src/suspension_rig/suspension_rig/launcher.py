@@ -216,7 +216,7 @@ def _fastdds_shm_clean() -> None:
         subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
-def _with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
+def with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
     """The plant waits for every subscriber of /plant/state: a timer road has none, a recorder is one
     more (and an observer of /plant/timing and /clock), so the bag starts at step 0."""
     plant = sc.effective(PLANT_NODE)
@@ -256,7 +256,7 @@ def run_scenario(
     with_recorder = record_dir is not None
     if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
         raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
-    sc = _with_startup_counts(sc, with_recorder)
+    sc = with_startup_counts(sc, with_recorder)
     tuning = resolve_tuning(process_tuning)
 
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
