@@ -155,7 +155,7 @@ class StackedHoldIntegrator:
             return True
         pushing = np.abs(x6) >= lim
         if pushing.any():
-            pushing &= x6 * (u - x6) > 0.0
+            pushing &= x6 * ((u - x6) / self._tau) > 0.0  # spool_rate's test, at the first stage
             np.copyto(self._u, x6, where=pushing)
         risky = (np.abs(x6) + (dt / self._tau) * np.abs(u - x6) >= lim * _STOP_MARGIN) & ~pushing
         if not risky.any():
