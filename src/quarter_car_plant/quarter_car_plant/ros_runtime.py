@@ -235,7 +235,7 @@ def tune_process(name: str) -> str:
     return applied
 
 
-PROCESS_TUNING_IN_EFFECT = "default"  # set by main_for: what the node reports in its summary
+PROCESS_TUNING_IN_EFFECT = "default"  # set by start_rclpy: what the plant reports in its summary
 
 
 class _StopRequest:
@@ -292,6 +292,30 @@ def print_help(description: str, specs: Iterable[ParamSpec]) -> None:
         print(f"  {spec.name} ({spec.kind}, default {default}{ro}): {spec.describe()}")
 
 
+def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
+    """The start of every rig process; returns its argv.
+
+    ``RIG_PROCESS_TUNING`` first (before rclpy.init, so the DDS threads inherit it), LOCALHOST
+    discovery unless the environment says otherwise, rclpy.init without rclpy's signal handlers,
+    and SIGINT/SIGTERM setting ``stop_requested()``: the context stays valid, so a node can still
+    drain its subscriptions and flush its publishers before it exits. ``NodeConfigError`` for an
+    invalid tuning.
+    """
+    global PROCESS_TUNING_IN_EFFECT
+    argv = list(sys.argv if args is None else args)
+    PROCESS_TUNING_IN_EFFECT = tune_process(name)
+    default_localhost_discovery()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _StopRequest.handle)
+    signal.signal(signal.SIGTERM, _StopRequest.handle)
+    return argv
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM arrived (see ``start_rclpy``)."""
+    return _StopRequest.requested
+
+
 def main_for(
     node_factory: Callable[[], RigNode],
     args: Sequence[str] | None = None,
@@ -309,16 +333,11 @@ def main_for(
     if "-h" in own or "--help" in own:
         print_help(description, specs() if specs else ())
         return 0
-    global PROCESS_TUNING_IN_EFFECT
     try:
-        PROCESS_TUNING_IN_EFFECT = tune_process(Path(argv[0]).stem if argv else "node")
+        start_rclpy(Path(argv[0]).stem if argv else "node", argv)
     except NodeConfigError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         return 2
-    default_localhost_discovery()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _StopRequest.handle)
-    signal.signal(signal.SIGTERM, _StopRequest.handle)
     node: RigNode | None = None
     executor = None
     code = 0

@@ -23,7 +23,6 @@ Exit code 0 after the last message (all acknowledged), 2 for a bad bag or parame
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import time
 from typing import Any, Sequence
@@ -34,8 +33,9 @@ import rclpy  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
+from quarter_car_plant.node_parameters import NodeConfigError  # noqa: E402
+from quarter_car_plant.ros_runtime import start_rclpy, stop_requested  # noqa: E402
 from suspension_rig import bag_format  # noqa: E402
 from suspension_rig.playback import PlaybackPlan, parse_remaps  # noqa: E402
 from suspension_rig.recorder_node import message_class  # noqa: E402
@@ -61,9 +61,8 @@ def offered_qos(topic: bag_format.BagTopic) -> QoSProfile:
 
 
 class PlayerNode(Node):
-    def __init__(self, stop: dict[str, bool]) -> None:
+    def __init__(self) -> None:
         super().__init__("player")
-        self.stop = stop
         self.declare_parameter("bag", "")
         self.declare_parameter("rate", 1.0)
         self.declare_parameter("loop", False)
@@ -129,7 +128,7 @@ class PlayerNode(Node):
             *self.bag_publishers.values(),
             *([self.clock_publisher] if self.clock_publisher else []),
         ]
-        while self.wait_for_subscribers > 0 and not self.stop["requested"]:
+        while self.wait_for_subscribers > 0 and not stop_requested():
             if all(p.get_subscription_count() >= self.wait_for_subscribers for p in publishers):
                 break
             if time.monotonic() > deadline:
@@ -142,7 +141,7 @@ class PlayerNode(Node):
                 )
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         end = time.monotonic() + self.start_delay
-        while time.monotonic() < end and not self.stop["requested"]:
+        while time.monotonic() < end and not stop_requested():
             executor.spin_once(timeout_sec=min(SPIN_TIMEOUT, max(0.0, end - time.monotonic())))
 
     def _publish_clock(self, time_ns: int) -> None:
@@ -158,7 +157,7 @@ class PlayerNode(Node):
         last_clock = -1
         next_clock_wall = wall_start
         for message in self.messages():
-            if self.stop["requested"]:
+            if stop_requested():
                 return
             target = wall_start + plan.wall_offset(message.log_time)
             while True:
@@ -167,7 +166,7 @@ class PlayerNode(Node):
                     self._publish_clock(plan.bag_time_at(now - wall_start))
                     next_clock_wall += 1.0 / self.clock_rate
                 remaining = target - now
-                if remaining <= 0 or self.stop["requested"]:
+                if remaining <= 0 or stop_requested():
                     break
                 if remaining > BUSY_WAIT:
                     limit = remaining - BUSY_WAIT
@@ -227,21 +226,20 @@ class PlayerNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    stop = {"requested": False}
-
-    def request_stop(_signum: int, _frame: object) -> None:
-        stop["requested"] = True
-
-    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    # SIGINT/SIGTERM end the replay but leave the context alive (start_rclpy), so the last
+    # messages can still go out
+    try:
+        start_rclpy("player", args)
+    except NodeConfigError as exc:
+        print(f"player: error: {exc}", file=sys.stderr, flush=True)
+        return 2
     from rclpy.experimental import EventsExecutor
 
     node: PlayerNode | None = None
     executor = None
     try:
         try:
-            node = PlayerNode(stop)
+            node = PlayerNode()
         except (ValueError, bag_format.BagFormatError, ImportError) as exc:
             print(f"player: error: {exc}", file=sys.stderr, flush=True)
             return 2
@@ -249,7 +247,7 @@ def main(args: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         if node.road_mode:
             print("player ready: road replay", flush=True)
-            while rclpy.ok() and not stop["requested"]:
+            while rclpy.ok() and not stop_requested():
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         else:
             try:
@@ -259,7 +257,7 @@ def main(args: Sequence[str] | None = None) -> int:
                 return 2
             node.messages()  # preload before the clock starts
             print(f"player ready: {len(node.bag_publishers)} topics from {node.reader.path}", flush=True)
-            while not stop["requested"]:
+            while not stop_requested():
                 node.play_once()
                 if not node.loop:
                     break

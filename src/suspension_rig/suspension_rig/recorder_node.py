@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -38,10 +37,9 @@ import rclpy  # noqa: E402
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from quarter_car_plant.node_parameters import NodeConfigError  # noqa: E402
-from quarter_car_plant.ros_runtime import tune_process  # noqa: E402
+from quarter_car_plant.ros_runtime import start_rclpy, stop_requested  # noqa: E402
 from suspension_rig import bag_format  # noqa: E402
 from suspension_rig.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
 
@@ -252,23 +250,14 @@ class RecorderNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    stop = {"requested": False}
-
-    def request_stop(_signum: int, _frame: object) -> None:
-        stop["requested"] = True
-
-    # RIG_PROCESS_TUNING (the launcher's realtime preset: nice 10, off the loop's critical path);
-    # before rclpy.init so the DDS threads inherit it
+    # SIGINT/SIGTERM end the loop but leave the context alive (start_rclpy), so the messages
+    # already in flight can still be taken and written before the bag is closed; the launcher's
+    # realtime tuning (nice 10: off the loop's critical path) applies before rclpy.init.
     try:
-        tune_process("recorder")
+        start_rclpy("recorder", args)
     except NodeConfigError as exc:
         print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
         return 2
-    # Own signal handling: a SIGINT must end the loop but leave the context alive, so the
-    # messages already in flight can still be taken and written before the bag is closed.
-    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
     from rclpy.experimental import EventsExecutor
 
     node: RecorderNode | None = None
@@ -284,7 +273,7 @@ def main(args: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         print(f"recorder ready: {node.bag_dir}", flush=True)
         next_discovery = next_flush = next_status = time.monotonic()
-        while rclpy.ok() and not stop["requested"]:
+        while rclpy.ok() and not stop_requested():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
             now = time.monotonic()
             if now >= next_discovery:
