@@ -10,6 +10,8 @@
    ``simulate_batch`` call against N one-at-a-time ``simulate`` calls. The loop time is
    measured on ``--loop-sample`` variations and scaled to N unless ``--full-loop``; both sides
    take the best of ``--repeats`` runs, so a burst of load on a shared machine hits neither.
+   With numba, both batch kernels (numpy, compiled) are measured, and, as a what-if, the loop
+   with its single plant on the compiled kernel too (the product's single plant is pure Python).
 
 Speed depends on the machine and its load: numbers go to the report, not to tests.
 """
@@ -17,13 +19,18 @@ Speed depends on the machine and its load: numbers go to the report, not to test
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
+from typing import Any, Iterator
 
 import numpy as np
 
+from quarter_car_plant import compiled_integrator
+from quarter_car_plant import plant as plant_module
+from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import QuarterCarPlant
+from quarter_car_plant.plant import BatchQuarterCarPlant, QuarterCarPlant, StackedParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import CONTROLLERS, make_controller
 from suspension_rig.batch import alpha_variations, simulate_batch
@@ -68,6 +75,27 @@ def plant_alone() -> None:
         plant.step(0.0, SCENARIO.dt, float(r[k]), float(rd[k]))
 
 
+@contextlib.contextmanager
+def single_plant_on_the_compiled_kernel() -> Iterator[None]:
+    """``QuarterCarPlant`` integrating through ``CompiledHoldIntegrator`` with one member."""
+    original = plant_module.integrate_hold
+    kernels: dict[int, CompiledHoldIntegrator] = {}
+
+    def compiled_hold(y, u, r0, r_rate, dt, substeps, params):
+        kernel = kernels.get(id(params))
+        if kernel is None:
+            kernel = kernels[id(params)] = CompiledHoldIntegrator(StackedParameters([params]), substeps)
+        out = kernel.integrate(np.array(y).reshape(6, 1), u, r0, r_rate, dt)[:, 0].tolist()
+        lim = params.spool_limit
+        return (*out[:5], min(max(out[5], -lim), lim))
+
+    plant_module.integrate_hold = compiled_hold
+    try:
+        yield
+    finally:
+        plant_module.integrate_hold = original
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variations", type=int, default=256)
@@ -102,28 +130,55 @@ def main() -> int:
 
     n = args.variations
     params = alpha_variations(np.linspace(0.95, 1.05, n))
-    batches: list = []
+    kernels = [k for k in ("numpy", "compiled") if k == "numpy" or compiled_integrator.available()]
+    if "compiled" in kernels:
+        # the first use in a process compiles (or loads numba's on-disk cache): not throughput
+        t0 = time.perf_counter()
+        BatchQuarterCarPlant(params[:2], SCENARIO.substeps, kernel="compiled").step(np.zeros(2), SCENARIO.dt)
+        print(f"   (compiled kernel ready in {time.perf_counter() - t0:.2f} s: compiled or read from cache)",
+              flush=True)
+    batch_times: dict[str, tuple[float, float]] = {}
+    batches: dict[str, Any] = {}
+    for kernel in kernels:
+        def batch_run(kernel: str = kernel) -> None:
+            ctrl = make_controller(args.law, NOMINAL)
+            batches[kernel] = simulate_batch(ctrl, CosineBump(), params, settings=SCENARIO, kernel=kernel)
 
-    def batch_run() -> None:
-        ctrl = make_controller(args.law, NOMINAL)
-        batches.append(simulate_batch(ctrl, CosineBump(), params, settings=SCENARIO))
-
-    batch_wall, batch_cpu = best_of(args.repeats, batch_run)
-    batch = batches[-1]
+        batch_times[kernel] = best_of(args.repeats, batch_run)
     sample = params if args.full_loop else params[:: max(1, n // args.loop_sample)]
-    loop_wall = loop_cpu = 0.0
-    for p in sample:
-        wall, cpu = best_of(args.repeats, lambda p=p: simulate(
-            make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop"))
-        loop_wall, loop_cpu = loop_wall + wall, loop_cpu + cpu
-    scale = n / len(sample)
-    loop_wall, loop_cpu = loop_wall * scale, loop_cpu * scale
+
+    def loop_time() -> tuple[float, float]:
+        loop_wall = loop_cpu = 0.0
+        for p in sample:
+            wall, cpu = best_of(args.repeats, lambda p=p: simulate(
+                make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop"))
+            loop_wall, loop_cpu = loop_wall + wall, loop_cpu + cpu
+        return loop_wall * n / len(sample), loop_cpu * n / len(sample)
+
+    loop_wall, loop_cpu = loop_time()
+    compiled_loop = None
+    if "compiled" in kernels:
+        with single_plant_on_the_compiled_kernel():
+            compiled_loop = loop_time()
     how = "measured" if args.full_loop else f"scaled from {len(sample)} runs"
     print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each ({how}; best of {args.repeats}"
-          " for the batch and for each run of the loop):")
-    for what, b, loop in (("wall", batch_wall, loop_wall), ("CPU ", batch_cpu, loop_cpu)):
-        print(f"   {what}: batch {b:7.2f} s   loop {loop:7.2f} s   throughput ratio {loop / b:5.1f}x")
-    print(f"   diverged members in the batch: {int(np.sum(batch.diverged))}")
+          " for each batch and for each run of the loop; the loop is the pure-Python scalar plant):")
+    for kernel, (batch_wall, batch_cpu) in batch_times.items():
+        for what, b, loop in (("wall", batch_wall, loop_wall), ("CPU ", batch_cpu, loop_cpu)):
+            print(f"   {kernel:8s} kernel, {what}: batch {b:7.2f} s   loop {loop:7.2f} s"
+                  f"   throughput ratio {loop / b:5.1f}x")
+    if compiled_loop is not None:
+        # what-if, not a product path: the single plant stays pure Python (the plant node's)
+        what_if = compiled_loop[0] / batch_times["compiled"][0]
+        print(f"   what-if: the loop with its single plant on the compiled kernel (N = 1) takes"
+              f" {compiled_loop[0]:7.2f} s; the compiled batch is {what_if:5.1f}x that")
+    if len(batches) == 2:
+        same = np.array_equal(batches["numpy"].states, batches["compiled"].states, equal_nan=True)
+        print(f"   the two kernels' states are {'identical' if same else 'DIFFERENT'}")
+    else:
+        print("   (numba not installed: only the numpy kernel was measured)")
+    for kernel, batch in batches.items():
+        print(f"   diverged members in the {kernel} batch: {int(np.sum(batch.diverged))}")
     return 0
 
 

@@ -85,15 +85,17 @@ def test_divergence_raises_and_names_the_first_bad_state():
     assert plant.t == 0.0  # the bad state was not taken
 
 
-def test_batch_divergence_raises_naming_member_and_state():
-    batch = BatchQuarterCarPlant([PlantParameters()] * 3)
+@pytest.mark.parametrize("kernel", ["numpy", "compiled"])
+def test_batch_divergence_raises_naming_member_and_state(kernel):
+    batch = BatchQuarterCarPlant([PlantParameters()] * 3, kernel=kernel)
     with pytest.raises(PlantDivergedError, match=r"batch members \[1\].*member 1: plant state x\d"):
         batch.step(np.array([0.0, 1e308, 0.0]), 1e-3)
 
 
-def test_batch_with_allow_divergence_freezes_only_the_bad_member():
+@pytest.mark.parametrize("kernel", ["numpy", "compiled"])
+def test_batch_with_allow_divergence_freezes_only_the_bad_member(kernel):
     params = [PlantParameters(), PlantParameters().with_alpha_scale(1.05), PlantParameters()]
-    batch = BatchQuarterCarPlant(params, allow_divergence=True)
+    batch = BatchQuarterCarPlant(params, allow_divergence=True, kernel=kernel)
     singles = [QuarterCarPlant(p) for p in params]
     commands = [0.002, 1e308, -0.001]
     for k in range(5):
@@ -118,9 +120,10 @@ def test_batch_non_finite_command_is_rejected_or_masked():
     assert masked.diverged_at[1] == 0.0  # the sample whose command was bad
 
 
-def test_batch_member_reproduces_the_scalar_plant_bit_for_bit():
+@pytest.mark.parametrize("kernel", ["numpy", "compiled"])
+def test_batch_member_reproduces_the_scalar_plant_bit_for_bit(kernel):
     params = [PlantParameters().with_alpha_scale(s).replace(m_b=290.0 * s) for s in (0.9, 1.0, 1.1)]
-    batch = BatchQuarterCarPlant(params, substeps=7)
+    batch = BatchQuarterCarPlant(params, substeps=7, kernel=kernel)
     x0 = np.array([[0.01, 0.0, 0.0, 0.1, 1e6, 0.001]] * 3)
     batch.reset(x0)
     singles = [QuarterCarPlant(p, x0[0], substeps=7) for p in params]

@@ -8,7 +8,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from quarter_car_plant import compiled_integrator
 from quarter_car_plant.batch_integrator import StackedHoldIntegrator
+from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator
 from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.integrator import rk4_hold_scalar6
@@ -147,6 +149,18 @@ class QuarterCarPlant:
         return self.state
 
 
+BATCH_KERNELS = ("auto", "numpy", "compiled")
+
+
+def resolve_kernel(kernel: str) -> str:
+    """The batch kernel ``kernel`` stands for: "auto" is "compiled" where numba imports, else "numpy"."""
+    if kernel not in BATCH_KERNELS:
+        raise ValueError(f"batch kernel must be one of {', '.join(BATCH_KERNELS)}, got {kernel!r}")
+    if kernel == "auto":
+        return "compiled" if compiled_integrator.available() else "numpy"
+    return kernel
+
+
 class BatchQuarterCarPlant:
     """N quarter-cars with their own parameters, stepped together (leading axis N).
 
@@ -156,16 +170,23 @@ class BatchQuarterCarPlant:
     bad variation does not stop a sweep. ``diverged_at`` is the time of the first sample
     without a valid state and command: the start of the step for a non-finite command, its
     end for a non-finite state.
+
+    ``kernel`` picks the RK4 of a hold interval (``BATCH_KERNELS``): "numpy" (batch_integrator,
+    numpy calls on the (6, N) block), "compiled" (compiled_integrator, numba) or "auto", the
+    compiled one where numba is installed. Both give the scalar plant's result bit for bit.
     """
 
     def __init__(
-        self, params: Sequence[PlantParameters], substeps: int = 10, allow_divergence: bool = False
+        self, params: Sequence[PlantParameters], substeps: int = 10, allow_divergence: bool = False,
+        kernel: str = "auto",
     ) -> None:
         self.params = StackedParameters(params)
         self.size = self.params.size
         self.substeps = _check_substeps(substeps)
         self.allow_divergence = bool(allow_divergence)
-        self._integrator = StackedHoldIntegrator(self.params, self.substeps)
+        self.kernel = resolve_kernel(kernel)
+        integrator = CompiledHoldIntegrator if self.kernel == "compiled" else StackedHoldIntegrator
+        self._integrator = integrator(self.params, self.substeps)
         self.t = 0.0
         self._y = np.zeros((6, self.size))  # scaled states, one column per member; never mutated
         self.diverged = np.zeros(self.size, dtype=bool)

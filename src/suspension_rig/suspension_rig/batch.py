@@ -104,6 +104,7 @@ def simulate_batch(
     xb0: Any = None,
     theta_hat0: Any = None,
     settle_reference: float | None = None,
+    kernel: str = "auto",
     **setting_overrides: Any,
 ) -> SimulationResult:
     """Simulate N = len(plant_params) true plants with one (array-capable) controller.
@@ -111,7 +112,9 @@ def simulate_batch(
     road: one profile for all members or one per member (default the paper's bump). x0: one
     state (6,) or one per member (N, 6); xb0, theta_hat0: scalars or (N,). Returns a
     ``SimulationResult`` with series (N, K), states (N, K, 6), ``diverged`` and
-    ``diverged_at`` of shape (N,); ``result.member(i)`` is member i as a single run.
+    ``diverged_at`` of shape (N,); ``result.member(i)`` is member i as a single run. kernel:
+    the plant's RK4 (``quarter_car_plant.plant.BATCH_KERNELS``; "auto" compiles it where numba
+    is installed); every kernel gives the same numbers.
     """
     params = list(plant_params)
     if not params:
@@ -122,7 +125,7 @@ def simulate_batch(
     times = settings.sample_times()
     heights, rates, reference = _road_samples(road, times, size)
 
-    plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True)
+    plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True, kernel=kernel)
     x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
     plant.reset(x_init)
     sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command)
