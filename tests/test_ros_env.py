@@ -125,7 +125,9 @@ def test_a_process_that_handles_sigint_stops_cleanly(tmp_path: Path) -> None:
         processes,
         "polite",
         """
-        import time
+        import signal, time
+        # a shell's background job inherits SIGINT ignored, and Python then installs no handler
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         print("ready", flush=True)
         try:
             time.sleep(60)
