@@ -39,7 +39,7 @@ class AdaptiveBackstepping(Controller):
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         p = self.params
-        bt = backstepping_terms(x, xb, estimator, self.gains, p, ops)
+        bt = backstepping_terms(x, xb, estimator, self.gains, p, ops, self.batch_kernel)
         s = bt.target.s
         tau4 = -p.mu * s * bt.z3 + self._omega4(bt, x[5], ops) * bt.z4
         thetahat_dot = (self.gains.adaptation_gain / p.mu) * tau4

@@ -40,7 +40,7 @@ class AdaptiveImmersionInvariance(Controller):
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         theta_est = estimator + self.beta1(x, ops)
-        bt = backstepping_terms(x, xb, theta_est, self.gains, self.params, ops)
+        bt = backstepping_terms(x, xb, theta_est, self.gains, self.params, ops, self.batch_kernel)
         u = self.params.tau * bt.alpha4 / bt.w3c
         return LawEvaluation(u, (bt.target.z1, bt.target.z2, bt.z3, bt.z4), theta_est, bt)
 

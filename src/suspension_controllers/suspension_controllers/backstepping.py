@@ -22,9 +22,9 @@ from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_controllers.base import Controller, LawEvaluation
+from suspension_controllers.compiled_law_terms import law_terms
 from suspension_controllers.filter_target import TargetTerms, advance_filter, filter_rate, target_terms
 from suspension_controllers.gains import BacksteppingGains
-from suspension_controllers.generated_laws import backstepping_terms as generated_terms
 
 
 class BacksteppingTerms(NamedTuple):
@@ -44,9 +44,12 @@ class BacksteppingTerms(NamedTuple):
 
 
 def backstepping_terms(
-    x: Sequence[Any], xb: Any, theta: Any, g: BacksteppingGains, p: PlantParameters, ops: Ops
+    x: Sequence[Any], xb: Any, theta: Any, g: BacksteppingGains, p: PlantParameters, ops: Ops,
+    kernel: str = "auto",
 ) -> BacksteppingTerms:
-    """Steps 1-4 of the backstepping design with the given theta (nominal or an estimate)."""
+    """Steps 1-4 of the backstepping design with the given theta (nominal or an estimate).
+
+    kernel: ``Controller.batch_kernel``, how the generated terms run on a batch."""
     x1, x2, x3, x4, x5, x6 = x
     tt = target_terms(x, xb, g, p, ops)
     w3 = flow_factor(x5, x6, p.p_s, ops)
@@ -55,6 +58,7 @@ def backstepping_terms(
     mu, gamma, area = p.mu, p.gamma, p.area
     w2 = -p.beta * x5 - theta * tt.s + gamma * q
     phi0, phi1, phi2, phi3 = tt.phi
+    generated_terms = law_terms("backstepping_terms", ops, kernel)
     lie_fd, dfd_dx4, dfd_dxb, lie_alpha3, dalpha3_dx4, dalpha3_dx5, dalpha3_dxb = generated_terms(
         x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g
     )
@@ -100,6 +104,6 @@ class Backstepping(FilteredLaw):
     gains_type = BacksteppingGains
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
-        bt = backstepping_terms(x, xb, estimator, self.gains, self.params, ops)
+        bt = backstepping_terms(x, xb, estimator, self.gains, self.params, ops, self.batch_kernel)
         u = self.params.tau * bt.alpha4 / bt.w3c
         return LawEvaluation(u, (bt.target.z1, bt.target.z2, bt.z3, bt.z4), estimator, bt)

@@ -114,6 +114,9 @@ class Controller(ABC):
     #: batch runs (suspension_rig.batch): instead of raising ControllerDivergedError, return NaN
     #: commands for the non-finite members and keep their internal state; the others go on.
     mask_divergence: bool = False
+    #: batch runs: how the generated law terms run on arrays (compiled_law_terms.law_terms;
+    #: "auto" compiles them where numba is installed). Floats always take the Python path.
+    batch_kernel: str = "auto"
 
     def __init__(self, plant_params: PlantParameters | None = None, gains: ControllerGains | None = None):
         self.params = plant_params if plant_params is not None else PlantParameters()

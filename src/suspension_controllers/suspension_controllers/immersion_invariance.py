@@ -19,9 +19,9 @@ from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_controllers.backstepping import FilteredLaw
 from suspension_controllers.base import LawEvaluation
+from suspension_controllers.compiled_law_terms import law_terms
 from suspension_controllers.filter_target import TargetTerms, target_terms
 from suspension_controllers.gains import ImmersionInvarianceGains
-from suspension_controllers.generated_laws import immersion_invariance_terms
 
 
 class ImmersionInvarianceTerms(NamedTuple):
@@ -47,7 +47,7 @@ class ImmersionInvariance(FilteredLaw):
         gamma, area = p.gamma, p.area
         w2 = -p.beta * x5 - theta * tt.s + gamma * q
         phi0, phi1, phi2, phi3 = tt.phi
-        lie_ua, lie_ub = immersion_invariance_terms(
+        lie_ua, lie_ub = law_terms("immersion_invariance_terms", ops, self.batch_kernel)(
             x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g
         )
         u_a = tt.f_d

@@ -113,8 +113,9 @@ def simulate_batch(
     state (6,) or one per member (N, 6); xb0, theta_hat0: scalars or (N,). Returns a
     ``SimulationResult`` with series (N, K), states (N, K, 6), ``diverged`` and
     ``diverged_at`` of shape (N,); ``result.member(i)`` is member i as a single run. kernel:
-    the plant's RK4 (``quarter_car_plant.plant.BATCH_KERNELS``; "auto" compiles it where numba
-    is installed); every kernel gives the same numbers.
+    how the plant's RK4 and the law's generated terms run (``quarter_car_plant.plant.BATCH_KERNELS``;
+    "auto" compiles them where numba is installed); the plant gives the same numbers on every
+    kernel, the law the same to the last bits.
     """
     params = list(plant_params)
     if not params:
@@ -145,19 +146,19 @@ def simulate_batch(
     u_rec = np.empty((n, size))
     applied_rec = np.empty((n, size))
     internal: dict[str, list[Any]] = {}
-    masked = hasattr(controller, "mask_divergence")
-    previous_mask = getattr(controller, "mask_divergence", None)
-    if masked:
-        # a member whose law blows up gets a NaN command (the plant then freezes it) instead of
-        # the controller raising for the whole batch
-        controller.mask_divergence = True  # type: ignore[attr-defined]
+    # for the run: a member whose law blows up gets a NaN command (the plant then freezes it)
+    # instead of the controller raising for the whole batch; the law's terms run on `kernel`
+    run_settings = {"mask_divergence": True, "batch_kernel": kernel}
+    previous = {name: getattr(controller, name) for name in run_settings if hasattr(controller, name)}
+    for name in previous:
+        setattr(controller, name, run_settings[name])
     try:
         _run_loop(
             controller, sampled, plant, t_list, r_cols, rd_cols, dt, states, u_rec, applied_rec, internal
         )
     finally:
-        if masked:
-            controller.mask_divergence = previous_mask  # type: ignore[attr-defined]
+        for name, value in previous.items():
+            setattr(controller, name, value)
 
     states_b = np.transpose(states, (2, 0, 1)).copy()  # (N, K, 6)
     series_internal = numeric_series(internal, n, lambda v, m: np.asarray(v, dtype=float).T.copy())

@@ -1,0 +1,80 @@
+"""The generated law terms for a batch, compiled with numba where it is installed.
+
+On a batch of N states the generated L(.) terms are ~200 numpy calls per control step, each
+costing numpy's fixed ~0.35 us at N ~ 256: most of a batch law's time. ``law_terms`` gives the
+laws the function to call: for floats the generated one; for arrays a compiled loop over the
+members (``numba_law_kernels``) when numba is installed and the controller's ``batch_kernel``
+allows it, else the generated one on arrays. Same signature and results either way, to the
+last bits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections import namedtuple
+from typing import Any, Callable
+
+import numpy as np
+
+from quarter_car_plant import compiled_integrator
+from quarter_car_plant.elementwise import SCALAR, Ops
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import resolve_kernel
+from suspension_controllers import generated_laws
+from suspension_controllers.gains import ControllerGains
+
+_ARRAY_ARGUMENTS = 12  # x1..x5, xb, w2, theta, phi0..phi3; then p, g
+
+
+def _gains_fields(cls: type = ControllerGains) -> list[str]:
+    """The fields of every gains dataclass, in a fixed order (first seen first)."""
+    names = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
+    for sub in cls.__subclasses__():
+        names += [n for n in _gains_fields(sub) if n not in names]
+    return names
+
+
+# Module-level named tuples, so numba's on-disk cache finds their type again in a new process
+# (a class made per call would miss it and recompile, ~1.4 s). A law's gains lack some fields
+# of the union: those are NaN, so a generated term reading one could not go unnoticed.
+LawPlant = namedtuple("LawPlant", [f.name for f in dataclasses.fields(PlantParameters)])
+LawGains = namedtuple("LawGains", _gains_fields())
+
+
+@functools.cache
+def _plant_tuple(p: PlantParameters) -> LawPlant:
+    return LawPlant(*(float(getattr(p, name)) for name in LawPlant._fields))
+
+
+@functools.cache
+def _gains_tuple(g: ControllerGains) -> LawGains:
+    return LawGains(*(float(getattr(g, name, math.nan)) for name in LawGains._fields))
+
+
+@functools.cache
+def _compiled_terms(name: str) -> Callable[..., tuple]:
+    if not compiled_integrator.available():
+        raise RuntimeError("compiled law terms need numba (pip install numba); kernel='numpy' runs without")
+    from suspension_controllers import numba_law_kernels
+
+    loop = getattr(numba_law_kernels, name)
+
+    def terms(*args: Any) -> tuple:
+        arrays, (p, g) = args[:_ARRAY_ARGUMENTS], args[_ARRAY_ARGUMENTS:]
+        size = np.shape(args[0])[0]
+        columns = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (size,)))
+                   for a in arrays]
+        return tuple(loop(*columns, _plant_tuple(p), _gains_tuple(g)))
+
+    return terms
+
+
+def law_terms(name: str, ops: Ops, kernel: str = "auto") -> Callable[..., tuple]:
+    """``generated_laws.<name>`` or its compiled batch loop: ``name`` is "backstepping_terms" or
+    "immersion_invariance_terms"; ops is the path (SCALAR: floats); kernel "auto", "numpy" or
+    "compiled" as the batch plant's (``quarter_car_plant.plant.BATCH_KERNELS``)."""
+    if ops is SCALAR or resolve_kernel(kernel) == "numpy":
+        return getattr(generated_laws, name)
+    return _compiled_terms(name)
