@@ -173,8 +173,12 @@ def main() -> int:
         print(f"   what-if: the loop with its single plant on the compiled kernel (N = 1) takes"
               f" {compiled_loop[0]:7.2f} s; the compiled batch is {what_if:5.1f}x that")
     if len(batches) == 2:
-        same = np.array_equal(batches["numpy"].states, batches["compiled"].states, equal_nan=True)
-        print(f"   the two kernels' states are {'identical' if same else 'DIFFERENT'}")
+        a, b = batches["compiled"].states, batches["numpy"].states
+        if np.array_equal(a, b, equal_nan=True):
+            print("   the two kernels' states are identical")
+        else:  # the compiled law terms round a few operations differently (docs/controllers.md)
+            worst = np.nanmax(np.abs(a - b), axis=(0, 1)) / np.nanmax(np.abs(b), axis=(0, 1))
+            print(f"   the two kernels' states differ by at most {np.max(worst):.1e} of a component's range")
     else:
         print("   (numba not installed: only the numpy kernel was measured)")
     for kernel, batch in batches.items():
