@@ -30,6 +30,15 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+def member_column(value: Any, size: int) -> np.ndarray:
+    """``value`` (a scalar or N values) as the C-contiguous float64 (size,) array compiled code
+    takes; no copy when it already is one (np.broadcast_to costs ~2 us, a third of a law call)."""
+    if isinstance(value, np.ndarray) and value.shape == (size,) and value.dtype == np.float64 \
+            and value.flags.c_contiguous:
+        return value
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (size,)))
+
+
 class CompiledHoldIntegrator:
     """The interface of ``StackedHoldIntegrator`` on the compiled kernel."""
 
@@ -51,14 +60,13 @@ class CompiledHoldIntegrator:
 
         self._hold_interval = hold_interval
 
-    def _members(self, value: Any) -> np.ndarray:
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (self.size,)))
 
     def integrate(self, y: np.ndarray, u: Any, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
+        n = self.size
         out = np.array(y, dtype=np.float64, order="C")
         self._hold_interval(
-            out, self._members(u), self._members(r0), self._members(r_rate), self._params,
+            out, member_column(u, n), member_column(r0, n), member_column(r_rate, n), self._params,
             self._mu, self._p_s, self._limit, float(dt), self.substeps, *self._buffers,
         )
         return out

@@ -19,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from quarter_car_plant import compiled_integrator
+from quarter_car_plant.compiled_integrator import member_column
 from quarter_car_plant.elementwise import SCALAR, Ops
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import resolve_kernel
@@ -64,8 +65,7 @@ def _compiled_terms(name: str) -> Callable[..., tuple]:
     def terms(*args: Any) -> tuple:
         arrays, (p, g) = args[:_ARRAY_ARGUMENTS], args[_ARRAY_ARGUMENTS:]
         size = np.shape(args[0])[0]
-        columns = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (size,)))
-                   for a in arrays]
+        columns = [member_column(a, size) for a in arrays]
         return tuple(loop(*columns, _plant_tuple(p), _gains_tuple(g)))
 
     return terms
