@@ -60,7 +60,6 @@ class CompiledHoldIntegrator:
 
         self._hold_interval = hold_interval
 
-
     def integrate(self, y: np.ndarray, u: Any, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
         n = self.size

@@ -1,8 +1,8 @@
 """The numba-compiled RK4 of one hold interval for a batch (``compiled_integrator`` wraps it).
 
 Imported only when the compiled kernel is used: numba takes ~0.4 s to import, which the plant
-node and the offline single runs need not pay. ``vector_field`` is ``model.scaled_vector_field`` with
-``servovalve.flow_factor`` and ``spool_rate`` on floats; ``hold_interval`` is
+node and the offline single runs need not pay. ``vector_field`` is ``model.scaled_vector_field``
+with ``servovalve.flow_factor`` and ``spool_rate`` on floats; ``hold_interval`` is
 ``integrator.rk4_hold_scalar6`` for every member (column) of y, the same operations in the same
 order. numba keeps IEEE semantics here: no fast-math, so no reassociation and no fused
 multiply-add, and ``error_model="numpy"`` makes a division by zero inf/NaN (the batch plant
@@ -19,7 +19,7 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 
 @_jit
 def vector_field(y1, y2, y3, y4, y5, y6, u, r, m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau,
-           mu, p_s, limit):
+                 mu, p_s, limit):
     # model.scaled_vector_field with servovalve.flow_factor and spool_rate, on floats
     x5 = y5 / mu
     zeta = y1 - y3

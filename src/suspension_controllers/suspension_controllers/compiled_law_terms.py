@@ -4,8 +4,8 @@ On a batch of N states the generated L(.) terms are ~200 numpy calls per control
 costing numpy's fixed ~0.35 us at N ~ 256: most of a batch law's time. ``law_terms`` gives the
 laws the function to call: for floats the generated one; for arrays a compiled loop over the
 members (``numba_law_kernels``) when numba is installed and the controller's ``batch_kernel``
-allows it, else the generated one on arrays. Same signature and results either way, to the
-last bits.
+allows it, else the generated one on arrays. The same signature either way, and the same
+results up to rounding in the last bits (numba and numpy round a few operations differently).
 """
 
 from __future__ import annotations
