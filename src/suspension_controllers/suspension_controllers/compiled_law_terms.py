@@ -5,7 +5,8 @@ costing numpy's fixed ~0.35 us at N ~ 256: most of a batch law's time. ``law_ter
 laws the function to call: for floats the generated one; for arrays a compiled loop over the
 members (``numba_law_kernels``) when numba is installed and the controller's ``batch_kernel``
 allows it, else the generated one on arrays. The same signature either way, and the same
-results up to rounding in the last bits (numba and numpy round a few operations differently).
+results up to rounding in the last bits: the generated code has integer powers (``t19**3``,
+``area**(-2)``), which numba multiplies out and Python and numpy take from pow().
 """
 
 from __future__ import annotations

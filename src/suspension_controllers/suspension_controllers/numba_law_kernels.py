@@ -2,8 +2,9 @@
 
 Imported only when a batch uses them (numba takes ~0.4 s to import). The generated functions
 are compiled as they are, on floats, with the plant parameters and gains as named tuples;
-each loop calls one for every member. No fast-math: the same IEEE operations as the numpy
-path, so results agree to the last bits (``**`` may round differently from numpy's).
+each loop calls one for every member. No fast-math, so the operations are the numpy path's,
+except integer powers (``x**3``), which numba multiplies out and numpy takes from pow(): the
+results agree up to the last bits (3e-14 relative measured).
 """
 
 import numba
