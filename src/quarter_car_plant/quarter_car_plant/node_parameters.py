@@ -12,6 +12,7 @@ its node only), while nothing may import ``suspension_rig``.
 from __future__ import annotations
 
 import math
+import signal
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -194,6 +195,10 @@ def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:
 def names(specs: Sequence[ParamSpec]) -> list[str]:
     return [s.name for s in specs]
 
+
+# Every rig process prints all its threads' Python stacks to stderr (its log) on this signal
+# (ros_runtime.start_rclpy); the launcher sends it to a node that does not stop on SIGINT.
+STACK_DUMP_SIGNAL = signal.SIGUSR1
 
 # --- process tuning of a node (scheduling, CPUs, garbage collector), set per process ---
 # It is read from the environment, not from ROS parameters, because it must be applied before

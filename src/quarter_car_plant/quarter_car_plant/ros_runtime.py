@@ -20,6 +20,7 @@ the node runs on without it.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -45,6 +46,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from quarter_car_plant.node_parameters import (
     PROCESS_TUNING_VARIABLE,
+    STACK_DUMP_SIGNAL,
     NodeConfigError,
     ParamSpec,
     ProcessTuning,
@@ -298,8 +300,8 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     ``RIG_PROCESS_TUNING`` first (before rclpy.init, so the DDS threads inherit it), LOCALHOST
     discovery unless the environment says otherwise, rclpy.init without rclpy's signal handlers,
     and SIGINT/SIGTERM setting ``stop_requested()``: the context stays valid, so a node can still
-    drain its subscriptions and flush its publishers before it exits. ``NodeConfigError`` for an
-    invalid tuning.
+    drain its subscriptions and flush its publishers before it exits. ``STACK_DUMP_SIGNAL``
+    (SIGUSR1) prints every thread's stack. ``NodeConfigError`` for an invalid tuning.
     """
     global PROCESS_TUNING_IN_EFFECT
     argv = list(sys.argv if args is None else args)
@@ -308,6 +310,9 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _StopRequest.handle)
     signal.signal(signal.SIGTERM, _StopRequest.handle)
+    # `kill -USR1 PID`: every thread's Python stack to stderr (the node's log), even while a
+    # thread is stuck in C; the launcher does it to a node that does not stop before SIGTERM
+    faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
     return argv
 
 

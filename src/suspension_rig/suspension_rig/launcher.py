@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, ProcessTuning
+from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, STACK_DUMP_SIGNAL, ProcessTuning
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
@@ -55,6 +55,8 @@ RECORDER_MODULE = "suspension_rig.recorder_node"
 POLL_PERIOD = 0.05  # [s]
 SIGINT_TIMEOUT = 8.0  # [s] for every node to stop after SIGINT (the recorder drains and writes)
 SIGTERM_TIMEOUT = 3.0  # [s]
+STACK_DUMP_WAIT = 0.5  # [s] for a node that did not stop to write its stacks (STACK_DUMP_SIGNAL)
+STACK_TAIL_LINES = 60
 LOG_TAIL_LINES = 12
 PLANT_EXIT_MEANINGS = {2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged"}
 MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
@@ -376,6 +378,14 @@ def _wait(processes: list[tuple[str, subprocess.Popen]], timeout: float) -> None
             return
 
 
+def _send(running: list[tuple[str, subprocess.Popen]], sig: int) -> None:
+    for _name, proc in running:
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            pass
+
+
 def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, say: Progress) -> None:
     """SIGINT every running node; SIGTERM, then SIGKILL, whatever is still there.
 
@@ -392,18 +402,23 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
             running = [(n, p) for n, p in running if p.poll() is None]
             if not running:
                 break
-            for _name, proc in running:
-                try:
-                    proc.send_signal(sig)
-                except ProcessLookupError:
-                    pass
+            if sig == signal.SIGTERM:
+                # where it hangs: every rig process dumps its stacks into its log on this signal
+                _send(running, STACK_DUMP_SIGNAL)
+                time.sleep(STACK_DUMP_WAIT)
+                say(f"{', '.join(n for n, _ in running)} still running {SIGINT_TIMEOUT:g} s after SIGINT:"
+                    " stacks in the log, SIGTERM")
+            _send(running, sig)
             _wait(running, timeout)
         for name, proc in running:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=10)
                 result.nodes[name].killed = True
-                result.failures.append(f"{name} did not stop on SIGINT or SIGTERM and was killed")
+                result.failures.append(
+                    f"{name} did not stop on SIGINT or SIGTERM and was killed; its log, with the stacks"
+                    f" it hung in:\n{_tail(result.nodes[name].log, STACK_TAIL_LINES)}"
+                )
                 killed.append((name, proc))
     if killed or any(p.returncode == -signal.SIGKILL for p in processes.values()):
         _fastdds_shm_clean()

@@ -1,0 +1,86 @@
+"""A rig process that hangs says where: SIGUSR1 dumps its stacks, and the launcher asks for them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from quarter_car_plant.node_parameters import STACK_DUMP_SIGNAL
+from ros_env import ros_environment
+from suspension_rig import launcher
+from suspension_rig.launcher import GraphRunResult, NodeOutcome
+
+# A rig process (start_rclpy) that never looks at stop_requested(): it hangs in a named function.
+HANGING = """
+    import time
+    from quarter_car_plant.ros_runtime import start_rclpy
+
+    start_rclpy("hanging_node", ["hanging_node"])
+
+    def stuck_in_shutdown():
+        while True:
+            time.sleep(0.05)
+
+    print("ready", flush=True)
+    stuck_in_shutdown()
+"""
+
+
+def start_hanging(tmp_path: Path, ros_domain_id: int) -> tuple[subprocess.Popen, Path]:
+    log = tmp_path / "hanging_node.log"
+    env = ros_environment(ros_domain_id, tmp_path / "ros")
+    with open(log, "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(HANGING)], env=env,
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.monotonic() + 30
+    while "ready" not in log.read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.05)
+    return proc, log
+
+
+def wait_for_text(log: Path, text: str, timeout: float = 10.0) -> str:
+    deadline = time.monotonic() + timeout
+    while text not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return log.read_text()
+
+
+def test_sigusr1_prints_every_threads_stack_and_goes_on(tmp_path: Path, ros_domain_id: int) -> None:
+    proc, log = start_hanging(tmp_path, ros_domain_id)
+    try:
+        proc.send_signal(STACK_DUMP_SIGNAL)
+        text = wait_for_text(log, "stuck_in_shutdown")
+        assert "stuck_in_shutdown" in text and "Current thread" in text, text
+        time.sleep(0.3)
+        assert proc.poll() is None  # a dump, not a kill
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def test_the_launcher_gets_the_stacks_of_a_node_that_does_not_stop(
+    tmp_path: Path, ros_domain_id: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(launcher, "SIGINT_TIMEOUT", 1.0)
+    monkeypatch.setattr(launcher, "SIGTERM_TIMEOUT", 0.5)
+    proc, log = start_hanging(tmp_path, ros_domain_id)
+    result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
+    result.nodes["road_node"] = NodeOutcome("road_node", "m", proc.pid, log)
+    said: list[str] = []
+    try:
+        launcher._stop_all({"road_node": proc}, result, said.append)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert result.nodes["road_node"].killed
+    (failure,) = result.failures
+    assert failure.startswith("road_node did not stop on SIGINT or SIGTERM and was killed")
+    assert "stuck_in_shutdown" in failure  # the stack it hung in, from its log
+    assert any("still running 1 s after SIGINT" in line for line in said), said
