@@ -416,8 +416,8 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
                 proc.wait(timeout=10)
                 result.nodes[name].killed = True
                 result.failures.append(
-                    f"{name} did not stop on SIGINT or SIGTERM and was killed; its log, with the stacks"
-                    f" it hung in:\n{_tail(result.nodes[name].log, STACK_TAIL_LINES)}"
+                    f"{name} did not stop on SIGINT or SIGTERM and was killed (the stacks it hung in end"
+                    f" its log)\n{_tail(result.nodes[name].log, STACK_TAIL_LINES)}"
                 )
                 killed.append((name, proc))
     if killed or any(p.returncode == -signal.SIGKILL for p in processes.values()):
