@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ValveCommand.msg"
   "msg/ControllerStatus.msg"
   "msg/RigTiming.msg"
+  "msg/RunVerdict.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -2,8 +2,12 @@
 
 Pure logic, no ROS. ``CommandGate`` admits only a finite command that answers the current
 step; everything else (non-finite, stale, wrong step, missing, late) is replaced before it can
-reach the integrator. ``RoadInput`` does the same for road samples. The plant node feeds them
-with messages and asks them for the values of step k.
+reach the integrator, and an earlier command is never held for longer than ``hold_steps``
+samples (then the safe 0 V): a dead controller's last voltage must not drive the valve for the
+rest of the run. ``RoadInput`` does the same for road samples: a missing sample holds the last
+height with zero rate (never extrapolated) and after ``timeout_steps`` the road counts as lost.
+The plant node feeds them with messages and asks them for the values of step k. (Absurd but
+finite commands are clipped by ``SampledPlant``, the servo amplifier's saturation.)
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from collections import deque
 from dataclasses import dataclass
 
 FALLBACK_POLICIES = ("zero", "hold")
+DEFAULT_HOLD_STEPS = 5  # samples an earlier command may be held before the safe 0 V
 
 
 @dataclass(frozen=True)
@@ -22,22 +27,31 @@ class CommandDecision:
     voltage: float  # [V] u_k, finite
     fallback: bool  # the step's own command was replaced (missing, invalid or late)
     reason: str  # "" for a valid command, else why it was replaced
+    held: bool = False  # replaced by an earlier command (late, or the hold policy)
 
 
 class CommandGate:
     """Chooses the valve command u_k of each step; only finite answers to that step pass.
 
     fallback ``zero`` applies 0 V (spool to centre, the valve closes); ``hold`` repeats the last
-    valid command. A late command in realtime mode is always replaced by the previous command
-    (a one-sample hold), as a real-time loop would do. An extra transport delay is not this
-    class's business: ``SampledPlant`` applies u_(k-d) to whatever this gate decided.
+    valid command. A late command in realtime mode is replaced by the previous command, as a
+    real-time loop would do. Either hold lasts at most ``hold_steps`` consecutive samples; after
+    that every replaced step gets 0 V until a valid command arrives (ros2_control's fallback
+    controllers do the same: a bounded hold, then a safe controller). An extra transport delay is
+    not this class's business: ``SampledPlant`` applies u_(k-d) to whatever this gate decided.
     """
 
-    def __init__(self, fallback: str = "zero") -> None:
+    def __init__(self, fallback: str = "zero", hold_steps: int = DEFAULT_HOLD_STEPS) -> None:
         if fallback not in FALLBACK_POLICIES:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACK_POLICIES)}, got {fallback!r}")
+        if isinstance(hold_steps, bool) or int(hold_steps) != hold_steps or hold_steps < 0:
+            raise ValueError(f"hold_steps must be an integer >= 0 [samples], got {hold_steps!r}")
         self.fallback = fallback
+        self.hold_steps = int(hold_steps)
         self.rejected = 0
+        self.fallback_steps = 0  # steps whose own command was replaced
+        self.held_steps = 0  # ... of which held an earlier command
+        self._consecutive_held = 0
         self._answers: dict[int, float | None] = {}  # step -> valid voltage, or None if invalid
         self._last_valid = 0.0
         self._previous = 0.0
@@ -78,26 +92,49 @@ class CommandGate:
         answered_invalid = answered and answer is None
         for old in [s for s in self._answers if s <= step]:
             del self._answers[old]
+        held = False
         if answer is not None:
             own, fallback, reason = answer, False, ""
             self._last_valid = answer
             self._recently_answered.append(step)
-        elif late:
-            own, fallback, reason = self._previous, True, "late command: holding the previous one"
+            self._consecutive_held = 0
         else:
-            own = 0.0 if self.fallback == "zero" else self._last_valid
             fallback = True
-            reason = "invalid command" if answered_invalid else "no command"
-            reason += f": fallback {self.fallback} ({own:g} V)"
+            if late:
+                candidate, reason = self._previous, "late command: holding the previous one"
+            else:
+                candidate = 0.0 if self.fallback == "zero" else self._last_valid
+                reason = "invalid command" if answered_invalid else "no command"
+                reason += f": fallback {self.fallback} ({candidate:g} V)"
+            if candidate != 0.0 and self._consecutive_held >= self.hold_steps:
+                candidate = 0.0
+                reason += f"; held for {self.hold_steps} steps already: 0 V"
+            held = candidate != 0.0
+            own = candidate
+            self._consecutive_held = self._consecutive_held + 1 if held else 0
+            self.fallback_steps += 1
+            self.held_steps += held
         self._previous = own
-        return CommandDecision(own, fallback, reason)
+        return CommandDecision(own, fallback, reason, held)
 
 
 class RoadInput:
-    """Road samples by step; a missing sample is extrapolated from the latest earlier one."""
+    """Road samples by step; without its own sample a step holds the last height with zero rate.
 
-    def __init__(self) -> None:
+    Extrapolating with the last rate (as a first-order hold would) is what ran a killed road to
+    -1.78 m in 2.5 s: a lost road is not a ramp. ``timeout_steps`` consecutive steps without a
+    sample make the road ``lost`` for good (the run is then invalid, whatever comes after).
+    """
+
+    def __init__(self, timeout_steps: int = DEFAULT_HOLD_STEPS) -> None:
+        if isinstance(timeout_steps, bool) or int(timeout_steps) != timeout_steps or timeout_steps < 0:
+            raise ValueError(f"timeout_steps must be an integer >= 0 [samples], got {timeout_steps!r}")
+        self.timeout_steps = int(timeout_steps)
         self.rejected = 0
+        self.missing_steps = 0
+        self.lost = False
+        self.lost_at: int | None = None  # the step at which the road was declared lost
+        self._consecutive_missing = 0
         self._samples: dict[int, tuple[float, float]] = {}
         self._latest: tuple[int, float, float] | None = None  # step, height, rate
 
@@ -119,16 +156,21 @@ class RoadInput:
     def take(self, step: int, dt: float) -> tuple[float, float, bool]:
         """(height [m], rate [m/s], fresh) held over ``step``; fresh = the step's own sample.
 
-        Without it the latest earlier sample is extrapolated with its rate (first-order hold),
-        and with no sample at all the road is flat (0, 0).
+        Without it the road holds where the plant already is, the end of the latest sampled
+        segment r_j + r'_j dt, with rate 0; with no sample at all the road is flat (0, 0).
         """
         sample = self._samples.pop(step, None)
         for old in [s for s in self._samples if s < step]:
             del self._samples[old]
         if sample is not None:
             self._latest = (step, *sample)
+            self._consecutive_missing = 0
             return sample[0], sample[1], True
+        self.missing_steps += 1
+        self._consecutive_missing += 1
+        if self._consecutive_missing > self.timeout_steps and not self.lost:
+            self.lost, self.lost_at = True, step
         if self._latest is None:
             return 0.0, 0.0, False
-        j, height, rate = self._latest
-        return height + rate * (step - j) * dt, rate, False
+        _j, height, rate = self._latest
+        return height + rate * dt, 0.0, False

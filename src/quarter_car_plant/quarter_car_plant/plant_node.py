@@ -4,12 +4,19 @@ Per step k (docs/architecture.md, rig timeline): publish /clock = t_k and /plant
 for the road sample and the valve command answering step k (matched by step index); integrate
 to x_{k+1} with ``SampledPlant.advance`` (the offline simulator's step, so lockstep equals the
 offline simulator bit for bit). /plant/timing for step k goes out right after state k+1, off the
-critical path of the handshake. After ``duration`` the node publishes the last state, prints a
-summary line and exits 0. Modes, fallback and timeouts: docs/nodes.md.
+critical path of the handshake. After ``duration`` the node publishes the last state, judges the
+run (``verdict.judge``: late share, fallback steps, road lost, travel limit, divergence), publishes
+the verdict once on /rig/verdict (transient local), prints a summary line and exits.
+
+Safety (docs/reliability.md): commands are clipped to +-command_limit, an earlier command is held
+for at most hold_timeout, a missing road sample holds the last height with zero rate, and a state
+that is non-finite or non-physical (``validity.ValidityMonitor``) stops the run. Messages of
+another run (``run_id``) are foreign traffic: the run stops and is invalid.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
-last, ``RIG summary {...}``. Exit codes: 0 done, 2 invalid parameters, 3 peers not found at
-startup, 4 the plant diverged.
+last, ``RIG summary {...}`` (with ``verdict``). Exit codes: 0 a valid run, 2 invalid parameters,
+3 peers not found at startup, 4 the plant diverged, 5 foreign traffic, 6 the run is invalid
+(interrupted, or a criterion of the verdict failed).
 """
 
 from __future__ import annotations
@@ -21,11 +28,13 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from quarter_car_plant import ros_runtime
 from quarter_car_plant.command_gate import CommandGate, RoadInput
 from quarter_car_plant.errors import PlantDivergedError
+from quarter_car_plant.incident_log import IncidentLog
 from quarter_car_plant.model import outputs
 from quarter_car_plant.node_parameters import NodeConfigError, model_values, spec_table
 from quarter_car_plant.parameters import PlantParameters
@@ -39,12 +48,16 @@ from quarter_car_plant.ros_runtime import (
     stamp_for_step,
     table_validator,
 )
+from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity, new_run_id
 from quarter_car_plant.sampled_plant import SampledPlant
-from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, ValveCommand
+from quarter_car_plant.validity import ValidityMonitor
+from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
+from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerdict, ValveCommand
 
-LOG_FIRST = 10  # log this many of each kind of incident, then every LOG_EVERY-th
-LOG_EVERY = 1000
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
+VERDICT_TOPIC = "/rig/verdict"
+EXIT_DIVERGED = 4
+EXIT_INVALID = 6
 
 
 def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str, float]:
@@ -58,18 +71,10 @@ def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str,
     return out
 
 
-class IncidentLog:
-    """Counts one kind of incident and logs the first few and then every LOG_EVERY-th."""
-
-    def __init__(self, logger: Any, what: str) -> None:
-        self.logger = logger
-        self.what = what
-        self.count = 0
-
-    def __call__(self, message: str) -> None:
-        self.count += 1
-        if self.count <= LOG_FIRST or self.count % LOG_EVERY == 0:
-            self.logger.warning(f"{self.what} #{self.count}: {message}")
+def verdict_qos() -> QoSProfile:
+    """One message per run that a reader joining late still gets (as long as the plant lives)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class PlantNode(RigNode):
@@ -93,10 +98,24 @@ class PlantNode(RigNode):
             params = PlantParameters().replace(**model_values(values, "model"))
             self.params = params.with_alpha_scale(values["alpha_scale"])
             self.plant = QuarterCarPlant(self.params, values["initial_state"], values["substeps"])
-            self.sampled = SampledPlant(self.plant, self.rate_hz, values["command_delay_steps"])
-            self.gate = CommandGate(values["fallback_command"])
+            self.sampled = SampledPlant(self.plant, self.rate_hz, values["command_delay_steps"],
+                                        command_limit=values["command_limit"])
+            self.gate = CommandGate(values["fallback_command"], self._whole_steps(values["hold_timeout"]))
+            self.road = RoadInput(self._whole_steps(values["road_timeout"]))
+            self.criteria = VerdictCriteria(
+                max_late_share=values["verdict.max_late_share"],
+                max_fallback_steps=values["verdict.max_fallback_steps"],
+                allow_limit_exceeded=values["verdict.allow_limit_exceeded"],
+            )
         except ValueError as exc:
             raise NodeConfigError(f"plant_node: {exc}") from None
+        self.identity = RunIdentity(values["run_id"] or new_run_id())
+        self.monitor = ValidityMonitor(self.params)
+        self.monitor.check(0, self.plant.state_tuple())
+        if self.monitor.diverged:
+            raise NodeConfigError(
+                f"plant_node: initial_state is not physical: {self.monitor.divergence_reason}"
+            )
         self.command_timeout: float = values["command_timeout"]
         self.deadline_fraction: float = values["deadline_fraction"]
         self.resend_interval: float = values["resend_interval"]
@@ -105,12 +124,12 @@ class PlantNode(RigNode):
         self.startup_observers: int = values["startup_observers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
-        self.road = RoadInput()
 
         qos = rig_qos()
         self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
         self.timing_pub = self.create_publisher(RigTiming, "/plant/timing", qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
+        self.verdict_pub = self.create_publisher(RunVerdict, VERDICT_TOPIC, verdict_qos())
         self.road_sub = self.create_subscription(RoadSample, "/road", self._on_road, qos)
         self.command_sub = self.create_subscription(
             ValveCommand, "/controller/command", self._on_command, qos
@@ -121,28 +140,42 @@ class PlantNode(RigNode):
         self._state_sent_at = 0.0
         self._state_msg = PlantState()
         self._state_msg.header.frame_id = "quarter_car"
+        self._state_msg.run_id = self.identity.run_id
         self._clock_msg = Clock()
-        self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt)
+        self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id)
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
         self._latencies: list[float] = []
-        self._last_valid_command_at = time.perf_counter()
         self.controller_lost = False
         self.road_lost = False
         self.late_commands = 0
-        self.fallback_steps = 0
-        self.road_missing_steps = 0
         self.overruns = 0
         self._last_applied = 0.0
         self._last_fallback = False
+        self._last_clipped = False
         self._held_road = 0.0  # r(t_k) as the plant holds it: end of the last road segment
         self._rejected_command_log = IncidentLog(self.get_logger(), "rejected command")
         self._rejected_road_log = IncidentLog(self.get_logger(), "rejected road sample")
         self._fallback_log = IncidentLog(self.get_logger(), "command fallback")
+        self._clipped_log = IncidentLog(self.get_logger(), "command clipped")
         self.get_logger().info(
-            f"{self.mode} at {self.rate_hz:g} Hz, {self.n_steps} steps ({values['duration']:g} s), "
-            f"substeps {values['substeps']}, alpha_scale {values['alpha_scale']:g}, "
-            f"fallback {self.gate.fallback}, delay {self.sampled.delay_steps} samples"
+            f"run {self.identity.run_id}: {self.mode} at {self.rate_hz:g} Hz, {self.n_steps} steps "
+            f"({values['duration']:g} s), substeps {values['substeps']}, "
+            f"alpha_scale {values['alpha_scale']:g}, "
+            f"fallback {self.gate.fallback} (hold at most {self.gate.hold_steps} steps), command limit "
+            f"{self.sampled.command_limit:g} V, delay {self.sampled.delay_steps} samples"
         )
+
+    def _whole_steps(self, seconds: float) -> int:
+        # a hair of tolerance: 0.005 s * 1000 Hz is 4.999999... in floating point
+        return int(math.floor(seconds * self.rate_hz + 1e-9))
+
+    @property
+    def fallback_steps(self) -> int:
+        return self.gate.fallback_steps
+
+    @property
+    def road_missing_steps(self) -> int:
+        return self.road.missing_steps
 
     # --- parameters changed at run time: the table validates (rclpy refuses read-only ones),
     # this applies after the change was accepted ---
@@ -150,11 +183,24 @@ class PlantNode(RigNode):
         for p in params:
             if p.name == "fallback_command":
                 self.gate.fallback = p.value
+            elif p.name == "hold_timeout":
+                self.gate.hold_steps = self._whole_steps(float(p.value))
+            elif p.name.startswith("verdict."):
+                field = p.name.split(".", 1)[1]
+                self.criteria = VerdictCriteria(**{**self.criteria.__dict__, field: p.value})
             elif p.name in ("command_timeout", "deadline_fraction", "resend_interval", "progress_interval"):
                 setattr(self, p.name, float(p.value))
 
     # --- inputs ---
+    def _foreign(self, received: str, what: str) -> bool:
+        reason = self.identity.check(received, what)
+        if reason:
+            self.fail(FOREIGN_TRAFFIC_EXIT, reason)  # the loop ends; the run is judged invalid
+        return bool(reason)
+
     def _on_command(self, msg: ValveCommand) -> None:
+        if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
+            return
         reason = self.gate.offer(int(msg.state_step), msg.voltage, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
@@ -162,6 +208,8 @@ class PlantNode(RigNode):
             self._command_received_at = time.perf_counter()
 
     def _on_road(self, msg: RoadSample) -> None:
+        if self._foreign(msg.run_id, "road sample"):
+            return
         reason = self.road.offer(int(msg.step), msg.height, msg.height_rate, self.k)
         if reason:
             self._rejected_road_log(reason)
@@ -184,6 +232,7 @@ class PlantNode(RigNode):
             msg.spool_on_stop = bool(out.spool_on_stop)
             msg.travel_limit_exceeded = bool(out.travel_exceeded)
             msg.command_fallback = self._last_fallback
+            msg.command_clipped = self._last_clipped
         self.state_pub.publish(msg)  # first: the other nodes start on it at once
         # /clock and /plant/timing cost a publish each step even with no reader: skip them then
         # (observers that must see every message subscribe before step 0, see startup_subscribers)
@@ -202,6 +251,13 @@ class PlantNode(RigNode):
         msg.command_latency = latency
         msg.late_commands = self.late_commands
         msg.rejected_commands = self.gate.rejected
+        msg.fallback_steps = self.gate.fallback_steps
+        msg.held_steps = self.gate.held_steps
+        msg.clipped_commands = int(self.sampled.clipped_steps)
+        msg.road_missing_steps = self.road.missing_steps
+        msg.road_lost = self.road.lost
+        msg.limit_exceeded = self.monitor.limit_exceeded
+        msg.diverged = self.monitor.diverged
         self.timing_pub.publish(msg)
 
     def _progress(self, kind: str, **extra: Any) -> None:
@@ -213,7 +269,13 @@ class PlantNode(RigNode):
             "rejected_commands": self.gate.rejected,
             "rejected_road": self.road.rejected,
             "fallback_steps": self.fallback_steps,
+            "held_steps": self.gate.held_steps,
+            "clipped_commands": int(self.sampled.clipped_steps),
             "road_missing_steps": self.road_missing_steps,
+            "road_lost": self.road.lost,
+            "limit_exceeded": self.monitor.limit_exceeded,
+            "diverged": self.monitor.diverged,
+            "max_abs_travel": self.monitor.max_abs_travel,
             "overruns": self.overruns,
             **extra,
         }
@@ -275,25 +337,70 @@ class PlantNode(RigNode):
             try:
                 self._step(k, late)
             except PlantDivergedError as exc:
-                self.get_logger().error(f"plant diverged: {exc}")
-                wall = time.perf_counter() - wall_start
-                self._progress("summary", status="diverged", error=str(exc), wall_time=wall,
-                               steps_per_second=k / wall if wall else 0.0,
-                               **timing_statistics(self._periods, self._latencies))
-                return 4
+                self.monitor._diverge(k + 1, str(exc))
+            if not self.monitor.diverged:
+                self.monitor.check(k + 1, self.plant.state_tuple())
             self.k = k + 1
+            if self.monitor.diverged:
+                # the rig's emergency stop: the last (non-physical) state is published for the
+                # record, the valve goes to 0 V and nothing more is integrated
+                self.get_logger().error(f"{self.monitor.divergence_reason}: stopping the run")
+                self._publish_state(self.k)
+                self._publish_timing(k, period, latency)
+                break
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
-        status = "done" if self.k >= self.n_steps else "interrupted"
+        verdict = self._judge()
+        self._publish_verdict(verdict)
         rate = self.k / wall if wall else 0.0
-        self._progress("summary", status=status, wall_time=wall, steps_per_second=rate,
+        self._progress("summary", status=verdict.status, wall_time=wall, steps_per_second=rate,
+                       verdict=verdict.as_dict(), run_id=self.identity.run_id,
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
-            f"{status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
-            f"late {self.late_commands}, rejected {self.gate.rejected}, fallback steps {self.fallback_steps}"
+            f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
+            f"late {self.late_commands}, rejected {self.gate.rejected}, "
+            f"fallback steps {self.fallback_steps}, clipped {int(self.sampled.clipped_steps)}; run "
+            + ("VALID" if verdict.valid else "INVALID: " + "; ".join(verdict.reasons))
         )
-        return 0
+        if verdict.valid:
+            return 0
+        codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
+        return codes.get(verdict.status, EXIT_INVALID)
+
+    def _judge(self) -> Verdict:
+        detail = {"diverged": self.monitor.divergence_reason, "limit": self.monitor.limit_reason}
+        if self.road.lost:
+            detail["road"] = (f"road samples stopped at step {self.road.lost_at} (no sample for more than "
+                              f"{self.road.timeout_steps} steps); the plant held the last height")
+        if self.failure is not None:
+            detail["foreign"] = self.failure[1]
+        counters = RunCounters(
+            steps=self.k, expected_steps=self.n_steps, late_commands=self.late_commands,
+            fallback_steps=self.gate.fallback_steps, held_steps=self.gate.held_steps,
+            clipped_commands=int(self.sampled.clipped_steps), road_missing_steps=self.road.missing_steps,
+            rejected_commands=self.gate.rejected, road_lost=self.road.lost,
+            limit_exceeded=self.monitor.limit_exceeded, diverged=self.monitor.diverged,
+            foreign_traffic=self.failure is not None and self.failure[0] == FOREIGN_TRAFFIC_EXIT,
+            max_abs_travel=self.monitor.max_abs_travel, detail=detail,
+        )
+        self._counters = counters
+        return judge(counters, self.criteria)
+
+    def _publish_verdict(self, verdict: Verdict) -> None:
+        c = self._counters
+        msg = RunVerdict(
+            run_id=self.identity.run_id, valid=verdict.valid, status=verdict.status,
+            reasons=list(verdict.reasons),
+            steps=c.steps, expected_steps=c.expected_steps, late_commands=c.late_commands,
+            fallback_steps=c.fallback_steps, held_steps=c.held_steps, clipped_commands=c.clipped_commands,
+            road_missing_steps=c.road_missing_steps, rejected_commands=c.rejected_commands,
+            late_share=c.late_share, max_abs_travel=c.max_abs_travel, limit_exceeded=c.limit_exceeded,
+            diverged=c.diverged, road_lost=c.road_lost,
+        )
+        msg.header.stamp = stamp_for_step(self.k, self.rate_hz)
+        msg.header.frame_id = "quarter_car"
+        self.verdict_pub.publish(msg)
 
     def _wait_for_peers(self, executor: Any) -> bool:
         if self.startup_subscribers == 0:
@@ -308,6 +415,7 @@ class PlantNode(RigNode):
                 and self.command_sub.get_publisher_count() >= 1
                 and self.timing_pub.get_subscription_count() >= observers
                 and self.clock_pub.get_subscription_count() >= observers
+                and self.verdict_pub.get_subscription_count() >= observers
             )
 
         while self.running() and not ready():
@@ -320,7 +428,8 @@ class PlantNode(RigNode):
                     f"{self.timing_pub.get_subscription_count()} of {observers} observers; are road_node and "
                     f"controller_node running on ROS_DOMAIN_ID the same as this node?"
                 )
-                self._progress("summary", status="no_peers")
+                self._progress("summary", status="no_peers",
+                               verdict={"valid": False, "status": "no_peers", "reasons": ["peers not found"]})
                 return False
             executor.spin_once(timeout_sec=0.02)
         if observers > 0:
@@ -361,7 +470,7 @@ class PlantNode(RigNode):
                     self.road_lost = True
                     self.get_logger().error(
                         f"no road sample for step {k} within {self.command_timeout:g} s: road lost, "
-                        "extrapolating the last sample until it answers again"
+                        "holding the last height (rate 0) until it answers again"
                     )
                 return
             if now >= resend_at:
@@ -391,18 +500,21 @@ class PlantNode(RigNode):
     def _step(self, k: int, late: bool) -> None:
         if late:
             self.late_commands += 1
-            if time.perf_counter() - self._last_valid_command_at > self.command_timeout:
-                late = False  # silent for too long: the fallback policy, not a hold
         decision = self.gate.take(k, late=late)
         if decision.fallback:
-            self.fallback_steps += 1
             self._fallback_log(f"step {k}: {decision.reason}")
-        else:
-            self._last_valid_command_at = time.perf_counter()
-        r0, r_rate, fresh = self.road.take(k, self.dt)
-        if not fresh:
-            self.road_missing_steps += 1
+        was_lost = self.road.lost
+        r0, r_rate, _fresh = self.road.take(k, self.dt)
+        if self.road.lost and not was_lost:
+            self.get_logger().error(
+                f"road lost at step {k}: no sample for more than {self.road.timeout_steps} steps "
+                f"(road_timeout); holding {r0:.4f} m, the run is invalid"
+            )
         self.sampled.advance(decision.voltage, r0, r_rate)
+        self._last_clipped = bool(self.sampled.last_clipped)
+        if self._last_clipped:
+            limit = self.sampled.command_limit
+            self._clipped_log(f"step {k}: {decision.voltage!r} V clipped to +-{limit:g} V")
         self._last_applied = float(self.sampled.applied_command)
         self._last_fallback = decision.fallback
         self._held_road = r0 + r_rate * self.dt

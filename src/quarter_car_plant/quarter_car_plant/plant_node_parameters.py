@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from quarter_car_plant.command_gate import FALLBACK_POLICIES
 from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from quarter_car_plant.servovalve import COMMAND_LIMIT
 
 PLANT_MODES = ("lockstep", "realtime")
 
@@ -35,9 +36,33 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("command_timeout", 1.0, "s",
               "lockstep: wall time to wait for a step's command or road sample before stepping with "
               "the fallback; the silent node then counts as lost and is not waited for until it "
-              "answers again. realtime: after this long without a valid command, late steps use the "
-              "fallback instead of holding",
+              "answers again",
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec("hold_timeout", 0.005, "s",
+              "longest sim time an earlier command is held (a late command, or the hold fallback) "
+              "before the safe 0 V; rounded down to whole samples",
+              minimum=0.0),
+    ParamSpec("command_limit", COMMAND_LIMIT, "V",
+              "the servo amplifier's saturation: every command is clipped to +-command_limit before "
+              "integration (clipped steps are counted); 1 V drives the spool to its 1 cm stop within "
+              "a third of a 1 kHz period",
+              minimum=0.0, exclusive_minimum=True, maximum=1.0e3, read_only=True),
+    ParamSpec("road_timeout", 0.005, "s",
+              "sim time without road samples after which the road counts as lost and the run is invalid "
+              "(the plant holds the last height with zero rate meanwhile); rounded down to whole samples",
+              minimum=0.0, read_only=True),
+    ParamSpec("run_id", "", "",
+              "this run's id, stamped on every message; road and command messages of another run are "
+              "foreign traffic (exit 5). Empty: a new random id",
+              read_only=True),
+    ParamSpec("verdict.max_late_share", 0.0, "1",
+              "a valid run has at most this share of late commands (realtime)", minimum=0.0, maximum=1.0),
+    ParamSpec("verdict.max_fallback_steps", 0, "steps",
+              "a valid run has at most this many steps on the fallback for a missing or invalid command "
+              "(late ones count under max_late_share); a fault-injection scenario allows some",
+              minimum=0),
+    ParamSpec("verdict.allow_limit_exceeded", False, "",
+              "a run whose suspension travel went beyond model.travel_limit may still be valid"),
     ParamSpec("deadline_fraction", 0.7, "1",
               "realtime: share of the period to wait for the command answering the current state",
               minimum=0.0, maximum=1.0, exclusive_minimum=True),
@@ -50,8 +75,8 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "1 with a timer-driven road; one more per recorder or observer); 0 starts at once",
               minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_observers", 0, "1",
-              "recorders or observers that must also have subscribed to /plant/timing and /clock before "
-              "step 0 (those topics are not published while nobody subscribes)",
+              "recorders or observers that must also have subscribed to /plant/timing, /clock and "
+              "/rig/verdict before step 0 (the first two are not published while nobody subscribes)",
               minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
               minimum=0.0, exclusive_minimum=True, read_only=True),

@@ -24,6 +24,7 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -240,27 +241,101 @@ def tune_process(name: str) -> str:
 PROCESS_TUNING_IN_EFFECT = "default"  # set by start_rclpy: what the plant reports in its summary
 
 
+PARENT_PID_VARIABLE = "RIG_PARENT_PID"  # set by the launcher: the node stops when that process is gone
+PARENT_POLL_PERIOD = 0.2  # [s]
+
+
 class _StopRequest:
-    """Set by SIGINT/SIGTERM; the rclpy context stays valid so publishers can still be flushed."""
+    """Set by SIGINT/SIGTERM (or the parent watchdog); the rclpy context stays valid so publishers
+    can still be flushed."""
 
     requested = False
+    reason = ""
 
     @classmethod
-    def handle(cls, _signum: int, _frame: object) -> None:
+    def handle(cls, signum: int, _frame: object) -> None:
+        cls.requested = True
+        cls.reason = cls.reason or signal.Signals(signum).name
+
+    @classmethod
+    def request(cls, reason: str) -> None:
+        cls.reason = cls.reason or reason
         cls.requested = True
 
 
+def _watch_parent(parent_pid: int) -> None:
+    # A launcher that dies by SIGKILL cannot stop its nodes; they notice that they were orphaned
+    # (re-parented to init or a subreaper) and stop as on SIGTERM: the recorder closes its bag.
+    while not _StopRequest.requested:
+        if os.getppid() != parent_pid:
+            print(f"parent process {parent_pid} is gone: stopping", file=sys.stderr, flush=True)
+            _StopRequest.request("parent died")
+            return
+        time.sleep(PARENT_POLL_PERIOD)
+
+
+def start_parent_watchdog() -> None:
+    """Stop this process (as on SIGTERM) once the process named by ``RIG_PARENT_PID`` is gone."""
+    text = os.environ.get(PARENT_PID_VARIABLE, "")
+    if not text:
+        return
+    try:
+        parent = int(text)
+    except ValueError:
+        raise NodeConfigError(f"{PARENT_PID_VARIABLE} must be a process id, got {text!r}") from None
+    if os.getppid() != parent:  # died before we got here
+        _StopRequest.request("parent died")
+        return
+    threading.Thread(target=_watch_parent, args=(parent,), name="rig-parent-watchdog", daemon=True).start()
+
+
 class RigNode(Node):
-    """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code."""
+    """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code.
+
+    ``fail(code, message)`` (from a callback too) logs the message once and ends the loop with
+    that exit code: how a node stops on foreign traffic or a fault it cannot carry on through.
+    """
+
+    failure: tuple[int, str] | None = None
 
     def running(self) -> bool:
-        """False once SIGINT/SIGTERM arrived or the context was shut down: loops end on this."""
-        return rclpy.ok() and not _StopRequest.requested
+        """False once SIGINT/SIGTERM arrived, the node failed or the context was shut down."""
+        return rclpy.ok() and not _StopRequest.requested and self.failure is None
+
+    def fail(self, code: int, message: str) -> None:
+        if self.failure is None:
+            self.failure = (code, message)
+            self.get_logger().error(message)
+
+    def exit_code(self, normal: int = 0) -> int:
+        return normal if self.failure is None else self.failure[0]
 
     def run(self, executor: Any) -> int:
         while self.running():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        return 0
+        return self.exit_code()
+
+    def wait_for_matches(self, executor: Any, wanted: Sequence[tuple[Any, int]], timeout: float) -> str:
+        """Spin until every publisher in ``wanted`` has at least its count of matched readers.
+
+        A publisher whose readers are not matched yet would drop what it sends (volatile QoS): a
+        recorder that matches late misses the run's first samples. Returns "" when matched, else
+        what is missing (also "" at once when stopped: the caller's loop ends on ``running``).
+        """
+        give_up = time.monotonic() + timeout
+
+        def missing() -> list[str]:
+            return [f"{pub.topic_name} has {pub.get_subscription_count()} of {count} subscribers"
+                    for pub, count in wanted if pub.get_subscription_count() < count]
+
+        while self.running():
+            lacking = missing()
+            if not lacking:
+                return ""
+            if time.monotonic() > give_up:
+                return f"after {timeout:g} s: " + ", ".join(lacking)
+            executor.spin_once(timeout_sec=0.02)
+        return ""
 
     def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:
         """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
@@ -310,6 +385,7 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _StopRequest.handle)
     signal.signal(signal.SIGTERM, _StopRequest.handle)
+    start_parent_watchdog()
     # `kill -USR1 PID`: every thread's Python stack to stderr (the node's log), even while a
     # thread is stuck in C; the launcher does it to a node that does not stop before SIGTERM
     faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)

@@ -5,6 +5,8 @@ state x_k, the road sample (r_k, r'_k) and the controller's answer u_k = step(t_
 ``SampledPlant.advance(u_k, r_k, r'_k)`` applies u_{k-d} (``delay_steps`` = d extra samples of
 transport delay; ``initial_command`` while no delayed command exists yet), held constant over
 [t_k, t_{k+1}) with the road held first-order, r(t_k + s) = r_k + r'_k s, and moves to k + 1.
+Every command is first clipped to +-``command_limit`` (the servo amplifier's saturation,
+``servovalve.COMMAND_LIMIT``); ``clipped_steps`` counts the samples where that changed it.
 
 The offline simulator and the lockstep ROS plant node both step through this class, so given
 the same commands and road samples they produce the same states bit for bit.
@@ -19,6 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from quarter_car_plant.plant import check_finite_command
+from quarter_car_plant.servovalve import COMMAND_LIMIT
 
 
 class SteppablePlant(Protocol):
@@ -39,6 +42,25 @@ def check_rate(rate_hz: float) -> float:
     return rate_hz
 
 
+def check_command_limit(limit: Any) -> float:
+    limit = float(limit)
+    if not (math.isfinite(limit) and limit > 0.0):
+        raise ValueError(f"command_limit must be a finite positive voltage [V], got {limit!r}")
+    return limit
+
+
+def clip_command(command: Any, limit: float) -> tuple[Any, Any]:
+    """(command clipped to [-limit, limit], where it was clipped); floats stay floats, bit for bit."""
+    if isinstance(command, float):
+        if command > limit:
+            return limit, True
+        if command < -limit:
+            return -limit, True
+        return command, False
+    clipped = np.clip(command, -limit, limit)
+    return clipped, clipped != command
+
+
 def check_delay(delay_steps: Any) -> int:
     if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
         raise ValueError(f"delay_steps must be an integer >= 0 [samples], got {delay_steps!r}")
@@ -54,13 +76,17 @@ class SampledPlant:
         rate_hz: float,
         delay_steps: int = 0,
         initial_command: Any = 0.0,
+        command_limit: float = COMMAND_LIMIT,
     ) -> None:
         self.plant = plant
         self.rate_hz = check_rate(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.delay_steps = check_delay(delay_steps)
+        self.command_limit = check_command_limit(command_limit)
         check_finite_command(initial_command)
-        self.initial_command = initial_command
+        self.initial_command = clip_command(initial_command, self.command_limit)[0]
+        self.clipped_steps: Any = 0  # per batch member for array commands
+        self.last_clipped: Any = False
         self.k = 0
         self.applied_command: Any = initial_command
         self._pending: deque[Any] = deque([initial_command] * self.delay_steps)
@@ -87,6 +113,8 @@ class SampledPlant:
         if self._validate_commands:
             # reject here, not d samples later when the command would reach the plant
             check_finite_command(command)
+        command, self.last_clipped = clip_command(command, self.command_limit)
+        self.clipped_steps = self.clipped_steps + self.last_clipped
         if self.delay_steps:
             self._pending.append(command)
             applied = self._pending.popleft()

@@ -8,6 +8,14 @@ from quarter_car_plant.elementwise import Ops, ops_for
 
 W3_CLAMP = 0.5  # paper section 6: |w3| <= 0.5 is replaced by +-0.5 in every denominator
 
+# The servo amplifier's output range [V] (unit valve gain: 1 V asks for 1 m of spool). The spool
+# stops at +-1 cm; from the centre, u = 1 V drives it there in tau ln(1 / (1 - 0.01)) = 0.34 ms,
+# a third of a 1 kHz period, so a larger voltage cannot change a sampled run by more than a
+# fraction of one period: 1 V is where the amplifier saturates. The laws' largest commands in the
+# paper cases stay below 0.4 V, so the limit is never reached on a valid run; it keeps an absurd
+# (finite) command, e.g. from a law that diverged, out of the integrator.
+COMMAND_LIMIT = 1.0
+
 
 def flow_factor(x5: Any, x6: Any, p_s: float, ops: Ops | None = None) -> Any:
     """w3 = sgn(P_s - sgn(x6) x5) sqrt(|P_s - sgn(x6) x5|)  [Pa^0.5] (paper eq. 21).

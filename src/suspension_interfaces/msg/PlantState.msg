@@ -1,5 +1,6 @@
 # Quarter-car state at header.stamp (SI units, REP-103: z up; origin = static equilibrium).
 std_msgs/Header header
+string run_id                # the run this state belongs to (nodes of another run reject it)
 uint64 step                  # sample index k (t_k = k / rate_hz)
 float64 body_position        # x1 [m]
 float64 body_velocity        # x2 [m/s]
@@ -14,3 +15,4 @@ float64 applied_command      # valve command held over the step that ended here 
 bool spool_on_stop           # |x6| is at the spool hard stop
 bool travel_limit_exceeded   # |x1 - x3| beyond the travel limit (reported, not a stop)
 bool command_fallback        # the last step used the safe fallback command (none/invalid/late)
+bool command_clipped         # the last step's command was clipped to +-command_limit

@@ -1,5 +1,6 @@
 # Servovalve command answering one PlantState.
 std_msgs/Header header                 # stamp: sim time of the state it answers
+string run_id                          # the run this command belongs to (PlantState.run_id)
 uint64 state_step                      # PlantState.step this command answers
 float64 voltage                        # servovalve command u [V] (unit valve gain: 1 V -> 1 m spool)
 string controller                      # name of the law that computed it

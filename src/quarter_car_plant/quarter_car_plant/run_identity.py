@@ -1,0 +1,45 @@
+"""Which run a message belongs to: one rig per graph, even when two share a ROS_DOMAIN_ID.
+
+Pure logic, no ROS. Every rig message carries ``run_id``. The launcher gives all nodes of a run
+the same id; a node started by hand with an empty ``run_id`` follows the first run it hears from
+(the plant, which makes one up when it has none, is the source). A message of any other run is
+foreign traffic: a second rig on the same domain, which would otherwise consume this rig's states
+and commands in silence. The node then says so and fails (``FOREIGN_TRAFFIC_EXIT``).
+"""
+
+from __future__ import annotations
+
+import secrets
+
+FOREIGN_TRAFFIC_EXIT = 5  # exit code of a node that saw another run's messages
+
+
+def new_run_id() -> str:
+    """A short random id (48 bits): two rigs started by hand never pick the same one."""
+    return secrets.token_hex(6)
+
+
+class RunIdentity:
+    """The run a node belongs to, and the check of every message it receives."""
+
+    def __init__(self, run_id: str = "") -> None:
+        self.run_id = run_id
+        self.foreign = 0  # messages of another run seen
+        self.first_foreign = ""  # the first such run id
+
+    def check(self, received: str, what: str) -> str:
+        """"" if ``received`` is this run (adopting it when the node has none yet), else the reason."""
+        if not self.run_id:
+            if not received:
+                return ""  # neither side has an id: a hand-made test publisher; nothing to compare
+            self.run_id = received
+            return ""
+        if received == self.run_id:
+            return ""
+        self.foreign += 1
+        if not self.first_foreign:
+            self.first_foreign = received or "(none)"
+        return (
+            f"foreign traffic: {what} of run {received or '(none)'} while this node belongs to run "
+            f"{self.run_id}; is another rig running on this ROS_DOMAIN_ID?"
+        )
