@@ -315,12 +315,14 @@ class RigNode(Node):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         return self.exit_code()
 
-    def wait_for_matches(self, executor: Any, wanted: Sequence[tuple[Any, int]], timeout: float) -> str:
-        """Spin until every publisher in ``wanted`` has at least its count of matched readers.
+    def wait_for_matches(self, wanted: Sequence[tuple[Any, int]], timeout: float) -> str:
+        """Wait until every publisher in ``wanted`` has at least its count of matched readers.
 
         A publisher whose readers are not matched yet would drop what it sends (volatile QoS): a
-        recorder that matches late misses the run's first samples. Returns "" when matched, else
-        what is missing (also "" at once when stopped: the caller's loop ends on ``running``).
+        recorder that matches late misses the run's first samples. Nothing is spun meanwhile (DDS
+        matches on its own threads), so no callback can publish early; what arrives waits in the
+        subscriptions' queues. Returns "" when matched, else what is missing (also "" at once
+        when stopped: the caller's loop ends on ``running``).
         """
         give_up = time.monotonic() + timeout
 
@@ -334,7 +336,7 @@ class RigNode(Node):
                 return ""
             if time.monotonic() > give_up:
                 return f"after {timeout:g} s: " + ", ".join(lacking)
-            executor.spin_once(timeout_sec=0.02)
+            time.sleep(0.02)
         return ""
 
     def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:

@@ -8,13 +8,17 @@ the plant's handshake, and the plant takes a block of samples per wake-up instea
 (measured: about 30 % more lockstep steps per second on 2 cores). timing ``timer``:
 a free-running timer at rate_hz on the sim clock (needs use_sim_time:=true, so the road's time
 is the plant's /clock); each sample is stamped with, and numbered after, the clock time it was
-taken at, and the plant extrapolates the latest sample to its own t_k.
+taken at, and the plant holds the latest sample until the next one.
+
+No sample goes out before /road has ``startup_subscribers`` matched readers (the plant and any
+recorder), so a bag holds the road from step 0. Every sample carries the run's ``run_id``; a
+state of another run is foreign traffic and stops the node (exit 5).
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -26,6 +30,7 @@ from quarter_car_plant.ros_runtime import (
     rig_qos,
     stamp_for_step,
 )
+from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
 from quarter_car_plant.sampled_plant import sample_time
 from road_profile.registry import make_profile
 from road_profile.road_node_parameters import profile_values, road_node_specs
@@ -54,6 +59,9 @@ class RoadNode(RigNode):
         self._sent_up_to = -1  # on_state: every sample up to this step has been sent
         self._last_state = -1
         self.lookahead: int = values["lookahead_steps"]
+        self.startup_subscribers: int = values["startup_subscribers"]
+        self.startup_timeout: float = values["startup_timeout"]
+        self.identity = RunIdentity(values["run_id"])
         self._msg = RoadSample()
         self._msg.header.frame_id = "road"
         if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
@@ -64,6 +72,13 @@ class RoadNode(RigNode):
             self.create_timer(1.0 / self.rate_hz, self._on_timer)
         self.get_logger().info(f"{self.profile_name} {settings}, timing {self.timing}, {self.rate_hz:g} Hz")
 
+    def run(self, executor: Any) -> int:
+        missing = self.wait_for_matches([(self.road_pub, self.startup_subscribers)], self.startup_timeout)
+        if missing:
+            self.get_logger().error(f"/road readers not matched: {missing}")
+            return 3
+        return super().run(executor)
+
     def _publish(self, k: int) -> None:
         heights, rates = self._table
         if k < len(heights):
@@ -72,6 +87,7 @@ class RoadNode(RigNode):
             height, rate = self.profile.sample(sample_time(k, self.rate_hz))
         msg = self._msg  # reused: filling a message costs less than building one
         msg.header.stamp = stamp_for_step(k, self.rate_hz)
+        msg.run_id = self.identity.run_id
         msg.step = k
         msg.height = float(height)
         msg.height_rate = float(rate)
@@ -79,6 +95,10 @@ class RoadNode(RigNode):
         self._last_step = k
 
     def _on_state(self, msg: PlantState) -> None:
+        reason = self.identity.check(msg.run_id, "plant state")
+        if reason:
+            self.fail(FOREIGN_TRAFFIC_EXIT, reason)
+            return
         k = int(msg.step)
         if k == self._last_state:
             self._publish(k)  # a re-sent state: its answer may have been lost, send it again

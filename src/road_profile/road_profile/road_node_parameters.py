@@ -36,6 +36,16 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
                   "the samples of t = 0..duration are computed at startup as one array, as the offline "
                   "simulator does (same numbers bit for bit); later ones one at a time",
                   minimum=0.0, maximum=3600.0, read_only=True),
+        ParamSpec("startup_subscribers", 1, "1",
+                  "matched subscriptions of /road to wait for before the first sample (the plant; one "
+                  "more per recorder): a sample sent before a reader matched is lost to it",
+                  minimum=0, maximum=100, read_only=True),
+        ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for them before giving up (exit 3)",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("run_id", "", "",
+                  "the run this node belongs to: states of another run are foreign traffic (exit 5); "
+                  "empty: follow the first run heard from",
+                  read_only=True),
     ]
     for profile, spec in PROFILES.items():
         for p in spec.parameters:
