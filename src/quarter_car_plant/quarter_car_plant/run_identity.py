@@ -28,18 +28,23 @@ class RunIdentity:
         self.first_foreign = ""  # the first such run id
 
     def check(self, received: str, what: str) -> str:
-        """"" if ``received`` is this run (adopting it when the node has none yet), else the reason."""
+        """"" if ``received`` is this run (adopting it when the node has none yet), else the reason.
+
+        An empty ``received`` is accepted: only a publisher outside the rig (a hand-made test
+        publisher, a timer-driven road started without a run_id) sends none, and every node a
+        launcher starts has one, so two launched rigs always tell each other apart.
+        """
+        if not received:
+            return ""
         if not self.run_id:
-            if not received:
-                return ""  # neither side has an id: a hand-made test publisher; nothing to compare
             self.run_id = received
             return ""
         if received == self.run_id:
             return ""
         self.foreign += 1
         if not self.first_foreign:
-            self.first_foreign = received or "(none)"
+            self.first_foreign = received
         return (
-            f"foreign traffic: {what} of run {received or '(none)'} while this node belongs to run "
+            f"foreign traffic: {what} of run {received} while this node belongs to run "
             f"{self.run_id}; is another rig running on this ROS_DOMAIN_ID?"
         )
