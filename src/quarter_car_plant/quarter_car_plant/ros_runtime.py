@@ -315,14 +315,14 @@ class RigNode(Node):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         return self.exit_code()
 
-    def wait_for_matches(self, wanted: Sequence[tuple[Any, int]], timeout: float) -> str:
+    def wait_for_matches(self, executor: Any, wanted: Sequence[tuple[Any, int]], timeout: float) -> str:
         """Wait until every publisher in ``wanted`` has at least its count of matched readers.
 
         A publisher whose readers are not matched yet would drop what it sends (volatile QoS): a
-        recorder that matches late misses the run's first samples. Nothing is spun meanwhile (DDS
-        matches on its own threads), so no callback can publish early; what arrives waits in the
-        subscriptions' queues. Returns "" when matched, else what is missing (also "" at once
-        when stopped: the caller's loop ends on ``running``).
+        recorder that matches late misses the run's first samples. ``executor`` is not spun (DDS
+        matches on its own threads), so no callback can publish early; what arrives meanwhile
+        waits in the subscriptions' queues. Returns "" when matched, else what is missing (also
+        "" at once when stopped: the caller's loop ends on ``running``).
         """
         give_up = time.monotonic() + timeout
 

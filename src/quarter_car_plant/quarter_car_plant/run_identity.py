@@ -16,7 +16,7 @@ FOREIGN_TRAFFIC_EXIT = 5  # exit code of a node that saw another run's messages
 
 def new_run_id() -> str:
     """A short random id (48 bits): two rigs started by hand never pick the same one."""
-    return secrets.token_hex(6)
+    return "run-" + secrets.token_hex(6)  # never read as a number from a params file
 
 
 class RunIdentity:

@@ -73,7 +73,8 @@ class RoadNode(RigNode):
         self.get_logger().info(f"{self.profile_name} {settings}, timing {self.timing}, {self.rate_hz:g} Hz")
 
     def run(self, executor: Any) -> int:
-        missing = self.wait_for_matches([(self.road_pub, self.startup_subscribers)], self.startup_timeout)
+        wanted = [(self.road_pub, self.startup_subscribers)]
+        missing = self.wait_for_matches(executor, wanted, self.startup_timeout)
         if missing:
             self.get_logger().error(f"/road readers not matched: {missing}")
             return 3

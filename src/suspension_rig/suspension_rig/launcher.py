@@ -18,13 +18,30 @@ passed on.
 A node that dies after the run started does not stop the run: the plant keeps stepping on its
 fallback command and the failure is reported when the plant is done. A node that dies before the
 plant started stepping ends the run at once (nothing can run without it).
+
+Trust (docs/reliability.md):
+- One rig per domain: before starting anything the launcher takes the domain's lock (another
+  launcher on this machine holds it while it runs) and probes the domain for other participants
+  (``domain_probe``); a busy domain is refused with the names it found (or, with
+  ``domain_id="auto"``, the first free domain is used and named). Every node of the run gets the
+  same ``run_id``; a node that receives another run's messages fails with exit 5.
+- The verdict: the run is a success only if every node ended well and the plant's verdict is
+  valid (``GraphRunResult.verdict``); with a recorder it is written into the bag's metadata.yaml
+  (custom_data ``rig.verdict``, ``rig.verdict_reasons``, ``rig.run_id``).
+- Lifetime: the nodes get ``RIG_PARENT_PID``, so they stop (the recorder closing its bag) when
+  the launcher dies by any signal; SIGTERM to the launcher stops the rig in order like SIGINT.
+  Logs go to ``log_dir`` when given; otherwise to a temporary directory that is removed after a
+  valid run and kept (and named) after a failed one. Fast DDS shared-memory files that no live
+  process holds are removed after every run (``fastdds shm clean``).
 """
 
 from __future__ import annotations
 
+import fcntl
 import importlib.util
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -35,6 +52,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, STACK_DUMP_SIGNAL, ProcessTuning
+from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE
+from quarter_car_plant.run_identity import new_run_id
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
@@ -58,7 +77,15 @@ SIGTERM_TIMEOUT = 3.0  # [s]
 STACK_DUMP_WAIT = 0.5  # [s] for a node that did not stop to write its stacks (STACK_DUMP_SIGNAL)
 STACK_TAIL_LINES = 60
 LOG_TAIL_LINES = 12
-PLANT_EXIT_MEANINGS = {2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged"}
+PLANT_EXIT_MEANINGS = {
+    2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged",
+    5: "foreign traffic: another rig on this ROS_DOMAIN_ID", 6: "the run is invalid",
+}
+NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
+                      5: "foreign traffic: another rig on this ROS_DOMAIN_ID"}
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "suspension_rig_launcher_domains"
+PROBE_WAIT = 0.5  # [s] discovery time of the domain probe (loopback peers answer in ~10 ms)
+AUTO_DOMAIN_RANGE = range(100, 233)  # domain_id="auto" picks the first free one here
 MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
 STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
 
@@ -112,10 +139,22 @@ class GraphRunResult:
     nodes: dict[str, NodeOutcome] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)  # the plant's last RIG summary line
     failures: list[str] = field(default_factory=list)
+    run_id: str = ""
 
     @property
     def ok(self) -> bool:
         return not self.failures
+
+    @property
+    def verdict(self) -> dict[str, Any]:
+        """valid (bool), status, reasons: the plant's verdict plus every node failure."""
+        plant = self.summary.get("verdict") or {}
+        reasons = [f.splitlines()[0] for f in self.failures]
+        for reason in plant.get("reasons", []):
+            if not any(reason in r for r in reasons):
+                reasons.append(reason)
+        return {"valid": bool(plant.get("valid")) and not self.failures,
+                "status": plant.get("status", "unknown"), "reasons": reasons}
 
     @property
     def returncodes(self) -> dict[str, int | None]:
@@ -209,7 +248,120 @@ def _child_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_LOG_DIR", str(log_dir / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
+    env[PARENT_PID_VARIABLE] = str(os.getpid())
     return env
+
+
+class DomainLock:
+    """This machine's launchers take turns on a domain: an flock the kernel drops when we die."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.domain_id = domain_id
+        self._handle: Any = None
+
+    def acquire(self) -> bool:
+        DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        handle = open(DOMAIN_LOCK_DIR / f"domain_{self.domain_id}.lock", "a+")  # noqa: SIM115 (held)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            return False
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        self._handle = handle
+        return True
+
+    def holder(self) -> str:
+        try:
+            return (DOMAIN_LOCK_DIR / f"domain_{self.domain_id}.lock").read_text().strip() or "?"
+        except OSError:
+            return "?"
+
+    def release(self) -> None:
+        if self._handle is not None:
+            self._handle.close()  # closing drops the flock
+            self._handle = None
+
+
+def probe_domain(domain_id: int, wait: float = PROBE_WAIT) -> dict[str, Any]:
+    """The nodes and topics another participant shows on ``domain_id`` (``domain_probe``)."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.pop(PROCESS_TUNING_VARIABLE, None)
+    with tempfile.TemporaryDirectory(prefix="rig-probe-") as log_dir:
+        env.setdefault("ROS_LOG_DIR", log_dir)
+        try:
+            done = subprocess.run([sys.executable, "-m", "suspension_rig.domain_probe", "--wait", str(wait)],
+                                  capture_output=True, text=True, env=env, timeout=60, check=False)
+        except subprocess.TimeoutExpired:
+            raise RigError(f"the probe of ROS_DOMAIN_ID {domain_id} did not finish within 60 s") from None
+    lines = done.stdout.strip().splitlines()
+    if done.returncode != 0 or not lines:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RigError(f"the probe of ROS_DOMAIN_ID {domain_id} failed (exit {done.returncode}): {last}")
+    return json.loads(lines[-1])
+
+
+def _busy_text(found: Mapping[str, Any]) -> str:
+    nodes = list(found.get("nodes") or [])
+    if nodes:
+        return "nodes " + ", ".join(nodes[:8]) + (" ..." if len(nodes) > 8 else "")
+    topics = list(found.get("topics") or [])
+    return "topics " + ", ".join(topics[:8]) + (" ..." if len(topics) > 8 else "")
+
+
+def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
+    """Lock and probe the domain (or, for "auto", the first free one); ``RigError`` if busy."""
+    if domain_id == "auto":
+        for candidate in AUTO_DOMAIN_RANGE:
+            lock = DomainLock(candidate)
+            if not lock.acquire():
+                continue
+            found = probe_domain(candidate)
+            if found.get("nodes") or found.get("topics"):
+                lock.release()
+                continue
+            say(f"ROS_DOMAIN_ID auto: using {candidate} (free)")
+            return candidate, lock
+        raise RigError(f"no free ROS_DOMAIN_ID in {AUTO_DOMAIN_RANGE.start}..{AUTO_DOMAIN_RANGE.stop - 1}")
+    if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= 232:
+        raise RigError(f"domain_id must be an integer in 0..232 or 'auto', got {domain_id!r}")
+    lock = DomainLock(domain_id)
+    if not lock.acquire():
+        raise RigError(
+            f"ROS_DOMAIN_ID {domain_id} is in use by another rig launcher on this machine "
+            f"(pid {lock.holder()}); "
+            "wait for it, or pass another --domain-id (or --domain-id auto)"
+        )
+    try:
+        found = probe_domain(domain_id)
+    except BaseException:
+        lock.release()
+        raise
+    if found.get("nodes") or found.get("topics"):
+        lock.release()
+        raise RigError(
+            f"ROS_DOMAIN_ID {domain_id} is in use ({_busy_text(found)}): a second rig there would consume "
+            "the other's messages; stop it, or pass another --domain-id (or --domain-id auto)"
+        )
+    return domain_id, lock
+
+
+def check_record_destination(record_dir: Path) -> None:
+    """A bag directory must be new or empty, and creatable: checked before any node starts."""
+    path = Path(record_dir)
+    if path.exists() and not path.is_dir():
+        raise RigError(f"record destination {path} exists and is not a directory")
+    if path.is_dir() and any(path.iterdir()):
+        raise RigError(f"record destination {path} is not empty (a bag is there?): choose a new directory")
+    parent = path.parent if not path.exists() else path
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise RigError(f"record destination {path}: {parent} is not writable")
 
 
 def _fastdds_shm_clean() -> None:
@@ -220,21 +372,35 @@ def _fastdds_shm_clean() -> None:
 
 def with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
     """The plant waits for every subscriber of /plant/state: a timer road has none, a recorder is one
-    more (and an observer of /plant/timing and /clock), so the bag starts at step 0."""
+    more (and an observer of /plant/timing, /clock and /rig/verdict); road and controller wait for
+    the recorder on their topics too, so the bag starts at step 0 on every topic."""
     plant = sc.effective(PLANT_NODE)
     subscribers, observers = plant["startup_subscribers"], plant["startup_observers"]
     if subscribers and sc.effective(ROAD_NODE)["timing"] == "timer":
         subscribers -= 1
+    road_readers = sc.effective(ROAD_NODE)["startup_subscribers"]
+    controller_observers = sc.effective(CONTROLLER_NODE).get("startup_observers", 0)
     if with_recorder:
         subscribers, observers = subscribers + 1, observers + 1
-    return sc.with_overrides({f"{PLANT_NODE}.startup_subscribers": subscribers,
-                              f"{PLANT_NODE}.startup_observers": observers})
+        road_readers, controller_observers = road_readers + 1, controller_observers + 1
+    overrides: dict[str, Any] = {f"{PLANT_NODE}.startup_subscribers": subscribers,
+                                 f"{PLANT_NODE}.startup_observers": observers,
+                                 f"{ROAD_NODE}.startup_subscribers": road_readers}
+    if "startup_observers" in sc.effective(CONTROLLER_NODE):
+        overrides[f"{CONTROLLER_NODE}.startup_observers"] = controller_observers
+    return sc.with_overrides(overrides)
+
+
+def with_run_id(sc: Scenario, run_id: str) -> Scenario:
+    """Every node of the run (that knows the parameter) gets the same run id."""
+    overrides = {f"{node}.run_id": run_id for node in NODE_MODULES if "run_id" in sc.effective(node)}
+    return sc.with_overrides(overrides)
 
 
 def run_scenario(
     scenario: Path | str | Mapping[str, Any] | Scenario,
     *,
-    domain_id: int,
+    domain_id: int | str,
     record_dir: Path | None = None,
     overrides: Mapping[str, Any] | None = None,
     progress: Progress | None = None,
@@ -247,26 +413,50 @@ def run_scenario(
     ``Scenario.with_overrides``). ``log_dir``: where the params file and one log per node go (a
     new temporary directory if None). ``record_dir``: bag directory for the recorder.
     ``process_tuning``: a preset (``"realtime"``, ``"none"``) or node -> ``ProcessTuning`` text.
+    ``domain_id``: 0..232, or ``"auto"`` for the first free domain (``result.domain_id`` says which).
     """
     say = progress or (lambda _message: None)
-    if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= 232:
-        raise RigError(f"domain_id must be an integer in 0..232, got {domain_id!r}")
+    if domain_id != "auto" and (isinstance(domain_id, bool) or not isinstance(domain_id, int)
+                                or not 0 <= domain_id <= 232):
+        raise RigError(f"domain_id must be an integer in 0..232 or 'auto', got {domain_id!r}")
     try:
         sc = resolve(scenario).with_overrides(overrides)
+        with_recorder = record_dir is not None
+        if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
+            raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
+        if with_recorder:
+            check_record_destination(Path(record_dir))  # type: ignore[arg-type]
+        run_id = new_run_id()
+        sc = with_run_id(with_startup_counts(sc, with_recorder), run_id)
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
-    with_recorder = record_dir is not None
-    if with_recorder and importlib.util.find_spec(RECORDER_MODULE) is None:
-        raise RigError(f"record_dir needs the recorder node {RECORDER_MODULE}, which is not installed")
-    sc = with_startup_counts(sc, with_recorder)
     tuning = resolve_tuning(process_tuning)
-
+    domain_id, lock = claim_domain(domain_id, say)
+    own_log_dir = not log_dir
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
+    try:
+        return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say)
+    finally:
+        lock.release()
+
+
+def _run_claimed(
+    sc: Scenario,
+    run_id: str,
+    domain_id: int,
+    record_dir: Path | None,
+    log_dir: Path,
+    own_log_dir: bool,
+    tuning: dict[str, str],
+    say: Progress,
+) -> GraphRunResult:
+    with_recorder = record_dir is not None
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = sc.write_params_file(log_dir / f"{sc.name}.params.yaml")
     result = GraphRunResult(
         scenario=sc.name, controller=sc.controller, mode=sc.mode, domain_id=domain_id,
         params_file=params_file, log_dir=log_dir, record_dir=Path(record_dir) if record_dir else None,
+        run_id=run_id,
     )
     env = _child_environment(domain_id, log_dir)
     wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc)
@@ -283,10 +473,11 @@ def run_scenario(
 
     say(
         f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for {sc.duration:g} s "
-        f"({sc.steps} steps), ROS_DOMAIN_ID {domain_id}, logs in {log_dir}"
+        f"({sc.steps} steps), ROS_DOMAIN_ID {domain_id}, run {run_id}, logs in {log_dir}"
     )
     processes: dict[str, subprocess.Popen] = {}
     started_at = time.monotonic()
+    previous_sigterm = _sigterm_as_interrupt()
     try:
         for name, module, extra in launches:
             log_path = log_dir / f"{name}.log"
@@ -305,11 +496,60 @@ def run_scenario(
             result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
             say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
         _follow(sc, processes, result, wall_timeout, started_at, say)
+    except KeyboardInterrupt:
+        result.failures.append("interrupted (SIGINT/SIGTERM to the launcher): the rig was stopped")
+        say("interrupted: stopping the rig")
+        raise
     finally:
-        _stop_all(processes, result, say)
-        result.wall_time = time.monotonic() - started_at
+        try:
+            _stop_all(processes, result, say)
+        finally:
+            _restore_sigterm(previous_sigterm)
+            result.wall_time = time.monotonic() - started_at
+            _fastdds_shm_clean()
+            _record_verdict(result)
+    if result.ok and not result.verdict["valid"]:
+        result.failures.append("run invalid: " + "; ".join(result.verdict["reasons"]))
+    if own_log_dir and result.ok:
+        shutil.rmtree(log_dir, ignore_errors=True)  # nothing to look at after a valid run
     _check_outcome(result)
     return result
+
+
+def _sigterm_as_interrupt() -> Any:
+    """SIGTERM to the launcher stops the rig in order, as Ctrl-C does (main thread only)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, interrupt)
+
+
+def _restore_sigterm(previous: Any) -> None:
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _record_verdict(result: GraphRunResult) -> None:
+    """The run's verdict into its bag, once the recorder has closed it (a readable bag only)."""
+    bag = result.record_dir
+    if bag is None or not (bag / "metadata.yaml").exists():
+        return
+    from suspension_rig import bag_format
+
+    verdict = result.verdict
+    try:
+        bag_format.annotate_bag(bag, {
+            "rig.verdict": "valid" if verdict["valid"] else "invalid",
+            "rig.verdict_reasons": json.dumps(verdict["reasons"]),
+            "rig.run_id": result.run_id,
+        })
+    except (OSError, bag_format.BagFormatError) as exc:
+        result.failures.append(f"could not write the verdict into {bag}/metadata.yaml: {exc}")
 
 
 def _follow(
@@ -332,7 +572,8 @@ def _follow(
             outcome.exited_early = True
             outcome.returncode = proc.returncode
             when = "while the plant was running" if plant_log.started else "before the run started"
-            message = f"{name} exited with code {proc.returncode} {when}"
+            meaning = NODE_EXIT_MEANINGS.get(proc.returncode)
+            message = f"{name} exited with code {proc.returncode}{f' ({meaning})' if meaning else ''} {when}"
             result.failures.append(message + ("\n" + _tail(outcome.log) if _tail(outcome.log) else ""))
             if plant_log.started:
                 say(f"{message}; the plant carries on with its fallback")
@@ -353,8 +594,10 @@ def _follow(
                 )
             else:
                 meaning = PLANT_EXIT_MEANINGS.get(code, "see its log")
+                reasons = (result.summary.get("verdict") or {}).get("reasons") or []
+                why = f"{meaning}: {'; '.join(reasons)}" if reasons else meaning
                 result.failures.append(
-                    f"plant_node exited with code {code} ({meaning})\n{_tail(result.nodes[PLANT_NODE].log)}"
+                    f"plant_node exited with code {code} ({why})\n{_tail(result.nodes[PLANT_NODE].log)}"
                 )
             return
         if time.monotonic() - started_at > wall_timeout:
@@ -420,8 +663,6 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
                     f" its log)\n{_tail(result.nodes[name].log, STACK_TAIL_LINES)}"
                 )
                 killed.append((name, proc))
-    if killed or any(p.returncode == -signal.SIGKILL for p in processes.values()):
-        _fastdds_shm_clean()
     for name, proc in processes.items():
         outcome = result.nodes[name]
         if outcome.returncode is None:
