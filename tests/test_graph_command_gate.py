@@ -73,13 +73,39 @@ def test_unknown_fallback_policy_is_an_error_naming_the_choices() -> None:
         CommandGate("brake")
 
 
-def test_road_sample_of_the_step_is_used_else_the_last_one_is_extrapolated() -> None:
-    road = RoadInput()
+def test_a_missing_road_sample_holds_the_last_height_with_zero_rate_never_extrapolates() -> None:
+    road = RoadInput(timeout_steps=5)
     road.offer(2, 0.01, 0.5, current_step=2)
     assert road.take(2, dt=0.001) == (0.01, 0.5, True)
-    height, rate, fresh = road.take(4, dt=0.001)  # steps 3 and 4 missing
-    assert not fresh and rate == 0.5
-    assert height == pytest.approx(0.01 + 0.5 * 2 * 0.001, rel=1e-12)
+    # the plant ended step 2 at 0.01 + 0.5 dt; it stays there, however long the road is silent
+    for k in range(3, 200):
+        height, rate, fresh = road.take(k, dt=0.001)
+        assert not fresh and rate == 0.0
+        assert height == 0.01 + 0.5 * 0.001
+    assert road.missing_steps == 197
+
+
+def test_the_road_is_lost_after_timeout_steps_without_samples_and_stays_lost() -> None:
+    road = RoadInput(timeout_steps=3)
+    road.offer(0, 0.0, 0.0, current_step=0)
+    road.take(0, dt=0.001)
+    for k in (1, 2, 3):
+        road.take(k, dt=0.001)
+        assert not road.lost  # three missing steps are within the timeout
+    road.take(4, dt=0.001)
+    assert road.lost and road.lost_at == 4
+    road.offer(5, 0.02, 0.0, current_step=5)  # it comes back: the run was still damaged
+    assert road.take(5, dt=0.001) == (0.02, 0.0, True)
+    assert road.lost
+
+
+def test_a_single_missing_sample_within_the_timeout_does_not_lose_the_road() -> None:
+    road = RoadInput(timeout_steps=5)
+    for k in range(10):
+        if k != 4:
+            road.offer(k, 0.0, 0.0, current_step=k)
+        road.take(k, dt=0.001)
+    assert road.missing_steps == 1 and not road.lost
 
 
 def test_road_non_finite_sample_is_rejected_and_flat_road_before_any_sample() -> None:
@@ -87,3 +113,40 @@ def test_road_non_finite_sample_is_rejected_and_flat_road_before_any_sample() ->
     assert "non-finite" in road.offer(0, math.nan, 0.0, current_step=0)
     assert road.rejected == 1 and not road.has(0)
     assert road.take(0, dt=0.001) == (0.0, 0.0, False)
+
+
+def test_hold_lasts_at_most_hold_steps_then_the_safe_zero() -> None:
+    gate = CommandGate("hold", hold_steps=3)
+    gate.offer(0, 0.3, current_step=0)
+    assert gate.take(0).voltage == 0.3
+    voltages = [gate.take(k).voltage for k in range(1, 8)]  # the controller died
+    assert voltages == [0.3, 0.3, 0.3, 0.0, 0.0, 0.0, 0.0]
+    assert gate.fallback_steps == 7 and gate.held_steps == 3
+
+
+def test_late_commands_are_held_at_most_hold_steps_too() -> None:
+    gate = CommandGate("zero", hold_steps=2)
+    gate.offer(0, -0.2, current_step=0)
+    gate.take(0)
+    decisions = [gate.take(k, late=True) for k in (1, 2, 3)]
+    assert [d.voltage for d in decisions] == [-0.2, -0.2, 0.0]
+    assert [d.held for d in decisions] == [True, True, False]
+    assert "0 V" in decisions[2].reason
+
+
+def test_a_valid_command_resets_the_hold_budget() -> None:
+    gate = CommandGate("hold", hold_steps=1)
+    gate.offer(0, 0.1, current_step=0)
+    gate.take(0)
+    assert gate.take(1).voltage == 0.1
+    assert gate.take(2).voltage == 0.0
+    gate.offer(3, 0.2, current_step=3)
+    assert gate.take(3).voltage == 0.2
+    assert gate.take(4).voltage == 0.2  # a fresh budget of one step
+    assert gate.take(5).voltage == 0.0
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True])
+def test_hold_steps_must_be_a_whole_number_of_samples(bad: object) -> None:
+    with pytest.raises(ValueError, match="hold_steps"):
+        CommandGate("zero", hold_steps=bad)  # type: ignore[arg-type]

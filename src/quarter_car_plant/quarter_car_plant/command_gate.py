@@ -106,12 +106,14 @@ class CommandGate:
                 candidate = 0.0 if self.fallback == "zero" else self._last_valid
                 reason = "invalid command" if answered_invalid else "no command"
                 reason += f": fallback {self.fallback} ({candidate:g} V)"
+            # the budget counts every replaced step since the last valid command, so it is not
+            # renewed by the zero steps that follow it
             if candidate != 0.0 and self._consecutive_held >= self.hold_steps:
                 candidate = 0.0
                 reason += f"; held for {self.hold_steps} steps already: 0 V"
             held = candidate != 0.0
             own = candidate
-            self._consecutive_held = self._consecutive_held + 1 if held else 0
+            self._consecutive_held += 1
             self.fallback_steps += 1
             self.held_steps += held
         self._previous = own
