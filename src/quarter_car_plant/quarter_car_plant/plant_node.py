@@ -56,6 +56,7 @@ from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerd
 
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
 VERDICT_TOPIC = "/rig/verdict"
+VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
 
@@ -388,6 +389,10 @@ class PlantNode(RigNode):
         return judge(counters, self.criteria)
 
     def _publish_verdict(self, verdict: Verdict) -> None:
+        # a recorder subscribes to the topics it discovers every 0.5 s; the verdict is published
+        # once, so give the observers a moment to match it (transient local: late is fine)
+        if self.startup_observers:
+            self.wait_for_matches(None, [(self.verdict_pub, self.startup_observers)], VERDICT_MATCH_TIMEOUT)
         c = self._counters
         msg = RunVerdict(
             run_id=self.identity.run_id, valid=verdict.valid, status=verdict.status,
@@ -415,7 +420,6 @@ class PlantNode(RigNode):
                 and self.command_sub.get_publisher_count() >= 1
                 and self.timing_pub.get_subscription_count() >= observers
                 and self.clock_pub.get_subscription_count() >= observers
-                and self.verdict_pub.get_subscription_count() >= observers
             )
 
         while self.running() and not ready():

@@ -75,8 +75,9 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "1 with a timer-driven road; one more per recorder or observer); 0 starts at once",
               minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_observers", 0, "1",
-              "recorders or observers that must also have subscribed to /plant/timing, /clock and "
-              "/rig/verdict before step 0 (the first two are not published while nobody subscribes)",
+              "recorders or observers that must also have subscribed to /plant/timing and /clock before "
+              "step 0 (those topics are not published while nobody subscribes); at the end the plant waits "
+              "up to 2 s for as many readers of /rig/verdict",
               minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
               minimum=0.0, exclusive_minimum=True, read_only=True),

@@ -3,7 +3,8 @@
 ``python -m suspension_rig.domain_probe [--wait S]`` joins the domain named by ROS_DOMAIN_ID (with
 LOCALHOST discovery unless the environment says otherwise), waits ``--wait`` seconds for
 discovery (on loopback other participants answer a newcomer within tens of milliseconds), and
-prints one JSON line: ``{"nodes": [...], "topics": {name: [types]}}`` without itself. The
+prints one JSON line: ``{"nodes": [...], "topics": {name: [types]}, "published": [topics with a
+publisher]}`` without itself. The
 launcher runs it before starting a rig, so a second rig on a busy domain is refused before any of
 its nodes could consume the first rig's messages.
 """
@@ -44,10 +45,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                        if name != PROBE_NODE)
         topics = {name: types for name, types in node.get_topic_names_and_types()
                   if name not in ("/rosout", "/parameter_events")}
+        # who publishes: a passive observer (subscriptions only) is no second rig
+        published = sorted(name for name in topics if node.count_publishers(name) > 0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    print(json.dumps({"nodes": nodes, "topics": topics}), flush=True)
+    print(json.dumps({"nodes": nodes, "topics": topics, "published": published}), flush=True)
     return 0
 
 

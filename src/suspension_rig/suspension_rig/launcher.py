@@ -83,7 +83,9 @@ PLANT_EXIT_MEANINGS = {
 }
 NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
                       5: "foreign traffic: another rig on this ROS_DOMAIN_ID"}
-DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "suspension_rig_launcher_domains"
+# machine-wide on purpose (not TMPDIR, which differs per user session or test worker)
+_MACHINE_TMP = Path("/tmp" if os.path.isdir("/tmp") else tempfile.gettempdir())
+DOMAIN_LOCK_DIR = _MACHINE_TMP / "suspension_rig_launcher_domains"
 PROBE_WAIT = 0.5  # [s] discovery time of the domain probe (loopback peers answer in ~10 ms)
 AUTO_DOMAIN_RANGE = range(100, 233)  # domain_id="auto" picks the first free one here
 MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
@@ -305,12 +307,25 @@ def probe_domain(domain_id: int, wait: float = PROBE_WAIT) -> dict[str, Any]:
     return json.loads(lines[-1])
 
 
-def _busy_text(found: Mapping[str, Any]) -> str:
-    nodes = list(found.get("nodes") or [])
+RIG_NODE_NAMES = (*NODE_MODULES, RECORDER_NODE, "player_node")
+
+
+def domain_busy(found: Mapping[str, Any]) -> str:
+    """What makes a probed domain busy: a rig node, or a publisher on a rig topic ("" if free).
+
+    Passive observers (a test's subscriber, a viewer, a CLI) may be there: they send nothing a
+    rig would consume.
+    """
+    from suspension_rig.rig_topics import RIG_TOPIC_TYPES
+
+    nodes = [n for n in found.get("nodes") or [] if n.rsplit("/", 1)[-1] in RIG_NODE_NAMES]
+    topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES or t == "/rig/verdict"]
+    parts = []
     if nodes:
-        return "nodes " + ", ".join(nodes[:8]) + (" ..." if len(nodes) > 8 else "")
-    topics = list(found.get("topics") or [])
-    return "topics " + ", ".join(topics[:8]) + (" ..." if len(topics) > 8 else "")
+        parts.append("nodes " + ", ".join(nodes[:8]) + (" ..." if len(nodes) > 8 else ""))
+    if topics:
+        parts.append("publishers on " + ", ".join(topics[:8]))
+    return "; ".join(parts)
 
 
 def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
@@ -321,7 +336,7 @@ def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
             if not lock.acquire():
                 continue
             found = probe_domain(candidate)
-            if found.get("nodes") or found.get("topics"):
+            if found.get("nodes") or found.get("topics"):  # auto wants an empty domain
                 lock.release()
                 continue
             say(f"ROS_DOMAIN_ID auto: using {candidate} (free)")
@@ -341,10 +356,11 @@ def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
     except BaseException:
         lock.release()
         raise
-    if found.get("nodes") or found.get("topics"):
+    busy = domain_busy(found)
+    if busy:
         lock.release()
         raise RigError(
-            f"ROS_DOMAIN_ID {domain_id} is in use ({_busy_text(found)}): a second rig there would consume "
+            f"ROS_DOMAIN_ID {domain_id} is in use ({busy}): a second rig there would consume "
             "the other's messages; stop it, or pass another --domain-id (or --domain-id auto)"
         )
     return domain_id, lock
