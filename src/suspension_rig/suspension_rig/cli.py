@@ -17,6 +17,7 @@ VERB_MODULES = (
     "suspension_rig.cli_offline",  # offline simulator, paper cases, studies (issue: core)
     "suspension_rig.cli_graph",  # run the ROS node graph for a scenario (issue: node graph)
     "suspension_rig.cli_bags",  # record / play / repair / compare / main job report (issue: bags)
+    "suspension_rig.cli_faults",  # the fault matrix, the installation's self-test (issue 9)
 )
 
 

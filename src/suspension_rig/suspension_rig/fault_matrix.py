@@ -1,0 +1,1220 @@
+"""The fault matrix behind ``rig faults``: every fault of issue 9 injected into the real node graph.
+
+Each fault is a function ``fault_<name>(settings) -> FaultRow`` that runs the real graph (the
+launcher ``run_scenario``, or ``rig graph run`` as a subprocess where the launcher itself is the
+victim, or nodes started by hand where the launcher must be bypassed), injects its fault, and
+checks what the rig promises for it (docs/reliability.md): a safe state, a complete (or
+repairable) bag read back with the independent reader ``rosbags``, an honest verdict and exit
+code, no process left behind. A row carries what the rig did, the figures measured (fallback
+latency, samples recorded vs expected per topic, exit codes, verdict) and one ``Check`` per
+promise; it passes only if every check does. A fault that does not behave as promised fails its
+row: nothing here is relaxed to make a row pass.
+
+Every fault runs in a temporary directory of its own (logs, params files, bags), removed at the
+end unless ``FaultSettings.keep_dir`` is given, on a free ROS domain (``domain_id="auto"``: the
+launcher's choice, or one fixed id for every fault, one fault at a time). The pids of every rig
+process a fault started are checked at its end: one still running fails the row (and is killed,
+by pid).
+
+No rclpy here: the graph runs in other processes (the launcher's), so this module is core.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import yaml
+
+from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE
+from quarter_car_plant.run_identity import new_run_id
+from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
+from suspension_rig.cli import RigError
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
+
+Progress = Callable[[str], None]
+
+BASE_SCENARIO = "realtime_1khz_demo"  # I&I with the rig_1khz gains, the paper's bump at 0.5-0.75 s
+BUMP_START, BUMP_END = 0.5, 0.75  # [s] the base scenario's bump
+KILL_AT = 0.51  # [s] sim time past which a victim is killed: just past the bump start, mid-bump
+HOLD_KILL_AT = 0.55  # [s] the hold fault's kill: well into the bump, where the command is not 0 V
+PROGRESS_INTERVAL = 0.01  # [s] the plant's progress lines in a fault run (the kill trigger)
+NAN_AT = 0.3  # [s] the NaN fault's step, as a time
+MIN_DURATION, MAX_DURATION = 0.8, 10.0  # [s] a run must reach past the bump start and its fallback
+LATENCY_SLACK = 0.5  # [s] a fallback may come this long after command_timeout on a loaded machine
+NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop within 2 s")
+PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
+HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
+SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
+RECORDER = "recorder"
+GRAPH_NODES = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
+NODE_MODULES = {
+    ROAD_NODE: "road_profile.road_node",
+    PLANT_NODE: "quarter_car_plant.plant_node",
+    CONTROLLER_NODE: "suspension_controllers.controller_node",
+}
+STEPPED_TOPICS = ("/plant/state", "/road", "/controller/command", "/controller/status", "/plant/timing",
+                  "/clock")
+VERDICT_TOPIC = "/rig/verdict"
+TOPIC_LABELS = {"/plant/state": "state", "/road": "road", "/controller/command": "command",
+                "/controller/status": "status", "/plant/timing": "timing", "/clock": "clock",
+                VERDICT_TOPIC: "verdict"}
+
+_STARTED = re.compile(r"started (\S+) \(pid (\d+)")
+_PROGRESS = re.compile(r"plant_node: t = ([0-9.eE+-]+) /")
+_DOMAIN = re.compile(r"ROS_DOMAIN_ID (\d+)")
+_LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+(?:\.\d+)?)\] \[[^\]]*\]: (.*)$")
+
+
+# --- rows ---
+
+@dataclass
+class Check:
+    """One promise checked: ``ok`` and what was seen."""
+
+    what: str
+    ok: bool
+    detail: str = ""
+
+
+@dataclass
+class FaultRow:
+    """One fault of the matrix: what was promised, what the rig did, the figures, pass or fail."""
+
+    fault: str
+    title: str
+    promise: str
+    did: str = ""
+    figures: dict[str, Any] = field(default_factory=dict)
+    checks: list[Check] = field(default_factory=list)
+    wall_time: float = 0.0  # [s]
+    pids: dict[str, int] = field(default_factory=dict)  # every rig process the fault started
+    error: str = ""  # the fault could not be run (the row fails)
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.checks) and not self.error and all(c.ok for c in self.checks)
+
+    def failed_checks(self) -> list[Check]:
+        return [c for c in self.checks if not c.ok]
+
+    def figures_text(self) -> str:
+        return "; ".join(f"{k} {_figure(v)}" for k, v in self.figures.items())
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "fault": self.fault, "title": self.title, "promise": self.promise, "did": self.did,
+            "figures": self.figures, "passed": self.passed, "wall_time": round(self.wall_time, 2),
+            "checks": [{"what": c.what, "ok": c.ok, "detail": c.detail} for c in self.checks],
+            "pids": self.pids, "error": self.error,
+        }
+
+
+def _figure(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "-" if math.isnan(value) else f"{value:.4g}"
+    return str(value)
+
+
+@dataclass(frozen=True)
+class FaultSettings:
+    """How the matrix runs: sim duration of each run, the ROS domain, where logs go, progress."""
+
+    duration: float = 1.0  # [s] sim time of every run (1 kHz lockstep unless the fault says)
+    domain_id: int | str = "auto"
+    keep_dir: Path | None = None  # keep every fault's logs and bags in keep_dir/<fault>
+    progress: Progress | None = None
+
+    def __post_init__(self) -> None:
+        d = self.duration
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not MIN_DURATION <= d <= MAX_DURATION:
+            raise RigError(f"duration must be a number of seconds in {MIN_DURATION:g}..{MAX_DURATION:g} "
+                           f"(the faults strike at {KILL_AT:g} s), got {d!r}")
+        dom = self.domain_id
+        if dom != "auto" and (isinstance(dom, bool) or not isinstance(dom, int) or not 0 <= dom <= 232):
+            raise RigError(f"domain_id must be 'auto' or an integer in 0..232, got {dom!r}")
+
+
+@dataclass(frozen=True)
+class Fault:
+    name: str
+    title: str
+    promise: str
+    how: str  # how it is injected and checked (docs/reliability.md)
+    run: Callable[[FaultSettings], FaultRow]
+
+
+# --- processes ---
+
+def _start_time(pid: int) -> str | None:
+    """The kernel's start time of ``pid`` (tells a reused pid apart); None if there is none."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(")", 1)[-1].split()
+    if fields and fields[0] in ("Z", "X"):
+        return None  # a zombie is gone: it only waits to be reaped
+    return fields[19] if len(fields) > 19 else "?"
+
+
+def _alive(pid: int, started: str | None) -> bool:
+    now = _start_time(pid)
+    if now is None:
+        if not Path("/proc").is_dir():  # not Linux: the best there is
+            try:
+                os.kill(pid, 0)
+            except OSError:
+                return False
+            return True
+        return False
+    return started is None or now == started
+
+
+def _fastdds_shm_clean() -> None:
+    tool = Path(sys.executable).parent / "fastdds"
+    if tool.exists():
+        subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
+def _ros_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1", ROS_LOG_DIR=str(log_dir),
+               RCUTILS_COLORIZED_OUTPUT="0")
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.pop(PROCESS_TUNING_VARIABLE, None)
+    return env
+
+
+def _log_lines(path: Path) -> list[tuple[float, str, str]]:
+    """(wall time [s since the epoch], severity, message) of every ROS log line in a node's log."""
+    out = []
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        m = _LOG_LINE.match(line)
+        if m:
+            out.append((float(m.group(2)), m.group(1), m.group(3)))
+    return out
+
+
+def _first_log(path: Path, needle: str) -> tuple[float, str] | None:
+    for when, _severity, message in _log_lines(path):
+        if needle in message:
+            return when, message
+    return None
+
+
+# --- bags, read with the independent reader ---
+
+@dataclass
+class BagContents:
+    readable: bool
+    error: str = ""
+    messages: dict[str, list[Any]] = field(default_factory=dict)  # topic -> decoded messages
+    custom_data: dict[str, str] = field(default_factory=dict)
+    metadata_present: bool = False
+
+    def steps(self, topic: str) -> list[int]:
+        out = []
+        for msg in self.messages.get(topic, []):
+            step = getattr(msg, "step", None)
+            if step is None:
+                step = getattr(msg, "state_step", None)
+            if step is not None:
+                out.append(int(step))
+        return out
+
+    def count(self, topic: str) -> int:
+        return len(self.messages.get(topic, []))
+
+
+def read_bag(bag: Path) -> BagContents:
+    """Every message of ``bag`` decoded by ``rosbags`` (the rig's types from the bag's own schemas)."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    bag = Path(bag)
+    contents = BagContents(readable=False, metadata_present=(bag / "metadata.yaml").is_file())
+    if contents.metadata_present:
+        try:
+            info = yaml.safe_load((bag / "metadata.yaml").read_text()) or {}
+            custom = (info.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+            contents.custom_data = {str(k): str(v) for k, v in custom.items()}
+        except (OSError, yaml.YAMLError, UnicodeDecodeError, AttributeError) as exc:
+            contents.error = f"metadata.yaml: {exc}"
+    try:
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        with Reader(bag) as reader:
+            types: dict[str, Any] = {}
+            for connection in reader.connections:
+                if connection.msgtype.startswith("suspension_interfaces/"):
+                    types.update(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+            typestore.register(types)
+            for connection, _timestamp, raw in reader.messages():
+                contents.messages.setdefault(connection.topic, []).append(
+                    typestore.deserialize_cdr(raw, connection.msgtype))
+    except Exception as exc:  # noqa: BLE001 (any failure of the reader means: not readable)
+        contents.error = f"rosbags: {type(exc).__name__}: {exc}".splitlines()[0]
+        return contents
+    contents.readable = True
+    return contents
+
+
+def samples_figure(contents: BagContents, expected_steps: int) -> str:
+    """``state 1001/1001, road 560/1001, ...``: recorded vs expected per topic (steps 0..N)."""
+    parts = []
+    for topic in (*STEPPED_TOPICS, VERDICT_TOPIC):
+        expected = 1 if topic == VERDICT_TOPIC else expected_steps + 1
+        parts.append(f"{TOPIC_LABELS[topic]} {contents.count(topic)}/{expected}")
+    return ", ".join(parts)
+
+
+def _contiguous_from_zero(steps: Iterable[int]) -> tuple[bool, int]:
+    """(steps are exactly 0..last, last step); (True, -1) for none."""
+    ordered = sorted(set(steps))
+    listed = list(steps)
+    if not ordered:
+        return True, -1
+    return ordered == list(range(ordered[-1] + 1)) and len(listed) == len(ordered), ordered[-1]
+
+
+def physical_state(states: Sequence[Any], params: PlantParameters | None = None) -> tuple[bool, str]:
+    """Are the recorded states physical? (finite; travel within the stroke; validity's bounds)."""
+    params = params or PlantParameters()
+    if not states:
+        return False, "no states recorded"
+    worst_travel = worst_pressure = worst_spool = worst_position = 0.0
+    for s in states:
+        values = (s.body_position, s.body_velocity, s.wheel_position, s.wheel_velocity, s.load_pressure,
+                  s.spool_position)
+        if not all(math.isfinite(v) for v in values):
+            return False, f"non-finite state at step {s.step}"
+        worst_travel = max(worst_travel, abs(s.body_position - s.wheel_position))
+        worst_position = max(worst_position, abs(s.body_position), abs(s.wheel_position))
+        worst_pressure = max(worst_pressure, abs(s.load_pressure) / params.p_s)
+        worst_spool = max(worst_spool, abs(s.spool_position))
+    text = (f"max |travel| {worst_travel:.4f} m (limit {params.travel_limit:g}), max |P_L| "
+            f"{worst_pressure:.2f} P_s, max |spool| {worst_spool * 1e3:.2f} mm (stop "
+            f"{params.spool_limit * 1e3:g})")
+    ok = (worst_travel <= params.travel_limit and worst_position <= POSITION_LIMIT
+          and worst_pressure <= PRESSURE_LIMIT_FACTOR and worst_spool <= params.spool_limit * (1 + 1e-9))
+    return ok, text
+
+
+def summary_physical(summary: Mapping[str, Any], params: PlantParameters | None = None) -> tuple[bool, str]:
+    """The same from the plant's own summary (runs without a bag): not diverged, travel in the stroke."""
+    params = params or PlantParameters()
+    if not summary:
+        return False, "no plant summary"
+    travel = float(summary.get("max_abs_travel", math.nan))
+    diverged = bool(summary.get("diverged"))
+    ok = not diverged and math.isfinite(travel) and travel <= params.travel_limit
+    return ok, f"max |travel| {travel:.4f} m (limit {params.travel_limit:g}), diverged {diverged}"
+
+
+# --- one fault's session: temp dir, domain, pids, progress ---
+
+class _Watch:
+    """The launcher's progress lines: node pids, the plant's sim time; kills a victim on cue."""
+
+    def __init__(self, session: "_Session", echo: bool = True) -> None:
+        self.session = session
+        self.echo = echo
+        self.pids: dict[str, int] = {}
+        self.t: float | None = None
+        self.domain_id: int | None = None
+        self.lines: list[str] = []
+        self.killed: dict[str, tuple[float, float | None]] = {}  # name -> (wall time, sim time)
+        self._actions: list[tuple[Callable[["_Watch"], bool], Callable[["_Watch"], None]]] = []
+
+    def when(self, condition: Callable[["_Watch"], bool], action: Callable[["_Watch"], None]) -> None:
+        self._actions.append((condition, action))
+
+    def kill_at(self, t: float, name: str, sig: int = signal.SIGKILL) -> None:
+        self.when(lambda w: w.t is not None and w.t >= t and name in w.pids, lambda w: w.kill(name, sig))
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        pid = self.pids[name]
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            self.session.say(f"{name} (pid {pid}) was already gone when it was to be killed")
+            return
+        self.killed[name] = (time.time(), self.t)
+        self.session.say(f"injected: {signal.Signals(sig).name} to {name} (pid {pid}) at t = {self.t} s")
+
+    def __call__(self, message: str) -> None:
+        self.lines.append(message)
+        m = _STARTED.search(message)
+        if m:
+            self.pids[m.group(1)] = int(m.group(2))
+            self.session.track(m.group(1), int(m.group(2)))
+        m = _PROGRESS.search(message)
+        if m:
+            self.t = float(m.group(1))
+        elif self.echo:
+            self.session.say(message)
+        m = _DOMAIN.search(message)
+        if m and self.domain_id is None:
+            self.domain_id = int(m.group(1))
+        pending = []
+        for condition, action in self._actions:
+            if condition(self):
+                action(self)
+            else:
+                pending.append((condition, action))
+        self._actions = pending
+
+
+@dataclass
+class _GraphRun:
+    result: Any  # GraphRunResult | None
+    error: Exception | None
+    watch: _Watch
+
+    @property
+    def first_line(self) -> str:
+        return str(self.error).splitlines()[0] if self.error else ""
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return dict(self.result.summary) if self.result is not None else {}
+
+    def exit_code(self, node: str) -> int | None:
+        if self.result is None or node not in self.result.nodes:
+            return None
+        return self.result.nodes[node].returncode
+
+
+class _Session:
+    """One fault: its own directory, domain and processes; leaves nothing behind."""
+
+    def __init__(self, fault: Fault, settings: FaultSettings) -> None:
+        self.fault = fault
+        self.settings = settings
+        self.row = FaultRow(fault.name, fault.title, fault.promise)
+        self._started: dict[str, tuple[int, str | None]] = {}
+        self._own_dir = settings.keep_dir is None
+        self.dir = Path(".")
+        self._t0 = 0.0
+
+    def __enter__(self) -> "_Session":
+        self._t0 = time.monotonic()
+        if self._own_dir:
+            self.dir = Path(tempfile.mkdtemp(prefix=f"rig-faults-{self.fault.name}-"))
+        else:
+            self.dir = Path(self.settings.keep_dir) / self.fault.name  # type: ignore[arg-type]
+            if self.dir.exists():
+                shutil.rmtree(self.dir)
+            self.dir.mkdir(parents=True)
+        return self
+
+    def __exit__(self, exc_type: Any, exc: BaseException | None, _tb: Any) -> bool:
+        if exc is not None and not isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            self.row.error = f"the fault could not be run: {type(exc).__name__}: {exc}".splitlines()[0]
+        try:
+            self._check_processes_gone()
+        finally:
+            _fastdds_shm_clean()  # the victims' shared-memory segments
+            if self._own_dir:
+                shutil.rmtree(self.dir, ignore_errors=True)
+            self.row.wall_time = time.monotonic() - self._t0
+        return exc is not None and not isinstance(exc, (KeyboardInterrupt, SystemExit))
+
+    # helpers
+    def say(self, message: str) -> None:
+        if self.settings.progress:
+            self.settings.progress(f"{self.fault.name}: {message}")
+
+    def check(self, what: str, ok: bool, detail: str = "") -> bool:
+        self.row.checks.append(Check(what, bool(ok), detail))
+        if not ok:
+            self.say(f"FAILED: {what}: {detail}")
+        return bool(ok)
+
+    def figure(self, name: str, value: Any) -> None:
+        self.row.figures[name] = value
+
+    def track(self, name: str, pid: int) -> None:
+        key = name if name not in self._started else f"{name}#{len(self._started)}"
+        self._started[key] = (pid, _start_time(pid))
+        self.row.pids[key] = pid
+
+    def running(self, names: Iterable[str] | None = None) -> list[str]:
+        wanted = set(names) if names is not None else None
+        return [n for n, (pid, st) in self._started.items()
+                if (wanted is None or n in wanted) and _alive(pid, st)]
+
+    def _check_processes_gone(self) -> None:
+        deadline = time.monotonic() + PROCESS_EXIT_WAIT
+        left = self.running()
+        while left and time.monotonic() < deadline:
+            time.sleep(0.1)
+            left = self.running()
+        for name in left:  # ours, by pid: kill it so that the next fault starts clean
+            pid, _st = self._started[name]
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        detail = (f"still running {PROCESS_EXIT_WAIT:g} s after the fault's end (killed now): "
+                  + ", ".join(f"{n} (pid {self._started[n][0]})" for n in left)) if left else \
+            f"all {len(self._started)} processes gone"
+        self.check("no rig process left", not left, detail)
+
+    # the graph
+    def scenario(self, overrides: Mapping[str, Any] | None = None, mode: str = "lockstep",
+                 tag: str = "") -> Scenario:
+        base = resolve(BASE_SCENARIO)
+        sc = base.with_overrides({"plant_node.mode": mode, "duration": float(self.settings.duration),
+                                  "plant_node.progress_interval": PROGRESS_INTERVAL, **(overrides or {})})
+        # the fault's own name: its logs and any launcher temp dir say which fault they belong to
+        return replace(sc, name=f"faults_{self.fault.name}{tag}", path=None)
+
+    def scenario_file(self, sc: Scenario) -> Path:
+        """The scenario as a file, for ``rig graph run`` in a subprocess."""
+        doc = {"rig": {"description": f"rig faults: {self.fault.title}"}, **sc.params_document()}
+        path = self.dir / f"{sc.name}.yaml"
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return path
+
+    def domain(self) -> int | str:
+        return self.settings.domain_id
+
+    def concrete_domain(self) -> int:
+        """A domain id for a process that needs a number: the given one, or a free one (probed)."""
+        if self.settings.domain_id != "auto":
+            return int(self.settings.domain_id)
+        from suspension_rig.launcher import claim_domain
+
+        domain_id, lock = claim_domain("auto", lambda _m: None)
+        lock.release()  # the launcher in the subprocess takes it
+        return domain_id
+
+    def run_graph(self, sc: Scenario, watch: _Watch, record: bool, tag: str = "",
+                  domain_id: int | str | None = None) -> _GraphRun:
+        from suspension_rig.launcher import GraphRunError, run_scenario
+
+        bag = self.dir / f"bag{tag}" if record else None
+        try:
+            result = run_scenario(sc, domain_id=self.domain() if domain_id is None else domain_id,
+                                  record_dir=bag, progress=watch, log_dir=self.dir / f"logs{tag}")
+            run = _GraphRun(result, None, watch)
+        except GraphRunError as exc:
+            run = _GraphRun(exc.result, exc, watch)
+        except RigError as exc:  # refused before starting anything
+            run = _GraphRun(None, exc, watch)
+        if run.result is not None:
+            for name, outcome in run.result.nodes.items():
+                if name not in self.row.pids:
+                    self.track(name, outcome.pid)
+        return run
+
+    def log(self, node: str, tag: str = "") -> Path:
+        return self.dir / f"logs{tag}" / f"{node}.log"
+
+    def bag(self, tag: str = "") -> Path:
+        return self.dir / f"bag{tag}"
+
+    def start_process(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path,
+                      watchdog: bool = True) -> subprocess.Popen:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        env = dict(env)
+        if watchdog:  # the launcher's watchdog: they stop if this process dies
+            env[PARENT_PID_VARIABLE] = str(os.getpid())
+        with log.open("w") as stream:
+            proc = subprocess.Popen(list(argv), stdout=stream, stderr=subprocess.STDOUT, env=env,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+        self.track(name, proc.pid)
+        return proc
+
+    def node_command(self, node: str, params_file: Path) -> list[str]:
+        return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(params_file),
+                "-r", f"__node:={node}"]
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 8.0) -> int:
+    """SIGINT, then SIGTERM, then SIGKILL (a process this module started)."""
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 10.0)):
+        if proc.poll() is not None:
+            break
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=wait)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.wait()
+
+
+def _rig_cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "suspension_rig.cli", *args]
+
+
+def _verdict_text(verdict: Mapping[str, Any]) -> str:
+    if not verdict:
+        return "none"
+    reasons = "; ".join(verdict.get("reasons") or [])
+    return ("valid" if verdict.get("valid") else "invalid") + (f" ({reasons})" if reasons else "")
+
+
+def _plant_verdict(run: _GraphRun) -> dict[str, Any]:
+    return dict(run.summary.get("verdict") or {})
+
+
+def _check_injected(s: _Session, watch: _Watch, victim: str, start: float, end: float) -> bool:
+    hit = watch.killed.get(victim)
+    t = hit[1] if hit else None
+    s.figure("killed at t", "never" if t is None else f"{t:.3f} s")
+    return s.check(f"fault injected: {victim} killed at {start:g} <= t < {end:g} s",
+                   t is not None and start <= t < end,
+                   "never killed (the plant's progress did not reach the kill time)" if t is None
+                   else f"killed at t = {t:.3f} s")
+
+
+def _check_bag_complete(s: _Session, contents: BagContents, steps: int, what: str = "complete bag") -> None:
+    complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+    s.check(f"{what}: rosbags reads every message, /plant/state steps 0..{steps}",
+            contents.readable and complete and last == steps,
+            contents.error if not contents.readable else
+            f"/plant/state steps 0..{last}, contiguous {complete}")
+
+
+def _check_bag_verdict(s: _Session, contents: BagContents, needle: str = "") -> None:
+    verdict = contents.custom_data.get("rig.verdict", "")
+    reasons = contents.custom_data.get("rig.verdict_reasons", "")
+    s.figure("verdict in bag", f"{verdict or 'none'} {reasons}".strip())
+    s.check("the bag's metadata says invalid" + (f" ({needle})" if needle else ""),
+            verdict == "invalid" and needle.lower() in reasons.lower(),
+            f"rig.verdict {verdict or 'missing'}, reasons {reasons or 'missing'}")
+
+
+def _state_by_step(contents: BagContents) -> dict[int, Any]:
+    return {int(m.step): m for m in contents.messages.get("/plant/state", [])}
+
+
+# --- the faults ---
+
+def fault_road_killed(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["road_killed"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero"})
+        steps = sc.steps
+        watch = _Watch(s)
+        watch.kill_at(KILL_AT, ROAD_NODE)
+        run = s.run_graph(sc, watch, record=True)
+        if not _check_injected(s, watch, ROAD_NODE, BUMP_START, BUMP_END):
+            return s.row
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        road_steps = contents.steps("/road")
+        last_road = max(road_steps) if road_steps else -1
+        states = _state_by_step(contents)
+        # state k carries the road height the plant held over step k-1: past the last sample j
+        # every state must show the same height r_j + r'_j dt (held, rate 0), never a ramp
+        held = [states[k].road_height for k in sorted(states) if k >= last_road + 2]
+        last_sample = contents.messages["/road"][road_steps.index(last_road)] if road_steps else None
+        expected = (last_sample.height + last_sample.height_rate / sc.rate_hz) if last_sample else math.nan
+        spread = (max(held) - min(held)) if held else math.nan
+        s.figure("road held", f"{expected:.5f} m from step {last_road + 1} ({len(held)} steps, "
+                              f"spread {spread:.1e} m)")
+        s.check("the plant holds the last road height with zero rate (never extrapolates)",
+                bool(held) and spread == 0.0 and abs(held[0] - expected) <= 1e-12,
+                f"{len(held)} states after the last road sample (step {last_road}); heights "
+                f"{min(held) if held else math.nan:.6f}..{max(held) if held else math.nan:.6f} m, "
+                f"last sample gives {expected:.6f} m")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        lost = _first_log(s.log(PLANT_NODE), "road lost")
+        killed_wall = watch.killed[ROAD_NODE][0]
+        if lost:
+            s.figure("fallback latency", f"{lost[0] - killed_wall:.3f} s (kill -> 'road lost')")
+        verdict = run.result.verdict if run.result is not None else {}
+        s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}, launcher "
+                         + ("GraphRunError (rig graph run exits 1)" if run.error else "success"))
+        s.figure("verdict", _verdict_text(verdict))
+        s.check("the run is reported INVALID: road lost",
+                bool(verdict) and not verdict["valid"] and any("road" in r for r in verdict["reasons"]),
+                _verdict_text(verdict))
+        s.check("the launcher reports failure (non-zero exit)", run.error is not None
+                and run.exit_code(PLANT_NODE) not in (0, None),
+                run.first_line or "the launcher reported success")
+        _check_bag_complete(s, contents, steps)
+        _check_bag_verdict(s, contents, "road")
+        s.row.did = (f"road_node SIGKILLed at t = {watch.killed[ROAD_NODE][1]:.3f} s; the plant used its "
+                     f"lookahead up to step {last_road}, then held the road at {expected:.4f} m with rate 0"
+                     + (f"; '{lost[1][:60]}'" if lost else "") + f"; launcher: {run.first_line[:160]}")
+    return s.row
+
+
+def fault_controller_killed(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["controller_killed"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero"})
+        steps = sc.steps
+        timeout = float(sc.effective(PLANT_NODE)["command_timeout"])
+        watch = _Watch(s)
+        watch.kill_at(KILL_AT, CONTROLLER_NODE)
+        run = s.run_graph(sc, watch, record=True)
+        if not _check_injected(s, watch, CONTROLLER_NODE, 0.0, sc.duration):
+            return s.row
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        states = _state_by_step(contents)
+        flagged = sorted(k - 1 for k, m in states.items() if m.command_fallback)  # state k+1: step k
+        first = flagged[0] if flagged else None
+        commands = contents.steps("/controller/command")
+        last_command = max(commands) if commands else -1
+        tail_ok = first is not None and flagged == list(range(first, steps)) and all(
+            states[k + 1].applied_command == 0.0 for k in flagged)
+        s.check("after the controller died every step is on the zero fallback (0 V)", tail_ok,
+                f"fallback steps {first}..{flagged[-1] if flagged else None} ({len(flagged)}), "
+                f"last command received for step {last_command}")
+        lost = _first_log(s.log(PLANT_NODE), "controller lost")
+        latency = lost[0] - watch.killed[CONTROLLER_NODE][0] if lost else math.nan
+        s.figure("fallback latency", f"{latency:.3f} s (kill -> 'controller lost'; command_timeout "
+                                     f"{timeout:g} s), step {first}")
+        s.check(f"the fallback starts within command_timeout {timeout:g} s (+{LATENCY_SLACK:g} s)",
+                lost is not None and 0.0 <= latency <= timeout + LATENCY_SLACK,
+                f"kill -> first fallback {latency:.3f} s" if lost
+                else "no 'controller lost' in the plant log")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        verdict = run.result.verdict if run.result is not None else {}
+        s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}, controller_node "
+                         f"{run.exit_code(CONTROLLER_NODE)}, launcher "
+                         + ("GraphRunError (rig graph run exits 1)" if run.error else "success"))
+        s.figure("verdict", _verdict_text(verdict))
+        s.check("the launcher fails with a clear message naming controller_node",
+                run.error is not None and "controller_node exited with code -9" in run.first_line,
+                run.first_line or "the launcher reported success")
+        _check_bag_complete(s, contents, steps)
+        _check_bag_verdict(s, contents, "fallback")
+        s.row.did = (f"controller_node SIGKILLed at t = {watch.killed[CONTROLLER_NODE][1]:.3f} s; plant on "
+                     f"0 V from step {first} ({latency:.2f} s after the kill); launcher: "
+                     f"{run.first_line[:160]}")
+    return s.row
+
+
+def fault_plant_killed(settings: FaultSettings) -> FaultRow:
+    from suspension_rig import bag_format
+
+    with _Session(FAULTS["plant_killed"], settings) as s:
+        sc = s.scenario()
+        steps = sc.steps
+        watch = _Watch(s)
+        watch.kill_at(KILL_AT, PLANT_NODE)
+        run = s.run_graph(sc, watch, record=True)
+        if not _check_injected(s, watch, PLANT_NODE, 0.0, sc.duration):
+            return s.row
+        left = s.running([ROAD_NODE, CONTROLLER_NODE, RECORDER])
+        s.check("the other nodes stopped when the launcher returned", not left,
+                "still running: " + ", ".join(left) if left else "road, controller, recorder gone")
+        codes = run.result.returncodes if run.result is not None else {}
+        s.figure("exit", ", ".join(f"{n} {c}" for n, c in codes.items())
+                 + (", launcher GraphRunError" if run.error else ", launcher success"))
+        s.check("the launcher reports the failure naming plant_node",
+                run.error is not None and "plant_node exited with code -9" in run.first_line,
+                run.first_line or "the launcher reported success")
+        contents = read_bag(s.bag())
+        repaired = ""
+        if not contents.readable:
+            try:
+                report = bag_format.repair_bag(s.bag())
+                repaired = f"repaired ({report.messages_recovered} messages)"
+            except bag_format.BagFormatError as exc:
+                repaired = f"repair failed: {exc}"
+            contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        s.figure("bag", "readable as recorded" if not repaired else repaired)
+        complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.check("the bag is readable (rosbags), /plant/state contiguous from step 0",
+                contents.readable and complete and last >= 0,
+                contents.error or f"/plant/state 0..{last}, contiguous {complete}")
+        if contents.metadata_present:
+            _check_bag_verdict(s, contents, "plant_node")
+        s.row.did = (f"plant_node SIGKILLed at t = {watch.killed[PLANT_NODE][1]:.3f} s; launcher stopped the "
+                     f"others, bag {'readable' if not repaired else repaired} up to step {last}; "
+                     f"launcher: {run.first_line[:160]}")
+    return s.row
+
+
+def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["recorder_killed"], settings) as s:
+        sc = s.scenario()
+        steps = sc.steps
+        watch = _Watch(s)
+        watch.kill_at(KILL_AT, RECORDER)
+        run = s.run_graph(sc, watch, record=True)
+        if not _check_injected(s, watch, RECORDER, 0.0, sc.duration):
+            return s.row
+        s.check("the run is reported failed, naming the recorder",
+                run.error is not None and "recorder exited with code -9" in run.first_line,
+                run.first_line or "the launcher reported success")
+        had_metadata = (s.bag() / "metadata.yaml").is_file()
+        s.figure("metadata.yaml before repair", "present" if had_metadata else "missing")
+        env = _ros_environment(0, s.dir / "ros_log")
+        done = subprocess.run(_rig_cli("repair", str(s.bag())), capture_output=True, text=True, env=env,
+                              timeout=SUBPROCESS_TIMEOUT, check=False)
+        said = (done.stdout.strip() or done.stderr.strip()).splitlines()
+        s.figure("rig repair", f"exit {done.returncode}: {said[-1] if said else ''}")
+        s.check("rig repair succeeds", done.returncode == 0,
+                f"exit {done.returncode}: {' '.join(said)[:300]}")
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.check("rosbags reads the repaired bag, /plant/state contiguous from step 0",
+                contents.readable and complete and last >= 0,
+                contents.error or f"/plant/state 0..{last}, contiguous {complete}")
+        summary = run.summary
+        s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}, recorder {run.exit_code(RECORDER)}, "
+                         + ("launcher GraphRunError" if run.error else "launcher success"))
+        ok, text = summary_physical(summary)
+        s.check("the plant ran on to the end, physical", ok and summary.get("step") == steps,
+                f"step {summary.get('step')} of {steps}; {text}")
+        s.row.did = (f"recorder SIGKILLed at t = {watch.killed[RECORDER][1]:.3f} s; plant ran on; "
+                     f"`rig repair` recovered /plant/state 0..{last}; launcher: {run.first_line[:160]}")
+    return s.row
+
+
+def _launcher_killed(settings: FaultSettings, name: str, sig: int) -> FaultRow:
+    with _Session(FAULTS[name], settings) as s:
+        sc = s.scenario()
+        steps = sc.steps
+        domain_id = s.concrete_domain()
+        scenario_file = s.scenario_file(sc)
+        record = s.dir / "record"
+        stderr_path = s.dir / "launcher.stderr"
+        argv = _rig_cli("graph", "run", str(scenario_file), "--domain-id", str(domain_id), "--record",
+                        str(record), "--log-dir", str(s.dir / "logs"))
+        launcher = s.start_process("launcher", argv, _ros_environment(domain_id, s.dir / "ros_log"),
+                                   stderr_path, watchdog=False)
+        watch = _Watch(s, echo=False)
+        offset, partial, killed_at = 0, "", None
+        give_up = time.monotonic() + SUBPROCESS_TIMEOUT
+        while launcher.poll() is None and time.monotonic() < give_up:
+            with stderr_path.open(errors="replace") as stream:
+                stream.seek(offset)
+                chunk = stream.read()
+                offset = stream.tell()
+            lines = (partial + chunk).split("\n")
+            partial = lines.pop()
+            for line in lines:
+                watch(line.strip())
+            if watch.t is not None and watch.t >= KILL_AT and all(n in watch.pids for n in GRAPH_NODES):
+                os.kill(launcher.pid, sig)
+                killed_at = time.monotonic()
+                watch.killed["launcher"] = (time.time(), watch.t)
+                s.say(f"injected: {signal.Signals(sig).name} to the launcher (pid {launcher.pid}) at "
+                      f"t = {watch.t} s")
+                break
+            time.sleep(0.02)
+        if killed_at is None:
+            s.check("fault injected: the launcher killed mid-run", False,
+                    f"the launcher exited ({launcher.poll()}) or never got past t = {watch.t}")
+            _stop(launcher)
+            return s.row
+        s.figure("killed at t", f"{watch.t:.3f} s")
+        gone_after: dict[str, float] = {}
+        deadline = killed_at + 10.0
+        while len(gone_after) < len(GRAPH_NODES) and time.monotonic() < deadline:
+            for node in GRAPH_NODES:
+                if node not in gone_after and not s.running([node]):
+                    gone_after[node] = time.monotonic() - killed_at
+            time.sleep(0.01)
+        try:
+            code = launcher.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            code = _stop(launcher)
+        slowest = max(gone_after.values()) if len(gone_after) == len(GRAPH_NODES) else math.inf
+        s.figure("nodes gone after", ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
+                                               for n in GRAPH_NODES))
+        s.check(f"all its nodes gone within {NODES_GONE_WITHIN:g} s (by pid)", slowest <= NODES_GONE_WITHIN,
+                f"slowest {slowest:.2f} s; " + ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
+                                                         for n in GRAPH_NODES))
+        s.figure("exit", f"launcher {code}")
+        if sig != signal.SIGKILL:
+            s.check("the launcher exits non-zero", code not in (0, None), f"exit {code}")
+        bags = sorted(p.parent for p in record.rglob("*.mcap"))
+        bag = bags[0] if bags else record
+        contents = read_bag(bag)
+        s.figure("samples", samples_figure(contents, steps))
+        complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.check("the recorder finalised the bag: metadata.yaml present, rosbags reads it",
+                contents.metadata_present and contents.readable and complete and last >= 0,
+                (contents.error or "")
+                + f" metadata.yaml {'present' if contents.metadata_present else 'missing'}"
+                f", /plant/state 0..{last}, contiguous {complete}")
+        if sig != signal.SIGKILL:
+            _check_bag_verdict(s, contents, "interrupted")
+        else:
+            s.figure("verdict in bag",
+                     contents.custom_data.get("rig.verdict", "none (the launcher was gone)"))
+        tail = [line for line in stderr_path.read_text(errors="replace").splitlines() if line.strip()]
+        s.row.did = (f"launcher {signal.Signals(sig).name} at t = {watch.t:.3f} s; nodes gone after "
+                     f"{slowest:.2f} s at most; bag "
+                     f"{'finalised' if contents.metadata_present else 'NOT finalised'} "
+                     f"(state 0..{last}); launcher exit {code}" + (f", said '{tail[-1].strip()[:100]}'"
+                                                                  if tail and sig != signal.SIGKILL else ""))
+    return s.row
+
+
+def fault_launcher_sigkill(settings: FaultSettings) -> FaultRow:
+    return _launcher_killed(settings, "launcher_sigkill", signal.SIGKILL)
+
+
+def fault_launcher_sigterm(settings: FaultSettings) -> FaultRow:
+    return _launcher_killed(settings, "launcher_sigterm", signal.SIGTERM)
+
+
+def fault_second_launcher(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["second_launcher"], settings) as s:
+        sc = s.scenario()
+        scenario_file = s.scenario_file(sc)
+        second: dict[str, Any] = {}
+
+        def start_second(w: _Watch) -> None:
+            # while the first launcher is blocked here its rig stays on the domain: the second
+            # launcher's attempt always meets a live rig
+            domain_id = w.domain_id
+            argv = _rig_cli("graph", "run", str(scenario_file), "--domain-id", str(domain_id),
+                            "--log-dir", str(s.dir / "logs_second"))
+            s.say(f"second launcher on ROS_DOMAIN_ID {domain_id} while the first runs")
+            started = time.monotonic()
+            done = subprocess.run(argv, capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT,
+                                  env=_ros_environment(int(domain_id or 0), s.dir / "ros_log"), check=False)
+            second.update(code=done.returncode, stderr=done.stderr, stdout=done.stdout,
+                          wall=time.monotonic() - started)
+
+        watch = _Watch(s)
+        watch.when(lambda w: w.domain_id is not None and PLANT_NODE in w.pids and w.t is not None,
+                   start_second)
+        first = s.run_graph(sc, watch, record=False)
+        domain_id = watch.domain_id
+        if not second:
+            s.check("fault injected: a second launcher while the first runs", False,
+                    f"the first run never reached its progress lines: {first.first_line}")
+            return s.row
+        errors = [line for line in second["stderr"].splitlines() if "error" in line]
+        started = [line for line in second["stderr"].splitlines() if _STARTED.search(line)]
+        for line in started:  # a launcher that was not refused: its nodes are ours to check
+            m = _STARTED.search(line)
+            if m:
+                s.track(f"second {m.group(1)}", int(m.group(2)))
+        s.figure("second launcher", f"exit {second['code']} after {second['wall']:.1f} s")
+        s.check("the second launcher is refused before starting anything: one error line, non-zero",
+                second["code"] != 0 and len(errors) == 1 and "in use" in errors[0] and not started,
+                f"exit {second['code']}, error lines {errors}, started {len(started)} nodes")
+        s.row.did = f"second launcher: '{errors[0] if errors else second['stderr'].strip()[-200:]}'"
+        verdict = first.result.verdict if first.result is not None else {}
+        s.figure("first rig", f"{_verdict_text(verdict)}, plant exit {first.exit_code(PLANT_NODE)}")
+        s.check("the first rig is undisturbed (valid)", first.error is None and verdict.get("valid") is True,
+                first.first_line or _verdict_text(verdict))
+        # a rig on the domain that no launcher of this machine holds (nodes by hand): the probe
+        run_id = new_run_id()
+        from suspension_rig.launcher import with_run_id
+
+        params = with_run_id(sc.with_overrides({"plant_node.startup_timeout": 20.0}), run_id)
+        params_file = params.write_params_file(s.dir / "hand.params.yaml")
+        hand_log = s.dir / "hand" / "plant_node.log"
+        env = _ros_environment(int(domain_id or 0), s.dir / "ros_log")
+        hand = s.start_process("hand plant_node", s.node_command(PLANT_NODE, params_file), env, hand_log)
+        ready = time.monotonic() + 30.0
+        while time.monotonic() < ready and hand.poll() is None and f"run {run_id}" not in \
+                hand_log.read_text(errors="replace"):
+            time.sleep(0.05)
+        time.sleep(0.3)  # its participant announced (loopback discovery takes ~10 ms)
+        probe_watch = _Watch(s)
+        probed = s.run_graph(s.scenario(tag="_probe"), probe_watch, record=False, tag="_probe",
+                             domain_id=int(domain_id or 0))
+        _stop(hand)
+        refused = probed.error is not None and probed.result is None and "in use" in str(probed.error)
+        s.check("a launcher is refused on a domain where a rig was started by hand (probe)",
+                refused and not probe_watch.pids,
+                f"{str(probed.error).splitlines()[0] if probed.error else 'not refused: it ran'}; "
+                f"started {len(probe_watch.pids)} nodes")
+        s.figure("probe", str(probed.error).splitlines()[0][:120] if probed.error else "not refused")
+        s.figure("domain", domain_id)
+    return s.row
+
+
+def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
+    from suspension_rig.launcher import DomainLock, claim_domain, with_run_id
+
+    with _Session(FAULTS["two_rigs_by_hand"], settings) as s:
+        # the launcher's lock is held by this fault while its hand-started rigs run, so that no
+        # launcher starts a third rig there; the rigs themselves bypass every launcher check
+        if settings.domain_id == "auto":
+            domain_id, lock = claim_domain("auto", lambda _m: None)
+        else:
+            domain_id, lock = int(settings.domain_id), DomainLock(int(settings.domain_id))
+            if not lock.acquire():
+                s.check("fault injected: a domain for two rigs", False,
+                        f"ROS_DOMAIN_ID {domain_id} is held by a launcher (pid {lock.holder()})")
+                return s.row
+        s.figure("domain", domain_id)
+        try:
+            env = _ros_environment(domain_id, s.dir / "ros_log")
+            procs: dict[str, subprocess.Popen] = {}
+            run_ids = {}
+            t0 = time.monotonic()
+            for rig in ("A", "B"):
+                run_ids[rig] = new_run_id()
+                sc = with_run_id(s.scenario(tag=f"_{rig}"), run_ids[rig])
+                params_file = sc.write_params_file(s.dir / f"rig{rig}.params.yaml")
+                for node in (ROAD_NODE, CONTROLLER_NODE, PLANT_NODE):
+                    procs[f"{rig} {node}"] = s.start_process(
+                        f"{rig} {node}", s.node_command(node, params_file), env,
+                        s.dir / f"rig{rig}" / f"{node}.log")
+            plants = [f"{rig} {PLANT_NODE}" for rig in run_ids]
+            first_exit: dict[str, float] = {}
+            give_up = t0 + HAND_RIG_TIMEOUT
+            while time.monotonic() < give_up and any(procs[p].poll() is None for p in plants):
+                for name, proc in procs.items():
+                    if name not in first_exit and proc.poll() is not None:
+                        first_exit[name] = time.monotonic() - t0
+                time.sleep(0.05)
+            codes = {}
+            for name, proc in procs.items():
+                codes[name] = proc.poll() if proc.poll() is not None else _stop(proc)
+        finally:
+            lock.release()
+        foreign = [n for n, c in codes.items() if c == 5 and "foreign traffic" in
+                   (s.dir / f"rig{n[0]}" / f"{n[2:]}.log").read_text(errors="replace")]
+        summaries = {}
+        for rig in run_ids:
+            text = (s.dir / f"rig{rig}" / f"{PLANT_NODE}.log").read_text(errors="replace")
+            lines = [line for line in text.splitlines() if line.startswith("RIG summary ")]
+            try:
+                summaries[rig] = json.loads(lines[-1][len("RIG summary "):]) if lines else {}
+            except json.JSONDecodeError:
+                summaries[rig] = {}
+        valid = [rig for rig, summ in summaries.items() if (summ.get("verdict") or {}).get("valid")]
+        s.figure("exit codes", ", ".join(f"{n} {c}" for n, c in codes.items()))
+        earliest = min((first_exit[n] for n in foreign if n in first_exit), default=math.nan)
+        s.figure("first foreign-traffic exit", f"{earliest:.2f} s after start")
+        s.check("a node sees foreign traffic and fails (exit 5)", bool(foreign),
+                f"exit 5 with 'foreign traffic': {', '.join(foreign) or 'none'}")
+        success = [p for p in plants if codes[p] == 0] + [f"{r} verdict valid" for r in valid]
+        s.check("nothing reports success (no plant exits 0 or judges its run valid)", not success,
+                f"success reported by {', '.join(success)}" if success else
+                "plants: " + ", ".join(
+                    f"{p} {codes[p]} ({_verdict_text(summaries[p[0]].get('verdict') or {})})"
+                    for p in plants))
+        s.row.did = (f"two rigs by hand on ROS_DOMAIN_ID {domain_id}: "
+                     + ", ".join(f"{n} exit {c}" for n, c in codes.items()))
+    return s.row
+
+
+def fault_late_commands(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["late_commands"], settings) as s:
+        fraction = 0.01
+        sc = s.scenario({"plant_node.deadline_fraction": fraction}, mode="realtime")
+        watch = _Watch(s)
+        run = s.run_graph(sc, watch, record=False)
+        summary = run.summary
+        verdict = run.result.verdict if run.result is not None else {}
+        late = int(summary.get("late_commands") or 0)
+        steps_done = int(summary.get("step") or 0)
+        share = late / steps_done if steps_done else math.nan
+        s.figure("late", f"{late} of {steps_done} steps ({100 * share:.1f} %), deadline "
+                         f"{fraction * 1e3 / sc.rate_hz:.3f} ms")
+        s.check("fault injected: most commands late", share > 0.5, f"late share {share:.3f}")
+        reasons = verdict.get("reasons") or []
+        s.figure("verdict", _verdict_text(verdict))
+        s.check("reported invalid: late share > max_late_share",
+                bool(verdict) and not verdict["valid"] and any("late commands" in r for r in reasons),
+                _verdict_text(verdict))
+        code = run.exit_code(PLANT_NODE)
+        s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
+        s.check("exit non-zero", run.error is not None and code not in (0, None), f"plant_node exit {code}")
+        ok, text = summary_physical(summary)
+        s.figure("held steps", summary.get("held_steps"))
+        s.check("the state stays bounded", ok, text)
+        s.row.did = (f"realtime 1 kHz, deadline_fraction {fraction}: {late}/{steps_done} late; "
+                     f"{run.first_line[:160]}")
+    return s.row
+
+
+def fault_hold_fallback(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["hold_fallback"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "hold"})
+        steps = sc.steps
+        hold_timeout = float(sc.effective(PLANT_NODE)["hold_timeout"])
+        hold_steps = int(math.floor(hold_timeout * sc.rate_hz + 1e-9))
+        watch = _Watch(s)
+        watch.kill_at(HOLD_KILL_AT, CONTROLLER_NODE)
+        run = s.run_graph(sc, watch, record=True)
+        if not _check_injected(s, watch, CONTROLLER_NODE, BUMP_START, BUMP_END):
+            return s.row
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        states = _state_by_step(contents)
+        flagged = sorted(k - 1 for k, m in states.items() if m.command_fallback)
+        first = flagged[0] if flagged else None
+        held = [k for k in flagged if states[k + 1].applied_command != 0.0]
+        last_valid = states[first].applied_command if first is not None and first in states else math.nan
+        zero_after = [k for k in flagged if k not in held]
+        s.figure("hold", f"{len(held)} steps ({len(held) / sc.rate_hz * 1e3:.1f} ms) of {last_valid:.4g} V, "
+                         f"then 0 V for {len(zero_after)} steps (hold_timeout {hold_timeout * 1e3:g} ms)")
+        consecutive = first is not None and held == list(range(first, first + len(held)))
+        s.check(f"the hold lasts at most hold_timeout ({hold_steps} steps), then 0 V",
+                first is not None and 0 < len(held) <= hold_steps and consecutive
+                and flagged == list(range(first, steps))
+                and all(states[k + 1].applied_command == last_valid for k in held),
+                f"held steps {held[:3]}..{held[-3:] if held else []} ({len(held)}), fallback steps "
+                f"{first}..{flagged[-1] if flagged else None}, last valid command {last_valid!r} V")
+        ok, text = physical_state(list(states.values()))
+        s.check("travel stays physical", ok, text)
+        s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}")
+        s.figure("verdict", _verdict_text(run.result.verdict if run.result is not None else {}))
+        s.row.did = (f"controller SIGKILLed at t = {watch.killed[CONTROLLER_NODE][1]:.3f} s with hold: "
+                     f"{last_valid:.4g} V held {len(held)} steps from step {first}, then 0 V")
+    return s.row
+
+
+def fault_nan_command(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["nan_command"], settings) as s:
+        base = s.scenario({"plant_node.fallback_command": "zero"})
+        nan_step = round(NAN_AT * base.rate_hz)
+        steps = base.steps
+        sc = base.with_overrides({"controller_node.test_nan_command_step": nan_step})
+        run = s.run_graph(sc, _Watch(s), record=True)
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, steps))
+        states = _state_by_step(contents)
+        flagged = sorted(k - 1 for k, m in states.items() if m.command_fallback)
+        after = states.get(nan_step + 1)
+        s.check(f"the plant applies the fallback (0 V) for step {nan_step} only",
+                flagged == [nan_step] and after is not None and after.applied_command == 0.0,
+                f"fallback steps {flagged}, applied at step {nan_step}: "
+                f"{after.applied_command if after is not None else 'no state'}")
+        summary = run.summary
+        s.figure("rejected", summary.get("rejected_commands"))
+        verdict = run.result.verdict if run.result is not None else {}
+        code = run.exit_code(PLANT_NODE)
+        s.figure("exit", f"plant_node {code} (strict), " + ("GraphRunError" if run.error else "success"))
+        s.figure("verdict", _verdict_text(verdict))
+        s.check("the run is invalid by default (max_fallback_steps 0), exit non-zero",
+                bool(verdict) and not verdict["valid"] and run.error is not None and code not in (0, None),
+                f"{_verdict_text(verdict)}, plant exit {code}")
+        _check_bag_verdict(s, contents, "fallback")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        allowed = sc.with_overrides({"plant_node.verdict.max_fallback_steps": 1})
+        run2 = s.run_graph(replace(allowed, name=allowed.name + "_allowed"), _Watch(s), record=False,
+                           tag="_allowed")
+        verdict2 = run2.result.verdict if run2.result is not None else {}
+        code2 = run2.exit_code(PLANT_NODE)
+        s.figure("allowed", f"max_fallback_steps 1: {_verdict_text(verdict2)}, plant exit {code2}")
+        s.check("valid when the scenario allows one fallback step (max_fallback_steps 1)",
+                run2.error is None and verdict2.get("valid") is True and code2 == 0
+                and run2.summary.get("fallback_steps") == 1,
+                run2.first_line
+                or f"{_verdict_text(verdict2)}, fallback steps {run2.summary.get('fallback_steps')}")
+        s.row.did = (f"NaN for step {nan_step}: rejected, 0 V for that step; strict run "
+                     f"{'invalid' if not verdict.get('valid') else 'VALID'} (exit {code}), "
+                     f"allowed run {'valid' if verdict2.get('valid') else 'INVALID'} (exit {code2})")
+    return s.row
+
+
+FAULTS: dict[str, Fault] = {f.name: f for f in (
+    Fault("road_killed", "road_node killed mid-bump",
+          "the plant holds the road (never extrapolates), the state stays physical, the run is INVALID "
+          "(road lost), the launcher fails, the bag is complete with the verdict",
+          "lockstep 1 kHz, recorded; SIGKILL to road_node once the plant reports t >= 0.51 s; bag read "
+          "with rosbags", fault_road_killed),
+    Fault("controller_killed", "controller_node killed mid-run",
+          "0 V fallback within command_timeout, exit non-zero with a clear message, complete bag",
+          "lockstep 1 kHz, fallback zero, recorded; SIGKILL to controller_node at t >= 0.51 s; latency "
+          "from the kill to the plant's 'controller lost' log line", fault_controller_killed),
+    Fault("plant_killed", "plant_node killed",
+          "the launcher reports the failure, the other nodes stop, the bag is readable (or repairable)",
+          "lockstep 1 kHz, recorded; SIGKILL to plant_node at t >= 0.51 s; pids checked, bag read with "
+          "rosbags", fault_plant_killed),
+    Fault("recorder_killed", "recorder killed (SIGKILL)",
+          "the run is reported failed; `rig repair` makes the bag readable (rosbags)",
+          "lockstep 1 kHz, recorded; SIGKILL to the recorder at t >= 0.51 s; `rig repair BAG`, then "
+          "rosbags", fault_recorder_killed),
+    Fault("launcher_sigkill", "launcher killed with SIGKILL",
+          "every node gone within 2 s, the recorder finalises the bag",
+          "`rig graph run --record` as a subprocess; SIGKILL at t >= 0.51 s; node pids polled; bag read "
+          "with rosbags", fault_launcher_sigkill),
+    Fault("launcher_sigterm", "launcher killed with SIGTERM",
+          "every node gone within 2 s, the bag finalised with an invalid verdict, launcher exit non-zero",
+          "`rig graph run --record` as a subprocess; SIGTERM at t >= 0.51 s; node pids polled; bag read "
+          "with rosbags", fault_launcher_sigterm),
+    Fault("second_launcher", "a second launcher on a busy domain",
+          "refused before starting anything with one clear line and a non-zero exit; the first rig "
+          "is undisturbed; a domain with a hand-started rig is refused too",
+          "a second `rig graph run` on the first's domain while it runs; then a launcher on a domain "
+          "where a plant_node was started by hand", fault_second_launcher),
+    Fault("two_rigs_by_hand", "two rigs started by hand on one domain",
+          "a node sees foreign traffic and fails (exit 5), nothing reports success",
+          "road, controller, plant twice (two run ids) started directly on one domain, no launcher",
+          fault_two_rigs_by_hand),
+    Fault("late_commands", "realtime run with most commands late",
+          "reported invalid (late share > max_late_share), exit non-zero, state bounded",
+          "realtime 1 kHz with plant_node.deadline_fraction 0.01 (10 us to answer)", fault_late_commands),
+    Fault("hold_fallback", "hold fallback with a dead controller",
+          "the last command is held at most hold_timeout, then 0 V; travel stays physical",
+          "lockstep 1 kHz, fallback hold, recorded; SIGKILL to controller_node at t >= 0.55 s (mid-bump); "
+          "applied commands read from the bag", fault_hold_fallback),
+    Fault("nan_command", "NaN command injected",
+          "the plant applies the fallback for that step; the run is invalid unless the scenario allows it "
+          "(verdict.max_fallback_steps)",
+          "controller_node test_nan_command_step 300, lockstep 1 kHz, recorded; again with "
+          "plant_node.verdict.max_fallback_steps 1", fault_nan_command),
+)}
+
+
+def run_matrix(names: Sequence[str] | None = None, settings: FaultSettings | None = None) -> list[FaultRow]:
+    """Run the named faults (all by default) one after the other; one row each."""
+    settings = settings or FaultSettings()
+    chosen = list(names) if names else list(FAULTS)
+    unknown = [n for n in chosen if n not in FAULTS]
+    if unknown:
+        raise RigError(f"unknown fault {', '.join(map(repr, unknown))}; the faults are {', '.join(FAULTS)}")
+    rows = []
+    for index, name in enumerate(chosen, start=1):
+        if settings.progress:
+            settings.progress(f"[{index}/{len(chosen)}] {name}: {FAULTS[name].title}")
+        row = FAULTS[name].run(settings)
+        if settings.progress:
+            settings.progress(f"[{index}/{len(chosen)}] {name}: {'PASS' if row.passed else 'FAIL'} "
+                              f"({row.wall_time:.1f} s)")
+        rows.append(row)
+    return rows
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "/").replace("\n", " ")
+
+
+def markdown(rows: Sequence[FaultRow]) -> str:
+    """The table: fault | promise | what the rig did | figures | PASS/FAIL (failed checks named)."""
+    lines = ["| fault | promise | what the rig did | figures | result |", "| --- | --- | --- | --- | --- |"]
+    for row in rows:
+        result = "PASS" if row.passed else "FAIL: " + "; ".join(
+            [f"{c.what} ({c.detail})" for c in row.failed_checks()] + ([row.error] if row.error else []))
+        cells = (f"{row.fault}: {row.title}", row.promise, row.did or "-", row.figures_text() or "-", result)
+        lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+    return "\n".join(lines) + "\n"
