@@ -20,19 +20,32 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import hashlib
+import io
 import json
 import os
 import re
+import shutil
 import struct
 import sys
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema, Statistics
+from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
+
+try:
+    from zstandard import ZstdError as _ZstdError
+except ImportError:  # without zstandard, mcap raises UnsupportedCompressionError (a McapError)
+
+    class _ZstdError(Exception):  # type: ignore[no-redef]
+        pass
+
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -40,6 +53,7 @@ STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
 SCHEMA_ENCODING = "ros2msg"
 MCAP_PROFILE = "ros2"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFINITION_SEPARATOR = "=" * 80
 # RMW_DURATION_INFINITE {9223372036 s, 854775807 ns}: what DDS reports for "no deadline" etc.
 INFINITE_DURATION_NS = 9223372036 * 1_000_000_000 + 854775807
@@ -659,24 +673,86 @@ class BagTopic:
     channel_metadata: dict[str, str]
 
 
+# What a damaged MCAP file raises inside the mcap library and its decompressors: a record that
+# ends early (EndOfFile is a McapError; struct.error, EOFError), a bad chunk CRC (CRCValidationError
+# is a ValueError), bytes that are no UTF-8 name (UnicodeDecodeError, a ValueError), a payload that
+# does not decompress (zstandard.ZstdError; lz4.frame raises RuntimeError), an id or offset that
+# leads nowhere (KeyError, IndexError). Caught only around calls into mcap, never around our code.
+_MCAP_DAMAGE: tuple[type[BaseException], ...] = (
+    McapError,
+    struct.error,
+    EOFError,
+    ValueError,
+    _ZstdError,
+    RuntimeError,
+    KeyError,
+    IndexError,
+    OverflowError,  # a damaged length or offset too large for a seek or a read
+)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or "no detail"
+    return f"{type(exc).__name__}: {text[:160]}"
+
+
+def _repair_hint(bag_dir: Path) -> str:
+    return f"run `rig repair {bag_dir}`"
+
+
+def load_metadata(bag_dir: Path | str) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` node of ``bag_dir/metadata.yaml``.
+
+    BagFormatError (naming the file and the fix) when it cannot be read, is not UTF-8, is not YAML
+    or is not shaped like rosbag2 metadata (a mapping with ``relative_file_paths`` a list of names
+    and ``custom_data`` a mapping or empty)."""
+    import yaml
+
+    bag_dir = Path(bag_dir)
+    path = bag_dir / METADATA_FILE
+
+    def broken(reason: str) -> BagFormatError:
+        return BagFormatError(f"{path} {reason}; {_repair_hint(bag_dir)} to rebuild it from the MCAP file")
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise broken(f"is not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise broken(f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise broken(f"is not valid YAML ({problem}{where})") from None
+    info = document.get("rosbag2_bagfile_information") if isinstance(document, dict) else None
+    if not isinstance(info, dict):
+        raise broken("is not rosbag2 metadata (no rosbag2_bagfile_information mapping)")
+    files = info.get("relative_file_paths")
+    if not isinstance(files, list) or not all(isinstance(f, str) and f for f in files):
+        raise broken("is not rosbag2 metadata (relative_file_paths is not a list of file names)")
+    custom = info.get("custom_data")
+    if custom is not None and not isinstance(custom, dict):
+        raise broken("is not rosbag2 metadata (custom_data is not a mapping)")
+    return info
+
+
 def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
     """(bag directory, mcap file) for a bag directory or an .mcap path; BagFormatError if none."""
     path = Path(bag)
     if not path.exists():
-        raise BagFormatError(f"bag {path} does not exist")
+        raise BagFormatError(f"bag {path} does not exist (give a bag directory or an .mcap file)")
     if path.is_file():
         if path.suffix != ".mcap":
             raise BagFormatError(f"{path} is not a bag directory or an .mcap file")
         return path.parent, path
-    metadata_path = path / METADATA_FILE
-    if metadata_path.is_file():
-        import yaml
-
-        try:
-            info = yaml.safe_load(metadata_path.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
-            files = [path / Path(f).name for f in info["relative_file_paths"]]
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            raise BagFormatError(f"{metadata_path} is not rosbag2 metadata ({exc})") from None
+    if not path.is_dir():
+        raise BagFormatError(f"{path} is not a bag directory or an .mcap file")
+    if (path / METADATA_FILE).is_file():
+        info = load_metadata(path)
+        files = [path / Path(f).name for f in info["relative_file_paths"]]
         if info.get("storage_identifier") != STORAGE_IDENTIFIER:
             raise BagFormatError(
                 f"bag {path} uses storage {info.get('storage_identifier')!r}, only mcap is supported"
@@ -692,6 +768,8 @@ def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
         return path, files[0]
     candidates = sorted(path.glob("*.mcap"))
     if not candidates:
+        if not any(path.iterdir()):
+            raise BagFormatError(f"{path} is an empty directory, not a bag (no metadata.yaml, no .mcap file)")
         raise BagFormatError(f"{path} holds no metadata.yaml and no .mcap file: not a bag")
     if len(candidates) > 1:
         raise BagFormatError(f"{path} holds {len(candidates)} .mcap files and no metadata.yaml")
@@ -699,17 +777,25 @@ def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
 
 
 def read_custom_data(bag_dir: Path) -> dict[str, str]:
-    """``custom_data`` of a bag's metadata.yaml ({} if there is none)."""
-    import yaml
-
-    path = Path(bag_dir) / METADATA_FILE
-    if not path.is_file():
+    """``custom_data`` of a bag's metadata.yaml ({} if there is no metadata.yaml)."""
+    if not (Path(bag_dir) / METADATA_FILE).is_file():
         return {}
-    try:
-        info = yaml.safe_load(path.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagFormatError(f"{path} is not rosbag2 metadata ({exc})") from None
+    info = load_metadata(bag_dir)
     return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+
+
+def annotate_bag(bag_dir: Path | str, entries: Mapping[str, str]) -> None:
+    """Add ``entries`` to the ``custom_data`` of a complete bag's metadata.yaml (written
+    atomically; other entries and the MCAP file are untouched). BagFormatError if the bag has no
+    readable metadata.yaml."""
+    bag_dir = Path(bag_dir)
+    if not (bag_dir / METADATA_FILE).is_file():
+        raise BagFormatError(f"bag {bag_dir} has no {METADATA_FILE} to annotate; {_repair_hint(bag_dir)}")
+    info = load_metadata(bag_dir)
+    custom = {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+    custom.update({str(k): str(v) for k, v in entries.items()})
+    info["custom_data"] = custom
+    write_metadata_yaml(bag_dir, info)
 
 
 def parse_custom_data(items: Iterable[str]) -> dict[str, str]:
@@ -724,52 +810,107 @@ def parse_custom_data(items: Iterable[str]) -> dict[str, str]:
 
 
 class BagReader:
-    """Read a rosbag2 MCAP bag (directory or .mcap file) in log-time order."""
+    """Read a rosbag2 MCAP bag (directory or .mcap file) in log-time order.
+
+    Every failure of a damaged bag (metadata.yaml, summary, a chunk read while iterating) is a
+    ``BagFormatError`` naming the file and saying what to do; ``verify`` checks every chunk."""
 
     def __init__(self, bag: Path | str) -> None:
         self.bag_dir, self.path = find_mcap_file(bag)
-        self._stream = open(self.path, "rb")
-        try:
-            self._reader = make_reader(self._stream)
-            summary = self._reader.get_summary()
-        except (McapError, struct.error, ValueError, EOFError, OSError) as exc:
-            self._stream.close()
-            raise BagFormatError(
-                f"bag {self.bag_dir}: {self.path.name} is incomplete or corrupt "
-                f"({type(exc).__name__}: {exc}); run `rig repair {self.bag_dir}` to recover its chunks"
-            ) from None
-        if summary is None or summary.statistics is None:
-            self._stream.close()
-            raise BagFormatError(
-                f"bag {self.bag_dir}: {self.path.name} has no summary; run `rig repair {self.bag_dir}`"
-            )
-        self._summary = summary
         self.custom_data = read_custom_data(self.bag_dir)
-        stats = summary.statistics
-        self.message_count = stats.message_count
-        self.start_time = stats.message_start_time
-        self.end_time = stats.message_end_time
-        self.topics: dict[str, BagTopic] = {}
-        for channel in summary.channels.values():
-            schema = summary.schemas.get(channel.schema_id)
-            type_name = schema.name if schema else ""
-            info = TopicInfo(
-                name=channel.topic,
-                type=type_name,
-                offered_qos_profiles=parse_qos_profiles(channel.metadata.get("offered_qos_profiles")),
-                type_description_hash=channel.metadata.get("topic_type_hash", ""),
-                serialization_format=channel.message_encoding,
-            )
-            self.topics[channel.topic] = BagTopic(
-                info=info,
-                message_count=stats.channel_message_counts.get(channel.id, 0),
-                definition=schema.data.decode("utf-8") if schema else "",
-                channel_metadata=dict(channel.metadata),
-            )
+        try:
+            self._stream = open(self.path, "rb")
+        except OSError as exc:
+            raise BagFormatError(
+                f"bag {self.bag_dir}: cannot open {self.path.name} ({exc.strerror})"
+            ) from None
+        try:
+            self._reader = make_reader(self._stream, validate_crcs=True)
+            summary = self._reader.get_summary()
+            if summary is None or summary.statistics is None:
+                self._stream.close()
+                raise BagFormatError(
+                    f"bag {self.bag_dir}: {self.path.name} is incomplete or corrupt (no summary: the "
+                    f"writer did not finish); {_repair_hint(self.bag_dir)} to recover its chunks"
+                )
+            self._summary = summary
+            self._check_chunk_headers()
+            stats = summary.statistics
+            self.message_count = stats.message_count
+            self.start_time = stats.message_start_time
+            self.end_time = stats.message_end_time
+            self.topics: dict[str, BagTopic] = {}
+            for channel in summary.channels.values():
+                schema = summary.schemas.get(channel.schema_id)
+                info = TopicInfo(
+                    name=channel.topic,
+                    type=schema.name if schema else "",
+                    offered_qos_profiles=parse_qos_profiles(channel.metadata.get("offered_qos_profiles")),
+                    type_description_hash=channel.metadata.get("topic_type_hash", ""),
+                    serialization_format=channel.message_encoding,
+                )
+                self.topics[channel.topic] = BagTopic(
+                    info=info,
+                    message_count=stats.channel_message_counts.get(channel.id, 0),
+                    definition=schema.data.decode("utf-8") if schema else "",
+                    channel_metadata=dict(channel.metadata),
+                )
+        except (*_MCAP_DAMAGE, OSError) as exc:
+            self._stream.close()
+            raise BagFormatError(
+                f"bag {self.bag_dir}: {self.path.name} is incomplete or corrupt ({_one_line(exc)}); "
+                f"{_repair_hint(self.bag_dir)} to recover its chunks"
+            ) from None
 
     @property
     def duration(self) -> int:
         return self.end_time - self.start_time if self.message_count else 0
+
+    @property
+    def chunk_count(self) -> int:
+        return len(self._summary.chunk_indexes)
+
+    def _check_chunk_headers(self) -> None:
+        """Every chunk the summary indexes lies in the file and its length fields agree: a damaged
+        length would make mcap seek or allocate wildly (a few small reads per chunk)."""
+        size = os.fstat(self._stream.fileno()).st_size
+        for index in self._summary.chunk_indexes:
+            start, length = index.chunk_start_offset, index.chunk_length
+            if not (8 <= start and length >= 9 + _CHUNK_FIXED + 8 and start + length <= size):
+                raise ValueError(f"chunk index points outside the file (offset {start})")
+            self._stream.seek(start)
+            head = self._stream.read(9 + _CHUNK_FIXED + 8 + 8)
+            opcode, record_length = struct.unpack_from("<BQ", head)
+            (compression_length,) = struct.unpack_from("<I", head, 9 + _CHUNK_FIXED - 4)
+            if opcode != Opcode.CHUNK or record_length != length - 9 or compression_length > 8:
+                raise ValueError(f"chunk at byte {start} has damaged lengths")
+            (records_length,) = struct.unpack_from("<Q", head, 9 + _CHUNK_FIXED + compression_length)
+            if _CHUNK_FIXED + compression_length + 8 + records_length != record_length:
+                raise ValueError(f"chunk at byte {start} has damaged lengths")
+
+    def _damaged(self, what: str, exc: BaseException) -> BagFormatError:
+        return BagFormatError(
+            f"bag {self.bag_dir}: {self.path.name} has a damaged chunk ({what}: {_one_line(exc)}); "
+            f"{_repair_hint(self.bag_dir)} to recover its undamaged chunks"
+        )
+
+    def verify(self) -> int:
+        """Read, decompress and CRC-check every chunk (what ``rig info`` does before it answers);
+        the number of chunks, or BagFormatError naming the first damaged one."""
+        indexes = sorted(self._summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
+        for number, index in enumerate(indexes, start=1):
+            try:
+                self._stream.seek(index.chunk_start_offset)
+                opcode, _length = struct.unpack("<BQ", self._stream.read(9))
+                if opcode != Opcode.CHUNK:
+                    raise ValueError(f"opcode {opcode:#04x} where the index puts a chunk")
+                chunk = Chunk.read(ReadDataStream(self._stream))
+                breakup_chunk(chunk, validate_crc=True)
+            except (*_MCAP_DAMAGE, OSError) as exc:
+                raise self._damaged(
+                    f"chunk {number} of {len(indexes)} at byte {index.chunk_start_offset}", exc
+                ) from None
+        return len(indexes)
 
     def require_topics(self, names: Iterable[str]) -> None:
         missing = [n for n in names if n not in self.topics]
@@ -785,21 +926,20 @@ class BagReader:
         selected = None if topics is None else list(topics)
         if selected is not None:
             self.require_topics(selected)
-        try:
-            for _schema, channel, message in self._reader.iter_messages(
-                topics=selected, starting_at=start_time, ending_before=end_time, log_time_order=True
-            ):
-                yield BagMessage(
-                    channel.topic,
-                    message.log_time,
-                    message.publish_time,
-                    bytes(message.data),
-                    message.sequence,
-                )
-        except (McapError, struct.error, EOFError) as exc:
-            raise BagFormatError(
-                f"bag {self.bag_dir}: corrupt chunk ({exc}); run `rig repair {self.bag_dir}`"
-            ) from None
+        iterator = self._reader.iter_messages(
+            topics=selected, starting_at=start_time, ending_before=end_time, log_time_order=True
+        )
+        while True:
+            try:
+                item = next(iterator)
+            except StopIteration:
+                return
+            except (*_MCAP_DAMAGE, OSError) as exc:
+                raise self._damaged("while reading messages", exc) from None
+            _schema, channel, message = item
+            yield BagMessage(
+                channel.topic, message.log_time, message.publish_time, bytes(message.data), message.sequence
+            )
 
     def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
         """(message, decoded object) pairs, decoded with the schema stored in the bag."""
@@ -818,13 +958,25 @@ class BagReader:
                     encoding=SCHEMA_ENCODING,
                     data=topic.definition.encode("utf-8"),
                 )
-                decoder = factory.decoder_for(topic.info.serialization_format, schema)
+                try:
+                    decoder = factory.decoder_for(topic.info.serialization_format, schema)
+                except (McapError, ValueError, KeyError, IndexError) as exc:  # an unparseable schema text
+                    raise BagFormatError(
+                        f"bag {self.bag_dir}: the schema of {message.topic} cannot be read ({_one_line(exc)})"
+                    ) from None
                 if decoder is None:
                     raise BagFormatError(
                         f"cannot decode {message.topic}: encoding {topic.info.serialization_format}"
                     )
                 decoders[message.topic] = decoder
-            yield message, decoder(message.data)
+            try:
+                value = decoder(message.data)
+            except (struct.error, ValueError, IndexError, EOFError) as exc:
+                raise BagFormatError(
+                    f"bag {self.bag_dir}: a message on {message.topic} at {message.log_time} ns does not "
+                    f"match its schema ({_one_line(exc)})"
+                ) from None
+            yield message, value
 
     def close(self) -> None:
         self._stream.close()
@@ -837,106 +989,259 @@ class BagReader:
 
 
 # ---------------------------------------------------------------------------------------------
-# Repair of a truncated bag (writer killed): keep every complete chunk, rebuild the summary
+# Repair: keep every undamaged chunk (skip a damaged one and go on), rebuild the summary and
+# metadata.yaml. rosbag2's `ros2 bag reindex` only rebuilds metadata.yaml from intact storage
+# files; this also salvages files whose writer was killed or whose bytes were damaged.
+
+_KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
+_CHUNK_FIXED = 8 + 8 + 8 + 4 + 4  # start, end, uncompressed size, crc, compression length
+_DATA_END_RECORD = bytes([Opcode.DATA_END]) + struct.pack("<Q", 4)
+
+
+@dataclasses.dataclass
+class McapScan:
+    """What ``scan_mcap`` found in an MCAP file's bytes."""
+
+    schemas: dict[int, Schema] = dataclasses.field(default_factory=dict)
+    channels: dict[int, Channel] = dataclasses.field(default_factory=dict)
+    messages: list[Message] = dataclasses.field(default_factory=list)
+    chunks_recovered: int = 0
+    chunks_damaged: int = 0  # chunk records found damaged (bad CRC, no decompression, bad lengths)
+    damaged_messages: int | None = 0  # messages the damaged chunks held (None: not known)
+    damaged_ranges: list[tuple[int, int]] = dataclasses.field(default_factory=list)
+    complete: bool = False  # the footer was reached
+    metadata_records: dict[str, dict[str, str]] = dataclasses.field(default_factory=dict)
+    indexed_chunks: int | None = None  # chunk indexes in the file's summary (None: no summary)
+    indexed_messages: int | None = None  # message count of the file's summary statistics
+
+    @property
+    def bytes_discarded(self) -> int:
+        return sum(end - start for start, end in self.damaged_ranges)
+
+    @property
+    def intact(self) -> bool:
+        return self.complete and not self.damaged_ranges
+
+
+def _stream_of(body: bytes) -> ReadDataStream:
+    return ReadDataStream(io.BytesIO(body))
+
+
+def _chunk_record_end(data: bytes, pos: int) -> int | None:
+    """End offset of a chunk record at ``pos`` whose length fields agree with each other and the
+    file (a cheap test before the CRC), else None."""
+    size = len(data)
+    if pos + 9 + _CHUNK_FIXED > size or data[pos] != Opcode.CHUNK:
+        return None
+    (length,) = struct.unpack_from("<Q", data, pos + 1)
+    end = pos + 9 + length
+    if end > size or length < _CHUNK_FIXED + 8:
+        return None
+    (compression_length,) = struct.unpack_from("<I", data, pos + 9 + _CHUNK_FIXED - 4)
+    if compression_length > 8 or pos + 9 + _CHUNK_FIXED + compression_length + 8 > end:
+        return None
+    start = pos + 9 + _CHUNK_FIXED
+    if data[start : start + compression_length] not in (b"", b"zstd", b"lz4"):
+        return None
+    (records_length,) = struct.unpack_from("<Q", data, start + compression_length)
+    if _CHUNK_FIXED + compression_length + 8 + records_length != length:
+        return None
+    return end
+
+
+def _read_chunk(data: bytes, pos: int, end: int) -> list[Any]:
+    """The records of the chunk record at [pos, end), CRC checked; raises on any damage."""
+    chunk = Chunk.read(_stream_of(data[pos + 9 : end]))
+    return breakup_chunk(chunk, validate_crc=True)
+
+
+def _next_good_chunk(data: bytes, start: int) -> int | None:
+    """The next offset >= start where an undamaged chunk record begins (or the data end record,
+    after which the summary may still hold the schemas and channels), else None."""
+    pos = data.find(bytes([Opcode.CHUNK]), start)
+    data_end = data.find(_DATA_END_RECORD, start)
+    while pos != -1 and (data_end == -1 or pos < data_end):
+        end = _chunk_record_end(data, pos)
+        if end is not None:
+            try:
+                _read_chunk(data, pos, end)
+                return pos
+            except _MCAP_DAMAGE:
+                pass
+        pos = data.find(bytes([Opcode.CHUNK]), pos + 1)
+    return data_end if data_end != -1 else None
+
+
+def scan_mcap(data: bytes) -> McapScan:
+    """Read an MCAP file's records in file order, skipping damage: a chunk whose CRC, compression
+    or lengths are wrong is counted and stepped over (by its own length when that leads to a
+    record, else by searching for the next undamaged chunk), so every undamaged chunk after it is
+    kept. A file cut short ends the scan. BagFormatError if the bytes are no MCAP file at all."""
+    if len(data) < 8 or data[:8] != MCAP_MAGIC:
+        raise BagFormatError("not an MCAP file (bad magic)")
+    scan = McapScan()
+    pos = 8
+    size = len(data)
+    after_damaged_chunk = False  # message indexes right after a damaged chunk count its messages
+    chunk_ends: dict[int, int] = {}  # offset -> end of every undamaged chunk (to check the summary)
+
+    def damaged(at: int) -> int | None:
+        resume = _next_good_chunk(data, at + 1)
+        scan.damaged_ranges.append((at, size if resume is None else resume))
+        return resume
+
+    while pos + 9 <= size:
+        opcode = data[pos]
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        end = pos + 9 + length
+        if opcode not in _KNOWN_OPCODES or end > size:
+            if opcode == Opcode.CHUNK:
+                scan.chunks_damaged += 1
+                scan.damaged_messages = None  # a cut or mis-sized chunk: its count is unknown
+            resume = damaged(pos)
+            if resume is None:
+                break
+            pos, after_damaged_chunk = resume, False
+            continue
+        body = data[pos + 9 : end]
+        try:
+            if opcode == Opcode.CHUNK:
+                try:
+                    records = _read_chunk(data, pos, end) if _chunk_record_end(data, pos) == end else None
+                except _MCAP_DAMAGE:
+                    records = None
+                if records is None:
+                    scan.chunks_damaged += 1
+                    scan.damaged_ranges.append((pos, end))
+                    after_damaged_chunk = True
+                    if end < size and data[end] not in _KNOWN_OPCODES:  # its length is wrong too
+                        if scan.damaged_messages is not None:
+                            scan.damaged_messages = None
+                        scan.damaged_ranges.pop()
+                        resume = damaged(pos)
+                        if resume is None:
+                            break
+                        pos, after_damaged_chunk = resume, False
+                        continue
+                    pos = end
+                    continue
+                scan.chunks_recovered += 1
+                chunk_ends[pos] = end
+                after_damaged_chunk = False
+                for item in records:
+                    _keep_record(scan, item)
+            elif opcode == Opcode.MESSAGE_INDEX:
+                if after_damaged_chunk and scan.damaged_messages is not None:
+                    scan.damaged_messages += len(MessageIndex.read(_stream_of(body)).records)
+            else:
+                after_damaged_chunk = False
+                if opcode == Opcode.SCHEMA:
+                    _keep_record(scan, Schema.read(_stream_of(body)))
+                elif opcode == Opcode.CHANNEL:
+                    _keep_record(scan, Channel.read(_stream_of(body)))
+                elif opcode == Opcode.MESSAGE:
+                    _keep_record(scan, Message.read(_stream_of(body), length))
+                elif opcode == Opcode.METADATA:
+                    record = Metadata.read(_stream_of(body))
+                    scan.metadata_records[record.name] = dict(record.metadata)
+                elif opcode == Opcode.CHUNK_INDEX:
+                    scan.indexed_chunks = (scan.indexed_chunks or 0) + 1
+                    index = ChunkIndex.read(_stream_of(body))
+                    if (
+                        chunk_ends.get(index.chunk_start_offset)
+                        != index.chunk_start_offset + index.chunk_length
+                    ):
+                        raise ValueError("chunk index does not point at a chunk")  # a damaged summary
+                elif opcode == Opcode.STATISTICS:
+                    scan.indexed_messages = Statistics.read(_stream_of(body)).message_count
+                elif opcode == Opcode.FOOTER:
+                    scan.complete = True
+                    break
+        except _MCAP_DAMAGE:  # a damaged record outside chunks: skip to the next good chunk
+            resume = damaged(pos)
+            if resume is None:
+                break
+            pos, after_damaged_chunk = resume, False
+            continue
+        pos = end
+    if not scan.complete and pos < size and not (scan.damaged_ranges and scan.damaged_ranges[-1][1] == size):
+        scan.damaged_ranges.append((pos, size))  # a record cut by the end of the file
+    return scan
+
+
+def _keep_record(scan: McapScan, item: Any) -> None:
+    if isinstance(item, Schema):
+        scan.schemas.setdefault(item.id, item)
+    elif isinstance(item, Channel):
+        scan.channels.setdefault(item.id, item)
+    elif isinstance(item, Message):
+        scan.messages.append(item)
 
 
 @dataclasses.dataclass(frozen=True)
 class RepairReport:
     bag_dir: Path
     mcap_file: Path
-    was_complete: bool
+    was_complete: bool  # the file was intact: it is kept byte for byte, only metadata.yaml written
     chunks_recovered: int
     messages_recovered: int
     bytes_discarded: int
     backup: Path | None
+    chunks_lost: int = 0
+    messages_lost: int | None = 0  # None: not known (a chunk cut by the end of the file)
+    metadata_before: str = "ok"  # ok | missing | broken (reason)
+    custom_data_source: str = "metadata.yaml"  # metadata.yaml | the MCAP's rosbag2 record | none
 
 
-def scan_records(path: Path) -> tuple[list[Schema], list[Channel], list[Message], int, int, bool]:
-    """Read records until the file ends or breaks: (schemas, channels, messages in file order,
-    complete chunks, offset after the last good record, footer found)."""
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    chunks = 0
-    good_end = 0
-    complete = False
-    with open(path, "rb") as stream:
-        reader = StreamReader(stream, emit_chunks=True)
-        records = reader.records
-        while True:
-            try:
-                record = next(records)
-            except StopIteration:
-                break
-            except Exception:  # noqa: BLE001 - any parse failure marks the truncation point
-                break
-            good_end = stream.tell()
-            inner: Sequence[Any] = [record]
-            if isinstance(record, Chunk):
-                try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except Exception:  # noqa: BLE001 - a damaged chunk ends the usable data
-                    break
-                chunks += 1
-            for item in inner:
-                if isinstance(item, Schema):
-                    schemas[item.id] = item
-                elif isinstance(item, Channel):
-                    channels[item.id] = item
-                elif isinstance(item, Message):
-                    messages.append(item)
-            if isinstance(record, Footer):
-                complete = True
-                break
-    return list(schemas.values()), list(channels.values()), messages, chunks, good_end, complete
-
-
-def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
-    """Rebuild a bag whose writer died: rewrite the MCAP file from every complete chunk (new
-    summary and indexes) and write metadata.yaml. A complete file only gets metadata.yaml."""
+def _repair_target(bag: Path | str) -> tuple[Path, Path]:
     path = Path(bag)
     if path.is_file():
-        bag_dir, mcap_path = path.parent, path
-    else:
-        if not path.is_dir():
-            raise BagFormatError(f"bag {path} does not exist")
-        candidates = sorted(p for p in path.glob("*.mcap"))
-        if len(candidates) != 1:
-            raise BagFormatError(
-                f"{path} must hold exactly one .mcap file to repair, found {len(candidates)}"
-            )
-        bag_dir, mcap_path = path, candidates[0]
-    size = mcap_path.stat().st_size
-    try:
-        schemas, channels, messages, chunks, good_end, complete = scan_records(mcap_path)
-    except Exception as exc:  # noqa: BLE001 - e.g. bad magic: not an MCAP file at all
-        raise BagFormatError(f"{mcap_path} is not an MCAP file ({exc})") from None
-    if good_end == 0:
-        raise BagFormatError(f"{mcap_path} is not an MCAP file (no readable record)")
-    schema_by_id = {s.id: s for s in schemas}
-    if complete:
-        with BagReader(mcap_path) as reader:
-            counts = {name: t.message_count for name, t in reader.topics.items()}
-            topics = [t.info for t in reader.topics.values()]
-            metadata = bag_metadata(
-                relative_file=mcap_path.name,
-                topics=topics,
-                message_counts=counts,
-                starting_time_ns=reader.start_time if reader.message_count else 0,
-                duration_ns=reader.duration,
-            )
-        write_metadata_yaml(bag_dir, metadata)
-        return RepairReport(bag_dir, mcap_path, True, chunks, sum(counts.values()), 0, None)
+        if path.suffix != ".mcap":
+            raise BagFormatError(f"{path} is not an .mcap file or a bag directory; nothing to repair")
+        return path.parent, path
+    if not path.exists():
+        raise BagFormatError(f"bag {path} does not exist (give a bag directory or an .mcap file)")
+    if not path.is_dir():
+        raise BagFormatError(f"{path} is not an .mcap file or a bag directory; nothing to repair")
+    candidates = sorted(path.glob("*.mcap"))
+    if not candidates:
+        what = "is an empty directory" if not any(path.iterdir()) else "holds no .mcap file"
+        raise BagFormatError(f"{path} {what}: nothing to repair")
+    if len(candidates) > 1:
+        raise BagFormatError(f"{path} must hold exactly one .mcap file to repair, found {len(candidates)}")
+    return path, candidates[0]
 
-    tmp_dir = bag_dir / f".{mcap_path.stem}.repair"
-    if tmp_dir.exists():
-        for leftover in tmp_dir.iterdir():
-            leftover.unlink()
-        tmp_dir.rmdir()
-    writer = BagWriter(tmp_dir, file_name=mcap_path.name)
-    channel_topics: dict[int, str] = {}
-    for channel in channels:
-        schema = schema_by_id.get(channel.schema_id)
+
+def _surviving_custom_data(bag_dir: Path, scan: McapScan) -> tuple[dict[str, str], str, str]:
+    """custom_data for the rebuilt metadata.yaml: the old metadata.yaml's when it still reads
+    (it has what was annotated after the recording), else the MCAP's ``rosbag2`` metadata record
+    (what the recorder knew at close). Returns (custom_data, state of metadata.yaml, source)."""
+    import yaml
+
+    state = "missing"
+    if (bag_dir / METADATA_FILE).is_file():
+        try:
+            return read_custom_data(bag_dir), "ok", METADATA_FILE
+        except BagFormatError as exc:
+            state = "broken (" + str(exc).split(" ", 1)[1].split(";", 1)[0] + ")"
+    serialized = scan.metadata_records.get("rosbag2", {}).get("serialized_metadata")
+    if serialized:
+        try:
+            node = yaml.safe_load(serialized)
+            custom = node.get("custom_data") if isinstance(node, dict) else None
+            if isinstance(custom, dict):
+                return {str(k): str(v) for k, v in custom.items()}, state, "the MCAP's rosbag2 record"
+        except yaml.YAMLError:
+            pass
+    return {}, state, "none"
+
+
+def _topic_infos(scan: McapScan) -> dict[int, tuple[TopicInfo, str, dict[str, str]]]:
+    """channel id -> (topic, schema text, channel metadata) for every channel with its schema."""
+    out = {}
+    for channel_id in sorted(scan.channels):
+        channel = scan.channels[channel_id]
+        schema = scan.schemas.get(channel.schema_id)
         if schema is None:
             continue
         info = TopicInfo(
@@ -946,22 +1251,310 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
             type_description_hash=channel.metadata.get("topic_type_hash", ""),
             serialization_format=channel.message_encoding,
         )
-        writer.add_topic(info, definition=schema.data.decode("utf-8"), channel_metadata=channel.metadata)
-        channel_topics[channel.id] = channel.topic
-    recovered = 0
-    for message in messages:
-        topic = channel_topics.get(message.channel_id)
-        if topic is None:
-            continue
-        writer.write(topic, message.log_time, bytes(message.data), message.publish_time, message.sequence)
-        recovered += 1
-    metadata = writer.close()
-    backup = None
-    if keep_backup:
-        backup = mcap_path.with_name(mcap_path.name + ".damaged")
-        mcap_path.replace(backup)
-    (tmp_dir / writer.file_name).replace(mcap_path)
-    (tmp_dir / METADATA_FILE).unlink()
-    tmp_dir.rmdir()
+        out[channel_id] = (info, schema.data.decode("utf-8", errors="replace"), dict(channel.metadata))
+    return out
+
+
+def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
+    """Recover a bag whose writer died or whose file is damaged: every undamaged chunk is kept
+    (a damaged chunk is skipped and the scan goes on), the MCAP file is rewritten with a new
+    summary and indexes, and metadata.yaml is rebuilt (custom_data kept from the old one, else
+    from the MCAP's rosbag2 record). An intact file is kept byte for byte and only gets a new
+    metadata.yaml. BagFormatError when nothing can be recovered."""
+    bag_dir, mcap_path = _repair_target(bag)
+    try:
+        data = mcap_path.read_bytes()
+    except OSError as exc:
+        raise BagFormatError(f"cannot read {mcap_path} ({exc.strerror})") from None
+    try:
+        scan = scan_mcap(data)
+    except BagFormatError as exc:
+        raise BagFormatError(f"{mcap_path} is {exc}; nothing to repair") from None
+    custom, metadata_before, source = _surviving_custom_data(bag_dir, scan)
+    topics = _topic_infos(scan)
+    usable = [m for m in scan.messages if m.channel_id in topics]
+    orphaned = len(scan.messages) - len(usable)  # their channel was only in a damaged chunk
+    if scan.indexed_messages is not None:
+        messages_lost: int | None = max(scan.indexed_messages - len(usable), 0)
+    else:
+        messages_lost = None if scan.damaged_messages is None else scan.damaged_messages + orphaned
+    chunks_lost = scan.chunks_damaged
+    if scan.indexed_chunks is not None:
+        chunks_lost = max(scan.indexed_chunks - scan.chunks_recovered, chunks_lost)
+
+    if scan.intact:
+        counts = {info.name: 0 for info, _d, _m in topics.values()}
+        names = {cid: t[0].name for cid, t in topics.items()}
+        for message in usable:
+            counts[names[message.channel_id]] += 1
+        times = [m.log_time for m in usable]
+        metadata = bag_metadata(
+            relative_file=mcap_path.name,
+            topics=[t[0] for t in topics.values()],
+            message_counts=counts,
+            starting_time_ns=min(times) if times else 0,
+            duration_ns=(max(times) - min(times)) if times else 0,
+            custom_data=custom,
+        )
+        write_metadata_yaml(bag_dir, metadata)
+        return RepairReport(
+            bag_dir,
+            mcap_path,
+            True,
+            scan.chunks_recovered,
+            len(usable),
+            0,
+            None,
+            0,
+            0,
+            metadata_before,
+            source,
+        )
+    if not usable:
+        raise BagFormatError(
+            f"{mcap_path}: no undamaged chunk to recover ({scan.chunks_damaged} damaged, "
+            f"{scan.bytes_discarded} of {len(data)} bytes unreadable); nothing to repair"
+        )
+
+    tmp_dir = bag_dir / f".{mcap_path.stem}.repair"
+    if tmp_dir.exists():
+        shutil.rmtree(tmp_dir)
+    try:
+        writer = BagWriter(tmp_dir, file_name=mcap_path.name, custom_data=custom)
+        for info, definition, channel_metadata in topics.values():
+            if not writer.has_topic(info.name):
+                writer.add_topic(info, definition=definition, channel_metadata=channel_metadata)
+        for message in usable:
+            writer.write(
+                topics[message.channel_id][0].name,
+                message.log_time,
+                bytes(message.data),
+                message.publish_time,
+                message.sequence,
+            )
+        metadata = writer.close()
+        backup = None
+        if keep_backup:
+            backup = mcap_path.with_name(mcap_path.name + ".damaged")
+            mcap_path.replace(backup)
+        (tmp_dir / writer.file_name).replace(mcap_path)
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
     write_metadata_yaml(bag_dir, metadata)
-    return RepairReport(bag_dir, mcap_path, False, chunks, recovered, size - good_end, backup)
+    return RepairReport(
+        bag_dir,
+        mcap_path,
+        False,
+        scan.chunks_recovered,
+        len(usable),
+        scan.bytes_discarded,
+        backup,
+        chunks_lost,
+        messages_lost,
+        metadata_before,
+        source,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Deterministic content: what two runs of the same lockstep scenario must share
+
+# Topics and fields that measure the wall clock or name the run, not the simulation: a rerun of an
+# unchanged scenario differs in them and nothing else (docs/bags.md lists them).
+VOLATILE_TOPICS = frozenset({"/plant/timing"})
+VOLATILE_FIELDS: Mapping[str, frozenset[str]] = {
+    "*": frozenset({"run_id"}),  # a fresh random id per run (every rig message)
+    "suspension_interfaces/msg/ControllerStatus": frozenset({"compute_time"}),  # wall time in the law
+}
+VOLATILE_CUSTOM_DATA = frozenset({"run_wall_time", "run_steps_per_second", "rig.run_id"})
+
+_CDR_SIZES = {
+    "bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
+    "int32": 4, "uint32": 4, "float32": 4, "int64": 8, "uint64": 8, "float64": 8,
+}  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class _CdrField:
+    name: str
+    base: str  # a primitive, "string", or a canonical "pkg/Type"
+    array: int | None  # None: scalar; -1: sequence; n: fixed array of n
+
+
+def _canonical_type(name: str, package: str) -> str:
+    name = name.split("<=", 1)[0]
+    if name in ("Header",):
+        return "std_msgs/Header"
+    if "/" not in name:
+        return f"{package}/{name}"
+    parts = name.split("/")
+    return f"{parts[0]}/{parts[-1]}"
+
+
+def parse_schema_fields(type_name: str, definition: str) -> dict[str, list[_CdrField]]:
+    """canonical ``pkg/Type`` -> fields, for the top type and every ``MSG:`` section of a
+    ros2msg schema text (constants and comments dropped)."""
+    sections = definition.split(f"\n{DEFINITION_SEPARATOR}\n")
+    out: dict[str, list[_CdrField]] = {}
+    for index, section in enumerate(sections):
+        if index == 0:
+            name, body = type_name, section
+        else:
+            first, _, body = section.partition("\n")
+            name = first.removeprefix("MSG:").strip()
+        package = name.split("/", 1)[0]
+        fields = []
+        for line in body.splitlines():
+            text = line.split("#", 1)[0].strip()
+            if not text:
+                continue
+            parts = text.split()
+            if len(parts) < 2 or "=" in parts[1] or (len(parts) > 2 and parts[2].startswith("=")):
+                continue  # a constant (NAME=value) or no field at all
+            field_type, array = parts[0], None
+            if "[" in field_type:
+                field_type, bound = field_type.split("[", 1)
+                bound = bound.rstrip("]")
+                array = int(bound) if bound.isdigit() else -1
+            base = field_type.split("<=", 1)[0]
+            if base not in _CDR_SIZES and base not in ("string", "wstring"):
+                base = _canonical_type(base, package)
+            fields.append(_CdrField(parts[1], base, array))
+        out[_canonical_type(name, package)] = fields or [_CdrField("_empty", "uint8", None)]
+    return out
+
+
+class _CdrWalker:
+    """Cuts a CDR message into the byte values of its fields, leaving out the named top-level
+    fields and the alignment padding, so two messages differing only in those fields (even in
+    the length of a string) compare equal."""
+
+    def __init__(self, type_name: str, definition: str, excluded: frozenset[str]) -> None:
+        self._types = parse_schema_fields(type_name, definition)
+        package = type_name.split("/", 1)[0]
+        self._top = _canonical_type(type_name, package)
+        if self._top not in self._types:
+            raise ValueError(f"schema of {type_name} has no definition of {self._top}")
+        self._excluded = excluded
+
+    def values(self, data: bytes) -> bytes:
+        little = data[1] & 1 if len(data) >= 4 else 1
+        self._u32 = struct.Struct("<I" if little else ">I").unpack_from
+        parts: list[bytes] = []
+        end = self._walk(self._top, data, 4, parts, top=True)
+        if end > len(data):
+            raise ValueError(f"CDR message of {len(data)} bytes ends inside its fields")
+        return b"".join(parts)
+
+    @staticmethod
+    def _align(pos: int, size: int) -> int:
+        return 4 + (-(-(pos - 4) // size)) * size
+
+    def _walk(self, type_name: str, data: bytes, pos: int, parts: list[bytes], top: bool) -> int:
+        fields = self._types.get(type_name)
+        if fields is None:
+            raise ValueError(f"no definition of {type_name} in the schema")
+        for field in fields:
+            skip = top and field.name in self._excluded
+            sink: list[bytes] = [] if skip else parts
+            count = 1
+            if field.array == -1:
+                pos = self._align(pos, 4)
+                (count,) = self._u32(data, pos)
+                sink.append(data[pos : pos + 4])
+                pos += 4
+            elif field.array is not None:
+                count = field.array
+            size = _CDR_SIZES.get(field.base)
+            if size is not None:
+                if count:
+                    pos = self._align(pos, size)
+                    sink.append(data[pos : pos + size * count])
+                    pos += size * count
+            elif field.base in ("string", "wstring"):
+                width = 1 if field.base == "string" else 4
+                for _ in range(count):
+                    pos = self._align(pos, 4)
+                    (length,) = self._u32(data, pos)
+                    sink.append(data[pos : pos + 4 + length * width])
+                    pos += 4 + length * width
+            else:
+                for _ in range(count):
+                    pos = self._walk(field.base, data, pos, sink, top=False)
+        return pos
+
+
+@dataclasses.dataclass(frozen=True)
+class ContentFingerprint:
+    """A bag's deterministic content: topics (type, type hash), per topic the set of message
+    digests (log time + field values without the volatile fields; a message re-sent identically
+    counts once) and the custom_data entries that describe the run."""
+
+    topics: dict[str, tuple[str, str]]
+    messages: dict[str, frozenset[bytes]]
+    custom_data: dict[str, str]
+
+
+def content_fingerprint(bag: Path | str) -> ContentFingerprint:
+    """The deterministic content of a bag (see ``VOLATILE_*``); BagFormatError if unreadable."""
+    with BagReader(bag) as reader:
+        kept = [name for name in reader.topics if name not in VOLATILE_TOPICS]
+        topics = {
+            name: (reader.topics[name].info.type, reader.topics[name].info.type_description_hash)
+            for name in kept
+        }
+        walkers: dict[str, _CdrWalker | None] = {}
+        for name in kept:
+            topic = reader.topics[name]
+            excluded = VOLATILE_FIELDS["*"] | VOLATILE_FIELDS.get(topic.info.type, frozenset())
+            try:
+                walkers[name] = _CdrWalker(topic.info.type, topic.definition, excluded)
+            except ValueError:
+                walkers[name] = None  # a schema this walker cannot read: compare the raw bytes
+        digests: dict[str, set[bytes]] = {name: set() for name in kept}
+        for message in reader.messages(kept):
+            walker = walkers[message.topic]
+            try:
+                body = walker.values(message.data) if walker else message.data
+            except (ValueError, struct.error) as exc:
+                raise BagFormatError(
+                    f"bag {reader.bag_dir}: a message on {message.topic} at {message.log_time} ns does "
+                    f"not match its schema ({_one_line(exc)})"
+                ) from None
+            digest = hashlib.blake2b(struct.pack("<q", message.log_time) + body, digest_size=16).digest()
+            digests[message.topic].add(digest)
+        custom = {k: v for k, v in reader.custom_data.items() if k not in VOLATILE_CUSTOM_DATA}
+    return ContentFingerprint(topics, {k: frozenset(v) for k, v in digests.items()}, custom)
+
+
+def fingerprint_difference(a: ContentFingerprint, b: ContentFingerprint) -> str:
+    """An empty string when the two fingerprints are the same, else the first difference."""
+    if set(a.topics) != set(b.topics):
+        only_a = ", ".join(sorted(set(a.topics) - set(b.topics))) or "-"
+        only_b = ", ".join(sorted(set(b.topics) - set(a.topics))) or "-"
+        return f"topics differ (only in the first: {only_a}; only in the second: {only_b})"
+    for name in sorted(a.topics):
+        if a.topics[name] != b.topics[name]:
+            (type_a, hash_a), (type_b, hash_b) = a.topics[name], b.topics[name]
+            return f"{name}: type {type_a} ({hash_a}) vs {type_b} ({hash_b})"
+        if a.messages[name] != b.messages[name]:
+            differ = len(a.messages[name] ^ b.messages[name]) // 2 or 1
+            return (
+                f"{name}: {len(a.messages[name])} vs {len(b.messages[name])} distinct messages, "
+                f"about {differ} differ"
+            )
+    for key in sorted(set(a.custom_data) | set(b.custom_data)):
+        if a.custom_data.get(key) != b.custom_data.get(key):
+            return f"custom_data {key}: {a.custom_data.get(key)!r} vs {b.custom_data.get(key)!r}"
+    return ""
+
+
+def content_difference(bag_a: Path | str, bag_b: Path | str) -> str:
+    """An empty string when two bags have the same deterministic content, else the first difference."""
+    return fingerprint_difference(content_fingerprint(bag_a), content_fingerprint(bag_b))
+
+
+def same_deterministic_content(bag_a: Path | str, bag_b: Path | str) -> bool:
+    """True when two bags hold the same messages on every topic except ``VOLATILE_TOPICS``
+    (compared without ``VOLATILE_FIELDS``) and the same custom_data except ``VOLATILE_CUSTOM_DATA``."""
+    return not content_difference(bag_a, bag_b)

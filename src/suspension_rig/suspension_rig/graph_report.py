@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 
 from quarter_car_plant.parameters import PlantParameters
 from suspension_rig import bag_format
+from suspension_rig.bag_format import annotate_bag
 from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
 
@@ -85,18 +86,6 @@ def plant_facts(scenario: Scenario) -> dict[str, str]:
         "travel_limit": repr(float(params.travel_limit)),
         "spool_limit": repr(float(params.spool_limit)),
     }
-
-
-def annotate_bag(bag: Path, entries: dict[str, str]) -> None:
-    """Add ``entries`` to the bag's metadata.yaml custom_data (a complete bag only)."""
-    import yaml
-
-    path = bag / bag_format.METADATA_FILE
-    info = yaml.safe_load(path.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
-    custom = dict(info.get("custom_data") or {})
-    custom.update(entries)
-    info["custom_data"] = custom
-    bag_format.write_metadata_yaml(bag, info)
 
 
 RUN_INFO_KEYS = ("steps_per_second", "late_commands", "rejected_commands", "fallback_steps")
