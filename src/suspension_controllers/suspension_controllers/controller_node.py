@@ -10,15 +10,52 @@ the gains it would use and rejects the change with the reason if they are invali
 at the next state: a new law, or new gains, starts from the running law's filter state xb and,
 for adaptive laws, its estimate thetahat (bumpless; never NaN, it seeds from the state if the
 running law has nothing finite to hand over).
+
+Faults (docs/nodes.md, controller_node):
+
+- A failed switch is rolled back at once, never retried: the switch (build the law, reset it
+  with the handover, compute its first command) is tried at the state after the change; if any
+  part raises, the running law answers that state as if nothing happened, one ERROR names the
+  reason, and the parameters are set back (``controller`` and the running law's gains) so that
+  ``controller`` always names the law that computes the commands. A retry could only succeed
+  where the failure came from that one state, and a non-finite state is checked before the
+  switch is tried (the switch then waits for the next state). Gains of other laws set together
+  with the failed switch stay stored, as any gain of a law that is not running.
+- Skipped states are caught up: the state subscription has depth 1, so a controller that fell
+  behind answers the newest state. When state k arrives after state j < k - 1, the law is first
+  stepped over the k - j - 1 periods it did not see with the last measurement x_j held (the
+  commands are discarded), so its filter state xb and estimate thetahat are at t_k when u_k is
+  computed. With x held the filter ODE is linear with a constant rate, and each step solves it
+  exactly, so the result is the filter advanced over the whole gap. A gap longer than
+  ``MAX_CATCH_UP`` (1 s of samples) or a step going backwards (the plant restarted) restarts the
+  law from the new state instead. Missed states are counted in ControllerStatus.skipped_states.
+- A law that fails (non-finite state, overflow) publishes NaN for that state (the plant falls
+  back at once) and restarts from the next; failures are counted in ControllerStatus.law_errors
+  and logged through an ``IncidentLog`` (the first ten, then every thousandth with the count).
+- One rig per graph: every state's ``run_id`` is checked against the node's (``run_id``
+  parameter, or the first run heard from when it is empty); a state of another run makes the
+  node fail with ``FOREIGN_TRAFFIC_EXIT`` (5) without answering it. Every ValveCommand and
+  ControllerStatus carries the run id.
+- Complete bags: ``run`` first waits until /controller/command has ``startup_subscribers +
+  startup_observers`` matched readers and /controller/status ``startup_observers`` (exit 3 after
+  ``startup_timeout``), without spinning: a state that arrives meanwhile stays in the
+  subscription (depth 1, the newest) and is answered once the loop spins.
+
+Exit codes: 0 stopped, 2 invalid parameters, 3 subscribers not matched at startup, 5 foreign
+traffic.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Any, Sequence
 
+from rclpy.parameter import Parameter
+
+from quarter_car_plant.incident_log import IncidentLog
 from quarter_car_plant.node_parameters import NodeConfigError, model_values, spec_table
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.ros_runtime import (
@@ -29,8 +66,9 @@ from quarter_car_plant.ros_runtime import (
     seconds,
     table_validator,
 )
+from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
 from quarter_car_plant.sampled_plant import sample_time
-from suspension_controllers.base import Controller
+from suspension_controllers.base import Controller, state_components
 from suspension_controllers.controller_node_parameters import (
     controller_classes,
     controller_node_specs,
@@ -38,6 +76,11 @@ from suspension_controllers.controller_node_parameters import (
 )
 from suspension_controllers.registry import make_controller
 from suspension_interfaces.msg import ControllerStatus, PlantState, ValveCommand
+
+STARTUP_EXIT = 3  # the subscribers did not match within startup_timeout (as plant_node)
+# [s] longest gap of missed states the law is stepped over; a longer one restarts it (stepping
+# costs 50-100 us a period here, so the catch-up stays below ~0.1 s of wall time)
+MAX_CATCH_UP = 1.0
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -65,6 +108,7 @@ class ControllerNode(RigNode):
         self.gain_set: str = gain_set
         self.rate_hz: float = self._values["rate_hz"]
         self.dt = 1.0 / self.rate_hz
+        self.max_catch_up = max(1, round(MAX_CATCH_UP * self.rate_hz))  # [samples]
         try:
             self.nominal = PlantParameters().replace(**model_values(self._values, "nominal"))
             self.law = self._build(self._values["controller"], self._values)
@@ -72,18 +116,26 @@ class ControllerNode(RigNode):
             raise NodeConfigError(f"controller_node: {exc}") from None
         self._warm_up()
         self._pending_rebuild = False
+        self._rolling_back = False  # set while the node sets its own parameters back
         self._started = False
         self._last_step: int | None = None
+        self._last_x: tuple[float, ...] | None = None
         self._last_command: ValveCommand | None = None
         self._rate_checked = False
         self._command_msg = ValveCommand()
         self._status_msg = ControllerStatus()
+        self.identity = RunIdentity(self._values["run_id"])
+        logger = self.get_logger()
+        self.law_failures = IncidentLog(logger, "law failure", level="error")
+        self.gaps = IncidentLog(logger, "states skipped", level="info")
+        self.skipped_states = 0
 
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
         # depth 1: a controller that fell behind answers the newest state and skips the backlog
-        # (the plant has moved on; in lockstep there is never more than one state in flight)
+        # (the plant has moved on; in lockstep there is never more than one state in flight);
+        # the law is stepped over the skipped periods (_catch_up)
         self.state_sub = self.create_subscription(
             PlantState, "/plant/state", self._on_state, rig_qos(depth=1)
         )
@@ -101,6 +153,21 @@ class ControllerNode(RigNode):
             law.internal_state()
         except (ValueError, ArithmeticError):
             pass  # only a warm-up: the real first state is handled (and reported) as any other
+
+    # --- the loop: subscribers first (complete bags), then answer states ---
+    def run(self, executor: Any) -> int:
+        observers = self._values["startup_observers"]
+        wanted = [(self.command_pub, self._values["startup_subscribers"] + observers),
+                  (self.status_pub, observers)]
+        lacking = self.wait_for_matches(executor, wanted, self._values["startup_timeout"])
+        if lacking:
+            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            self.fail(STARTUP_EXIT, f"controller_node: {lacking}; are plant_node (and the recorder) running "
+                                    f"on ROS_DOMAIN_ID {domain}?")
+            return self.exit_code()
+        # the executor was not spun while waiting: a state that came meanwhile is still in the
+        # subscription (depth 1: the newest; in lockstep the plant's unanswered state 0)
+        return super().run(executor)
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
@@ -122,30 +189,64 @@ class ControllerNode(RigNode):
         for p in params:
             if p.name in self._specs:
                 self._values[p.name] = self._specs[p.name].coerce(p.value)
+        if self._rolling_back:
+            return  # the parameters are being set back to the running law: nothing to switch
         # gains of a law that is not running are only stored: used when it is switched to
         running = self._values["controller"] + "."
         if any(name == "controller" or name.startswith(running) for name in changed):
             self._pending_rebuild = True
 
-    def _rebuild(self, x: tuple[float, ...], t: float) -> None:
-        """Switch to the law (or gains) the parameters now name, carrying the internal state."""
+    def _switch(self, x: tuple[float, ...], t: float) -> float | None:
+        """Switch to the law (or gains) the parameters now name, carrying the internal state, and
+        return its first command; on failure roll the parameters back and return None (the
+        running law is untouched and answers the state)."""
         old = self.law
-        new = self._build(self._values["controller"], self._values)
-        handover = old.internal_state() if self._started else {}
-        xb = _finite_or_none(handover.get("xb_next"))
-        theta_hat = _finite_or_none(handover.get("theta_hat_next")) if new.adaptive else None
-        if theta_hat is None and new.adaptive and not self._started:
-            theta_hat = self._values["theta_hat_scale"] * self.nominal.theta
-        new.reset(x, t, xb=xb, theta_hat=theta_hat)
+        try:
+            new = self._build(self._values["controller"], self._values)
+            handover = old.internal_state() if self._started else {}
+            xb = _finite_or_none(handover.get("xb_next"))
+            theta_hat = _finite_or_none(handover.get("theta_hat_next")) if new.adaptive else None
+            if theta_hat is None and new.adaptive and not self._started:
+                theta_hat = self._values["theta_hat_scale"] * self.nominal.theta
+            new.reset(x, t, xb=xb, theta_hat=theta_hat)
+            u = float(new.step(t, x, self.dt))
+        except (ValueError, ArithmeticError, RuntimeError) as exc:
+            self._roll_back(old, t, f"{type(exc).__name__}: {exc}")
+            return None
         self.law = new
         self._started = True
         self.get_logger().info(
             f"t={t:.4f} s: now {new.name} {new.gains} (xb {'carried' if xb is not None else 'from x3'}, "
             f"thetahat {'carried' if theta_hat is not None else 'nominal/scaled'})"
         )
+        return u
+
+    def _roll_back(self, running: Controller, t: float, reason: str) -> None:
+        """Set ``controller`` and the running law's gains back to what the running law uses."""
+        wanted = {"controller": running.name}
+        wanted.update({f"{running.name}.{g}": float(v) for g, v in running.gains.as_dict().items()})
+        proposed = {name: self._values.get(name) for name in wanted}
+        changes = [Parameter(name, value=v) for name, v in wanted.items() if self._values.get(name) != v]
+        self._rolling_back = True  # the post-set callback runs inside set_parameters: no new switch
+        try:
+            result = self.set_parameters_atomically(changes) if changes else None
+        finally:
+            self._rolling_back = False
+        undone = "" if result is None or result.successful else f"; rolling back failed too: {result.reason}"
+        asked = ", ".join(f"{n}={v}" for n, v in proposed.items() if v != wanted[n])
+        self.get_logger().error(
+            f"t={t:.4f} s: switch to {asked or 'new gains'} failed ({reason}); parameters set back: "
+            f"{running.name} keeps running with {running.gains}{undone}"
+        )
 
     # --- the answer to each state ---
     def _on_state(self, msg: PlantState) -> None:
+        if self.failure is not None:
+            return  # failed (foreign traffic): the loop is ending, answer nothing more
+        reason = self.identity.check(msg.run_id, f"/plant/state step {msg.step}")
+        if reason:
+            self.fail(FOREIGN_TRAFFIC_EXIT, f"controller_node: {reason}")
+            return
         k = int(msg.step)
         if k == self._last_step and self._last_command is not None:
             self.command_pub.publish(self._last_command)  # a re-sent state: same answer
@@ -160,21 +261,13 @@ class ControllerNode(RigNode):
                 )
         x = (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
              msg.load_pressure, msg.spool_position)
-        if self._last_step is not None and k < self._last_step:
-            self.get_logger().warning(f"state {k} after {self._last_step}: the plant restarted; resetting")
-            self._started = False
         started = time.perf_counter()
         try:
-            if self._pending_rebuild:
-                self._pending_rebuild = False
-                self._rebuild(x, t)
-            elif not self._started:
-                self._start(x, t)
-            u = float(self.law.step(t, x, self.dt))
+            u = self._command(k, t, x)
         except (ValueError, ArithmeticError) as exc:  # bad state, or the law diverged/overflowed
             # no valid command: say so with NaN (the plant falls back at once instead of timing
             # out) and start the law afresh from the next state
-            self.get_logger().error(f"step {k}: {self.law.name} failed: {exc}")
+            self.law_failures(f"step {k}: {self.law.name} failed: {exc}")
             u = math.nan
             self._started = False
         compute_time = time.perf_counter() - started
@@ -182,12 +275,53 @@ class ControllerNode(RigNode):
             u = math.nan
         command = self._command_msg  # reused: filling a message costs less than building one
         command.header.stamp = msg.header.stamp
+        command.run_id = self.identity.run_id
         command.state_step = k
         command.voltage = u
         command.controller = self.law.name
         self.command_pub.publish(command)
-        self._last_step, self._last_command = k, command
+        self._last_step, self._last_x, self._last_command = k, x, command
         self._publish_status(msg, k, u, compute_time)
+
+    def _command(self, k: int, t: float, x: tuple[float, ...]) -> float:
+        """u_k: catch up over skipped states, switch if a change is pending, then step the law."""
+        self._catch_up(k)
+        if self._pending_rebuild:
+            state_components(x)  # a bad state fails here (a law error), the switch waits for the next
+            self._pending_rebuild = False
+            u = self._switch(x, t)
+            if u is not None:
+                return u
+        if not self._started:
+            self._start(x, t)
+        return float(self.law.step(t, x, self.dt))
+
+    def _catch_up(self, k: int) -> None:
+        """Bring the law's internal state to t_k when states between the last one and k were missed."""
+        last = self._last_step
+        if last is None:
+            return  # the first state: nothing was missed (a controller started late starts here)
+        if k < last:
+            self.get_logger().warning(f"state {k} after {last}: the plant restarted; resetting")
+            self._started = False
+            return
+        missed = k - last - 1
+        if missed <= 0:
+            return
+        self.skipped_states += missed
+        if missed > self.max_catch_up:
+            self.get_logger().warning(
+                f"state {k} after {last}: {missed} states missed (more than {MAX_CATCH_UP:g} s); "
+                "restarting the law from this state"
+            )
+            self._started = False
+            return
+        self.gaps(f"state {k} after {last}: the law advanced over {missed} missed periods "
+                  f"(total {self.skipped_states})")
+        if not self._started or self._last_x is None:
+            return  # the law restarts from x_k anyway
+        for j in range(last + 1, k):  # x_last held, as the law itself holds x over a period
+            self.law.step(sample_time(j, self.rate_hz), self._last_x, self.dt)
 
     def _start(self, x: tuple[float, ...], t: float) -> None:
         theta_hat = self._values["theta_hat_scale"] * self.nominal.theta if self.law.adaptive else None
@@ -199,11 +333,14 @@ class ControllerNode(RigNode):
             return  # a publish costs even without a reader (recorders subscribe before step 0)
         status = self._status_msg
         status.header.stamp = state.header.stamp
+        status.run_id = self.identity.run_id
         status.state_step = k
         status.controller = self.law.name
         status.gain_set = self.gain_set
         status.command = u
         status.compute_time = compute_time
+        status.law_errors = self.law_failures.count
+        status.skipped_states = self.skipped_states
         if self._started:
             internal = self.law.internal_state()
             status.filter_state = float(internal["xb"])

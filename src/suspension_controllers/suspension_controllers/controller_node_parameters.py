@@ -31,6 +31,21 @@ def base_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("theta_hat_scale", 1.0, "1",
                   "initial estimate of adaptive laws: thetahat(0) = theta_hat_scale * nominal alpha A",
                   minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("run_id", "", "",
+                  "the run this node belongs to (the launcher sets it); states of another run are foreign "
+                  "traffic and stop the node (exit 5); empty: follow the first run heard from",
+                  read_only=True),
+        ParamSpec("startup_subscribers", 1, "1",
+                  "matched subscriptions of /controller/command to wait for before answering the first "
+                  "state (the plant = 1); 0 answers at once",
+                  minimum=0, maximum=100, read_only=True),
+        ParamSpec("startup_observers", 0, "1",
+                  "recorders or observers that must also have subscribed to /controller/command and "
+                  "/controller/status before the first state is answered (the launcher: 1 when recording)",
+                  minimum=0, maximum=100, read_only=True),
+        ParamSpec("startup_timeout", 30.0, "s",
+                  "wall time to wait for those subscribers before giving up (exit 3)",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",
                   "testing only: publish NaN instead of the command answering this step (-1: never)",
                   minimum=-1),
