@@ -53,13 +53,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    # "rig graph run", not "rig graph": the line names the verb the user typed
+    name = " ".join(str(v) for v in (args.verb, getattr(args, "graph_verb", None)) if v)
     try:
         return int(args.func(args) or 0)
     except RigError as exc:
-        print(f"rig {args.verb}: error: {exc}", file=sys.stderr)
+        print(f"rig {name}: error: {exc}", file=sys.stderr)
         return exc.code
+    except MemoryError:
+        # the memory guards (simulator.check_run_memory) refuse what they can foresee; this is
+        # the rest, still one line
+        print(f"rig {name}: error: out of memory (lower the rate, duration or batch size)",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
-        print(f"rig {args.verb}: interrupted", file=sys.stderr)
+        print(f"rig {name}: interrupted", file=sys.stderr)
         return 130
 
 

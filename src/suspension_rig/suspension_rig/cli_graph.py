@@ -42,30 +42,97 @@ def _scenario(name: str, overrides: list[str]) -> Any:
         raise RigError(str(exc)) from None
 
 
-def _default_domain_id() -> int:
-    text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+DOMAIN_ID_RANGE = (0, 232)
+
+
+def _domain_id(text: str) -> int | str:
+    """argparse type of --domain-id: 0..232 or auto (the launcher picks a free domain)."""
+    if text.strip() == "auto":
+        return "auto"
     try:
-        return int(text)
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer 0-232 or auto, got {text!r}") from None
+    if not DOMAIN_ID_RANGE[0] <= value <= DOMAIN_ID_RANGE[1]:
+        raise argparse.ArgumentTypeError(f"must be in 0-232 (ROS 2 domain ids), got {value}")
+    return value
+
+
+def _default_domain_id() -> int:
+    text = (os.environ.get("ROS_DOMAIN_ID", "0") or "0").strip()
+    try:
+        value = int(text)
     except ValueError:
         raise RigError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
+    if not DOMAIN_ID_RANGE[0] <= value <= DOMAIN_ID_RANGE[1]:
+        raise RigError(f"ROS_DOMAIN_ID must be in 0-232, got {value}")
+    return value
+
+
+def _sets_controller(overrides: list[str]) -> bool:
+    """Whether --set names the law (then it is the one run, not the case's list)."""
+    from suspension_rig.assignments import AssignmentError, split_assignment
+    from suspension_rig.scenario import ALL_NODES, CONTROLLER_NODE
+
+    keys = set()
+    for text in overrides:
+        try:
+            keys.add(split_assignment(text)[0])
+        except AssignmentError:
+            continue  # already reported by the scenario's validation
+    return bool(keys & {f"{CONTROLLER_NODE}.controller", "controller", f"{ALL_NODES}.controller",
+                        "all.controller"})
+
+
+def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Path | None]]:
+    """Every run of `graph run` validated before the first starts: (law, scenario, bag dir,
+    log dir). A bad law, parameter or destination is a RigError here, with nothing started."""
+    from suspension_rig.destinations import bag_destination_problem, output_dir_problem
+    from suspension_rig.scenario import CONTROLLER_NODE, ScenarioError
+
+    sc = _scenario(args.scenario, args.set)
+    compared = list(sc.rig.controllers or (sc.controller,))
+    laws = list(args.controller) or ([sc.controller] if _sets_controller(args.set) else compared)
+    twice = sorted({law for law in laws if laws.count(law) > 1})
+    if twice and args.record:
+        raise RigError(f"--controller {twice[0]} is given twice: both runs would record into one bag")
+    if args.record:
+        problem = output_dir_problem(args.record, "--record")
+        if problem:
+            raise RigError(problem)
+    if args.log_dir:
+        problem = output_dir_problem(args.log_dir, "--log-dir")
+        if problem:
+            raise RigError(problem)
+    runs = []
+    for law in laws:
+        try:
+            run_sc = sc.with_overrides({f"{CONTROLLER_NODE}.controller": law})
+        except ScenarioError as exc:
+            raise RigError(f"--controller {law}: {exc}") from None
+        record_dir = Path(args.record) / sc.name / law if args.record else None
+        log_dir = Path(args.log_dir) / sc.name / law if args.log_dir else None
+        if record_dir is not None:
+            problem = bag_destination_problem(record_dir)
+            if problem:
+                raise RigError(problem)
+        if log_dir is not None:
+            problem = output_dir_problem(log_dir, "log directory")
+            if problem:
+                raise RigError(problem)
+        runs.append((law, run_sc, record_dir, log_dir))
+    return runs
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from suspension_rig.launcher import GraphRunError, run_scenario
-    from suspension_rig.scenario import CONTROLLER_NODE
 
-    sc = _scenario(args.scenario, args.set)
-    overridden = any(s.split("=", 1)[0] in (f"{CONTROLLER_NODE}.controller",) for s in args.set)
-    compared = list(sc.rig.controllers or (sc.controller,))
-    laws = args.controller or ([sc.controller] if overridden else compared)
+    runs = plan_runs(args)
     domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
     say = _progress(args.quiet)
     failed: list[str] = []
-    for index, law in enumerate(laws, start=1):
-        run_sc = sc.with_overrides({f"{CONTROLLER_NODE}.controller": law})
-        record_dir = Path(args.record) / sc.name / law if args.record else None
-        log_dir = Path(args.log_dir) / sc.name / law if args.log_dir else None
-        print(f"[{index}/{len(laws)}] {sc.name}: {law}", file=sys.stderr, flush=True)
+    for index, (law, run_sc, record_dir, log_dir) in enumerate(runs, start=1):
+        print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
                                   log_dir=log_dir, process_tuning=args.tuning)
@@ -76,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             failed.append(law)
             continue
         s = result.summary
-        line = (f"{sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
+        line = (f"{run_sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
                 f"{result.wall_time:.1f} s, {s.get('steps_per_second', 0.0):.0f} steps/s, "
                 f"late {s.get('late_commands')}, rejected {s.get('rejected_commands')}, "
                 f"fallback steps {s.get('fallback_steps')}")
@@ -84,7 +151,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             line += f", bag {record_dir}"
         print(line, flush=True)
     if failed:
-        raise RigError(f"{len(failed)} of {len(laws)} runs failed: {', '.join(failed)}", code=1)
+        raise RigError(f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}", code=1)
     return 0
 
 
@@ -173,8 +240,9 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     run.add_argument("scenario", metavar="SCENARIO", help="scenario name (rig graph list) or YAML file")
-    run.add_argument("--domain-id", type=int, default=None,
-                     help="ROS_DOMAIN_ID for the nodes, 0-232 (default: $ROS_DOMAIN_ID or 0)")
+    run.add_argument("--domain-id", type=_domain_id, default=None,
+                     help="ROS_DOMAIN_ID for the nodes, 0-232, or auto for a free one "
+                          "(default: $ROS_DOMAIN_ID or 0)")
     run.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                      help="override a parameter (repeatable)")
     run.add_argument("--controller", action="append", default=[], metavar="LAW",

@@ -4,6 +4,8 @@ the alpha sweep. No ROS: these run the core directly."""
 from __future__ import annotations
 
 import argparse
+import inspect
+import math
 import sys
 import time
 from pathlib import Path
@@ -43,16 +45,38 @@ def progress(message: str) -> None:
 
 
 def _key_values(items: list[str], what: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise RigError(f"{what} must look like name=value, got {item!r}")
-        key, value = item.split("=", 1)
-        try:
-            out[key] = float(value)
-        except ValueError:
-            out[key] = value
-    return out
+    """--gain / --road-param: the rig's one key=value parser (1e9 is a number, true a bool)."""
+    from suspension_rig.assignments import AssignmentError, parse_assignments
+
+    try:
+        return parse_assignments(items, what)
+    except AssignmentError as exc:
+        raise RigError(str(exc)) from None
+
+
+def figure_format_problem(path: str) -> str | None:
+    """Why matplotlib could not write a figure to ``path`` (its extension names the format), or
+    None. Checked before simulating, so a typo does not cost the run."""
+    from suspension_rig.destinations import output_file_problem
+
+    suffix = Path(path).suffix.lower().lstrip(".")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    formats = sorted(FigureCanvasAgg.get_supported_filetypes())
+    if not suffix:
+        return f"--plot {path} has no extension: name the format, e.g. .png ({', '.join(formats)})"
+    if suffix not in formats:
+        return f"--plot {path}: matplotlib cannot write .{suffix} files; use one of {', '.join(formats)}"
+    return output_file_problem(path, "--plot")
+
+
+def _check_out_dir(out: str) -> Path:
+    from suspension_rig.destinations import output_dir_problem
+
+    problem = output_dir_problem(out, "--out")
+    if problem:
+        raise RigError(problem)
+    return Path(out)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -61,6 +85,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from suspension_controllers.registry import make_controller
     from suspension_rig.simulator import simulate
 
+    if args.plot:
+        problem = figure_format_problem(args.plot)
+        if problem:
+            raise RigError(problem)
     try:
         nominal = PlantParameters()
         controller = make_controller(
@@ -127,13 +155,18 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from suspension_rig import paper_claims
     from suspension_rig.cases import PAPER_CASES, case_by_key, panel_series, run_case
     from suspension_rig.figures import plot_paper_panels
+    from suspension_rig.simulator import SimulationSettings, check_run_memory
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _check_out_dir(args.out)
     try:
         cases = [case_by_key(k) for k in args.case] if args.case else list(PAPER_CASES)
+        duration = inspect.signature(run_case).parameters["duration"].default  # the paper's 3 s
+        check_run_memory(duration, args.rate_hz, what="each paper case")
+        # the settings validate rate and substeps as the first run starts: here, before any output
+        SimulationSettings(duration=duration, rate_hz=args.rate_hz, substeps=args.substeps)
     except ValueError as exc:
         raise RigError(str(exc)) from None
+    out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     for i, case in enumerate(cases):
@@ -179,7 +212,7 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
     from suspension_rig import studies
     from suspension_rig.figures import plot_xy_table
 
-    out = Path(args.out)
+    out = _check_out_dir(args.out)
     try:
         rows = studies.rate_study(
             controllers=args.controllers,
@@ -260,7 +293,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from suspension_rig import studies
     from suspension_rig.figures import plot_xy_table
 
-    out = Path(args.out)
+    out = _check_out_dir(args.out)
+    if args.min_scale > args.max_scale:
+        raise RigError(f"--min-scale {args.min_scale:g} is above --max-scale {args.max_scale:g}")
     scales = np.round(np.linspace(args.min_scale, args.max_scale, args.points), 6)
     try:
         sweeps = studies.alpha_sweep(
@@ -333,10 +368,33 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _positive(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
+    """A finite number > 0 (argparse type): 1e9 and .5 are numbers, inf and nan are refused."""
+    from suspension_rig.assignments import parse_scalar
+
+    value = parse_scalar(text)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return float(value)
+
+
+def _count(minimum: int) -> Any:
+    """An integer >= minimum (argparse type)."""
+
+    def parse(text: str) -> int:
+        from suspension_rig.assignments import parse_scalar
+
+        value = parse_scalar(text)
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    return parse
 
 
 def register(sub: Any) -> None:
@@ -353,14 +411,15 @@ def register(sub: Any) -> None:
     p.add_argument("--road", default="bump", help="road profile (bump, step, sine, iso8608, flat)")
     p.add_argument("--road-param", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--rate-hz", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--substeps", type=int, default=10, help="plant RK4 steps per control period")
-    p.add_argument("--delay", type=int, default=0, help="extra samples of command delay")
+    p.add_argument("--substeps", type=_count(1), default=10, help="plant RK4 steps per control period")
+    p.add_argument("--delay", type=_count(0), default=0, help="extra samples of command delay")
     p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
     p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
     p.add_argument(
         "--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
     )
-    p.add_argument("--plot", default=None, help="write the paper's panels to this PNG")
+    p.add_argument("--plot", default=None,
+                   help="write the paper's panels to this file (.png, .pdf, .svg: matplotlib's formats)")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("paper", help="the paper's five cases offline: figures, metrics table, claims")
@@ -368,7 +427,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')"
     )
-    p.add_argument("--substeps", type=int, default=1)
+    p.add_argument("--substeps", type=_count(1), default=1)
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
     p.set_defaults(func=cmd_paper)
@@ -397,7 +456,7 @@ def register(sub: Any) -> None:
     p.add_argument("--controllers", nargs="+", default=["passive", *STUDY_CONTROLLERS], choices=names)
     p.add_argument("--min-scale", type=_positive, default=0.8)
     p.add_argument("--max-scale", type=_positive, default=1.2)
-    p.add_argument("--points", type=int, default=9)
+    p.add_argument("--points", type=_count(1), default=9)
     p.add_argument("--rate-hz", type=_positive, default=20000.0)
     p.add_argument("--duration", type=_positive, default=3.0)
     p.set_defaults(func=cmd_sweep)

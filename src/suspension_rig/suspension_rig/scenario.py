@@ -31,6 +31,8 @@ from quarter_car_plant.node_parameters import ParamSpec, check_values, spec_tabl
 from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
 from road_profile.road_node_parameters import road_node_specs
 from suspension_controllers.controller_node_parameters import controller_node_specs
+from suspension_rig.assignments import AssignmentError, parse_assignment
+from suspension_rig.simulator import MemoryLimitError, check_run_memory
 
 ROAD_NODE = "road_node"
 PLANT_NODE = "plant_node"
@@ -151,17 +153,18 @@ def _parse_overrides(overrides: Mapping[str, Any] | Iterable[str] | None) -> lis
                 items.append((str(key), value))
     else:
         for text in overrides:
-            key, sep, raw = str(text).partition("=")
-            if not sep or not key.strip():
-                raise ScenarioError(f"override {text!r} must look like node.parameter=value")
+            # the rig's one value parser (YAML 1.2 scalars: 1e9 is a number, not a string)
             try:
-                value = yaml.safe_load(raw)
-            except yaml.YAMLError as exc:
-                raise ScenarioError(f"override {text!r}: the value is not YAML: {exc}") from None
-            items.append((key.strip(), value))
+                items.append(parse_assignment(str(text), "override", "node.parameter=value"))
+            except AssignmentError as exc:
+                raise ScenarioError(str(exc)) from None
     parsed = []
     for key, value in items:
         head, _, rest = key.partition(".")
+        if rest and head.endswith("_node") and head not in NODES:
+            # a typo of a node name would otherwise read as a /** parameter "road_nod.x"
+            raise ScenarioError(f"override {key!r}: unknown node {head!r}; the rig's nodes are "
+                                f"{', '.join(NODES)}")
         if head in NODES or head in (ALL_NODES, "all"):
             if not rest:
                 raise ScenarioError(f"override {key!r} names a node but no parameter")
@@ -292,6 +295,13 @@ def build(
             f"{where}: duration {scenario.duration} s is not a whole number of samples "
             f"at {scenario.rate_hz} Hz"
         )
+    # road_node computes the whole road at startup (~90 B/sample) and the report checks every
+    # run against the offline simulator (simulator.SCALAR_BYTES_PER_SAMPLE): refuse here, before
+    # any process starts, what would exhaust memory there
+    try:
+        check_run_memory(scenario.duration, scenario.rate_hz, what="the scenario")
+    except MemoryLimitError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
     return scenario
 
 
@@ -307,12 +317,24 @@ def from_document(doc: Any, name: str = "scenario", path: Path | None = None) ->
 
 def load(path: Path | str) -> Scenario:
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(f"scenario {path} is a directory, not a YAML file")
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror}") from None
+        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a text scenario file (byte {exc.start} is not UTF-8)"
+        ) from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+        # the first line of PyYAML's message says what, the mark where: keep it to one line
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError(f"{path}: not valid YAML{at}: {problem}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not valid YAML: nested too deeply") from None
     return from_document(doc, path.stem, path)
 
 

@@ -24,11 +24,76 @@ import numpy as np
 from quarter_car_plant.model import outputs
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
-from quarter_car_plant.sampled_plant import SampledPlant, check_delay, check_rate
+from quarter_car_plant.sampled_plant import SampledPlant, check_command_limit, check_delay, check_rate
+from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
 CONTINUOUS_MIN_RATE_HZ = 20000.0
+
+# --- memory guard: a run keeps every sample, so rate_hz x duration sets its memory ---------
+# (substeps cost time, not memory: RK4 works in place.) The estimates below add up what a run
+# holds at its peak, per sample k, measured against tracemalloc (tests/test_cli_bad_input.py
+# holds each estimate between 1x and 2x the measured peak):
+#   simulate: t, road, road rate arrays (3 x 8 B) and their Python lists (3 x 32 B); the recorded
+#   state tuple (88 B + 6 floats x 24 B + 8 B slot = 240 B); u and u_applied (2 x 32 B); up to
+#   10 internal-state series (10 x 32 B); then the padded arrays (states 48 B, u 16 B, internal
+#   10 x 8 B) and the outputs (about 8 x 8 B) while the lists are still alive.
+#   simulate_batch: per sample a fixed part (the list of times, one small numpy array object per
+#   internal-state key and step, ~3.2 kB) plus, per member, the (K, 6, N) state block, commands,
+#   road and outputs, their transposed copies and NaN masks (~300 B).
+SCALAR_BYTES_PER_SAMPLE = 3 * 8 + 3 * 32 + 240 + 2 * 32 + 10 * 32 + 48 + 16 + 10 * 8 + 8 * 8  # 952
+BATCH_BYTES_PER_SAMPLE = 3600
+BATCH_BYTES_PER_MEMBER_SAMPLE = 400
+MEMORY_LIMIT_VARIABLE = "RIG_MEMORY_LIMIT_MB"
+DEFAULT_MEMORY_LIMIT_MB = 4096.0  # 4 GiB: about 4.5 M samples of one run (1 MHz for 4.5 s)
+
+
+class MemoryLimitError(ValueError):
+    """A run would need more memory than the limit; raised before anything is allocated."""
+
+
+def memory_limit_bytes() -> float:
+    """The limit: $RIG_MEMORY_LIMIT_MB (a positive number of MiB) or 4096 MiB."""
+    import os
+
+    text = os.environ.get(MEMORY_LIMIT_VARIABLE, "").strip()
+    if not text:
+        return DEFAULT_MEMORY_LIMIT_MB * 2**20
+    try:
+        limit = float(text)
+    except ValueError:
+        limit = math.nan
+    if not (math.isfinite(limit) and limit > 0):
+        raise MemoryLimitError(f"{MEMORY_LIMIT_VARIABLE} must be a positive number of MiB, got {text!r}")
+    return limit * 2**20
+
+
+def run_memory_bytes(n_samples: float, members: int | None = None) -> float:
+    """Peak memory [B] of a run of ``n_samples`` samples: one plant (members None, ``simulate``)
+    or a batch of ``members`` plants (``simulate_batch``)."""
+    if members is None:
+        return float(n_samples) * SCALAR_BYTES_PER_SAMPLE
+    return float(n_samples) * (BATCH_BYTES_PER_SAMPLE + BATCH_BYTES_PER_MEMBER_SAMPLE * members)
+
+
+def check_run_memory(
+    duration: float, rate_hz: float, members: int | None = None, what: str = "the run"
+) -> None:
+    """MemoryLimitError (one line: samples, estimate, limit, what to change) if the run's arrays
+    would exceed ``memory_limit_bytes()``. Call it before allocating anything per sample."""
+    n_samples = float(duration) * float(rate_hz) + 1.0
+    if not math.isfinite(n_samples):
+        return  # the settings' own validation reports the non-finite value
+    need = run_memory_bytes(n_samples, members)
+    limit = memory_limit_bytes()
+    if need > limit:
+        batch = "" if members is None else f" for {members} plants"
+        raise MemoryLimitError(
+            f"{what} would keep {n_samples:.4g} samples (rate {rate_hz:g} Hz x duration {duration:g} s)"
+            f"{batch}, about {need / 2**30:.3g} GiB, over the limit of {limit / 2**30:.3g} GiB; "
+            f"lower the rate or the duration (or raise {MEMORY_LIMIT_VARIABLE})"
+        )
 
 
 class Controller(Protocol):
@@ -50,9 +115,11 @@ class SimulationSettings:
     substeps: int = 10  # RK4 steps of the plant per control period
     delay_steps: int = 0  # extra samples of command delay: the plant applies u_{k-d}
     initial_command: float = 0.0  # [V] what the plant applies before u_0 arrives (delay > 0)
+    command_limit: float = COMMAND_LIMIT  # [V] the servo amplifier's saturation (plant_node's too)
 
     def __post_init__(self) -> None:
         check_rate(self.rate_hz)
+        check_command_limit(self.command_limit)
         check_delay(self.delay_steps)
         if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
@@ -279,6 +346,7 @@ def simulate(
     if on_divergence not in ("raise", "stop"):
         raise ValueError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
     settings = with_overrides(settings, setting_overrides)
+    check_run_memory(settings.duration, settings.rate_hz)
     road = road if road is not None else CosineBump()
     params = (plant_params or PlantParameters()).with_alpha_scale(plant_alpha_scale)
     x_init = [0.0] * 6 if x0 is None else [float(v) for v in x0]
@@ -294,7 +362,8 @@ def simulate(
     rd_list = rates.tolist()
 
     plant = QuarterCarPlant(params, x_init, settings.substeps)
-    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command)
+    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
+                           settings.command_limit)
     _reset_controller(controller, np.array(x_init), xb0, theta_hat0)
 
     n = settings.n_steps + 1

@@ -13,7 +13,7 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
 from suspension_rig.batch import alpha_variations, simulate_batch
-from suspension_rig.simulator import SimulationResult, simulate
+from suspension_rig.simulator import SimulationResult, check_run_memory, simulate
 
 REFERENCE_RATE_HZ = 20000.0
 PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this RK4 step
@@ -170,6 +170,8 @@ def alpha_sweep(
         scales = (*scales, 1.0)
     scales_arr = np.array(sorted(scales), dtype=float)
     plants = alpha_variations(scales_arr.tolist(), nominal)
+    # before the first batch: simulate_batch keeps every sample of every member
+    check_run_memory(duration, rate_hz, len(plants), what="the sweep's batch")
     out = []
     for i, name in enumerate(controllers):
         if progress:
