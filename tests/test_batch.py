@@ -85,9 +85,11 @@ def test_a_diverging_law_member_does_not_stop_a_real_law_batch():
     x0 = np.zeros((2, 6))
     x0[0, 4] = 5.0 * NOMINAL.p_s  # an absurd initial pressure for member 0
     x0[0, 1] = 50.0
-    batch = simulate_batch(ctrl, EARLY_BUMP, params, x0=x0, **SHORT)
+    # the law's answer to it is absurd too; with the amplifier widened it reaches the plant
+    batch = simulate_batch(ctrl, EARLY_BUMP, params, x0=x0, command_limit=1e300, **SHORT)
     assert batch.diverged.tolist() == [True, False]
-    single = simulate(make_controller("backstepping", NOMINAL), EARLY_BUMP, params[1], **SHORT)
+    single = simulate(make_controller("backstepping", NOMINAL), EARLY_BUMP, params[1], command_limit=1e300,
+                      **SHORT)
     assert_same_run(batch.member(1), single, rtol=1e-9)
     assert ctrl.mask_divergence is False  # restored after the run
 

@@ -61,6 +61,10 @@ def graph_overrides(**extra: Any) -> dict[str, Any]:
         # side: the controller publishes status only once it sees the reader too, so settle a little
         # (without it the controller sometimes skipped the first ~100 statuses under load)
         "plant_node.startup_settle": 0.5,
+        # and the controller answers no state before it has matched the observer's status reader
+        # (it reads no commands: the plant is the one reader /controller/command must have)
+        "controller_node.startup_subscribers": 0,
+        "controller_node.startup_observers": 1,
         # the test bump is four times as steep as the paper's: every law passes the 8 cm travel limit
         # by 0.2-4 mm (offline too); these tests are about the graph, not about that
         "plant_node.verdict.allow_limit_exceeded": True,
@@ -323,7 +327,9 @@ def test_nan_command_never_reaches_the_integrator_and_the_plant_says_so(
     nan_step = 60
     overrides = graph_overrides(**{"controller_node.controller": "ii",
                                    "controller_node.test_nan_command_step": nan_step,
-                                   "plant_node.fallback_command": "zero"})
+                                   "plant_node.fallback_command": "zero",
+                                   # the scenario injects one fault, so one fallback step is allowed
+                                   "plant_node.verdict.max_fallback_steps": 1})
     observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
     try:
         assert graph.error is None, graph.error
@@ -336,6 +342,7 @@ def test_nan_command_never_reaches_the_integrator_and_the_plant_says_so(
         assert observer.timings[nan_step + 1].rejected_commands == 1
         summary = graph.result.summary
         assert summary["rejected_commands"] == 1 and summary["fallback_steps"] == 1
+        assert summary["verdict"]["valid"]
         log = (tmp_path / "logs" / "plant_node.log").read_text()
         assert f"non-finite command nan for step {nan_step}" in log
         # before the NaN the run is the offline one; after it, it is not
@@ -367,8 +374,11 @@ def test_killed_controller_leaves_the_plant_on_its_fallback_and_the_launcher_rep
         assert isinstance(graph.error, GraphRunError), graph.error
         assert "controller_node exited with code -9" in str(graph.error)
         result = graph.error.result
-        assert result.nodes["plant_node"].returncode == 0
-        assert result.summary["status"] == "done"
+        # the plant ran to the end on its fallback and calls the run invalid (exit 6), naming why
+        assert result.nodes["plant_node"].returncode == 6
+        assert result.summary["status"] == "done" and not result.summary["verdict"]["valid"]
+        assert any("fallback" in r for r in result.summary["verdict"]["reasons"])
+        assert not result.verdict["valid"]
         steps = round(DURATION * RATE_HZ)
         assert result.summary["step"] == steps
         assert result.summary["fallback_steps"] > 0
@@ -402,6 +412,8 @@ def test_realtime_mode_runs_to_the_end_and_accounts_for_every_step(
     overrides = graph_overrides(**{
         "rate_hz": 1000.0, "duration": steps / 1000.0, "plant_node.mode": "realtime",
         "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
+        # lateness is the machine's, not under test here: the verdict may not bite on it
+        "plant_node.verdict.max_late_share": 1.0, "plant_node.road_timeout": 1.0,
     })
     observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
     try:

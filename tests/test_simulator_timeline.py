@@ -130,10 +130,22 @@ def test_plant_divergence_is_reported_with_the_state():
         def step(self, t, x, dt):
             return 1e308 if t >= 0.05 else 0.0
 
+    # the amplifier (command_limit, 1 V) keeps such a command out of the plant; widened to let it
+    # through, the plant itself must report the divergence
     with pytest.raises(FloatingPointError, match=r"plant state x\d"):
-        simulate(Absurd(), EARLY_BUMP, **SHORT)
-    result = simulate(Absurd(), EARLY_BUMP, on_divergence="stop", **SHORT)
+        simulate(Absurd(), EARLY_BUMP, command_limit=1e308, **SHORT)
+    result = simulate(Absurd(), EARLY_BUMP, on_divergence="stop", command_limit=1e308, **SHORT)
     assert result.diverged and result.diverged_at == pytest.approx(0.051)
+
+
+def test_the_amplifier_limit_keeps_an_absurd_command_out_of_the_plant():
+    class Absurd(ZeroCommand):
+        def step(self, t, x, dt):
+            return 1e308 if t >= 0.05 else 0.0
+
+    result = simulate(Absurd(), EARLY_BUMP, **SHORT)
+    assert not result.diverged and np.all(np.isfinite(result.states))
+    assert np.max(result.u_applied) == 1.0  # what the valve got: the amplifier's saturation
 
 
 @pytest.mark.parametrize(

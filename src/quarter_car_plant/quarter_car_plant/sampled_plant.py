@@ -105,8 +105,8 @@ class SampledPlant:
         self.plant.t = self.t
 
     def next_applied_command(self, command: Any) -> Any:
-        """The command ``advance(command, ...)`` would hold over [t_k, t_{k+1})."""
-        return self._pending[0] if self.delay_steps else command
+        """The command ``advance(command, ...)`` would hold over [t_k, t_{k+1}) (clipped)."""
+        return self._pending[0] if self.delay_steps else clip_command(command, self.command_limit)[0]
 
     def advance(self, command: Any, road_height: Any, road_rate: Any) -> np.ndarray:
         """Take u_k and (r_k, r'_k), integrate to t_{k+1} with u_{k-d} held; return x_{k+1}."""

@@ -129,7 +129,8 @@ def simulate_batch(
     plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True, kernel=kernel)
     x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
     plant.reset(x_init)
-    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command)
+    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
+                           settings.command_limit)
     reset_kwargs = {}
     if xb0 is not None:
         reset_kwargs["xb"] = _per_member(xb0, size, "xb0")
