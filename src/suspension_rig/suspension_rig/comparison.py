@@ -16,12 +16,19 @@ not carry (true theta, limits, the settling reference) come from the bag's ``cus
 (keys ``theta_true``, ``travel_limit``, ``spool_limit``, ``settle_reference``), else from
 arguments, else from nominal parameters; the settling reference defaults to the first sample
 after the road's last non-zero rate (the end of a bump).
+
+The run's verdict comes from the bag's ``custom_data`` (``rig.verdict`` = valid | invalid and
+``rig.verdict_reasons``, a JSON list, stored by the launcher after the recording), else from the
+last ``suspension_interfaces/msg/RunVerdict`` on ``/rig/verdict`` (the plant's, at the run's end),
+else "unknown" (bags recorded before verdicts existed). Messages are always decoded with the
+schema stored in the bag, so bags recorded before a field was added (``run_id``) still read.
 """
 
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -34,6 +41,11 @@ from suspension_rig.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLA
 from suspension_rig.tables import markdown_table, write_csv
 
 ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
+VERDICT_TOPIC = "/rig/verdict"  # suspension_interfaces/msg/RunVerdict, once at the end of a run
+VERDICT_KEY = "rig.verdict"
+VERDICT_REASONS_KEY = "rig.verdict_reasons"
+RUN_ID_KEY = "rig.run_id"
+VERDICTS = ("valid", "invalid", "unknown")
 _STATE_FIELDS = (
     "body_acceleration",
     "body_position",
@@ -60,6 +72,13 @@ class BagRun:
     command: np.ndarray
     spool_on_stop: np.ndarray
     metrics: Metrics
+    verdict: str = "unknown"  # valid | invalid | unknown (a bag without a verdict)
+    verdict_reasons: list[str] = field(default_factory=list)
+    verdict_source: str = ""  # custom_data | /rig/verdict | "" (none)
+
+    @property
+    def invalid(self) -> bool:
+        return self.verdict == "invalid"
 
     @property
     def label(self) -> str:
@@ -84,6 +103,39 @@ def _custom_float(custom: dict[str, str], key: str, bag: Path) -> float | None:
         raise BagFormatError(f"bag {bag}: custom_data {key}={custom[key]!r} is not a number") from None
 
 
+def verdict_from_custom_data(custom: dict[str, str], bag: Path) -> tuple[str, list[str]] | None:
+    """(verdict, reasons) stored by the launcher in custom_data, None if there is none;
+    BagFormatError for a value that is not valid/invalid or reasons that are not a JSON list."""
+    if VERDICT_KEY not in custom:
+        return None
+    verdict = custom[VERDICT_KEY].strip()
+    if verdict not in ("valid", "invalid"):
+        raise BagFormatError(
+            f"bag {bag}: custom_data {VERDICT_KEY}={verdict!r} is neither 'valid' nor 'invalid'"
+        )
+    text = custom.get(VERDICT_REASONS_KEY, "").strip()
+    try:
+        reasons = json.loads(text) if text else []
+    except ValueError:
+        reasons = None
+    if not isinstance(reasons, list):
+        raise BagFormatError(f"bag {bag}: custom_data {VERDICT_REASONS_KEY} is not a JSON list of strings")
+    return verdict, [str(r) for r in reasons]
+
+
+def short_reasons(reasons: Sequence[str], limit: int = 80) -> str:
+    """The reasons of an invalid run for a table cell: joined with '; ', cut at ``limit``."""
+    text = "; ".join(" ".join(r.split()) for r in reasons).replace("|", "/")
+    return text if len(text) <= limit else text[: limit - 3].rstrip() + "..."
+
+
+def verdict_cell(run: BagRun) -> str:
+    """``valid``, ``unknown`` or ``invalid: <reasons, shortened>``."""
+    if run.verdict == "invalid" and run.verdict_reasons:
+        return f"invalid: {short_reasons(run.verdict_reasons)}"
+    return run.verdict
+
+
 def disturbance_end_from_road(t: np.ndarray, road_rate: np.ndarray) -> float:
     """The first sample time after the last non-zero road rate (0 if the road never moves,
     0 too if it still moves at the last sample: no end of the disturbance in the record)."""
@@ -106,9 +158,12 @@ def load_run(
         reader.require_topics([PLANT_STATE])
         custom = reader.custom_data
         bag_dir = reader.bag_dir
-        wanted = [PLANT_STATE] + [
-            t for t in (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD) if t in reader.topics
-        ]
+        stored_verdict = verdict_from_custom_data(custom, bag_dir)
+        optional = (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD)
+        if stored_verdict is None:
+            optional += (VERDICT_TOPIC,)
+        wanted = [PLANT_STATE] + [t for t in optional if t in reader.topics]
+        verdict_messages: list[tuple[bool, list[str]]] = []
         states: dict[int, tuple[float, list[float], bool]] = {}
         theta_by_step: dict[int, float] = {}
         road_rate_by_step: dict[int, float] = {}
@@ -128,6 +183,8 @@ def load_run(
                     gain_sets.append(str(decoded.gain_set))
                 elif message.topic == ROAD:
                     road_rate_by_step[int(decoded.step)] = float(decoded.height_rate)
+                elif message.topic == VERDICT_TOPIC:
+                    verdict_messages.append((bool(decoded.valid), [str(r) for r in decoded.reasons]))
                 elif CONTROLLER_STATUS not in wanted:  # the command names its law too
                     names.append(str(decoded.controller))
             except AttributeError as exc:
@@ -136,6 +193,12 @@ def load_run(
                 ) from None
     if not states:
         raise BagFormatError(f"bag {bag_dir} has no messages on {PLANT_STATE}")
+    verdict, reasons, source = "unknown", [], ""
+    if stored_verdict is not None:
+        (verdict, reasons), source = stored_verdict, "custom_data"
+    elif verdict_messages:  # the last one: a plant publishes once, at the end
+        valid, reasons = verdict_messages[-1]
+        verdict, source = ("valid" if valid else "invalid"), VERDICT_TOPIC
     steps = np.array(sorted(states))
     t = np.array([states[k][0] for k in steps])
     values = np.array([states[k][1] for k in steps]).T
@@ -205,6 +268,9 @@ def load_run(
         series["applied_command"],
         on_stop,
         metrics,
+        verdict,
+        list(reasons),
+        source,
     )
 
 
@@ -238,7 +304,7 @@ def label_runs(runs: Sequence[BagRun]) -> None:
 # ---------------------------------------------------------------------------------------------
 # Tables
 
-ROW_KEYS = ("bag", "controller", "samples", "missing")
+ROW_KEYS = ("bag", "controller", "verdict", "samples", "missing")
 TABLE_COLUMNS = (
     "peak_body_acceleration",
     "rms_body_acceleration",
@@ -259,6 +325,8 @@ def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
         row: dict[str, Any] = {
             "bag": run.bag.name,
             "controller": run.label,
+            "verdict": verdict_cell(run),
+            "verdict_reasons": "; ".join(run.verdict_reasons),
             "samples": int(run.steps.size),
             "missing": run.missing_steps,
         }
@@ -280,8 +348,12 @@ def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
 
 
 def write_metrics_csv(runs: Sequence[BagRun], path: Path) -> Path:
-    """The metrics table as CSV (SI values, full precision, inf/nan spelled out)."""
-    return write_csv(metrics_rows(runs), [*ROW_KEYS, *TABLE_COLUMNS], path)
+    """The metrics table as CSV (SI values, full precision, inf/nan spelled out; the verdict
+    plain and its reasons in full)."""
+    rows = [{**row, "verdict": run.verdict} for row, run in zip(metrics_rows(runs), runs)]
+    keys = list(ROW_KEYS)
+    keys.insert(keys.index("verdict") + 1, "verdict_reasons")
+    return write_csv(rows, [*keys, *TABLE_COLUMNS], path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -294,6 +366,10 @@ class ComparisonOutput:
     figure: Path
     markdown: Path
     csv: Path
+
+    @property
+    def invalid_runs(self) -> list[BagRun]:
+        return [r for r in self.runs if r.invalid]
 
 
 def compare_bags(
