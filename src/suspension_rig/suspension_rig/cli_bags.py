@@ -12,7 +12,13 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any, Sequence
 
-from suspension_rig.bag_format import BagFormatError, BagReader, parse_custom_data, repair_bag
+from suspension_rig.bag_format import (
+    BagFormatError,
+    BagReader,
+    RepairReport,
+    parse_custom_data,
+    repair_bag,
+)
 from suspension_rig.cli import RigError
 
 
@@ -45,11 +51,20 @@ def _ros_args(params: dict[str, Any], extra: Sequence[str] = ()) -> list[str]:
     return args + list(extra)
 
 
-def _open(bag: str) -> BagReader:
+def _open(bag: str, *, verify: bool = False) -> BagReader:
+    """Open a bag for a verb; with ``verify`` every chunk is decompressed and CRC-checked first,
+    so a damaged chunk is one line here rather than a failure halfway through."""
     try:
-        return BagReader(bag)
+        reader = BagReader(bag)
     except BagFormatError as exc:
         raise RigError(str(exc)) from None
+    if verify:
+        try:
+            reader.verify()
+        except BagFormatError as exc:
+            reader.close()
+            raise RigError(str(exc)) from None
+    return reader
 
 
 # ---------------------------------------------------------------------------------------------
@@ -157,7 +172,7 @@ def _register_play(subparsers: Any) -> None:
 def _run_play(args: argparse.Namespace) -> int:
     from suspension_rig.playback import PlaybackPlan, parse_remaps
 
-    with _open(args.bag) as reader:
+    with _open(args.bag, verify=True) as reader:
         try:
             if args.road_from_bag:
                 reader.require_topics(["/road"])
@@ -237,7 +252,7 @@ def bag_info_text(reader: BagReader) -> str:
 
 
 def _run_info(args: argparse.Namespace) -> int:
-    with _open(args.bag) as reader:
+    with _open(args.bag, verify=True) as reader:
         print(bag_info_text(reader))
     return 0
 
@@ -263,15 +278,28 @@ def _run_repair(args: argparse.Namespace) -> int:
         report = repair_bag(args.bag, keep_backup=not args.no_backup)
     except BagFormatError as exc:
         raise RigError(str(exc)) from None
-    if report.was_complete:
-        print(f"{report.mcap_file}: complete; metadata.yaml rewritten ({report.messages_recovered} messages)")
-    else:
-        backup = f"; damaged file kept as {report.backup.name}" if report.backup else ""
-        print(
-            f"{report.mcap_file}: recovered {report.messages_recovered} messages in "
-            f"{report.chunks_recovered} complete chunks, discarded {report.bytes_discarded} bytes{backup}"
-        )
+    print(repair_summary(report))
     return 0
+
+
+def repair_summary(report: RepairReport) -> str:
+    """What `rig repair` did, in one line."""
+    metadata = "metadata.yaml rewritten" if report.metadata_before == "ok" else "metadata.yaml rebuilt"
+    if report.metadata_before != "ok":
+        metadata += f" (it was {report.metadata_before}; custom_data from {report.custom_data_source})"
+    if report.was_complete:
+        return (
+            f"{report.mcap_file}: complete, every chunk undamaged ({report.chunks_recovered} chunks, "
+            f"{report.messages_recovered} messages); {metadata}"
+        )
+    backup = f"; damaged file kept as {report.backup.name}" if report.backup else ""
+    lost_messages = "an unknown number of" if report.messages_lost is None else str(report.messages_lost)
+    return (
+        f"{report.mcap_file}: recovered {report.messages_recovered} messages in "
+        f"{report.chunks_recovered} complete chunks; lost {report.chunks_lost} damaged or cut "
+        f"chunk(s) with {lost_messages} messages, discarded {report.bytes_discarded} bytes; "
+        f"{metadata}{backup}"
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -316,6 +344,14 @@ def _run_compare(args: argparse.Namespace) -> int:
         raise RigError(str(exc)) from None
     print(output.markdown.read_text(encoding="utf-8"))
     print(f"wrote {output.figure}, {output.markdown}, {output.csv}")
+    invalid = output.invalid_runs
+    if invalid:
+        from suspension_rig.comparison import short_reasons
+
+        which = ", ".join(
+            f"{r.bag} ({short_reasons(r.verdict_reasons, 60) or 'no reason given'})" for r in invalid
+        )
+        raise RigError(f"{len(invalid)} of {len(output.runs)} runs are invalid: {which}", code=1)
     return 0
 
 
@@ -388,6 +424,11 @@ def _run_report(args: argparse.Namespace) -> int:
     except (ValueError, ScenarioError, BagFormatError) as exc:
         raise RigError(str(exc)) from None
     print(f"wrote {result.index} ({len(result.comparisons)} cases, {len(result.runs)} runs)")
+    outcomes = [r.bag_outcome for r in result.runs if r.bag_outcome]
+    if outcomes:
+        kinds = [o for o in ("unchanged", "replaced", "new") if o in outcomes]
+        counts = ", ".join(f"{outcomes.count(o)} {o}" for o in kinds)
+        print(f"bags in {args.bags}: {counts} (replaced only when the deterministic content changed)")
     if result.failures:
         failed = ", ".join(f"{r.case}/{r.controller}" for r in result.failures)
         raise RigError(f"{len(result.failures)} run(s) failed: {failed} (see {result.index})")
