@@ -53,6 +53,7 @@ KILL_AT = 0.51  # [s] sim time past which a victim is killed: just past the bump
 HOLD_KILL_AT = 0.55  # [s] the hold fault's kill: well into the bump, where the command is not 0 V
 PROGRESS_INTERVAL = 0.01  # [s] the plant's progress lines in a fault run (the kill trigger)
 NAN_AT = 0.3  # [s] the NaN fault's step, as a time
+NAN_RUN_DURATION = 0.6  # [s] the NaN fault's two runs last at most this long
 MIN_DURATION, MAX_DURATION = 0.8, 10.0  # [s] a run must reach past the bump start and its fallback
 LATENCY_SLACK = 0.5  # [s] a fallback may come this long after command_timeout on a loaded machine
 NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop within 2 s")
@@ -279,21 +280,25 @@ def read_bag(bag: Path) -> BagContents:
 
 
 def samples_figure(contents: BagContents, expected_steps: int) -> str:
-    """``state 1001/1001, road 560/1001, ...``: recorded vs expected per topic (steps 0..N)."""
+    """``state 1001/1001, road 560/1001, ...``: distinct steps recorded vs expected per topic (steps
+    0..N); repeats (a state re-sent while the plant waited, and its answer) are counted apart."""
     parts = []
     for topic in (*STEPPED_TOPICS, VERDICT_TOPIC):
         expected = 1 if topic == VERDICT_TOPIC else expected_steps + 1
-        parts.append(f"{TOPIC_LABELS[topic]} {contents.count(topic)}/{expected}")
+        count = contents.count(topic)
+        distinct = len(set(contents.steps(topic))) if topic != VERDICT_TOPIC else count
+        repeats = f" (+{count - distinct} repeated)" if count > distinct and topic != "/clock" else ""
+        parts.append(f"{TOPIC_LABELS[topic]} {distinct if topic != '/clock' else count}/{expected}{repeats}")
     return ", ".join(parts)
 
 
 def _contiguous_from_zero(steps: Iterable[int]) -> tuple[bool, int]:
-    """(steps are exactly 0..last, last step); (True, -1) for none."""
+    """(the distinct steps are exactly 0..last, last step); (True, -1) for none. A repeated step (a
+    re-sent state) is no gap."""
     ordered = sorted(set(steps))
-    listed = list(steps)
     if not ordered:
         return True, -1
-    return ordered == list(range(ordered[-1] + 1)) and len(listed) == len(ordered), ordered[-1]
+    return ordered == list(range(ordered[-1] + 1)), ordered[-1]
 
 
 def physical_state(states: Sequence[Any], params: PlantParameters | None = None) -> tuple[bool, str]:
@@ -572,10 +577,15 @@ def _rig_cli(*args: str) -> list[str]:
 
 
 def _verdict_text(verdict: Mapping[str, Any]) -> str:
+    """``invalid (first reason, shortened; +N more)``."""
     if not verdict:
         return "none"
-    reasons = "; ".join(verdict.get("reasons") or [])
-    return ("valid" if verdict.get("valid") else "invalid") + (f" ({reasons})" if reasons else "")
+    reasons = list(verdict.get("reasons") or [])
+    text = "valid" if verdict.get("valid") else "invalid"
+    if reasons:
+        first = reasons[0] if len(reasons[0]) <= 110 else reasons[0][:107] + "..."
+        text += f" ({first}" + (f"; +{len(reasons) - 1} more" if len(reasons) > 1 else "") + ")"
+    return text
 
 
 def _plant_verdict(run: _GraphRun) -> dict[str, Any]:
@@ -603,7 +613,11 @@ def _check_bag_complete(s: _Session, contents: BagContents, steps: int, what: st
 def _check_bag_verdict(s: _Session, contents: BagContents, needle: str = "") -> None:
     verdict = contents.custom_data.get("rig.verdict", "")
     reasons = contents.custom_data.get("rig.verdict_reasons", "")
-    s.figure("verdict in bag", f"{verdict or 'none'} {reasons}".strip())
+    try:
+        count = len(json.loads(reasons)) if reasons else 0
+    except json.JSONDecodeError:
+        count = -1
+    s.figure("verdict in bag", f"{verdict or 'none'} ({count} reasons)" if verdict else "none")
     s.check("the bag's metadata says invalid" + (f" ({needle})" if needle else ""),
             verdict == "invalid" and needle.lower() in reasons.lower(),
             f"rig.verdict {verdict or 'missing'}, reasons {reasons or 'missing'}")
@@ -662,7 +676,7 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         _check_bag_verdict(s, contents, "road")
         s.row.did = (f"road_node SIGKILLed at t = {watch.killed[ROAD_NODE][1]:.3f} s; the plant used its "
                      f"lookahead up to step {last_road}, then held the road at {expected:.4f} m with rate 0"
-                     + (f"; '{lost[1][:60]}'" if lost else "") + f"; launcher: {run.first_line[:160]}")
+                     + (f"; '{lost[1][:60]}'" if lost else "") + f"; launcher: {run.first_line[:110]}")
     return s.row
 
 
@@ -710,7 +724,7 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
         _check_bag_verdict(s, contents, "fallback")
         s.row.did = (f"controller_node SIGKILLed at t = {watch.killed[CONTROLLER_NODE][1]:.3f} s; plant on "
                      f"0 V from step {first} ({latency:.2f} s after the kill); launcher: "
-                     f"{run.first_line[:160]}")
+                     f"{run.first_line[:110]}")
     return s.row
 
 
@@ -753,7 +767,7 @@ def fault_plant_killed(settings: FaultSettings) -> FaultRow:
             _check_bag_verdict(s, contents, "plant_node")
         s.row.did = (f"plant_node SIGKILLed at t = {watch.killed[PLANT_NODE][1]:.3f} s; launcher stopped the "
                      f"others, bag {'readable' if not repaired else repaired} up to step {last}; "
-                     f"launcher: {run.first_line[:160]}")
+                     f"launcher: {run.first_line[:110]}")
     return s.row
 
 
@@ -791,7 +805,7 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
         s.check("the plant ran on to the end, physical", ok and summary.get("step") == steps,
                 f"step {summary.get('step')} of {steps}; {text}")
         s.row.did = (f"recorder SIGKILLed at t = {watch.killed[RECORDER][1]:.3f} s; plant ran on; "
-                     f"`rig repair` recovered /plant/state 0..{last}; launcher: {run.first_line[:160]}")
+                     f"`rig repair` recovered /plant/state 0..{last}; launcher: {run.first_line[:110]}")
     return s.row
 
 
@@ -924,35 +938,49 @@ def fault_second_launcher(settings: FaultSettings) -> FaultRow:
                 second["code"] != 0 and len(errors) == 1 and "in use" in errors[0] and not started,
                 f"exit {second['code']}, error lines {errors}, started {len(started)} nodes")
         s.row.did = f"second launcher: '{errors[0] if errors else second['stderr'].strip()[-200:]}'"
+        s.figure("domain", domain_id)
         verdict = first.result.verdict if first.result is not None else {}
         s.figure("first rig", f"{_verdict_text(verdict)}, plant exit {first.exit_code(PLANT_NODE)}")
         s.check("the first rig is undisturbed (valid)", first.error is None and verdict.get("valid") is True,
                 first.first_line or _verdict_text(verdict))
-        # a rig on the domain that no launcher of this machine holds (nodes by hand): the probe
-        run_id = new_run_id()
-        from suspension_rig.launcher import with_run_id
+    return s.row
 
-        params = with_run_id(sc.with_overrides({"plant_node.startup_timeout": 20.0}), run_id)
+
+def fault_busy_domain(settings: FaultSettings) -> FaultRow:
+    from suspension_rig.launcher import with_run_id
+
+    with _Session(FAULTS["busy_domain"], settings) as s:
+        # a rig node on the domain that no launcher of this machine holds (started by hand):
+        # only the launcher's discovery probe can see it
+        domain_id = s.concrete_domain()
+        s.figure("domain", domain_id)
+        run_id = new_run_id()
+        params = with_run_id(s.scenario({"plant_node.startup_timeout": 20.0}), run_id)
         params_file = params.write_params_file(s.dir / "hand.params.yaml")
         hand_log = s.dir / "hand" / "plant_node.log"
-        env = _ros_environment(int(domain_id or 0), s.dir / "ros_log")
+        env = _ros_environment(domain_id, s.dir / "ros_log")
         hand = s.start_process("hand plant_node", s.node_command(PLANT_NODE, params_file), env, hand_log)
         ready = time.monotonic() + 30.0
         while time.monotonic() < ready and hand.poll() is None and f"run {run_id}" not in \
                 hand_log.read_text(errors="replace"):
             time.sleep(0.05)
-        time.sleep(0.3)  # its participant announced (loopback discovery takes ~10 ms)
-        probe_watch = _Watch(s)
-        probed = s.run_graph(s.scenario(tag="_probe"), probe_watch, record=False, tag="_probe",
-                             domain_id=int(domain_id or 0))
-        _stop(hand)
+        alive = hand.poll() is None
+        time.sleep(0.3)  # its publishers exist; discovery on loopback is the probe's business
+        watch = _Watch(s)
+        started = time.monotonic()
+        probed = s.run_graph(s.scenario(tag="_launched"), watch, record=False, tag="_launched",
+                             domain_id=domain_id)
+        took = time.monotonic() - started
+        hand_code = _stop(hand)
+        s.check("fault injected: a plant_node started by hand waits on the domain", alive,
+                f"the hand-started plant_node exited early ({hand.returncode})")
         refused = probed.error is not None and probed.result is None and "in use" in str(probed.error)
-        s.check("a launcher is refused on a domain where a rig was started by hand (probe)",
-                refused and not probe_watch.pids,
-                f"{str(probed.error).splitlines()[0] if probed.error else 'not refused: it ran'}; "
-                f"started {len(probe_watch.pids)} nodes")
-        s.figure("probe", str(probed.error).splitlines()[0][:120] if probed.error else "not refused")
-        s.figure("domain", domain_id)
+        line = str(probed.error).splitlines()[0] if probed.error else "not refused: it ran"
+        s.figure("launcher", f"{'refused' if refused else 'NOT refused'} after {took:.1f} s, started "
+                             f"{len(watch.pids)} nodes; hand plant_node exit {hand_code}")
+        s.check("the launcher is refused before starting anything (discovery probe)",
+                refused and not watch.pids, f"{line[:300]}; started {len(watch.pids)} nodes")
+        s.row.did = f"launcher on ROS_DOMAIN_ID {domain_id} with a hand-started plant_node: {line[:200]}"
     return s.row
 
 
@@ -1050,7 +1078,7 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         s.figure("held steps", summary.get("held_steps"))
         s.check("the state stays bounded", ok, text)
         s.row.did = (f"realtime 1 kHz, deadline_fraction {fraction}: {late}/{steps_done} late; "
-                     f"{run.first_line[:160]}")
+                     f"{run.first_line[:110]}")
     return s.row
 
 
@@ -1093,7 +1121,9 @@ def fault_hold_fallback(settings: FaultSettings) -> FaultRow:
 
 def fault_nan_command(settings: FaultSettings) -> FaultRow:
     with _Session(FAULTS["nan_command"], settings) as s:
-        base = s.scenario({"plant_node.fallback_command": "zero"})
+        # two runs: each only as long as the NaN needs, so the fault stays as short as the others
+        base = s.scenario({"plant_node.fallback_command": "zero",
+                           "duration": min(float(settings.duration), NAN_RUN_DURATION)})
         nan_step = round(NAN_AT * base.rate_hz)
         steps = base.steps
         sc = base.with_overrides({"controller_node.test_nan_command_step": nan_step})
@@ -1164,9 +1194,13 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "with rosbags", fault_launcher_sigterm),
     Fault("second_launcher", "a second launcher on a busy domain",
           "refused before starting anything with one clear line and a non-zero exit; the first rig "
-          "is undisturbed; a domain with a hand-started rig is refused too",
-          "a second `rig graph run` on the first's domain while it runs; then a launcher on a domain "
-          "where a plant_node was started by hand", fault_second_launcher),
+          "is undisturbed",
+          "a second `rig graph run` on the first's domain while the first launcher runs",
+          fault_second_launcher),
+    Fault("busy_domain", "a launcher on a domain where a rig node was started by hand",
+          "refused before starting anything (the discovery probe sees the other rig's nodes)",
+          "a plant_node started by hand (no launcher, no lock) waits on a domain; a launcher is then "
+          "started there", fault_busy_domain),
     Fault("two_rigs_by_hand", "two rigs started by hand on one domain",
           "a node sees foreign traffic and fails (exit 5), nothing reports success",
           "road, controller, plant twice (two run ids) started directly on one domain, no launcher",
@@ -1181,7 +1215,7 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("nan_command", "NaN command injected",
           "the plant applies the fallback for that step; the run is invalid unless the scenario allows it "
           "(verdict.max_fallback_steps)",
-          "controller_node test_nan_command_step 300, lockstep 1 kHz, recorded; again with "
+          "controller_node test_nan_command_step 300, lockstep 1 kHz for 0.6 s, recorded; again with "
           "plant_node.verdict.max_fallback_steps 1", fault_nan_command),
 )}
 
