@@ -6,12 +6,20 @@ lockstep, recording into ``<bags>/<case>/<controller>/``; the bag's ``custom_dat
 with what the comparison needs and a bag does not carry (scenario, true theta, settling
 reference, limits). Then ``comparison.compare_bags`` writes one figure and metrics table per case
 into the report folder, and ``report.md`` / ``metrics.csv`` collect them.
+
+Each run records into a staging directory first; the bag in ``<bags>`` is replaced only when the
+run's deterministic content differs from it (``bag_format.content_difference``: every message
+except the wall-clock topic /plant/timing, without run ids and compute times, and the custom_data
+that describes the run). An unchanged run leaves the committed bag byte for byte, so rerunning
+the main job on an unchanged tree leaves no diff. The report's run table shows the timings stored
+in the bag (the run that produced it), so report.md is a function of the bags too.
 """
 
 from __future__ import annotations
 
 import csv
 import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +28,7 @@ from typing import Any, Callable, Sequence
 from quarter_car_plant.parameters import PlantParameters
 from suspension_rig import bag_format
 from suspension_rig.bag_format import annotate_bag
-from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows
+from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows, verdict_cell
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
 
 Progress = Callable[[str], None]
@@ -36,6 +44,8 @@ class RunRecord:
     wall_time: float = 0.0
     summary: dict[str, Any] = field(default_factory=dict)
     error: str = ""
+    bag_outcome: str = ""  # new | replaced | unchanged ("" when the graph did not run)
+    bag_change: str = ""  # the first deterministic difference that made a bag be replaced
 
 
 @dataclass
@@ -110,13 +120,35 @@ def _restore_run_info(record: RunRecord) -> None:
         pass  # a hand-edited bag: the table shows what is left
 
 
-def _clear_bag_dir(bag: Path) -> None:
-    """Remove an earlier run's bag (only something that looks like a bag)."""
-    if not bag.exists():
-        return
-    if not bag.is_dir() or any(p.suffix not in (".mcap", ".yaml", ".damaged") for p in bag.iterdir()):
+def _check_bag_dir(bag: Path) -> None:
+    """An earlier run's bag may be replaced; anything else in its place is refused (before a run)."""
+    if bag.exists() and (
+        not bag.is_dir() or any(p.suffix not in (".mcap", ".yaml", ".damaged") for p in bag.iterdir())
+    ):
         raise ValueError(f"{bag} exists and is not a bag of an earlier report; move it away")
-    shutil.rmtree(bag)
+
+
+def keep_or_replace(staged: Path, bag: Path) -> tuple[str, str]:
+    """Put the freshly recorded ``staged`` bag at ``bag`` unless ``bag`` already holds the same
+    deterministic content: (``new`` | ``replaced`` | ``unchanged``, the difference found). An
+    unchanged bag keeps its files byte for byte; the staged copy is removed either way."""
+    if not bag.exists():
+        outcome, difference = "new", ""
+    else:
+        try:
+            difference = bag_format.content_difference(bag, staged)
+        except bag_format.BagFormatError as exc:  # a damaged committed bag is replaced
+            difference = f"the earlier bag is unreadable ({exc})"
+        outcome = "replaced" if difference else "unchanged"
+    if outcome == "unchanged":
+        shutil.rmtree(staged)
+        return outcome, ""
+    _check_bag_dir(bag)
+    if bag.exists():
+        shutil.rmtree(bag)
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(staged), str(bag))
+    return outcome, difference
 
 
 def run_report(
@@ -139,37 +171,50 @@ def run_report(
     plan = [(sc, law) for sc in scenarios for law in (sc.rig.controllers or (sc.controller,))]
     runs: list[RunRecord] = []
     started = time.monotonic()
-    for index, (sc, law) in enumerate(plan, start=1):
-        case_overrides = {f"{CONTROLLER_NODE}.controller": law, **(overrides or {})}
-        run_sc = sc.with_overrides(case_overrides)
-        bag = bags_dir / sc.name / law
-        record = RunRecord(sc.name, law, bag, ok=False)
-        runs.append(record)
-        if not run_graph:
-            record.ok = bag.exists()
-            record.error = "" if record.ok else f"no bag {bag} (run without --compare-only first)"
-            if record.ok:
-                _restore_run_info(record)
-            continue
-        say(
-            f"[{index}/{len(plan)}] {sc.name}: {law} ({run_sc.steps} steps at {run_sc.rate_hz:g} Hz), "
-            f"recording to {bag}"
-        )
-        _clear_bag_dir(bag)
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            result = run_scenario(
-                run_sc, domain_id=domain_id, record_dir=bag, progress=lambda m: say(f"  {m}")
+    staging = Path(tempfile.mkdtemp(prefix="rig-report-")) if run_graph else None
+    try:
+        for index, (sc, law) in enumerate(plan, start=1):
+            case_overrides = {f"{CONTROLLER_NODE}.controller": law, **(overrides or {})}
+            run_sc = sc.with_overrides(case_overrides)
+            bag = bags_dir / sc.name / law
+            record = RunRecord(sc.name, law, bag, ok=False)
+            runs.append(record)
+            if staging is None:
+                record.ok = bag.exists()
+                record.error = "" if record.ok else f"no bag {bag} (run without --compare-only first)"
+                if record.ok:
+                    _restore_run_info(record)
+                continue
+            say(
+                f"[{index}/{len(plan)}] {sc.name}: {law} ({run_sc.steps} steps at {run_sc.rate_hz:g} Hz), "
+                f"recording to {bag}"
             )
-        except RigError as exc:
-            record.error = str(exc).splitlines()[0]
-            say(f"  FAILED: {record.error}")
-            continue
-        record.ok = True
-        record.wall_time = result.wall_time
-        record.summary = dict(result.summary)
-        annotate_bag(bag, {**plant_facts(run_sc), "controller": law, **_run_info(record)})
-        say(f"  done in {result.wall_time:.1f} s ({result.summary.get('steps_per_second', 0):.0f} steps/s)")
+            _check_bag_dir(bag)
+            staged = staging / sc.name / law  # the same directory name: the same .mcap file name
+            staged.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                result = run_scenario(
+                    run_sc, domain_id=domain_id, record_dir=staged, progress=lambda m: say(f"  {m}")
+                )
+            except RigError as exc:
+                record.error = str(exc).splitlines()[0]
+                say(f"  FAILED: {record.error} (the bag in {bag.parent} is left as it was)")
+                continue
+            record.ok = True
+            record.wall_time = result.wall_time
+            record.summary = dict(result.summary)
+            annotate_bag(staged, {**plant_facts(run_sc), "controller": law, **_run_info(record)})
+            record.bag_outcome, record.bag_change = keep_or_replace(staged, bag)
+            # the table shows what the bag records (for an unchanged bag: the run that made it)
+            _restore_run_info(record)
+            change = f": {record.bag_change}" if record.bag_change else ""
+            say(
+                f"  done in {result.wall_time:.1f} s ({result.summary.get('steps_per_second', 0):.0f} "
+                f"steps/s); bag {record.bag_outcome}{change}"
+            )
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
     out_dir.mkdir(parents=True, exist_ok=True)
     comparisons: dict[str, ComparisonOutput] = {}
     for sc in scenarios:
@@ -185,9 +230,8 @@ def run_report(
             if sc.name in comparisons:
                 say(f"offline simulator check of {sc.name}")
                 agreement += offline_agreement(sc.with_overrides(overrides or None), comparisons[sc.name])
-    index = _write_index(
-        out_dir, scenarios, runs, comparisons, time.monotonic() - started, run_graph, agreement
-    )
+    say(f"report assembled in {time.monotonic() - started:.0f} s")
+    index = _write_index(out_dir, scenarios, runs, comparisons, agreement)
     _write_all_metrics(out_dir / "metrics.csv", comparisons)
     return ReportResult(out_dir, runs, comparisons, index)
 
@@ -289,10 +333,11 @@ def _write_index(
     scenarios: Sequence[Scenario],
     runs: Sequence[RunRecord],
     comparisons: dict[str, ComparisonOutput],
-    wall: float,
-    ran: bool,
     agreement: Sequence[OfflineAgreement] = (),
 ) -> Path:
+    """report.md from the runs as their bags record them: no timing of this invocation, so the
+    same bags give the same file (a rerun with unchanged bags leaves docs/results/graph alone)."""
+    recorded = sum(r.wall_time for r in runs if r.ok and r.wall_time == r.wall_time)
     lines = [
         "# The paper's five cases through the ROS 2 node graph",
         "",
@@ -301,17 +346,20 @@ def _write_index(
         "metrics are computed from the bags (`rig compare`), with the same code as the offline simulator.",
         "",
         f"{len(runs)} runs, {sum(r.ok for r in runs)} succeeded"
-        + (f", {wall:.0f} s wall time." if ran else "."),
+        + (f"; the recorded runs took {recorded:.0f} s of wall time." if recorded else "."),
         "",
-        "| case | controller | bag | wall time [s] | steps/s | late | rejected | fallback steps | result |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | controller | bag | verdict | wall time [s] | steps/s | late | rejected | fallback steps "
+        "| result |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    verdicts = {run.bag: verdict_cell(run) for comp in comparisons.values() for run in comp.runs}
     for r in runs:
         s = r.summary
         cells = [
             r.case,
             r.controller,
             f"`{r.bag}`",
+            verdicts.get(r.bag, "-"),
             f"{r.wall_time:.1f}",
             f"{s.get('steps_per_second', 0):.0f}",
             s.get("late_commands", "-"),
