@@ -104,6 +104,7 @@ class FaultRow:
     wall_time: float = 0.0  # [s]
     pids: dict[str, int] = field(default_factory=dict)  # every rig process the fault started
     error: str = ""  # the fault could not be run (the row fails)
+    values: dict[str, Any] = field(default_factory=dict)  # the figures as numbers, for tests and JSON
 
     @property
     def passed(self) -> bool:
@@ -120,7 +121,7 @@ class FaultRow:
             "fault": self.fault, "title": self.title, "promise": self.promise, "did": self.did,
             "figures": self.figures, "passed": self.passed, "wall_time": round(self.wall_time, 2),
             "checks": [{"what": c.what, "ok": c.ok, "detail": c.detail} for c in self.checks],
-            "pids": self.pids, "error": self.error,
+            "pids": self.pids, "error": self.error, "values": self.values,
         }
 
 
@@ -458,6 +459,9 @@ class _Session:
     def figure(self, name: str, value: Any) -> None:
         self.row.figures[name] = value
 
+    def value(self, **values: Any) -> None:
+        self.row.values.update(values)
+
     def track(self, name: str, pid: int) -> None:
         key = name if name not in self._started else f"{name}#{len(self._started)}"
         self._started[key] = (pid, _start_time(pid))
@@ -595,6 +599,7 @@ def _plant_verdict(run: _GraphRun) -> dict[str, Any]:
 def _check_injected(s: _Session, watch: _Watch, victim: str, start: float, end: float) -> bool:
     hit = watch.killed.get(victim)
     t = hit[1] if hit else None
+    s.value(kill_t=t)
     s.figure("killed at t", "never" if t is None else f"{t:.3f} s")
     return s.check(f"fault injected: {victim} killed at {start:g} <= t < {end:g} s",
                    t is not None and start <= t < end,
@@ -604,6 +609,7 @@ def _check_injected(s: _Session, watch: _Watch, victim: str, start: float, end: 
 
 def _check_bag_complete(s: _Session, contents: BagContents, steps: int, what: str = "complete bag") -> None:
     complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+    s.value(bag_readable=contents.readable, bag_last_state=last, bag_states_contiguous=complete)
     s.check(f"{what}: rosbags reads every message, /plant/state steps 0..{steps}",
             contents.readable and complete and last == steps,
             contents.error if not contents.readable else
@@ -618,6 +624,7 @@ def _check_bag_verdict(s: _Session, contents: BagContents, needle: str = "") -> 
     except json.JSONDecodeError:
         count = -1
     s.figure("verdict in bag", f"{verdict or 'none'} ({count} reasons)" if verdict else "none")
+    s.value(bag_verdict=verdict, bag_verdict_reasons=reasons)
     s.check("the bag's metadata says invalid" + (f" ({needle})" if needle else ""),
             verdict == "invalid" and needle.lower() in reasons.lower(),
             f"rig.verdict {verdict or 'missing'}, reasons {reasons or 'missing'}")
@@ -649,6 +656,7 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         last_sample = contents.messages["/road"][road_steps.index(last_road)] if road_steps else None
         expected = (last_sample.height + last_sample.height_rate / sc.rate_hz) if last_sample else math.nan
         spread = (max(held) - min(held)) if held else math.nan
+        s.value(last_road_step=last_road, held_road=expected, held_spread=spread, held_states=len(held))
         s.figure("road held", f"{expected:.5f} m from step {last_road + 1} ({len(held)} steps, "
                               f"spread {spread:.1e} m)")
         s.check("the plant holds the last road height with zero rate (never extrapolates)",
@@ -662,7 +670,10 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         killed_wall = watch.killed[ROAD_NODE][0]
         if lost:
             s.figure("fallback latency", f"{lost[0] - killed_wall:.3f} s (kill -> 'road lost')")
+            s.value(latency_s=lost[0] - killed_wall)
         verdict = run.result.verdict if run.result is not None else {}
+        s.value(plant_exit=run.exit_code(PLANT_NODE), launcher_failed=run.error is not None,
+                valid=verdict.get("valid"))
         s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}, launcher "
                          + ("GraphRunError (rig graph run exits 1)" if run.error else "success"))
         s.figure("verdict", _verdict_text(verdict))
@@ -704,6 +715,8 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
                 f"last command received for step {last_command}")
         lost = _first_log(s.log(PLANT_NODE), "controller lost")
         latency = lost[0] - watch.killed[CONTROLLER_NODE][0] if lost else math.nan
+        s.value(first_fallback_step=first, last_command_step=last_command, latency_s=latency,
+                command_timeout=timeout, fallback_steps=len(flagged))
         s.figure("fallback latency", f"{latency:.3f} s (kill -> 'controller lost'; command_timeout "
                                      f"{timeout:g} s), step {first}")
         s.check(f"the fallback starts within command_timeout {timeout:g} s (+{LATENCY_SLACK:g} s)",
@@ -717,6 +730,8 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
                          f"{run.exit_code(CONTROLLER_NODE)}, launcher "
                          + ("GraphRunError (rig graph run exits 1)" if run.error else "success"))
         s.figure("verdict", _verdict_text(verdict))
+        s.value(plant_exit=run.exit_code(PLANT_NODE), launcher_failed=run.error is not None,
+                message=run.first_line)
         s.check("the launcher fails with a clear message naming controller_node",
                 run.error is not None and "controller_node exited with code -9" in run.first_line,
                 run.first_line or "the launcher reported success")
@@ -740,6 +755,7 @@ def fault_plant_killed(settings: FaultSettings) -> FaultRow:
         if not _check_injected(s, watch, PLANT_NODE, 0.0, sc.duration):
             return s.row
         left = s.running([ROAD_NODE, CONTROLLER_NODE, RECORDER])
+        s.value(left_after_return=left, message=run.first_line)
         s.check("the other nodes stopped when the launcher returned", not left,
                 "still running: " + ", ".join(left) if left else "road, controller, recorder gone")
         codes = run.result.returncodes if run.result is not None else {}
@@ -759,7 +775,9 @@ def fault_plant_killed(settings: FaultSettings) -> FaultRow:
             contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, steps))
         s.figure("bag", "readable as recorded" if not repaired else repaired)
+        s.value(repaired=bool(repaired))
         complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.value(bag_readable=contents.readable, bag_last_state=last, bag_states_contiguous=complete)
         s.check("the bag is readable (rosbags), /plant/state contiguous from step 0",
                 contents.readable and complete and last >= 0,
                 contents.error or f"/plant/state 0..{last}, contiguous {complete}")
@@ -785,6 +803,7 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
                 run.first_line or "the launcher reported success")
         had_metadata = (s.bag() / "metadata.yaml").is_file()
         s.figure("metadata.yaml before repair", "present" if had_metadata else "missing")
+        s.value(metadata_before_repair=had_metadata, message=run.first_line)
         env = _ros_environment(0, s.dir / "ros_log")
         done = subprocess.run(_rig_cli("repair", str(s.bag())), capture_output=True, text=True, env=env,
                               timeout=SUBPROCESS_TIMEOUT, check=False)
@@ -795,6 +814,8 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, steps))
         complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.value(repair_exit=done.returncode, bag_readable=contents.readable, bag_last_state=last,
+                bag_states_contiguous=complete, plant_steps=run.summary.get("step"))
         s.check("rosbags reads the repaired bag, /plant/state contiguous from step 0",
                 contents.readable and complete and last >= 0,
                 contents.error or f"/plant/state 0..{last}, contiguous {complete}")
@@ -865,6 +886,7 @@ def _launcher_killed(settings: FaultSettings, name: str, sig: int) -> FaultRow:
                 f"slowest {slowest:.2f} s; " + ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
                                                          for n in GRAPH_NODES))
         s.figure("exit", f"launcher {code}")
+        s.value(gone_after=gone_after, launcher_exit=code)
         if sig != signal.SIGKILL:
             s.check("the launcher exits non-zero", code not in (0, None), f"exit {code}")
         bags = sorted(p.parent for p in record.rglob("*.mcap"))
@@ -872,6 +894,8 @@ def _launcher_killed(settings: FaultSettings, name: str, sig: int) -> FaultRow:
         contents = read_bag(bag)
         s.figure("samples", samples_figure(contents, steps))
         complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+        s.value(metadata_present=contents.metadata_present, bag_readable=contents.readable,
+                bag_last_state=last, bag_states_contiguous=complete)
         s.check("the recorder finalised the bag: metadata.yaml present, rosbags reads it",
                 contents.metadata_present and contents.readable and complete and last >= 0,
                 (contents.error or "")
@@ -934,6 +958,7 @@ def fault_second_launcher(settings: FaultSettings) -> FaultRow:
             if m:
                 s.track(f"second {m.group(1)}", int(m.group(2)))
         s.figure("second launcher", f"exit {second['code']} after {second['wall']:.1f} s")
+        s.value(second_exit=second["code"], second_errors=errors, second_started=len(started))
         s.check("the second launcher is refused before starting anything: one error line, non-zero",
                 second["code"] != 0 and len(errors) == 1 and "in use" in errors[0] and not started,
                 f"exit {second['code']}, error lines {errors}, started {len(started)} nodes")
@@ -941,6 +966,7 @@ def fault_second_launcher(settings: FaultSettings) -> FaultRow:
         s.figure("domain", domain_id)
         verdict = first.result.verdict if first.result is not None else {}
         s.figure("first rig", f"{_verdict_text(verdict)}, plant exit {first.exit_code(PLANT_NODE)}")
+        s.value(first_valid=verdict.get("valid"), first_plant_exit=first.exit_code(PLANT_NODE))
         s.check("the first rig is undisturbed (valid)", first.error is None and verdict.get("valid") is True,
                 first.first_line or _verdict_text(verdict))
     return s.row
@@ -978,6 +1004,7 @@ def fault_busy_domain(settings: FaultSettings) -> FaultRow:
         line = str(probed.error).splitlines()[0] if probed.error else "not refused: it ran"
         s.figure("launcher", f"{'refused' if refused else 'NOT refused'} after {took:.1f} s, started "
                              f"{len(watch.pids)} nodes; hand plant_node exit {hand_code}")
+        s.value(refused=refused, started_nodes=len(watch.pids), message=line)
         s.check("the launcher is refused before starting anything (discovery probe)",
                 refused and not watch.pids, f"{line[:300]}; started {len(watch.pids)} nodes")
         s.row.did = f"launcher on ROS_DOMAIN_ID {domain_id} with a hand-started plant_node: {line[:200]}"
@@ -1037,6 +1064,7 @@ def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
                 summaries[rig] = {}
         valid = [rig for rig, summ in summaries.items() if (summ.get("verdict") or {}).get("valid")]
         s.figure("exit codes", ", ".join(f"{n} {c}" for n, c in codes.items()))
+        s.value(exit_codes=codes, foreign=foreign, valid_rigs=valid)
         earliest = min((first_exit[n] for n in foreign if n in first_exit), default=math.nan)
         s.figure("first foreign-traffic exit", f"{earliest:.2f} s after start")
         s.check("a node sees foreign traffic and fails (exit 5)", bool(foreign),
@@ -1065,6 +1093,8 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         share = late / steps_done if steps_done else math.nan
         s.figure("late", f"{late} of {steps_done} steps ({100 * share:.1f} %), deadline "
                          f"{fraction * 1e3 / sc.rate_hz:.3f} ms")
+        s.value(late_share=share, plant_exit=run.exit_code(PLANT_NODE), valid=verdict.get("valid"),
+                max_abs_travel=summary.get("max_abs_travel"), diverged=summary.get("diverged"))
         s.check("fault injected: most commands late", share > 0.5, f"late share {share:.3f}")
         reasons = verdict.get("reasons") or []
         s.figure("verdict", _verdict_text(verdict))
@@ -1104,6 +1134,8 @@ def fault_hold_fallback(settings: FaultSettings) -> FaultRow:
         s.figure("hold", f"{len(held)} steps ({len(held) / sc.rate_hz * 1e3:.1f} ms) of {last_valid:.4g} V, "
                          f"then 0 V for {len(zero_after)} steps (hold_timeout {hold_timeout * 1e3:g} ms)")
         consecutive = first is not None and held == list(range(first, first + len(held)))
+        s.value(held_steps=len(held), hold_steps=hold_steps, last_valid=last_valid, first_fallback_step=first,
+                zero_steps=len(zero_after))
         s.check(f"the hold lasts at most hold_timeout ({hold_steps} steps), then 0 V",
                 first is not None and 0 < len(held) <= hold_steps and consecutive
                 and flagged == list(range(first, steps))
@@ -1140,6 +1172,8 @@ def fault_nan_command(settings: FaultSettings) -> FaultRow:
         summary = run.summary
         s.figure("rejected", summary.get("rejected_commands"))
         verdict = run.result.verdict if run.result is not None else {}
+        s.value(nan_step=nan_step, fallback_steps=flagged, rejected=summary.get("rejected_commands"),
+                strict_exit=run.exit_code(PLANT_NODE), strict_valid=verdict.get("valid"))
         code = run.exit_code(PLANT_NODE)
         s.figure("exit", f"plant_node {code} (strict), " + ("GraphRunError" if run.error else "success"))
         s.figure("verdict", _verdict_text(verdict))
@@ -1155,6 +1189,7 @@ def fault_nan_command(settings: FaultSettings) -> FaultRow:
         verdict2 = run2.result.verdict if run2.result is not None else {}
         code2 = run2.exit_code(PLANT_NODE)
         s.figure("allowed", f"max_fallback_steps 1: {_verdict_text(verdict2)}, plant exit {code2}")
+        s.value(allowed_exit=code2, allowed_valid=verdict2.get("valid"))
         s.check("valid when the scenario allows one fallback step (max_fallback_steps 1)",
                 run2.error is None and verdict2.get("valid") is True and code2 == 0
                 and run2.summary.get("fallback_steps") == 1,

@@ -1,0 +1,160 @@
+"""Issue 9's fault list on the real node graph: the same fault functions `rig faults` runs.
+
+Each test injects one fault into a real graph (separate processes over Fast DDS on this machine,
+the test's own ROS_DOMAIN_ID), then asserts the rig's promise for it: every check of the row
+(safe state, complete or repairable bag read by rosbags, honest verdict and exit code), the
+figures behind them, and that no process the fault started is left and no temporary directory of
+it remains. Select them with ``-m ros -k fault`` or one by name (``-k road_killed``).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from suspension_rig.fault_matrix import FAULTS, FaultRow, FaultSettings, _alive, markdown
+
+pytestmark = pytest.mark.ros
+
+DURATION = 1.0  # [s] at 1 kHz lockstep: the bump starts at 0.5 s, the faults strike at 0.51 s
+OWN_TEMP_PREFIXES = ("rig-faults-", "rig-faults_", "rig-probe-")  # the fault's dir, launcher and probe dirs
+
+
+def _temp_entries() -> set[str]:
+    return {p.name for p in Path(tempfile.gettempdir()).iterdir() if p.name.startswith(OWN_TEMP_PREFIXES)}
+
+
+@pytest.fixture
+def settings(ros_domain_id: int) -> Iterator[FaultSettings]:
+    before = _temp_entries()
+    yield FaultSettings(duration=DURATION, domain_id=ros_domain_id)
+    stray = sorted(_temp_entries() - before)
+    assert not stray, f"temporary directories left by the fault: {stray}"
+
+
+def run_fault(name: str, settings: FaultSettings) -> FaultRow:
+    row = FAULTS[name].run(settings)
+    report = markdown([row])
+    assert not row.error, report
+    failed = [f"{c.what}: {c.detail}" for c in row.failed_checks()]
+    assert not failed, "promise not kept:\n" + "\n".join(failed) + "\n" + report
+    assert row.passed and row.checks
+    assert row.pids, "the fault started no process"
+    left = [f"{name} {pid}" for name, pid in row.pids.items() if _alive(pid, None)]
+    assert not left, f"rig processes left running: {left}"
+    return row
+
+
+def test_fault_road_killed_mid_bump_holds_the_road_and_is_invalid(settings: FaultSettings) -> None:
+    row = run_fault("road_killed", settings)
+    v = row.values
+    assert 0.5 <= v["kill_t"] < 0.75  # mid-bump
+    assert v["held_spread"] == 0.0 and v["held_states"] > 100  # held, never extrapolated
+    assert 0.0 < v["held_road"] <= 0.08  # a height on the bump (2 a = 8 cm), not a ramp to -1.78 m
+    assert v["plant_exit"] == 6 and v["launcher_failed"] and v["valid"] is False
+    assert v["bag_readable"] and v["bag_states_contiguous"] and v["bag_last_state"] == round(DURATION * 1000)
+    assert v["bag_verdict"] == "invalid" and "road" in v["bag_verdict_reasons"]
+    assert set(row.pids) >= {"road_node", "plant_node", "controller_node", "recorder"}
+
+
+def test_fault_controller_killed_falls_back_to_zero_within_command_timeout(settings: FaultSettings) -> None:
+    row = run_fault("controller_killed", settings)
+    v = row.values
+    assert v["first_fallback_step"] > v["last_command_step"] >= 500
+    assert 0.0 <= v["latency_s"] <= v["command_timeout"] + 0.5
+    assert v["fallback_steps"] == round(DURATION * 1000) - v["first_fallback_step"]
+    assert v["plant_exit"] != 0 and "controller_node exited with code -9" in v["message"]
+    assert v["bag_states_contiguous"] and v["bag_last_state"] == round(DURATION * 1000)
+
+
+def test_fault_plant_killed_the_launcher_fails_and_stops_the_others(settings: FaultSettings) -> None:
+    row = run_fault("plant_killed", settings)
+    v = row.values
+    assert v["left_after_return"] == []
+    assert "plant_node exited with code -9" in v["message"]
+    assert v["bag_readable"] and v["bag_states_contiguous"] and v["bag_last_state"] >= 500
+
+
+def test_fault_recorder_killed_rig_repair_makes_the_bag_readable(settings: FaultSettings) -> None:
+    row = run_fault("recorder_killed", settings)
+    v = row.values
+    assert v["metadata_before_repair"] is False  # the recorder could not finish it
+    assert v["repair_exit"] == 0 and v["bag_readable"] and v["bag_states_contiguous"]
+    assert v["bag_last_state"] >= 0
+    assert "recorder exited with code -9" in v["message"]
+    assert v["plant_steps"] == round(DURATION * 1000)  # the plant ran on without its recorder
+
+
+def test_fault_launcher_sigkill_its_nodes_stop_and_the_bag_is_finalised(settings: FaultSettings) -> None:
+    row = run_fault("launcher_sigkill", settings)
+    v = row.values
+    assert set(v["gone_after"]) == {"road_node", "controller_node", "recorder", "plant_node"}
+    assert max(v["gone_after"].values()) <= 2.0
+    assert v["launcher_exit"] == -9
+    assert v["metadata_present"] and v["bag_readable"] and v["bag_states_contiguous"]
+
+
+def test_fault_launcher_sigterm_stops_the_rig_in_order_and_exits_non_zero(settings: FaultSettings) -> None:
+    row = run_fault("launcher_sigterm", settings)
+    v = row.values
+    assert max(v["gone_after"].values()) <= 2.0
+    assert v["launcher_exit"] not in (0, None)
+    assert v["metadata_present"] and v["bag_readable"] and v["bag_verdict"] == "invalid"
+
+
+def test_fault_second_launcher_is_refused_before_starting_anything(settings: FaultSettings) -> None:
+    row = run_fault("second_launcher", settings)
+    v = row.values
+    assert v["second_exit"] != 0 and v["second_started"] == 0
+    assert len(v["second_errors"]) == 1 and "in use" in v["second_errors"][0]
+    assert v["first_valid"] is True and v["first_plant_exit"] == 0
+
+
+def test_fault_busy_domain_a_launcher_is_refused_by_a_hand_started_rig(settings: FaultSettings) -> None:
+    row = run_fault("busy_domain", settings)
+    v = row.values
+    assert v["refused"] and v["started_nodes"] == 0 and "in use" in v["message"]
+
+
+def test_fault_two_rigs_by_hand_see_foreign_traffic_and_nothing_succeeds(settings: FaultSettings) -> None:
+    row = run_fault("two_rigs_by_hand", settings)
+    v = row.values
+    assert v["foreign"] and all(v["exit_codes"][n] == 5 for n in v["foreign"])
+    assert v["exit_codes"]["A plant_node"] != 0 and v["exit_codes"]["B plant_node"] != 0
+    assert v["valid_rigs"] == []
+
+
+def test_fault_late_commands_make_a_realtime_run_invalid(settings: FaultSettings) -> None:
+    row = run_fault("late_commands", settings)
+    v = row.values
+    assert v["late_share"] > 0.5 and v["valid"] is False and v["plant_exit"] == 6
+    assert not v["diverged"] and v["max_abs_travel"] <= 0.08
+
+
+def test_fault_hold_fallback_holds_at_most_hold_timeout_then_zero(settings: FaultSettings) -> None:
+    row = run_fault("hold_fallback", settings)
+    v = row.values
+    assert 0 < v["held_steps"] <= v["hold_steps"] == 5  # hold_timeout 5 ms at 1 kHz
+    assert v["last_valid"] != 0.0 and math.isfinite(v["last_valid"])
+    assert v["zero_steps"] == round(DURATION * 1000) - v["first_fallback_step"] - v["held_steps"]
+
+
+def test_fault_nan_command_is_replaced_for_its_step_and_judged(settings: FaultSettings) -> None:
+    row = run_fault("nan_command", settings)
+    v = row.values
+    assert v["fallback_steps"] == [v["nan_step"]] and v["rejected"] == 1
+    assert v["strict_valid"] is False and v["strict_exit"] == 6
+    assert v["allowed_valid"] is True and v["allowed_exit"] == 0
+
+
+def test_settings_reject_durations_the_faults_cannot_use() -> None:
+    from suspension_rig.cli import RigError
+
+    with pytest.raises(RigError, match="duration"):
+        FaultSettings(duration=0.3)
+    with pytest.raises(RigError, match="domain_id"):
+        FaultSettings(domain_id=300)
