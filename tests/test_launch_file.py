@@ -21,7 +21,7 @@ import signal
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 from typing import Any, Callable
 
 import pytest
@@ -166,6 +166,8 @@ def rig_launch(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
         "launch.event_handlers": _module("launch.event_handlers", OnProcessExit=OnProcessExit),
         "launch.events": _module("launch.events", Shutdown=Shutdown, matches_action=matches_action),
         "launch.events.process": _module("launch.events.process", ShutdownProcess=ShutdownProcess),
+        # launch.logging.launch_config.log_dir: the launch's log directory under ROS_LOG_DIR
+        "launch.logging": _module("launch.logging", launch_config=SimpleNamespace(log_dir="")),
         "launch.substitutions": _module("launch.substitutions", LaunchConfiguration=LaunchConfiguration),
         "launch_ros": _module("launch_ros"),
         "launch_ros.actions": _module("launch_ros.actions", Node=Node),
@@ -210,8 +212,8 @@ class Launched:
 def _launch(
     rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **arguments: str
 ) -> Launched:
-    # the params file goes into the test's tmp dir instead of a new /tmp/rig-launch-*
-    monkeypatch.setattr(rig_launch.tempfile, "mkdtemp", lambda prefix="": str(tmp_path / "params"))
+    # the params file goes into the launch's log directory (here the test's tmp dir), never /tmp
+    monkeypatch.setattr(rig_launch.launch_config, "log_dir", str(tmp_path / "launch_log"))
     description = rig_launch.generate_launch_description()
     context = FakeContext(dict(arguments))
     for entity in description.entities:  # as DeclareLaunchArgument.execute: the default if not given
@@ -255,12 +257,15 @@ def test_node_set_per_scenario_each_with_the_scenarios_params_file(
     files = {node.parameters[0] for node in launched.nodes.values()}
     assert len(files) == 1, "one params file for every node"
     params_file = Path(files.pop())
-    assert params_file.parent == tmp_path / "params" and params_file.is_file()
+    assert params_file.parent == tmp_path / "launch_log" / "rig" and params_file.is_file()
     doc = yaml.safe_load(params_file.read_text())
     assert doc and set(doc) <= {"/**", *THREE}, f"only ROS sections, no rig: section: {set(doc)}"
     for section, body in doc.items():
         assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), section
-    expected = launcher.with_startup_counts(load(available()[scenario]), record)
+    run_ids = {doc[node]["ros__parameters"].get("run_id") for node in THREE}
+    assert len(run_ids) == 1 and next(iter(run_ids)), f"one run id for every node: {run_ids}"
+    expected = launcher.with_run_id(launcher.with_startup_counts(load(available()[scenario]), record),
+                                    run_ids.pop())
     assert doc == expected.params_document(), "the scenario's parameters, and the launcher's startup counts"
     for name, node in launched.nodes.items():
         assert node.name == name and node.kwargs["output"] == "screen"

@@ -6,13 +6,15 @@
 
 ``scenario`` is a name (share/suspension_rig/scenarios, ros2_ws/scenarios, $RIG_SCENARIO_PATH)
 or a YAML file. The scenario is validated and its ROS params file written without the ``rig:``
-section (rcl refuses a section without ros__parameters); every node gets it with
-``--params-file``. Which nodes, their parameters and the stop order come from
-``suspension_rig.launch_plan`` (shared with ``rig graph run``); this file only turns them into
-launch actions. The stop order: the plant exits when it has finished ``duration``; then the road
-and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later); when both have
-exited, the recorder; when it has exited, the launch shuts down. A node that exits before the
-plant is done is logged as a failure. (Ctrl-C in the terminal still reaches every node at once.)
+section (rcl refuses a section without ros__parameters) into the launch's log directory
+(``launch.logging.launch_config.log_dir``, under ``ROS_LOG_DIR``); every node gets it with
+``--params-file``, with one ``run_id`` for all. Which nodes, their parameters and the stop order
+come from ``suspension_rig.launch_plan`` (shared with ``rig graph run``); this file only turns
+them into launch actions. The stop order: the plant exits when it has finished ``duration``;
+then the road and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later);
+when both have exited, the recorder; when it has exited, the launch shuts down. A node that
+exits before the plant is done is logged as a failure. (Ctrl-C in the terminal still reaches
+every node at once.)
 
 Without a ROS install (the PyPI wheels have no ros2launch) use ``rig graph run``, which does the
 same through ``suspension_rig.launcher``.
@@ -22,13 +24,13 @@ from __future__ import annotations
 
 import os
 import shlex
-import tempfile
 from pathlib import Path
 
 from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown, matches_action
 from launch.events.process import ShutdownProcess
+from launch.logging import launch_config
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -53,7 +55,9 @@ def _actions(steps: list[Step], nodes: dict[str, Node]) -> list:
 def _graph(context: LaunchContext) -> list:
     plan = plan_launch(
         LaunchConfiguration("scenario").perform(context),
-        params_dir=Path(tempfile.mkdtemp(prefix="rig-launch-")),
+        # the launch's own log directory (ROS_LOG_DIR conventions: ~/.ros/log/<launch>/): the params
+        # file stays with the logs of the run it started, not in a stray temp directory
+        params_dir=Path(launch_config.log_dir) / "rig",
         overrides=shlex.split(LaunchConfiguration("set").perform(context)),
         record_dir=LaunchConfiguration("record").perform(context) or None,
         tuning=LaunchConfiguration("tuning").perform(context),

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE
+from quarter_car_plant.run_identity import new_run_id
 from suspension_rig.launcher import (
     NODE_MODULES,
     PLANT_EXIT_MEANINGS,
@@ -32,6 +33,7 @@ from suspension_rig.launcher import (
     SIGINT_TIMEOUT,
     SIGTERM_TIMEOUT,
     resolve_tuning,
+    with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
 )
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
@@ -100,6 +102,7 @@ def plan_launch(
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
     sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
+    sc = with_run_id(sc, new_run_id())  # one run id for every node of this launch
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     modules = dict(NODE_MODULES)
     if with_recorder:
