@@ -36,7 +36,7 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema, Statistics
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
 try:
@@ -1310,6 +1310,12 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
             metadata_before,
             source,
         )
+    if scan.messages and not usable:
+        raise BagFormatError(
+            f"{mcap_path}: the {len(scan.messages)} messages of {scan.chunks_recovered} undamaged chunks "
+            "have no channel (their schemas and channels were in a damaged chunk and the summary is "
+            "lost); nothing to repair"
+        )
     if not usable:
         raise BagFormatError(
             f"{mcap_path}: no undamaged chunk to recover ({scan.chunks_damaged} damaged, "
@@ -1425,63 +1431,130 @@ def parse_schema_fields(type_name: str, definition: str) -> dict[str, list[_CdrF
 
 
 class _CdrWalker:
-    """Cuts a CDR message into the byte values of its fields, leaving out the named top-level
-    fields and the alignment padding, so two messages differing only in those fields (even in
-    the length of a string) compare equal."""
+    """Cuts a CDR message into the byte values of its fields without the named top-level fields,
+    so two messages differing only in those compare equal. Nested messages are flattened into
+    leaf operations once; the walk stops after the last excluded field and keeps the rest of the
+    message raw (with its alignment phase, so a shorter excluded string shifting the padding after
+    it reads as a difference, never as a false match)."""
 
     def __init__(self, type_name: str, definition: str, excluded: frozenset[str]) -> None:
         self._types = parse_schema_fields(type_name, definition)
-        package = type_name.split("/", 1)[0]
-        self._top = _canonical_type(type_name, package)
-        if self._top not in self._types:
-            raise ValueError(f"schema of {type_name} has no definition of {self._top}")
-        self._excluded = excluded
+        top = _canonical_type(type_name, type_name.split("/", 1)[0])
+        if top not in self._types:
+            raise ValueError(f"schema of {type_name} has no definition of {top}")
+        self._ops: list[tuple[str, int, int, bool, Any]] = []
+        for item in self._types[top]:
+            self._flatten(item, item.name in excluded, self._ops, depth=0)
+        flagged = [i for i, op in enumerate(self._ops) if op[3]]
+        self._stop = flagged[-1] + 1 if flagged else 0
+
+    def _flatten(
+        self, item: _CdrField, skip: bool, ops: list[tuple[str, int, int, bool, Any]], depth: int
+    ) -> None:
+        if depth > 50:
+            raise ValueError("message definitions nest too deeply")
+        size = _CDR_SIZES.get(item.base)
+        is_string = item.base in ("string", "wstring")
+        width = 1 if item.base == "string" else 4
+        count = 1 if item.array is None else item.array
+        if size is not None:
+            ops.append(("seq" if item.array == -1 else "prim", size, count, skip, None))
+        elif is_string:
+            ops.append(("seqstr" if item.array == -1 else "str", width, count, skip, None))
+        else:
+            fields = self._types.get(item.base)
+            if fields is None:
+                raise ValueError(f"no definition of {item.base} in the schema")
+            sub: list[tuple[str, int, int, bool, Any]] = []
+            for child in fields:
+                self._flatten(child, skip, sub, depth + 1)
+            if item.array is None:
+                ops.extend(sub)
+            else:
+                ops.append(("seqmsg" if item.array == -1 else "msgs", 0, count, skip, sub))
 
     def values(self, data: bytes) -> bytes:
-        little = data[1] & 1 if len(data) >= 4 else 1
-        self._u32 = struct.Struct("<I" if little else ">I").unpack_from
+        if not self._stop:
+            return data
+        u32 = struct.Struct("<I" if (len(data) < 2 or data[1] & 1) else ">I").unpack_from
         parts: list[bytes] = []
-        end = self._walk(self._top, data, 4, parts, top=True)
-        if end > len(data):
+        pos = self._walk(self._ops[: self._stop], data, 4, parts, u32)
+        if pos > len(data):
             raise ValueError(f"CDR message of {len(data)} bytes ends inside its fields")
+        parts.append(bytes([(pos - 4) % 8]))
+        parts.append(data[pos:])
         return b"".join(parts)
 
-    @staticmethod
-    def _align(pos: int, size: int) -> int:
-        return 4 + (-(-(pos - 4) // size)) * size
-
-    def _walk(self, type_name: str, data: bytes, pos: int, parts: list[bytes], top: bool) -> int:
-        fields = self._types.get(type_name)
-        if fields is None:
-            raise ValueError(f"no definition of {type_name} in the schema")
-        for field in fields:
-            skip = top and field.name in self._excluded
-            sink: list[bytes] = [] if skip else parts
-            count = 1
-            if field.array == -1:
-                pos = self._align(pos, 4)
-                (count,) = self._u32(data, pos)
-                sink.append(data[pos : pos + 4])
-                pos += 4
-            elif field.array is not None:
-                count = field.array
-            size = _CDR_SIZES.get(field.base)
-            if size is not None:
-                if count:
-                    pos = self._align(pos, size)
-                    sink.append(data[pos : pos + size * count])
-                    pos += size * count
-            elif field.base in ("string", "wstring"):
-                width = 1 if field.base == "string" else 4
+    def _walk(
+        self,
+        ops: Sequence[tuple[str, int, int, bool, Any]],
+        data: bytes,
+        pos: int,
+        parts: list[bytes],
+        u32: Any,
+    ) -> int:
+        for kind, size, count, skip, sub in ops:
+            if kind == "prim":
+                pos = 4 + (-(-(pos - 4) // size)) * size
+                end = pos + size * count
+            elif kind == "str":
+                end = pos
                 for _ in range(count):
-                    pos = self._align(pos, 4)
-                    (length,) = self._u32(data, pos)
-                    sink.append(data[pos : pos + 4 + length * width])
-                    pos += 4 + length * width
-            else:
-                for _ in range(count):
-                    pos = self._walk(field.base, data, pos, sink, top=False)
+                    end = 4 + (-(-(end - 4) // 4)) * 4
+                    end += 4 + u32(data, end)[0] * size
+                pos = 4 + (-(-(pos - 4) // 4)) * 4
+            else:  # sequences (a uint32 count first) and arrays of messages
+                if kind == "msgs":
+                    n = count
+                else:
+                    pos = 4 + (-(-(pos - 4) // 4)) * 4
+                    (n,) = u32(data, pos)
+                    if not skip:
+                        parts.append(data[pos : pos + 4])
+                    pos += 4
+                if kind == "seq":
+                    if n:
+                        pos = 4 + (-(-(pos - 4) // size)) * size
+                    end = pos + size * n
+                elif kind == "seqstr":
+                    end = pos
+                    for _ in range(n):
+                        end = 4 + (-(-(end - 4) // 4)) * 4
+                        end += 4 + u32(data, end)[0] * size
+                else:
+                    sink: list[bytes] = [] if skip else parts
+                    for _ in range(n):
+                        pos = self._walk(sub, data, pos, sink, u32)
+                    continue
+            if not skip:
+                parts.append(data[pos:end])
+            pos = end
         return pos
+
+
+def _raw_messages(path: Path, chunk_offsets: Sequence[tuple[int, int]]) -> Iterator[tuple[int, int, bytes]]:
+    """(channel id, log time, data) of every message of the indexed chunks, in file order: a
+    tight loop over the decompressed records (the mcap reader's per-record objects would take
+    most of the time of a fingerprint). Raises the mcap/decompressor errors of a damaged chunk."""
+    unpack_head = struct.Struct("<BQ").unpack_from
+    unpack_message = struct.Struct("<HIQQ").unpack_from
+    with open(path, "rb") as stream:
+        for start, length in chunk_offsets:
+            stream.seek(start)
+            record = stream.read(length)
+            if _chunk_record_end(record, 0) != len(record):
+                raise ValueError(f"chunk at byte {start} has damaged lengths")
+            chunk = Chunk.read(_stream_of(record[9:]))
+            body, body_length = get_chunk_data_stream(chunk, validate_crc=True)
+            data = body.read(body_length)
+            pos = 0
+            while pos + 9 <= body_length:
+                opcode, size = unpack_head(data, pos)
+                pos += 9
+                if opcode == Opcode.MESSAGE:
+                    channel_id, _sequence, log_time, _publish = unpack_message(data, pos)
+                    yield channel_id, log_time, data[pos + 22 : pos + size]
+                pos += size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1503,26 +1576,36 @@ def content_fingerprint(bag: Path | str) -> ContentFingerprint:
             name: (reader.topics[name].info.type, reader.topics[name].info.type_description_hash)
             for name in kept
         }
-        walkers: dict[str, _CdrWalker | None] = {}
-        for name in kept:
-            topic = reader.topics[name]
+        walkers: dict[int, tuple[str, _CdrWalker | None]] = {}
+        for channel in reader._summary.channels.values():
+            if channel.topic not in kept:
+                continue
+            topic = reader.topics[channel.topic]
             excluded = VOLATILE_FIELDS["*"] | VOLATILE_FIELDS.get(topic.info.type, frozenset())
             try:
-                walkers[name] = _CdrWalker(topic.info.type, topic.definition, excluded)
+                walkers[channel.id] = (channel.topic, _CdrWalker(topic.info.type, topic.definition, excluded))
             except ValueError:
-                walkers[name] = None  # a schema this walker cannot read: compare the raw bytes
+                walkers[channel.id] = (channel.topic, None)  # a schema the walker cannot read: raw bytes
+        offsets = sorted((ci.chunk_start_offset, ci.chunk_length) for ci in reader._summary.chunk_indexes)
         digests: dict[str, set[bytes]] = {name: set() for name in kept}
-        for message in reader.messages(kept):
-            walker = walkers[message.topic]
-            try:
-                body = walker.values(message.data) if walker else message.data
-            except (ValueError, struct.error) as exc:
-                raise BagFormatError(
-                    f"bag {reader.bag_dir}: a message on {message.topic} at {message.log_time} ns does "
-                    f"not match its schema ({_one_line(exc)})"
-                ) from None
-            digest = hashlib.blake2b(struct.pack("<q", message.log_time) + body, digest_size=16).digest()
-            digests[message.topic].add(digest)
+        blake2b = hashlib.blake2b
+        pack_time = struct.Struct("<q").pack
+        try:
+            for channel_id, log_time, data in _raw_messages(reader.path, offsets):
+                entry = walkers.get(channel_id)
+                if entry is None:
+                    continue
+                topic_name, walker = entry
+                try:
+                    body = walker.values(data) if walker else data
+                except (ValueError, struct.error, IndexError) as exc:
+                    raise BagFormatError(
+                        f"bag {reader.bag_dir}: a message on {topic_name} at {log_time} ns does "
+                        f"not match its schema ({_one_line(exc)})"
+                    ) from None
+                digests[topic_name].add(blake2b(pack_time(log_time) + body, digest_size=16).digest())
+        except (*_MCAP_DAMAGE, OSError) as exc:
+            raise reader._damaged("while reading messages", exc) from None
         custom = {k: v for k, v in reader.custom_data.items() if k not in VOLATILE_CUSTOM_DATA}
     return ContentFingerprint(topics, {k: frozenset(v) for k, v in digests.items()}, custom)
 

@@ -1,0 +1,159 @@
+"""`rig repair` recovers every undamaged chunk (a damaged one is skipped and the scan goes on),
+says what it recovered and lost, and rebuilds a broken or missing metadata.yaml from the MCAP;
+the independent readers rosbags and mcap-ros2-support read every repaired bag."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader as RosbagsReader
+
+from bag_fixtures import write_test_bag
+from suspension_rig import bag_format
+from suspension_rig.bag_format import BagReader
+from suspension_rig.cli import main
+
+CHUNK = 2048
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list[bytes]]]:
+    root = tmp_path_factory.mktemp("repair")
+    sent = write_test_bag(root / "bag", n=400, chunk_size=CHUNK)
+    return root / "bag", sent
+
+
+def chunks(path: Path) -> list[tuple[int, int, int]]:
+    """(offset, length, messages) of every chunk, in file order."""
+    with open(path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    out = []
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        count = len(_chunk_messages(path, ci.chunk_start_offset))
+        out.append((ci.chunk_start_offset, ci.chunk_length, count))
+    return out
+
+
+def _chunk_messages(path: Path, offset: int) -> list[tuple[int, int]]:
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    with open(path, "rb") as stream:
+        stream.seek(offset)
+        record = next(StreamReader(stream, skip_magic=True, emit_chunks=True).records)
+    assert isinstance(record, Chunk)
+    return [(m.channel_id, m.log_time) for m in breakup_chunk(record) if isinstance(m, Message)]
+
+
+def copy_of(bag: Path, target: Path) -> Path:
+    shutil.copytree(bag, target)
+    return target
+
+
+def independent_read(bag: Path) -> dict[str, list[bytes]]:
+    """Every message by topic, read by rosbags; mcap-ros2-support must decode the same count."""
+    got: dict[str, list[bytes]] = {}
+    with RosbagsReader(bag) as reader:
+        for connection, _t, raw in reader.messages():
+            got.setdefault(connection.topic, []).append(bytes(raw))
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert len(decoded) == sum(len(v) for v in got.values())
+    return got
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_one_flipped_byte_in_chunk_7_of_12_loses_only_that_chunk(capsys, source, tmp_path: Path) -> None:
+    bag_dir, sent = source
+    layout = chunks(bag_dir / "bag_0.mcap")
+    assert len(layout) >= 12
+    bag = copy_of(bag_dir, tmp_path / "bag")
+    path = bag / "bag_0.mcap"
+    offset, length, lost = layout[6]
+    data = bytearray(path.read_bytes())
+    data[offset + length - length // 3] ^= 0x01  # one bit, inside the compressed records
+    path.write_bytes(bytes(data))
+    with open(bag_dir / "bag_0.mcap", "rb") as stream:
+        topic_of = {c.id: c.topic for c in make_reader(stream).get_summary().channels.values()}
+    lost_keys = {(topic_of[c], t) for c, t in _chunk_messages(bag_dir / "bag_0.mcap", offset)}
+
+    code, out, err = run_cli(capsys, "repair", str(bag))
+    assert code == 0, err
+    total = sum(len(v) for v in sent.values())
+    assert f"recovered {total - lost} messages in {len(layout) - 1} complete chunks" in out, out
+    assert f"lost 1 damaged or cut chunk(s) with {lost} messages" in out, out
+    assert (bag / "bag_0.mcap.damaged").read_bytes() == bytes(data)
+    got = independent_read(bag)
+    for topic, messages in sent.items():  # every message except the damaged chunk's, in order
+        expected = [m for k, m in enumerate(messages) if (topic, k * 1_000_000) not in lost_keys]
+        assert got[topic] == expected
+    assert sum(len(v) for v in got.values()) == total - lost
+    assert bag_format.read_custom_data(bag) == {"case": "test"}
+    code, _out, err = run_cli(capsys, "info", str(bag))
+    assert code == 0, err
+
+
+def test_damaged_lengths_and_a_cut_end_are_skipped_too(source, tmp_path: Path) -> None:
+    bag_dir, sent = source
+    layout = chunks(bag_dir / "bag_0.mcap")
+    bag = copy_of(bag_dir, tmp_path / "bag")
+    path = bag / "bag_0.mcap"
+    data = bytearray(path.read_bytes())
+    (first_offset, _l, first_count), (offset3, _l3, count3) = layout[1], layout[3]
+    data[first_offset + 1 + 3] ^= 0x40  # the record length of chunk 2: the scan must search onwards
+    data[offset3 + 9 + 8 + 8 + 8] ^= 0x10  # the stored CRC of chunk 4: its records fail the check
+    last_offset, last_length, last_count = layout[-1]
+    path.write_bytes(bytes(data[: last_offset + last_length // 2]))  # and the last chunk cut
+    report = bag_format.repair_bag(bag)
+    assert not report.was_complete
+    assert report.chunks_recovered == len(layout) - 3
+    assert report.chunks_lost == 3 and report.messages_lost is None  # a cut chunk: count unknown
+    expected = sum(len(v) for v in sent.values()) - first_count - count3 - last_count
+    assert report.messages_recovered == expected
+    got = independent_read(bag)
+    assert sum(len(v) for v in got.values()) == expected
+
+
+def test_a_broken_metadata_yaml_is_rebuilt_from_an_intact_mcap(capsys, source, tmp_path: Path) -> None:
+    bag_dir, _sent = source
+    for name, content in (
+        ("non_utf8", b"rosbag2_bagfile_information:\n  custom_data: {x: caf\xe9}\n"),
+        ("unparseable", b"rosbag2_bagfile_information: [oops\n"),
+        ("wrong_shape", b"rosbag2_bagfile_information: 3\n"),
+    ):
+        bag = copy_of(bag_dir, tmp_path / name)
+        before = (bag / "bag_0.mcap").read_bytes()
+        (bag / "metadata.yaml").write_bytes(content)
+        code, out, err = run_cli(capsys, "repair", str(bag))
+        assert code == 0, err
+        assert "complete, every chunk undamaged" in out and "metadata.yaml rebuilt (it was broken" in out, out
+        assert "custom_data from the MCAP's rosbag2 record" in out
+        assert (bag / "bag_0.mcap").read_bytes() == before  # an intact file is kept byte for byte
+        assert bag_format.read_custom_data(bag) == {"case": "test"}  # what the writer stored
+        fresh = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
+        rebuilt = yaml.safe_load((bag / "metadata.yaml").read_text())
+        assert rebuilt == fresh  # the same metadata the writer wrote
+        assert sum(len(v) for v in independent_read(bag).values()) == 1200
+
+
+def test_annotations_survive_a_repair(source, tmp_path: Path) -> None:
+    bag_dir, _sent = source
+    bag = copy_of(bag_dir, tmp_path / "annotated")
+    bag_format.annotate_bag(bag, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
+    path = bag / "bag_0.mcap"
+    path.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
+    report = bag_format.repair_bag(bag, keep_backup=False)
+    assert report.backup is None and not (bag / "bag_0.mcap.damaged").exists()
+    with BagReader(bag) as reader:
+        assert reader.custom_data == {"case": "test", "rig.verdict": "valid", "rig.verdict_reasons": "[]"}
+        assert reader.verify() >= 1 and reader.message_count == report.messages_recovered > 0
