@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from quarter_car_plant.parameters import PlantParameters  # noqa: E402
 from quarter_car_plant.ros_runtime import rig_qos  # noqa: E402
+from quarter_car_plant.servovalve import COMMAND_LIMIT  # noqa: E402
 from road_profile.registry import make_profile  # noqa: E402
 from ros_env import clean_shared_memory  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402
@@ -45,6 +46,7 @@ RATE_HZ = 2000.0
 DURATION = 0.2  # [s] sim time: the bump below is over by then
 PARAMETER_TEST_DURATION = 0.5  # [s] room for parameter service calls while the graph runs
 BUMP = {"amplitude": 0.04, "start": 0.02, "duration": 0.1}
+WIDE_COMMAND_LIMIT = 1000.0  # [V] an amplifier that does not saturate at the laws' 2 kHz commands
 STATE_FIELDS = ("body_position", "body_velocity", "wheel_position", "wheel_velocity", "load_pressure",
                 "spool_position")
 
@@ -198,13 +200,13 @@ def run_observed(
 
 def offline(
     controller: str, alpha_scale: float = 1.0, theta_hat_scale: float | None = None,
-    duration: float = DURATION,
+    duration: float = DURATION, command_limit: float = COMMAND_LIMIT,
 ) -> Any:
     nominal = PlantParameters()
     law = make_controller(controller, nominal, "paper")
     theta0 = theta_hat_scale * nominal.theta if theta_hat_scale is not None else None
     return simulate(law, make_profile("bump", **BUMP), plant_alpha_scale=alpha_scale, theta_hat0=theta0,
-                    rate_hz=RATE_HZ, duration=duration, substeps=10)
+                    rate_hz=RATE_HZ, duration=duration, substeps=10, command_limit=command_limit)
 
 
 def test_lockstep_graph_equals_the_offline_simulator_bit_for_bit(
@@ -264,7 +266,11 @@ def test_controller_switch_mid_run_is_bumpless_and_bounded(
         results = observer.set_parameters({"controller": "backstepping"})
         assert results[0].successful, results[0].reason
 
-    overrides = graph_overrides(**{"controller_node.controller": "ii", "duration": PARAMETER_TEST_DURATION})
+    # the paper's gains at 2 kHz ask for up to ~900 V (they need >= 2 kHz, docs/results/rate_study):
+    # saturated at 1 V, the law switched to meets a state neither law alone would reach. The
+    # handover is under test here, not the amplifier: widen it, here and in the envelope runs
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "duration": PARAMETER_TEST_DURATION,
+                                   "plant_node.command_limit": WIDE_COMMAND_LIMIT})
     observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=switch)
     try:
         assert graph.error is None, graph.error
@@ -281,7 +287,8 @@ def test_controller_switch_mid_run_is_bumpless_and_bounded(
         states = observer.state_array()
         assert np.all(np.isfinite(states))
         # bounded: within the envelope of either law alone on this (sharp, 0.1 s) bump
-        alone = [offline(law, duration=PARAMETER_TEST_DURATION) for law in ("ii", "backstepping")]
+        alone = [offline(law, duration=PARAMETER_TEST_DURATION, command_limit=WIDE_COMMAND_LIMIT)
+                 for law in ("ii", "backstepping")]
         for column, what in ((0, "body position"), (2, "wheel position")):
             limit = 1.1 * max(np.max(np.abs(r.states[:, column])) for r in alone)
             assert np.max(np.abs(states[:, column])) <= limit, what

@@ -66,10 +66,6 @@ class RoadNode(RigNode):
         self._msg.header.frame_id = "road"
         if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
             raise NodeConfigError("road_node: timing timer needs use_sim_time:=true (road time = /clock)")
-        if self.timing == "on_state":
-            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos())
-        else:
-            self.create_timer(1.0 / self.rate_hz, self._on_timer)
         self.get_logger().info(f"{self.profile_name} {settings}, timing {self.timing}, {self.rate_hz:g} Hz")
 
     def run(self, executor: Any) -> int:
@@ -78,6 +74,12 @@ class RoadNode(RigNode):
         if missing:
             self.get_logger().error(f"/road readers not matched: {missing}")
             return 3
+        # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
+        # before step 0, so it cannot start while a reader of /road (a recorder) is unmatched.
+        if self.timing == "on_state":
+            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos())
+        else:
+            self.create_timer(1.0 / self.rate_hz, self._on_timer)
         return super().run(executor)
 
     def _publish(self, k: int) -> None:

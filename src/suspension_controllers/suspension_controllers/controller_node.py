@@ -133,12 +133,7 @@ class ControllerNode(RigNode):
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
-        # depth 1: a controller that fell behind answers the newest state and skips the backlog
-        # (the plant has moved on; in lockstep there is never more than one state in flight);
-        # the law is stepped over the skipped periods (_catch_up)
-        self.state_sub = self.create_subscription(
-            PlantState, "/plant/state", self._on_state, rig_qos(depth=1)
-        )
+        self.state_sub: Any = None  # created in run(), once the readers of our topics matched
         self.get_logger().info(
             f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz: {self.law.gains}"
         )
@@ -165,8 +160,14 @@ class ControllerNode(RigNode):
             self.fail(STARTUP_EXIT, f"controller_node: {lacking}; are plant_node (and the recorder) running "
                                     f"on ROS_DOMAIN_ID {domain}?")
             return self.exit_code()
-        # the executor was not spun while waiting: a state that came meanwhile is still in the
-        # subscription (depth 1: the newest; in lockstep the plant's unanswered state 0)
+        # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
+        # before step 0, so it cannot start while our command and status readers (a recorder)
+        # are still unmatched. depth 1: a controller that fell behind answers the newest state and
+        # skips the backlog (the plant has moved on; in lockstep there is never more than one state
+        # in flight); the law is stepped over the skipped periods (_catch_up)
+        self.state_sub = self.create_subscription(
+            PlantState, "/plant/state", self._on_state, rig_qos(depth=1)
+        )
         return super().run(executor)
 
     # --- laws from parameter values (pure: used by validation too) ---
