@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -154,3 +155,70 @@ def test_missing_plant_states_are_counted(runs, tmp_path: Path) -> None:
     assert run.missing_steps == 3 and run.steps.size == result.t.size - 3
     output = compare_bags([gappy], tmp_path / "out")
     assert "| 998 | 3 |" in output.markdown.read_text()
+
+
+def _with_verdict_message(source: Path, target: Path, valid: bool, reasons: list[str]) -> Path:
+    """``source`` plus the plant's RunVerdict on /rig/verdict at its end (as a new run records)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from bag_fixtures import RIG_QOS, load_definition
+    from suspension_rig.bag_format import BagReader, BagWriter, TopicInfo
+
+    type_name = "suspension_interfaces/msg/RunVerdict"
+    with BagReader(source) as reader:
+        writer = BagWriter(target, definition_loader=load_definition)
+        for topic in reader.topics.values():
+            writer.add_topic(topic.info, definition=topic.definition, channel_metadata=topic.channel_metadata)
+        end = reader.end_time
+        for message in reader.messages():
+            writer.write(message.topic, message.log_time, message.data, message.publish_time)
+    writer.add_topic(TopicInfo("/rig/verdict", type_name, RIG_QOS))
+    encode = serialize_dynamic(type_name, writer.definition(type_name))[type_name]
+    stamp = {"sec": end // 1_000_000_000, "nanosec": end % 1_000_000_000}
+    data = encode({"header": {"stamp": stamp, "frame_id": ""}, "valid": valid, "reasons": reasons})
+    writer.write("/rig/verdict", end, data)
+    writer.close()
+    return target
+
+
+def test_the_verdict_comes_from_custom_data_else_the_verdict_topic_else_unknown(
+    runs, tmp_path: Path, capsys
+) -> None:
+    from suspension_rig import bag_format
+    from suspension_rig.cli import main
+
+    _result, bag = runs["ii"]
+    assert load_run(bag).verdict == "unknown"  # recorded before verdicts existed
+    from_topic = _with_verdict_message(bag, tmp_path / "topic", False, ["road lost at t = 0.41 s"])
+    run = load_run(from_topic)
+    assert (run.verdict, run.verdict_reasons, run.verdict_source) == (
+        "invalid",
+        ["road lost at t = 0.41 s"],
+        "/rig/verdict",
+    )
+    # the launcher's custom_data wins over the topic
+    bag_format.annotate_bag(from_topic, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
+    assert load_run(from_topic).verdict == "valid"
+    bad = _with_verdict_message(bag, tmp_path / "bad", True, [])
+    bag_format.annotate_bag(bad, {"rig.verdict": "maybe"})
+    with pytest.raises(BagFormatError, match="neither 'valid' nor 'invalid'"):
+        load_run(bad)
+
+    invalid = _with_verdict_message(bag, tmp_path / "invalid", True, [])
+    reasons = ["late commands 61 % > max_late_share 5 %", "fallback on 40 steps | no fault injected"]
+    bag_format.annotate_bag(invalid, {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(reasons)})
+    out = tmp_path / "out"
+    code = main(["compare", str(from_topic), str(invalid), "--out", str(out), "--name", "v"])
+    assert code == 1  # after writing every output
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rig compare: error: 1 of 2 runs are invalid: ")
+    assert str(invalid) in err[0] and str(from_topic) not in err[0]
+    table = (out / "v.md").read_text()
+    assert (
+        "| valid |" in table and "| invalid: late commands 61 % > max_late_share 5 %; fallback on 40" in table
+    )
+    with open(out / "v.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["verdict"] for r in rows] == ["valid", "invalid"]
+    assert rows[1]["verdict_reasons"] == "; ".join(reasons)
+    assert (out / "v.png").stat().st_size > 0
