@@ -808,7 +808,8 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
         done = subprocess.run(_rig_cli("repair", str(s.bag())), capture_output=True, text=True, env=env,
                               timeout=SUBPROCESS_TIMEOUT, check=False)
         said = (done.stdout.strip() or done.stderr.strip()).splitlines()
-        s.figure("rig repair", f"exit {done.returncode}: {said[-1] if said else ''}")
+        first_clause = (said[-1] if said else "").split(";")[0]
+        s.figure("rig repair", f"exit {done.returncode}: {first_clause}")
         s.check("rig repair succeeds", done.returncode == 0,
                 f"exit {done.returncode}: {' '.join(said)[:300]}")
         contents = read_bag(s.bag())
