@@ -1053,8 +1053,10 @@ def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
                 codes[name] = proc.poll() if proc.poll() is not None else _stop(proc)
         finally:
             lock.release()
-        foreign = [n for n, c in codes.items() if c == 5 and "foreign traffic" in
-                   (s.dir / f"rig{n[0]}" / f"{n[2:]}.log").read_text(errors="replace")]
+        said_foreign = [n for n in codes if any(
+            "foreign traffic" in message for _t, _sev, message in
+            _log_lines(s.dir / f"rig{n[0]}" / f"{n[2:]}.log"))]
+        foreign = [n for n in said_foreign if codes[n] == 5]
         summaries = {}
         for rig in run_ids:
             text = (s.dir / f"rig{rig}" / f"{PLANT_NODE}.log").read_text(errors="replace")
@@ -1065,11 +1067,15 @@ def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
                 summaries[rig] = {}
         valid = [rig for rig, summ in summaries.items() if (summ.get("verdict") or {}).get("valid")]
         s.figure("exit codes", ", ".join(f"{n} {c}" for n, c in codes.items()))
-        s.value(exit_codes=codes, foreign=foreign, valid_rigs=valid)
+        s.value(exit_codes=codes, foreign=foreign, said_foreign=said_foreign, valid_rigs=valid)
         earliest = min((first_exit[n] for n in foreign if n in first_exit), default=math.nan)
         s.figure("first foreign-traffic exit", f"{earliest:.2f} s after start")
         s.check("a node sees foreign traffic and fails (exit 5)", bool(foreign),
                 f"exit 5 with 'foreign traffic': {', '.join(foreign) or 'none'}")
+        mislabelled = [f"{n} exit {codes[n]}" for n in said_foreign if codes[n] != 5]
+        s.check("every node that saw foreign traffic says so in its exit code (5)", not mislabelled,
+                "logged foreign traffic but exited otherwise: " + ", ".join(mislabelled) if mislabelled
+                else f"{len(said_foreign)} nodes logged foreign traffic, all exit 5")
         success = [p for p in plants if codes[p] == 0] + [f"{r} verdict valid" for r in valid]
         s.check("nothing reports success (no plant exits 0 or judges its run valid)", not success,
                 f"success reported by {', '.join(success)}" if success else
