@@ -85,7 +85,8 @@ def test_compare_writes_outputs_and_needs_the_rig_topics(capsys, tmp_path: Path)
     code, out, _ = run(capsys, "compare", str(bag), "--out", str(tmp_path / "out"), "--name", "fig")
     assert code == 0 and "| backstepping |" in out
     assert (tmp_path / "out" / "fig.png").stat().st_size > 0
-    assert (tmp_path / "out" / "fig.csv").read_text().startswith("bag,controller,verdict,verdict_reasons,samples,")
+    header = (tmp_path / "out" / "fig.csv").read_text().splitlines()[0]
+    assert header.startswith("bag,controller,verdict,verdict_reasons,samples,")
     write_test_bag(tmp_path / "not_rig", n=5)
     code, _, err = run(capsys, "compare", str(tmp_path / "not_rig"), "--out", str(tmp_path / "out"))
     assert_one_line_error(code, err, "compare", "has no topic /plant/state")

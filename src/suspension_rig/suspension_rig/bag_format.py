@@ -905,7 +905,10 @@ class BagReader:
                 if opcode != Opcode.CHUNK:
                     raise ValueError(f"opcode {opcode:#04x} where the index puts a chunk")
                 chunk = Chunk.read(ReadDataStream(self._stream))
-                breakup_chunk(chunk, validate_crc=True)
+                if chunk.uncompressed_crc:  # the CRC covers every record: no need to parse them
+                    get_chunk_data_stream(chunk, validate_crc=True)
+                else:
+                    breakup_chunk(chunk)
             except (*_MCAP_DAMAGE, OSError) as exc:
                 raise self._damaged(
                     f"chunk {number} of {len(indexes)} at byte {index.chunk_start_offset}", exc
