@@ -1172,6 +1172,27 @@ def scan_mcap(data: bytes) -> McapScan:
     return scan
 
 
+def scan_records(path: Path) -> tuple[list[Schema], list[Channel], list[Message], int, int, bool]:
+    """``scan_mcap`` of a file in the older tuple form: (schemas, channels, messages of the
+    undamaged chunks in file order, undamaged chunks, offset where the unreadable tail starts
+    (the file size when none), footer found)."""
+    data = Path(path).read_bytes()
+    scan = scan_mcap(data)
+    tail = (
+        scan.damaged_ranges[-1][0]
+        if scan.damaged_ranges and scan.damaged_ranges[-1][1] == len(data)
+        else len(data)
+    )
+    return (
+        list(scan.schemas.values()),
+        list(scan.channels.values()),
+        scan.messages,
+        scan.chunks_recovered,
+        tail,
+        scan.complete,
+    )
+
+
 def _keep_record(scan: McapScan, item: Any) -> None:
     if isinstance(item, Schema):
         scan.schemas.setdefault(item.id, item)
