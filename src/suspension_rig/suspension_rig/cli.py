@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 # Modules that add verbs; a module that is not written yet is skipped so the CLI still starts.
 VERB_MODULES = (
@@ -29,8 +29,16 @@ class RigError(Exception):
         self.code = code
 
 
+class RigArgumentParser(argparse.ArgumentParser):
+    """argparse with the rig's error form: one line and exit 2, the usage left to --help (a
+    subparser made by add_parser is of its parent's class, so every verb has it)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = RigArgumentParser(
         prog="rig",
         description="Active-suspension HIL rig on ROS 2 Jazzy: simulate, run the node graph, record, "
         "compare.",

@@ -121,6 +121,15 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
             if problem:
                 raise RigError(problem)
         runs.append((law, run_sc, record_dir, log_dir))
+    # the checks above look at permissions; making the parent folders (which the runs would make
+    # anyway) proves them, before any node starts (/proc, a read-only or full disk)
+    for folder, option in ((args.record, "--record"), (args.log_dir, "--log-dir")):
+        if folder:
+            try:
+                (Path(folder) / sc.name).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise RigError(f"{option} {folder}: cannot create {Path(folder) / sc.name}: "
+                               f"{exc.strerror or exc}") from None
     return runs
 
 

@@ -59,6 +59,8 @@ def figure_format_problem(path: str) -> str | None:
     None. Checked before simulating, so a typo does not cost the run."""
     from suspension_rig.destinations import output_file_problem
 
+    if Path(path).is_dir():
+        return f"--plot {path} is a directory: give a file name, e.g. {Path(path) / 'run.png'}"
     suffix = Path(path).suffix.lower().lstrip(".")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -98,6 +100,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rate = args.rate_hz
         if rate is not None and not rate > 0:
             raise ValueError(f"--rate-hz must be > 0, got {rate}")
+        steps = args.duration * rate
+        if args.delay >= steps:
+            # every command would arrive after the end: a passive run reported as the law's
+            raise ValueError(
+                f"--delay {args.delay} samples is not shorter than the run ({steps:.0f} samples)"
+            )
         theta0 = None if args.theta_hat_scale is None else args.theta_hat_scale * nominal.theta
         t0 = time.perf_counter()
         result = simulate(
@@ -296,6 +304,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = _check_out_dir(args.out)
     if args.min_scale > args.max_scale:
         raise RigError(f"--min-scale {args.min_scale:g} is above --max-scale {args.max_scale:g}")
+    try:
+        from suspension_rig.simulator import check_run_memory
+
+        # the batch holds points + 1 plants (the nominal one is added); before linspace allocates
+        check_run_memory(args.duration, args.rate_hz, args.points + 1, what="the sweep's batch")
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
     scales = np.round(np.linspace(args.min_scale, args.max_scale, args.points), 6)
     try:
         sweeps = studies.alpha_sweep(
@@ -379,8 +394,13 @@ def _positive(text: str) -> float:
     return float(value)
 
 
-def _count(minimum: int) -> Any:
-    """An integer >= minimum (argparse type)."""
+# The plant node's own ceiling (plant_node_parameters: substeps <= 10000): more RK4 steps per
+# sample cost time without changing the result (the RK4 step is already under a microsecond).
+MAX_SUBSTEPS = 10000
+
+
+def _count(minimum: int, maximum: int | None = None) -> Any:
+    """An integer in minimum..maximum (argparse type)."""
 
     def parse(text: str) -> int:
         from suspension_rig.assignments import parse_scalar
@@ -392,6 +412,8 @@ def _count(minimum: int) -> Any:
             raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}")
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum}, got {value}")
         return value
 
     return parse
@@ -411,7 +433,8 @@ def register(sub: Any) -> None:
     p.add_argument("--road", default="bump", help="road profile (bump, step, sine, iso8608, flat)")
     p.add_argument("--road-param", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--rate-hz", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--substeps", type=_count(1), default=10, help="plant RK4 steps per control period")
+    p.add_argument("--substeps", type=_count(1, MAX_SUBSTEPS), default=10,
+                   help=f"plant RK4 steps per control period (1-{MAX_SUBSTEPS})")
     p.add_argument("--delay", type=_count(0), default=0, help="extra samples of command delay")
     p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
     p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
@@ -427,7 +450,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')"
     )
-    p.add_argument("--substeps", type=_count(1), default=1)
+    p.add_argument("--substeps", type=_count(1, MAX_SUBSTEPS), default=1)
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
     p.set_defaults(func=cmd_paper)

@@ -20,6 +20,7 @@ Pure Python: no rclpy.
 from __future__ import annotations
 
 import copy
+import difflib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -161,7 +162,9 @@ def _parse_overrides(overrides: Mapping[str, Any] | Iterable[str] | None) -> lis
     parsed = []
     for key, value in items:
         head, _, rest = key.partition(".")
-        if rest and head.endswith("_node") and head not in NODES:
+        if rest and head not in NODES and (
+            head.endswith("_node") or difflib.get_close_matches(head, NODES, n=1, cutoff=0.8)
+        ):
             # a typo of a node name would otherwise read as a /** parameter "road_nod.x"
             raise ScenarioError(f"override {key!r}: unknown node {head!r}; the rig's nodes are "
                                 f"{', '.join(NODES)}")

@@ -32,21 +32,24 @@ from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_met
 CONTINUOUS_MIN_RATE_HZ = 20000.0
 
 # --- memory guard: a run keeps every sample, so rate_hz x duration sets its memory ---------
-# (substeps cost time, not memory: RK4 works in place.) The estimates below add up what a run
-# holds at its peak, per sample k, measured against tracemalloc (tests/test_cli_bad_input.py
-# holds each estimate between 1x and 2x the measured peak):
+# (substeps cost time, not memory: RK4 works in place.) The estimates add up what a run holds
+# at its peak per sample k; tests/test_cli_bad_input.py holds each between 1x and 2.5x the
+# per-sample peak tracemalloc measures (docs/simulator.md, "Memory limit"):
 #   simulate: t, road, road rate arrays (3 x 8 B) and their Python lists (3 x 32 B); the recorded
 #   state tuple (88 B + 6 floats x 24 B + 8 B slot = 240 B); u and u_applied (2 x 32 B); up to
 #   10 internal-state series (10 x 32 B); then the padded arrays (states 48 B, u 16 B, internal
-#   10 x 8 B) and the outputs (about 8 x 8 B) while the lists are still alive.
-#   simulate_batch: per sample a fixed part (the list of times, one small numpy array object per
-#   internal-state key and step, ~3.2 kB) plus, per member, the (K, 6, N) state block, commands,
-#   road and outputs, their transposed copies and NaN masks (~300 B).
-SCALAR_BYTES_PER_SAMPLE = 3 * 8 + 3 * 32 + 240 + 2 * 32 + 10 * 32 + 48 + 16 + 10 * 8 + 8 * 8  # 952
-BATCH_BYTES_PER_SAMPLE = 3600
-BATCH_BYTES_PER_MEMBER_SAMPLE = 400
+#   10 x 8 B) and the outputs (about 8 x 8 B) while the lists are still alive: 952 B, plus a
+#   quarter for the allocator (tracemalloc sees 580-810 B, the process's RSS grows 690-990 B).
+#   simulate_batch: per sample a fixed part (the list of times, one small numpy array object
+#   per internal-state key and step) plus, per member, the (K, 6, N) state block, commands,
+#   road and outputs, their transposed copies and NaN masks (measured 1.0-4.3 kB per sample
+#   for 1-12 members, 9.4 kB for 30).
+_SCALAR_ARRAYS = 3 * 8 + 3 * 32 + 240 + 2 * 32 + 10 * 32 + 48 + 16 + 10 * 8 + 8 * 8  # 952 B
+SCALAR_BYTES_PER_SAMPLE = int(_SCALAR_ARRAYS * 1.25)
+BATCH_BYTES_PER_SAMPLE = 3200
+BATCH_BYTES_PER_MEMBER_SAMPLE = 300
 MEMORY_LIMIT_VARIABLE = "RIG_MEMORY_LIMIT_MB"
-DEFAULT_MEMORY_LIMIT_MB = 4096.0  # 4 GiB: about 4.5 M samples of one run (1 MHz for 4.5 s)
+DEFAULT_MEMORY_LIMIT_MB = 4096.0  # 4 GiB: 3.6 M samples of one run (1 MHz for 3.6 s, 20 kHz for 180 s)
 
 
 class MemoryLimitError(ValueError):
@@ -89,10 +92,11 @@ def check_run_memory(
     limit = memory_limit_bytes()
     if need > limit:
         batch = "" if members is None else f" for {members} plants"
+        lower = "the rate or the duration" if members is None else "the rate, the duration or the plants"
         raise MemoryLimitError(
             f"{what} would keep {n_samples:.4g} samples (rate {rate_hz:g} Hz x duration {duration:g} s)"
             f"{batch}, about {need / 2**30:.3g} GiB, over the limit of {limit / 2**30:.3g} GiB; "
-            f"lower the rate or the duration (or raise {MEMORY_LIMIT_VARIABLE})"
+            f"lower {lower} (or raise {MEMORY_LIMIT_VARIABLE})"
         )
 
 

@@ -94,6 +94,8 @@ def rate_study(
     progress: Callable[[str], None] | None = None,
 ) -> list[RateRow]:
     """Every controller at every rate and delay on the paper's bump, against a 20 kHz reference."""
+    for rate in rates_hz:
+        _substeps_for(rate)  # every rate checked before the first run, not at its turn
     rows = []
     total = len(controllers) * (1 + len(rates_hz) * len(delays))
     done = 0
@@ -168,10 +170,11 @@ def alpha_sweep(
     nominal = PlantParameters()
     if not any(abs(s - 1.0) < 1e-12 for s in scales):
         scales = (*scales, 1.0)
+    # before anything per plant or per sample: simulate_batch keeps every sample of every member
+    check_run_memory(duration, rate_hz, len(scales), what="the sweep's batch")
+    _substeps_for(rate_hz)
     scales_arr = np.array(sorted(scales), dtype=float)
     plants = alpha_variations(scales_arr.tolist(), nominal)
-    # before the first batch: simulate_batch keeps every sample of every member
-    check_run_memory(duration, rate_hz, len(plants), what="the sweep's batch")
     out = []
     for i, name in enumerate(controllers):
         if progress:
