@@ -106,12 +106,29 @@ def _register_record(subparsers: Any) -> None:
 
 
 def _run_record(args: argparse.Namespace) -> int:
+    import math
+
+    from suspension_rig.assignments import split_assignment
+    from suspension_rig.destinations import bag_destination_problem
+
     try:
+        # the values stay text (metadata.yaml's custom_data is string to string)
+        keys = [split_assignment(item, "--custom-data", "key=value")[0] for item in args.custom_data]
         parse_custom_data(args.custom_data)
-    except ValueError as exc:
+    except ValueError as exc:  # AssignmentError is one
         raise RigError(str(exc)) from None
-    if args.output and Path(args.output).exists() and any(Path(args.output).iterdir()):
-        raise RigError(f"output bag directory {args.output} already exists and is not empty")
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise RigError(f"--custom-data {twice[0]} is given twice")
+    problem = bag_destination_problem(args.output, "--output") if args.output else None
+    if problem:
+        raise RigError(problem)
+    if args.chunk_size is not None and args.chunk_size < 1024:
+        raise RigError(f"--chunk-size must be at least 1024 bytes, got {args.chunk_size}")
+    for name in ("flush_period", "status_period"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0.0):
+            raise RigError(f"--{name.replace('_', '-')} must be a finite time >= 0 [s], got {value!r}")
     params: dict[str, Any] = {
         "output": args.output or "",
         "topics": list(args.topics),
@@ -436,9 +453,10 @@ def _run_report(args: argparse.Namespace) -> int:
 
 
 def _parse_value(text: str) -> Any:
-    import yaml
+    """The rig's one value parser (``assignments.parse_value``: 1e9 is a number)."""
+    from suspension_rig.assignments import AssignmentError, parse_value
 
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
+        return parse_value(text)
+    except AssignmentError as exc:
+        raise RigError(str(exc)) from None
