@@ -37,11 +37,11 @@ import numpy as np
 from suspension_rig.bag_format import BagFormatError, BagReader
 from suspension_rig.figures import PanelSeries, plot_paper_panels
 from suspension_rig.metrics import METRIC_UNITS, Metrics, compute_metrics
-from suspension_rig.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD
+from suspension_rig.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
 from suspension_rig.tables import markdown_table, write_csv
 
 ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
-VERDICT_TOPIC = "/rig/verdict"  # suspension_interfaces/msg/RunVerdict, once at the end of a run
+VERDICT_TOPIC = RUN_VERDICT  # suspension_interfaces/msg/RunVerdict, once at the end of a run
 VERDICT_KEY = "rig.verdict"
 VERDICT_REASONS_KEY = "rig.verdict_reasons"
 RUN_ID_KEY = "rig.run_id"

@@ -319,7 +319,7 @@ def domain_busy(found: Mapping[str, Any]) -> str:
     from suspension_rig.rig_topics import RIG_TOPIC_TYPES
 
     nodes = [n for n in found.get("nodes") or [] if n.rsplit("/", 1)[-1] in RIG_NODE_NAMES]
-    topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES or t == "/rig/verdict"]
+    topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES]
     parts = []
     if nodes:
         parts.append("nodes " + ", ".join(nodes[:8]) + (" ..." if len(nodes) > 8 else ""))
