@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 import tracemalloc
@@ -131,6 +132,9 @@ def test_set_reads_scientific_notation_as_a_number() -> None:
         (b"a: [1\n", "not valid YAML at line 2"),
         (b"- 1\n- 2\n", "must be a YAML mapping"),
         (b"plant_node: 3\n", "must hold exactly one key, ros__parameters"),
+        (b"", "the scenario file is empty"),
+        (b"a: &a [1, 1, 1]\nb: &b [*a, *a, *a]\nc: [*b, *b, *b]\n", "aliases (*name) are not allowed"),
+        (b"# padding\n" * 120000, "not a scenario"),
     ],
 )
 def test_unreadable_or_wrong_scenario_files_are_one_line(
@@ -138,16 +142,18 @@ def test_unreadable_or_wrong_scenario_files_are_one_line(
 ) -> None:
     path = tmp_path / "s.yaml"
     path.write_bytes(content)
-    with pytest.raises(sc.ScenarioError, match=message):
+    with pytest.raises(sc.ScenarioError, match=re.escape(message)):
         sc.load(path)
     for verb in (["graph", "show", str(path)], ["graph", "run", str(path)]):
         code, err = run_main(verb, capsys)
         assert_one_line(code, err, message)
 
 
-def test_a_directory_as_scenario_is_one_line(tmp_path: Path) -> None:
+def test_a_directory_or_a_device_as_scenario_is_one_line(tmp_path: Path) -> None:
     with pytest.raises(sc.ScenarioError, match="is a directory"):
         sc.resolve(tmp_path)
+    with pytest.raises(sc.ScenarioError, match="not a regular file"):
+        sc.resolve("/dev/zero")  # would be read forever
 
 
 # ---------------------------------------------------------------------------------------------

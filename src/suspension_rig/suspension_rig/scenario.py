@@ -44,6 +44,7 @@ RIG_SECTION = "rig"
 RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout")
 SHARED_MUST_AGREE = ("rate_hz",)  # the nodes' timelines must be the same one
 SCENARIO_PATH_VARIABLE = "RIG_SCENARIO_PATH"
+MAX_SCENARIO_BYTES = 1 << 20  # the shipped ones are ~1 kB; a bigger file is a wrong path
 
 
 class ScenarioError(ValueError):
@@ -318,12 +319,31 @@ def from_document(doc: Any, name: str = "scenario", path: Path | None = None) ->
     return build(name, path, rig, _sections_from_document(doc, where))
 
 
+class _ScenarioLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases: a scenario needs none, and nested aliases (a "billion
+    laughs" file of a few hundred bytes) would expand into billions of parameters when flattened."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.MarkedYAMLError(None, None, "aliases (*name) are not allowed in a scenario",
+                                       event.start_mark)
+        return super().compose_node(parent, index)
+
+
 def load(path: Path | str) -> Scenario:
     path = Path(path)
     if path.is_dir():
         raise ScenarioError(f"scenario {path} is a directory, not a YAML file")
+    if path.exists() and not path.is_file():
+        # /dev/zero or a FIFO would be read forever
+        raise ScenarioError(f"scenario {path} is not a regular file")
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        if path.stat().st_size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                f"scenario {path} is {path.stat().st_size} bytes, over {MAX_SCENARIO_BYTES}: not a scenario"
+            )
+        doc = yaml.load(path.read_text(encoding="utf-8"), Loader=_ScenarioLoader)  # noqa: S506 (safe)
     except OSError as exc:
         raise ScenarioError(f"cannot read scenario {path}: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
@@ -338,6 +358,8 @@ def load(path: Path | str) -> Scenario:
         raise ScenarioError(f"{path}: not valid YAML{at}: {problem}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: not valid YAML: nested too deeply") from None
+    if doc is None:
+        raise ScenarioError(f"{path}: the scenario file is empty")
     return from_document(doc, path.stem, path)
 
 
