@@ -15,6 +15,7 @@ stdout. Exit 0 only if every row passes, 1 if one fails, 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -49,6 +50,9 @@ def cmd_faults(args: argparse.Namespace) -> int:
         for fault in FAULTS.values():
             print(f"{fault.name:18s} {fault.title}: {fault.promise}")
         return 0
+    if importlib.util.find_spec("rosbags") is None:  # the independent reader every bag check uses
+        raise RigError("rig faults reads the bags with the rosbags package, which is not installed "
+                       "(pip install rosbags)")
     unknown = [name for name in args.only if name not in FAULTS]
     if unknown:
         raise RigError(f"unknown fault {', '.join(map(repr, unknown))}; the faults are {', '.join(FAULTS)}")
