@@ -10,15 +10,25 @@ it remains. Select them with ``-m ros -k fault`` or one by name (``-k road_kille
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from suspension_rig.fault_matrix import FAULTS, FaultRow, FaultSettings, _alive, markdown
+from suspension_rig.fault_matrix import (
+    FAULTS,
+    Check,
+    FaultRow,
+    FaultSettings,
+    _alive,
+    _contiguous_from_zero,
+    markdown,
+)
 
-pytestmark = pytest.mark.ros
+ros = pytest.mark.ros  # the fault tests start real graphs; the checks of the helpers below do not
 
 DURATION = 1.0  # [s] at 1 kHz lockstep: the bump starts at 0.5 s, the faults strike at 0.51 s
 OWN_TEMP_PREFIXES = ("rig-faults-", "rig-faults_", "rig-probe-")  # the fault's dir, launcher and probe dirs
@@ -49,6 +59,7 @@ def run_fault(name: str, settings: FaultSettings) -> FaultRow:
     return row
 
 
+@ros
 def test_fault_road_killed_mid_bump_holds_the_road_and_is_invalid(settings: FaultSettings) -> None:
     row = run_fault("road_killed", settings)
     v = row.values
@@ -61,6 +72,7 @@ def test_fault_road_killed_mid_bump_holds_the_road_and_is_invalid(settings: Faul
     assert set(row.pids) >= {"road_node", "plant_node", "controller_node", "recorder"}
 
 
+@ros
 def test_fault_controller_killed_falls_back_to_zero_within_command_timeout(settings: FaultSettings) -> None:
     row = run_fault("controller_killed", settings)
     v = row.values
@@ -71,6 +83,7 @@ def test_fault_controller_killed_falls_back_to_zero_within_command_timeout(setti
     assert v["bag_states_contiguous"] and v["bag_last_state"] == round(DURATION * 1000)
 
 
+@ros
 def test_fault_plant_killed_the_launcher_fails_and_stops_the_others(settings: FaultSettings) -> None:
     row = run_fault("plant_killed", settings)
     v = row.values
@@ -79,6 +92,7 @@ def test_fault_plant_killed_the_launcher_fails_and_stops_the_others(settings: Fa
     assert v["bag_readable"] and v["bag_states_contiguous"] and v["bag_last_state"] >= 500
 
 
+@ros
 def test_fault_recorder_killed_rig_repair_makes_the_bag_readable(settings: FaultSettings) -> None:
     row = run_fault("recorder_killed", settings)
     v = row.values
@@ -89,6 +103,7 @@ def test_fault_recorder_killed_rig_repair_makes_the_bag_readable(settings: Fault
     assert v["plant_steps"] == round(DURATION * 1000)  # the plant ran on without its recorder
 
 
+@ros
 def test_fault_launcher_sigkill_its_nodes_stop_and_the_bag_is_finalised(settings: FaultSettings) -> None:
     row = run_fault("launcher_sigkill", settings)
     v = row.values
@@ -98,6 +113,7 @@ def test_fault_launcher_sigkill_its_nodes_stop_and_the_bag_is_finalised(settings
     assert v["metadata_present"] and v["bag_readable"] and v["bag_states_contiguous"]
 
 
+@ros
 def test_fault_launcher_sigterm_stops_the_rig_in_order_and_exits_non_zero(settings: FaultSettings) -> None:
     row = run_fault("launcher_sigterm", settings)
     v = row.values
@@ -106,6 +122,7 @@ def test_fault_launcher_sigterm_stops_the_rig_in_order_and_exits_non_zero(settin
     assert v["metadata_present"] and v["bag_readable"] and v["bag_verdict"] == "invalid"
 
 
+@ros
 def test_fault_second_launcher_is_refused_before_starting_anything(settings: FaultSettings) -> None:
     row = run_fault("second_launcher", settings)
     v = row.values
@@ -114,12 +131,14 @@ def test_fault_second_launcher_is_refused_before_starting_anything(settings: Fau
     assert v["first_valid"] is True and v["first_plant_exit"] == 0
 
 
+@ros
 def test_fault_busy_domain_a_launcher_is_refused_by_a_hand_started_rig(settings: FaultSettings) -> None:
     row = run_fault("busy_domain", settings)
     v = row.values
     assert v["refused"] and v["started_nodes"] == 0 and "in use" in v["message"]
 
 
+@ros
 def test_fault_two_rigs_by_hand_see_foreign_traffic_and_nothing_succeeds(settings: FaultSettings) -> None:
     row = run_fault("two_rigs_by_hand", settings)
     v = row.values
@@ -128,6 +147,7 @@ def test_fault_two_rigs_by_hand_see_foreign_traffic_and_nothing_succeeds(setting
     assert v["valid_rigs"] == []
 
 
+@ros
 def test_fault_late_commands_make_a_realtime_run_invalid(settings: FaultSettings) -> None:
     row = run_fault("late_commands", settings)
     v = row.values
@@ -135,6 +155,7 @@ def test_fault_late_commands_make_a_realtime_run_invalid(settings: FaultSettings
     assert not v["diverged"] and v["max_abs_travel"] <= 0.08
 
 
+@ros
 def test_fault_hold_fallback_holds_at_most_hold_timeout_then_zero(settings: FaultSettings) -> None:
     row = run_fault("hold_fallback", settings)
     v = row.values
@@ -143,6 +164,7 @@ def test_fault_hold_fallback_holds_at_most_hold_timeout_then_zero(settings: Faul
     assert v["zero_steps"] == round(DURATION * 1000) - v["first_fallback_step"] - v["held_steps"]
 
 
+@ros
 def test_fault_nan_command_is_replaced_for_its_step_and_judged(settings: FaultSettings) -> None:
     row = run_fault("nan_command", settings)
     v = row.values
@@ -158,3 +180,32 @@ def test_settings_reject_durations_the_faults_cannot_use() -> None:
         FaultSettings(duration=0.3)
     with pytest.raises(RigError, match="domain_id"):
         FaultSettings(domain_id=300)
+
+
+def test_repeated_steps_are_no_gap_but_a_missing_one_is() -> None:
+    assert _contiguous_from_zero([0, 1, 1, 2, 3]) == (True, 3)  # a re-sent state
+    assert _contiguous_from_zero([0, 1, 3]) == (False, 3)
+    assert _contiguous_from_zero([1, 2]) == (False, 2)  # step 0 lost
+    assert _contiguous_from_zero([]) == (True, -1)
+
+
+def test_a_row_passes_only_if_every_check_does_and_the_table_names_the_failures() -> None:
+    checks = [Check("kept", True), Check("broken", False, "seen 3")]
+    row = FaultRow("x", "a fault", "a promise", checks=checks)
+    assert not row.passed
+    table = markdown([row])
+    assert "FAIL: broken (seen 3)" in table and "kept" not in table.split("FAIL:")[1]
+    assert FaultRow("y", "t", "p", checks=[Check("kept", True)]).passed
+    assert not FaultRow("z", "t", "p").passed  # nothing checked is no pass
+
+
+def test_rig_faults_bad_input_is_one_line_and_exit_2() -> None:
+    for args in (["--only", "nosuch"], ["--duration", "0.1"], ["--domain-id", "999"]):
+        done = subprocess.run([sys.executable, "-m", "suspension_rig.cli", "faults", *args],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 2, (args, done.stderr)
+        assert len(done.stderr.strip().splitlines()) == 1 and "error" in done.stderr, (args, done.stderr)
+    listed = subprocess.run([sys.executable, "-m", "suspension_rig.cli", "faults", "--list"],
+                            capture_output=True, text=True, timeout=60)
+    assert listed.returncode == 0
+    assert [line.split()[0] for line in listed.stdout.splitlines()] == list(FAULTS)
