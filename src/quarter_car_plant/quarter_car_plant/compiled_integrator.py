@@ -1,4 +1,4 @@
-"""RK4 over one hold interval for a batch of quarter-cars, compiled with numba (optional).
+"""RK4 over one hold interval, compiled with numba (optional): for a batch and for one plant.
 
 ``StackedHoldIntegrator`` is bound by numpy's fixed cost per call (~0.35 us at N ~ 256), about
 30 calls per RK4 stage. Here one compiled call (``numba_rk4_kernel``) does the whole interval:
@@ -8,8 +8,15 @@ equals ``QuarterCarPlant(params[i])`` bit for bit (tests/test_plant_compiled.py)
 the inner loop because one member's stage is a chain of divisions and a square root that waits
 on itself; independent members let the CPU overlap them.
 
-numba is an optional dependency: without it ``available()`` is False and the batch plant uses
-the numpy kernel.
+The single plant (``QuarterCarPlant(kernel="compiled")``, the plant node's and the offline
+simulator's) has its own kernel, ``numba_rk4_kernel.single_hold_interval``: one call per sample
+does all its substeps on floats, operation for operation ``plant.integrate_hold`` (spool stop
+included), so it too equals the pure-Python plant bit for bit (tests/test_plant_single_compiled.py).
+``single_plant_hold()`` gives that function, ``single_plant_parameters(params)`` its parameter
+vector.
+
+numba is an optional dependency: without it ``available()`` is False; the batch plant then uses
+the numpy kernel and the single plant the pure-Python one.
 """
 
 from __future__ import annotations
@@ -22,6 +29,8 @@ import numpy as np
 
 # Rows of the per-member parameter block, in the order the kernel unpacks them.
 PARAMETER_ROWS = ("m_b", "m_us", "k_a", "c_a", "k_t", "area", "gamma", "beta", "theta", "tau")
+# Entries of the single plant's parameter vector, in the order single_hold_interval unpacks them.
+SINGLE_PARAMETER_ENTRIES = PARAMETER_ROWS + ("mu", "p_s", "spool_limit")
 
 
 @functools.cache
@@ -69,3 +78,27 @@ class CompiledHoldIntegrator:
             self._mu, self._p_s, self._limit, float(dt), self.substeps, *self._buffers,
         )
         return out
+
+
+def single_plant_parameters(params: Any) -> np.ndarray:
+    """The float64 vector ``numba_rk4_kernel.single_hold_interval`` takes (``SINGLE_PARAMETER_ENTRIES``).
+
+    theta is computed as ``model.scaled_vector_field`` does, p.alpha * p.area, in Python floats.
+    """
+    values = [params.alpha * params.area if name == "theta" else float(getattr(params, name))
+              for name in SINGLE_PARAMETER_ENTRIES]
+    return np.array(values, dtype=np.float64)
+
+
+def single_plant_hold() -> Any:
+    """``numba_rk4_kernel.single_hold_interval`` (importing numba); ``ValueError`` if numba is missing.
+
+    A ValueError, not the batch kernel's RuntimeError: asking for the compiled single plant
+    without numba is a configuration error the plant node reports in one line.
+    """
+    if not available():
+        raise ValueError("the compiled plant kernel needs numba (pip install numba); plant_kernel "
+                         "'python' or 'auto' runs without")
+    from quarter_car_plant.numba_rk4_kernel import single_hold_interval
+
+    return single_hold_interval

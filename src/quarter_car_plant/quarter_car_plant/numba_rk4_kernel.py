@@ -1,12 +1,27 @@
-"""The numba-compiled RK4 of one hold interval for a batch (``compiled_integrator`` wraps it).
+"""numba-compiled RK4 of one hold interval, for a batch and for one plant (``compiled_integrator``).
 
-Imported only when the compiled kernel is used: numba takes ~0.4 s to import, which the plant
-node and the offline single runs need not pay. ``vector_field`` is ``model.scaled_vector_field``
-with ``servovalve.flow_factor`` and ``spool_rate`` on floats; ``hold_interval`` is
-``integrator.rk4_hold_scalar6`` for every member (column) of y, the same operations in the same
-order. numba keeps IEEE semantics here: no fast-math, so no reassociation and no fused
-multiply-add, and ``error_model="numpy"`` makes a division by zero inf/NaN (the batch plant
-flags the member) instead of raising.
+Imported only when a compiled kernel is used: numba takes ~0.4 s to import, which a process on
+the pure-Python plant need not pay. ``vector_field`` is ``model.scaled_vector_field`` with
+``servovalve.flow_factor`` and ``spool_rate`` on floats.
+
+- ``hold_interval`` (the batch plant): ``integrator.rk4_hold_scalar6`` for every member (column)
+  of y, the same operations in the same order;
+- ``single_hold_interval`` (``QuarterCarPlant(kernel="compiled")``, the plant node's and the
+  offline simulator's): ``plant.integrate_hold`` on floats, every substep of one sample in one
+  call, then the spool put back on its stop exactly as ``min(max(y6, -lim), lim)`` does. The
+  arguments are floats, one int and one float64 vector, the result a plain tuple: no type is
+  made at run time, so numba's on-disk cache is found again in a new process.
+
+Both equal the pure-Python plant bit for bit (tests/test_plant_compiled.py,
+tests/test_plant_single_compiled.py). numba keeps IEEE semantics here: no fast-math, so no
+reassociation and no fused multiply-add, and ``error_model="numpy"`` makes a division by zero
+inf/NaN (the batch plant flags the member, the single plant raises ``PlantDivergedError`` as
+its Python path does) instead of raising ZeroDivisionError.
+
+Both kernels live in this one file on purpose: numba's cache checks only the timestamp of the
+file that defines a function, so a kernel in another module calling ``vector_field`` would keep
+running the old field from its cache after an edit here (tried: a re-associated product in
+``vector_field`` went unnoticed by a kernel in numba_plant_kernel.py).
 """
 
 import math
@@ -78,3 +93,45 @@ def hold_interval(y, u, r0, r_rate, p, mu, p_s, limit, dt, substeps, ka, kb, kc,
         for c in range(6):
             for j in range(y.shape[1]):
                 y[c, j] = y[c, j] + h6 * (ka[c, j] + 2.0 * kb[c, j] + 2.0 * kc[c, j] + kd[c, j])
+
+
+@_jit
+def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p):
+    # integrator.rk4_hold_scalar6, operation for operation; p: compiled_integrator.SINGLE_PARAMETER_ENTRIES
+    m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau = p[0], p[1], p[2], p[3], p[4], p[5], p[6], \
+        p[7], p[8], p[9]
+    mu, p_s, lim = p[10], p[11], p[12]
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for i in range(substeps):
+        ti = 0.0 + i * h
+        r_start = r0 + r_rate * ti
+        r_mid = r0 + r_rate * (ti + hh)
+        r_end = r0 + r_rate * (ti + h)
+        a1, a2, a3, a4, a5, a6 = vector_field(
+            y1, y2, y3, y4, y5, y6, u, r_start,
+            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+        b1, b2, b3, b4, b5, b6 = vector_field(
+            y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6, u, r_mid,
+            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+        c1, c2, c3, c4, c5, c6 = vector_field(
+            y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6, u, r_mid,
+            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+        d1, d2, d3, d4, d5, d6 = vector_field(
+            y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6, u, r_end,
+            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+        y1 = y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        y2 = y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        y3 = y3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        y4 = y4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        y5 = y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        y6 = y6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+    # min(max(y6, -lim), lim) as Python evaluates it: max(a, b) is b only if b > a, min(a, b) is
+    # b only if b < a, so a NaN spool stays NaN (and is reported as a divergence) as in plant.py
+    low = -lim
+    if low > y6:
+        y6 = low
+    if lim < y6:
+        y6 = lim
+    return (y1, y2, y3, y4, y5, y6)

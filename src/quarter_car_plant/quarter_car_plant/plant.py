@@ -90,11 +90,31 @@ def _check_dt(dt: float) -> float:
     return dt
 
 
+PLANT_KERNELS = ("auto", "python", "compiled")
+
+
+def resolve_plant_kernel(kernel: str) -> str:
+    """The single-plant kernel ``kernel`` stands for: "auto" is "compiled" where numba is
+    installed, else "python" (as ``resolve_kernel`` for the batch)."""
+    if kernel not in PLANT_KERNELS:
+        raise ValueError(f"plant kernel must be one of {', '.join(PLANT_KERNELS)}, got {kernel!r}")
+    if kernel == "auto":
+        return "compiled" if compiled_integrator.available() else "python"
+    return kernel
+
+
 class QuarterCarPlant:
     """One quarter-car, stepped at the control rate with RK4 substeps.
 
     ``step`` raises ``ValueError`` for a non-finite command (it never reaches the integrator)
     and ``PlantDivergedError`` if the state becomes non-finite.
+
+    ``kernel`` (``PLANT_KERNELS``) picks who integrates a hold interval: "python"
+    (``integrate_hold``, the reference), "compiled" (``numba_rk4_kernel.single_hold_interval``, one
+    numba call per interval, the same floating-point operations in the same order: the same
+    states bit for bit) or "auto", the compiled one where numba is installed. The compiled
+    kernel is warmed up here (compiled, or loaded from numba's on-disk cache), so the first
+    ``step`` costs what every other does: the plant node builds its plant before step 0.
     """
 
     def __init__(
@@ -102,12 +122,31 @@ class QuarterCarPlant:
         params: PlantParameters | None = None,
         x0: Sequence[float] | None = None,
         substeps: int = 10,
+        kernel: str = "auto",
     ) -> None:
         self.substeps = _check_substeps(substeps)
         self.params = params or PlantParameters()
+        self.kernel = resolve_plant_kernel(kernel)
         self.t = 0.0
         self._y: tuple[float, ...] = (0.0,) * 6
+        self._hold: Any = None
+        self._hold_params: PlantParameters | None = None
+        self._hold_vector = np.zeros(0)
+        if self.kernel == "compiled":
+            self._hold = compiled_integrator.single_plant_hold()
         self.reset(x0)
+        if self._hold is not None:
+            # the first call compiles or loads the cache (0.5-3 s): pay it now, with the argument
+            # types of every later call (floats, an int, a float64 vector), and discard the result
+            self._compiled_hold(self._y, 0.0, 0.0, 0.0, 1e-3)
+
+    def _compiled_hold(self, y: tuple[float, ...], u: float, r0: float, r_rate: float,
+                       dt: float) -> tuple[float, ...]:
+        if self.params is not self._hold_params:  # params replaced since the last step
+            self._hold_vector = compiled_integrator.single_plant_parameters(self.params)
+            self._hold_params = self.params
+        y1, y2, y3, y4, y5, y6 = y
+        return self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps, self._hold_vector)
 
     def reset(self, x0: Sequence[float] | None = None, t: float = 0.0) -> None:
         x = [0.0] * 6 if x0 is None else [float(v) for v in x0]
@@ -138,7 +177,11 @@ class QuarterCarPlant:
             raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
         if not dt > 0.0:
             _check_dt(dt)
-        y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params)
+        if self._hold is not None:
+            # float(dt): one argument type for the compiled function (an int dt would compile anew)
+            y = self._compiled_hold(self._y, u, r0, r_rate, float(dt))
+        else:
+            y = integrate_hold(self._y, u, r0, r_rate, dt, self.substeps, self.params)
         for name, v in zip(STATE_NAMES, y):
             if not math.isfinite(v):
                 raise PlantDivergedError(

@@ -23,7 +23,7 @@ import numpy as np
 
 from quarter_car_plant.model import outputs
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import QuarterCarPlant
+from quarter_car_plant.plant import PLANT_KERNELS, QuarterCarPlant
 from quarter_car_plant.sampled_plant import SampledPlant, check_command_limit, check_delay, check_rate
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
@@ -120,8 +120,16 @@ class SimulationSettings:
     delay_steps: int = 0  # extra samples of command delay: the plant applies u_{k-d}
     initial_command: float = 0.0  # [V] what the plant applies before u_0 arrives (delay > 0)
     command_limit: float = COMMAND_LIMIT  # [V] the servo amplifier's saturation (plant_node's too)
+    # who integrates the single plant of ``simulate`` (plant_node's plant_kernel): "python", "compiled"
+    # (numba, the same states bit for bit) or "auto" = compiled where numba is installed;
+    # ``simulate_batch`` has its own ``kernel``
+    plant_kernel: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.plant_kernel not in PLANT_KERNELS:
+            raise ValueError(
+                f"plant_kernel must be one of {', '.join(PLANT_KERNELS)}, got {self.plant_kernel!r}"
+            )
         check_rate(self.rate_hz)
         check_command_limit(self.command_limit)
         check_delay(self.delay_steps)
@@ -365,7 +373,7 @@ def simulate(
     r_list = heights.tolist()
     rd_list = rates.tolist()
 
-    plant = QuarterCarPlant(params, x_init, settings.substeps)
+    plant = QuarterCarPlant(params, x_init, settings.substeps, kernel=settings.plant_kernel)
     sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
     _reset_controller(controller, np.array(x_init), xb0, theta_hat0)
