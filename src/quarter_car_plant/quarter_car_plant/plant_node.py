@@ -98,7 +98,8 @@ class PlantNode(RigNode):
         try:
             params = PlantParameters().replace(**model_values(values, "model"))
             self.params = params.with_alpha_scale(values["alpha_scale"])
-            self.plant = QuarterCarPlant(self.params, values["initial_state"], values["substeps"])
+            self.plant = QuarterCarPlant(self.params, values["initial_state"], values["substeps"],
+                                         kernel=values["plant_kernel"])  # compiles/loads it before step 0
             self.sampled = SampledPlant(self.plant, self.rate_hz, values["command_delay_steps"],
                                         command_limit=values["command_limit"])
             self.gate = CommandGate(values["fallback_command"], self._whole_steps(values["hold_timeout"]))

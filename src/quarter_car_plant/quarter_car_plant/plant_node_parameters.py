@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from quarter_car_plant.command_gate import FALLBACK_POLICIES
 from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from quarter_car_plant.plant import PLANT_KERNELS
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 
 PLANT_MODES = ("lockstep", "realtime")
@@ -19,6 +20,12 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("rate_hz", 1000.0, "Hz", "sample rate of the rig timeline, t_k = k / rate_hz",
               minimum=1.0, maximum=1.0e6, read_only=True),
     ParamSpec("substeps", 10, "1", "RK4 substeps per sample", minimum=1, maximum=10000, read_only=True),
+    ParamSpec("plant_kernel", "auto", "",
+              "who integrates a sample's substeps: python = the pure-Python reference plant; compiled = "
+              "one numba call per sample, the same floating-point operations in the same order (the same "
+              "states bit for bit, so bags still equal the offline simulator), compiled or loaded from "
+              "numba's cache before step 0; auto = compiled where numba is installed, else python",
+              choices=PLANT_KERNELS, read_only=True),
     ParamSpec("duration", 3.0, "s", "sim time to run; the node publishes the state at t = duration, exits 0",
               minimum=0.0, exclusive_minimum=True, read_only=True),
     ParamSpec("alpha_scale", 1.0, "1",
