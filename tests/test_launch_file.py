@@ -264,8 +264,8 @@ def test_node_set_per_scenario_each_with_the_scenarios_params_file(
         assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), section
     run_ids = {doc[node]["ros__parameters"].get("run_id") for node in THREE}
     assert len(run_ids) == 1 and next(iter(run_ids)), f"one run id for every node: {run_ids}"
-    expected = launcher.with_run_id(launcher.with_startup_counts(load(available()[scenario]), record),
-                                    run_ids.pop())
+    counted = launcher.with_startup_counts(load(available()[scenario]), record)
+    expected = launcher.with_run_id(launcher.with_pipeline(counted), run_ids.pop())
     assert doc == expected.params_document(), "the scenario's parameters, and the launcher's startup counts"
     for name, node in launched.nodes.items():
         assert node.name == name and node.kwargs["output"] == "screen"

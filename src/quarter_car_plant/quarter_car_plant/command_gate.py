@@ -59,9 +59,15 @@ class CommandGate:
         # re-sent while the answer was on its way) is not a rejected command
         self._recently_answered: deque[int] = deque(maxlen=64)
 
-    def offer(self, step: int, voltage: float, current_step: int) -> str:
-        """Take one command message; returns "" if accepted, else the reason it was rejected."""
-        if step != current_step:
+    def offer(self, step: int, voltage: float, current_step: int, newest_step: int | None = None) -> str:
+        """Take one command message; returns "" if accepted, else the reason it was rejected.
+
+        ``current_step`` is the state whose answer the plant needs next; with pipelined timing
+        the answers to later states up to ``newest_step`` (the newest state published) may come
+        in early and are kept.
+        """
+        newest = current_step if newest_step is None else newest_step
+        if not current_step <= step <= newest:
             if step in self._recently_answered:
                 return ""
             self.rejected += 1

@@ -66,6 +66,36 @@ def integrate_hold(
     return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
 
 
+def integrate_profile(
+    y: Sequence[float],
+    commands: Sequence[float],
+    r0: float,
+    r_rate: float,
+    dt: float,
+    params: PlantParameters,
+) -> tuple[float, ...]:
+    """One control period driven by a command profile: ``commands[m]`` held over substep m.
+
+    The period is split into M = len(commands) equal RK4 substeps (zero-order hold per
+    substep); the road stays first-order over the whole period, r(t0+s) = r0 + r_rate s, and
+    the spool is put back on its stop once, at the end, as in ``integrate_hold``. It is the
+    very ``rk4_hold_scalar6`` call of ``integrate_hold(y, u, r0, r_rate, dt, M, params)`` with
+    the field fed the substep's command (RK4 calls the field four times per substep, in order),
+    so a constant profile gives the held command's state bit for bit, road stages included.
+    """
+    m = len(commands)
+    if m < 1:
+        raise ValueError("a command profile needs at least one sub-command")
+    per_stage = iter([c for c in commands for _ in range(4)])
+
+    def field(yy: Sequence[float], _u: float, r: float, p: PlantParameters, ops: Any) -> tuple[Any, ...]:
+        return scaled_vector_field(yy, next(per_stage), r, p, ops)
+
+    lim = params.spool_limit
+    y1 = rk4_hold_scalar6(field, y, commands[0], r0, r_rate, params, SCALAR, dt, m)
+    return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
+
+
 def check_finite_command(u: Any) -> None:
     if isinstance(u, float):
         if not math.isfinite(u):
@@ -186,6 +216,37 @@ class QuarterCarPlant:
             if not math.isfinite(v):
                 raise PlantDivergedError(
                     f"plant state {name} became {v} at t={self.t + dt:.6f} s (command u={u:g} m)"
+                )
+        self._y = y
+        self.t += dt
+        return self.state
+
+    def step_profile(
+        self, commands: Sequence[float], dt: float, r0: float = 0.0, r_rate: float = 0.0
+    ) -> np.ndarray:
+        """Apply a command profile over dt: one sub-command per RK4 substep (``integrate_profile``).
+
+        ``len(commands)`` must equal ``substeps``. Always the Python reference integrator: a
+        constant profile gives ``step``'s state bit for bit on every kernel.
+        """
+        u = tuple(float(c) for c in commands)
+        if len(u) != self.substeps:
+            raise ValueError(
+                f"a command profile needs one sub-command per substep ({self.substeps}), got {len(u)}"
+            )
+        if not all(math.isfinite(c) for c in u):
+            raise ValueError(f"valve command must be finite, got the profile {u!r}")
+        r0 = float(r0)
+        r_rate = float(r_rate)
+        if not math.isfinite(r0) or not math.isfinite(r_rate):
+            raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
+        dt = _check_dt(dt)
+        y = integrate_profile(self._y, u, r0, r_rate, dt, self.params)
+        for name, v in zip(STATE_NAMES, y):
+            if not math.isfinite(v):
+                raise PlantDivergedError(
+                    f"plant state {name} became {v} at t={self.t + dt:.6f} s (command profile "
+                    f"{min(u):g}..{max(u):g} m)"
                 )
         self._y = y
         self.t += dt

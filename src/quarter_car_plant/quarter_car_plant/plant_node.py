@@ -32,7 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from quarter_car_plant import ros_runtime
-from quarter_car_plant.command_gate import CommandGate, RoadInput
+from quarter_car_plant.command_gate import CommandDecision, CommandGate, RoadInput
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.incident_log import IncidentLog
 from quarter_car_plant.model import outputs
@@ -138,13 +138,20 @@ class PlantNode(RigNode):
         )
 
         self.k = 0  # the step whose answers are awaited
-        self._command_received_at: float | None = None  # perf_counter time of step k's command
-        self._state_sent_at = 0.0
+        # timing: same_period (integrate step k with the answer to state k) or pipelined (with the
+        # answer to state k - d, sent d periods ago: the controller gets d whole periods)
+        self.timing: str = values["timing"]
+        if self.timing == "auto":
+            self.timing = "pipelined" if self.mode == "realtime" else "same_period"
+        self.pipeline_steps: int = values["pipeline_steps"] if self.timing == "pipelined" else 0
+        self._sent_at: dict[int, float] = {}  # perf_counter time each recent state went out
+        self._received_at: dict[int, float] = {}  # ... and its command arrived
         self._state_msg = PlantState()
         self._state_msg.header.frame_id = "quarter_car"
         self._state_msg.run_id = self.identity.run_id
         self._clock_msg = Clock()
-        self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id)
+        self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id,
+                                     timing=self.timing, pipeline_steps=self.pipeline_steps)
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
         self._latencies: list[float] = []
         self.controller_lost = False
@@ -164,7 +171,9 @@ class PlantNode(RigNode):
             f"({values['duration']:g} s), substeps {values['substeps']}, "
             f"alpha_scale {values['alpha_scale']:g}, "
             f"fallback {self.gate.fallback} (hold at most {self.gate.hold_steps} steps), command limit "
-            f"{self.sampled.command_limit:g} V, delay {self.sampled.delay_steps} samples"
+            f"{self.sampled.command_limit:g} V, timing {self.timing}"
+            + (f" (d = {self.pipeline_steps})" if self.pipeline_steps else "")
+            + f", extra delay {self.sampled.delay_steps} samples"
         )
 
     def _whole_steps(self, seconds: float) -> int:
@@ -203,11 +212,20 @@ class PlantNode(RigNode):
     def _on_command(self, msg: ValveCommand) -> None:
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
-        reason = self.gate.offer(int(msg.state_step), msg.voltage, self.k)
+        step = int(msg.state_step)
+        if msg.pipeline_steps and msg.pipeline_steps != self.pipeline_steps:
+            # a law compensating for another delay would act on a wrong prediction
+            self.gate.rejected += 1
+            self._rejected_command_log(
+                f"command for step {step} planned for pipeline_steps {msg.pipeline_steps}, but this plant's "
+                f"timing is {self.timing} with d = {self.pipeline_steps} (from {msg.controller or 'unknown'})"
+            )
+            return
+        reason = self.gate.offer(step, msg.voltage, self.k - self.pipeline_steps, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
-        elif msg.state_step == self.k and self._command_received_at is None:
-            self._command_received_at = time.perf_counter()
+        elif step in self._sent_at and step not in self._received_at:
+            self._received_at[step] = time.perf_counter()
 
     def _on_road(self, msg: RoadSample) -> None:
         if self._foreign(msg.run_id, "road sample"):
@@ -290,7 +308,8 @@ class PlantNode(RigNode):
         if not self._wait_for_peers(executor):
             return 3
         self.get_logger().info("peers matched; starting")
-        self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz)
+        self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
+                       timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         wall_start = time.perf_counter()
@@ -302,8 +321,7 @@ class PlantNode(RigNode):
             k = self.k
             if realtime and k > 0:
                 self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
-            self._command_received_at = None
-            self._state_sent_at = sent = time.perf_counter()
+            self._sent_at[k] = sent = time.perf_counter()
             self._publish_state(k)
             if pending_timing is not None:
                 self._publish_timing(*pending_timing)
@@ -312,10 +330,11 @@ class PlantNode(RigNode):
             if k >= self.n_steps:
                 self._publish_timing(k, period, math.nan)
                 break
+            needed = k - self.pipeline_steps  # the state whose answer step k integrates with
             if realtime and k == 0:
                 # step 0 is a handshake, as in lockstep: the clock starts once the controller has
                 # answered (and is warm), not while it is still importing its law
-                self._await_lockstep(executor, 0)
+                self._await_lockstep(executor, 0, 0)
                 late = False
                 schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
                 schedule_index = 0
@@ -325,19 +344,30 @@ class PlantNode(RigNode):
                     self.overruns += 1
                     schedule_start, schedule_index = sent, k
                     scheduled = sent
-                late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt)
+                if self.pipeline_steps:
+                    # pipelined: the answer was due when this step started (it had d periods);
+                    # only the road, sent ahead, may still be waited for
+                    executor.spin_once(timeout_sec=0.0)
+                    late = needed >= 0 and not self.gate.answered(needed)
+                    self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
+                else:
+                    late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
             else:
                 late = False
-                self._await_lockstep(executor, k)
+                self._await_lockstep(executor, k, needed if needed >= 0 else None)
             if not self.running():
                 break
-            received = self._command_received_at
-            latency = math.nan if received is None else received - sent
+            received = self._received_at.pop(needed, None)
+            sent_needed = self._sent_at.pop(needed, None)
+            latency = math.nan if received is None or sent_needed is None else received - sent_needed
+            for old in [j for j in self._sent_at if j < needed]:  # bounded: only states in flight stay
+                self._sent_at.pop(old, None)
+                self._received_at.pop(old, None)
             pending_timing = (k, period, latency)
             self._periods.append(period)
             self._latencies.append(latency)
             try:
-                self._step(k, late)
+                self._step(k, late, needed)
             except PlantDivergedError as exc:
                 self.monitor._diverge(k + 1, str(exc))
             if not self.monitor.diverged:
@@ -444,13 +474,15 @@ class PlantNode(RigNode):
                 executor.spin_once(timeout_sec=0.05)
         return self.running()
 
-    def _await_lockstep(self, executor: Any, k: int) -> None:
-        """Spin until step k's command and road sample are in, or the timeout passes."""
+    def _await_lockstep(self, executor: Any, k: int, command_step: int | None) -> None:
+        """Spin until step k's road sample and the answer to state ``command_step`` (None: no
+        command needed, a pipelined step before the first answer takes effect) are in, or the
+        timeout passes."""
         started = time.perf_counter()
         give_up = started + self.command_timeout
         resend_at = started + self.resend_interval
         while self.running():
-            need_command = not self.gate.answered(k)
+            need_command = command_step is not None and not self.gate.answered(command_step)
             need_road = not self.road.has(k)
             if self.controller_lost and not need_command:
                 self.controller_lost = False
@@ -483,14 +515,18 @@ class PlantNode(RigNode):
                 resend_at = now + self.resend_interval
             executor.spin_once(timeout_sec=min(give_up, resend_at) - now)
 
-    def _await_realtime(self, executor: Any, k: int, deadline: float) -> bool:
-        """Spin until step k's answers are in or the deadline passes; True if the command is late."""
+    def _await_realtime(self, executor: Any, k: int, deadline: float, command_step: int | None) -> bool:
+        """Spin until step k's road sample and the answer to ``command_step`` (None: none) are in or
+        the deadline passes; True if that command is late."""
+        def answered() -> bool:
+            return command_step is None or self.gate.answered(command_step)
+
         while self.running():
-            if self.gate.answered(k) and self.road.has(k):
+            if answered() and self.road.has(k):
                 return False
             now = time.perf_counter()
             if now >= deadline:
-                return not self.gate.answered(k)
+                return not answered()
             executor.spin_once(timeout_sec=deadline - now)
         return False
 
@@ -502,10 +538,15 @@ class PlantNode(RigNode):
                 return
             executor.spin_once(timeout_sec=wake - now)
 
-    def _step(self, k: int, late: bool) -> None:
+    def _step(self, k: int, late: bool, command_step: int) -> None:
         if late:
             self.late_commands += 1
-        decision = self.gate.take(k, late=late)
+        if command_step < 0:
+            # pipelined, before the first answer takes effect: the initial command, as the offline
+            # simulator's delay line holds it (not a fallback)
+            decision = CommandDecision(0.0, False, "")
+        else:
+            decision = self.gate.take(command_step, late=late)
         if decision.fallback:
             self._fallback_log(f"step {k}: {decision.reason}")
         was_lost = self.road.lost

@@ -8,6 +8,7 @@ from quarter_car_plant.plant import PLANT_KERNELS
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 
 PLANT_MODES = ("lockstep", "realtime")
+TIMINGS = ("auto", "same_period", "pipelined")
 
 PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
@@ -17,6 +18,16 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
         "is replaced by the previous one",
         choices=PLANT_MODES, read_only=True,
     ),
+    ParamSpec("timing", "auto", "",
+              "same_period: step k integrates with the answer to state k (the plant waits for it: realtime "
+              "gives the controller deadline_fraction of a period); pipelined: step k integrates with the "
+              "answer to state k - pipeline_steps, a declared transport delay of d whole periods (lockstep "
+              "then equals the offline simulator with delay_steps = d); auto: pipelined in realtime, "
+              "same_period in lockstep",
+              choices=TIMINGS, read_only=True),
+    ParamSpec("pipeline_steps", 1, "samples",
+              "pipelined: d, the periods between a state and the step its answer takes effect in",
+              minimum=1, maximum=100, read_only=True),
     ParamSpec("rate_hz", 1000.0, "Hz", "sample rate of the rig timeline, t_k = k / rate_hz",
               minimum=1.0, maximum=1.0e6, read_only=True),
     ParamSpec("substeps", 10, "1", "RK4 substeps per sample", minimum=1, maximum=10000, read_only=True),

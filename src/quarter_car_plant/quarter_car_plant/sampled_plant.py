@@ -10,6 +10,14 @@ Every command is first clipped to +-``command_limit`` (the servo amplifier's sat
 
 The offline simulator and the lockstep ROS plant node both step through this class, so given
 the same commands and road samples they produce the same states bit for bit.
+
+Command profiles (``compensation = "profile"``, suspension_controllers.delay_compensation): a
+command may be a tuple (or list) of M = substeps floats, sub-command m held over RK4 substep m
+of the period it is applied in (``QuarterCarPlant.step_profile``); each sub-command is clipped,
+the delay line holds profiles as they came, and ``applied_command`` (what PlantState and the
+simulator's ``u_applied`` record) is the profile's first sub-command, the command at t_k
+(``command_sample``); the whole profile is ``applied_profile``. Only the single plant takes
+profiles; a batch plant holds one command per period.
 """
 
 from __future__ import annotations
@@ -61,6 +69,28 @@ def clip_command(command: Any, limit: float) -> tuple[Any, Any]:
     return clipped, clipped != command
 
 
+def is_profile(command: Any) -> bool:
+    """A command profile is a tuple or list of sub-commands (a batch command is an array)."""
+    return isinstance(command, (tuple, list))
+
+
+def command_sample(command: Any) -> Any:
+    """The value a record keeps for a command: a profile's first sub-command (the command at the
+    start of its period, as a held command is), any other command as it is."""
+    return command[0] if is_profile(command) else command
+
+
+def clip_profile(profile: Any, limit: float) -> tuple[tuple[float, ...], bool]:
+    """(every sub-command finite-checked and clipped to [-limit, limit], whether any was clipped)."""
+    subs = tuple(float(c) for c in profile)
+    if not subs:
+        raise ValueError("a command profile needs at least one sub-command")
+    if not all(math.isfinite(c) for c in subs):
+        raise ValueError(f"valve command must be finite, got the profile {subs!r}")
+    clipped = tuple(clip_command(c, limit)[0] for c in subs)
+    return clipped, clipped != subs
+
+
 def check_delay(delay_steps: Any) -> int:
     if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
         raise ValueError(f"delay_steps must be an integer >= 0 [samples], got {delay_steps!r}")
@@ -89,6 +119,7 @@ class SampledPlant:
         self.last_clipped: Any = False
         self.k = 0
         self.applied_command: Any = initial_command
+        self.applied_profile: Any = initial_command  # the whole applied command (a profile's tuple)
         self._pending: deque[Any] = deque([initial_command] * self.delay_steps)
         self._validate_commands = not getattr(plant, "allow_divergence", False)
 
@@ -101,27 +132,42 @@ class SampledPlant:
         """Back to sample k with an empty delay line (the plant's state is reset separately)."""
         self.k = int(k)
         self.applied_command = self.initial_command
+        self.applied_profile = self.initial_command
         self._pending = deque([self.initial_command] * self.delay_steps)
         self.plant.t = self.t
 
     def next_applied_command(self, command: Any) -> Any:
-        """The command ``advance(command, ...)`` would hold over [t_k, t_{k+1}) (clipped)."""
-        return self._pending[0] if self.delay_steps else clip_command(command, self.command_limit)[0]
+        """The command ``advance(command, ...)`` would hold over [t_k, t_{k+1}) (clipped; a profile's
+        first sub-command, ``command_sample``)."""
+        if self.delay_steps:
+            return command_sample(self._pending[0])
+        if is_profile(command):
+            return clip_command(float(command[0]), self.command_limit)[0]
+        return clip_command(command, self.command_limit)[0]
 
     def advance(self, command: Any, road_height: Any, road_rate: Any) -> np.ndarray:
         """Take u_k and (r_k, r'_k), integrate to t_{k+1} with u_{k-d} held; return x_{k+1}."""
-        if self._validate_commands:
-            # reject here, not d samples later when the command would reach the plant
-            check_finite_command(command)
-        command, self.last_clipped = clip_command(command, self.command_limit)
+        if is_profile(command):
+            if not hasattr(self.plant, "step_profile"):
+                raise ValueError("this plant takes one command per period, not a command profile")
+            command, self.last_clipped = clip_profile(command, self.command_limit)
+        else:
+            if self._validate_commands:
+                # reject here, not d samples later when the command would reach the plant
+                check_finite_command(command)
+            command, self.last_clipped = clip_command(command, self.command_limit)
         self.clipped_steps = self.clipped_steps + self.last_clipped
         if self.delay_steps:
             self._pending.append(command)
             applied = self._pending.popleft()
         else:
             applied = command
-        state = self.plant.step(applied, self.dt, road_height, road_rate)
-        self.applied_command = applied
+        if is_profile(applied):
+            state = self.plant.step_profile(applied, self.dt, road_height, road_rate)  # type: ignore[attr-defined]
+        else:
+            state = self.plant.step(applied, self.dt, road_height, road_rate)
+        self.applied_command = command_sample(applied)
+        self.applied_profile = applied
         self.k += 1
         self.plant.t = self.t
         return state

@@ -166,7 +166,7 @@ class ControllerNode(RigNode):
         # skips the backlog (the plant has moved on; in lockstep there is never more than one state
         # in flight); the law is stepped over the skipped periods (_catch_up)
         self.state_sub = self.create_subscription(
-            PlantState, "/plant/state", self._on_state, rig_qos(depth=1)
+            PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
         return super().run(executor)
 
@@ -280,6 +280,7 @@ class ControllerNode(RigNode):
         command.state_step = k
         command.voltage = u
         command.controller = self.law.name
+        command.pipeline_steps = self._values["pipeline_steps"]
         self.command_pub.publish(command)
         self._last_step, self._last_x, self._last_command = k, x, command
         self._publish_status(msg, k, u, compute_time)
@@ -338,6 +339,8 @@ class ControllerNode(RigNode):
         status.state_step = k
         status.controller = self.law.name
         status.gain_set = self.gain_set
+        status.pipeline_steps = self._values["pipeline_steps"]
+        status.compensation = "none"
         status.command = u
         status.compute_time = compute_time
         status.law_errors = self.law_failures.count

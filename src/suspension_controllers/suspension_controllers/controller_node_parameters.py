@@ -46,6 +46,11 @@ def base_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("startup_timeout", 30.0, "s",
                   "wall time to wait for those subscribers before giving up (exit 3)",
                   minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("pipeline_steps", 0, "samples",
+                  "d: the plant's pipelined timing applies each command d periods after its state (the "
+                  "launcher sets the plant's d); commands say it, a plant with another d rejects them; the "
+                  "state queue holds d + 1 states so none is lost while one is computed. 0: same period",
+                  minimum=0, maximum=100, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",
                   "testing only: publish NaN instead of the command answering this step (-1: never)",
                   minimum=-1),

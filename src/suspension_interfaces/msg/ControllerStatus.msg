@@ -4,6 +4,8 @@ string run_id                     # the run (PlantState.run_id)
 uint64 state_step                 # PlantState.step answered
 string controller                 # passive | backstepping | ii | adaptive_ii | adaptive_backstepping
 string gain_set                   # named gain set the gains started from
+string compensation               # none | predictor | profile (delay compensation of the law)
+uint32 pipeline_steps             # d the commands were planned for (0: same period)
 float64 filter_state              # nonlinear filter state xb (paper x3-bar) [m]
 float64 theta_hat                 # parameter estimate thetahat of theta = alpha A [N/m^3]; nominal theta for non-adaptive laws
 string[] error_names              # names of error_coordinates, e.g. z1 z2 z3 z4 or eta1 eta2

@@ -4,3 +4,5 @@ string run_id                          # the run this command belongs to (PlantS
 uint64 state_step                      # PlantState.step this command answers
 float64 voltage                        # servovalve command u [V] (unit valve gain: 1 V -> 1 m spool)
 string controller                      # name of the law that computed it
+uint32 pipeline_steps                  # d the controller planned for: it takes effect at step state_step + d (0: same period)
+float64[] profile                      # optional intersample commands [V], one per plant substep of that period; empty: voltage held

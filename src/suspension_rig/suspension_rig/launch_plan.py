@@ -33,6 +33,7 @@ from suspension_rig.launcher import (
     SIGINT_TIMEOUT,
     SIGTERM_TIMEOUT,
     resolve_tuning,
+    with_pipeline,
     with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
 )
@@ -102,7 +103,7 @@ def plan_launch(
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
     sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
-    sc = with_run_id(sc, new_run_id())  # one run id for every node of this launch
+    sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     modules = dict(NODE_MODULES)
     if with_recorder:

@@ -407,6 +407,22 @@ def with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
     return sc.with_overrides(overrides)
 
 
+def plant_pipeline_steps(sc: Scenario) -> int:
+    """d of the plant's timing (0 for same_period; ``auto`` is pipelined in realtime)."""
+    plant = sc.effective(PLANT_NODE)
+    timing = plant.get("timing", "same_period")
+    if timing == "auto":
+        timing = "pipelined" if plant["mode"] == "realtime" else "same_period"
+    return int(plant["pipeline_steps"]) if timing == "pipelined" else 0
+
+
+def with_pipeline(sc: Scenario) -> Scenario:
+    """The controller plans for the plant's d (its commands say so; the plant rejects another d)."""
+    if "pipeline_steps" not in sc.effective(CONTROLLER_NODE):
+        return sc
+    return sc.with_overrides({f"{CONTROLLER_NODE}.pipeline_steps": plant_pipeline_steps(sc)})
+
+
 def with_run_id(sc: Scenario, run_id: str) -> Scenario:
     """Every node of the run (that knows the parameter) gets the same run id."""
     overrides = {f"{node}.run_id": run_id for node in NODE_MODULES if "run_id" in sc.effective(node)}
@@ -443,7 +459,7 @@ def run_scenario(
         if with_recorder:
             check_record_destination(Path(record_dir))  # type: ignore[arg-type]
         run_id = new_run_id()
-        sc = with_run_id(with_startup_counts(sc, with_recorder), run_id)
+        sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder)), run_id)
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
     tuning = resolve_tuning(process_tuning)
