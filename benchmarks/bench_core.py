@@ -10,8 +10,10 @@
    ``simulate_batch`` call against N one-at-a-time ``simulate`` calls. The loop time is
    measured on ``--loop-sample`` variations and scaled to N unless ``--full-loop``; both sides
    take the best of ``--repeats`` runs, so a burst of load on a shared machine hits neither.
-   With numba, both batch kernels (numpy, compiled) are measured, and, as a what-if, the loop
-   with its single plant on the compiled kernel too (the product's single plant is pure Python).
+   With numba, both batch kernels (numpy, compiled) are measured, and the loop with its single
+   plant on each kernel: compiled (``plant_kernel`` "auto", the product's default where numba is
+   installed) and the pure-Python reference. benchmarks/bench_plant_step.py has the single
+   plant's and the laws' cost per step.
 
 Speed depends on the machine and its load: numbers go to the report, not to tests.
 """
@@ -19,18 +21,16 @@ Speed depends on the machine and its load: numbers go to the report, not to test
 from __future__ import annotations
 
 import argparse
-import contextlib
+import dataclasses
 import statistics
 import time
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 from quarter_car_plant import compiled_integrator
-from quarter_car_plant import plant as plant_module
-from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import BatchQuarterCarPlant, QuarterCarPlant, StackedParameters
+from quarter_car_plant.plant import BatchQuarterCarPlant, QuarterCarPlant, resolve_plant_kernel
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import CONTROLLERS, make_controller
 from suspension_rig.batch import alpha_variations, simulate_batch
@@ -69,31 +69,10 @@ def best_of(n: int, run) -> tuple[float, float]:
 
 
 def plant_alone() -> None:
-    plant = QuarterCarPlant(NOMINAL, substeps=SCENARIO.substeps)
+    plant = QuarterCarPlant(NOMINAL, substeps=SCENARIO.substeps, kernel=SCENARIO.plant_kernel)
     r, rd = CosineBump().sample(SCENARIO.sample_times())
     for k in range(SCENARIO.n_steps):
         plant.step(0.0, SCENARIO.dt, float(r[k]), float(rd[k]))
-
-
-@contextlib.contextmanager
-def single_plant_on_the_compiled_kernel() -> Iterator[None]:
-    """``QuarterCarPlant`` integrating through ``CompiledHoldIntegrator`` with one member."""
-    original = plant_module.integrate_hold
-    kernels: dict[int, CompiledHoldIntegrator] = {}
-
-    def compiled_hold(y, u, r0, r_rate, dt, substeps, params):
-        kernel = kernels.get(id(params))
-        if kernel is None:
-            kernel = kernels[id(params)] = CompiledHoldIntegrator(StackedParameters([params]), substeps)
-        out = kernel.integrate(np.array(y).reshape(6, 1), u, r0, r_rate, dt)[:, 0].tolist()
-        lim = params.spool_limit
-        return (*out[:5], min(max(out[5], -lim), lim))
-
-    plant_module.integrate_hold = compiled_hold
-    try:
-        yield
-    finally:
-        plant_module.integrate_hold = original
 
 
 def main() -> int:
@@ -111,7 +90,7 @@ def main() -> int:
     for name, us in law_call_cost(reference.states).items():
         print(f"   {name:24s} {us:7.1f} us")
 
-    setup = f"{SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps"
+    setup = f"{SCENARIO.rate_hz:g} Hz, {SCENARIO.substeps} substeps, {resolve_plant_kernel('auto')} plant"
     print(f"2. one 3 s scenario, {setup}, gain set rig_1khz, best of 3 (wall, CPU):")
     wall, cpu = best_of(3, plant_alone)
     print(f"   {'plant alone':24s} {wall:7.3f} s  {cpu:7.3f} s")
@@ -147,31 +126,30 @@ def main() -> int:
         batch_times[kernel] = best_of(args.repeats, batch_run)
     sample = params if args.full_loop else params[:: max(1, n // args.loop_sample)]
 
-    def loop_time() -> tuple[float, float]:
+    def loop_time(plant_kernel: str = "auto") -> tuple[float, float]:
+        settings = dataclasses.replace(SCENARIO, plant_kernel=plant_kernel)
         loop_wall = loop_cpu = 0.0
         for p in sample:
             wall, cpu = best_of(args.repeats, lambda p=p: simulate(
-                make_controller(args.law, NOMINAL), CosineBump(), p, settings=SCENARIO, on_divergence="stop"))
+                make_controller(args.law, NOMINAL), CosineBump(), p, settings=settings, on_divergence="stop"))
             loop_wall, loop_cpu = loop_wall + wall, loop_cpu + cpu
         return loop_wall * n / len(sample), loop_cpu * n / len(sample)
 
     loop_wall, loop_cpu = loop_time()
-    compiled_loop = None
-    if "compiled" in kernels:
-        with single_plant_on_the_compiled_kernel():
-            compiled_loop = loop_time()
+    python_loop = loop_time("python") if "compiled" in kernels else None
     how = "measured" if args.full_loop else f"scaled from {len(sample)} runs"
     print(f"3. batch vs loop, {n} variations of alpha, {args.law}, 3 s each ({how}; best of {args.repeats}"
-          " for each batch and for each run of the loop; the loop is the pure-Python scalar plant):")
+          f" for each batch and for each run of the loop; the loop's single plant:"
+          f" {resolve_plant_kernel('auto')}):")
     for kernel, (batch_wall, batch_cpu) in batch_times.items():
         for what, b, loop in (("wall", batch_wall, loop_wall), ("CPU ", batch_cpu, loop_cpu)):
             print(f"   {kernel:8s} kernel, {what}: batch {b:7.2f} s   loop {loop:7.2f} s"
                   f"   throughput ratio {loop / b:5.1f}x")
-    if compiled_loop is not None:
-        # what-if, not a product path: the single plant stays pure Python (the plant node's)
-        what_if = compiled_loop[0] / batch_times["compiled"][0]
-        print(f"   what-if: the loop with its single plant on the compiled kernel (N = 1) takes"
-              f" {compiled_loop[0]:7.2f} s; the compiled batch is {what_if:5.1f}x that")
+    if python_loop is not None:
+        # the loop before the compiled single plant: its pure-Python reference
+        ratio = python_loop[0] / batch_times["compiled"][0]
+        print(f"   the loop on the pure-Python single plant takes {python_loop[0]:7.2f} s; the compiled batch"
+              f" is {ratio:5.1f}x that")
     if len(batches) == 2:
         a, b = batches["compiled"].states, batches["numpy"].states
         if np.array_equal(a, b, equal_nan=True):
