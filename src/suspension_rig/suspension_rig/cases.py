@@ -75,13 +75,18 @@ def run_case(
     gain_set: str = "paper",
     duration: float = 3.0,
     progress: Callable[[str], None] | None = None,
+    compensation: str = "none",
 ) -> dict[str, SimulationResult]:
-    """Every controller of ``case`` on the paper's bump; controller name -> result."""
+    """Every controller of ``case`` on the paper's bump; controller name -> result.
+
+    ``compensation``: the laws' delay compensation (``SimulationSettings.compensation``)."""
     nominal = PlantParameters()
     results: dict[str, SimulationResult] = {}
     for name in case.controllers:
         if progress:
-            progress(f"{case.key}: {name} at {rate_hz:g} Hz")
+            how = f", delay {delay_steps}, compensation {compensation}"
+            how = how if delay_steps or compensation != "none" else ""
+            progress(f"{case.key}: {name} at {rate_hz:g} Hz{how}")
         results[name] = simulate(
             make_controller(name, nominal, gain_set),
             CosineBump(),
@@ -92,6 +97,7 @@ def run_case(
             rate_hz=rate_hz,
             substeps=substeps,
             delay_steps=delay_steps,
+            compensation=compensation,
             on_divergence="stop",
         )
     return results

@@ -24,9 +24,16 @@ import numpy as np
 from quarter_car_plant.model import outputs
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import PLANT_KERNELS, QuarterCarPlant
-from quarter_car_plant.sampled_plant import SampledPlant, check_command_limit, check_delay, check_rate
+from quarter_car_plant.sampled_plant import (
+    SampledPlant,
+    check_command_limit,
+    check_delay,
+    check_rate,
+    command_sample,
+)
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
+from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
 from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
 CONTINUOUS_MIN_RATE_HZ = 20000.0
@@ -120,6 +127,10 @@ class SimulationSettings:
     delay_steps: int = 0  # extra samples of command delay: the plant applies u_{k-d}
     initial_command: float = 0.0  # [V] what the plant applies before u_0 arrives (delay > 0)
     command_limit: float = COMMAND_LIMIT  # [V] the servo amplifier's saturation (plant_node's too)
+    # delay compensation of the law (suspension_controllers.delay_compensation): "none" (the bare
+    # law), "predictor" (the law at the state predicted delay_steps ahead) or "profile" (and
+    # `substeps` sub-commands per period, applied substep by substep)
+    compensation: str = "none"
     # who integrates the single plant of ``simulate`` (plant_node's plant_kernel): "python", "compiled"
     # (numba, the same states bit for bit) or "auto" = compiled where numba is installed;
     # ``simulate_batch`` has its own ``kernel``
@@ -133,6 +144,7 @@ class SimulationSettings:
         check_rate(self.rate_hz)
         check_command_limit(self.command_limit)
         check_delay(self.delay_steps)
+        check_compensation(self.compensation)
         if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
         if not (math.isfinite(self.duration) and self.duration > 0.0):
@@ -350,10 +362,13 @@ def simulate(
 
     road: default the paper's bump. plant_params: the *true* plant (default nominal), scaled
     by ``plant_alpha_scale``. Timing from ``settings`` and keyword overrides (duration,
-    rate_hz, substeps, delay_steps, initial_command). ``on_divergence``: "raise" re-raises
-    ``PlantDivergedError``, the controller's ``ControllerDivergedError`` (both
-    FloatingPointErrors) or the ``ValueError`` of a non-finite command; "stop" ends the run
-    there and returns NaN from the first sample that could not be computed, ``diverged`` set.
+    rate_hz, substeps, delay_steps, initial_command, compensation: with "predictor" or "profile"
+    the controller runs inside a ``DelayCompensator`` built from its nominal parameters,
+    delay_steps and substeps; ``u`` records a profile's first sub-command).
+    ``on_divergence``: "raise" re-raises ``PlantDivergedError``, the controller's
+    ``ControllerDivergedError`` (both FloatingPointErrors) or the ``ValueError`` of a non-finite
+    command; "stop" ends the run there and returns NaN from the first sample that could not be
+    computed, ``diverged`` set.
     """
     if on_divergence not in ("raise", "stop"):
         raise ValueError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
@@ -376,6 +391,17 @@ def simulate(
     plant = QuarterCarPlant(params, x_init, settings.substeps, kernel=settings.plant_kernel)
     sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
+    if settings.compensation != "none":
+        controller = DelayCompensator(
+            controller,  # type: ignore[arg-type]
+            settings.compensation,
+            delay_steps=settings.delay_steps,
+            substeps=settings.substeps,
+            period=settings.dt,
+            nominal=getattr(controller, "params", None),
+            initial_command=settings.initial_command,
+            command_limit=settings.command_limit,
+        )
     _reset_controller(controller, np.array(x_init), xb0, theta_hat0)
 
     n = settings.n_steps + 1
@@ -389,9 +415,9 @@ def simulate(
         for k in range(n):
             x = state_tuple()
             u = step(t_list[k], x, dt)
-            u = float(u)
+            u = u if type(u) is tuple else float(u)  # a profile goes to the plant as it is
             applied = sampled.next_applied_command(u)
-            rec.add(x, u, applied, internal_state())
+            rec.add(x, command_sample(u), applied, internal_state())
             if k < n - 1:
                 sampled.advance(u, r_list[k], rd_list[k])
     except (FloatingPointError, ValueError) as exc:

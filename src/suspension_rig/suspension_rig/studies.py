@@ -201,3 +201,134 @@ def alpha_sweep(
             )
         )
     return out
+
+
+# --- delay compensation at a slow link (docs/controllers.md "Delay compensation") -------------
+
+COMPENSATION_VARIANTS = ("none", "predictor", "profile", "profile, known road")
+
+
+@dataclass(frozen=True)
+class CompensationRow:
+    case: str
+    controller: str
+    compensation: str  # a COMPENSATION_VARIANTS entry; "known road" is the study's oracle
+    diverged: bool
+    rms_body_acceleration: float
+    peak_body_acceleration: float
+    peak_suspension_travel: float
+    rms_change: float  # RMS body acceleration / the 20 kHz run's - 1
+    peak_change: float  # peak body acceleration / the 20 kHz run's - 1
+    reference_rms: float
+    reference_peak: float
+
+    @property
+    def acceptable(self) -> bool:
+        """The issue's fidelity target: RMS within 5 %, peak within 10 %, travel under 8 cm."""
+        return (
+            not self.diverged
+            and abs(self.rms_change) <= RMS_TOLERANCE
+            and abs(self.peak_change) <= PEAK_TOLERANCE
+            and self.peak_suspension_travel <= 0.08
+        )
+
+
+def compensated_run(
+    name: str,
+    case: object,
+    compensation: str,
+    *,
+    rate_hz: float,
+    delay_steps: int,
+    substeps: int,
+    gain_set: str = "paper",
+    duration: float = 3.0,
+) -> SimulationResult:
+    """One law of a paper case (``cases.PaperCase``) on the bump at ``rate_hz`` with the delay and
+    a COMPENSATION_VARIANTS entry. "profile, known road" hands the compensator the bump itself
+    (an oracle no controller has) to separate the unknown road from everything else."""
+    from suspension_controllers.delay_compensation import DelayCompensator
+
+    nominal = PlantParameters()
+    road = CosineBump()
+    law = make_controller(name, nominal, gain_set)
+    mode = compensation
+    controller: object = law
+    if compensation == "profile, known road":
+
+        def preview(t: float) -> tuple[float, float]:
+            h, hd = road.sample(t)
+            return float(h), float(hd)
+
+        controller = DelayCompensator(law, "profile", delay_steps=delay_steps, substeps=substeps,
+                                      period=1.0 / rate_hz, road_preview=preview)
+        mode = "none"  # already wrapped
+    elif compensation not in COMPENSATION_VARIANTS:
+        raise ValueError(
+            f"compensation must be one of {', '.join(COMPENSATION_VARIANTS)}, got {compensation!r}"
+        )
+    return simulate(
+        controller,  # type: ignore[arg-type]
+        road,
+        nominal,
+        plant_alpha_scale=case.plant_alpha_scale,  # type: ignore[attr-defined]
+        theta_hat0=case.theta_hat0(name, nominal),  # type: ignore[attr-defined]
+        duration=duration,
+        rate_hz=rate_hz,
+        substeps=substeps,
+        delay_steps=delay_steps,
+        compensation=mode,
+        on_divergence="stop",
+    )
+
+
+def compensation_study(
+    case_keys: Sequence[str] | None = None,
+    variants: Sequence[str] = COMPENSATION_VARIANTS,
+    rate_hz: float = 1000.0,
+    delay_steps: int = 1,
+    substeps: int = 10,
+    gain_set: str = "paper",
+    duration: float = 3.0,
+    progress: Callable[[str], None] | None = None,
+) -> list[CompensationRow]:
+    """Every law of every paper case at ``rate_hz`` with ``delay_steps`` of delay, for each
+    compensation, against the same law and case at 20 kHz without delay (the offline stand-in
+    for the paper's continuous time)."""
+    from suspension_rig.cases import PAPER_CASES, case_by_key
+
+    cases = [case_by_key(k) for k in case_keys] if case_keys else list(PAPER_CASES)
+    for v in variants:
+        if v not in COMPENSATION_VARIANTS:
+            raise ValueError(f"compensation must be one of {', '.join(COMPENSATION_VARIANTS)}, got {v!r}")
+    check_run_memory(duration, REFERENCE_RATE_HZ, what="each 20 kHz reference")
+    rows = []
+    total = sum(len(c.controllers) for c in cases) * (1 + len(variants))
+    done = 0
+    for case in cases:
+        for name in case.controllers:
+            done += 1
+            if progress:
+                progress(f"[{done}/{total}] {case.key}: {name} at {REFERENCE_RATE_HZ:g} Hz (reference)")
+            nominal = PlantParameters()
+            reference = simulate(
+                make_controller(name, nominal, gain_set), CosineBump(), nominal,
+                plant_alpha_scale=case.plant_alpha_scale, theta_hat0=case.theta_hat0(name, nominal),
+                duration=duration, rate_hz=REFERENCE_RATE_HZ, substeps=1, on_divergence="stop",
+            ).metrics
+            for variant in variants:
+                done += 1
+                if progress:
+                    progress(f"[{done}/{total}] {case.key}: {name} at {rate_hz:g} Hz, "
+                             f"delay {delay_steps}, {variant}")
+                m = compensated_run(name, case, variant, rate_hz=rate_hz, delay_steps=delay_steps,
+                                    substeps=substeps, gain_set=gain_set, duration=duration).metrics
+                rows.append(CompensationRow(
+                    case.key, name, variant, bool(m.diverged),
+                    float(m.rms_body_acceleration), float(m.peak_body_acceleration),
+                    float(m.peak_suspension_travel),
+                    float(m.rms_body_acceleration / reference.rms_body_acceleration - 1.0),
+                    float(m.peak_body_acceleration / reference.peak_body_acceleration - 1.0),
+                    float(reference.rms_body_acceleration), float(reference.peak_body_acceleration),
+                ))
+    return rows

@@ -1,0 +1,322 @@
+"""Delay compensation: run a control law at the time its command takes effect (no rclpy).
+
+The rig's pipelined timing (and ``SimulationSettings.delay_steps``) gives the loop d whole
+periods of transport delay: the command computed from the state x_k at t_k is applied by the
+plant over [t_(k+d), t_(k+d+1)); over steps k .. k+d-1 the plant applies the commands
+u_(k-d) .. u_(k-1) sent earlier (the commands *in flight*), and ``initial_command`` before any
+exists. ``DelayCompensator`` wraps a ``Controller`` with the same ``reset`` / ``step`` /
+``internal_state`` interface and one of three modes (``COMPENSATIONS``):
+
+- ``none``: u_k = law.step(t_k, x_k, dt), the bare law (bit for bit; the delay is ignored).
+- ``predictor``: integrate the controller's *nominal* model from the measured x_k over the d
+  periods with the commands in flight, with the plant package's own integrator
+  (``quarter_car_plant.plant.integrate_hold`` / ``integrate_profile``, the same substeps, the
+  same clipping to ``command_limit`` as ``SampledPlant``), to the predicted x^_(k+d); then
+  u_k = law.step(t_(k+d), x^_(k+d), dt). The law is reset at the predicted state of the first
+  sample (its filter xb starts at the predicted wheel position).
+- ``profile``: the command is a tuple of M = substeps sub-commands for the M substeps of the
+  period it takes effect in. From z_0 = x^_(k+d) the law runs at M times the rate along the
+  predicted trajectory: u_k[m] = law.step(t_(k+d) + m h, z_m, h), h = dt / M, and z_(m+1) is
+  one RK4 substep of the nominal model with u_k[m] held (the spool's stop applied at the end of
+  the period, as the plant does). The commands in flight are then profiles too. This is how a
+  law designed for 10 kHz runs on a 1 kHz link: it assumes an amplifier that plays a short
+  command buffer (M samples per period), as a trajectory controller interpolates between set
+  points. It stops working where the prediction does (model error, road content within the
+  horizon), because within a period and over the delay the law sees no measurement.
+
+What the predictor assumes of the road: nothing is measured, so r = 0 and r' = 0 over the
+horizon (the static-equilibrium road, the plant's own reference). On the paper's bump the wheel
+is pushed by the road over the d periods the predictor does not know of; docs/controllers.md
+"Delay compensation" measures what that costs against the 20 kHz offline run.
+
+What "reproduces the undelayed loop" means (tests/test_delay_compensation.py). Take an exact
+nominal model (the plant's parameters), a flat road and d >= 1. The plant's first d steps run
+open loop on ``initial_command``, so x_1 .. x_d are the same with or without the controller.
+At sample k the prediction integrates from x_k with exactly the commands the plant applies
+over steps k .. k+d-1, so x^_(k+d) = x_(k+d): the law at sample k computes its command from
+the state at the instant the command starts to act, which is what the undelayed loop does with
+no delay. So the compensated run, shifted by d samples (its state x_(d+j), its command u_j),
+equals the undelayed loop started from x_d at sample j (state y_j, command v_j): x_(d+j) = y_j
+and u_j = v_j for j >= 0. The laws are time-invariant (t only labels the sample), so the time
+shift does not enter the arithmetic. Bit for bit this holds when the plant's pressure scaling
+mu is a power of two: the plant integrates y5 = mu x5 and the controller measures x5 = y5 / mu,
+so the prediction starts from mu (y5 / mu), which for mu = 1e-7 (the default) differs from the
+plant's y5 in the last bit for some values; with the default mu the states agree to rounding
+(about 1e-15 relative; the test allows 1e-12).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any, Callable, Sequence
+
+from quarter_car_plant.elementwise import SCALAR
+from quarter_car_plant.integrator import rk4_hold_scalar6
+from quarter_car_plant.model import from_scaled, scaled_vector_field, to_scaled
+from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.plant import integrate_hold, integrate_profile
+from quarter_car_plant.servovalve import COMMAND_LIMIT
+from suspension_controllers.base import Controller, ControllerDivergedError
+
+COMPENSATIONS = ("none", "predictor", "profile")
+
+Command = Any  # a float (held over the period) or a tuple of M floats (a profile)
+RoadPreview = Callable[[float], tuple[float, float]]  # t -> (r(t), r'(t)), a study's oracle
+
+# A period handed to step() may differ from the construction's by the rounding of 1/rate.
+_PERIOD_TOLERANCE = 1e-9
+
+
+def check_compensation(compensation: Any) -> str:
+    if compensation not in COMPENSATIONS:
+        raise ValueError(f"compensation must be one of {', '.join(COMPENSATIONS)}, got {compensation!r}")
+    return str(compensation)
+
+
+def _clip(u: float, limit: float) -> float:
+    # SampledPlant.clip_command's rule (floats stay floats, bit for bit)
+    return limit if u > limit else -limit if u < -limit else u
+
+
+class DelayCompensator:
+    """A control law run at the time its command takes effect (see the module doc).
+
+    ``law``: the Controller (it keeps the nominal parameters it was built with).
+    ``compensation``: "none", "predictor" or "profile". ``delay_steps``: d >= 0, the periods
+    between a state and the step its command is applied in (the commands in flight).
+    ``substeps``: M, the plant's RK4 substeps per period (the predictor's too; a profile has M
+    sub-commands). ``period``: the control period [s] (1 / rate). ``nominal``: the model the
+    predictor integrates (default the law's ``params``). ``initial_command`` and
+    ``command_limit``: what the plant applies before the first command and where it clips
+    (``SampledPlant``'s), so the prediction applies what the plant applies.
+    ``road_preview``: for studies only, an oracle t -> (r, r') the prediction uses instead of
+    r = r' = 0 (held first-order over each period, as the plant holds it), to measure what not
+    knowing the road costs; a real controller has no such thing.
+
+    Not for batch (array) states: the prediction integrates one plant.
+    """
+
+    def __init__(
+        self,
+        law: Controller,
+        compensation: str = "none",
+        *,
+        delay_steps: int = 0,
+        substeps: int = 10,
+        period: float,
+        nominal: PlantParameters | None = None,
+        initial_command: float = 0.0,
+        command_limit: float = COMMAND_LIMIT,
+        road_preview: RoadPreview | None = None,
+    ) -> None:
+        self.law = law
+        self.compensation = check_compensation(compensation)
+        if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
+            raise ValueError(f"delay_steps must be an integer >= 0 [samples], got {delay_steps!r}")
+        self.delay_steps = int(delay_steps)
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = int(substeps)
+        period = float(period)
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f"period must be a finite positive time [s], got {period!r}")
+        self.period = period
+        self.nominal = nominal if nominal is not None else law.params
+        if not isinstance(self.nominal, PlantParameters):
+            raise TypeError(f"nominal must be PlantParameters, got {type(self.nominal).__name__}")
+        limit = float(command_limit)
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ValueError(f"command_limit must be a finite positive voltage [V], got {command_limit!r}")
+        self.command_limit = limit
+        self.road_preview = road_preview
+        initial = float(initial_command)
+        if not math.isfinite(initial):
+            raise ValueError(f"initial_command must be finite, got {initial_command!r}")
+        self.initial_command = _clip(initial, limit)
+        self._in_flight: deque[Command] = deque([self.initial_command] * self.delay_steps)
+        self.predicted_state: tuple[float, ...] | None = None  # x^_(k+d) of the last command
+        self._internal: dict[str, Any] | None = None
+        self._reset_done = False
+
+    # --- what the simulator and the node use ---------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return self.law.name
+
+    @property
+    def params(self) -> PlantParameters:
+        return self.law.params
+
+    @property
+    def in_flight(self) -> tuple[Command, ...]:
+        """The d commands the plant applies before the next one computed takes effect, oldest
+        first, clipped as the plant clips them (floats, or tuples of M floats for profiles).
+        Right after ``step`` at sample k: u_(k-d+1) .. u_k."""
+        return tuple(self._in_flight)
+
+    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+        """Start from the measured x at t: the in-flight commands are ``initial_command``, and
+        the law is reset at the state predicted for t + d periods (``none``: at x)."""
+        self._in_flight = deque([self.initial_command] * self.delay_steps)
+        self._internal = None
+        if self.compensation == "none":
+            self.law.reset(x, t, xb=xb, theta_hat=theta_hat)
+        else:
+            predicted, _ = self._predict(x, t)
+            self.law.reset(predicted, t + self.delay_steps * self.period, xb=xb, theta_hat=theta_hat)
+        self._reset_done = True
+
+    def step(self, t: float, x: Any, dt: float) -> Command:
+        """The command answering state x at t (sample k), to be applied d periods later: a float,
+        or with ``profile`` a tuple of M sub-commands. ``dt`` must be the period (one call per
+        sample) except with ``none``, which passes it to the law unchanged."""
+        if self.compensation == "none":
+            u = self.law.step(t, x, dt)
+            if self.delay_steps and isinstance(u, float):  # (a batch's arrays are not tracked)
+                self._in_flight.append(_clip(u, self.command_limit))
+                self._in_flight.popleft()
+            return u
+        if not (isinstance(dt, (int, float)) and abs(dt - self.period) <= _PERIOD_TOLERANCE * self.period):
+            raise ValueError(
+                f"{self.compensation} compensation runs one step per period of {self.period:g} s, "
+                f"got dt={dt!r}"
+            )
+        if not self._reset_done:
+            self.reset(x, t)
+        predicted, scaled = self._predict(x, t)
+        t_effect = t + self.delay_steps * self.period
+        if self.compensation == "predictor":
+            u: Command = self.law.step(t_effect, predicted, self.period)
+            self._internal = None
+            applied: Command = _clip(float(u), self.command_limit)
+        else:
+            u, applied = self._profile(t_effect, predicted, scaled)
+        if self.delay_steps:
+            self._in_flight.append(applied)
+            self._in_flight.popleft()
+        return u
+
+    def internal_state(self) -> dict[str, Any]:
+        """The law's internal state for the last command (with ``profile``: the one its first
+        sub-command was computed with, and ``xb_next`` / ``theta_hat_next`` after the whole
+        period). Under compensation it belongs to the predicted state, d periods ahead."""
+        if self._internal is not None:
+            return self._internal
+        return self.law.internal_state()
+
+    # attributes simulate_batch sets on a controller for a run
+    @property
+    def mask_divergence(self) -> bool:
+        return self.law.mask_divergence
+
+    @mask_divergence.setter
+    def mask_divergence(self, value: bool) -> None:
+        self.law.mask_divergence = value
+
+    @property
+    def batch_kernel(self) -> str:
+        return self.law.batch_kernel
+
+    @batch_kernel.setter
+    def batch_kernel(self, value: str) -> None:
+        self.law.batch_kernel = value
+
+    def __repr__(self) -> str:
+        return (
+            f"DelayCompensator({self.law!r}, {self.compensation!r}, delay_steps={self.delay_steps}, "
+            f"substeps={self.substeps}, period={self.period!r})"
+        )
+
+    # --- the prediction ------------------------------------------------------------------------
+
+    def _state_floats(self, x: Any) -> tuple[float, ...]:
+        try:
+            comps = tuple(float(c) for c in x)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"delay compensation needs one plant's state (6 numbers), got {x!r}"
+            ) from None
+        if len(comps) != 6:
+            raise ValueError(f"state must have 6 components x1..x6, got {len(comps)}")
+        return comps
+
+    def _predict(self, x: Any, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """x^_(k+d): the nominal model from x over the d periods with the commands in flight and
+        the road at r = 0, r' = 0 (unknown to the controller), as the plant integrates them.
+        Returns (physical, scaled) state: the profile goes on from the scaled one."""
+        comps = self._state_floats(x)
+        p = self.nominal
+        y = to_scaled(comps, p)
+        if not self.delay_steps:
+            self.predicted_state = comps
+            return comps, y
+        preview = self.road_preview
+        r0 = r_rate = 0.0
+        try:
+            for j, command in enumerate(self._in_flight):
+                if preview is not None:
+                    r0, r_rate = preview(t + j * self.period)
+                if isinstance(command, tuple):
+                    y = integrate_profile(y, command, r0, r_rate, self.period, p)
+                else:
+                    y = integrate_hold(y, command, r0, r_rate, self.period, self.substeps, p)
+        except OverflowError as exc:
+            raise ControllerDivergedError(
+                f"{self.name}: prediction overflowed at t={t:.6f} s ({exc})"
+            ) from None
+        predicted = from_scaled(y, p)
+        if not all(math.isfinite(v) for v in predicted):
+            raise ControllerDivergedError(
+                f"{self.name}: predicted state not finite at t={t:.6f} s (from x={comps!r})"
+            )
+        self.predicted_state = predicted
+        return predicted, y
+
+    def _profile(
+        self, t_effect: float, start: Sequence[float], y: Sequence[float]
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The law at M x rate along the nominal trajectory from x^_(k+d) (physical ``start``,
+        scaled ``y``) over one period: (the profile as the law computed it, as the plant will
+        apply it, clipped)."""
+        p = self.nominal
+        m_sub = self.substeps
+        h = self.period / m_sub
+        law_step = self.law.step
+        limit = self.command_limit
+        subs: list[float] = []
+        applied: list[float] = []
+        z = start
+        first: dict[str, Any] | None = None
+        r0 = r_rate = 0.0
+        if self.road_preview is not None:
+            r0, r_rate = self.road_preview(t_effect)
+        try:
+            for m in range(m_sub):
+                u = float(law_step(t_effect + m * h, z, h))
+                if m == 0:
+                    first = self.law.internal_state()
+                subs.append(u)
+                applied.append(_clip(u, limit))
+                if m < m_sub - 1:
+                    # one substep as integrate_profile takes it (the same rk4_hold_scalar6 step
+                    # with substeps=1 and h; the stop is applied at the period's end only, as there)
+                    r_m = r0 + r_rate * (m * h)
+                    y = rk4_hold_scalar6(scaled_vector_field, y, applied[-1], r_m, r_rate, p, SCALAR, h, 1)
+                    z = from_scaled(y, p)
+                    if not all(math.isfinite(v) for v in z):
+                        raise ControllerDivergedError(
+                            f"{self.name}: predicted state not finite within the period at t={t_effect:.6f} s"
+                        )
+        except OverflowError as exc:
+            raise ControllerDivergedError(
+                f"{self.name}: prediction overflowed at t={t_effect:.6f} s ({exc})"
+            ) from None
+        last = self.law.internal_state()
+        assert first is not None
+        first = dict(first)
+        first["xb_next"] = last["xb_next"]
+        first["theta_hat_next"] = last["theta_hat_next"]
+        self._internal = first
+        return tuple(subs), tuple(applied)
