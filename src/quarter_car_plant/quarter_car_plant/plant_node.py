@@ -306,7 +306,7 @@ class PlantNode(RigNode):
     # --- the loop ---
     def run(self, executor: Any) -> int:
         if not self._wait_for_peers(executor):
-            return 3
+            return self.exit_code(3)  # 5 if what it met meanwhile was another run's traffic
         self.get_logger().info("peers matched; starting")
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)

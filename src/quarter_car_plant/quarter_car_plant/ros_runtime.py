@@ -242,6 +242,7 @@ PROCESS_TUNING_IN_EFFECT = "default"  # set by start_rclpy: what the plant repor
 
 
 PARENT_PID_VARIABLE = "RIG_PARENT_PID"  # set by the launcher: the node stops when that process is gone
+START_GATE_VARIABLE = "RIG_START_FD"  # set by the launcher: wait for one byte here before joining DDS
 PARENT_POLL_PERIOD = 0.2  # [s]
 
 
@@ -371,6 +372,25 @@ def print_help(description: str, specs: Iterable[ParamSpec]) -> None:
         print(f"  {spec.name} ({spec.kind}, default {default}{ro}): {spec.describe()}")
 
 
+def wait_at_start_gate(name: str) -> None:
+    """With ``RIG_START_FD`` (the launcher's ``StartGate``): block until the launcher lets this node
+    join the domain (it probes the domain for another rig meanwhile). End of file means the
+    launcher refused the domain or died: exit without touching DDS."""
+    text = os.environ.pop(START_GATE_VARIABLE, "")
+    if not text:
+        return
+    try:
+        fd = int(text)
+        token = os.read(fd, 1)
+        os.close(fd)
+    except (ValueError, OSError) as exc:
+        raise NodeConfigError(f"{START_GATE_VARIABLE}={text!r} is not a readable pipe: {exc}") from None
+    if token != b"g":
+        print(f"{name}: the launcher did not release this node (domain refused or launcher gone): exiting",
+              file=sys.stderr, flush=True)
+        raise SystemExit(0)
+
+
 def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     """The start of every rig process; returns its argv.
 
@@ -382,6 +402,7 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     """
     global PROCESS_TUNING_IN_EFFECT
     argv = list(sys.argv if args is None else args)
+    wait_at_start_gate(name)
     PROCESS_TUNING_IN_EFFECT = tune_process(name)
     default_localhost_discovery()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, STACK_DUMP_SIGNAL, ProcessTuning
-from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE
+from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from quarter_car_plant.run_identity import new_run_id
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import (
@@ -86,7 +86,11 @@ NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
 # machine-wide on purpose (not TMPDIR, which differs per user session or test worker)
 _MACHINE_TMP = Path("/tmp" if os.path.isdir("/tmp") else tempfile.gettempdir())
 DOMAIN_LOCK_DIR = _MACHINE_TMP / "suspension_rig_launcher_domains"
-PROBE_WAIT = 0.5  # [s] discovery time of the domain probe (loopback peers answer in ~10 ms)
+# [s] least discovery time of the domain probe, then on until its graph is stable: other participants
+# do not always answer a newcomer at once, but every one re-announces itself every 3 s (Fast DDS's
+# lease announcement period). Measured: a hand-started plant_node was found in 2 of 6 probes after
+# 0.5-1 s, in 6 of 6 after 3.3 s. The nodes import meanwhile at their start gate.
+PROBE_WAIT = 3.3
 AUTO_DOMAIN_RANGE = range(100, 233)  # domain_id="auto" picks the first free one here
 MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
 STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
@@ -288,23 +292,71 @@ class DomainLock:
             self._handle = None
 
 
+class DomainProbe:
+    """``domain_probe`` running in the background: the launcher starts its nodes meanwhile, held at
+    their start gate (they import, but join no domain), so the probe's wait costs no run time."""
+
+    def __init__(self, domain_id: int, wait: float = PROBE_WAIT) -> None:
+        self.domain_id = domain_id
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env.pop(PROCESS_TUNING_VARIABLE, None)
+        self._log_dir = tempfile.TemporaryDirectory(prefix="rig-probe-")
+        env.setdefault("ROS_LOG_DIR", self._log_dir.name)
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "suspension_rig.domain_probe", "--wait", str(wait)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env,
+        )
+
+    def result(self, timeout: float = 60.0) -> dict[str, Any]:
+        what = f"the probe of ROS_DOMAIN_ID {self.domain_id}"
+        try:
+            out, err = self._proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.cancel()
+            raise RigError(f"{what} did not finish within {timeout:g} s") from None
+        self._log_dir.cleanup()
+        lines = out.strip().splitlines()
+        if self._proc.returncode != 0 or not lines:
+            last = (err.strip().splitlines() or ["no output"])[-1]
+            raise RigError(f"{what} failed (exit {self._proc.returncode}): {last}")
+        return json.loads(lines[-1])
+
+    def cancel(self) -> None:
+        """End the probe if it still runs (the run is over or was refused)."""
+        if self._proc.returncode is None:
+            self._proc.kill()
+            self._proc.communicate()
+        self._log_dir.cleanup()
+
+
 def probe_domain(domain_id: int, wait: float = PROBE_WAIT) -> dict[str, Any]:
     """The nodes and topics another participant shows on ``domain_id`` (``domain_probe``)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.pop(PROCESS_TUNING_VARIABLE, None)
-    with tempfile.TemporaryDirectory(prefix="rig-probe-") as log_dir:
-        env.setdefault("ROS_LOG_DIR", log_dir)
-        try:
-            done = subprocess.run([sys.executable, "-m", "suspension_rig.domain_probe", "--wait", str(wait)],
-                                  capture_output=True, text=True, env=env, timeout=60, check=False)
-        except subprocess.TimeoutExpired:
-            raise RigError(f"the probe of ROS_DOMAIN_ID {domain_id} did not finish within 60 s") from None
-    lines = done.stdout.strip().splitlines()
-    if done.returncode != 0 or not lines:
-        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise RigError(f"the probe of ROS_DOMAIN_ID {domain_id} failed (exit {done.returncode}): {last}")
-    return json.loads(lines[-1])
+    return DomainProbe(domain_id, wait).result()
+
+
+class StartGate:
+    """Holds the launched nodes before they join the domain, until the probe has said it is free.
+
+    Each node gets the read end of one pipe (``RIG_START_FD``, see ``ros_runtime.start_rclpy``) and
+    blocks on one byte before rclpy.init; ``open`` writes one byte per node. Nodes held at the gate
+    have only imported Python: killing them leaves nothing on the domain or in shared memory.
+    """
+
+    def __init__(self) -> None:
+        self.read_fd, self._write_fd = os.pipe()
+        self.count = 0
+
+    def open(self) -> None:
+        os.write(self._write_fd, b"g" * self.count)
+        self.close()
+
+    def close(self) -> None:
+        for fd in (self.read_fd, self._write_fd):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
 
 
 RIG_NODE_NAMES = (*NODE_MODULES, RECORDER_NODE, "player_node")
@@ -328,8 +380,23 @@ def domain_busy(found: Mapping[str, Any]) -> str:
     return "; ".join(parts)
 
 
-def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
-    """Lock and probe the domain (or, for "auto", the first free one); ``RigError`` if busy."""
+class DomainBusyError(RigError):
+    """Another rig is on the domain: refused before any node joined it."""
+
+
+def check_probe(domain_id: int, found: Mapping[str, Any]) -> None:
+    """``DomainBusyError`` naming what makes the probed domain busy."""
+    busy = domain_busy(found)
+    if busy:
+        raise DomainBusyError(
+            f"ROS_DOMAIN_ID {domain_id} is in use ({busy}): a second rig there would consume "
+            "the other's messages; stop it, or pass another --domain-id (or --domain-id auto)"
+        )
+
+
+def claim_domain(domain_id: int | str, say: Progress, probe: bool = True) -> tuple[int, DomainLock]:
+    """Lock and (``probe``) probe the domain, or for "auto" the first free one; ``RigError`` if busy.
+    Without ``probe`` the caller probes (``DomainProbe``) while its nodes wait at a ``StartGate``."""
     if domain_id == "auto":
         for candidate in AUTO_DOMAIN_RANGE:
             lock = DomainLock(candidate)
@@ -351,18 +418,12 @@ def claim_domain(domain_id: int | str, say: Progress) -> tuple[int, DomainLock]:
             f"(pid {lock.holder()}); "
             "wait for it, or pass another --domain-id (or --domain-id auto)"
         )
-    try:
-        found = probe_domain(domain_id)
-    except BaseException:
-        lock.release()
-        raise
-    busy = domain_busy(found)
-    if busy:
-        lock.release()
-        raise RigError(
-            f"ROS_DOMAIN_ID {domain_id} is in use ({busy}): a second rig there would consume "
-            "the other's messages; stop it, or pass another --domain-id (or --domain-id auto)"
-        )
+    if probe:
+        try:
+            check_probe(domain_id, probe_domain(domain_id))
+        except BaseException:
+            lock.release()
+            raise
     return domain_id, lock
 
 
@@ -463,12 +524,20 @@ def run_scenario(
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
     tuning = resolve_tuning(process_tuning)
-    domain_id, lock = claim_domain(domain_id, say)
+    auto = domain_id == "auto"
+    domain_id, lock = claim_domain(domain_id, say, probe=auto)  # "auto" probed while choosing
+    probe = None if auto else DomainProbe(domain_id)
     own_log_dir = not log_dir
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     try:
-        return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say)
+        return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say, probe)
+    except DomainBusyError:
+        if own_log_dir:
+            shutil.rmtree(log_dir, ignore_errors=True)  # refused before any node ran: nothing to keep
+        raise
     finally:
+        if probe is not None:
+            probe.cancel()
         lock.release()
 
 
@@ -481,6 +550,7 @@ def _run_claimed(
     own_log_dir: bool,
     tuning: dict[str, str],
     say: Progress,
+    probe: DomainProbe | None = None,
 ) -> GraphRunResult:
     with_recorder = record_dir is not None
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -510,6 +580,7 @@ def _run_claimed(
     processes: dict[str, subprocess.Popen] = {}
     started_at = time.monotonic()
     previous_sigterm = _sigterm_as_interrupt()
+    gate = StartGate() if probe is not None else None
     try:
         for name, module, extra in launches:
             log_path = log_dir / f"{name}.log"
@@ -519,20 +590,39 @@ def _run_claimed(
             node_env.pop(PROCESS_TUNING_VARIABLE, None)  # the option decides, not the caller's shell
             if tuning.get(name):
                 node_env[PROCESS_TUNING_VARIABLE] = tuning[name]
+            pass_fds: tuple[int, ...] = ()
+            if gate is not None:
+                node_env[START_GATE_VARIABLE] = str(gate.read_fd)
+                pass_fds = (gate.read_fd,)
+                gate.count += 1
             with log_path.open("w") as log:
                 # own session: a Ctrl-C in the terminal reaches the launcher, which stops the
                 # nodes in order instead of all of them dying at once
                 proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=node_env,
-                                        stdin=subprocess.DEVNULL, start_new_session=True)
+                                        stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=pass_fds)
             processes[name] = proc
             result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
             say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
+        if probe is not None and gate is not None:
+            try:
+                check_probe(domain_id, probe.result())
+            except RigError:
+                for proc in processes.values():  # held at the gate: they never joined the domain
+                    proc.kill()
+                    proc.wait(timeout=10)
+                processes.clear()
+                gate.close()
+                raise
+            gate.open()
+            say(f"ROS_DOMAIN_ID {domain_id} is free: nodes released")
         _follow(sc, processes, result, wall_timeout, started_at, say)
     except KeyboardInterrupt:
         result.failures.append("interrupted (SIGINT/SIGTERM to the launcher): the rig was stopped")
         say("interrupted: stopping the rig")
         raise
     finally:
+        if gate is not None:
+            gate.close()
         try:
             _stop_all(processes, result, say)
         finally:
