@@ -26,6 +26,7 @@ from road_profile.profiles import CosineBump, FlatRoad
 from suspension_controllers.delay_compensation import DelayCompensator
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
+from suspension_rig.batch import simulate_batch
 from suspension_rig.cases import case_by_key
 from suspension_rig.cli_offline import METRIC_COLUMNS
 from suspension_rig.simulator import SimulationSettings, simulate
@@ -120,6 +121,9 @@ def test_in_flight_and_prediction_follow_the_plant() -> None:
 def test_settings_reject_an_unknown_compensation() -> None:
     with pytest.raises(ValueError, match="compensation must be one of none, predictor, profile"):
         SimulationSettings(compensation="smith")
+    with pytest.raises(ValueError, match="simulate_batch has no delay compensation"):
+        simulate_batch(make_controller("ii"), FlatRoad(), [PlantParameters()], duration=0.01,
+                       compensation="predictor")
 
 
 # --- the plant applies profiles ---------------------------------------------------------------

@@ -121,6 +121,13 @@ def simulate_batch(
     if not params:
         raise ValueError("simulate_batch needs at least one PlantParameters")
     settings = with_overrides(settings, setting_overrides)
+    if settings.compensation != "none":
+        # the compensator predicts one plant with the scalar integrator, and the batch plant holds one
+        # command per period (no profiles): run simulate() per plant instead
+        raise ValueError(
+            f"simulate_batch has no delay compensation (got compensation {settings.compensation!r}); "
+            "run simulate() for each plant"
+        )
     size = len(params)
     road = road if road is not None else CosineBump()
     times = settings.sample_times()
