@@ -74,6 +74,7 @@ SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking 
 # plant waits 1.6-2.7 s for a recorder behind a 10 kHz lockstep run on 2 cores; the launcher
 # allows SIGINT_TIMEOUT (8 s) for a node to stop.
 FLUSH_TIMEOUT = 5.0
+ORPHAN_FLUSH_TIMEOUT = 0.8  # [s] the same when the launcher died: the recorder is stopping too
 # rclpy's own publishers: nobody records them, and /rosout's transient-local history need not drain
 _NOT_FLUSHED = ("/rosout", "/parameter_events")
 
@@ -450,7 +451,8 @@ def main_for(
         executor = EventsExecutor()
         executor.add_node(node)
         code = node.run(executor)
-        node.flush_publishers()
+        # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
+        node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if _StopRequest.reason == "parent died" else FLUSH_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except (NodeConfigError, ParameterException) as exc:  # bad parameters: one line, no traceback

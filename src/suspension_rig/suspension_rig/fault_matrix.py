@@ -1076,12 +1076,23 @@ def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
         s.check("every node that saw foreign traffic says so in its exit code (5)", not mislabelled,
                 "logged foreign traffic but exited otherwise: " + ", ".join(mislabelled) if mislabelled
                 else f"{len(said_foreign)} nodes logged foreign traffic, all exit 5")
-        success = [p for p in plants if codes[p] == 0] + [f"{r} verdict valid" for r in valid]
-        s.check("nothing reports success (no plant exits 0 or judges its run valid)", not success,
-                f"success reported by {', '.join(success)}" if success else
+        # A rig whose nodes all kept to their own run (its partner's nodes died of the foreign
+        # traffic before sending any) may still finish: honest only if none of its nodes met a
+        # foreign message and its plant exits 0 with a valid verdict; any other success is a lie.
+        dishonest = []
+        for rig in run_ids:
+            succeeded = codes[f"{rig} {PLANT_NODE}"] == 0 or rig in valid
+            touched = [n for n in said_foreign if n.startswith(f"{rig} ")]
+            if succeeded and (touched or rig not in valid or codes[f"{rig} {PLANT_NODE}"] != 0):
+                why = ", ".join(touched) or "its verdict disagrees"
+                dishonest.append(f"rig {rig} reports success though {why}")
+        s.check("no rig that met the other's traffic reports success", not dishonest,
+                "; ".join(dishonest) if dishonest else
                 "plants: " + ", ".join(
                     f"{p} {codes[p]} ({_verdict_text(summaries[p[0]].get('verdict') or {})})"
                     for p in plants))
+        s.check("at most one rig reports success", len(valid) <= 1,
+                f"valid verdicts: {', '.join(valid) or 'none'}")
         s.row.did = (f"two rigs by hand on ROS_DOMAIN_ID {domain_id}: "
                      + ", ".join(f"{n} exit {c}" for n, c in codes.items()))
     return s.row
@@ -1244,7 +1255,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "a plant_node started by hand (no launcher, no lock) waits on a domain; a launcher is then "
           "started there", fault_busy_domain),
     Fault("two_rigs_by_hand", "two rigs started by hand on one domain",
-          "a node sees foreign traffic and fails (exit 5), nothing reports success",
+          "a node sees foreign traffic and fails (exit 5); no rig that met the other's traffic reports "
+          "success (one whose nodes all kept to their own run may finish: its data is its own)",
           "road, controller, plant twice (two run ids) started directly on one domain, no launcher",
           fault_two_rigs_by_hand),
     Fault("late_commands", "realtime run with most commands late",
