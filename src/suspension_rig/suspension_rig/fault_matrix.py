@@ -57,6 +57,7 @@ NAN_RUN_DURATION = 0.6  # [s] the NaN fault's two runs last at most this long
 MIN_DURATION, MAX_DURATION = 0.8, 10.0  # [s] a run must reach past the bump start and its fallback
 LATENCY_SLACK = 0.5  # [s] a fallback may come this long after command_timeout on a loaded machine
 NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop within 2 s")
+ORDERLY_STOP_WITHIN = 6.0  # [s] after SIGTERM to the launcher, which stops the rig in order
 PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
 SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
@@ -883,7 +884,10 @@ def _launcher_killed(settings: FaultSettings, name: str, sig: int) -> FaultRow:
         slowest = max(gone_after.values()) if len(gone_after) == len(GRAPH_NODES) else math.inf
         s.figure("nodes gone after", ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
                                                for n in GRAPH_NODES))
-        s.check(f"all its nodes gone within {NODES_GONE_WITHIN:g} s (by pid)", slowest <= NODES_GONE_WITHIN,
+        # SIGKILL: the orphans must stop on their own within 2 s. SIGTERM: the launcher lives on
+        # to stop them in order (recorder last, each flushing what its readers have not acked)
+        bound = NODES_GONE_WITHIN if sig == signal.SIGKILL else ORDERLY_STOP_WITHIN
+        s.check(f"all its nodes gone within {bound:g} s (by pid)", slowest <= bound,
                 f"slowest {slowest:.2f} s; " + ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
                                                          for n in GRAPH_NODES))
         s.figure("exit", f"launcher {code}")
@@ -1242,7 +1246,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "`rig graph run --record` as a subprocess; SIGKILL at t >= 0.51 s; node pids polled; bag read "
           "with rosbags", fault_launcher_sigkill),
     Fault("launcher_sigterm", "launcher killed with SIGTERM",
-          "every node gone within 2 s, the bag finalised with an invalid verdict, launcher exit non-zero",
+          "the rig stopped in order (recorder last) within 6 s, the bag finalised with an invalid verdict, "
+          "launcher exit non-zero",
           "`rig graph run --record` as a subprocess; SIGTERM at t >= 0.51 s; node pids polled; bag read "
           "with rosbags", fault_launcher_sigterm),
     Fault("second_launcher", "a second launcher on a busy domain",
