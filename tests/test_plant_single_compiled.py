@@ -21,7 +21,7 @@ from quarter_car_plant import compiled_integrator, plant
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.model import to_scaled
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import QuarterCarPlant, integrate_hold, resolve_plant_kernel
+from quarter_car_plant.plant import QuarterCarPlant, integrate_hold, integrate_profile, resolve_plant_kernel
 from quarter_car_plant.sampled_plant import SampledPlant
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
@@ -66,17 +66,34 @@ def compiled_hold(p: PlantParameters):
     return run
 
 
+def compiled_profile(p: PlantParameters):
+    """The compiled profile interval as integrate_profile's signature."""
+    profile = compiled_integrator.single_plant_profile()
+    vector = compiled_integrator.single_plant_parameters(p)
+
+    def run(y, commands, r0, r_rate, dt):
+        return profile(*y, np.array(commands, dtype=float), r0, r_rate, dt, vector)
+
+    return run
+
+
 @pytest.mark.parametrize("field", KERNEL_FIELDS)
 def test_each_parameter_varied_alone_gives_the_python_interval_bit_for_bit(field):
     rng = np.random.default_rng(abs(hash(field)) % 2**32)
     for scale in (0.8, 1.25):
         p = NOMINAL.replace(**{field: getattr(NOMINAL, field) * scale})
-        run = compiled_hold(p)
+        run, run_profile = compiled_hold(p), compiled_profile(p)
+        lim = p.spool_limit
         for y, u, r0, r_rate in random_cases(rng, p, 40):
             for dt, substeps in ((1e-3, 10), (5e-5, 1), (2e-3, 3)):
                 expected = integrate_hold(y, u, r0, r_rate, dt, substeps, p)
                 got = run(y, u, r0, r_rate, dt, substeps)
                 assert np.array_equal(np.array(got), np.array(expected)), (field, scale, y, u, dt, substeps)
+                # a profile around u: sub-commands onto, along and off the stop
+                commands = tuple(u + v for v in rng.uniform(-1.0, 1.0, substeps) * lim)
+                expected = integrate_profile(y, commands, r0, r_rate, dt, p)
+                got = run_profile(y, commands, r0, r_rate, dt)
+                assert np.array_equal(np.array(got), np.array(expected)), (field, scale, y, commands, dt)
 
 
 def test_the_stop_cases_really_reach_every_branch():
@@ -111,6 +128,23 @@ def test_many_random_steps_of_the_plant_are_equal_with_either_kernel():
     assert plants[0].state_tuple() == plants[1].state_tuple()
     assert plants[0].t == plants[1].t
     assert on_stop > 100  # the run sat on the stop
+
+
+def test_profile_steps_are_equal_with_either_kernel_and_a_constant_profile_is_a_held_command():
+    rng = np.random.default_rng(12)
+    lim = NOMINAL.spool_limit
+    x0 = [0.0, 0.1, 0.0, -0.1, 9e6, 0.0]
+    plants = [QuarterCarPlant(NOMINAL, x0, 10, kernel=k) for k in ("python", "compiled")]
+    held = QuarterCarPlant(NOMINAL, x0, 10, kernel="python")
+    for k in range(600):
+        profile = tuple(rng.uniform(-2.0, 2.0, 10) * lim) if k % 3 else (0.6 * lim,) * 10
+        r0, r_rate = 0.03 * math.sin(k * 0.02), 0.6 * math.cos(k * 0.02)
+        a, b = (pl.step_profile(profile, 1e-3, r0, r_rate) for pl in plants)
+        assert np.array_equal(a, b), k
+        if k == 0:  # constant profile from the same state: the held command's state
+            assert np.array_equal(a, held.step(0.6 * lim, 1e-3, r0, r_rate))
+    with pytest.raises(ValueError, match="one sub-command per substep"):
+        plants[1].step_profile((0.0,) * 9, 1e-3)
 
 
 def test_the_simulator_and_the_sampled_plant_give_the_same_run_with_either_kernel():
@@ -176,10 +210,13 @@ p = QuarterCarPlant(kernel="compiled")
 t2 = time.perf_counter()
 p.step(0.001, 1e-3, 0.01, 0.2)
 t3 = time.perf_counter()
-stats = numba_rk4_kernel.single_hold_interval.stats
-print(json.dumps({"hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
-                  "signatures": len(numba_rk4_kernel.single_hold_interval.signatures),
-                  "import": t1 - t0, "warm_up": t2 - t1, "first_step": t3 - t2}))
+p.step_profile((0.001,) * 10, 1e-3, 0.01, 0.2)
+t4 = time.perf_counter()
+kernels = (numba_rk4_kernel.single_hold_interval, numba_rk4_kernel.single_profile_interval)
+print(json.dumps({"hits": [sum(k.stats.cache_hits.values()) for k in kernels],
+                  "misses": [sum(k.stats.cache_misses.values()) for k in kernels],
+                  "signatures": [len(k.signatures) for k in kernels],
+                  "import": t1 - t0, "warm_up": t2 - t1, "first_step": t3 - t2, "first_profile": t4 - t3}))
 """
 
 
@@ -191,7 +228,7 @@ def test_a_new_process_loads_the_compiled_step_from_numba_cache():
                              env=env, timeout=60, check=True)
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     second = runs[1]
-    assert second["hits"] >= 1 and second["misses"] == 0, runs
-    # one specialisation, made by the constructor's warm-up: the step compiled nothing new
-    assert second["signatures"] == 1, runs
-    assert second["first_step"] < 0.01, runs
+    assert min(second["hits"]) >= 1 and second["misses"] == [0, 0], runs
+    # one specialisation each, made by the constructor's warm-up: the steps compiled nothing new
+    assert second["signatures"] == [1, 1], runs
+    assert second["first_step"] < 0.01 and second["first_profile"] < 0.01, runs

@@ -12,8 +12,9 @@ The single plant (``QuarterCarPlant(kernel="compiled")``, the plant node's and t
 simulator's) has its own kernel, ``numba_rk4_kernel.single_hold_interval``: one call per sample
 does all its substeps on floats, operation for operation ``plant.integrate_hold`` (spool stop
 included), so it too equals the pure-Python plant bit for bit (tests/test_plant_single_compiled.py).
-``single_plant_hold()`` gives that function, ``single_plant_parameters(params)`` its parameter
-vector.
+``single_plant_hold()`` gives that function, ``single_plant_profile()`` its twin for a command
+profile (one sub-command per substep, ``plant.integrate_profile``), ``single_plant_parameters(params)``
+their parameter vector.
 
 numba is an optional dependency: without it ``available()`` is False; the batch plant then uses
 the numpy kernel and the single plant the pure-Python one.
@@ -102,3 +103,12 @@ def single_plant_hold() -> Any:
     from quarter_car_plant.numba_rk4_kernel import single_hold_interval
 
     return single_hold_interval
+
+
+def single_plant_profile() -> Any:
+    """``numba_rk4_kernel.single_profile_interval``, the compiled ``plant.integrate_profile``
+    (a command profile as a float64 vector); ``ValueError`` if numba is missing."""
+    single_plant_hold()  # the same check and message
+    from quarter_car_plant.numba_rk4_kernel import single_profile_interval
+
+    return single_profile_interval

@@ -10,7 +10,9 @@ the pure-Python plant need not pay. ``vector_field`` is ``model.scaled_vector_fi
   offline simulator's): ``plant.integrate_hold`` on floats, every substep of one sample in one
   call, then the spool put back on its stop exactly as ``min(max(y6, -lim), lim)`` does. The
   arguments are floats, one int and one float64 vector, the result a plain tuple: no type is
-  made at run time, so numba's on-disk cache is found again in a new process.
+  made at run time, so numba's on-disk cache is found again in a new process;
+- ``single_profile_interval`` (``QuarterCarPlant.step_profile`` on the compiled kernel):
+  ``plant.integrate_profile``, sub-command m of a float64 vector held over substep m.
 
 Both equal the pure-Python plant bit for bit (tests/test_plant_compiled.py,
 tests/test_plant_single_compiled.py). numba keeps IEEE semantics here: no fast-math, so no
@@ -96,37 +98,36 @@ def hold_interval(y, u, r0, r_rate, p, mu, p_s, limit, dt, substeps, ka, kb, kc,
 
 
 @_jit
-def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p):
-    # integrator.rk4_hold_scalar6, operation for operation; p: compiled_integrator.SINGLE_PARAMETER_ENTRIES
-    m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau = p[0], p[1], p[2], p[3], p[4], p[5], p[6], \
-        p[7], p[8], p[9]
-    mu, p_s, lim = p[10], p[11], p[12]
-    h = dt / substeps
-    hh = 0.5 * h
-    h6 = h / 6.0
-    for i in range(substeps):
-        ti = 0.0 + i * h
-        r_start = r0 + r_rate * ti
-        r_mid = r0 + r_rate * (ti + hh)
-        r_end = r0 + r_rate * (ti + h)
-        a1, a2, a3, a4, a5, a6 = vector_field(
-            y1, y2, y3, y4, y5, y6, u, r_start,
-            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
-        b1, b2, b3, b4, b5, b6 = vector_field(
-            y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6, u, r_mid,
-            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
-        c1, c2, c3, c4, c5, c6 = vector_field(
-            y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6, u, r_mid,
-            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
-        d1, d2, d3, d4, d5, d6 = vector_field(
-            y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6, u, r_end,
-            m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
-        y1 = y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        y2 = y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        y3 = y3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-        y4 = y4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-        y5 = y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        y6 = y6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+def single_substep(y1, y2, y3, y4, y5, y6, u, r0, r_rate, ti, h, hh, h6,
+                   m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim):
+    # one RK4 substep of integrator.rk4_hold_scalar6 from stage time ti, operation for operation
+    r_start = r0 + r_rate * ti
+    r_mid = r0 + r_rate * (ti + hh)
+    r_end = r0 + r_rate * (ti + h)
+    a1, a2, a3, a4, a5, a6 = vector_field(
+        y1, y2, y3, y4, y5, y6, u, r_start,
+        m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+    b1, b2, b3, b4, b5, b6 = vector_field(
+        y1 + hh * a1, y2 + hh * a2, y3 + hh * a3, y4 + hh * a4, y5 + hh * a5, y6 + hh * a6, u, r_mid,
+        m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+    c1, c2, c3, c4, c5, c6 = vector_field(
+        y1 + hh * b1, y2 + hh * b2, y3 + hh * b3, y4 + hh * b4, y5 + hh * b5, y6 + hh * b6, u, r_mid,
+        m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+    d1, d2, d3, d4, d5, d6 = vector_field(
+        y1 + h * c1, y2 + h * c2, y3 + h * c3, y4 + h * c4, y5 + h * c5, y6 + h * c6, u, r_end,
+        m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim)
+    return (
+        y1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+        y2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+        y3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+        y4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
+        y5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+        y6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6),
+    )
+
+
+@_jit
+def clamp_spool(y6, lim):
     # min(max(y6, -lim), lim) as Python evaluates it: max(a, b) is b only if b > a, min(a, b) is
     # b only if b < a, so a NaN spool stays NaN (and is reported as a divergence) as in plant.py
     low = -lim
@@ -134,4 +135,32 @@ def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p)
         y6 = low
     if lim < y6:
         y6 = lim
-    return (y1, y2, y3, y4, y5, y6)
+    return y6
+
+
+@_jit
+def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p):
+    # plant.integrate_hold: u held over every substep; p: compiled_integrator.SINGLE_PARAMETER_ENTRIES
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for i in range(substeps):
+        y1, y2, y3, y4, y5, y6 = single_substep(
+            y1, y2, y3, y4, y5, y6, u, r0, r_rate, 0.0 + i * h, h, hh, h6,
+            p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])
+    return (y1, y2, y3, y4, y5, clamp_spool(y6, p[12]))
+
+
+@_jit
+def single_profile_interval(y1, y2, y3, y4, y5, y6, commands, r0, r_rate, dt, p):
+    # plant.integrate_profile: commands[i] held over substep i of M = len(commands), the road
+    # first-order over the whole period, the spool clamped once at the end
+    substeps = commands.shape[0]
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for i in range(substeps):
+        y1, y2, y3, y4, y5, y6 = single_substep(
+            y1, y2, y3, y4, y5, y6, commands[i], r0, r_rate, 0.0 + i * h, h, hh, h6,
+            p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])
+    return (y1, y2, y3, y4, y5, clamp_spool(y6, p[12]))

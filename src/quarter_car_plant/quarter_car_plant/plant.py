@@ -160,23 +160,30 @@ class QuarterCarPlant:
         self.t = 0.0
         self._y: tuple[float, ...] = (0.0,) * 6
         self._hold: Any = None
+        self._profile: Any = None
         self._hold_params: PlantParameters | None = None
         self._hold_vector = np.zeros(0)
         if self.kernel == "compiled":
             self._hold = compiled_integrator.single_plant_hold()
+            self._profile = compiled_integrator.single_plant_profile()
         self.reset(x0)
         if self._hold is not None:
             # the first call compiles or loads the cache (0.5-3 s): pay it now, with the argument
-            # types of every later call (floats, an int, a float64 vector), and discard the result
+            # types of every later call (floats, an int, float64 vectors), and discard the results
             self._compiled_hold(self._y, 0.0, 0.0, 0.0, 1e-3)
+            self._profile(*self._y, np.zeros(self.substeps), 0.0, 0.0, 1e-3, self._parameter_vector())
+
+    def _parameter_vector(self) -> np.ndarray:
+        """The compiled kernels' parameter vector, rebuilt if ``params`` was replaced."""
+        if self.params is not self._hold_params:
+            self._hold_vector = compiled_integrator.single_plant_parameters(self.params)
+            self._hold_params = self.params
+        return self._hold_vector
 
     def _compiled_hold(self, y: tuple[float, ...], u: float, r0: float, r_rate: float,
                        dt: float) -> tuple[float, ...]:
-        if self.params is not self._hold_params:  # params replaced since the last step
-            self._hold_vector = compiled_integrator.single_plant_parameters(self.params)
-            self._hold_params = self.params
         y1, y2, y3, y4, y5, y6 = y
-        return self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps, self._hold_vector)
+        return self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps, self._parameter_vector())
 
     def reset(self, x0: Sequence[float] | None = None, t: float = 0.0) -> None:
         x = [0.0] * 6 if x0 is None else [float(v) for v in x0]
@@ -226,8 +233,9 @@ class QuarterCarPlant:
     ) -> np.ndarray:
         """Apply a command profile over dt: one sub-command per RK4 substep (``integrate_profile``).
 
-        ``len(commands)`` must equal ``substeps``. Always the Python reference integrator: a
-        constant profile gives ``step``'s state bit for bit on every kernel.
+        ``len(commands)`` must equal ``substeps``. The plant's kernel integrates it
+        (``integrate_profile``, or its compiled twin ``numba_rk4_kernel.single_profile_interval``,
+        the same states bit for bit); a constant profile gives ``step``'s state bit for bit.
         """
         u = tuple(float(c) for c in commands)
         if len(u) != self.substeps:
@@ -241,7 +249,10 @@ class QuarterCarPlant:
         if not math.isfinite(r0) or not math.isfinite(r_rate):
             raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
         dt = _check_dt(dt)
-        y = integrate_profile(self._y, u, r0, r_rate, dt, self.params)
+        if self._profile is not None:
+            y = self._profile(*self._y, np.array(u), r0, r_rate, dt, self._parameter_vector())
+        else:
+            y = integrate_profile(self._y, u, r0, r_rate, dt, self.params)
         for name, v in zip(STATE_NAMES, y):
             if not math.isfinite(v):
                 raise PlantDivergedError(
