@@ -76,6 +76,7 @@ TOPIC_LABELS = {"/plant/state": "state", "/road": "road", "/controller/command":
                 VERDICT_TOPIC: "verdict"}
 
 _STARTED = re.compile(r"started (\S+) \(pid (\d+)")
+_PREPARED = re.compile(r"prepared \w+ \(pid (\d+)\)")
 _PROGRESS = re.compile(r"plant_node: t = ([0-9.eE+-]+) /")
 _DOMAIN = re.compile(r"ROS_DOMAIN_ID (\d+)")
 _LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+(?:\.\d+)?)\] \[[^\]]*\]: (.*)$")
@@ -1010,8 +1011,14 @@ def fault_busy_domain(settings: FaultSettings) -> FaultRow:
         s.figure("launcher", f"{'refused' if refused else 'NOT refused'} after {took:.1f} s, started "
                              f"{len(watch.pids)} nodes; hand plant_node exit {hand_code}")
         s.value(refused=refused, started_nodes=len(watch.pids), message=line)
-        s.check("the launcher is refused before starting anything (discovery probe)",
-                refused and not watch.pids, f"{line[:300]}; started {len(watch.pids)} nodes")
+        # its nodes import meanwhile, held at the launcher's start gate: refused, they are killed
+        # having joined no domain ("prepared", never "started")
+        prepared = [int(m.group(1)) for m in (_PREPARED.search(x) for x in watch.lines) if m]
+        still = [pid for pid in prepared if _alive(pid, None)]
+        s.check("the launcher is refused before any of its nodes joins the domain (discovery probe)",
+                refused and not watch.pids and not still,
+                f"{line[:300]}; started (released) {len(watch.pids)} nodes, {len(prepared)} held at the gate "
+                f"and killed, {len(still)} of them still alive")
         s.row.did = f"launcher on ROS_DOMAIN_ID {domain_id} with a hand-started plant_node: {line[:200]}"
     return s.row
 
@@ -1256,7 +1263,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "a second `rig graph run` on the first's domain while the first launcher runs",
           fault_second_launcher),
     Fault("busy_domain", "a launcher on a domain where a rig node was started by hand",
-          "refused before starting anything (the discovery probe sees the other rig's nodes)",
+          "refused before any of its nodes joins the domain (the discovery probe sees the other rig's "
+          "nodes; its own wait at the start gate, importing only)",
           "a plant_node started by hand (no launcher, no lock) waits on a domain; a launcher is then "
           "started there", fault_busy_domain),
     Fault("two_rigs_by_hand", "two rigs started by hand on one domain",

@@ -602,7 +602,10 @@ def _run_claimed(
                                         stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=pass_fds)
             processes[name] = proc
             result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
-            say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
+            if gate is None:
+                say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
+            else:
+                say(f"prepared {name} (pid {proc.pid}): importing, held at the start gate off the domain")
         if probe is not None and gate is not None:
             try:
                 check_probe(domain_id, probe.result())
@@ -615,6 +618,8 @@ def _run_claimed(
                 raise
             gate.open()
             say(f"ROS_DOMAIN_ID {domain_id} is free: nodes released")
+            for name, proc in processes.items():
+                say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
         _follow(sc, processes, result, wall_timeout, started_at, say)
     except KeyboardInterrupt:
         result.failures.append("interrupted (SIGINT/SIGTERM to the launcher): the rig was stopped")
