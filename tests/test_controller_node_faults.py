@@ -251,17 +251,19 @@ def test_foreign_state_stops_the_node_without_an_answer(ros_processes: Any, plan
     assert "run-b" in ros_processes.output("controller")
 
 
-def test_first_state_is_held_until_the_readers_are_matched(ros_processes: Any, rclpy_context: Any) -> None:
+def test_no_state_subscription_until_the_readers_are_matched(ros_processes: Any, rclpy_context: Any) -> None:
+    # The controller subscribes to /plant/state only once its command (and status) readers are
+    # matched: a plant, which counts its state readers before step 0, then cannot start while a
+    # recorder is still unmatched on the controller's topics.
     start_controller(ros_processes, controller="ii")
     plant = PlantStandIn(rclpy_context, subscribe_command=False)
     try:
-        plant.wait_for_controller()
         plant.spin_until(lambda: plant.status_sub.get_publisher_count() >= 1, 20.0, "the status publisher")
-        plant.spin_for(1.0)  # discovery both ways: the controller's reader knows this writer too
-        plant.send(0)  # once: a plant in lockstep would re-send it, this one does not
-        plant.spin_for(1.5)
-        assert not plant.statuses  # nothing answered while /controller/command has no reader
+        plant.spin_for(2.0)  # discovery both ways
+        assert plant.state_pub.get_subscription_count() == 0  # not yet: /controller/command has no reader
         plant.subscribe_command()
+        plant.wait_for_controller()  # now it subscribes
+        plant.send(0)
         plant.spin_until(lambda: 0 in plant.commands and 0 in plant.statuses, 20.0, "the answer to state 0")
         assert len(plant.commands[0]) == 1
         assert plant.commands[0][0].voltage == pytest.approx(reference("ii", [0], True)[0], rel=1e-12)

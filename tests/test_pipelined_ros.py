@@ -62,3 +62,27 @@ def test_pipelined_lockstep_equals_the_offline_simulator_with_the_same_delay(
     undelayed = simulate(make_controller("ii", PlantParameters(), "rig_1khz"), make_profile("bump", **BUMP),
                          rate_hz=RATE_HZ, duration=STEPS / RATE_HZ, substeps=10)
     assert not np.array_equal(states, undelayed.states)
+
+
+@pytest.mark.parametrize("compensation", ["predictor", "profile"])
+def test_a_compensated_law_on_the_graph_equals_the_offline_one(
+    compensation: str, ros_domain_id: int, tmp_path: Path
+) -> None:
+    # the paper's gains at 1 kHz with one period of delay: what compensation is for
+    overrides = {
+        "rate_hz": RATE_HZ, "duration": STEPS / RATE_HZ,
+        "plant_node.timing": "pipelined", "plant_node.pipeline_steps": 1, "plant_node.substeps": 10,
+        "plant_node.verdict.allow_limit_exceeded": True,
+        "controller_node.controller": "ii", "controller_node.gain_set": "paper",
+        "controller_node.compensation": compensation,
+        **{f"road_node.bump.{k}": v for k, v in BUMP.items()},
+    }
+    result = run_scenario("paper_case1_nominal", domain_id=ros_domain_id, record_dir=tmp_path / "bag",
+                          overrides=overrides, log_dir=tmp_path / "logs")
+    assert result.verdict["valid"], result.verdict
+    states = recorded_states(tmp_path / "bag")
+    reference = simulate(make_controller("ii", PlantParameters(), "paper"), make_profile("bump", **BUMP),
+                         rate_hz=RATE_HZ, duration=STEPS / RATE_HZ, substeps=10, delay_steps=1,
+                         compensation=compensation)
+    assert np.max(np.abs(states[:, 0])) > 1e-3
+    assert np.array_equal(states, reference.states), np.max(np.abs(states - reference.states))

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 FALLBACK_POLICIES = ("zero", "hold")
 DEFAULT_HOLD_STEPS = 5  # samples an earlier command may be held before the safe 0 V
@@ -24,7 +25,7 @@ DEFAULT_HOLD_STEPS = 5  # samples an earlier command may be held before the safe
 class CommandDecision:
     """The command held over one step, and why."""
 
-    voltage: float  # [V] u_k, finite
+    voltage: Any  # [V] u_k, finite: a float, or a profile (a tuple of one sub-command per substep)
     fallback: bool  # the step's own command was replaced (missing, invalid or late)
     reason: str  # "" for a valid command, else why it was replaced
     held: bool = False  # replaced by an earlier command (late, or the hold policy)
@@ -51,15 +52,17 @@ class CommandGate:
         self.rejected = 0
         self.fallback_steps = 0  # steps whose own command was replaced
         self.held_steps = 0  # ... of which held an earlier command
+        self.continued_steps = 0  # ... of which continued a profile (its last sub-command)
         self._consecutive_held = 0
-        self._answers: dict[int, float | None] = {}  # step -> valid voltage, or None if invalid
+        # step -> valid voltage (a float, or a tuple of sub-commands: a profile), or None if invalid
+        self._answers: dict[int, Any] = {}
         self._last_valid = 0.0
         self._previous = 0.0
         # steps already stepped with their own answer: a repeat of such an answer (the state was
         # re-sent while the answer was on its way) is not a rejected command
         self._recently_answered: deque[int] = deque(maxlen=64)
 
-    def offer(self, step: int, voltage: float, current_step: int, newest_step: int | None = None) -> str:
+    def offer(self, step: int, voltage: Any, current_step: int, newest_step: int | None = None) -> str:
         """Take one command message; returns "" if accepted, else the reason it was rejected.
 
         ``current_step`` is the state whose answer the plant needs next; with pipelined timing
@@ -75,6 +78,13 @@ class CommandGate:
             return f"{kind} command for step {step} while waiting for step {current_step}"
         if step in self._answers:
             return ""  # a repeated answer (the state was re-sent); the first one counts
+        if isinstance(voltage, tuple):  # a profile: one sub-command per substep
+            if not all(math.isfinite(v) for v in voltage):
+                self.rejected += 1
+                self._answers[step] = None
+                return f"non-finite sub-command in the profile for step {step}"
+            self._answers[step] = tuple(float(v) for v in voltage)
+            return ""
         if not math.isfinite(voltage):
             self.rejected += 1
             self._answers[step] = None
@@ -106,10 +116,14 @@ class CommandGate:
             self._consecutive_held = 0
         else:
             fallback = True
+            previous: Any = self._previous if late else (0.0 if self.fallback == "zero" else self._last_valid)
+            continued = isinstance(previous, tuple)
+            # a profile is continued where the plant left off: its last sub-command, held
+            candidate: float = previous[-1] if continued else previous
             if late:
-                candidate, reason = self._previous, "late command: holding the previous one"
+                reason = ("late command: continuing the previous profile's last sub-command" if continued
+                          else "late command: holding the previous one")
             else:
-                candidate = 0.0 if self.fallback == "zero" else self._last_valid
                 reason = "invalid command" if answered_invalid else "no command"
                 reason += f": fallback {self.fallback} ({candidate:g} V)"
             # the budget counts every replaced step since the last valid command, so it is not
@@ -122,6 +136,7 @@ class CommandGate:
             self._consecutive_held += 1
             self.fallback_steps += 1
             self.held_steps += held
+            self.continued_steps += held and continued
         self._previous = own
         return CommandDecision(own, fallback, reason, held)
 

@@ -98,6 +98,7 @@ class PlantNode(RigNode):
         try:
             params = PlantParameters().replace(**model_values(values, "model"))
             self.params = params.with_alpha_scale(values["alpha_scale"])
+            self.substeps: int = values["substeps"]
             self.plant = QuarterCarPlant(self.params, values["initial_state"], values["substeps"],
                                          kernel=values["plant_kernel"])  # compiles/loads it before step 0
             self.sampled = SampledPlant(self.plant, self.rate_hz, values["command_delay_steps"],
@@ -221,7 +222,17 @@ class PlantNode(RigNode):
                 f"timing is {self.timing} with d = {self.pipeline_steps} (from {msg.controller or 'unknown'})"
             )
             return
-        reason = self.gate.offer(step, msg.voltage, self.k - self.pipeline_steps, self.k)
+        command: Any = msg.voltage
+        if len(msg.profile):
+            if len(msg.profile) != self.substeps:
+                self.gate.rejected += 1
+                self._rejected_command_log(
+                    f"command for step {step} has a profile of {len(msg.profile)} sub-commands; this plant "
+                    f"integrates {self.substeps} substeps per sample (from {msg.controller or 'unknown'})"
+                )
+                return
+            command = tuple(msg.profile)
+        reason = self.gate.offer(step, command, self.k - self.pipeline_steps, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
         elif step in self._sent_at and step not in self._received_at:
@@ -273,6 +284,7 @@ class PlantNode(RigNode):
         msg.rejected_commands = self.gate.rejected
         msg.fallback_steps = self.gate.fallback_steps
         msg.held_steps = self.gate.held_steps
+        msg.continued_steps = self.gate.continued_steps
         msg.clipped_commands = int(self.sampled.clipped_steps)
         msg.road_missing_steps = self.road.missing_steps
         msg.road_lost = self.road.lost

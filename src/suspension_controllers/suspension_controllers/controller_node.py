@@ -74,6 +74,7 @@ from suspension_controllers.controller_node_parameters import (
     controller_node_specs,
     law_gains,
 )
+from suspension_controllers.delay_compensation import DelayCompensator
 from suspension_controllers.registry import make_controller
 from suspension_interfaces.msg import ControllerStatus, PlantState, ValveCommand
 
@@ -172,7 +173,13 @@ class ControllerNode(RigNode):
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
-        return make_controller(name, self.nominal, self.gain_set, **law_gains(values, name))
+        law = make_controller(name, self.nominal, self.gain_set, **law_gains(values, name))
+        compensation = values["compensation"]
+        if compensation == "none":
+            return law
+        # the commands take effect pipeline_steps periods after their state: run the law there
+        return DelayCompensator(law, compensation, delay_steps=values["pipeline_steps"],  # type: ignore[return-value]
+                                substeps=values["substeps"], period=self.dt, nominal=self.nominal)
 
     def _check_change(self, changes: dict[str, Any]) -> str | None:
         proposed = {**self._values, **changes}
@@ -197,7 +204,7 @@ class ControllerNode(RigNode):
         if any(name == "controller" or name.startswith(running) for name in changed):
             self._pending_rebuild = True
 
-    def _switch(self, x: tuple[float, ...], t: float) -> float | None:
+    def _switch(self, x: tuple[float, ...], t: float) -> Any:
         """Switch to the law (or gains) the parameters now name, carrying the internal state, and
         return its first command; on failure roll the parameters back and return None (the
         running law is untouched and answers the state)."""
@@ -210,7 +217,7 @@ class ControllerNode(RigNode):
             if theta_hat is None and new.adaptive and not self._started:
                 theta_hat = self._values["theta_hat_scale"] * self.nominal.theta
             new.reset(x, t, xb=xb, theta_hat=theta_hat)
-            u = float(new.step(t, x, self.dt))
+            u = new.step(t, x, self.dt)
         except (ValueError, ArithmeticError, RuntimeError) as exc:
             self._roll_back(old, t, f"{type(exc).__name__}: {exc}")
             return None
@@ -272,8 +279,13 @@ class ControllerNode(RigNode):
             u = math.nan
             self._started = False
         compute_time = time.perf_counter() - started
+        profile: tuple[float, ...] = ()
+        if isinstance(u, tuple):  # compensation profile: the sub-commands of the period it acts in
+            profile, u = u, float(u[0])
+        u = float(u)
         if k == self._values["test_nan_command_step"]:
             u = math.nan
+            profile = ()
         command = self._command_msg  # reused: filling a message costs less than building one
         command.header.stamp = msg.header.stamp
         command.run_id = self.identity.run_id
@@ -281,11 +293,12 @@ class ControllerNode(RigNode):
         command.voltage = u
         command.controller = self.law.name
         command.pipeline_steps = self._values["pipeline_steps"]
+        command.profile = list(profile)
         self.command_pub.publish(command)
         self._last_step, self._last_x, self._last_command = k, x, command
         self._publish_status(msg, k, u, compute_time)
 
-    def _command(self, k: int, t: float, x: tuple[float, ...]) -> float:
+    def _command(self, k: int, t: float, x: tuple[float, ...]) -> Any:
         """u_k: catch up over skipped states, switch if a change is pending, then step the law."""
         self._catch_up(k)
         if self._pending_rebuild:
@@ -296,7 +309,7 @@ class ControllerNode(RigNode):
                 return u
         if not self._started:
             self._start(x, t)
-        return float(self.law.step(t, x, self.dt))
+        return self.law.step(t, x, self.dt)  # a float, or a tuple of sub-commands (profile)
 
     def _catch_up(self, k: int) -> None:
         """Bring the law's internal state to t_k when states between the last one and k were missed."""
@@ -340,7 +353,7 @@ class ControllerNode(RigNode):
         status.controller = self.law.name
         status.gain_set = self.gain_set
         status.pipeline_steps = self._values["pipeline_steps"]
-        status.compensation = "none"
+        status.compensation = self._values["compensation"]
         status.command = u
         status.compute_time = compute_time
         status.law_errors = self.law_failures.count

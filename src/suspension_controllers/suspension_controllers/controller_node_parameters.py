@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from suspension_controllers.delay_compensation import COMPENSATIONS
 from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
 
 
@@ -51,6 +52,15 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   "launcher sets the plant's d); commands say it, a plant with another d rejects them; the "
                   "state queue holds d + 1 states so none is lost while one is computed. 0: same period",
                   minimum=0, maximum=100, read_only=True),
+        ParamSpec("compensation", "none", "",
+                  "delay compensation (suspension_controllers.delay_compensation): none = the law on the "
+                  "measured state; predictor = the law on the state predicted pipeline_steps periods ahead "
+                  "(nominal model, commands in flight, road assumed flat); profile = as predictor, and "
+                  "the command carries substeps sub-commands, the law run along the prediction at "
+                  "substeps x rate_hz",
+                  choices=COMPENSATIONS, read_only=True),
+        ParamSpec("substeps", 10, "1", "the plant's RK4 substeps per sample (for the predictor and profiles)",
+                  minimum=1, maximum=10000, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",
                   "testing only: publish NaN instead of the command answering this step (-1: never)",
                   minimum=-1),

@@ -223,6 +223,13 @@ class DelayCompensator:
     def batch_kernel(self, value: str) -> None:
         self.law.batch_kernel = value
 
+    def __getattr__(self, name: str) -> Any:
+        # what describes the law (adaptive, gains, error_names, gains_type) is the law's own; only
+        # attributes this class does not define reach here
+        if name.startswith("_") or name == "law":
+            raise AttributeError(name)
+        return getattr(self.law, name)
+
     def __repr__(self) -> str:
         return (
             f"DelayCompensator({self.law!r}, {self.compensation!r}, delay_steps={self.delay_steps}, "

@@ -478,10 +478,15 @@ def plant_pipeline_steps(sc: Scenario) -> int:
 
 
 def with_pipeline(sc: Scenario) -> Scenario:
-    """The controller plans for the plant's d (its commands say so; the plant rejects another d)."""
-    if "pipeline_steps" not in sc.effective(CONTROLLER_NODE):
-        return sc
-    return sc.with_overrides({f"{CONTROLLER_NODE}.pipeline_steps": plant_pipeline_steps(sc)})
+    """The controller plans for the plant's d and substeps (its commands say d, and a profile has one
+    sub-command per substep; the plant rejects others)."""
+    controller = sc.effective(CONTROLLER_NODE)
+    overrides: dict[str, Any] = {}
+    if "pipeline_steps" in controller:
+        overrides[f"{CONTROLLER_NODE}.pipeline_steps"] = plant_pipeline_steps(sc)
+    if "substeps" in controller:
+        overrides[f"{CONTROLLER_NODE}.substeps"] = sc.effective(PLANT_NODE)["substeps"]
+    return sc.with_overrides(overrides) if overrides else sc
 
 
 def with_run_id(sc: Scenario, run_id: str) -> Scenario:
