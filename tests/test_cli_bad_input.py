@@ -405,3 +405,31 @@ def test_the_reported_cases_through_the_real_command_line(tmp_path: Path) -> Non
             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60,
         )
         assert_one_line(done.returncode, done.stderr, message)
+
+
+# --- found by the bad-input sweep in files outside the first pass ---
+
+def test_compare_and_report_refuse_a_file_as_output_directory(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    in_the_way = tmp_path / "file"
+    in_the_way.write_text("x")
+    for argv in (["compare", str(tmp_path), "--out", str(in_the_way)],
+                 ["report", "--compare-only", "--out", str(in_the_way)],
+                 ["report", "--compare-only", "--bags", str(in_the_way)]):
+        code, err = run_main(argv, capsys)
+        assert code == 2 and "not a directory" in err and "Traceback" not in err, (argv, err)
+
+
+def test_report_refuses_an_impossible_domain_id_before_running(capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = run_main(["report", "--domain-id", "999"], capsys)
+    assert code == 2 and "0-232" in err
+
+
+def test_road_profiles_refuse_absurd_sizes() -> None:
+    from road_profile.registry import make_profile
+
+    for name, params in (("bump", {"amplitude": 1e9}), ("step", {"height": -3.0}),
+                         ("sine", {"frequency": 1e6}), ("iso8608", {"speed": 1e300})):
+        with pytest.raises(ValueError, match="must be <=|must be >="):
+            make_profile(name, **params)

@@ -77,12 +77,18 @@ class ProfileSpec:
 
 # Ranges beyond what each class's __post_init__ checks are not repeated here; these are the
 # ones a ROS parameter descriptor can show.
+# Upper bounds: a quarter-car road, not a cliff. 0.5 m of bump or step is past any kerb a
+# suspension meets (the travel limit is 8 cm); 100 m/s is 360 km/h; 1 kHz of road content is far
+# above the wheel hop mode (~10 Hz) and at the rig's own sample rate.
 _RANGES: dict[tuple[str, str], dict[str, Any]] = {
+    ("bump", "amplitude"): {"minimum": -0.5, "maximum": 0.5},
     ("bump", "duration"): {"minimum": 0.0, "exclusive_minimum": True},
+    ("step", "height"): {"minimum": -0.5, "maximum": 0.5},
     ("step", "rise_time"): {"minimum": 0.0},
-    ("sine", "frequency"): {"minimum": 0.0, "exclusive_minimum": True},
+    ("sine", "amplitude"): {"minimum": -0.5, "maximum": 0.5},
+    ("sine", "frequency"): {"minimum": 0.0, "exclusive_minimum": True, "maximum": 1000.0},
     ("iso8608", "road_class"): {"choices": tuple(CLASS_PSD_AT_REFERENCE)},
-    ("iso8608", "speed"): {"minimum": 0.0, "exclusive_minimum": True},
+    ("iso8608", "speed"): {"minimum": 0.0, "exclusive_minimum": True, "maximum": 100.0},
     ("iso8608", "seed"): {"minimum": 0},
     ("iso8608", "harmonics"): {"minimum": 1},
     ("iso8608", "min_spatial_frequency"): {"minimum": 0.0, "exclusive_minimum": True},

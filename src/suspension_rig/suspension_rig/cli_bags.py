@@ -22,6 +22,11 @@ from suspension_rig.bag_format import (
 from suspension_rig.cli import RigError
 
 
+def _domain_id(text: str) -> int | str:
+    from suspension_rig.cli_graph import _domain_id as parse
+
+    return parse(text)
+
 def register(subparsers: Any) -> None:
     _register_record(subparsers)
     _register_play(subparsers)
@@ -347,7 +352,11 @@ def _register_compare(subparsers: Any) -> None:
 
 def _run_compare(args: argparse.Namespace) -> int:
     from suspension_rig.comparison import compare_bags
+    from suspension_rig.destinations import output_dir_problem
 
+    problem = output_dir_problem(args.out, "--out")
+    if problem:
+        raise RigError(problem)
     try:
         output = compare_bags(
             args.bags,
@@ -397,9 +406,9 @@ def _register_report(subparsers: Any) -> None:
     )
     p.add_argument(
         "--domain-id",
-        type=int,
+        type=_domain_id,
         default=None,
-        help="ROS_DOMAIN_ID of the runs (default: $ROS_DOMAIN_ID, else 0)",
+        help="ROS_DOMAIN_ID of the runs, 0-232 or auto (default: $ROS_DOMAIN_ID, else 0)",
     )
     p.add_argument(
         "--compare-only", action="store_true", help="do not run the graph: compare the existing bags"
@@ -415,12 +424,19 @@ def _register_report(subparsers: Any) -> None:
 def _run_report(args: argparse.Namespace) -> int:
     import os
 
+    from suspension_rig.destinations import output_dir_problem
     from suspension_rig.graph_report import run_report
     from suspension_rig.scenario import ScenarioError
 
-    domain_id = (
-        args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    )
+    try:
+        domain_id = (args.domain_id if args.domain_id is not None
+                     else _domain_id(os.environ.get("ROS_DOMAIN_ID", "0") or "0"))
+    except argparse.ArgumentTypeError as exc:
+        raise RigError(f"ROS_DOMAIN_ID {exc}") from None
+    for path, what in ((args.out, "--out"), (args.bags, "--bags")):
+        problem = output_dir_problem(path, what)
+        if problem:
+            raise RigError(problem)
     overrides: dict[str, Any] = {}
     for item in args.overrides:
         key, sep, value = item.partition("=")

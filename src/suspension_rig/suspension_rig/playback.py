@@ -7,6 +7,7 @@ goes out ``(log_time - start_time) / rate`` seconds after playback starts, where
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -48,8 +49,12 @@ class PlaybackPlan:
     ) -> PlaybackPlan:
         if not rate > 0:
             raise ValueError(f"rate must be > 0, got {rate}")
-        if start_offset < 0:
-            raise ValueError(f"start_offset must be >= 0 s, got {start_offset}")
+        if not (math.isfinite(start_offset) and start_offset >= 0):
+            raise ValueError(f"start_offset must be a finite time >= 0 s, got {start_offset}")
+        length = (reader.end_time - reader.start_time) * 1e-9
+        if start_offset > length:
+            raise ValueError(f"start_offset {start_offset:g} s is past the end of the bag ({length:.3f} s "
+                             "long): nothing would be played")
         selected = list(topics) if topics else sorted(reader.topics)
         reader.require_topics(selected)
         remaps = dict(remaps or {})
