@@ -1,45 +1,68 @@
-"""Benchmark of the node graph: lockstep speed beside a bare rclpy ping-pong, and the realtime loop.
+"""Benchmark of the node graph: ping-pong floor, lockstep speed, and the 1 kHz realtime loop's timing modes.
 
-One command, prints every figure (the machine is shared: rerun when the load average is high):
+One command, prints every figure (stdout; progress on stderr) and with ``--json PATH`` writes them:
 
-    .venv/bin/python benchmarks/bench_graph.py              # full: about 2.5 minutes
-    .venv/bin/python benchmarks/bench_graph.py --quick      # shorter runs, about 40 s
+    .venv/bin/python benchmarks/bench_graph.py --json bench_graph.json   # full: about 16 minutes
+    .venv/bin/python benchmarks/bench_graph.py --quick                   # smoke run, 5 s realtime runs
 
-Measured in the same run, on their own ROS domains:
+Measured in the same run, each run on its own ROS domain (``--domain-base`` and the next ones):
 1. ping-pong: two bare rclpy processes (EventsExecutor), one publishes a PlantState, the other
-   answers each with a ValveCommand: the floor for one lockstep step (one round trip).
-2. lockstep graph: road + plant + controller processes at 1 kHz (and at the paper cases' 10 kHz):
-   steps per second of the whole closed loop, and the factor over real time at that rate.
-3. realtime graph: 60 s at 1 kHz (realtime_1khz_demo): share of late commands, p50 / p99 / max
-   of the period and of the command latency (the plant's own statistics, in its summary line; a
-   subscriber here would be a fourth process competing for the 2 cores), and CPU time and peak
-   memory of each node (from /proc while they run). The nodes run with the launcher's
-   ``process_tuning`` preset ``--tuning`` (default ``realtime``: plant and controller on
-   SCHED_FIFO where the OS allows it, docs/nodes.md "Realtime tuning"); ``--only realtime`` runs
-   this section alone, ``--set``/``--tune`` change its parameters and tuning.
+   answers each with a ValveCommand: the floor for one same-period lockstep step (one round trip).
+2. lockstep graph: road + plant + controller processes at 1 kHz (realtime_1khz_demo in lockstep)
+   with ``timing`` same_period and pipelined d = 1 (the plant integrates step k with the answer to
+   state k - 1, so its integration overlaps the controller's answer), and the paper case at
+   10 kHz (same_period): steps per second, the factor over real time and over the ping-pong rate.
+3. realtime graph: ``--seconds`` (60) at 1 kHz (realtime_1khz_demo) for every combination of
+   timing (same_period, pipelined d = 1, d = 2: ``--pipeline-steps 0,1,2``), process tuning (the
+   launcher's preset ``realtime``, plant and controller on SCHED_FIFO where the OS allows it, and
+   ``none``: ``--tunings``) and background load (``--background-loads 0,1``). Per run: late share and
+   count, rejected commands, p50 / p99 / max of the period and p50 / p99 of the command latency
+   (the plant's own statistics in its summary line: a subscriber here would be one more process
+   competing for the 2 cores), diverged and the verdict. ``plant_node.verdict.max_late_share`` is
+   1.0, so a late run is measured to its end instead of being cut short by its verdict.
 
-Every section also prints the hypervisor's steal time over its run: when other VMs on the host
-take the CPUs (steal of several %), latencies grow whatever runs inside this VM.
-ROS domains: ``--domain-base`` and the next three (default 201-204).
+Background load 1 = one core kept busy by a child process of this benchmark, started before the
+run's nodes and killed after them: ``python -S -c`` running a pure-Python busy loop (BACKGROUND_LOAD_CODE),
+at the default priority, pinned to no CPU (the scheduler moves it), which stops by itself when
+this benchmark is gone or after the run's length plus a margin. Its CPU share is reported.
+
+Every run also reports the hypervisor's steal time over it: when other VMs on the host take the
+CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets of issue 10
+are printed (and written) with met true/false; they are conclusive for 60 s realtime runs only.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import shutil
+import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-DOMAIN_OFFSETS = {"pingpong": 0, "lockstep": 1, "lockstep10k": 2, "realtime": 3}  # one each
-DOMAINS = {name: 201 + offset for name, offset in DOMAIN_OFFSETS.items()}  # --domain-base moves them
+REALTIME_SCENARIO = "realtime_1khz_demo"
+PAPER_SCENARIO = "paper_case1_nominal"
+TARGET_SECONDS = 60.0  # the issue's targets are for 60 s realtime runs
+BACKGROUND_GRACE = 120.0  # [s] the busy loop outlives its run by at most this much (if never killed)
+# the documented background load: pure Python, no imports beyond os/time (-S: no site, no ROS
+# libraries), checks every ~5 ms of spinning that its parent still lives and its time is not up
+BACKGROUND_LOAD_CODE = (
+    "import os, sys, time\n"
+    "parent, stop = os.getppid(), time.monotonic() + float(sys.argv[1])\n"
+    "while os.getppid() == parent and time.monotonic() < stop:\n"
+    "    for _ in range(100000):\n"
+    "        pass\n"
+)
 
 PING_PONG_PEER = r"""
 import os, sys
@@ -68,6 +91,18 @@ except BaseException:  # SIGINT ends the peer
     pass
 """
 
+# counters of the plant's summary line copied into each run's figures when present
+SUMMARY_COUNTERS = ("fallback_steps", "held_steps", "continued_steps", "clipped_commands", "overruns",
+                    "road_missing_steps", "rejected_road", "max_abs_travel", "limit_exceeded", "road_lost")
+
+
+class BenchError(Exception):
+    """A user error or a failure that ends the benchmark: one line on stderr."""
+
+
+def progress(message: str) -> None:
+    print(f"[bench_graph {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
 
 def percentile(values: list[float], q: float) -> float:
     if not values:
@@ -77,7 +112,7 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[index]
 
 
-def ping_pong(steps: int) -> dict[str, float]:
+def ping_pong(steps: int, domain_id: int) -> dict[str, float]:
     """Round trips per second between this process and a bare peer process."""
     import rclpy
     from rclpy.context import Context
@@ -86,10 +121,10 @@ def ping_pong(steps: int) -> dict[str, float]:
 
     from suspension_interfaces.msg import PlantState, ValveCommand
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAINS["pingpong"]))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     peer = subprocess.Popen([sys.executable, "-c", PING_PONG_PEER], env=env, start_new_session=True)
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAINS["pingpong"])
+    rclpy.init(context=context, domain_id=domain_id)
     try:
         node = rclpy.create_node("ping", context=context)
         qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
@@ -101,7 +136,7 @@ def ping_pong(steps: int) -> dict[str, float]:
         deadline = time.monotonic() + 30
         while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
             if time.monotonic() > deadline:
-                raise RuntimeError("ping-pong peer not found")
+                raise BenchError("ping-pong peer not found within 30 s")
             ex.spin_once(timeout_sec=0.05)
         latencies = []
         t_start = time.perf_counter()
@@ -122,13 +157,14 @@ def ping_pong(steps: int) -> dict[str, float]:
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
-        peer.send_signal(2)
+        peer.send_signal(signal.SIGINT)
         try:
             peer.wait(timeout=5)
         except subprocess.TimeoutExpired:
             peer.kill()
-    return {"round_trips_per_second": steps / wall, "p50_round_trip": percentile(latencies, 50),
-            "p99_round_trip": percentile(latencies, 99)}
+            peer.wait()
+    return {"round_trips_per_s": steps / wall, "round_trips": steps,
+            "p50_round_trip_s": percentile(latencies, 50), "p99_round_trip_s": percentile(latencies, 99)}
 
 
 class ProcSampler:
@@ -162,19 +198,19 @@ class ProcSampler:
         for pid in self._children():
             try:
                 cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-                stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
                 status = Path(f"/proc/{pid}/status").read_text()
             except OSError:
                 continue
             name = next((a.decode().split(":=", 1)[1] for a in cmdline if a.startswith(b"__node:=")), None)
-            if name is None:
+            if name is None:  # the background load and the domain probe are not nodes
+                continue
+            cpu = process_cpu_seconds(pid)
+            if cpu is None:
                 continue
             self.cmd[pid] = name
-            # utime + stime are fields 14 and 15 of stat; after the ")" they are at 11 and 12
-            self.cpu[pid] = (int(stat[11]) + int(stat[12])) / self._ticks
+            self.cpu[pid] = cpu
             rss = [int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS")]
-            rss_kb = rss[0] if rss else 0
-            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss_kb)
+            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss[0] if rss else 0)
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -196,29 +232,43 @@ class ProcSampler:
         }
 
 
-def run_graph(
-    scenario: str,
-    domain: str,
-    overrides: dict[str, Any] | list[str],
-    tuning: str | dict[str, str] | None = None,
-) -> tuple[Any, dict[str, tuple[float, float]], float]:
-    """Run the graph: (result, node -> (CPU s, peak RSS MiB), steal share). A failed run (e.g. a
-    realtime loop starved into divergence on a loaded
-    machine) is reported with what it measured up to the failure instead of ending the benchmark."""
-    from suspension_rig.launcher import GraphRunError, run_scenario
+def process_cpu_seconds(pid: int) -> float | None:
+    """utime + stime of a process [s] (fields 14 and 15 of /proc/PID/stat), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    # after the ")" of the command name, utime and stime are at 11 and 12
+    return (int(stat[11]) + int(stat[12])) / os.sysconf("SC_CLK_TCK")
 
-    ticks = cpu_ticks()
-    with ProcSampler() as sampler:
-        try:
-            result = run_scenario(scenario, domain_id=DOMAINS[domain], overrides=overrides,
-                                  log_dir=Path(tempfile.mkdtemp(prefix=f"bench-{domain}-")),
-                                  process_tuning=tuning)
-        except GraphRunError as exc:
-            result = exc.result
-            print(f"    RUN FAILED: {str(exc).splitlines()[0]}")
-            if result.summary.get("error"):
-                print(f"    ({result.summary['error']})")
-    return result, sampler.per_node(), steal_share(ticks, cpu_ticks())
+
+class BackgroundLoad:
+    """``count`` busy-loop processes (0: none) for the length of one run; their CPU share is kept."""
+
+    def __init__(self, count: int, limit_seconds: float) -> None:
+        self.count = count
+        self.limit_seconds = limit_seconds
+        self._procs: list[subprocess.Popen] = []
+        self._started = 0.0
+        self.cpu_share: float | None = None  # CPU seconds per wall second, over all of them
+
+    def __enter__(self) -> "BackgroundLoad":
+        self._started = time.monotonic()
+        for _ in range(self.count):
+            self._procs.append(subprocess.Popen(
+                [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, f"{self.limit_seconds:.0f}"],
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            ))
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        wall = time.monotonic() - self._started
+        cpu = [process_cpu_seconds(p.pid) for p in self._procs]
+        for proc in self._procs:  # only the processes started here, by their handles
+            proc.kill()
+            proc.wait()
+        if self._procs and wall > 0:
+            self.cpu_share = sum(c or 0.0 for c in cpu) / wall
 
 
 def cpu_ticks() -> list[int]:
@@ -239,97 +289,500 @@ def steal_share(before: list[int], after: list[int]) -> float:
     return (after[7] - before[7]) / total if total > 0 else math.nan
 
 
-def report_nodes(per_node: dict[str, tuple[float, float]], wall: float) -> None:
-    for name, (cpu, rss) in sorted(per_node.items()):
-        share = 100.0 * cpu / wall
-        print(f"    {name:16s} CPU {cpu:6.1f} s ({share:5.1f} % of one core), peak RSS {rss:6.1f} MiB")
+@dataclass
+class GraphOutcome:
+    summary: dict[str, Any]
+    verdict: dict[str, Any]
+    wall_time: float
+    per_node: dict[str, tuple[float, float]]
+    steal: float
+    domain_id: int
+    log_dir: str  # kept for a failed run only ("" otherwise)
+    error: str | None  # the first line of the launcher's GraphRunError, if the run failed
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="short runs (about 40 s in all)")
-    parser.add_argument("--realtime-seconds", type=float, default=None, help="realtime run length [s] (60)")
+def run_graph(scenario: Any, domain_id: int, tuning: str | dict[str, str] | None, label: str) -> GraphOutcome:
+    """Run the graph of a resolved scenario. A failed run (an invalid verdict, a node that failed, a
+    loop starved into divergence) is reported with what the plant measured up to the failure
+    instead of ending the benchmark. A domain another rig uses is swapped for a free one."""
+    from suspension_rig.cli import RigError
+    from suspension_rig.launcher import DomainBusyError, GraphRunError, run_scenario
+
+    ticks = cpu_ticks()
+    log_dir = Path(tempfile.mkdtemp(prefix=f"bench-graph-{label}-"))
+    error = None
+    with ProcSampler() as sampler:
+        try:
+            try:
+                result = run_scenario(scenario, domain_id=domain_id, log_dir=log_dir, process_tuning=tuning)
+            except DomainBusyError as exc:
+                progress(f"{exc}; using a free domain instead")
+                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, process_tuning=tuning)
+        except GraphRunError as exc:
+            result = exc.result
+            error = str(exc).splitlines()[0]
+        except RigError as exc:
+            if "in use" not in str(exc):
+                raise BenchError(str(exc).splitlines()[0]) from None
+            progress(f"{str(exc).splitlines()[0]}; using a free domain instead")
+            try:
+                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, process_tuning=tuning)
+            except GraphRunError as again:
+                result, error = again.result, str(again).splitlines()[0]
+    kept = ""
+    if error or not result.verdict.get("valid"):
+        kept = str(result.log_dir)  # the logs say why
+    else:
+        shutil.rmtree(log_dir, ignore_errors=True)
+    return GraphOutcome(dict(result.summary), result.verdict, result.wall_time, sampler.per_node(),
+                        steal_share(ticks, cpu_ticks()), result.domain_id, kept, error)
+
+
+def clean_json(value: Any) -> Any:
+    """NaN and infinities as null (strict JSON has neither)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): clean_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [clean_json(v) for v in value]
+    return value
+
+
+def fnum(value: Any, scale: float = 1.0, digits: int = 0) -> str:
+    """A figure for the text output ("n/a" when the run did not measure it)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value * scale:.{digits}f}"
+
+
+def nodes_figures(per_node: dict[str, tuple[float, float]], wall: float) -> dict[str, dict[str, float]]:
+    return {name: {"cpu_s": cpu, "cpu_share_of_core": cpu / wall if wall else math.nan, "peak_rss_mib": rss}
+            for name, (cpu, rss) in sorted(per_node.items())}
+
+
+def print_nodes(nodes: dict[str, dict[str, float]]) -> None:
+    for name, n in nodes.items():
+        share = fnum(n["cpu_share_of_core"], 100, 1)
+        print(f"    {name:16s} CPU {n['cpu_s']:6.1f} s ({share:>5s} % of one core), "
+              f"peak RSS {n['peak_rss_mib']:6.1f} MiB")
+
+
+# --- the runs -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RealtimeCase:
+    pipeline_steps: int  # d; 0 = same_period timing
+    tuning: str  # the launcher's preset
+    background_load: int  # busy-loop processes
+    compensation: str | None  # None: the scenario's own
+
+    @property
+    def timing(self) -> str:
+        return "pipelined" if self.pipeline_steps else "same_period"
+
+    def describe(self) -> str:
+        timing = f"pipelined d = {self.pipeline_steps}" if self.pipeline_steps else "same_period"
+        comp = f", compensation {self.compensation}" if self.compensation else ""
+        return f"{timing}, tuning {self.tuning}, background load {self.background_load}{comp}"
+
+
+def realtime_scenario(case: RealtimeCase, seconds: float, extra: list[str]) -> Any:
+    from suspension_rig.scenario import resolve
+
+    overrides: dict[str, Any] = {
+        "duration": seconds,
+        "plant_node.mode": "realtime",
+        "plant_node.timing": case.timing,
+        "plant_node.verdict.max_late_share": 1.0,  # measured to the end, not cut short by its verdict
+    }
+    if case.pipeline_steps:
+        overrides["plant_node.pipeline_steps"] = case.pipeline_steps
+    if case.compensation is not None:
+        overrides["controller_node.compensation"] = case.compensation
+    return resolve(REALTIME_SCENARIO).with_overrides(overrides).with_overrides(extra)
+
+
+def lockstep_scenario(name: str, seconds: float, rate_hz: float, substeps: int, pipeline_steps: int) -> Any:
+    from suspension_rig.scenario import resolve
+
+    overrides: dict[str, Any] = {
+        "plant_node.mode": "lockstep", "duration": seconds, "rate_hz": rate_hz,
+        "plant_node.substeps": substeps,
+        "plant_node.timing": "pipelined" if pipeline_steps else "same_period",
+    }
+    if pipeline_steps:
+        overrides["plant_node.pipeline_steps"] = pipeline_steps
+    return resolve(name).with_overrides(overrides)
+
+
+def controller_settings(sc: Any) -> dict[str, Any]:
+    from suspension_rig.scenario import CONTROLLER_NODE
+
+    ctrl = sc.effective(CONTROLLER_NODE)
+    return {"controller": ctrl.get("controller"), "gain_set": ctrl.get("gain_set"),
+            "compensation": ctrl.get("compensation", "none")}
+
+
+def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int]) -> list[dict[str, Any]]:
+    seconds = 2.0 if quick else 5.0
+    plan = (  # (scenario, rate, substeps, d): the 1 kHz demo both ways, the paper case at 10 kHz
+        (REALTIME_SCENARIO, 1000.0, 10, 0),
+        (REALTIME_SCENARIO, 1000.0, 10, 1),
+        (PAPER_SCENARIO, 10000.0, 2, 0),
+    )
+    entries = []
+    for (name, rate, substeps, d), domain in zip(plan, domains):
+        timing = "pipelined" if d else "same_period"
+        progress(f"lockstep {name} at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
+                 + f", {seconds:g} s sim (domain {domain})")
+        sc = lockstep_scenario(name, seconds, rate, substeps, d)
+        out = run_graph(sc, domain, None, f"lockstep-{rate:g}-{timing}")
+        s = out.summary
+        sps = s.get("steps_per_second")
+        ratio = sps / pingpong["round_trips_per_s"] if sps and pingpong else None
+        entry = {
+            "rate_hz": rate, "steps_per_s": sps, "pingpong_ratio": ratio, "timing": timing,
+            "pipeline_steps": d, "real_time_factor": sps / rate if sps else None, "scenario": name,
+            "sim_seconds": seconds, "substeps": substeps, "steps": s.get("step"), **controller_settings(sc),
+            "tuning": "none", "fallback_steps": s.get("fallback_steps"), "steal": out.steal,
+            "verdict_valid": bool(out.verdict.get("valid")), "error": out.error,
+            "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
+        }
+        entries.append(entry)
+        print(f"lockstep graph at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
+              + f" ({name}, {seconds:g} s sim, {fnum(s.get('step'))} steps): {fnum(sps)} steps/s = "
+              f"{fnum(entry['real_time_factor'], digits=2)} x real time = {fnum(ratio, digits=2)} x the "
+              f"ping-pong rate; fallback steps {fnum(s.get('fallback_steps'))}; "
+              f"steal {fnum(out.steal, 100, 1)} %")
+        if out.error:
+            print(f"    RUN FAILED: {out.error}")
+        print_nodes(entry["nodes"])
+    return entries
+
+
+def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dict[str, str],
+                 domain: int) -> dict[str, Any]:
+    from suspension_rig.launcher import resolve_tuning
+    from suspension_rig.scenario import PLANT_NODE
+
+    sc = realtime_scenario(case, seconds, extra)
+    tuning: str | dict[str, str] = case.tuning
+    if tune:
+        tuning = {**resolve_tuning(case.tuning), **tune}
+    load_avg = os.getloadavg()[0]
+    with BackgroundLoad(case.background_load, 1.5 * seconds + BACKGROUND_GRACE) as load:
+        out = run_graph(sc, domain, tuning, f"rt-{case.timing}{case.pipeline_steps}-{case.tuning}-"
+                                            f"load{case.background_load}")
+    s = out.summary
+    steps = s.get("step")
+    late = s.get("late_commands")
+    diverged = s.get("diverged")
+    if out.verdict.get("status") == "diverged":
+        diverged = True
+    plant = sc.effective(PLANT_NODE)
+    entry: dict[str, Any] = {
+        "timing": case.timing, "pipeline_steps": case.pipeline_steps,
+        **controller_settings(sc),
+        "tuning": case.tuning, "tune": dict(tune), "tuning_in_effect": s.get("process_tuning"),
+        "background_load": case.background_load, "background_cpu_share": load.cpu_share,
+        "seconds": seconds, "rate_hz": sc.rate_hz, "steps": steps,
+        "late_share": late / steps if steps else None, "late_count": late,
+        "rejected": s.get("rejected_commands"),
+        "period_p50_s": s.get("period_p50"), "period_p99_s": s.get("period_p99"),
+        "period_max_s": s.get("period_max"),
+        "command_latency_p50_s": s.get("command_latency_p50"),
+        "command_latency_p99_s": s.get("command_latency_p99"),
+        "command_latency_max_s": s.get("command_latency_max"),
+        "diverged": diverged, "verdict_valid": bool(out.verdict.get("valid")),
+        "verdict_status": out.verdict.get("status"), "verdict_reasons": out.verdict.get("reasons", []),
+        "deadline_fraction": plant.get("deadline_fraction"),
+        **{name: s.get(name) for name in SUMMARY_COUNTERS if name in s},
+        "steal": out.steal, "load_average_before": load_avg, "error": out.error,
+        "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
+        "log_dir": out.log_dir,
+    }
+    print(f"realtime 1 kHz, {seconds:g} s, {case.describe()} ({fnum(steps)} steps): late "
+          f"{fnum(entry['late_share'], 100, 3)} % ({fnum(late)}), rejected {fnum(entry['rejected'])}, "
+          f"diverged {diverged}, verdict valid {entry['verdict_valid']}")
+    print(f"    period p50 {fnum(entry['period_p50_s'], 1e3, 3)} ms, "
+          f"p99 {fnum(entry['period_p99_s'], 1e3, 3)} ms, max {fnum(entry['period_max_s'], 1e3, 3)} ms; "
+          f"command latency p50 {fnum(entry['command_latency_p50_s'], 1e6)} us, "
+          f"p99 {fnum(entry['command_latency_p99_s'], 1e6)} us; "
+          f"held {fnum(s.get('held_steps'))}, overruns {fnum(s.get('overruns'))}, "
+          f"steps without their road sample {fnum(s.get('road_missing_steps'))}"
+          + (" (road lost)" if s.get("road_lost") else ""))
+    busy = ""
+    if case.background_load:
+        busy = f"; background busy loop at {fnum(load.cpu_share, 100)} % of a core"
+    print(f"    tuning {tuning} (plant in effect: {entry['tuning_in_effect']}); "
+          f"steal {fnum(out.steal, 100, 1)} %; load average before {load_avg:.2f}{busy}")
+    if out.error:
+        print(f"    RUN FAILED: {out.error}")
+        if s.get("error"):
+            print(f"    ({s['error']})")
+    print_nodes(entry["nodes"])
+    return entry
+
+
+# --- targets (issue 10) ---------------------------------------------------------------------
+
+
+def _target(name: str, description: str, value: Any, limit: float, met: bool, run: dict[str, Any],
+            conclusive: bool, shown: str) -> dict[str, Any]:
+    return {"name": name, "description": description, "value": value, "limit": limit, "met": bool(met),
+            "conclusive": conclusive, "run": run, "shown": shown}
+
+
+def _share(value: Any) -> str:
+    return f"{fnum(value, 100, 3)} % late"
+
+
+def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Issue 10's benchmark targets over the runs this benchmark made (a run that measured nothing
+    does not meet its target). ``conclusive``: realtime targets need 60 s runs."""
+    targets = []
+    for e in report.get("lockstep", []):
+        if e["rate_hz"] != 1000.0:
+            continue
+        run = {"timing": e["timing"], "pipeline_steps": e["pipeline_steps"], "rate_hz": e["rate_hz"]}
+        label = f"lockstep 1 kHz, {e['timing']}"
+        if e["pipeline_steps"]:
+            label += f" d = {e['pipeline_steps']}"
+        rtf, ratio = e.get("real_time_factor"), e.get("pingpong_ratio")
+        targets.append(_target(f"lockstep_1khz_{e['timing']}_real_time_factor",
+                               f"{label}: at least 3 x real time", rtf, 3.0,
+                               rtf is not None and rtf >= 3.0, run, True,
+                               f"{fnum(rtf, digits=2)} x real time"))
+        targets.append(_target(f"lockstep_1khz_{e['timing']}_pingpong_ratio",
+                               f"{label}: at least 0.8 of the ping-pong rate", ratio, 0.8,
+                               ratio is not None and ratio >= 0.8, run, True,
+                               f"{fnum(ratio, digits=2)} of the ping-pong rate"))
+    for e in report.get("realtime", []):
+        if e["timing"] != "pipelined" or e["tuning"] != "realtime":
+            continue
+        d, loaded = e["pipeline_steps"], e["background_load"] > 0
+        run = {key: e[key] for key in
+               ("timing", "pipeline_steps", "compensation", "tuning", "background_load", "seconds")}
+        conclusive = e["seconds"] >= TARGET_SECONDS
+        label = (f"realtime 1 kHz, pipelined d = {d}, compensation {e['compensation']}, tuning realtime, "
+                 + ("one core kept busy" if loaded else "no background load"))
+        share, count, diverged = e.get("late_share"), e.get("late_count"), e.get("diverged")
+        stem = f"realtime_d{d}_{e['compensation']}_{'loaded' if loaded else 'quiet'}"
+        if loaded:
+            targets.append(_target(f"{stem}_late_share", f"{label}: under 1 % late", share, 0.01,
+                                   share is not None and share < 0.01, run, conclusive, _share(share)))
+            targets.append(_target(f"{stem}_no_divergence", f"{label}: no divergence", diverged, 0.0,
+                                   diverged is False, run, conclusive, f"diverged {diverged}"))
+        elif d == 1:
+            targets.append(_target(f"{stem}_late_share", f"{label}: under 0.1 % late", share, 0.001,
+                                   share is not None and share < 0.001, run, conclusive, _share(share)))
+        else:
+            targets.append(_target(f"{stem}_no_late", f"{label}: no late command", count, 0.0,
+                                   count == 0, run, conclusive, f"{fnum(count)} late"))
+    return targets
+
+
+def print_summary(report: dict[str, Any]) -> None:
+    rows = report.get("realtime", [])
+    if rows:
+        print("realtime runs (late %, late, rejected, period p50/p99/max ms, latency p50/p99 us, "
+              "diverged, valid):")
+        for e in rows:
+            timing = f"pipelined d={e['pipeline_steps']}" if e["pipeline_steps"] else "same_period"
+            print(f"    {timing:14s} {e['compensation']:9s} tuning {e['tuning']:8s} "
+                  f"load {e['background_load']}: {fnum(e['late_share'], 100, 3):>7s} % "
+                  f"{fnum(e['late_count']):>6s} {fnum(e['rejected']):>6s}  "
+                  f"{fnum(e['period_p50_s'], 1e3, 3)}/{fnum(e['period_p99_s'], 1e3, 3)}/"
+                  f"{fnum(e['period_max_s'], 1e3, 2)}  {fnum(e['command_latency_p50_s'], 1e6)}/"
+                  f"{fnum(e['command_latency_p99_s'], 1e6)}  {e['diverged']}  {e['verdict_valid']}  "
+                  f"steal {fnum(e['steal'], 100, 1)} %")
+    if report.get("targets"):
+        print("targets (issue 10):")
+        for t in report["targets"]:
+            note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
+            print(f"    {'MET    ' if t['met'] else 'NOT MET'} {t['description']}: {t['shown']}{note}")
+
+
+# --- command line -------------------------------------------------------------------------------
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Bad input is one line on stderr and exit 2 (argparse would add its usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"bench_graph: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def int_list(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one value")
+    return values
+
+
+def word_list(text: str) -> list[str]:
+    values = [v.strip() for v in text.split(",") if v.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one value")
+    return values
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = OneLineParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke run: short lockstep runs and 5 s realtime runs (unless --seconds)")
+    parser.add_argument("--seconds", "--realtime-seconds", dest="seconds", type=float, default=None,
+                        help="length of each realtime run [s] (60; 5 with --quick)")
+    parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="write every figure as JSON")
+    parser.add_argument("--only", choices=("all", "lockstep", "realtime"), default="all",
+                        help="lockstep: ping-pong and lockstep only; realtime: the realtime runs only")
+    parser.add_argument("--pipeline-steps", type=int_list, default=[0, 1, 2], metavar="D,...",
+                        help="realtime timings: 0 = same_period, d >= 1 = pipelined with d (0,1,2)")
+    parser.add_argument("--tunings", type=word_list, default=["realtime", "none"], metavar="PRESET,...",
+                        help="the launcher's process_tuning presets for the realtime runs (realtime,none)")
+    parser.add_argument("--background-loads", type=int_list, default=[0, 1], metavar="N,...",
+                        help="busy-loop processes beside each realtime run (0,1)")
+    parser.add_argument("--compensation", type=word_list, default=None, metavar="MODE,...",
+                        help="controller_node.compensation for the realtime runs (none|predictor|profile; "
+                             "default: the scenario's own)")
     parser.add_argument("--domain-base", type=int, default=201,
-                        help="ROS_DOMAIN_ID of the first run; the four runs use it and the next three (201)")
-    parser.add_argument("--only", choices=("all", "realtime"), default="all",
-                        help="realtime: only section 3 (the realtime graph), to compare settings quickly")
+                        help="ROS_DOMAIN_ID of the first run; the others use the next ones (201)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                        help="override for the realtime run (repeatable): plant_node.deadline_fraction=0.7")
-    parser.add_argument("--tuning", default="realtime", metavar="PRESET",
-                        help="the launcher's process_tuning preset for the realtime run: realtime "
-                             "(SCHED_FIFO for plant and controller where allowed) or none (realtime)")
+                        help="override for the realtime runs (repeatable): plant_node.deadline_fraction=0.7")
     parser.add_argument("--tune", action="append", default=[], metavar="NODE=TUNING",
-                        help="instead of the preset's entry for NODE (repeatable): "
+                        help="replaces NODE's entry of each tuning preset (repeatable): "
                              "plant_node=fifo=50,cpus=1; NODE= for none")
-    args = parser.parse_args()
-    if not 0 <= args.domain_base <= 232 - max(DOMAIN_OFFSETS.values()):
-        parser.error(f"--domain-base must leave room for {len(DOMAINS)} domains in 0..232")
-    DOMAINS.update({name: args.domain_base + offset for name, offset in DOMAIN_OFFSETS.items()})
-    lock_seconds = 2.0 if args.quick else 5.0
-    rt_seconds = args.realtime_seconds or (10.0 if args.quick else 60.0)
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; figures vary with load)")
-
-    if args.only == "all":
-        lockstep_sections(args.quick, lock_seconds)
-    tuning: str | dict[str, str] = args.tuning
-    if args.tune:
-        from suspension_rig.launcher import resolve_tuning
-
-        tuning = resolve_tuning(args.tuning)
-        for item in args.tune:
-            node, _, text = item.partition("=")
-            tuning[node] = text
-    realtime_section(rt_seconds, args.set, tuning)
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
-    return 0
+    return parser.parse_args(argv)
 
 
-def lockstep_sections(quick: bool, lock_seconds: float) -> None:
-    """Sections 1 and 2: the ping-pong floor and the lockstep graph beside it."""
-    pp = ping_pong(2000 if quick else 5000)
-    print(f"bare rclpy ping-pong (2 processes, PlantState -> ValveCommand): "
-          f"{pp['round_trips_per_second']:.0f} round trips/s, p50 {pp['p50_round_trip'] * 1e6:.0f} us, "
-          f"p99 {pp['p99_round_trip'] * 1e6:.0f} us")
-
-    for domain, scenario, rate, gains, substeps in (
-        ("lockstep", "realtime_1khz_demo", 1000.0, "rig_1khz", 10),
-        ("lockstep10k", "paper_case1_nominal", 10000.0, "paper", 2),
-    ):
-        overrides = {"plant_node.mode": "lockstep", "duration": lock_seconds, "rate_hz": rate,
-                     "controller_node.gain_set": gains, "plant_node.substeps": substeps}
-        result, per_node, steal = run_graph(scenario, domain, overrides)
-        s = result.summary
-        sps = s["steps_per_second"]
-        versus_ping_pong = sps / pp["round_trips_per_second"]
-        print(f"lockstep graph at {rate:g} Hz ({scenario}, {lock_seconds:g} s sim, {s['step']} steps): "
-              f"{sps:.0f} steps/s = {sps / rate:.2f} x real time = {versus_ping_pong:.2f} x "
-              f"the ping-pong rate; fallback steps {s['fallback_steps']}; steal {100.0 * steal:.1f} %")
-        report_nodes(per_node, result.wall_time)
+def realtime_cases(args: argparse.Namespace) -> list[RealtimeCase]:
+    compensations: list[str | None] = list(args.compensation) if args.compensation else [None]
+    # quiet runs first, then loaded ones; within each, every timing beside the others
+    return [RealtimeCase(d, tuning, load, comp)
+            for load in args.background_loads for tuning in args.tunings
+            for comp in compensations for d in args.pipeline_steps]
 
 
-def realtime_section(rt_seconds: float, extra: list[str], tuning: str | dict[str, str]) -> None:
-    """Section 3: the realtime graph at 1 kHz, with the scenario's settings and ``extra`` overrides,
-    the nodes tuned with the launcher's preset ``tuning``."""
-    from suspension_rig.scenario import PLANT_NODE, resolve
+def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, str], float]:
+    """Every setting checked before anything runs (a typo must not cost 15 minutes)."""
+    from suspension_rig.cli import RigError
+    from suspension_rig.launcher import resolve_tuning
+    from suspension_rig.scenario import CONTROLLER_NODE, ScenarioError, resolve
 
-    overrides = [f"duration={rt_seconds!r}", *extra]
-    if extra:
-        print(f"realtime overrides: {' '.join(extra)}")
-    result, per_node, steal = run_graph("realtime_1khz_demo", "realtime", overrides, tuning)
-    s = result.summary
-    steps = max(1, s["step"])
-    scenario = resolve("realtime_1khz_demo").with_overrides(overrides)
-    deadline = scenario.effective(PLANT_NODE)["deadline_fraction"]
-    print(f"realtime graph at 1 kHz, {rt_seconds:g} s ({s['step']} steps, deadline {deadline:g} x period): "
-          f"late commands {s['late_commands']} = {100.0 * s['late_commands'] / steps:.2f} %, "
-          f"rejected {s['rejected_commands']}, schedule overruns {s['overruns']}")
-    print(f"    process tuning {tuning}: plant in effect {s.get('process_tuning', '?')}; "
-          f"steal time {100.0 * steal:.1f} % of the CPU time (other VMs on the host)")
-    print(f"    period  p50 {s['period_p50'] * 1e3:.3f} ms, p99 {s['period_p99'] * 1e3:.3f} ms, "
-          f"max {s['period_max'] * 1e3:.3f} ms")
-    print(f"    command latency (commands in time) p50 {s['command_latency_p50'] * 1e6:.0f} us, "
-          f"p99 {s['command_latency_p99'] * 1e6:.0f} us, max {s['command_latency_max'] * 1e6:.0f} us")
-    report_nodes(per_node, result.wall_time)
+    seconds = args.seconds if args.seconds is not None else (5.0 if args.quick else TARGET_SECONDS)
+    if not math.isfinite(seconds) or seconds < 1.0:
+        raise BenchError(f"--seconds must be at least 1, got {seconds:g}")
+    rate = resolve(REALTIME_SCENARIO).rate_hz
+    if abs(seconds * rate - round(seconds * rate)) > 1e-6:
+        raise BenchError(f"--seconds {seconds:g} is not a whole number of samples at {rate:g} Hz")
+    if any(d < 0 for d in args.pipeline_steps):
+        raise BenchError("--pipeline-steps: d must be >= 0 (0 = same_period)")
+    if any(n < 0 or n > 4 for n in args.background_loads):
+        raise BenchError("--background-loads: 0 to 4 busy-loop processes")
+    tune: dict[str, str] = {}
+    for item in args.tune:
+        node, sep, text = item.partition("=")
+        if not sep:
+            raise BenchError(f"--tune {item!r}: expected NODE=TUNING")
+        tune[node] = text
+    cases = realtime_cases(args) if args.only != "lockstep" else []
+    try:
+        for preset in args.tunings:
+            resolve_tuning({**resolve_tuning(preset), **tune})
+        if args.compensation and "compensation" not in resolve(REALTIME_SCENARIO).effective(CONTROLLER_NODE):
+            raise BenchError("--compensation: this controller_node has no compensation parameter yet")
+        for case in cases:
+            realtime_scenario(case, seconds, args.set)
+    except (RigError, ScenarioError) as exc:
+        raise BenchError(str(exc).splitlines()[0]) from None
+    count = 4 + len(cases)  # ping-pong, three lockstep runs, one domain per realtime run
+    if not 0 <= args.domain_base <= 233 - count:
+        raise BenchError(f"--domain-base must leave room for {count} domains in 0..232")
+    if args.json is not None:
+        parent = args.json.resolve().parent
+        if not parent.is_dir() or not os.access(parent, os.W_OK):
+            raise BenchError(f"--json {args.json}: directory {parent} does not exist or is not writable")
+    return cases, tune, seconds
+
+
+def write_json(path: Path, report: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(clean_json(report), indent=2, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        cases, tune, seconds = validate(args)
+    except BenchError as exc:
+        print(f"bench_graph: error: {exc}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops like Ctrl-C: runs and load killed
+    estimate = (0 if args.only == "realtime" else (50 if args.quick else 90)) + len(cases) * (seconds + 9)
+    progress(f"{len(cases)} realtime runs of {seconds:g} s; about {estimate / 60:.1f} min in all")
+    report: dict[str, Any] = {
+        "pingpong": None, "lockstep": [], "realtime": [], "steal": None, "targets": [],
+        "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0]},
+        "background_load": {"command": [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
+                            "what": "one pure-Python busy loop per unit of load, default priority, no CPU "
+                                    "affinity, started before the run's nodes and killed after them"},
+        "settings": {"quick": args.quick, "seconds": seconds, "overrides": args.set, "tune": tune,
+                     "scenario": REALTIME_SCENARIO, "domain_base": args.domain_base},
+        "complete": False,
+    }
+    print(f"load average before: {os.getloadavg()[0]:.2f} "
+          f"({os.cpu_count()} cores, shared: figures vary with load)")
+    ticks = cpu_ticks()
+    domain = args.domain_base
+    code = 0
+    try:
+        if args.only != "realtime":
+            progress(f"ping-pong (domain {domain})")
+            pp_ticks = cpu_ticks()
+            pp = ping_pong(2000 if args.quick else 5000, domain)
+            pp["steal"] = steal_share(pp_ticks, cpu_ticks())
+            report["pingpong"] = pp
+            print(f"bare rclpy ping-pong (2 processes, PlantState -> ValveCommand): "
+                  f"{pp['round_trips_per_s']:.0f} round trips/s, p50 {pp['p50_round_trip_s'] * 1e6:.0f} us, "
+                  f"p99 {pp['p99_round_trip_s'] * 1e6:.0f} us; steal {fnum(pp['steal'], 100, 1)} %")
+            report["lockstep"] = lockstep_section(args.quick, pp, [domain + 1, domain + 2, domain + 3])
+        domain += 4
+        for index, case in enumerate(cases):
+            progress(f"realtime run {index + 1} of {len(cases)}: {case.describe()}, {seconds:g} s "
+                     f"(domain {domain + index})")
+            report["realtime"].append(realtime_run(case, seconds, args.set, tune, domain + index))
+        report["complete"] = True
+    except KeyboardInterrupt:
+        print("bench_graph: interrupted; the figures so far are kept", file=sys.stderr)
+        code = 130
+    except BenchError as exc:
+        print(f"bench_graph: error: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        report["steal"] = {"whole_run": steal_share(ticks, cpu_ticks()),
+                           "max_of_runs": max((e["steal"] for e in report["lockstep"] + report["realtime"]
+                                               if e["steal"] is not None and math.isfinite(e["steal"])),
+                                              default=None)}
+        report["machine"]["load_average_after"] = os.getloadavg()[0]
+        report["targets"] = judge_targets(report)
+        print_summary(report)
+        print(f"load average after: {os.getloadavg()[0]:.2f}; steal over the whole benchmark "
+              f"{fnum(report['steal']['whole_run'], 100, 1)} %")
+        if args.json is not None:
+            write_json(args.json, report)
+            progress(f"figures written to {args.json}")
+    return code
 
 
 if __name__ == "__main__":
