@@ -169,8 +169,10 @@ def test_launcher_presets_and_mappings() -> None:
 
 
 def realtime_overrides(steps: int) -> dict[str, Any]:
+    # lateness is the machine's, not under test here: the verdict may not bite on it
     return {"rate_hz": 1000.0, "duration": steps / 1000.0, "plant_node.mode": "realtime",
-            "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz"}
+            "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
+            "plant_node.verdict.max_late_share": 1.0, "plant_node.road_timeout": 1.0}
 
 
 @pytest.mark.ros
@@ -184,7 +186,8 @@ def test_realtime_graph_with_the_realtime_preset(ros_domain_id: int, tmp_path: P
     assert summary["status"] == "done" and summary["step"] == steps
     assert summary["process_tuning"] == ("fifo=50" if fifo_permitted() else "default")
     road_log = result.nodes["road_node"].log.read_text()
-    assert "process tuning nice=10 requested, in effect: nice=10" in road_log
+    road = "fifo=40" if fifo_permitted() else "default"
+    assert f"process tuning fifo=40 requested, in effect: {road}" in road_log
 
 
 @pytest.mark.ros

@@ -92,6 +92,10 @@ class CommandGate:
         self._answers[step] = float(voltage)
         return ""
 
+    def forget(self, step: int) -> None:
+        """Drop an answer to ``step`` that came too late to be used (the step already counts it late)."""
+        self._answers.pop(step, None)
+
     def answered(self, step: int) -> bool:
         """A command (valid or not) answering ``step`` has arrived."""
         return step in self._answers

@@ -362,6 +362,8 @@ class PlantNode(RigNode):
                     executor.spin_once(timeout_sec=0.0)
                     late = needed >= 0 and not self.gate.answered(needed)
                     self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
+                    if late:
+                        self.gate.forget(needed)  # arrived while waiting for the road: still late
                 else:
                     late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
             else:
@@ -522,7 +524,9 @@ class PlantNode(RigNode):
                         "holding the last height (rate 0) until it answers again"
                     )
                 return
-            if now >= resend_at:
+            if now >= resend_at and not self.pipeline_steps:
+                # same_period only: pipelined, the missing answer is to an older state, and a re-sent
+                # state k would push that older state out of the controller's d + 1 queue
                 self._publish_state(k, resend=True)
                 resend_at = now + self.resend_interval
             executor.spin_once(timeout_sec=min(give_up, resend_at) - now)

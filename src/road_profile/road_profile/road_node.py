@@ -77,7 +77,9 @@ class RoadNode(RigNode):
         # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
         # before step 0, so it cannot start while a reader of /road (a recorder) is unmatched.
         if self.timing == "on_state":
-            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos())
+            # depth 1: a road that fell behind answers the newest state (and sends ahead from there)
+            # instead of working through old states whose samples the plant no longer wants
+            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos(depth=1))
         else:
             self.create_timer(1.0 / self.rate_hz, self._on_timer)
         return super().run(executor)

@@ -10,8 +10,10 @@ before it is asked to, exits non-zero, or has to be killed is a failure: ``Graph
 
 ``process_tuning`` (default: none) sets ``RIG_PROCESS_TUNING`` per node (``ProcessTuning``): the
 preset ``"realtime"`` (``REALTIME_TUNING``) runs the plant and controller, the realtime loop's
-critical pair, with SCHED_FIFO, and the road and recorder, which are not on its critical path, at
-nice 10. A node that may not raise its priority logs that and runs without it; the plant's summary
+critical pair, with SCHED_FIFO 50, the road at SCHED_FIFO 40 (a starved road loses the run: its
+samples come from the lookahead, but a road 100 states behind sends only stale ones) and the
+recorder, which is not on the loop's path, at nice 10. A node that may not raise its priority
+logs that and runs without it; the plant's summary
 says what was in effect (``process_tuning``). The caller's own ``RIG_PROCESS_TUNING`` is not
 passed on.
 
@@ -105,7 +107,7 @@ STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the def
 REALTIME_TUNING = {
     PLANT_NODE: "fifo=50",
     CONTROLLER_NODE: "fifo=50",
-    ROAD_NODE: "nice=10",
+    ROAD_NODE: "fifo=40",  # a starved road loses the run (road_timeout): just below the critical pair
     RECORDER_NODE: "nice=10",
 }
 TUNING_PRESETS = {"none": {}, "realtime": REALTIME_TUNING}
