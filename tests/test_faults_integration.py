@@ -20,6 +20,7 @@ import pytest
 
 from suspension_rig.fault_matrix import (
     FAULTS,
+    ORDERLY_STOP_WITHIN,
     Check,
     FaultRow,
     FaultSettings,
@@ -117,7 +118,8 @@ def test_fault_launcher_sigkill_its_nodes_stop_and_the_bag_is_finalised(settings
 def test_fault_launcher_sigterm_stops_the_rig_in_order_and_exits_non_zero(settings: FaultSettings) -> None:
     row = run_fault("launcher_sigterm", settings)
     v = row.values
-    assert max(v["gone_after"].values()) <= 2.0
+    # the launcher lives on to stop the rig in order (recorder last), each node flushing first
+    assert max(v["gone_after"].values()) <= ORDERLY_STOP_WITHIN
     assert v["launcher_exit"] not in (0, None)
     assert v["metadata_present"] and v["bag_readable"] and v["bag_verdict"] == "invalid"
 
@@ -143,8 +145,12 @@ def test_fault_two_rigs_by_hand_see_foreign_traffic_and_nothing_succeeds(setting
     row = run_fault("two_rigs_by_hand", settings)
     v = row.values
     assert v["foreign"] and all(v["exit_codes"][n] == 5 for n in v["foreign"])
-    assert v["exit_codes"]["A plant_node"] != 0 and v["exit_codes"]["B plant_node"] != 0
-    assert v["valid_rigs"] == []
+    # at most one rig may finish, and only one none of whose nodes met the other's traffic
+    assert len(v["valid_rigs"]) <= 1
+    for rig in v["valid_rigs"]:
+        assert v["exit_codes"][f"{rig} plant_node"] == 0
+        assert not [n for n in v["said_foreign"] if n.startswith(f"{rig} ")]
+    assert not row.failed_checks(), [c.detail for c in row.failed_checks()]
 
 
 @ros

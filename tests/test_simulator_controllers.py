@@ -50,7 +50,15 @@ def test_ii_with_the_papers_gains_misbehaves_at_1khz_but_not_at_20khz():
     assert not fast.metrics.diverged
     assert fast.metrics.peak_suspension_travel < NOMINAL.travel_limit
     fast_peak = fast.metrics.peak_body_acceleration
-    assert slow.metrics.diverged or slow.metrics.peak_body_acceleration > 10 * fast_peak
+    # With the servo amplifier's 1 V limit the sampled instability shows as chatter: the spool
+    # bangs between its stops for most of the run (0.315 of 0.5 s; 0 at 20 kHz) and the RMS body
+    # acceleration is 3.5x the 20 kHz one, while the peak stays near it (17.6 vs 16.6 m/s^2).
+    assert slow.metrics.spool_saturation_time > 0.2 and fast.metrics.spool_saturation_time == 0.0
+    assert slow.metrics.rms_body_acceleration > 3 * fast.metrics.rms_body_acceleration
+    # with the amplifier widened the same law's commands reach 1030 m/s^2 of body acceleration
+    wide = simulate(make_controller("ii", NOMINAL), early, NOMINAL, duration=0.5, on_divergence="stop",
+                    command_limit=1e300)
+    assert wide.metrics.diverged or wide.metrics.peak_body_acceleration > 10 * fast_peak
 
 
 def test_registry_laws_all_run_through_the_simulator():

@@ -436,7 +436,7 @@ class PlantNode(RigNode):
     def _publish_verdict(self, verdict: Verdict) -> None:
         # a recorder subscribes to the topics it discovers every 0.5 s; the verdict is published
         # once, so give the observers a moment to match it (transient local: late is fine)
-        if self.startup_observers:
+        if self.startup_observers and not ros_runtime.orphaned():
             self.wait_for_matches(None, [(self.verdict_pub, self.startup_observers)], VERDICT_MATCH_TIMEOUT)
         c = self._counters
         msg = RunVerdict(

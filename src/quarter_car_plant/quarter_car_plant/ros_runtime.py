@@ -74,7 +74,7 @@ SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking 
 # plant waits 1.6-2.7 s for a recorder behind a 10 kHz lockstep run on 2 cores; the launcher
 # allows SIGINT_TIMEOUT (8 s) for a node to stop.
 FLUSH_TIMEOUT = 5.0
-ORPHAN_FLUSH_TIMEOUT = 0.8  # [s] the same when the launcher died: the recorder is stopping too
+ORPHAN_FLUSH_TIMEOUT = 0.5  # [s] the same when the launcher died: the recorder is stopping too
 # rclpy's own publishers: nobody records them, and /rosout's transient-local history need not drain
 _NOT_FLUSHED = ("/rosout", "/parameter_events")
 
@@ -416,6 +416,11 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     return argv
 
 
+def orphaned() -> bool:
+    """True once the launcher that started this process is gone (``RIG_PARENT_PID``): stop fast."""
+    return _StopRequest.reason == "parent died"
+
+
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM arrived (see ``start_rclpy``)."""
     return _StopRequest.requested
@@ -452,7 +457,7 @@ def main_for(
         executor.add_node(node)
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
-        node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if _StopRequest.reason == "parent died" else FLUSH_TIMEOUT)
+        node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except (NodeConfigError, ParameterException) as exc:  # bad parameters: one line, no traceback
@@ -460,7 +465,7 @@ def main_for(
         code = 2
     finally:
         if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
+            executor.shutdown(timeout_sec=0.3 if orphaned() else 1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
