@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 3000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 180006
+  message_count: 180007
   topics_with_message_count:
     - topic_metadata:
         name: /plant/state
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_5808bed84c642cfe76238d9630a8ab86793064b8b740a3fc755dcc9cbb8a330f
+        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
       message_count: 30001
     - topic_metadata:
         name: /clock
@@ -52,28 +52,6 @@ rosbag2_bagfile_information:
         type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
       message_count: 30001
     - topic_metadata:
-        name: /road
-        type: suspension_interfaces/msg/RoadSample
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_729c4ca244f52deb094b66869595b258d582583385e70b7fcc58b8f27f6326d9
-      message_count: 30001
-    - topic_metadata:
         name: /controller/command
         type: suspension_interfaces/msg/ValveCommand
         serialization_format: cdr
@@ -93,7 +71,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_308b1f7c130802407fa1212a324d6c74001e9074d4d3327eba81f5a203579d43
+        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
       message_count: 30001
     - topic_metadata:
         name: /controller/status
@@ -115,7 +93,29 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_b7a9ff38621faa95bb0554d0ac1737eb17bd330a063fc2805663258eda915a78
+        type_description_hash: RIHS01_c94e36864e4a905428c74dd6dde4770070709870e257e3c761d69efb96e77248
+      message_count: 30001
+    - topic_metadata:
+        name: /road
+        type: suspension_interfaces/msg/RoadSample
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
       message_count: 30001
     - topic_metadata:
         name: /plant/timing
@@ -137,8 +137,30 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_d1ba85febec30352870b5292e64fb3efa5a501cd90de5af5014b0b2bcd8268ab
+        type_description_hash: RIHS01_e082e9d3a7253ed2a5519a3520c6b6f9f5e84e7f2923498182274498577348f6
       message_count: 30001
+    - topic_metadata:
+        name: /rig/verdict
+        type: suspension_interfaces/msg/RunVerdict
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: transient_local
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_9e83481c4e167d3e1c11df256bb6501c1864449a703deb95861d3ceeb2353800
+      message_count: 1
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -149,16 +171,19 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 3000000000
-      message_count: 180006
+      message_count: 180007
   custom_data:
+    rig.verdict: valid
+    rig.verdict_reasons: "[]"
+    rig.run_id: run-44a14c9d838d
     scenario: paper_case2_alpha_plus5
     theta_true: "15881512500.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: ii
-    run_wall_time: "26.66446144100064"
-    run_steps_per_second: "1375.0099493714538"
+    run_wall_time: "64.93814107899925"
+    run_steps_per_second: "565.7169742286029"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"
