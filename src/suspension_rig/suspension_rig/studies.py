@@ -47,6 +47,17 @@ def acceleration_deviation(run: SimulationResult, reference: SimulationResult) -
     return float(np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(b[:n] ** 2)))
 
 
+def within_fidelity(diverged: bool, rms_change: float, peak_change: float, peak_travel: float) -> bool:
+    """The fidelity target against a reference run: RMS within RMS_TOLERANCE, peak within
+    PEAK_TOLERANCE, travel within the nominal plant's limit, no divergence."""
+    return (
+        not diverged
+        and abs(rms_change) <= RMS_TOLERANCE
+        and abs(peak_change) <= PEAK_TOLERANCE
+        and peak_travel <= PlantParameters().travel_limit
+    )
+
+
 @dataclass(frozen=True)
 class RateRow:
     controller: str
@@ -63,12 +74,7 @@ class RateRow:
 
     @property
     def acceptable(self) -> bool:
-        return (
-            not self.diverged
-            and abs(self.rms_change) <= RMS_TOLERANCE
-            and abs(self.peak_change) <= PEAK_TOLERANCE
-            and self.peak_suspension_travel <= 0.08
-        )
+        return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
 def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) -> SimulationResult:
@@ -224,13 +230,7 @@ class CompensationRow:
 
     @property
     def acceptable(self) -> bool:
-        """The issue's fidelity target: RMS within 5 %, peak within 10 %, travel under 8 cm."""
-        return (
-            not self.diverged
-            and abs(self.rms_change) <= RMS_TOLERANCE
-            and abs(self.peak_change) <= PEAK_TOLERANCE
-            and self.peak_suspension_travel <= 0.08
-        )
+        return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
 def compensated_run(
