@@ -433,9 +433,13 @@ def test_realtime_mode_runs_to_the_end_and_accounts_for_every_step(
         assert all(t.nominal_period == 1e-3 for t in timing.values())
         last = timing[max(timing)]
         assert last.late_commands == summary["late_commands"]
-        # a late step has no latency; every other step got its own command in time
+        # realtime is pipelined by default: the first d steps run on the initial command, a late
+        # step has no latency, every other step got its command (the answer to state k - d) in time
+        assert {t.timing for t in timing.values()} == {"pipelined"}
+        d = last.pipeline_steps
+        assert d == 1
         in_time = [k for k, t in timing.items() if math.isfinite(t.command_latency)]
-        assert len(in_time) + summary["late_commands"] == steps
+        assert len(in_time) + summary["late_commands"] + d == steps
         flagged = sum(observer.states[k + 1].command_fallback for k in range(steps))
         assert flagged == summary["fallback_steps"] >= summary["late_commands"]
     finally:

@@ -157,7 +157,8 @@ def test_launcher_presets_and_mappings() -> None:
     # the critical pair is raised, the nodes off its critical path are lowered
     assert ProcessTuning.parse(realtime["plant_node"]).fifo_priority is not None
     assert ProcessTuning.parse(realtime["controller_node"]).fifo_priority is not None
-    assert ProcessTuning.parse(realtime["road_node"]).nice == 10
+    # a starved road loses the run: it runs on SCHED_FIFO just below the critical pair
+    assert ProcessTuning.parse(realtime["road_node"]).fifo_priority == 40
     assert ProcessTuning.parse(realtime["recorder"]).nice == 10
     assert resolve_tuning({"road_node": " nice = 5 "}) == {"road_node": "nice=5"}
     with pytest.raises(RigError, match="preset"):
