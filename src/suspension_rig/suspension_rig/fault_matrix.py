@@ -43,6 +43,7 @@ from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE
 from quarter_car_plant.run_identity import new_run_id
 from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
 from suspension_rig.cli import RigError
+from suspension_rig.rig_topics import RUN_VERDICT
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
 Progress = Callable[[str], None]
@@ -72,7 +73,7 @@ NODE_MODULES = {
 }
 STEPPED_TOPICS = ("/plant/state", "/road", "/controller/command", "/controller/status", "/plant/timing",
                   "/clock")
-VERDICT_TOPIC = "/rig/verdict"
+VERDICT_TOPIC = RUN_VERDICT  # one per run
 TOPIC_LABELS = {"/plant/state": "state", "/road": "road", "/controller/command": "command",
                 "/controller/status": "status", "/plant/timing": "timing", "/clock": "clock",
                 VERDICT_TOPIC: "verdict"}
