@@ -1454,6 +1454,16 @@ def parse_schema_fields(type_name: str, definition: str) -> dict[str, list[_CdrF
     return out
 
 
+def _skip_strings(data: bytes, pos: int, count: int, size: int, u32: Any) -> int:
+    """The end of ``count`` CDR strings from ``pos``: each 4-aligned (offsets after the 4-byte
+    encapsulation header), a uint32 length, then length x ``size`` bytes."""
+    end = pos
+    for _ in range(count):
+        end = 4 + (-(-(end - 4) // 4)) * 4
+        end += 4 + u32(data, end)[0] * size
+    return end
+
+
 class _CdrWalker:
     """Cuts a CDR message into the byte values of its fields without the named top-level fields,
     so two messages differing only in those compare equal. Nested messages are flattened into
@@ -1522,10 +1532,7 @@ class _CdrWalker:
                 pos = 4 + (-(-(pos - 4) // size)) * size
                 end = pos + size * count
             elif kind == "str":
-                end = pos
-                for _ in range(count):
-                    end = 4 + (-(-(end - 4) // 4)) * 4
-                    end += 4 + u32(data, end)[0] * size
+                end = _skip_strings(data, pos, count, size, u32)
                 pos = 4 + (-(-(pos - 4) // 4)) * 4
             else:  # sequences (a uint32 count first) and arrays of messages
                 if kind == "msgs":
@@ -1541,10 +1548,7 @@ class _CdrWalker:
                         pos = 4 + (-(-(pos - 4) // size)) * size
                     end = pos + size * n
                 elif kind == "seqstr":
-                    end = pos
-                    for _ in range(n):
-                        end = 4 + (-(-(end - 4) // 4)) * 4
-                        end += 4 + u32(data, end)[0] * size
+                    end = _skip_strings(data, pos, n, size, u32)
                 else:
                     sink: list[bytes] = [] if skip else parts
                     for _ in range(n):
