@@ -94,6 +94,7 @@ def test_a_clean_run_is_valid() -> None:
     "kw, word, status",
     [
         ({"road_lost": True}, "road", "done"),
+        ({"tripped": True}, "cut off", "done"),
         ({"limit_exceeded": True}, "travel", "done"),
         ({"late_commands": 968, "fallback_steps": 968}, "late", "done"),
         ({"fallback_steps": 4}, "fallback", "done"),
@@ -114,6 +115,8 @@ def test_criteria_allow_what_a_scenario_declares() -> None:
     assert judge(ok, lenient).valid
     assert not judge(counters(late_commands=11, fallback_steps=11), lenient).valid
     assert not judge(counters(fallback_steps=2), lenient).valid
+    # no criterion excuses a controller the deadline trip cut off
+    assert not judge(counters(late_commands=10, fallback_steps=10, tripped=True), lenient).valid
 
 
 @pytest.mark.parametrize(

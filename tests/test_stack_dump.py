@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from quarter_car_plant.node_parameters import STACK_DUMP_SIGNAL
+from quarter_car_plant.node_parameters import STACK_DUMP_SIGNAL, declared_exit_code
 from ros_env import ros_environment
 from suspension_rig import launcher
 from suspension_rig.launcher import GraphRunResult, NodeOutcome
@@ -84,3 +84,67 @@ def test_the_launcher_gets_the_stacks_of_a_node_that_does_not_stop(
     assert failure.startswith("road_node did not stop on SIGINT or SIGTERM and was killed")
     assert "stuck_in_shutdown" in failure  # the stack it hung in, from its log
     assert any("still running 1 s after SIGINT" in line for line in said), said
+
+
+# A node whose work is done but whose DDS teardown never returns (seen in destroy_node under load).
+HUNG_TEARDOWN = """
+    import time
+    from quarter_car_plant import ros_runtime
+
+    class NodeWhoseTeardownHangs:
+        def destroy_node(self):
+            time.sleep(60)
+
+    ros_runtime.TEARDOWN_TIMEOUT = 0.5
+    ros_runtime._tear_down(None, NodeWhoseTeardownHangs(), 0)
+"""
+
+
+def run_hung_teardown(tmp_path: Path, ros_domain_id: int) -> tuple[subprocess.Popen, Path, float]:
+    log = tmp_path / "controller_node.log"
+    env = ros_environment(ros_domain_id, tmp_path / "ros")
+    started = time.monotonic()
+    with open(log, "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(HUNG_TEARDOWN)], env=env,
+                                stdout=out, stderr=subprocess.STDOUT)
+    proc.wait(timeout=30)
+    return proc, log, time.monotonic() - started
+
+
+def test_a_hung_teardown_ends_with_its_stacks_and_the_declared_code(
+    tmp_path: Path, ros_domain_id: int
+) -> None:
+    proc, log, elapsed = run_hung_teardown(tmp_path, ros_domain_id)
+    text = log.read_text()
+    assert proc.returncode == 1, text  # faulthandler's guard, not the 60 s sleep
+    assert elapsed < 30
+    assert "Timeout" in text and "destroy_node" in text, text  # where it hung
+    assert declared_exit_code(text) == 0, text
+
+
+def test_the_launcher_reports_a_hung_teardown_as_a_warning_with_the_declared_code(
+    tmp_path: Path, ros_domain_id: int
+) -> None:
+    proc, log, _ = run_hung_teardown(tmp_path, ros_domain_id)
+    result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
+    result.nodes["controller_node"] = NodeOutcome("controller_node", "m", proc.pid, log)
+    said: list[str] = []
+    launcher._stop_all({"controller_node": proc}, result, said.append)
+    assert result.failures == []
+    assert result.nodes["controller_node"].returncode == 0
+    (warning,) = result.warnings
+    assert "teardown hung or failed (exit 1" in warning and str(log) in warning
+    assert any(line.startswith("warning: controller_node finished its work") for line in said), said
+
+
+def test_a_failing_exit_without_a_declared_code_stays_a_failure(tmp_path: Path, ros_domain_id: int) -> None:
+    log = tmp_path / "road_node.log"
+    log.write_text("Traceback (most recent call last):\nRuntimeError: boom\n")
+    proc = subprocess.Popen([sys.executable, "-c", "raise SystemExit(1)"])
+    proc.wait(timeout=30)
+    result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
+    result.nodes["road_node"] = NodeOutcome("road_node", "m", proc.pid, log)
+    launcher._stop_all({"road_node": proc}, result, lambda _line: None)
+    assert result.warnings == []
+    (failure,) = result.failures
+    assert failure.startswith("road_node exited with code 1 when stopped")

@@ -285,3 +285,17 @@ def _cpu_list(value: str) -> tuple[int, ...]:
             raise ValueError(f"process tuning cpus: bad range {part!r}")
         cpus.update(range(first, last + 1))
     return tuple(sorted(cpus))
+
+
+# the line a node prints before its DDS teardown, with the exit code it means (launcher protocol)
+TEARDOWN_MARK = "rig node finished; tearing down with exit code"
+
+
+def declared_exit_code(log_text: str) -> int | None:
+    """The exit code a node declared before its teardown (``TEARDOWN_MARK``), None if it did not."""
+    codes = [line.split(TEARDOWN_MARK, 1)[1].strip()
+             for line in log_text.splitlines() if TEARDOWN_MARK in line]
+    try:
+        return int(codes[-1]) if codes else None
+    except ValueError:
+        return None

@@ -33,6 +33,7 @@ from rosgraph_msgs.msg import Clock
 
 from quarter_car_plant import ros_runtime
 from quarter_car_plant.command_gate import CommandDecision, CommandGate, RoadInput
+from quarter_car_plant.deadline_trip import DeadlineTrip
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.incident_log import IncidentLog
 from quarter_car_plant.model import outputs
@@ -105,6 +106,8 @@ class PlantNode(RigNode):
                                         command_limit=values["command_limit"])
             self.gate = CommandGate(values["fallback_command"], self._whole_steps(values["hold_timeout"]))
             self.road = RoadInput(self._whole_steps(values["road_timeout"]))
+            self.trip = DeadlineTrip(max(1, self._whole_steps(values["trip.window"])),
+                                     values["trip.late_share"])
             self.criteria = VerdictCriteria(
                 max_late_share=values["verdict.max_late_share"],
                 max_fallback_steps=values["verdict.max_fallback_steps"],
@@ -158,6 +161,7 @@ class PlantNode(RigNode):
         self.controller_lost = False
         self.road_lost = False
         self.late_commands = 0
+        self.tripped_steps = 0  # steps on the safe command after the deadline trip
         self.overruns = 0
         self._last_applied = 0.0
         self._last_fallback = False
@@ -309,6 +313,8 @@ class PlantNode(RigNode):
             "diverged": self.monitor.diverged,
             "max_abs_travel": self.monitor.max_abs_travel,
             "overruns": self.overruns,
+            "tripped_at": self.trip.tripped_at,
+            "tripped_steps": self.tripped_steps,
             **extra,
         }
         if kind != "progress":  # what RIG_PROCESS_TUNING achieved (refusals are in the log)
@@ -421,11 +427,13 @@ class PlantNode(RigNode):
                               f"{self.road.timeout_steps} steps); the plant held the last height")
         if self.failure is not None:
             detail["foreign"] = self.failure[1]
+        if self.trip.tripped:
+            detail["tripped"] = self.trip.reason
         counters = RunCounters(
             steps=self.k, expected_steps=self.n_steps, late_commands=self.late_commands,
             fallback_steps=self.gate.fallback_steps, held_steps=self.gate.held_steps,
             clipped_commands=int(self.sampled.clipped_steps), road_missing_steps=self.road.missing_steps,
-            rejected_commands=self.gate.rejected, road_lost=self.road.lost,
+            rejected_commands=self.gate.rejected, road_lost=self.road.lost, tripped=self.trip.tripped,
             limit_exceeded=self.monitor.limit_exceeded, diverged=self.monitor.diverged,
             foreign_traffic=self.failure is not None and self.failure[0] == FOREIGN_TRAFFIC_EXIT,
             max_abs_travel=self.monitor.max_abs_travel, detail=detail,
@@ -563,7 +571,12 @@ class PlantNode(RigNode):
             decision = CommandDecision(0.0, False, "")
         else:
             decision = self.gate.take(command_step, late=late)
-        if decision.fallback:
+        if self.trip.observe(k, late):
+            if self.trip.tripped_at == k:
+                self.get_logger().error(f"{self.trip.reason}; the run is invalid")
+            decision = CommandDecision(0.0, True, "tripped: safe 0 V")
+            self.tripped_steps += 1
+        elif decision.fallback:
             self._fallback_log(f"step {k}: {decision.reason}")
         was_lost = self.road.lost
         r0, r_rate, _fresh = self.road.take(k, self.dt)

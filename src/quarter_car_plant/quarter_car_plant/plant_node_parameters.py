@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from quarter_car_plant.command_gate import FALLBACK_POLICIES
+from quarter_car_plant.deadline_trip import DEFAULT_TRIP_LATE_SHARE, DEFAULT_TRIP_WINDOW
 from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
 from quarter_car_plant.plant import PLANT_KERNELS
 from quarter_car_plant.servovalve import COMMAND_LIMIT
@@ -73,6 +74,15 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "this run's id, stamped on every message; road and command messages of another run are "
               "foreign traffic (exit 5). Empty: a new random id",
               read_only=True),
+    ParamSpec("trip.window", DEFAULT_TRIP_WINDOW, "s",
+              "realtime: the sliding window of the deadline trip (rounded down to whole samples, at "
+              "least one)",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("trip.late_share", DEFAULT_TRIP_LATE_SHARE, "1",
+              "realtime: when more than this share of the commands in trip.window were late, the controller "
+              "is cut off: the safe 0 V is latched to the end of the run and the run is invalid (a law fed "
+              "mostly stale commands can leave its travel without diverging); 1 disables the trip",
+              minimum=0.0, exclusive_minimum=True, maximum=1.0, read_only=True),
     ParamSpec("verdict.max_late_share", 0.0, "1",
               "a valid run has at most this share of late commands (realtime)", minimum=0.0, maximum=1.0),
     ParamSpec("verdict.max_fallback_steps", 0, "steps",

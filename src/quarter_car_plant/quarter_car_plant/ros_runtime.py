@@ -48,6 +48,7 @@ from rclpy.signals import SignalHandlerOptions
 from quarter_car_plant.node_parameters import (
     PROCESS_TUNING_VARIABLE,
     STACK_DUMP_SIGNAL,
+    TEARDOWN_MARK,
     NodeConfigError,
     ParamSpec,
     ProcessTuning,
@@ -75,6 +76,9 @@ SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking 
 # allows SIGINT_TIMEOUT (8 s) for a node to stop.
 FLUSH_TIMEOUT = 5.0
 ORPHAN_FLUSH_TIMEOUT = 0.5  # [s] the same when the launcher died: the recorder is stopping too
+# [s] longest DDS teardown after the work is done (then stacks and exit 1); orphans: a shorter one
+TEARDOWN_TIMEOUT = 3.0
+ORPHAN_TEARDOWN_TIMEOUT = 1.0
 # rclpy's own publishers: nobody records them, and /rosout's transient-local history need not drain
 _NOT_FLUSHED = ("/rosout", "/parameter_events")
 
@@ -451,6 +455,7 @@ def main_for(
     node: RigNode | None = None
     executor = None
     code = 0
+    finished = False  # False while an unexpected exception propagates: its traceback exits 1
     try:
         node = node_factory()
         executor = EventsExecutor()
@@ -458,15 +463,37 @@ def main_for(
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
+        finished = True
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
+        code, finished = 0, True
     except (NodeConfigError, ParameterException) as exc:  # bad parameters: one line, no traceback
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
-        code = 2
+        code, finished = 2, True
     finally:
+        _tear_down(executor, node, code if finished else None)
+    return code
+
+
+def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> None:
+    """Release the executor, the node and DDS, bounded by ``TEARDOWN_TIMEOUT``.
+
+    Everything the node had to deliver is flushed before this; what is left is DDS teardown,
+    which has been seen to hang for good inside ``destroy_node`` (1 run in about 60 under CI
+    load). The guard is faulthandler's own C thread: it needs no GIL, writes every thread's
+    stack to stderr (the node's log) and exits 1. The launcher reads the code declared in the
+    log before the teardown (``TEARDOWN_MARK``), so a node that finished its work is not counted
+    as failed for a hung teardown, only reported.
+    """
+    if declared is not None:
+        print(f"{TEARDOWN_MARK} {declared}", file=sys.stderr, flush=True)
+    faulthandler.dump_traceback_later(ORPHAN_TEARDOWN_TIMEOUT if orphaned() else TEARDOWN_TIMEOUT, exit=True)
+    try:
         if executor is not None:
             executor.shutdown(timeout_sec=0.3 if orphaned() else 1.0)
+            if node is not None:
+                executor.remove_node(node)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return code
+    finally:
+        faulthandler.cancel_dump_traceback_later()

@@ -39,6 +39,7 @@ class RunCounters:
     road_missing_steps: int = 0
     rejected_commands: int = 0
     road_lost: bool = False
+    tripped: bool = False  # the deadline trip cut the controller off (DeadlineTrip)
     limit_exceeded: bool = False
     diverged: bool = False
     foreign_traffic: bool = False
@@ -72,6 +73,8 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
         reasons.append(f"stopped after {c.steps} of {c.expected_steps} steps")
     if c.road_lost:
         reasons.append(c.detail.get("road", "road samples stopped (road_timeout)"))
+    if c.tripped:
+        reasons.append(c.detail.get("tripped", "the controller was cut off by the deadline trip"))
     if c.limit_exceeded and not criteria.allow_limit_exceeded:
         reasons.append(c.detail.get("limit", "suspension travel beyond its limit"))
     if c.late_share > criteria.max_late_share:

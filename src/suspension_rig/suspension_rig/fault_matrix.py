@@ -1133,6 +1133,11 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         s.check("reported invalid: late share > max_late_share",
                 bool(verdict) and not verdict["valid"] and any("late commands" in r for r in reasons),
                 _verdict_text(verdict))
+        tripped_at = summary.get("tripped_at")
+        s.figure("trip", f"safe 0 V latched from step {tripped_at} ({summary.get('tripped_steps')} steps)"
+                 if tripped_at is not None else "no trip")
+        s.check("the deadline trip cut the controller off (safe 0 V latched)",
+                tripped_at is not None and any("cut off" in r for r in reasons), f"tripped_at {tripped_at}")
         code = run.exit_code(PLANT_NODE)
         s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
         s.check("exit non-zero", run.error is not None and code not in (0, None), f"plant_node exit {code}")
@@ -1276,7 +1281,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "road, controller, plant twice (two run ids) started directly on one domain, no launcher",
           fault_two_rigs_by_hand),
     Fault("late_commands", "realtime run with most commands late",
-          "reported invalid (late share > max_late_share), exit non-zero, state bounded",
+          "the deadline trip latches the safe 0 V; reported invalid (late share > max_late_share, cut off), "
+          "exit non-zero, state bounded",
           "realtime 1 kHz with plant_node.deadline_fraction 0.01 (10 us to answer)", fault_late_commands),
     Fault("hold_fallback", "hold fallback with a dead controller",
           "the last command is held at most hold_timeout, then 0 V; travel stays physical",

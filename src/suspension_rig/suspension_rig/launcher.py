@@ -53,7 +53,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, STACK_DUMP_SIGNAL, ProcessTuning
+from quarter_car_plant.node_parameters import (
+    PROCESS_TUNING_VARIABLE,
+    STACK_DUMP_SIGNAL,
+    ProcessTuning,
+    declared_exit_code,
+)
 from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from quarter_car_plant.run_identity import new_run_id
 from suspension_rig.cli import RigError
@@ -147,6 +152,7 @@ class GraphRunResult:
     nodes: dict[str, NodeOutcome] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)  # the plant's last RIG summary line
     failures: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # reported, not failures (a hung teardown)
     run_id: str = ""
 
     @property
@@ -182,6 +188,25 @@ def _tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
         return ""
     kept = [line for line in text if not line.startswith("RIG progress")][-lines:]
     return "\n".join("    " + line for line in kept)
+
+
+def _settled_code(
+    outcome: NodeOutcome, code: int | None, result: GraphRunResult, say: Progress
+) -> int | None:
+    """The exit code a node meant: the one it declared before its DDS teardown, if the teardown
+    then hung or crashed (its teardown guard exits 1, the launcher may have killed it); the
+    work it had to do was done and flushed, so that is reported as a warning, not a failure."""
+    try:
+        declared = declared_exit_code(outcome.log.read_text(errors="replace"))
+    except OSError:
+        declared = None
+    if declared is None or code is None or code == declared:
+        return code
+    warning = (f"{outcome.name} finished its work (exit code {declared}) but its DDS teardown hung or "
+               f"failed (exit {code}, stacks in {outcome.log})")
+    result.warnings.append(warning)
+    say(f"warning: {warning}")
+    return declared
 
 
 class _PlantLog:
@@ -704,10 +729,11 @@ def _follow(
             if name == PLANT_NODE or outcome.exited_early or proc.poll() is None:
                 continue
             outcome.exited_early = True
-            outcome.returncode = proc.returncode
+            outcome.returncode = _settled_code(outcome, proc.returncode, result, say)
             when = "while the plant was running" if plant_log.started else "before the run started"
-            meaning = NODE_EXIT_MEANINGS.get(proc.returncode)
-            message = f"{name} exited with code {proc.returncode}{f' ({meaning})' if meaning else ''} {when}"
+            meaning = NODE_EXIT_MEANINGS.get(outcome.returncode)
+            message = (f"{name} exited with code {outcome.returncode}"
+                       f"{f' ({meaning})' if meaning else ''} {when}")
             result.failures.append(message + ("\n" + _tail(outcome.log) if _tail(outcome.log) else ""))
             if plant_log.started:
                 say(f"{message}; the plant carries on with its fallback")
@@ -717,7 +743,7 @@ def _follow(
         if plant.poll() is not None:
             plant_log.poll()
             result.summary = plant_log.summary
-            code = plant.returncode
+            code = _settled_code(result.nodes[PLANT_NODE], plant.returncode, result, say)
             result.nodes[PLANT_NODE].returncode = code
             if code == 0:
                 s = result.summary
@@ -791,6 +817,10 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=10)
+                settled = _settled_code(result.nodes[name], proc.returncode, result, say)
+                if settled != proc.returncode:
+                    result.nodes[name].returncode = settled  # hung in its teardown after its work: a warning
+                    continue
                 result.nodes[name].killed = True
                 result.failures.append(
                     f"{name} did not stop on SIGINT or SIGTERM and was killed (the stacks it hung in end"
@@ -800,10 +830,10 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
     for name, proc in processes.items():
         outcome = result.nodes[name]
         if outcome.returncode is None:
-            outcome.returncode = proc.returncode
-            if proc.returncode != 0 and not outcome.killed and name != PLANT_NODE:
+            outcome.returncode = _settled_code(outcome, proc.returncode, result, say)
+            if outcome.returncode != 0 and not outcome.killed and name != PLANT_NODE:
                 result.failures.append(
-                    f"{name} exited with code {proc.returncode} when stopped\n{_tail(outcome.log)}"
+                    f"{name} exited with code {outcome.returncode} when stopped\n{_tail(outcome.log)}"
                 )
 
 
