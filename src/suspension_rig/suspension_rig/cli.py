@@ -18,6 +18,8 @@ VERB_MODULES = (
     "suspension_rig.cli_graph",  # run the ROS node graph for a scenario (issue: node graph)
     "suspension_rig.cli_bags",  # record / play / repair / compare / main job report (issue: bags)
     "suspension_rig.cli_faults",  # the fault matrix, the installation's self-test (issue 9)
+    "suspension_rig.cli_campaign",  # robustness campaigns on Dask (issue 12)
+    "suspension_rig.cli_view",  # the Foxglove live view of a running graph or a bag (issue 13)
 )
 
 
