@@ -267,3 +267,39 @@ def test_paper_verb_with_compensation_writes_todays_metrics(tmp_path) -> None:
     assert all(r["diverged"] == "False" for r in rows)
     text = (out / "paper_cases.md").read_text(encoding="utf-8")
     assert "--delay-steps 1 --compensation profile" in text
+
+
+# --- the compiled prediction --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("compensation, delay",
+                         [("predictor", 1), ("predictor", 2), ("profile", 1), ("profile", 2)])
+def test_the_compiled_prediction_gives_the_python_commands_bit_for_bit(compensation: str, delay: int) -> None:
+    # the node's compensator runs the compiled plant kernels; the reference is the Python plant.
+    # A road preview (a study's oracle) makes the road terms of every substep non-zero.
+    p = PlantParameters()
+    bump = CosineBump(amplitude=0.04, start=0.0, duration=0.25)
+
+    def preview(t: float) -> tuple[float, float]:
+        r, r_rate = bump.sample(t)
+        return float(r), float(r_rate)
+
+    commands = {}
+    for kernel in ("python", "compiled"):
+        comp = DelayCompensator(make_controller("adaptive_ii", p, "paper"), compensation,
+                                delay_steps=delay, substeps=10, period=1.0 / RATE, nominal=p,
+                                road_preview=preview, kernel=kernel)
+        assert comp.kernel == kernel
+        plant = QuarterCarPlant(p, X0, substeps=10, kernel="python")
+        out = []
+        for k in range(120):
+            t = k / RATE
+            u = comp.step(t, plant.state_tuple(), 1.0 / RATE)
+            out.append(u)
+            applied = comp.in_flight[0] if delay else u
+            if isinstance(applied, tuple):
+                plant.step_profile(applied, 1.0 / RATE, *preview(t))
+            else:
+                plant.step(applied, 1.0 / RATE, *preview(t))
+        commands[kernel] = out
+    assert commands["compiled"] == commands["python"]

@@ -420,7 +420,8 @@ def test_realtime_mode_runs_to_the_end_and_accounts_for_every_step(
         "rate_hz": 1000.0, "duration": steps / 1000.0, "plant_node.mode": "realtime",
         "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
         # lateness is the machine's, not under test here: the verdict may not bite on it
-        "plant_node.verdict.max_late_share": 1.0, "plant_node.road_timeout": 1.0,
+        "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
+        "plant_node.road_timeout": 1.0,
     })
     observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
     try:

@@ -173,7 +173,9 @@ def realtime_overrides(steps: int) -> dict[str, Any]:
     # lateness is the machine's, not under test here: the verdict may not bite on it
     return {"rate_hz": 1000.0, "duration": steps / 1000.0, "plant_node.mode": "realtime",
             "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
-            "plant_node.verdict.max_late_share": 1.0, "plant_node.road_timeout": 1.0}
+            "controller_node.compensation": "none",
+            "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
+            "plant_node.road_timeout": 1.0}
 
 
 @pytest.mark.ros

@@ -1,17 +1,18 @@
-# Real-time demo: the plant is paced by the wall clock at 1 kHz, as a hardware rig would be.
-# Each period the plant publishes its state and waits up to deadline_fraction of the period for
-# the command answering it; a later command is replaced by the previous one (counted in
-# /plant/timing late_commands). The paper's gains are not stable in a 1 kHz loop (spec section
-# 10), so the controller runs the rig_1khz gain set. The deadline is 0.9 of the period: on the
-# shared 2-core VM this was measured on, waking an idle process costs a few hundred microseconds,
-# and the command of a 1 kHz loop paced by the wall clock arrives after a median of about 0.5 ms
-# (docs/nodes.md, "Measured figures"); the integration after the deadline takes about 65 us.
+# Real-time demo: the plant is paced by the wall clock at 1 kHz, as a hardware rig would be, and the
+# controller runs the paper's own gains, which need 2-10 kHz as a sampled law (docs/results/rate_study).
+# Pipelined timing (the realtime default): the command answering the state at t_k takes effect at
+# t_(k+1), a declared transport delay of one period, so the controller has a whole period to answer.
+# The controller compensates that delay with `profile`: it predicts the state at t_(k+1) with its
+# nominal model and sends 10 sub-commands for the period, the law evaluated along the predicted
+# trajectory at 10 kHz, which the plant applies substep by substep (docs/controllers.md, "Delay
+# compensation"; what it assumes of the hardware is there too). A late command continues its
+# predecessor's profile for at most hold_timeout, then 0 V; a controller that misses most of its
+# deadlines is cut off by the deadline trip (docs/nodes.md). The late share this reaches depends on
+# the machine: benchmarks/bench_graph.py measures it (docs/results/bench_graph).
 # Run it with the launcher's process_tuning="realtime" (plant and controller on SCHED_FIFO where
-# the OS allows it; benchmarks/bench_graph.py does by default): late commands drop 4-13-fold
-# on that VM, to 0.8-2.4 % in 60 s runs (docs/nodes.md, "Realtime tuning"). Without privileges
-# nothing changes.
+# the OS allows it); without privileges nothing changes.
 rig:
-  description: "1 kHz real-time loop, I&I with the rig_1khz gains, paper bump, 10 s"
+  description: "1 kHz real-time loop, I&I with the paper's gains and profile compensation, paper bump, 10 s"
 /**:
   ros__parameters:
     rate_hz: 1000.0
@@ -26,10 +27,11 @@ road_node:
 plant_node:
   ros__parameters:
     mode: realtime
+    timing: pipelined
+    pipeline_steps: 1
     substeps: 10
-    deadline_fraction: 0.9   # wait up to 0.9 ms for the command of the current state
-    fallback_command: hold
 controller_node:
   ros__parameters:
     controller: ii
-    gain_set: rig_1khz
+    gain_set: paper
+    compensation: profile

@@ -112,3 +112,12 @@ def single_plant_profile() -> Any:
     from quarter_car_plant.numba_rk4_kernel import single_profile_interval
 
     return single_profile_interval
+
+
+def single_plant_substep() -> Any:
+    """``numba_rk4_kernel.single_free_substep``: one RK4 substep of the single plant without the
+    spool stop, ``integrator.rk4_hold_scalar6(..., h, 1)`` operation for operation (the delay
+    compensator's profile runs the law between such substeps); ``ValueError`` without numba."""
+    single_plant_hold()
+    from quarter_car_plant.numba_rk4_kernel import single_free_substep
+    return single_free_substep

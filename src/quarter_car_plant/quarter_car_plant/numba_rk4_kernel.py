@@ -164,3 +164,12 @@ def single_profile_interval(y1, y2, y3, y4, y5, y6, commands, r0, r_rate, dt, p)
             y1, y2, y3, y4, y5, y6, commands[i], r0, r_rate, 0.0 + i * h, h, hh, h6,
             p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])
     return (y1, y2, y3, y4, y5, clamp_spool(y6, p[12]))
+
+
+@_jit
+def single_free_substep(y1, y2, y3, y4, y5, y6, u, r0, r_rate, h, p):
+    # integrator.rk4_hold_scalar6(..., dt=h, substeps=1): one RK4 substep from stage time 0, the
+    # spool not clamped (a profile's prediction clamps once, at the period's end, as the plant does)
+    return single_substep(
+        y1, y2, y3, y4, y5, y6, u, r0, r_rate, 0.0, h / 1, 0.5 * (h / 1), (h / 1) / 6.0,
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])

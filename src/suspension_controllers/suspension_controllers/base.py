@@ -185,6 +185,12 @@ class Controller(ABC):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         comps, ops = state_components(x)
+        return self.step_components(t, comps, ops, dt)
+
+    def step_components(self, t: float, comps: tuple[Any, ...], ops: Ops, dt: float) -> Any:
+        """``step`` for a state already split and checked by ``state_components`` (six finite
+        floats with SCALAR, or arrays with VECTOR) and a valid dt: the delay compensator's
+        profile runs the law ten times a period on states it has checked itself."""
         if self._xb is None:
             self.reset(comps, t)
         xb, estimator = self._xb, self._estimator

@@ -51,11 +51,14 @@ import math
 from collections import deque
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
+from quarter_car_plant import compiled_integrator
 from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.integrator import rk4_hold_scalar6
 from quarter_car_plant.model import from_scaled, scaled_vector_field, to_scaled
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.plant import integrate_hold, integrate_profile
+from quarter_car_plant.plant import integrate_hold, integrate_profile, resolve_plant_kernel
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from suspension_controllers.base import Controller, ControllerDivergedError
 
@@ -109,6 +112,7 @@ class DelayCompensator:
         initial_command: float = 0.0,
         command_limit: float = COMMAND_LIMIT,
         road_preview: RoadPreview | None = None,
+        kernel: str = "auto",
     ) -> None:
         self.law = law
         self.compensation = check_compensation(compensation)
@@ -130,6 +134,16 @@ class DelayCompensator:
             raise ValueError(f"command_limit must be a finite positive voltage [V], got {command_limit!r}")
         self.command_limit = limit
         self.road_preview = road_preview
+        # the prediction's integrator: the plant's own, or its compiled twin (the same states bit
+        # for bit, ~20x cheaper: what lets `profile` answer within a 1 kHz period in the node)
+        self.kernel = resolve_plant_kernel(kernel)
+        self._compiled: tuple[Any, Any, Any, np.ndarray] | None = None
+        if self.kernel == "compiled":
+            self._compiled = (compiled_integrator.single_plant_hold(),
+                              compiled_integrator.single_plant_profile(),
+                              compiled_integrator.single_plant_substep(),
+                              compiled_integrator.single_plant_parameters(self.nominal))
+            self._warm_up()
         initial = float(initial_command)
         if not math.isfinite(initial):
             raise ValueError(f"initial_command must be finite, got {initial_command!r}")
@@ -238,6 +252,34 @@ class DelayCompensator:
 
     # --- the prediction ------------------------------------------------------------------------
 
+    def _warm_up(self) -> None:
+        # compile or load numba's cache now (0.5-3 s) with the argument types of every later call,
+        # not at the first state of a run
+        hold, profile, substep, pv = self._compiled  # type: ignore[misc]
+        y = (0.0,) * 6
+        hold(*y, 0.0, 0.0, 0.0, self.period, self.substeps, pv)
+        profile(*y, np.zeros(self.substeps), 0.0, 0.0, self.period, pv)
+        substep(*y, 0.0, 0.0, 0.0, self.period / self.substeps, pv)
+
+    def _hold(self, y: Sequence[float], u: float, r0: float, r_rate: float) -> tuple[float, ...]:
+        if self._compiled is None:
+            return integrate_hold(y, u, r0, r_rate, self.period, self.substeps, self.nominal)
+        hold, _, _, pv = self._compiled
+        return hold(*y, float(u), r0, r_rate, self.period, self.substeps, pv)
+
+    def _hold_profile(self, y: Sequence[float], commands: tuple[float, ...], r0: float,
+                      r_rate: float) -> tuple[float, ...]:
+        if self._compiled is None:
+            return integrate_profile(y, commands, r0, r_rate, self.period, self.nominal)
+        _, profile, _, pv = self._compiled
+        return profile(*y, np.array(commands, dtype=np.float64), r0, r_rate, self.period, pv)
+
+    def _substep(self, y: Sequence[float], u: float, r0: float, r_rate: float, h: float) -> tuple[float, ...]:
+        if self._compiled is None:
+            return rk4_hold_scalar6(scaled_vector_field, y, u, r0, r_rate, self.nominal, SCALAR, h, 1)
+        _, _, substep, pv = self._compiled
+        return substep(*y, u, r0, r_rate, h, pv)
+
     def _state_floats(self, x: Any) -> tuple[float, ...]:
         try:
             comps = tuple(float(c) for c in x)
@@ -266,9 +308,9 @@ class DelayCompensator:
                 if preview is not None:
                     r0, r_rate = preview(t + j * self.period)
                 if isinstance(command, tuple):
-                    y = integrate_profile(y, command, r0, r_rate, self.period, p)
+                    y = self._hold_profile(y, command, r0, r_rate)
                 else:
-                    y = integrate_hold(y, command, r0, r_rate, self.period, self.substeps, p)
+                    y = self._hold(y, command, r0, r_rate)
         except OverflowError as exc:
             raise ControllerDivergedError(
                 f"{self.name}: prediction overflowed at t={t:.6f} s ({exc})"
@@ -290,7 +332,7 @@ class DelayCompensator:
         p = self.nominal
         m_sub = self.substeps
         h = self.period / m_sub
-        law_step = self.law.step
+        law_step = self.law.step_components
         limit = self.command_limit
         subs: list[float] = []
         applied: list[float] = []
@@ -301,7 +343,10 @@ class DelayCompensator:
             r0, r_rate = self.road_preview(t_effect)
         try:
             for m in range(m_sub):
-                u = float(law_step(t_effect + m * h, z, h))
+                # the first sub-command through the checking step (the measured or predicted state
+                # may be malformed); the rest from states checked finite below
+                u = float(self.law.step(t_effect, z, h) if m == 0
+                          else law_step(t_effect + m * h, z, SCALAR, h))
                 if m == 0:
                     first = self.law.internal_state()
                 subs.append(u)
@@ -310,7 +355,7 @@ class DelayCompensator:
                     # one substep as integrate_profile takes it (the same rk4_hold_scalar6 step
                     # with substeps=1 and h; the stop is applied at the period's end only, as there)
                     r_m = r0 + r_rate * (m * h)
-                    y = rk4_hold_scalar6(scaled_vector_field, y, applied[-1], r_m, r_rate, p, SCALAR, h, 1)
+                    y = self._substep(y, applied[-1], r_m, r_rate, h)
                     z = from_scaled(y, p)
                     if not all(math.isfinite(v) for v in z):
                         raise ControllerDivergedError(
