@@ -5,6 +5,12 @@ for all N members at once; the control laws are written with ``quarter_car_plant
 ops and run on arrays unchanged. Member i reproduces ``simulate(controller, road, params[i])``
 (same operation order; the tests hold it to rounding). A member that diverges is frozen and
 NaN-filled from the first missing sample instead of stopping the batch.
+
+Each member may have its own road (a list of profiles, e.g. ISO 8608 roads of per-member class,
+speed and seed): ``sample_roads`` samples each distinct profile once (frozen profiles compare by
+value), and its arrays can be handed to several batch calls (``road_samples``), so a campaign's
+laws on the same roads pay for the roads once. ``result.extra["settle_references"]`` holds each
+member's own settling reference (its road's end).
 """
 
 from __future__ import annotations
@@ -30,24 +36,70 @@ from suspension_rig.simulator import (
 )
 
 
-def _road_samples(road: Any, times: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """Road heights and rates of shape (N, K): one profile for all, or one per member."""
+def sample_roads(
+    roads: Sequence[RoadProfile], times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Heights and rates (N, K) of one road per member, and each member's settling reference (N,).
+
+    A profile that appears several times is sampled once (profiles are frozen dataclasses, equal
+    by value): the rows are the profile's own ``sample(times)``, bit for bit.
+    """
+    times = np.asarray(times, dtype=float)
+    heights = np.empty((len(roads), times.size))
+    rates = np.empty((len(roads), times.size))
+    references = np.empty(len(roads))
+    first: dict[Any, int] = {}
+    for i, r in enumerate(roads):
+        try:
+            j = first.setdefault(r, i)
+        except TypeError:  # an unhashable profile: sampled on its own
+            j = i
+        if j != i:
+            heights[i], rates[i], references[i] = heights[j], rates[j], references[j]
+            continue
+        h, hd = r.sample(times)
+        heights[i] = np.asarray(h, float)
+        rates[i] = np.asarray(hd, float)
+        references[i] = disturbance_end(r)
+    if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
+        raise ValueError("a road profile returned non-finite samples")
+    return heights, rates, references
+
+
+def _road_samples(road: Any, times: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Road heights and rates of shape (N, K) and the settling references (N,): one profile for
+    all, or one per member."""
     roads = list(road) if isinstance(road, (list, tuple)) else None
     if roads is None:
         h, hd = road.sample(times)
         heights = np.broadcast_to(np.asarray(h, float), (size, times.size))
         rates = np.broadcast_to(np.asarray(hd, float), (size, times.size))
-        reference = disturbance_end(road)
-    else:
-        if len(roads) != size:
-            raise ValueError(f"got {len(roads)} road profiles for {size} batch members")
-        pairs = [r.sample(times) for r in roads]
-        heights = np.array([np.asarray(h, float) for h, _ in pairs])
-        rates = np.array([np.asarray(hd, float) for _, hd in pairs])
-        reference = max(disturbance_end(r) for r in roads)
+        references = np.full(size, disturbance_end(road))
+        if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
+            raise ValueError("a road profile returned non-finite samples")
+        return heights, rates, references
+    if len(roads) != size:
+        raise ValueError(f"got {len(roads)} road profiles for {size} batch members")
+    return sample_roads(roads, times)
+
+
+def _given_samples(
+    road_samples: Any, times: np.ndarray, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Precomputed (heights, rates[, references]) of shape (N, K), checked."""
+    if not isinstance(road_samples, (tuple, list)) or len(road_samples) not in (2, 3):
+        raise ValueError("road_samples must be (heights, rates) or (heights, rates, settle_references)")
+    heights = np.asarray(road_samples[0], dtype=float)
+    rates = np.asarray(road_samples[1], dtype=float)
+    for name, a in (("heights", heights), ("rates", rates)):
+        if a.shape != (size, times.size):
+            raise ValueError(f"road_samples {name} must have shape {(size, times.size)}, got {a.shape}")
     if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
-        raise ValueError("a road profile returned non-finite samples")
-    return heights, rates, reference
+        raise ValueError("road_samples hold non-finite values")
+    references = np.zeros(size) if len(road_samples) == 2 else np.asarray(road_samples[2], dtype=float)
+    if references.shape != (size,):
+        raise ValueError(f"road_samples settle_references must have shape ({size},), got {references.shape}")
+    return heights, rates, references
 
 
 def _per_member(value: Any, size: int, name: str) -> Any:
@@ -105,6 +157,7 @@ def simulate_batch(
     theta_hat0: Any = None,
     settle_reference: float | None = None,
     kernel: str = "auto",
+    road_samples: Any = None,
     **setting_overrides: Any,
 ) -> SimulationResult:
     """Simulate N = len(plant_params) true plants with one (array-capable) controller.
@@ -115,7 +168,9 @@ def simulate_batch(
     ``diverged_at`` of shape (N,); ``result.member(i)`` is member i as a single run. kernel:
     how the plant's RK4 and the law's generated terms run (``quarter_car_plant.plant.BATCH_KERNELS``;
     "auto" compiles them where numba is installed); the plant gives the same numbers on every
-    kernel, the law the same to the last bits.
+    kernel, the law the same to the last bits. road_samples: (heights, rates[, settle_references])
+    already sampled on ``settings.sample_times()`` (``sample_roads``), in place of ``road``.
+    ``result.extra["settle_references"]``: each member's settling reference (N,).
     """
     params = list(plant_params)
     if not params:
@@ -129,9 +184,14 @@ def simulate_batch(
             "run simulate() for each plant"
         )
     size = len(params)
-    road = road if road is not None else CosineBump()
     times = settings.sample_times()
-    heights, rates, reference = _road_samples(road, times, size)
+    if road_samples is not None:
+        if road is not None:
+            raise ValueError("give road or road_samples, not both")
+        heights, rates, references = _given_samples(road_samples, times, size)
+    else:
+        heights, rates, references = _road_samples(road if road is not None else CosineBump(), times, size)
+    reference = float(np.max(references))
 
     plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True, kernel=kernel)
     x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
@@ -208,6 +268,7 @@ def simulate_batch(
         settle_reference=reference if settle_reference is None else float(settle_reference),
         diverged=plant.diverged.copy(),
         diverged_at=plant.diverged_at.copy(),
+        extra={"settle_references": references.copy()},
     )
 
 
