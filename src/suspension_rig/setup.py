@@ -36,6 +36,7 @@ setup(
         "console_scripts": [
             "recorder_node = suspension_rig.recorder_node:main",
             "player_node = suspension_rig.player_node:main",
+            "view_node = suspension_rig.view_node:main",
             "rig = suspension_rig.cli:main",
         ],
     },

@@ -3,6 +3,7 @@
     ros2 launch suspension_rig rig.launch.py scenario:=paper_case1_nominal
     ros2 launch suspension_rig rig.launch.py scenario:=realtime_1khz_demo \
         set:="duration=60.0 controller_node.controller=backstepping" record:=/tmp/bags/demo
+    ros2 launch suspension_rig rig.launch.py scenario:=realtime_1khz_demo view:=true   # Foxglove, ws://127.0.0.1:8765
 
 ``scenario`` is a name (share/suspension_rig/scenarios, ros2_ws/scenarios, $RIG_SCENARIO_PATH)
 or a YAML file. The scenario is validated and its ROS params file written without the ``rig:``
@@ -14,7 +15,8 @@ them into launch actions. The stop order: the plant exits when it has finished `
 then the road and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later);
 when both have exited, the recorder; when it has exited, the launch shuts down. A node that
 exits before the plant is done is logged as a failure. (Ctrl-C in the terminal still reaches
-every node at once.)
+every node at once.) ``view:=true`` also starts ``view_node``, the Foxglove live view on
+``view_port`` (8765) of 127.0.0.1 (docs/live_view.md); it is stopped with road and controller.
 
 Without a ROS install (the PyPI wheels have no ros2launch) use ``rig graph run``, which does the
 same through ``suspension_rig.launcher``.
@@ -52,6 +54,15 @@ def _actions(steps: list[Step], nodes: dict[str, Node]) -> list:
     return actions
 
 
+def _view(context: LaunchContext) -> dict | None:
+    if LaunchConfiguration("view").perform(context).strip().lower() not in ("true", "1", "yes"):
+        return None
+    port = LaunchConfiguration("view_port").perform(context).strip()
+    if not port.isdigit():
+        raise ValueError(f"view_port must be a TCP port number, got {port!r}")
+    return {"port": int(port)}
+
+
 def _graph(context: LaunchContext) -> list:
     plan = plan_launch(
         LaunchConfiguration("scenario").perform(context),
@@ -61,6 +72,7 @@ def _graph(context: LaunchContext) -> list:
         overrides=shlex.split(LaunchConfiguration("set").perform(context)),
         record_dir=LaunchConfiguration("record").perform(context) or None,
         tuning=LaunchConfiguration("tuning").perform(context),
+        view=_view(context),
     )
     nodes = {
         n.name: Node(package=n.package, executable=n.executable, name=n.name,
@@ -95,5 +107,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("tuning", default_value="none", choices=["none", "realtime"],
                               description="process tuning: realtime = plant and controller on "
                                           "SCHED_FIFO where allowed, road and recorder at nice 10"),
+        DeclareLaunchArgument("view", default_value="false", choices=["true", "false"],
+                              description="also start view_node: the Foxglove live view (docs/live_view.md)"),
+        DeclareLaunchArgument("view_port", default_value="8765",
+                              description="TCP port of the live view on 127.0.0.1"),
         OpaqueFunction(function=_graph),
     ])

@@ -58,6 +58,17 @@ def _domain_id(text: str) -> int | str:
     return value
 
 
+def _view_endpoint(text: str) -> dict[str, Any]:
+    """argparse type of --view PORT or HOST:PORT -> the view node's parameters (alone: {})."""
+    from suspension_rig.live_view import ViewError, parse_endpoint
+
+    try:
+        host, port = parse_endpoint(text)
+    except ViewError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return {"host": host, "port": port}
+
+
 def _default_domain_id() -> int:
     text = (os.environ.get("ROS_DOMAIN_ID", "0") or "0").strip()
     try:
@@ -144,7 +155,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir, process_tuning=args.tuning)
+                                  log_dir=log_dir, process_tuning=args.tuning, view=args.view)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
             if not args.quiet:
@@ -264,6 +275,9 @@ def register(subparsers: Any) -> None:
     run.add_argument("--tuning", choices=("none", "realtime"), default="none",
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
                           "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning)")
+    run.add_argument("--view", nargs="?", const={}, default=None, type=_view_endpoint, metavar="[HOST:]PORT",
+                     help="also serve the run live to Foxglove (view_node, ws://127.0.0.1:8765 unless given; "
+                          "layout docs/foxglove/rig_layout.json, see docs/live_view.md)")
     run.set_defaults(func=cmd_run)
 
     listing = verbs.add_parser("list", help="list the scenarios", description="List the scenarios found.")

@@ -32,7 +32,11 @@ from suspension_rig.launcher import (
     RECORDER_NODE,
     SIGINT_TIMEOUT,
     SIGTERM_TIMEOUT,
+    VIEW_MODULE,
+    VIEW_NODE,
+    node_tuning,
     resolve_tuning,
+    view_parameters,
     with_pipeline,
     with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
@@ -40,7 +44,7 @@ from suspension_rig.launcher import (
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
 # start order: the plant last, so its startup wait finds the others already subscribing
-START_ORDER = (ROAD_NODE, CONTROLLER_NODE, RECORDER_NODE, PLANT_NODE)
+START_ORDER = (ROAD_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE, PLANT_NODE)
 LAST_TO_STOP = (RECORDER_NODE,)
 
 ParameterSource = str | Mapping[str, Any]  # a params file path, or a dict of parameters
@@ -92,22 +96,26 @@ def plan_launch(
     overrides: Mapping[str, Any] | Iterable[str] | None = None,
     record_dir: str | Path | None = None,
     tuning: str | Mapping[str, str] | None = None,
+    view: Mapping[str, Any] | None = None,
 ) -> LaunchPlan:
     """The nodes to start for ``scenario``; writes its params file into ``params_dir``.
 
     ``overrides`` as ``Scenario.with_overrides`` (``["plant_node.alpha_scale=1.05"]``);
     ``record_dir``: also start the recorder, writing its bag there; ``tuning``: the launcher's
     process tuning (a preset ``none``/``realtime`` or node -> text, ``RIG_PROCESS_TUNING`` of
-    each node). ScenarioError or RigError if invalid.
+    each node); ``view``: also start the Foxglove live view with these parameters (``{}``: port
+    8765 on 127.0.0.1, see ``launcher.view_parameters``). ScenarioError or RigError if invalid.
     """
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
-    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder)
+    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder, view is not None)
     sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     modules = dict(NODE_MODULES)
     if with_recorder:
         modules[RECORDER_NODE] = RECORDER_MODULE
+    if view is not None:
+        modules[VIEW_NODE] = VIEW_MODULE
     nodes = []
     for name in START_ORDER:
         if name not in modules:
@@ -116,7 +124,10 @@ def plan_launch(
         if name == RECORDER_NODE:
             # as the launcher's -p output:=... -p use_sim_time:=true (bag stamps on sim time)
             params += ({"output": str(record_dir), "use_sim_time": True},)
-        environment = ((PROCESS_TUNING_VARIABLE, per_node[name]),) if per_node.get(name) else ()
+        elif name == VIEW_NODE:
+            params += (view_parameters(sc, view or {}),)
+        text = node_tuning(per_node, name)
+        environment = ((PROCESS_TUNING_VARIABLE, text),) if text else ()
         nodes.append(NodeLaunch(name, *_package_and_executable(modules[name]), params,
                                 environment=environment))
     return LaunchPlan(sc, params_file, tuple(nodes))

@@ -78,6 +78,8 @@ NODE_MODULES = {
 }
 RECORDER_NODE = "recorder"
 RECORDER_MODULE = "suspension_rig.recorder_node"
+VIEW_NODE = "view_node"  # the Foxglove live view (run_scenario's ``view``): a passive observer
+VIEW_MODULE = "suspension_rig.view_node"
 POLL_PERIOD = 0.05  # [s]
 SIGINT_TIMEOUT = 8.0  # [s] for every node to stop after SIGINT (the recorder drains and writes)
 SIGTERM_TIMEOUT = 3.0  # [s]
@@ -263,7 +265,7 @@ def resolve_tuning(process_tuning: str | Mapping[str, str] | None) -> dict[str, 
             raise RigError(f"process_tuning preset must be one of {', '.join(TUNING_PRESETS)}, "
                            f"got {process_tuning!r}")
         return dict(TUNING_PRESETS[process_tuning])
-    known = (*NODE_MODULES, RECORDER_NODE)
+    known = (*NODE_MODULES, RECORDER_NODE, VIEW_NODE)
     tuning = {}
     for node, text in process_tuning.items():
         if node not in known:
@@ -273,6 +275,19 @@ def resolve_tuning(process_tuning: str | Mapping[str, str] | None) -> dict[str, 
         except ValueError as exc:
             raise RigError(f"process_tuning of {node}: {exc}") from None
     return tuning
+
+
+def node_tuning(tuning: Mapping[str, str], name: str) -> str:
+    """The tuning text of node ``name``: the view node, off the loop's path like the recorder, is
+    tuned as the recorder unless named itself."""
+    if name == VIEW_NODE and VIEW_NODE not in tuning:
+        return tuning.get(RECORDER_NODE, "")
+    return tuning.get(name, "")
+
+
+def _started_line(name: str, pid: int, tuning: Mapping[str, str]) -> str:
+    text = node_tuning(tuning, name)
+    return f"started {name} (pid {pid}" + (f", {text})" if text else ")")
 
 
 def _child_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
@@ -474,10 +489,15 @@ def _fastdds_shm_clean() -> None:
         subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
-def with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
+def with_startup_counts(sc: Scenario, with_recorder: bool, with_view: bool = False) -> Scenario:
     """The plant waits for every subscriber of /plant/state: a timer road has none, a recorder is one
     more (and an observer of /plant/timing, /clock and /rig/verdict); road and controller wait for
-    the recorder on their topics too, so the bag starts at step 0 on every topic."""
+    the recorder on their topics too, so the bag starts at step 0 on every topic.
+
+    The view node (``with_view``) subscribes to /plant/state, /controller/command and
+    /controller/status (``live_view.VIEW_TOPICS``): it is counted there, or a plant or controller
+    could take its match for the recorder's and start before the bag does. The rig so waits for
+    the view *node* to start, never for a viewer to connect."""
     plant = sc.effective(PLANT_NODE)
     subscribers, observers = plant["startup_subscribers"], plant["startup_observers"]
     if subscribers and sc.effective(ROAD_NODE)["timing"] == "timer":
@@ -487,6 +507,8 @@ def with_startup_counts(sc: Scenario, with_recorder: bool) -> Scenario:
     if with_recorder:
         subscribers, observers = subscribers + 1, observers + 1
         road_readers, controller_observers = road_readers + 1, controller_observers + 1
+    if with_view:
+        subscribers, controller_observers = subscribers + 1, controller_observers + 1
     overrides: dict[str, Any] = {f"{PLANT_NODE}.startup_subscribers": subscribers,
                                  f"{PLANT_NODE}.startup_observers": observers,
                                  f"{ROAD_NODE}.startup_subscribers": road_readers}
@@ -516,6 +538,38 @@ def with_pipeline(sc: Scenario) -> Scenario:
     return sc.with_overrides(overrides) if overrides else sc
 
 
+def view_parameters(sc: Scenario, view: Mapping[str, Any]) -> dict[str, Any]:
+    """The view node's parameters: ``view``'s (checked against its table) and the reference lines
+    of the scenario's true plant (``graph_report.plant_facts``: travel limit, spool stop, theta*).
+    ``RigError`` for an unknown or invalid one, or a host:port it could not listen on now."""
+    from quarter_car_plant.node_parameters import check_values, spec_table
+    from suspension_rig.graph_report import plant_facts
+    from suspension_rig.live_view import DEFAULT_HOST, DEFAULT_PORT, Reference, port_problem, view_node_specs
+
+    facts = Reference.from_facts(plant_facts(sc))
+    values: dict[str, Any] = {"travel_limit": facts.travel_limit, "spool_limit": facts.spool_limit,
+                              "theta_true": facts.theta_true}
+    try:
+        values.update(check_values(spec_table(view_node_specs()), dict(view), VIEW_NODE))
+    except ValueError as exc:
+        raise RigError(f"view: {exc}") from None
+    host, port = values.get("host", DEFAULT_HOST), values.get("port", DEFAULT_PORT)
+    problem = port_problem(host, port) if port else ""
+    if problem:
+        raise RigError(f"view: {problem} (another viewer or rig running? choose another port)")
+    return values
+
+
+def view_arguments(sc: Scenario, view: Mapping[str, Any]) -> list[str]:
+    """``view_parameters`` as ``-p name:=value`` arguments of the view node."""
+    args: list[str] = []
+    for name, value in view_parameters(sc, view).items():
+        # YAML, as rcl reads -p values: a quoted string stays a string (a host "::1", a topic list)
+        text = json.dumps(value) if isinstance(value, str) else repr(value)
+        args += ["-p", f"{name}:={text}"]
+    return args
+
+
 def with_run_id(sc: Scenario, run_id: str) -> Scenario:
     """Every node of the run (that knows the parameter) gets the same run id."""
     overrides = {f"{node}.run_id": run_id for node in NODE_MODULES if "run_id" in sc.effective(node)}
@@ -531,6 +585,7 @@ def run_scenario(
     progress: Progress | None = None,
     log_dir: Path | None = None,
     process_tuning: str | Mapping[str, str] | None = None,
+    view: Mapping[str, Any] | None = None,
 ) -> GraphRunResult:
     """Run the graph until the plant finishes; ``GraphRunError`` if any node failed.
 
@@ -539,6 +594,8 @@ def run_scenario(
     new temporary directory if None). ``record_dir``: bag directory for the recorder.
     ``process_tuning``: a preset (``"realtime"``, ``"none"``) or node -> ``ProcessTuning`` text.
     ``domain_id``: 0..232, or ``"auto"`` for the first free domain (``result.domain_id`` says which).
+    ``view``: also start the Foxglove live view (``view_node``) with these parameters, e.g.
+    ``{"port": 8765}`` (host 127.0.0.1 unless given); its port is checked before any node starts.
     """
     say = progress or (lambda _message: None)
     if domain_id != "auto" and (isinstance(domain_id, bool) or not isinstance(domain_id, int)
@@ -552,7 +609,8 @@ def run_scenario(
         if with_recorder:
             check_record_destination(Path(record_dir))  # type: ignore[arg-type]
         run_id = new_run_id()
-        sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder)), run_id)
+        sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder, view is not None)), run_id)
+        view_args = view_arguments(sc, view) if view is not None else None
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
     tuning = resolve_tuning(process_tuning)
@@ -562,7 +620,8 @@ def run_scenario(
     own_log_dir = not log_dir
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     try:
-        return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say, probe)
+        return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say, probe,
+                            view_args)
     except DomainBusyError:
         if own_log_dir:
             shutil.rmtree(log_dir, ignore_errors=True)  # refused before any node ran: nothing to keep
@@ -583,6 +642,7 @@ def _run_claimed(
     tuning: dict[str, str],
     say: Progress,
     probe: DomainProbe | None = None,
+    view_args: list[str] | None = None,
 ) -> GraphRunResult:
     with_recorder = record_dir is not None
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -603,6 +663,8 @@ def _run_claimed(
         launches.append(
             (RECORDER_NODE, RECORDER_MODULE, ["-p", f"output:={record_dir}", "-p", "use_sim_time:=true"])
         )
+    if view_args is not None:
+        launches.append((VIEW_NODE, VIEW_MODULE, view_args))
     launches.append((PLANT_NODE, NODE_MODULES[PLANT_NODE], []))
 
     say(
@@ -620,8 +682,8 @@ def _run_claimed(
                    "-r", f"__node:={name}", *extra]
             node_env = dict(env)
             node_env.pop(PROCESS_TUNING_VARIABLE, None)  # the option decides, not the caller's shell
-            if tuning.get(name):
-                node_env[PROCESS_TUNING_VARIABLE] = tuning[name]
+            if node_tuning(tuning, name):
+                node_env[PROCESS_TUNING_VARIABLE] = node_tuning(tuning, name)
             pass_fds: tuple[int, ...] = ()
             if gate is not None:
                 node_env[START_GATE_VARIABLE] = str(gate.read_fd)
@@ -635,7 +697,7 @@ def _run_claimed(
             processes[name] = proc
             result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
             if gate is None:
-                say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
+                say(_started_line(name, proc.pid, tuning))
             else:
                 say(f"prepared {name} (pid {proc.pid}): importing, held at the start gate off the domain")
         if probe is not None and gate is not None:
@@ -651,7 +713,7 @@ def _run_claimed(
             gate.open()
             say(f"ROS_DOMAIN_ID {domain_id} is free: nodes released")
             for name, proc in processes.items():
-                say(f"started {name} (pid {proc.pid}" + (f", {tuning[name]})" if tuning.get(name) else ")"))
+                say(_started_line(name, proc.pid, tuning))
         _follow(sc, processes, result, wall_timeout, started_at, say)
     except KeyboardInterrupt:
         result.failures.append("interrupted (SIGINT/SIGTERM to the launcher): the rig was stopped")

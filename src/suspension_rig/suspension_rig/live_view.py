@@ -1,0 +1,311 @@
+"""The Foxglove live view's core (no rclpy): a WebSocket server whose channels carry the rig's CDR
+messages under the recorder's ``ros2msg`` schemas, the sim-time decimation, the reference lines
+and the layout with the paper's panels.
+
+Used by ``view_node`` (the running graph) and ``rig view BAG`` (a recorded run). Both give the
+server the messages' CDR bytes unchanged and the schema text of ``bag_format.message_definition``
+(the bag's stored text for a bag, which the recorder wrote with that same function), so a viewer
+decodes exactly what a bag holds. The server speaks the Foxglove WebSocket protocol
+(``foxglove-sdk``, subprotocol ``foxglove.sdk.v1``), binds to loopback unless told otherwise, and
+never makes its caller wait: ``log`` hands the bytes to the SDK's own thread, which drops the
+oldest queued message for a client that does not keep up (``message_backlog_size``).
+
+Decimation (``SimTimeGrid``): the per-step topics are forwarded at most ``max_rate_hz`` times per
+second of *sim* time, the first message of each cell of one grid 1/max_rate_hz wide: the state k
+and the command and status answering it share a stamp, so they are forwarded together.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from suspension_rig.rig_topics import (
+    CONTROLLER_COMMAND,
+    CONTROLLER_STATUS,
+    PLANT_STATE,
+    PLANT_TIMING,
+    RUN_VERDICT,
+)
+
+DEFAULT_HOST = "127.0.0.1"  # nothing listens off this machine unless asked
+DEFAULT_PORT = 8765  # foxglove_bridge's port: Foxglove's "Open connection" offers it
+DEFAULT_MAX_RATE_HZ = 100.0  # [Hz of sim time] per topic; a 1 kHz run is shown at every 10th step
+# What the layout's panels read. /road and /clock are left out: the road height is in PlantState,
+# and a reader of /clock makes the plant publish it every step.
+VIEW_TOPICS = (PLANT_STATE, PLANT_TIMING, CONTROLLER_COMMAND, CONTROLLER_STATUS, RUN_VERDICT)
+UNDECIMATED_TOPICS = frozenset({RUN_VERDICT})  # once per run
+REFERENCE_TOPIC = "/view/reference"  # the constant lines of the panels (limits, theta*), JSON
+SUBPROTOCOL = "foxglove.sdk.v1"
+SERVER_NAME = "suspension_rig"
+BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
+
+
+def view_node_specs() -> tuple[Any, ...]:
+    """view_node's ROS parameters (``ParamSpec`` table; ``rig graph run --view`` sets them)."""
+    from quarter_car_plant.node_parameters import ParamSpec
+
+    nominal = Reference.nominal()
+    return (
+        ParamSpec("host", DEFAULT_HOST, "", "address the Foxglove WebSocket server binds to (127.0.0.1: "
+                  "this machine only; 0.0.0.0 every interface)", read_only=True),
+        ParamSpec("port", DEFAULT_PORT, "", "TCP port of the server (0: any free port, logged)",
+                  minimum=0, maximum=65535, read_only=True),
+        ParamSpec("topics", " ".join(VIEW_TOPICS), "",
+                  "space-separated topics to serve (rig topics: rig_topics.RIG_TOPIC_TYPES)", read_only=True),
+        ParamSpec("max_rate_hz", DEFAULT_MAX_RATE_HZ, "Hz",
+                  "decimation of the per-step topics: at most this many messages per second of sim time "
+                  "per topic, on one grid (a state and its command go together); 0: every message",
+                  minimum=0.0, read_only=True),
+        ParamSpec("poll_period", 0.02, "s",
+                  "how often the queues are read and forwarded: the node wakes at this rate, not per "
+                  "message", minimum=0.001, maximum=1.0, read_only=True),
+        ParamSpec("queue_depth", 1000, "messages",
+                  "best-effort reader history per topic; older messages are overwritten between polls",
+                  minimum=1, maximum=100000, read_only=True),
+        ParamSpec("travel_limit", nominal.travel_limit, "m", "reference line: suspension travel limit",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("spool_limit", nominal.spool_limit, "m", "reference line: spool hard stop",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
+        ParamSpec("theta_true", nominal.theta_true, "N/m^3",
+                  "reference line: theta* = alpha A of the true plant",
+                  minimum=0.0, exclusive_minimum=True, read_only=True),
+    )
+
+
+class ViewError(Exception):
+    """The view cannot be served (bad host or port, port busy): one line for the user."""
+
+
+def parse_endpoint(text: str, default_host: str = DEFAULT_HOST) -> tuple[str, int]:
+    """``PORT`` or ``HOST:PORT`` -> (host, port); ``ViewError`` if it is neither (a port is always
+    named, so ``--view SCENARIO`` is an error, not a host)."""
+    text = text.strip()
+    host, _sep, port_text = text.rpartition(":")
+    if not port_text.isdigit():
+        raise ViewError(f"view endpoint must be PORT or HOST:PORT, got {text!r}")
+    return host.strip("[]") or default_host, check_port_number(int(port_text))
+
+
+def check_port_number(port: int) -> int:
+    if not 0 <= port <= 65535:
+        raise ViewError(f"view port must be in 0..65535 (0: any free port), got {port}")
+    return port
+
+
+def port_problem(host: str, port: int) -> str:
+    """Why the view could not listen on ``host:port`` ("" if it can, right now).
+
+    Checked before a rig starts, so a busy port is one line before any node runs (the view node
+    checks again when it binds: another program may take the port meanwhile).
+    """
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        return f"host {host!r} does not resolve ({exc})"
+    family, kind, proto, _name, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        # the SDK's listener sets SO_REUSEADDR too: a port in TIME_WAIT is free for it
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            return f"cannot listen on {host}:{port}: {exc.strerror or exc}"
+    return ""
+
+
+class SimTimeGrid:
+    """Per topic, admit the first message of each cell of a sim-time grid ``1 / max_rate_hz`` wide
+    (``max_rate_hz`` 0: every message). A stamp before the last admitted cell (a new run, a replay
+    from the start) starts the topic over."""
+
+    def __init__(self, max_rate_hz: float) -> None:
+        if not max_rate_hz >= 0.0:
+            raise ViewError(f"max_rate_hz must be >= 0 (0: every message), got {max_rate_hz!r}")
+        self.period_ns = round(1e9 / max_rate_hz) if max_rate_hz > 0 else 0
+        self._last_cell: dict[str, int] = {}
+
+    def admit(self, topic: str, stamp_ns: int) -> bool:
+        if not self.period_ns or topic in UNDECIMATED_TOPICS:
+            return True
+        cell = stamp_ns // self.period_ns
+        if self._last_cell.get(topic) == cell:
+            return False
+        self._last_cell[topic] = cell
+        return True
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The panels' constant lines: the travel limits, the spool stop and the true theta."""
+
+    travel_limit: float  # [m]
+    spool_limit: float  # [m]
+    theta_true: float  # [N/m^3] theta* = alpha A of the true plant
+
+    @classmethod
+    def nominal(cls) -> Reference:
+        from quarter_car_plant.parameters import PlantParameters
+
+        p = PlantParameters()
+        return cls(p.travel_limit, p.spool_limit, p.theta)
+
+    @classmethod
+    def from_facts(cls, facts: Mapping[str, Any]) -> Reference:
+        """From ``graph_report.plant_facts`` / a bag's custom_data (strings), nominal where absent."""
+        nominal = cls.nominal()
+
+        def value(key: str, default: float) -> float:
+            try:
+                return float(facts[key])
+            except (KeyError, TypeError, ValueError):
+                return default
+
+        return cls(value("travel_limit", nominal.travel_limit), value("spool_limit", nominal.spool_limit),
+                   value("theta_true", nominal.theta_true))
+
+    def message(self) -> dict[str, float]:
+        return {"travel_limit": self.travel_limit, "travel_limit_low": -self.travel_limit,
+                "spool_limit": self.spool_limit, "spool_limit_low": -self.spool_limit,
+                "theta_true": self.theta_true}
+
+
+REFERENCE_SCHEMA = {
+    "title": "suspension_rig view reference",
+    "type": "object",
+    "properties": {
+        "travel_limit": {"type": "number", "description": "suspension travel limit [m]"},
+        "travel_limit_low": {"type": "number", "description": "-travel_limit [m]"},
+        "spool_limit": {"type": "number", "description": "spool hard stop |x6| [m]"},
+        "spool_limit_low": {"type": "number", "description": "-spool_limit [m]"},
+        "theta_true": {"type": "number", "description": "theta* = alpha A of the true plant [N/m^3]"},
+    },
+}
+
+
+class ViewServer:
+    """A Foxglove WebSocket server with one channel per rig topic (own SDK context: nothing else
+    of the process, such as an MCAP writer, logs into it)."""
+
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, name: str = SERVER_NAME,
+                 reference: Reference | None = None) -> None:
+        import foxglove
+
+        self._foxglove = foxglove
+        check_port_number(port)
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name=name, host=host, port=port, context=self.context,
+                capabilities=[foxglove.Capability.Time], message_backlog_size=BACKLOG,
+            )
+        except RuntimeError as exc:
+            reason = str(exc).removeprefix("FoxgloveError: ")
+            raise ViewError(f"cannot serve the Foxglove view on {host}:{port}: {reason}") from None
+        self.host = host
+        self.channels: dict[str, Any] = {}
+        self.forwarded: dict[str, int] = {}
+        self._reference: Any = None
+        self._reference_bytes = b""
+        if reference is not None:
+            self._reference = foxglove.Channel(REFERENCE_TOPIC, schema=REFERENCE_SCHEMA,
+                                               message_encoding="json", context=self.context)
+            self._reference_bytes = json.dumps(reference.message()).encode()
+        self._last_time = -1
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.host}:{self.port}"
+
+    def add_topic(self, topic: str, type_name: str, definition: str) -> None:
+        """Advertise ``topic`` (``pkg/msg/Type``, its ros2msg schema text) to every client."""
+        schema = self._foxglove.Schema(name=type_name, encoding="ros2msg", data=definition.encode("utf-8"))
+        self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr",
+                                                      context=self.context)
+        self.forwarded[topic] = 0
+
+    def subscribed(self, topic: str) -> bool:
+        """Whether a client listens on ``topic`` (nothing to do for it otherwise)."""
+        channel = self.channels.get(topic)
+        return channel is not None and channel.has_sinks()
+
+    def any_subscribed(self) -> bool:
+        return any(channel.has_sinks() for channel in self.channels.values())
+
+    def log(self, topic: str, data: bytes, log_ns: int) -> None:
+        """Forward one CDR message at sim time ``log_ns``; with a /plant/state, the reference
+        lines at the same time; the server's clock follows the newest time."""
+        self.channels[topic].log(data, log_time=log_ns)
+        self.forwarded[topic] += 1
+        if topic == PLANT_STATE and self._reference is not None:
+            self._reference.log(self._reference_bytes, log_time=log_ns)
+        if log_ns > self._last_time:
+            self._last_time = log_ns
+            self.server.broadcast_time(log_ns)
+
+    def counts_text(self) -> str:
+        return ", ".join(f"{topic}={count}" for topic, count in sorted(self.forwarded.items()))
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+# ---------------------------------------------------------------------------------------------
+# The layout (docs/foxglove/rig_layout.json is this, written by `rig view --write-layout`)
+
+def rig_layout() -> Any:
+    """The Foxglove layout with the paper's panels, built with ``foxglove.layouts``."""
+    import foxglove.layouts as fl
+
+    state, ref = PLANT_STATE, REFERENCE_TOPIC
+
+    def series(path: str, label: str, color: str, **extra: Any) -> Any:
+        return fl.PlotSeries(value=path, label=label, color=color, timestamp_method="receiveTime", **extra)
+
+    def plot(title: str, y_label: str, paths: list[Any], **extra: Any) -> Any:
+        return fl.PlotPanel(title=title, config=fl.PlotConfig(
+            paths=paths, y_axis_label=y_label, show_legend=True, legend_display="floating",
+            is_synced=True, time_window_mode="automatic", **extra))
+
+    def limit(path: str, label: str) -> Any:
+        return series(path, label, "#555555", line_style="dotted", line_size=1.0)
+
+    panels = [
+        plot("Body acceleration x2'", "m/s^2", [series(f"{state}.body_acceleration", "x2'", "#1f77b4")]),
+        plot("Suspension travel x1 - x3 (limits +-8 cm)", "m", [
+            series(f"{state}.suspension_travel", "x1 - x3", "#d62728"),
+            limit(f"{ref}.travel_limit", "+limit"), limit(f"{ref}.travel_limit_low", "-limit")]),
+        plot("Wheel travel x3 and road r", "m", [
+            series(f"{state}.wheel_position", "x3", "#2ca02c"),
+            series(f"{state}.road_height", "road r", "#7f7f7f")]),
+        plot("theta_hat against theta*", "N/m^3", [
+            series(f"{CONTROLLER_STATUS}.theta_hat", "theta_hat", "#9467bd"),
+            limit(f"{ref}.theta_true", "theta* (true)")]),
+        plot("Valve command u and spool x6 (stop)", "V", [
+            series(f"{CONTROLLER_COMMAND}.voltage", "u [V]", "#ff7f0e", line_interpolation="step"),
+            series(f"{state}.spool_position", "x6 [m]", "#17becf", y_axis_id="spool"),
+            limit(f"{ref}.spool_limit", "+stop [m]"), limit(f"{ref}.spool_limit_low", "-stop [m]")],
+            secondary_axes=[fl.PlotSecondaryAxis(id="spool", label="m")]),
+        plot("Rig timing: late commands and command latency", "steps", [
+            series(f"{PLANT_TIMING}.late_commands", "late commands", "#d62728", line_interpolation="step"),
+            series(f"{PLANT_TIMING}.command_latency", "latency [s]", "#1f77b4", y_axis_id="latency")],
+            secondary_axes=[fl.PlotSecondaryAxis(id="latency", label="s")]),
+    ]
+    rows = [fl.SplitContainer(direction="row", items=[fl.SplitItem(content=a, proportion=1),
+                                                      fl.SplitItem(content=b, proportion=1)])
+            for a, b in zip(panels[0::2], panels[1::2])]
+    grid = fl.SplitContainer(direction="column", items=[fl.SplitItem(content=r, proportion=1) for r in rows])
+    verdict = fl.RawMessagesPanel(title="Run verdict", config=fl.RawMessagesConfig(topic_path=RUN_VERDICT))
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(content=grid, proportion=4), fl.SplitItem(content=verdict, proportion=1)]))
+
+
+def layout_json() -> str:
+    """The layout as committed: indented, keys in the SDK's order, one trailing newline."""
+    return json.dumps(json.loads(rig_layout().to_json()), indent=2) + "\n"

@@ -1,0 +1,144 @@
+"""view_node: the running rig, live in Foxglove (a WebSocket bridge for the rig's topics).
+
+Subscribes to the rig's topics as serialized messages (``raw=True``: the CDR bytes DDS delivered,
+never decoded) and serves each as a Foxglove channel (``foxglove-sdk``, Foxglove WebSocket
+protocol) with the ``ros2msg`` schema text the recorder writes into bags
+(``bag_format.message_definition``) and the message's header stamp, the sim time, as its time.
+Open ``ws://127.0.0.1:8765`` in Foxglove with docs/foxglove/rig_layout.json (docs/live_view.md).
+
+The rig never waits on a viewer:
+- the subscriptions are best effort (no acknowledgements, no resends: a publisher neither
+  blocks nor waits at exit for this node) with a bounded history (``queue_depth``);
+- they belong to a node no executor spins: DDS fills their queues on its own threads and this
+  node reads them every ``poll_period`` (not one Python wake-up per message), and only for
+  topics a client has subscribed to;
+- the per-step topics are decimated on a sim-time grid (``max_rate_hz``);
+- the SDK's server thread sends to clients from a bounded backlog, dropping the oldest message
+  for a client that does not keep up.
+``/rig/verdict`` (once, transient local) is read reliably so a late viewer still gets it.
+
+A port that is busy or a host that does not resolve: one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Sequence
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from quarter_car_plant.node_parameters import NodeConfigError
+from quarter_car_plant.ros_runtime import RigNode, declare_from_specs, main_for
+from suspension_rig import bag_format
+from suspension_rig.live_view import (
+    Reference,
+    SimTimeGrid,
+    ViewError,
+    ViewServer,
+    view_node_specs,
+)
+from suspension_rig.recorder_node import message_class
+from suspension_rig.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
+
+ONCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stream_qos(depth: int) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _never_called(_data: bytes) -> None:
+    """The taps' callback: their node is never spun, the queues are read by ``ViewNode.poll``."""
+
+
+class _Tap:
+    """One topic: its subscription (never spun) and whether its messages start with a stamp."""
+
+    def __init__(self, subscription: Any, stamped: bool) -> None:
+        self.subscription = subscription
+        self.stamped = stamped
+
+
+class ViewNode(RigNode):
+    def __init__(self) -> None:
+        super().__init__("view_node")
+        values = declare_from_specs(self, view_node_specs())
+        self.topics = values["topics"].split()
+        unknown = [t for t in self.topics if t not in RIG_TOPIC_TYPES]
+        if unknown or not self.topics:
+            raise NodeConfigError(f"view_node: topics must name rig topics ({', '.join(RIG_TOPIC_TYPES)}), "
+                                  f"got {values['topics']!r}")
+        self.poll_period: float = values["poll_period"]
+        self.grid = SimTimeGrid(values["max_rate_hz"])
+        reference = Reference(values["travel_limit"], values["spool_limit"], values["theta_true"])
+        try:
+            self.server = ViewServer(values["host"], values["port"], reference=reference)
+        except ViewError as exc:
+            raise NodeConfigError(f"view_node: {exc}") from None
+        # The subscriptions live on a node of their own that no executor spins (see the module
+        # doc); without the process's global arguments, so `-r __node:=...` does not rename it too.
+        self.tap_node = Node(f"{self.get_name()}_tap", use_global_arguments=False, context=self.context)
+        self.taps: dict[str, _Tap] = {}
+        for topic in self.topics:
+            type_name = RIG_TOPIC_TYPES[topic]
+            try:
+                definition = bag_format.message_definition(type_name)
+                msg_type = message_class(type_name)
+            except (ImportError, bag_format.BagFormatError) as exc:
+                self.server.close()
+                raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
+            self.server.add_topic(topic, type_name, definition)
+            qos = ONCE_QOS if topic == RUN_VERDICT else stream_qos(values["queue_depth"])
+            subscription = self.tap_node.create_subscription(msg_type, topic, _never_called, qos, raw=True)
+            self.taps[topic] = _Tap(subscription, bag_format.definition_starts_with_stamp(definition))
+        self.get_logger().info(
+            f"serving {', '.join(self.topics)} on {self.server.url} (max {values['max_rate_hz']:g} messages "
+            f"per sim second per topic); open it in Foxglove with docs/foxglove/rig_layout.json"
+        )
+        print(f"view_node ready: {self.server.url}", flush=True)
+
+    def poll(self) -> None:
+        """Forward what arrived on every topic a client subscribed to (decimated)."""
+        for topic, tap in self.taps.items():
+            if not self.server.subscribed(topic):
+                continue
+            sub = tap.subscription
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                data, info = taken
+                stamp = bag_format.header_stamp_ns(data) if tap.stamped else int(info["source_timestamp"])
+                if self.grid.admit(topic, stamp):
+                    self.server.log(topic, data, stamp)
+
+    def run(self, executor: Any) -> int:
+        next_poll = time.monotonic()
+        while self.running():
+            # the executor serves this node's parameter services; its timeout paces the polls
+            executor.spin_once(timeout_sec=max(0.0, next_poll - time.monotonic()))
+            now = time.monotonic()
+            if now >= next_poll:
+                self.poll()
+                next_poll = now + self.poll_period
+        self.poll()
+        print(f"view_node: forwarded {self.server.counts_text()}", flush=True)
+        return self.exit_code()
+
+    def destroy_node(self) -> None:
+        self.server.close()
+        self.tap_node.destroy_node()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return main_for(ViewNode, args, __doc__ or "", view_node_specs)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
