@@ -60,12 +60,15 @@ def _domain_id(text: str) -> int | str:
 
 def _view_endpoint(text: str) -> dict[str, Any]:
     """argparse type of --view PORT or HOST:PORT -> the view node's parameters (alone: {})."""
-    from suspension_rig.live_view import ViewError, parse_endpoint
+    from suspension_rig.live_view import ViewError, parse_endpoint, port_problem
 
     try:
         host, port = parse_endpoint(text)
     except ViewError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    problem = port_problem(host, port) if port else ""
+    if problem:  # before anything starts (the launcher checks again for callers of run_scenario)
+        raise argparse.ArgumentTypeError(problem)
     return {"host": host, "port": port}
 
 
