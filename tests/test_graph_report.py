@@ -65,6 +65,10 @@ def test_compare_only_report_from_existing_bags(tmp_path: Path) -> None:
     ]
     assert float(rows[0]["final_theta_hat_error"]) == pytest.approx(0.0, abs=1e-12)  # nominal plant
 
+    # no realtime bags here: the realtime section says so per run, and is not a lockstep failure
+    realtime = (tmp_path / "report" / "realtime.md").read_text()
+    assert realtime.count("not run: no bag") == 2 and "2 runs, 0 valid" in realtime
+
     missing = run_report(
         tmp_path / "report2", bags, domain_id=0, cases=["2"], run_graph=False, offline_check=False
     )

@@ -59,3 +59,18 @@ def test_report_runs_case_1_through_the_graph(ros_env, ros_domain_id: int, tmp_p
     ]
     assert len(rows) == 2 and all(line.endswith("| 0 | 0 |") for line in rows), text
     assert (out / "paper_case1_nominal.png").stat().st_size > 0
+    # the realtime section: the same laws through the 1 kHz realtime rig, recorded, each with the
+    # plant's verdict (valid or not is this machine's lateness: only that it is reported)
+    assert "realtime 1 kHz section:" in done.stdout and "of 2 runs valid" in done.stdout
+    realtime = (out / "realtime.md").read_text()
+    assert "[realtime.md](realtime.md)" in text
+    for law in ("ii", "backstepping"):
+        bag = bags / "realtime_1khz" / "paper_case1_nominal" / law
+        with BagReader(bag) as reader:
+            assert reader.custom_data["rig.verdict"] in ("valid", "invalid")
+            assert reader.custom_data["controller"] == law
+        row = next(line for line in realtime.splitlines()
+                   if line.startswith(f"| paper_case1_nominal | {law} |"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[2].endswith("%") and cells[5].split(":")[0] in ("valid", "invalid"), row
+    assert (out / "realtime_paper_case1_nominal.png").stat().st_size > 0

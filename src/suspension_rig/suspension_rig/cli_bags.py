@@ -391,7 +391,9 @@ def _register_report(subparsers: Any) -> None:
         help="the main job: the paper's five cases through the ROS graph, recorded and compared",
         description="Run every paper case (ros2_ws/scenarios/paper_case*.yaml) and each of its laws through "
         "the ROS node graph in lockstep, recording into BAGS/<case>/<controller>/, then write the "
-        "comparison figures and metrics tables (from the bags) into the report folder.",
+        "comparison figures and metrics tables (from the bags) into the report folder. Then the same "
+        "cases through the 1 kHz realtime rig (paper gains, profile compensation, one period of delay) "
+        "into BAGS/realtime_1khz/ and realtime.md, each run with its late share and verdict.",
     )
     p.add_argument("--out", default="report", help="report folder (default report/)")
     p.add_argument("--bags", default="bags", help="bag folder (default bags/)")
@@ -412,6 +414,12 @@ def _register_report(subparsers: Any) -> None:
     )
     p.add_argument(
         "--compare-only", action="store_true", help="do not run the graph: compare the existing bags"
+    )
+    p.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="skip the realtime section (the cases again through the 1 kHz realtime rig with the paper's "
+        "gains and profile compensation, into BAGS/realtime_1khz/ and realtime.md)",
     )
     p.add_argument(
         "--no-offline-check",
@@ -452,6 +460,7 @@ def _run_report(args: argparse.Namespace) -> int:
             overrides=overrides,
             run_graph=not args.compare_only,
             offline_check=not args.no_offline_check,
+            realtime=not args.no_realtime,
             progress=lambda m: print(m, flush=True),
         )
     except (ValueError, ScenarioError, BagFormatError) as exc:
@@ -462,6 +471,12 @@ def _run_report(args: argparse.Namespace) -> int:
         kinds = [o for o in ("unchanged", "replaced", "new") if o in outcomes]
         counts = ", ".join(f"{outcomes.count(o)} {o}" for o in kinds)
         print(f"bags in {args.bags}: {counts} (replaced only when the deterministic content changed)")
+    if result.realtime_index is not None:
+        valid = sum(r.verdict == "valid" for r in result.realtime)
+        # measurements of this machine's realtime loop: each verdict is reported, and the exit
+        # status stays the paper comparison's (lockstep), which an invalid realtime run cannot spoil
+        print(f"realtime 1 kHz section: {valid} of {len(result.realtime)} runs valid by the plant's verdict "
+              f"(late commands make a run invalid; see {result.realtime_index})")
     if result.failures:
         failed = ", ".join(f"{r.case}/{r.controller}" for r in result.failures)
         raise RigError(f"{len(result.failures)} run(s) failed: {failed} (see {result.index})")

@@ -54,6 +54,8 @@ class ReportResult:
     runs: list[RunRecord]
     comparisons: dict[str, ComparisonOutput]
     index: Path
+    realtime: list[Any] = field(default_factory=list)  # realtime_report.RealtimeRecord, one per run
+    realtime_index: Path | None = None
 
     @property
     def failures(self) -> list[RunRecord]:
@@ -160,9 +162,11 @@ def run_report(
     overrides: dict[str, Any] | None = None,
     run_graph: bool = True,
     offline_check: bool = True,
+    realtime: bool = True,
     progress: Progress | None = None,
 ) -> ReportResult:
-    """Run (unless ``run_graph`` is False: compare existing bags) and write the report."""
+    """Run (unless ``run_graph`` is False: compare existing bags) and write the report; with
+    ``realtime`` also the realtime section (realtime_report: 1 kHz realtime runs, realtime.md)."""
     from suspension_rig.cli import RigError
     from suspension_rig.launcher import run_scenario
 
@@ -230,10 +234,24 @@ def run_report(
             if sc.name in comparisons:
                 say(f"offline simulator check of {sc.name}")
                 agreement += offline_agreement(sc.with_overrides(overrides or None), comparisons[sc.name])
+    realtime_records: list[Any] = []
+    realtime_index = None
+    if realtime:
+        from suspension_rig import realtime_report
+
+        # the user's overrides too (a shorter duration, say); rate, timing, gains and compensation
+        # are the section's own
+        realtime_records = realtime_report.run_realtime_section(
+            [sc.with_overrides(overrides or None) for sc in scenarios], bags_dir, domain_id=domain_id,
+            run_graph=run_graph, progress=say)
+        rt_comparisons = realtime_report.add_fidelity(realtime_records, scenarios, out_dir, say)
+        realtime_index = out_dir / "realtime.md"
+        realtime_index.write_text(realtime_report.realtime_markdown(realtime_records, rt_comparisons),
+                                  encoding="utf-8")
     say(f"report assembled in {time.monotonic() - started:.0f} s")
-    index = _write_index(out_dir, scenarios, runs, comparisons, agreement)
+    index = _write_index(out_dir, scenarios, runs, comparisons, agreement, realtime=realtime)
     _write_all_metrics(out_dir / "metrics.csv", comparisons)
-    return ReportResult(out_dir, runs, comparisons, index)
+    return ReportResult(out_dir, runs, comparisons, index, realtime_records, realtime_index)
 
 
 @dataclass(frozen=True)
@@ -334,6 +352,7 @@ def _write_index(
     runs: Sequence[RunRecord],
     comparisons: dict[str, ComparisonOutput],
     agreement: Sequence[OfflineAgreement] = (),
+    realtime: bool = False,
 ) -> Path:
     """report.md from the runs as their bags record them: no timing of this invocation, so the
     same bags give the same file (a rerun with unchanged bags leaves docs/results/graph alone)."""
@@ -348,6 +367,14 @@ def _write_index(
         f"{len(runs)} runs, {sum(r.ok for r in runs)} succeeded"
         + (f"; the recorded runs took {recorded:.0f} s of wall time." if recorded else "."),
         "",
+    ]
+    if realtime:
+        lines += [
+            "The same cases through the 1 kHz realtime rig (paper gains, `profile` compensation, one "
+            "period of delay; lateness is the machine's): [realtime.md](realtime.md).",
+            "",
+        ]
+    lines += [
         "| case | controller | bag | verdict | wall time [s] | steps/s | late | rejected | fallback steps "
         "| result |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",

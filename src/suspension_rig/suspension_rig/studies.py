@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -282,6 +282,17 @@ def compensated_run(
     )
 
 
+def reference_metrics(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> Any:
+    """The metrics of law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at
+    20 kHz without delay: the offline stand-in for the paper's continuous time."""
+    nominal = PlantParameters()
+    return simulate(
+        make_controller(name, nominal, gain_set), CosineBump(), nominal,
+        plant_alpha_scale=case.plant_alpha_scale, theta_hat0=case.theta_hat0(name, nominal),
+        duration=duration, rate_hz=REFERENCE_RATE_HZ, substeps=1, on_divergence="stop",
+    ).metrics
+
+
 def compensation_study(
     case_keys: Sequence[str] | None = None,
     variants: Sequence[str] = COMPENSATION_VARIANTS,
@@ -310,12 +321,7 @@ def compensation_study(
             done += 1
             if progress:
                 progress(f"[{done}/{total}] {case.key}: {name} at {REFERENCE_RATE_HZ:g} Hz (reference)")
-            nominal = PlantParameters()
-            reference = simulate(
-                make_controller(name, nominal, gain_set), CosineBump(), nominal,
-                plant_alpha_scale=case.plant_alpha_scale, theta_hat0=case.theta_hat0(name, nominal),
-                duration=duration, rate_hz=REFERENCE_RATE_HZ, substeps=1, on_divergence="stop",
-            ).metrics
+            reference = reference_metrics(case, name, gain_set=gain_set, duration=duration)
             for variant in variants:
                 done += 1
                 if progress:

@@ -1,0 +1,219 @@
+"""The main job's realtime section: the paper cases through the 1 kHz realtime rig.
+
+The lockstep report (graph_report) shows that the graph computes what the offline simulator
+computes. This section shows what a hardware-in-the-loop rig does with the same laws: the plant
+paced by the wall clock at 1 kHz, the paper's own gains, one period of declared transport delay
+(pipelined timing, d = 1) and the controller's ``profile`` delay compensation (10 sub-commands a
+period, the law run along its predicted trajectory). Each run's late share, trip and verdict come
+from the plant; its figures from its bag; its fidelity from the same law and case at 20 kHz
+offline (studies.reference_metrics), with the issue's acceptance bounds (studies.within_fidelity).
+
+Realtime bags are not deterministic (lateness is the machine's), so they are recorded under
+``BAGS/realtime_1khz/<case>/<law>`` (node logs in ``<law>.logs`` beside) and not committed; their
+section is ``realtime.md`` beside report.md, so ``rig report --compare-only`` on a clean clone
+still reproduces report.md from the lockstep bags.
+A realtime run that the plant judged invalid is reported as such, never as a success.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from suspension_rig import bag_format
+from suspension_rig.bag_format import annotate_bag
+from suspension_rig.comparison import VERDICT_KEY, VERDICT_REASONS_KEY
+from suspension_rig.scenario import CONTROLLER_NODE, Scenario
+
+Progress = Callable[[str], None]
+REALTIME_DIR = "realtime_1khz"
+REALTIME_RATE_HZ = 1000.0
+# the scenario of every realtime run: the case's road, plant and laws, the rig's realtime loop
+REALTIME_OVERRIDES: dict[str, Any] = {
+    "rate_hz": REALTIME_RATE_HZ,
+    "plant_node.mode": "realtime",
+    "plant_node.timing": "pipelined",
+    "plant_node.pipeline_steps": 1,
+    "plant_node.substeps": 10,
+    "controller_node.gain_set": "paper",
+    "controller_node.compensation": "profile",
+}
+RUN_KEYS = ("late_commands", "step", "tripped_at", "held_steps", "rejected_commands", "command_latency_p50",
+            "command_latency_p99", "steps_per_second")
+
+
+@dataclass
+class RealtimeRecord:
+    case: str
+    controller: str
+    bag: Path
+    recorded: bool = False  # a bag exists (a run that failed to start has none)
+    summary: dict[str, Any] = field(default_factory=dict)
+    verdict: str = "unknown"  # the plant's: valid | invalid (| unknown)
+    reasons: tuple[str, ...] = ()
+    error: str = ""
+    metrics: dict[str, float] = field(default_factory=dict)
+    reference: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def late_share(self) -> float:
+        steps = float(self.summary.get("step") or 0)
+        return float(self.summary.get("late_commands", 0)) / steps if steps else float("nan")
+
+
+def realtime_scenario(sc: Scenario, law: str) -> Scenario:
+    return sc.with_overrides({**REALTIME_OVERRIDES, f"{CONTROLLER_NODE}.controller": law})
+
+
+def run_realtime_section(
+    scenarios: Sequence[Scenario],
+    bags_dir: Path,
+    *,
+    domain_id: int,
+    run_graph: bool = True,
+    progress: Progress | None = None,
+    process_tuning: str | None = "realtime",
+) -> list[RealtimeRecord]:
+    """Run (or with ``run_graph`` False, read back) every law of every case in the realtime rig."""
+    from suspension_rig.cli import RigError
+    from suspension_rig.graph_report import plant_facts
+    from suspension_rig.launcher import GraphRunError, run_scenario
+
+    say = progress or (lambda _m: None)
+    plan = [(sc, law) for sc in scenarios for law in (sc.rig.controllers or (sc.controller,))]
+    records: list[RealtimeRecord] = []
+    for index, (sc, law) in enumerate(plan, start=1):
+        bag = bags_dir / REALTIME_DIR / sc.name / law
+        record = RealtimeRecord(sc.name, law, bag)
+        records.append(record)
+        if run_graph:
+            run_sc = realtime_scenario(sc, law)
+            say(f"[realtime {index}/{len(plan)}] {sc.name}: {law}, 1 kHz realtime, paper gains, profile, "
+                f"d = 1 ({run_sc.steps} steps), recording to {bag}")
+            # the node logs beside the bag: a late or tripped run is the one whose logs are wanted
+            logs = bag.parent / f"{law}.logs"
+            for old in (bag, logs):
+                if old.exists():
+                    shutil.rmtree(old)  # the previous run's: realtime bags are measurements, not references
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            started = time.monotonic()
+            result = None
+            try:
+                result = run_scenario(run_sc, domain_id=domain_id, record_dir=bag, log_dir=logs,
+                                      process_tuning=process_tuning, progress=lambda m: say(f"  {m}"))
+            except GraphRunError as exc:
+                result = exc.result
+                record.error = str(exc).splitlines()[0]
+            except RigError as exc:
+                record.error = str(exc).splitlines()[0]
+            if result is not None and bag.exists():
+                summary = {k: result.summary[k] for k in RUN_KEYS if k in result.summary}
+                annotate_bag(bag, {**plant_facts(run_sc), "controller": law,
+                                   **{f"run_{k}": repr(v) for k, v in summary.items()}})
+            say(f"  {time.monotonic() - started:.1f} s: " + (record.error or "valid"))
+        _read_back(record)
+    return records
+
+
+def _read_back(record: RealtimeRecord) -> None:
+    """What the bag records about its run (the verdict the launcher wrote, the run's counters)."""
+    import ast
+
+    if not record.bag.exists():
+        record.error = record.error or f"no bag {record.bag} (run `rig report` without --compare-only)"
+        return
+    record.recorded = True
+    custom = bag_format.read_custom_data(record.bag)
+    record.verdict = custom.get(VERDICT_KEY, "unknown")
+    try:
+        reasons = json.loads(custom.get(VERDICT_REASONS_KEY, "[]"))
+    except ValueError:
+        reasons = []
+    record.reasons = tuple(str(r) for r in reasons) if isinstance(reasons, list) else ()
+    for key in RUN_KEYS:
+        text = custom.get(f"run_{key}")
+        if text is not None:
+            try:
+                record.summary[key] = ast.literal_eval(text)
+            except (ValueError, SyntaxError):
+                pass  # a hand-edited bag: the table shows what is left
+
+
+def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario], out_dir: Path,
+                 progress: Progress | None = None) -> dict[str, Any]:
+    """Figures and metrics of the recorded runs (compare_bags, per case: ``realtime_<case>.png``)
+    and the 20 kHz offline reference of each law; returns the comparisons by case."""
+    from suspension_rig.cases import PAPER_CASES
+    from suspension_rig.comparison import compare_bags, metrics_rows
+    from suspension_rig.studies import reference_metrics
+
+    say = progress or (lambda _m: None)
+    comparisons: dict[str, Any] = {}
+    for sc in scenarios:
+        mine = [r for r in records if r.case == sc.name and r.recorded]
+        if not mine:
+            continue
+        say(f"comparing the realtime runs of {sc.name} -> {out_dir / ('realtime_' + sc.name)}.png")
+        comparison = compare_bags([r.bag for r in mine], out_dir, name=f"realtime_{sc.name}",
+                                  title=f"{sc.rig.description or sc.name} (1 kHz realtime, profile, d = 1)")
+        comparisons[sc.name] = comparison
+        rows = {row["bag"]: row for row in metrics_rows(comparison.runs)}
+        case = PAPER_CASES[sc.rig.paper_case - 1] if sc.rig.paper_case else None
+        for r in mine:
+            row = rows.get(r.bag.name, {})
+            r.metrics = {k: float(row[k]) for k in ("rms_body_acceleration", "peak_body_acceleration",
+                                                   "peak_suspension_travel") if k in row}
+            if case is not None:
+                ref = reference_metrics(case, r.controller, duration=sc.duration)
+                r.reference = {"rms_body_acceleration": float(ref.rms_body_acceleration),
+                               "peak_body_acceleration": float(ref.peak_body_acceleration)}
+    return comparisons
+
+
+def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, Any]) -> str:
+    """realtime.md: one row per run (late share, trip, verdict, fidelity), then the figures."""
+    from suspension_rig.studies import within_fidelity
+
+    valid = sum(r.verdict == "valid" for r in records)
+    lines = [
+        "# The paper's cases through the 1 kHz realtime rig",
+        "",
+        "Generated by `rig report` (realtime section): every law of every paper case ran as separate "
+        "road, plant, controller and recorder processes with the plant paced by the wall clock at 1 kHz, "
+        "the paper's gains, pipelined timing with one period of declared delay and `profile` delay "
+        "compensation (docs/controllers.md), the realtime process tuning. Lateness is this machine's: "
+        "a run with any late command is invalid (`verdict.max_late_share` 0), one with more than half "
+        "of its commands late in 0.1 s is cut off to 0 V (the deadline trip, docs/nodes.md). *rms/peak "
+        "change*: against the same law and case at 20 kHz offline; *fidelity*: RMS within 5 %, peak "
+        "within 10 %, travel under 8 cm, for the run as it happened.",
+        "",
+        f"{len(records)} runs, {valid} valid.",
+        "",
+        "| case | controller | late share | tripped at step | command latency p50 / p99 [ms] | verdict "
+        "| rms [m/s^2] | rms change | peak [m/s^2] | peak change | travel [m] | fidelity |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in records:
+        s, m, ref = r.summary, r.metrics, r.reference
+        rms, peak, travel = (m.get(k, float("nan")) for k in (
+            "rms_body_acceleration", "peak_body_acceleration", "peak_suspension_travel"))
+        rms_change = rms / ref["rms_body_acceleration"] - 1.0 if ref else float("nan")
+        peak_change = peak / ref["peak_body_acceleration"] - 1.0 if ref else float("nan")
+        fidelity = within_fidelity(False, rms_change, peak_change, travel) if ref and m else False
+        latency = (f"{1e3 * s['command_latency_p50']:.2f} / {1e3 * s['command_latency_p99']:.2f}"
+                   if "command_latency_p50" in s and "command_latency_p99" in s else "-")
+        verdict = r.verdict if r.verdict != "invalid" else "invalid: " + "; ".join(r.reasons)[:160]
+        if not r.recorded:
+            verdict = "not run: " + r.error
+        cells = [r.case, r.controller, f"{100 * r.late_share:.1f} %" if s else "-",
+                 s.get("tripped_at") if s.get("tripped_at") is not None else "-", latency, verdict,
+                 f"{rms:.3g}", f"{100 * rms_change:+.1f} %", f"{peak:.3g}", f"{100 * peak_change:+.1f} %",
+                 f"{travel:.4f}", "yes" if fidelity else "no"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    for case, comparison in comparisons.items():
+        lines += ["", f"![realtime {case}]({comparison.figure.name})"]
+    return "\n".join(lines) + "\n"
