@@ -1,0 +1,145 @@
+"""The live view's pure parts: the committed layout, its paths, the decimation grid, the endpoint
+parser, the view node's parameters and startup counts in the launcher and the launch file."""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+from suspension_rig import launch_plan, launcher
+from suspension_rig.cli import RigError
+from suspension_rig.live_view import (
+    REFERENCE_SCHEMA,
+    REFERENCE_TOPIC,
+    VIEW_TOPICS,
+    Reference,
+    SimTimeGrid,
+    ViewError,
+    layout_json,
+    parse_endpoint,
+    port_problem,
+)
+from suspension_rig.rig_topics import RIG_TOPIC_TYPES
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
+from test_launch_file import _launch, rig_launch  # noqa: F401 (the fixture: rig.launch.py on stubs)
+
+REPO = Path(__file__).resolve().parents[1]
+LAYOUT = REPO / "docs" / "foxglove" / "rig_layout.json"
+MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"
+
+
+def _msg_fields(type_name: str) -> set[str]:
+    text = (MSG_DIR / f"{type_name.rsplit('/', 1)[1]}.msg").read_text()
+    return {line.split("#")[0].split()[1] for line in text.splitlines() if line.split("#")[0].strip()}
+
+
+def _paths(node: Any) -> list[str]:
+    if isinstance(node, dict):
+        found = [node["value"]] if isinstance(node.get("value"), str) else []
+        return found + [p for v in node.values() for p in _paths(v)]
+    if isinstance(node, list):
+        return [p for v in node for p in _paths(v)]
+    return []
+
+
+def test_committed_layout_is_the_generated_one() -> None:
+    assert LAYOUT.read_text() == layout_json(), \
+        "regenerate: rig view --write-layout docs/foxglove/rig_layout.json"
+
+
+def test_every_plotted_path_names_a_served_topic_and_a_field_of_its_message() -> None:
+    layout = json.loads(LAYOUT.read_text())
+    paths = _paths(layout)
+    titles = [m for m in re.findall(r'"title": "([^"]+)"', LAYOUT.read_text())]
+    # the issue's panels
+    for words in ("Body acceleration", "Suspension travel", "Wheel travel", "theta_hat", "Valve command",
+                  "timing"):
+        assert any(words in t for t in titles), (words, titles)
+    assert len(paths) >= 12
+    for path in paths:
+        topic, _, field = path.partition(".")
+        if topic == REFERENCE_TOPIC:
+            assert field in REFERENCE_SCHEMA["properties"], path
+            continue
+        assert topic in VIEW_TOPICS, f"{path}: the view node does not serve {topic} by default"
+        assert field in _msg_fields(RIG_TOPIC_TYPES[topic]), path
+    assert any('"/rig/verdict"' in json.dumps(v) for v in [layout])
+
+
+def test_grid_admits_the_first_message_of_each_cell_per_topic_and_restarts_on_a_rewind() -> None:
+    grid = SimTimeGrid(100.0)  # 10 ms cells
+    ms = 1_000_000
+    admitted = [t for t in range(0, 35 * ms, ms) if grid.admit("/plant/state", t)]
+    assert admitted == [0, 10 * ms, 20 * ms, 30 * ms]
+    assert grid.admit("/controller/command", 0) and not grid.admit("/controller/command", 5 * ms)
+    assert grid.admit("/plant/state", 0), "a replay from the start is admitted again"
+    assert all(grid.admit("/rig/verdict", 0) for _ in range(3)), "the verdict is never decimated"
+    every = SimTimeGrid(0.0)
+    assert all(every.admit("/plant/state", 7) for _ in range(5))
+    with pytest.raises(ViewError):
+        SimTimeGrid(-1.0)
+
+
+def test_endpoints_always_name_a_port() -> None:
+    assert parse_endpoint("8766") == ("127.0.0.1", 8766)
+    assert parse_endpoint("0.0.0.0:9000") == ("0.0.0.0", 9000)
+    assert parse_endpoint("[::1]:9000") == ("::1", 9000)
+    for bad in ("paper_case1_nominal", "host:", "70000", "h:-1"):
+        with pytest.raises(ViewError):
+            parse_endpoint(bad)
+
+
+def test_port_problem_names_a_busy_port_and_an_unknown_host() -> None:
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        assert "in use" in port_problem("127.0.0.1", port)
+    assert port_problem("127.0.0.1", port) == ""
+    assert "does not resolve" in port_problem("no-such-host.invalid", 8765)
+
+
+def test_reference_comes_from_the_scenarios_true_plant() -> None:
+    sc = resolve("paper_case2_alpha_plus5")
+    values = launcher.view_parameters(sc, {"port": 0})
+    nominal = Reference.nominal()
+    assert values["theta_true"] == pytest.approx(1.05 * nominal.theta_true)
+    assert (values["travel_limit"], values["spool_limit"]) == (0.08, 0.01)
+    with pytest.raises(RigError, match="no parameter"):
+        launcher.view_parameters(sc, {"prot": 1})
+    args = launcher.view_arguments(sc, {"port": 0, "host": "::1"})
+    assert ["-p", 'host:="::1"'] == args[args.index('host:="::1"') - 1:args.index('host:="::1"') + 1]
+
+
+def test_the_view_node_is_counted_where_it_subscribes() -> None:
+    sc = resolve("paper_case1_nominal")
+    for recorder in (False, True):
+        base = launcher.with_startup_counts(sc, recorder).effective(PLANT_NODE)
+        viewed = launcher.with_startup_counts(sc, recorder, True)
+        assert viewed.effective(PLANT_NODE)["startup_subscribers"] == base["startup_subscribers"] + 1
+        assert viewed.effective(PLANT_NODE)["startup_observers"] == base["startup_observers"]
+        ctrl = launcher.with_startup_counts(sc, recorder).effective(CONTROLLER_NODE)["startup_observers"]
+        assert viewed.effective(CONTROLLER_NODE)["startup_observers"] == ctrl + 1
+
+
+def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_it_with_the_others(
+        rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: F811
+    plain = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
+    assert launcher.VIEW_NODE not in plain.nodes
+    launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag2"), view="true",
+                       view_port="0", tuning="realtime")
+    names = list(launched.nodes)
+    assert names[-1] == PLANT_NODE and launcher.VIEW_NODE in names
+    node = launched.nodes[launcher.VIEW_NODE]
+    assert (node.package, node.executable) == ("suspension_rig", "view_node")
+    assert node.parameters[1]["port"] == 0 and node.parameters[1]["theta_true"] > 0
+    assert node.kwargs["additional_env"] == {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING["recorder"]}
+    assert launch_plan.stop_stages(names)[0] == tuple(n for n in names if n not in (PLANT_NODE, "recorder"))
+    with pytest.raises(ValueError, match="view_port"):
+        _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag3"), view="true", view_port="x")
