@@ -108,7 +108,8 @@ def section(title: str, scenario: Any, repeats: int, domain_id: int | str, max_r
             runs.append(outcome)
 
     def median(view: bool, field: str) -> float | None:
-        values = [r[field] for r in runs if r["view"] == view and r[field] is not None and not r["error"]]
+        # a run the verdict calls invalid (a starved road on a loaded machine) still measured its figure
+        values = [r[field] for r in runs if r["view"] == view and r[field] is not None and r["steps"]]
         return statistics.median(values) if values else None
 
     without, with_view = median(False, key), median(True, key)

@@ -84,13 +84,13 @@ def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: floa
         if not topics or not reader.message_count:
             raise RigError(f"bag {reader.bag_dir} has no {SCHEMA_ENCODING}/{SERIALIZATION_FORMAT} messages "
                            "to serve")
+        schemas = {name: (topic.info.type, topic.definition) for name, topic in sorted(topics.items())}
         try:
-            server = ViewServer(host, port, reference=Reference.from_facts(reader.custom_data))
+            reference = Reference.from_facts(reader.custom_data)
+            server = ViewServer(host, port, topics=schemas, reference=reference)
         except ViewError as exc:
             raise RigError(str(exc)) from None
         try:
-            for name, topic in sorted(topics.items()):
-                server.add_topic(name, topic.info.type, topic.definition)
             say(f"serving {reader.bag_dir} ({reader.message_count} messages, {reader.duration / 1e9:.3f} s) "
                 f"on {server.url} at rate {rate:g}: open it in Foxglove with docs/foxglove/rig_layout.json"
                 + ("; playback starts when a viewer subscribes" if wait else ""))

@@ -186,16 +186,31 @@ REFERENCE_SCHEMA = {
 
 
 class ViewServer:
-    """A Foxglove WebSocket server with one channel per rig topic (own SDK context: nothing else
-    of the process, such as an MCAP writer, logs into it)."""
+    """A Foxglove WebSocket server with one channel per topic (``topics``: topic -> (``pkg/msg/Type``,
+    its ros2msg schema text)), in an SDK context of its own (nothing else of the process, such as
+    an MCAP writer, logs into it). Every channel exists before the server listens, so a client
+    that connects at once gets them all in its first ``advertise``."""
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, name: str = SERVER_NAME,
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *,
+                 topics: Mapping[str, tuple[str, str]], name: str = SERVER_NAME,
                  reference: Reference | None = None) -> None:
         import foxglove
 
-        self._foxglove = foxglove
         check_port_number(port)
         self.context = foxglove.Context()
+        self.channels: dict[str, Any] = {}
+        self.forwarded: dict[str, int] = {}
+        for topic, (type_name, definition) in topics.items():
+            schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=definition.encode("utf-8"))
+            self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr",
+                                                    context=self.context)
+            self.forwarded[topic] = 0
+        self._reference: Any = None
+        self._reference_bytes = b""
+        if reference is not None:
+            self._reference = foxglove.Channel(REFERENCE_TOPIC, schema=REFERENCE_SCHEMA,
+                                               message_encoding="json", context=self.context)
+            self._reference_bytes = json.dumps(reference.message()).encode()
         try:
             self.server = foxglove.start_server(
                 name=name, host=host, port=port, context=self.context,
@@ -205,14 +220,6 @@ class ViewServer:
             reason = str(exc).removeprefix("FoxgloveError: ")
             raise ViewError(f"cannot serve the Foxglove view on {host}:{port}: {reason}") from None
         self.host = host
-        self.channels: dict[str, Any] = {}
-        self.forwarded: dict[str, int] = {}
-        self._reference: Any = None
-        self._reference_bytes = b""
-        if reference is not None:
-            self._reference = foxglove.Channel(REFERENCE_TOPIC, schema=REFERENCE_SCHEMA,
-                                               message_encoding="json", context=self.context)
-            self._reference_bytes = json.dumps(reference.message()).encode()
         self._last_time = -1
 
     @property
@@ -222,13 +229,6 @@ class ViewServer:
     @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
-
-    def add_topic(self, topic: str, type_name: str, definition: str) -> None:
-        """Advertise ``topic`` (``pkg/msg/Type``, its ros2msg schema text) to every client."""
-        schema = self._foxglove.Schema(name=type_name, encoding="ros2msg", data=definition.encode("utf-8"))
-        self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr",
-                                                      context=self.context)
-        self.forwarded[topic] = 0
 
     def subscribed(self, topic: str) -> bool:
         """Whether a client listens on ``topic`` (nothing to do for it otherwise)."""

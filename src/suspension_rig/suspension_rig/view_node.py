@@ -75,23 +75,27 @@ class ViewNode(RigNode):
         self.poll_period: float = values["poll_period"]
         self.grid = SimTimeGrid(values["max_rate_hz"])
         reference = Reference(values["travel_limit"], values["spool_limit"], values["theta_true"])
+        schemas: dict[str, tuple[str, str]] = {}
+        for topic in self.topics:
+            try:
+                type_name = RIG_TOPIC_TYPES[topic]
+                schemas[topic] = (type_name, bag_format.message_definition(type_name))
+            except bag_format.BagFormatError as exc:
+                raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
         try:
-            self.server = ViewServer(values["host"], values["port"], reference=reference)
+            self.server = ViewServer(values["host"], values["port"], topics=schemas, reference=reference)
         except ViewError as exc:
             raise NodeConfigError(f"view_node: {exc}") from None
         # The subscriptions live on a node of their own that no executor spins (see the module
         # doc); without the process's global arguments, so `-r __node:=...` does not rename it too.
         self.tap_node = Node(f"{self.get_name()}_tap", use_global_arguments=False, context=self.context)
         self.taps: dict[str, _Tap] = {}
-        for topic in self.topics:
-            type_name = RIG_TOPIC_TYPES[topic]
+        for topic, (type_name, definition) in schemas.items():
             try:
-                definition = bag_format.message_definition(type_name)
                 msg_type = message_class(type_name)
-            except (ImportError, bag_format.BagFormatError) as exc:
+            except ImportError as exc:
                 self.server.close()
                 raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
-            self.server.add_topic(topic, type_name, definition)
             qos = ONCE_QOS if topic == RUN_VERDICT else stream_qos(values["queue_depth"])
             subscription = self.tap_node.create_subscription(msg_type, topic, _never_called, qos, raw=True)
             self.taps[topic] = _Tap(subscription, bag_format.definition_starts_with_stamp(definition))
