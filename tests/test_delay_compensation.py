@@ -214,15 +214,21 @@ def test_profile_with_exact_model_is_the_fast_loop() -> None:
 
 # The fidelity `profile` reaches at 1 kHz, d = 1, 10 substeps on the paper's bump (0-1.2 s), each law
 # in its paper setup (ii, backstepping: case 1; the adaptive laws: case 4, thetahat(0) = 1.1 theta*),
-# against the same law at 20 kHz without delay: measured (rms_change, peak_change) and the margin.
-# The issue's target is |rms| <= 5 %, |peak| <= 10 %; where the peak falls short the reason is the
-# road the predictor does not know (r = r' = 0 over the horizon): with the bump handed to it
-# (studies "profile, known road") every law is within 1 % (docs/controllers.md).
+# against the same law at 20 kHz without delay: measured (rms_change, peak_change) and the margin,
+# with the road estimated from the wheel (the default road_estimate). The issue's target is
+# |rms| <= 5 %, |peak| <= 10 %: every law here is within 1 %. With the road assumed flat (r = 0)
+# the peak misses it for three of the four (backstepping +15 %, adaptive I&I -34 %): also pinned.
 PINNED = {
-    "backstepping": ("1", -0.0260, +0.1541),
-    "ii": ("1", -0.0254, -0.0824),
-    "adaptive_ii": ("4", +0.0461, -0.3414),
-    "adaptive_backstepping": ("4", -0.0462, -0.1767),
+    "backstepping": ("1", +0.0054, +0.0059),
+    "ii": ("1", -0.0001, -0.0066),
+    "adaptive_ii": ("4", +0.0035, +0.0038),
+    "adaptive_backstepping": ("4", +0.0081, +0.0058),
+}
+PINNED_FLAT_ROAD = {
+    "backstepping": (-0.0260, +0.1541),
+    "ii": (-0.0254, -0.0824),
+    "adaptive_ii": (+0.0461, -0.3414),
+    "adaptive_backstepping": (-0.0462, -0.1767),
 }
 MARGIN = 0.01
 
@@ -250,6 +256,11 @@ def test_profile_fidelity_on_the_bump_is_pinned(law: str, references: dict[str, 
     assert abs(rms - rms_pin) <= MARGIN, rms
     assert abs(peak - peak_pin) <= MARGIN, peak
     assert m.peak_suspension_travel <= 0.08
+    flat = compensated_run(law, case, "profile, r = 0", rate_hz=RATE, delay_steps=1, substeps=10,
+                           duration=1.2).metrics
+    flat_pin = PINNED_FLAT_ROAD[law]
+    assert abs(flat.rms_body_acceleration / ref.rms_body_acceleration - 1 - flat_pin[0]) <= MARGIN
+    assert abs(flat.peak_body_acceleration / ref.peak_body_acceleration - 1 - flat_pin[1]) <= MARGIN
     # and far better than the same link without compensation
     bare = compensated_run(law, case, "none", rate_hz=RATE, delay_steps=1, substeps=10, duration=1.2).metrics
     assert abs(bare.rms_body_acceleration / ref.rms_body_acceleration - 1) > abs(rms) + 0.5

@@ -179,7 +179,8 @@ class ControllerNode(RigNode):
             return law
         # the commands take effect pipeline_steps periods after their state: run the law there
         return DelayCompensator(law, compensation, delay_steps=values["pipeline_steps"],  # type: ignore[return-value]
-                                substeps=values["substeps"], period=self.dt, nominal=self.nominal)
+                                substeps=values["substeps"], period=self.dt, nominal=self.nominal,
+                                road_estimate=values["road_estimate"])
 
     def _check_change(self, changes: dict[str, Any]) -> str | None:
         proposed = {**self._values, **changes}

@@ -12,6 +12,7 @@ from typing import Any, Mapping
 from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
 from suspension_controllers.delay_compensation import COMPENSATIONS
 from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
+from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
 
 
 def controller_classes() -> dict[str, type]:
@@ -55,10 +56,16 @@ def base_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("compensation", "none", "",
                   "delay compensation (suspension_controllers.delay_compensation): none = the law on the "
                   "measured state; predictor = the law on the state predicted pipeline_steps periods ahead "
-                  "(nominal model, commands in flight, road assumed flat); profile = as predictor, and "
+                  "(nominal model, commands in flight, the road as road_estimate says); profile = as "
+                  "predictor, and "
                   "the command carries substeps sub-commands, the law run along the prediction at "
                   "substeps x rate_hz",
                   choices=COMPENSATIONS, read_only=True),
+        ParamSpec("road_estimate", DEFAULT_ROAD_ESTIMATE, "",
+                  "what the predictor assumes of the road it does not measure: wheel = estimated from the "
+                  "wheel velocity's one-period prediction error and extrapolated over the horizon "
+                  "(suspension_controllers.road_estimate); none = r = r' = 0",
+                  choices=ROAD_ESTIMATES, read_only=True),
         ParamSpec("substeps", 10, "1", "the plant's RK4 substeps per sample (for the predictor and profiles)",
                   minimum=1, maximum=10000, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",

@@ -24,10 +24,12 @@ exists. ``DelayCompensator`` wraps a ``Controller`` with the same ``reset`` / ``
   points. It stops working where the prediction does (model error, road content within the
   horizon), because within a period and over the delay the law sees no measurement.
 
-What the predictor assumes of the road: nothing is measured, so r = 0 and r' = 0 over the
-horizon (the static-equilibrium road, the plant's own reference). On the paper's bump the wheel
-is pushed by the road over the d periods the predictor does not know of; docs/controllers.md
-"Delay compensation" measures what that costs against the 20 kHz offline run.
+What the predictor assumes of the road (``road_estimate``): the road is not measured. With
+"none", r = 0 and r' = 0 over the horizon (the static-equilibrium road, the plant's own
+reference): on the paper's bump the wheel is pushed by a road the predictor does not know of, and
+most of the 1 kHz fidelity is lost. With "wheel" (the default), ``road_estimate.WheelRoadEstimator``
+reads the road from the wheel velocity's one-period prediction error and extrapolates it over the
+horizon; docs/controllers.md "Delay compensation" measures both against the 20 kHz offline run.
 
 What "reproduces the undelayed loop" means (tests/test_delay_compensation.py). Take an exact
 nominal model (the plant's parameters), a flat road and d >= 1. The plant's first d steps run
@@ -61,6 +63,11 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import integrate_hold, integrate_profile, resolve_plant_kernel
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from suspension_controllers.base import Controller, ControllerDivergedError
+from suspension_controllers.road_estimate import (
+    DEFAULT_ROAD_ESTIMATE,
+    WheelRoadEstimator,
+    check_road_estimate,
+)
 
 COMPENSATIONS = ("none", "predictor", "profile")
 
@@ -95,7 +102,9 @@ class DelayCompensator:
     (``SampledPlant``'s), so the prediction applies what the plant applies.
     ``road_preview``: for studies only, an oracle t -> (r, r') the prediction uses instead of
     r = r' = 0 (held first-order over each period, as the plant holds it), to measure what not
-    knowing the road costs; a real controller has no such thing.
+    knowing the road costs; a real controller has no such thing. ``road_estimate``: "wheel" or
+    "none" (see the module doc; default "wheel", "none" with a ``road_preview``). ``kernel``: the
+    prediction's integrator, "python", "compiled" or "auto" (the plant's ``PLANT_KERNELS``).
 
     Not for batch (array) states: the prediction integrates one plant.
     """
@@ -113,6 +122,7 @@ class DelayCompensator:
         command_limit: float = COMMAND_LIMIT,
         road_preview: RoadPreview | None = None,
         kernel: str = "auto",
+        road_estimate: str | None = None,
     ) -> None:
         self.law = law
         self.compensation = check_compensation(compensation)
@@ -144,6 +154,14 @@ class DelayCompensator:
                               compiled_integrator.single_plant_substep(),
                               compiled_integrator.single_plant_parameters(self.nominal))
             self._warm_up()
+        if road_estimate is None:  # a study's preview is the true road: nothing to estimate then
+            road_estimate = "none" if road_preview is not None else DEFAULT_ROAD_ESTIMATE
+        self.road_estimate = check_road_estimate(road_estimate)
+        if self.road_estimate != "none" and road_preview is not None:
+            raise ValueError("road_estimate and road_preview exclude each other (a preview is the true road)")
+        self._road: WheelRoadEstimator | None = None
+        if self.road_estimate == "wheel" and self.compensation != "none":
+            self._road = WheelRoadEstimator(self.nominal, period, self._one_period)
         initial = float(initial_command)
         if not math.isfinite(initial):
             raise ValueError(f"initial_command must be finite, got {initial_command!r}")
@@ -175,6 +193,8 @@ class DelayCompensator:
         the law is reset at the state predicted for t + d periods (``none``: at x)."""
         self._in_flight = deque([self.initial_command] * self.delay_steps)
         self._internal = None
+        if self._road is not None:
+            self._road.reset()
         if self.compensation == "none":
             self.law.reset(x, t, xb=xb, theta_hat=theta_hat)
         else:
@@ -199,6 +219,10 @@ class DelayCompensator:
             )
         if not self._reset_done:
             self.reset(x, t)
+        measured: tuple[float, ...] | None = None
+        if self._road is not None:
+            measured = to_scaled(self._state_floats(x), self.nominal)
+            self._road.observe(t, measured)
         predicted, scaled = self._predict(x, t)
         t_effect = t + self.delay_steps * self.period
         if self.compensation == "predictor":
@@ -207,9 +231,12 @@ class DelayCompensator:
             applied: Command = _clip(float(u), self.command_limit)
         else:
             u, applied = self._profile(t_effect, predicted, scaled)
+        acting = applied  # what the plant applies over [t, t + period]
         if self.delay_steps:
             self._in_flight.append(applied)
-            self._in_flight.popleft()
+            acting = self._in_flight.popleft()
+        if self._road is not None and measured is not None:
+            self._road.applied(t, measured, acting)
         return u
 
     def internal_state(self) -> dict[str, Any]:
@@ -261,6 +288,14 @@ class DelayCompensator:
         profile(*y, np.zeros(self.substeps), 0.0, 0.0, self.period, pv)
         substep(*y, 0.0, 0.0, 0.0, self.period / self.substeps, pv)
 
+    def _preview(self) -> RoadPreview | None:
+        return self._road.preview if self._road is not None else self.road_preview
+
+    def _one_period(self, y: Sequence[float], command: Command, r0: float, r_rate: float) -> Sequence[float]:
+        if isinstance(command, tuple):
+            return self._hold_profile(y, command, r0, r_rate)
+        return self._hold(y, command, r0, r_rate)
+
     def _hold(self, y: Sequence[float], u: float, r0: float, r_rate: float) -> tuple[float, ...]:
         if self._compiled is None:
             return integrate_hold(y, u, r0, r_rate, self.period, self.substeps, self.nominal)
@@ -301,7 +336,7 @@ class DelayCompensator:
         if not self.delay_steps:
             self.predicted_state = comps
             return comps, y
-        preview = self.road_preview
+        preview = self._preview()
         r0 = r_rate = 0.0
         try:
             for j, command in enumerate(self._in_flight):
@@ -339,8 +374,9 @@ class DelayCompensator:
         z = start
         first: dict[str, Any] | None = None
         r0 = r_rate = 0.0
-        if self.road_preview is not None:
-            r0, r_rate = self.road_preview(t_effect)
+        preview = self._preview()
+        if preview is not None:
+            r0, r_rate = preview(t_effect)
         try:
             for m in range(m_sub):
                 # the first sub-command through the checking step (the measured or predicted state

@@ -12,6 +12,7 @@ from typing import Callable
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
+from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_rig.figures import PanelSeries
 from suspension_rig.simulator import SimulationResult, simulate
 
@@ -76,10 +77,12 @@ def run_case(
     duration: float = 3.0,
     progress: Callable[[str], None] | None = None,
     compensation: str = "none",
+    road_estimate: str = DEFAULT_ROAD_ESTIMATE,
 ) -> dict[str, SimulationResult]:
     """Every controller of ``case`` on the paper's bump; controller name -> result.
 
-    ``compensation``: the laws' delay compensation (``SimulationSettings.compensation``)."""
+    ``compensation``, ``road_estimate``: the laws' delay compensation and what it assumes of the
+    road (``SimulationSettings``)."""
     nominal = PlantParameters()
     results: dict[str, SimulationResult] = {}
     for name in case.controllers:
@@ -98,6 +101,7 @@ def run_case(
             substeps=substeps,
             delay_steps=delay_steps,
             compensation=compensation,
+            road_estimate=road_estimate,
             on_divergence="stop",
         )
     return results

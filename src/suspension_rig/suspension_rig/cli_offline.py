@@ -174,7 +174,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
         check_run_memory(duration, args.rate_hz, what="each paper case")
         # the settings validate rate and substeps as the first run starts: here, before any output
         SimulationSettings(duration=duration, rate_hz=args.rate_hz, substeps=args.substeps,
-                           delay_steps=args.delay_steps, compensation=args.compensation)
+                           delay_steps=args.delay_steps, compensation=args.compensation,
+                           road_estimate=args.road_estimate)
         if args.delay_steps >= duration * args.rate_hz:
             raise ValueError(f"--delay-steps {args.delay_steps} samples is not shorter than the run "
                              f"({duration * args.rate_hz:.0f} samples)")
@@ -187,7 +188,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         print(f"[{i + 1}/{len(cases)}] {case.title}", file=sys.stderr, flush=True)
         runs = run_case(
             case, rate_hz=args.rate_hz, substeps=args.substeps, gain_set=args.gain_set, progress=progress,
-            delay_steps=args.delay_steps, compensation=args.compensation,
+            delay_steps=args.delay_steps, compensation=args.compensation, road_estimate=args.road_estimate,
         )
         results[case.key] = runs
         adaptive = case.theta_hat0_scale is not None
@@ -205,6 +206,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if args.delay_steps or args.compensation != "none":
         delay_options = f" --delay-steps {args.delay_steps} --compensation {args.compensation}"
         delay_text = f", {args.delay_steps} sample(s) of command delay, compensation '{args.compensation}'"
+        if args.compensation != "none":
+            delay_options += f" --road-estimate {args.road_estimate}"
+            delay_text += f" (road estimate '{args.road_estimate}')"
     lines = [
         "# The paper's five cases, offline",
         "",
@@ -294,8 +298,11 @@ def cmd_compensation_study(args: argparse.Namespace) -> int:
         "*rms_change* and *peak_change* compare RMS and peak body acceleration with the same law and case "
         "at 20 kHz without delay (the offline stand-in for continuous time). *acceptable*: RMS within "
         f"{studies.RMS_TOLERANCE:.0%}, peak within {studies.PEAK_TOLERANCE:.0%}, travel within 8 cm. "
-        "*profile, known road* is a diagnostic, not a mode: the compensator is handed the bump itself "
-        "instead of assuming r = r' = 0, which shows how much of the gap the unknown road accounts for.",
+        "*predictor* and *profile* estimate the road from the wheel's one-period prediction error "
+        "(the default road_estimate, suspension_controllers.road_estimate); *..., r = 0* assume a flat "
+        "road over the horizon instead. *profile, known road* is a diagnostic, not a mode: the "
+        "compensator is handed the bump itself, which shows how much of the gap the unknown road "
+        "accounts for.",
         "",
         "## Summary",
         "",
@@ -516,6 +523,7 @@ def _count(minimum: int, maximum: int | None = None) -> Any:
 def register(sub: Any) -> None:
     from suspension_controllers.delay_compensation import COMPENSATIONS
     from suspension_controllers.registry import CONTROLLERS, gain_sets
+    from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
     from suspension_rig.studies import COMPENSATION_VARIANTS, STUDY_CONTROLLERS
 
     names = list(CONTROLLERS)
@@ -555,6 +563,9 @@ def register(sub: Any) -> None:
                    help="whole periods between a state and the step its command is applied in (default 0)")
     p.add_argument("--compensation", default="none", choices=list(COMPENSATIONS),
                    help="delay compensation of the laws (docs/controllers.md; default none)")
+    p.add_argument("--road-estimate", default=DEFAULT_ROAD_ESTIMATE, choices=list(ROAD_ESTIMATES),
+                   help="what the compensation assumes of the road: wheel = estimated from the wheel's "
+                   "prediction error (default), none = r = 0")
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser(

@@ -34,6 +34,7 @@ from quarter_car_plant.sampled_plant import (
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
+from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, check_road_estimate
 from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
 CONTINUOUS_MIN_RATE_HZ = 20000.0
@@ -131,6 +132,9 @@ class SimulationSettings:
     # law), "predictor" (the law at the state predicted delay_steps ahead) or "profile" (and
     # `substeps` sub-commands per period, applied substep by substep)
     compensation: str = "none"
+    # what the compensator assumes of the road it does not measure: "wheel" (estimated from the wheel's
+    # prediction error, suspension_controllers.road_estimate) or "none" (r = r' = 0)
+    road_estimate: str = DEFAULT_ROAD_ESTIMATE
     # who integrates the single plant of ``simulate`` (plant_node's plant_kernel): "python", "compiled"
     # (numba, the same states bit for bit) or "auto" = compiled where numba is installed;
     # ``simulate_batch`` has its own ``kernel``
@@ -145,6 +149,7 @@ class SimulationSettings:
         check_command_limit(self.command_limit)
         check_delay(self.delay_steps)
         check_compensation(self.compensation)
+        check_road_estimate(self.road_estimate)
         if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
         if not (math.isfinite(self.duration) and self.duration > 0.0):
@@ -401,6 +406,7 @@ def simulate(
             nominal=getattr(controller, "params", None),
             initial_command=settings.initial_command,
             command_limit=settings.command_limit,
+            road_estimate=settings.road_estimate,
         )
     _reset_controller(controller, np.array(x_init), xb0, theta_hat0)
 

@@ -12,6 +12,7 @@ import numpy as np
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
+from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_rig.batch import alpha_variations, simulate_batch
 from suspension_rig.simulator import SimulationResult, check_run_memory, simulate
 
@@ -211,7 +212,11 @@ def alpha_sweep(
 
 # --- delay compensation at a slow link (docs/controllers.md "Delay compensation") -------------
 
-COMPENSATION_VARIANTS = ("none", "predictor", "profile", "profile, known road")
+# the compensations with the road as the controller assumes it: "predictor" and "profile" with the
+# default road estimate (from the wheel, suspension_controllers.road_estimate), "..., r = 0" without
+# one, and "profile, known road" with the bump itself handed to it (an oracle no controller has)
+COMPENSATION_VARIANTS = ("none", "predictor, r = 0", "predictor", "profile, r = 0", "profile",
+                         "profile, known road")
 
 
 @dataclass(frozen=True)
@@ -245,15 +250,17 @@ def compensated_run(
     duration: float = 3.0,
 ) -> SimulationResult:
     """One law of a paper case (``cases.PaperCase``) on the bump at ``rate_hz`` with the delay and
-    a COMPENSATION_VARIANTS entry. "profile, known road" hands the compensator the bump itself
-    (an oracle no controller has) to separate the unknown road from everything else."""
+    a COMPENSATION_VARIANTS entry. "..., r = 0" assumes a flat road over the horizon, the plain
+    "predictor" and "profile" estimate it from the wheel (the default, as in the node); "profile,
+    known road" hands the compensator the bump itself (an oracle no controller has)."""
     from suspension_controllers.delay_compensation import DelayCompensator
 
     nominal = PlantParameters()
     road = CosineBump()
     law = make_controller(name, nominal, gain_set)
-    mode = compensation
+    mode, _, road_note = compensation.partition(", ")
     controller: object = law
+    road_estimate = "none" if road_note == "r = 0" else DEFAULT_ROAD_ESTIMATE
     if compensation == "profile, known road":
 
         def preview(t: float) -> tuple[float, float]:
@@ -278,6 +285,7 @@ def compensated_run(
         substeps=substeps,
         delay_steps=delay_steps,
         compensation=mode,
+        road_estimate=road_estimate,
         on_divergence="stop",
     )
 
