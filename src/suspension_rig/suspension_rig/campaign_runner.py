@@ -17,6 +17,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -315,20 +316,34 @@ def _dashboard_available() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
-def local_cluster(workers: int, memory_limit: str | float | None = "auto") -> Any:
-    """A LocalCluster of ``workers`` processes, one thread each, on 127.0.0.1 only."""
+def local_cluster(
+    workers: int, memory_limit: str | float | None = "auto", local_directory: str | Path | None = None
+) -> Any:
+    """A LocalCluster of ``workers`` processes, one thread each, on 127.0.0.1 only;
+    ``local_directory``: the workers' scratch space (default: dask's, under the temp dir)."""
+    import contextlib
+
+    import dask
     from distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0" if _dashboard_available() else None,
-        worker_dashboard_address=None,
-        memory_limit=memory_limit,
-        silence_logs=40,
+    # the scheduler's scratch space follows dask's temporary-directory, the workers' this argument
+    scope = (
+        contextlib.nullcontext()
+        if local_directory is None
+        else dask.config.set({"temporary-directory": str(local_directory)})
     )
+    with scope:
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0" if _dashboard_available() else None,
+            worker_dashboard_address=None,
+            memory_limit=memory_limit,
+            silence_logs=40,
+            local_directory=None if local_directory is None else str(local_directory),
+        )
 
 
 def run_campaign(
@@ -360,6 +375,7 @@ def run_campaign(
     t0 = time.perf_counter()
     own_cluster = None
     own_client = None
+    scratch = None
     try:
         if client is None:
             from distributed import Client
@@ -370,7 +386,9 @@ def run_campaign(
                 except (OSError, TimeoutError) as exc:
                     raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
             else:
-                own_cluster = local_cluster(workers or os.cpu_count() or 1)
+                # the workers' scratch space lives as long as the cluster, then goes
+                scratch = tempfile.TemporaryDirectory(prefix="rig-campaign-dask-")
+                own_cluster = local_cluster(workers or os.cpu_count() or 1, local_directory=scratch.name)
                 own_client = Client(own_cluster)
             client = own_client
         info = client.scheduler_info()
@@ -386,6 +404,8 @@ def run_campaign(
             own_client.close()
         if own_cluster is not None:
             own_cluster.close()
+        if scratch is not None:
+            scratch.cleanup()
     stats.wall_s = time.perf_counter() - t0
     return stats
 

@@ -3,8 +3,8 @@
 Per law: the distribution of RMS and peak body acceleration and of peak suspension travel (box
 plots and CDFs over the runs that did not diverge), the share of runs that diverged or exceeded
 the travel limit, the worst runs with every input (and the ``rig simulate`` line that reruns
-them), and a ranking: fewest failed runs (diverged or over the travel limit) first, then the
-lowest median RMS body acceleration.
+them), and a ranking by the median RMS body acceleration with every failed run (diverged or
+over the travel limit) counted as the worst (inf).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from quarter_car_plant.parameters import PlantParameters
 from suspension_rig.tables import markdown_table, write_csv
 
 DISTRIBUTIONS = (
@@ -57,15 +58,14 @@ def law_rows(cols: dict[str, list[Any]]) -> list[dict[str, Any]]:
             row[f"{metric}_median"] = _q(v, 0.5)
             row[f"{metric}_p95"] = _q(v, 0.95)
             row[f"{metric}_max"] = float(v.max()) if v.size else math.nan
+        # the comfort score: a failed run counts as the worst RMS (inf), so a law that fails in
+        # more than half of its runs scores inf whatever its comfortable runs do
+        rms = np.array(cols["rms_body_acceleration"], dtype=float)[sel]
+        failed = (diverged | exceeded)[sel]
+        score = np.where(failed | ~np.isfinite(rms), np.inf, rms)
+        row["score"] = float(np.median(score)) if score.size else math.inf
         rows.append(row)
-    rows.sort(
-        key=lambda r: (
-            r["failed"],
-            r["rms_body_acceleration_median"]
-            if math.isfinite(r["rms_body_acceleration_median"])
-            else math.inf,
-        )
-    )
+    rows.sort(key=lambda r: (r["score"], r["failed"]))
     for rank, row in enumerate(rows, 1):
         row["rank"] = rank
     return rows
@@ -97,18 +97,19 @@ def rerun_command(row: dict[str, Any]) -> str:
         parts.append(f"--alpha-scale {row['plant.alpha_scale']!r}")
     if row.get("theta_hat_scale") is not None and math.isfinite(row["theta_hat_scale"]):
         parts.append(f"--theta-hat-scale {row['theta_hat_scale']!r}")
-    extra = [
-        f"{k[len('plant.') :]}={v!r}"
-        for k, v in row.items()
-        if k.startswith("plant.") and k != "plant.alpha_scale" and v is not None
-    ]
+    plant = {k[len("plant.") :]: v for k, v in row.items() if k.startswith("plant.") and v is not None}
+    plant.pop("alpha_scale", None)
+    payload = plant.pop("payload", None)
+    if payload is not None:  # a payload is body mass: the graph sets model.m_b
+        plant["m_b"] = plant.get("m_b", PlantParameters().m_b) + payload
+    extra = [f"model.{k}={v!r}" for k, v in plant.items()]
     if row.get("compensation", "none") != "none":
         extra.append(f"compensation={row['compensation']}")
     command = " ".join(parts)
     if extra:
         command += (
             f"  # plus {', '.join(extra)} (not options of rig simulate: rig graph run --set "
-            "plant_node.model.<field>=..., controller_node.compensation=...)"
+            "plant_node.model.<field>=VALUE, controller_node.compensation=...)"
         )
     return command
 
@@ -181,6 +182,7 @@ def write_summary(out_dir: Path, title: str | None = None) -> Path:
     summary_columns = (
         "rank",
         "law",
+        "score",
         "runs",
         "failed",
         "diverged",
@@ -193,6 +195,7 @@ def write_summary(out_dir: Path, title: str | None = None) -> Path:
         "peak_suspension_travel_max",
     )
     headers = {
+        "score": "score [m/s²]",
         "failed": "failed (share)",
         "diverged": "diverged (share)",
         "travel_exceeded": "over travel (share)",
@@ -221,8 +224,9 @@ def write_summary(out_dir: Path, title: str | None = None) -> Path:
         "",
         "## Ranking",
         "",
-        "Fewest failed runs (diverged, or peak travel over the plant's limit) first, then the lowest "
-        "median RMS body acceleration. Quantiles over the runs that did not diverge.",
+        "By the score: the median RMS body acceleration with every failed run (diverged, or peak "
+        "travel over the plant's limit) counted as the worst (inf). The other columns: quantiles over "
+        "the runs that did not diverge.",
         "",
         markdown_table(laws, summary_columns, headers),
         "![distributions](distributions.png)",
