@@ -273,8 +273,8 @@ def rig_layout() -> Any:
             paths=paths, y_axis_label=y_label, show_legend=True, legend_display="floating",
             is_synced=True, time_window_mode="automatic", **extra))
 
-    def limit(path: str, label: str) -> Any:
-        return series(path, label, "#555555", line_style="dotted", line_size=1.0)
+    def limit(path: str, label: str, **extra: Any) -> Any:
+        return series(path, label, "#555555", line_style="dotted", line_size=1.0, **extra)
 
     panels = [
         plot("Body acceleration x2'", "m/s^2", [series(f"{state}.body_acceleration", "x2'", "#1f77b4")]),
@@ -290,7 +290,8 @@ def rig_layout() -> Any:
         plot("Valve command u and spool x6 (stop)", "V", [
             series(f"{CONTROLLER_COMMAND}.voltage", "u [V]", "#ff7f0e", line_interpolation="step"),
             series(f"{state}.spool_position", "x6 [m]", "#17becf", y_axis_id="spool"),
-            limit(f"{ref}.spool_limit", "+stop [m]"), limit(f"{ref}.spool_limit_low", "-stop [m]")],
+            limit(f"{ref}.spool_limit", "+stop [m]", y_axis_id="spool"),
+            limit(f"{ref}.spool_limit_low", "-stop [m]", y_axis_id="spool")],
             secondary_axes=[fl.PlotSecondaryAxis(id="spool", label="m")]),
         plot("Rig timing: late commands and command latency", "steps", [
             series(f"{PLANT_TIMING}.late_commands", "late commands", "#d62728", line_interpolation="step"),
