@@ -314,3 +314,17 @@ def test_the_compiled_prediction_gives_the_python_commands_bit_for_bit(compensat
                 plant.step(applied, 1.0 / RATE, *preview(t))
         commands[kernel] = out
     assert commands["compiled"] == commands["python"]
+
+
+def test_the_rate_study_has_a_compensation_dimension() -> None:
+    from suspension_rig.studies import rate_study, required_rates
+
+    rows = rate_study(controllers=["ii"], rates_hz=[1000.0], delays=[0, 1], duration=1.0,
+                      compensations=["none", "profile"])
+    keys = [(r.delay_steps, r.compensation) for r in rows]
+    assert keys == [(0, "none"), (1, "none"), (1, "profile")]  # no profile without a delay
+    by = {k: r for k, r in zip(keys, rows)}
+    # the paper's I&I at 1 kHz with one period of delay: far off bare, within bounds with profile
+    assert not by[(1, "none")].acceptable and by[(1, "profile")].acceptable
+    assert by[(1, "profile")].deviation < 0.2 * by[(1, "none")].deviation
+    assert required_rates(rows)[("ii", 1, "profile")] == 1000.0

@@ -11,6 +11,7 @@ import numpy as np
 
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
+from suspension_controllers.delay_compensation import check_compensation
 from suspension_controllers.registry import make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_rig.batch import alpha_variations, simulate_batch
@@ -72,13 +73,15 @@ class RateRow:
     peak_body_acceleration: float
     peak_suspension_travel: float
     spool_saturation_time: float
+    compensation: str = "none"  # the law's delay compensation (road estimated from the wheel)
 
     @property
     def acceptable(self) -> bool:
         return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
-def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) -> SimulationResult:
+def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float,
+         compensation: str = "none") -> SimulationResult:
     nominal = PlantParameters()
     return simulate(
         make_controller(name, nominal, gain_set),
@@ -88,6 +91,7 @@ def _run(name: str, gain_set: str, rate_hz: float, delay: int, duration: float) 
         rate_hz=rate_hz,
         substeps=_substeps_for(rate_hz),
         delay_steps=delay,
+        compensation=compensation,
         on_divergence="stop",
     )
 
@@ -99,48 +103,57 @@ def rate_study(
     gain_set: str = "paper",
     duration: float = 3.0,
     progress: Callable[[str], None] | None = None,
+    compensations: Sequence[str] = ("none",),
 ) -> list[RateRow]:
-    """Every controller at every rate and delay on the paper's bump, against a 20 kHz reference."""
+    """Every controller at every rate, delay and compensation on the paper's bump, against a
+    20 kHz reference. A compensation other than "none" runs only with a delay (d >= 1): without
+    one there is nothing to predict."""
     for rate in rates_hz:
         _substeps_for(rate)  # every rate checked before the first run, not at its turn
+    for compensation in compensations:
+        check_compensation(compensation)
+    plan = [(rate, delay, comp) for rate in rates_hz for delay in delays for comp in compensations
+            if comp == "none" or delay >= 1]
     rows = []
-    total = len(controllers) * (1 + len(rates_hz) * len(delays))
+    total = len(controllers) * (1 + len(plan))
     done = 0
     for name in controllers:
         reference = _run(name, gain_set, REFERENCE_RATE_HZ, 0, duration)
         ref = reference.metrics
         done += 1
-        for rate in rates_hz:
-            for delay in delays:
-                done += 1
-                if progress:
-                    progress(f"[{done}/{total}] {name} at {rate:g} Hz, delay {delay}")
-                run = _run(name, gain_set, rate, delay, duration)
-                m = run.metrics
-                rows.append(
-                    RateRow(
-                        name,
-                        float(rate),
-                        int(delay),
-                        bool(run.diverged),
-                        acceleration_deviation(run, reference),
-                        float(m.rms_body_acceleration / ref.rms_body_acceleration - 1.0),
-                        float(m.peak_body_acceleration / ref.peak_body_acceleration - 1.0),
-                        float(m.rms_body_acceleration),
-                        float(m.peak_body_acceleration),
-                        float(m.peak_suspension_travel),
-                        float(m.spool_saturation_time),
-                    )
+        for rate, delay, compensation in plan:
+            done += 1
+            if progress:
+                how = f", {compensation}" if compensation != "none" else ""
+                progress(f"[{done}/{total}] {name} at {rate:g} Hz, delay {delay}{how}")
+            run = _run(name, gain_set, rate, delay, duration, compensation)
+            m = run.metrics
+            rows.append(
+                RateRow(
+                    name,
+                    float(rate),
+                    int(delay),
+                    bool(run.diverged),
+                    acceleration_deviation(run, reference),
+                    float(m.rms_body_acceleration / ref.rms_body_acceleration - 1.0),
+                    float(m.peak_body_acceleration / ref.peak_body_acceleration - 1.0),
+                    float(m.rms_body_acceleration),
+                    float(m.peak_body_acceleration),
+                    float(m.peak_suspension_travel),
+                    float(m.spool_saturation_time),
+                    compensation,
                 )
+            )
     return rows
 
 
-def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int], float]:
-    """(controller, delay) -> the lowest rate from which every faster studied rate is acceptable
-    (NaN if not even the fastest is)."""
-    out: dict[tuple[str, int], float] = {}
-    for key in sorted({(r.controller, r.delay_steps) for r in rows}):
-        ladder = sorted((r for r in rows if (r.controller, r.delay_steps) == key), key=lambda r: r.rate_hz)
+def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int, str], float]:
+    """(controller, delay, compensation) -> the lowest rate from which every faster studied rate
+    is acceptable (NaN if not even the fastest is)."""
+    out: dict[tuple[str, int, str], float] = {}
+    for key in sorted({(r.controller, r.delay_steps, r.compensation) for r in rows}):
+        ladder = sorted((r for r in rows if (r.controller, r.delay_steps, r.compensation) == key),
+                        key=lambda r: r.rate_hz)
         needed = math.nan
         for row in reversed(ladder):
             if not row.acceptable:
