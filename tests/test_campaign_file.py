@@ -191,3 +191,28 @@ def test_chunk_layout_depends_on_the_file_only():
     doc.pop("chunk_draws")
     doc["memory_per_chunk_mb"] = 16.0
     assert len(plan_chunks(parse_campaign(doc))) == 1  # tiny runs: the budget holds every draw
+
+
+def test_the_rerun_line_of_a_row_reproduces_its_metrics(capsys):
+    # the summary's worst runs come with a `./rig simulate` line: it must rerun exactly that run,
+    # plant fields (payload -> m_b) and compensation included
+    import shlex
+
+    from suspension_rig.campaign_summary import rerun_command
+
+    doc = tiny_doc()
+    doc["draws"] = 1
+    doc["controller"]["law"] = "adaptive_ii"
+    doc["timing"]["compensation"] = "predictor"
+    campaign = parse_campaign(doc)
+    (row,) = run_members(campaign.members, campaign.metrics)["rows"]
+    line = rerun_command(row)
+    assert "--model m_b=" in line and "--compensation predictor" in line, line
+    argv = shlex.split(line)[1:]  # drop ./rig
+    capsys.readouterr()
+    assert cli.main(argv) == 0, line
+    table = capsys.readouterr().out.splitlines()
+    header = [c.strip() for c in table[1].strip("|").split("|")]
+    values = [c.strip() for c in table[3].strip("|").split("|")]
+    rms = float(values[next(i for i, h in enumerate(header) if h.startswith("RMS x2'"))])
+    assert rms == pytest.approx(row["rms_body_acceleration"], rel=1e-3)  # the table prints 4 digits

@@ -72,8 +72,7 @@ def law_rows(cols: dict[str, list[Any]]) -> list[dict[str, Any]]:
 
 
 def rerun_command(row: dict[str, Any]) -> str:
-    """The ``./rig simulate`` line of one run, and what it cannot set (plant fields besides
-    alpha, delay compensation) named after it."""
+    """The ``./rig simulate`` line that reruns one run (every input of its row)."""
     parts = ["./rig simulate", f"--controller {row['law']}", f"--gain-set {row['gain_set']}"]
     for name, value in json.loads(row["gains"] or "{}").items():
         parts.append(f"--gain {name}={value!r}")
@@ -102,16 +101,10 @@ def rerun_command(row: dict[str, Any]) -> str:
     payload = plant.pop("payload", None)
     if payload is not None:  # a payload is body mass: the graph sets model.m_b
         plant["m_b"] = plant.get("m_b", PlantParameters().m_b) + payload
-    extra = [f"model.{k}={v!r}" for k, v in plant.items()]
+    parts += [f"--model {k}={float(v)!r}" for k, v in plant.items()]
     if row.get("compensation", "none") != "none":
-        extra.append(f"compensation={row['compensation']}")
-    command = " ".join(parts)
-    if extra:
-        command += (
-            f"  # plus {', '.join(extra)} (not options of rig simulate: rig graph run --set "
-            "plant_node.model.<field>=VALUE, controller_node.compensation=...)"
-        )
-    return command
+        parts.append(f"--compensation {row['compensation']}")
+    return " ".join(parts)
 
 
 def worst_runs(cols: dict[str, list[Any]], per_law: int = WORST_PER_LAW) -> list[dict[str, Any]]:

@@ -93,6 +93,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise RigError(problem)
     try:
         nominal = PlantParameters()
+        # the true plant: the nominal one with --model changes (the controller keeps the nominal)
+        true_plant = nominal.replace(**_key_values(args.model, "--model"))
         controller = make_controller(
             args.controller, nominal, args.gain_set, **_key_values(args.gain, "--gain")
         )
@@ -111,13 +113,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result = simulate(
             controller,
             road,
-            nominal,
+            true_plant,
             plant_alpha_scale=args.alpha_scale,
             theta_hat0=theta0,
             duration=args.duration,
             rate_hz=rate,
             substeps=args.substeps,
             delay_steps=args.delay,
+            compensation=args.compensation,
+            road_estimate=args.road_estimate,
             on_divergence="stop",
         )
         wall = time.perf_counter() - t0
@@ -556,6 +560,13 @@ def register(sub: Any) -> None:
     p.add_argument("--delay", type=_count(0), default=0, help="extra samples of command delay")
     p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
     p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
+    p.add_argument("--model", action="append", default=[], metavar="FIELD=VALUE",
+                   help="a field of the true plant (PlantParameters, SI), e.g. m_b=320.0; repeatable; the "
+                   "controller keeps the nominal")
+    p.add_argument("--compensation", default="none", choices=list(COMPENSATIONS),
+                   help="delay compensation of the law (with --delay; docs/controllers.md; default none)")
+    p.add_argument("--road-estimate", default=DEFAULT_ROAD_ESTIMATE, choices=list(ROAD_ESTIMATES),
+                   help="what the compensation assumes of the road: wheel (default) or none (flat)")
     p.add_argument(
         "--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
     )
