@@ -49,10 +49,11 @@ from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scen
 Progress = Callable[[str], None]
 
 BASE_SCENARIO = "realtime_1khz_demo"  # the paper's bump at 0.5-0.75 s
-# the faults' own law, whatever the demo runs: I&I with the rig_1khz gains and one plain command per
-# period, so the figures (held voltages, travel) stay comparable between versions of the demo
-BASE_CONTROLLER = {"controller_node.controller": "ii", "controller_node.gain_set": "rig_1khz",
-                   "controller_node.compensation": "none"}
+# the faults' own loop, whatever the demo runs: I&I with the rig_1khz gains, one plain command per
+# period and the mode's own timing (lockstep: same period, so a command acts in the step it answers;
+# realtime: pipelined), so the steps the checks name and the figures stay comparable between versions
+BASE_OVERRIDES = {"controller_node.controller": "ii", "controller_node.gain_set": "rig_1khz",
+                  "controller_node.compensation": "none", "plant_node.timing": "auto"}
 BUMP_START, BUMP_END = 0.5, 0.75  # [s] the base scenario's bump
 KILL_AT = 0.51  # [s] sim time past which a victim is killed: just past the bump start, mid-bump
 HOLD_KILL_AT = 0.55  # [s] the hold fault's kill: well into the bump, where the command is not 0 V
@@ -502,7 +503,7 @@ class _Session:
     def scenario(self, overrides: Mapping[str, Any] | None = None, mode: str = "lockstep",
                  tag: str = "") -> Scenario:
         base = resolve(BASE_SCENARIO)
-        sc = base.with_overrides({**BASE_CONTROLLER, "plant_node.mode": mode,
+        sc = base.with_overrides({**BASE_OVERRIDES, "plant_node.mode": mode,
                                   "duration": float(self.settings.duration),
                                   "plant_node.progress_interval": PROGRESS_INTERVAL, **(overrides or {})})
         # the fault's own name: its logs and any launcher temp dir say which fault they belong to
