@@ -1121,7 +1121,10 @@ def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
 def fault_late_commands(settings: FaultSettings) -> FaultRow:
     with _Session(FAULTS["late_commands"], settings) as s:
         fraction = 0.01
-        sc = s.scenario({"plant_node.deadline_fraction": fraction}, mode="realtime")
+        # same-period timing: the command must come within deadline_fraction of the period (10 us:
+        # never); pipelined timing has a whole period and would make lateness the machine's load
+        sc = s.scenario({"plant_node.deadline_fraction": fraction, "plant_node.timing": "same_period"},
+                        mode="realtime")
         watch = _Watch(s)
         run = s.run_graph(sc, watch, record=False)
         summary = run.summary
@@ -1289,7 +1292,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("late_commands", "realtime run with most commands late",
           "the deadline trip latches the safe 0 V; reported invalid (late share > max_late_share, cut off), "
           "exit non-zero, state bounded",
-          "realtime 1 kHz with plant_node.deadline_fraction 0.01 (10 us to answer)", fault_late_commands),
+          "realtime 1 kHz, same-period timing with plant_node.deadline_fraction 0.01 (10 us to answer)",
+          fault_late_commands),
     Fault("hold_fallback", "hold fallback with a dead controller",
           "the last command is held at most hold_timeout, then 0 V; travel stays physical",
           "lockstep 1 kHz, fallback hold, recorded; SIGKILL to controller_node at t >= 0.55 s (mid-bump); "
