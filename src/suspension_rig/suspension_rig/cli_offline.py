@@ -125,7 +125,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             on_divergence="stop",
         )
         wall = time.perf_counter() - t0
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:  # TypeError: a --model value that is not a number
         raise RigError(str(exc)) from None
     row = {"controller": args.controller, **result.metrics.as_dict()}
     print(
@@ -623,7 +623,7 @@ def register(sub: Any) -> None:
         default=None,
         help="rates [Hz] dividing 20000 (default 500 1000 2000 4000 5000 10000)",
     )
-    p.add_argument("--delays", nargs="+", type=int, default=[0, 1], metavar="D",
+    p.add_argument("--delays", nargs="+", type=_count(0), default=[0, 1], metavar="D",
                    help="extra samples of command delay (default 0 1)")
     p.add_argument("--compensation", action="append", default=[], choices=list(COMPENSATIONS),
                    help="also with this delay compensation (repeatable; runs with a delay only; "
