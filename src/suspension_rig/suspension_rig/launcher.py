@@ -101,7 +101,10 @@ DOMAIN_LOCK_DIR = _MACHINE_TMP / "suspension_rig_launcher_domains"
 # 0.5-1 s, in 6 of 6 after 3.3 s. The nodes import meanwhile at their start gate.
 PROBE_WAIT = 3.3
 AUTO_DOMAIN_RANGE = range(100, 233)  # domain_id="auto" picks the first free one here
-MIN_STEPS_PER_SECOND = 400.0  # lockstep rate assumed for the default wall timeout
+# lockstep rate assumed for the default wall timeout: a hung run is caught late, a slow one is never
+# failed for being slow (the 10 kHz paper cases ran at 230-300 steps/s on a loaded 2-core VM, where
+# 400 steps/s failed three of them); the plant's own command_timeout catches a silent node anyway
+MIN_STEPS_PER_SECOND = 100.0
 STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
 
 # Measured on the shared 2-core VM (docs/nodes.md, "Realtime tuning"): with the critical pair on
