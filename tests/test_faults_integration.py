@@ -42,7 +42,9 @@ def _temp_entries() -> set[str]:
 @pytest.fixture
 def settings(ros_domain_id: int) -> Iterator[FaultSettings]:
     before = _temp_entries()
-    yield FaultSettings(duration=DURATION, domain_id=ros_domain_id)
+    # orphans: the watchdog's mechanism (gone on their own, not after a minute as before issue 9),
+    # not the 2 s figure, which `rig faults` checks and docs/reliability.md reports
+    yield FaultSettings(duration=DURATION, domain_id=ros_domain_id, orphans_gone_within=10.0)
     stray = sorted(_temp_entries() - before)
     assert not stray, f"temporary directories left by the fault: {stray}"
 

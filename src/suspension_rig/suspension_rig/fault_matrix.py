@@ -151,8 +151,15 @@ class FaultSettings:
     domain_id: int | str = "auto"
     keep_dir: Path | None = None  # keep every fault's logs and bags in keep_dir/<fault>
     progress: Progress | None = None
+    # [s] the orphans' promise after a SIGKILLed launcher: `rig faults` checks the 2 s the rig
+    # promises; the test suite checks the mechanism with a looser bound (a shared, loaded CI machine
+    # is no place for a timed assertion: 2.38 s was seen there with 34 % steal)
+    orphans_gone_within: float = NODES_GONE_WITHIN
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.orphans_gone_within, (int, float)) and self.orphans_gone_within > 0):
+            raise RigError(f"orphans_gone_within must be a positive number of seconds, "
+                           f"got {self.orphans_gone_within!r}")
         d = self.duration
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not MIN_DURATION <= d <= MAX_DURATION:
             raise RigError(f"duration must be a number of seconds in {MIN_DURATION:g}..{MAX_DURATION:g} "
@@ -896,7 +903,7 @@ def _launcher_killed(settings: FaultSettings, name: str, sig: int) -> FaultRow:
                                                for n in GRAPH_NODES))
         # SIGKILL: the orphans must stop on their own within 2 s. SIGTERM: the launcher lives on
         # to stop them in order (recorder last, each flushing what its readers have not acked)
-        bound = NODES_GONE_WITHIN if sig == signal.SIGKILL else ORDERLY_STOP_WITHIN
+        bound = settings.orphans_gone_within if sig == signal.SIGKILL else ORDERLY_STOP_WITHIN
         s.check(f"all its nodes gone within {bound:g} s (by pid)", slowest <= bound,
                 f"slowest {slowest:.2f} s; " + ", ".join(f"{n} {gone_after.get(n, math.inf):.2f} s"
                                                          for n in GRAPH_NODES))
