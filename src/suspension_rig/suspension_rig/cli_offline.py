@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from suspension_rig.cli import RigError
+from suspension_rig.cli_types import count, positive
 from suspension_rig.tables import markdown_table, write_csv
 
 METRIC_COLUMNS = (
@@ -502,41 +503,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive(text: str) -> float:
-    """A finite number > 0 (argparse type): 1e9 and .5 are numbers, inf and nan are refused."""
-    from suspension_rig.assignments import parse_scalar
-
-    value = parse_scalar(text)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return float(value)
-
-
 # The plant node's own ceiling (plant_node_parameters: substeps <= 10000): more RK4 steps per
 # sample cost time without changing the result (the RK4 step is already under a microsecond).
 MAX_SUBSTEPS = 10000
 
 
-def _count(minimum: int, maximum: int | None = None) -> Any:
-    """An integer in minimum..maximum (argparse type)."""
-
-    def parse(text: str) -> int:
-        from suspension_rig.assignments import parse_scalar
-
-        value = parse_scalar(text)
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}")
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-        if maximum is not None and value > maximum:
-            raise argparse.ArgumentTypeError(f"must be <= {maximum}, got {value}")
-        return value
-
-    return parse
 
 
 def register(sub: Any) -> None:
@@ -554,12 +525,12 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--road", default="bump", help="road profile (bump, step, sine, iso8608, flat)")
     p.add_argument("--road-param", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--rate-hz", type=_positive, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--substeps", type=_count(1, MAX_SUBSTEPS), default=10,
+    p.add_argument("--rate-hz", type=positive, default=1000.0, help="control rate [Hz] (default 1000)")
+    p.add_argument("--substeps", type=count(1, MAX_SUBSTEPS), default=10,
                    help=f"plant RK4 steps per control period (1-{MAX_SUBSTEPS})")
-    p.add_argument("--delay", type=_count(0), default=0, help="extra samples of command delay")
-    p.add_argument("--duration", type=_positive, default=3.0, help="[s]")
-    p.add_argument("--alpha-scale", type=_positive, default=1.0, help="true plant alpha / nominal")
+    p.add_argument("--delay", type=count(0), default=0, help="extra samples of command delay")
+    p.add_argument("--duration", type=positive, default=3.0, help="[s]")
+    p.add_argument("--alpha-scale", type=positive, default=1.0, help="true plant alpha / nominal")
     p.add_argument("--model", action="append", default=[], metavar="FIELD=VALUE",
                    help="a field of the true plant (PlantParameters, SI), e.g. m_b=320.0; repeatable; the "
                    "controller keeps the nominal")
@@ -568,7 +539,7 @@ def register(sub: Any) -> None:
     p.add_argument("--road-estimate", default=DEFAULT_ROAD_ESTIMATE, choices=list(ROAD_ESTIMATES),
                    help="what the compensation assumes of the road: wheel (default) or none (flat)")
     p.add_argument(
-        "--theta-hat-scale", type=_positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
+        "--theta-hat-scale", type=positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
     )
     p.add_argument("--plot", default=None,
                    help="write the paper's panels to this file (.png, .pdf, .svg: matplotlib's formats)")
@@ -577,15 +548,15 @@ def register(sub: Any) -> None:
     p = sub.add_parser("paper", help="the paper's five cases offline: figures, metrics table, claims")
     p.add_argument("--out", default="docs/results/offline")
     p.add_argument(
-        "--rate-hz", type=_positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')"
+        "--rate-hz", type=positive, default=20000.0, help="controller rate (default 20 kHz: 'continuous')"
     )
-    p.add_argument("--substeps", type=_count(1, MAX_SUBSTEPS), default=None,
+    p.add_argument("--substeps", type=count(1, MAX_SUBSTEPS), default=None,
                    help="plant RK4 steps per control period (default: a step of at most 50 us, "
                         "1 at 20 kHz, 20 at 1 kHz); with --compensation profile also the "
                         "sub-commands per period")
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
-    p.add_argument("--delay-steps", type=_count(0), default=0,
+    p.add_argument("--delay-steps", type=count(0), default=0,
                    help="whole periods between a state and the step its command is applied in (default 0)")
     p.add_argument("--compensation", default="none", choices=list(COMPENSATIONS),
                    help="delay compensation of the laws (docs/controllers.md; default none)")
@@ -599,15 +570,15 @@ def register(sub: Any) -> None:
         help="the paper's cases at a slow link with delay: each delay compensation against 20 kHz",
     )
     p.add_argument("--out", default="docs/results/compensation")
-    p.add_argument("--rate-hz", type=_positive, default=1000.0, help="controller rate (default 1000)")
-    p.add_argument("--delay-steps", type=_count(0), default=1, help="periods of command delay (default 1)")
-    p.add_argument("--substeps", type=_count(1, MAX_SUBSTEPS), default=10,
+    p.add_argument("--rate-hz", type=positive, default=1000.0, help="controller rate (default 1000)")
+    p.add_argument("--delay-steps", type=count(0), default=1, help="periods of command delay (default 1)")
+    p.add_argument("--substeps", type=count(1, MAX_SUBSTEPS), default=10,
                    help="plant RK4 substeps = sub-commands of a profile (default 10)")
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--case", action="append", default=[], help="only this case (key or 1-5); repeatable")
     p.add_argument("--compensation", action="append", default=[], choices=list(COMPENSATION_VARIANTS),
                    help="only this compensation; repeatable (default all, and the known-road diagnostic)")
-    p.add_argument("--duration", type=_positive, default=3.0, help="[s] (default 3)")
+    p.add_argument("--duration", type=positive, default=3.0, help="[s] (default 3)")
     p.set_defaults(func=cmd_compensation_study)
 
     p = sub.add_parser(
@@ -619,16 +590,16 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--rates",
         nargs="+",
-        type=_positive,
+        type=positive,
         default=None,
         help="rates [Hz] dividing 20000 (default 500 1000 2000 4000 5000 10000)",
     )
-    p.add_argument("--delays", nargs="+", type=_count(0), default=[0, 1], metavar="D",
+    p.add_argument("--delays", nargs="+", type=count(0), default=[0, 1], metavar="D",
                    help="extra samples of command delay (default 0 1)")
     p.add_argument("--compensation", action="append", default=[], choices=list(COMPENSATIONS),
                    help="also with this delay compensation (repeatable; runs with a delay only; "
                    "default none)")
-    p.add_argument("--duration", type=_positive, default=3.0)
+    p.add_argument("--duration", type=positive, default=3.0)
     p.set_defaults(func=cmd_rate_study)
 
     p = sub.add_parser(
@@ -637,9 +608,9 @@ def register(sub: Any) -> None:
     p.add_argument("--out", default="docs/results/alpha_sweep")
     p.add_argument("--gain-set", default="paper", choices=list(gain_sets()))
     p.add_argument("--controllers", nargs="+", default=["passive", *STUDY_CONTROLLERS], choices=names)
-    p.add_argument("--min-scale", type=_positive, default=0.8)
-    p.add_argument("--max-scale", type=_positive, default=1.2)
-    p.add_argument("--points", type=_count(1), default=9)
-    p.add_argument("--rate-hz", type=_positive, default=20000.0)
-    p.add_argument("--duration", type=_positive, default=3.0)
+    p.add_argument("--min-scale", type=positive, default=0.8)
+    p.add_argument("--max-scale", type=positive, default=1.2)
+    p.add_argument("--points", type=count(1), default=9)
+    p.add_argument("--rate-hz", type=positive, default=20000.0)
+    p.add_argument("--duration", type=positive, default=3.0)
     p.set_defaults(func=cmd_sweep)

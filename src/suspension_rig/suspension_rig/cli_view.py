@@ -17,36 +17,16 @@ Open the layout in Foxglove: docs/live_view.md.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from suspension_rig.cli import RigError
+from suspension_rig.cli_types import non_negative, positive
 
 SUBSCRIBE_GRACE = 0.5  # [s] after the first subscription: a viewer subscribes to its panels' topics in turn
 LINGER = 0.5  # [s] after the last message, for the server to send what it queued
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return value
 
 
 def _port(text: str) -> int:
@@ -148,12 +128,12 @@ def register(subparsers: Any) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("bag", nargs="?", metavar="BAG", help="bag directory or .mcap file")
-    p.add_argument("--rate", type=_positive, default=1.0, metavar="R",
+    p.add_argument("--rate", type=positive, default=1.0, metavar="R",
                    help="playback speed: 1 = the bag's own timeline (default), 0.5 = half as fast")
     p.add_argument("--host", default=DEFAULT_HOST,
                    help=f"address to listen on (default {DEFAULT_HOST}: this machine only)")
     p.add_argument("--port", type=_port, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT})")
-    p.add_argument("--max-rate-hz", type=_non_negative, default=DEFAULT_MAX_RATE_HZ, metavar="HZ",
+    p.add_argument("--max-rate-hz", type=non_negative, default=DEFAULT_MAX_RATE_HZ, metavar="HZ",
                    help=f"decimation: at most this many messages per topic and second of the bag's time "
                         f"(default {DEFAULT_MAX_RATE_HZ:g}; 0: every message)")
     p.add_argument("--no-wait", action="store_true", help="start at once, not when a viewer subscribes")
