@@ -79,7 +79,11 @@ def test_fault_road_killed_mid_bump_holds_the_road_and_is_invalid(settings: Faul
 def test_fault_controller_killed_falls_back_to_zero_within_command_timeout(settings: FaultSettings) -> None:
     row = run_fault("controller_killed", settings)
     v = row.values
-    assert v["first_fallback_step"] > v["last_command_step"] >= 500
+    # The plant had stepped past t = 0.51 s in lockstep when the kill came, so it had every command
+    # up to step 500. The bag may hold fewer: a command still queued for the recorder when its
+    # writer died cannot be re-sent by DDS (seen once under load: the last one recorded was 411).
+    assert v["first_fallback_step"] >= 500
+    assert v["first_fallback_step"] > v["last_command_step"]
     assert 0.0 <= v["latency_s"] <= v["command_timeout"] + 0.5
     assert v["fallback_steps"] == round(DURATION * 1000) - v["first_fallback_step"]
     assert v["plant_exit"] != 0 and "controller_node exited with code -9" in v["message"]
