@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
-RIG_QOS_DEPTH = 1000  # quarter_car_plant.ros_runtime.RIG_QOS_DEPTH when this was measured
+RIG_QOS_DEPTH = 1000  # rig_runtime.ros_runtime.RIG_QOS_DEPTH when this was measured
 RIG_TOPICS = "['/clock','/road','/plant/state','/plant/timing','/controller/command','/controller/status']"
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 

@@ -29,8 +29,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from quarter_car_plant.incident_log import LOG_FIRST  # noqa: E402
 from quarter_car_plant.parameters import PlantParameters  # noqa: E402
-from quarter_car_plant.ros_runtime import rig_qos, stamp_for_step  # noqa: E402
-from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT  # noqa: E402
+from rig_runtime.ros_runtime import rig_qos, stamp_for_step  # noqa: E402
+from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT  # noqa: E402
 from ros_env import python_module, ros_args  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402
 from suspension_interfaces.msg import ControllerStatus, PlantState, ValveCommand  # noqa: E402

@@ -33,8 +33,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from quarter_car_plant.parameters import PlantParameters  # noqa: E402
-from quarter_car_plant.ros_runtime import rig_qos  # noqa: E402
 from quarter_car_plant.servovalve import COMMAND_LIMIT  # noqa: E402
+from rig_runtime.ros_runtime import rig_qos  # noqa: E402
 from road_profile.registry import make_profile  # noqa: E402
 from ros_env import clean_shared_memory  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402

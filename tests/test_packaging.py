@@ -1,4 +1,4 @@
-"""Packaging: the five ROS packages are valid for colcon/ament, their executables exist, the messages work.
+"""Packaging: the ROS packages are valid for colcon/ament, their executables exist, the messages work.
 
 The last test builds the whole workspace with colcon into a temp dir (about half a minute).
 """
@@ -20,8 +20,12 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
-PYTHON_PACKAGES = ("road_profile", "quarter_car_plant", "suspension_controllers", "suspension_rig")
 INTERFACES = "suspension_interfaces"
+# Every package directory with a setup.py is an ament_python package; the lists in setup.sh and
+# pyproject.toml must name the same set (test_package_lists_agree).
+PYTHON_PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
+# rclpy-free packages: the pure core of the rig's offline tools (no node, no ROS dependency).
+PURE_PACKAGES: tuple[str, ...] = ()
 ALL_PACKAGES = (INTERFACES, *PYTHON_PACKAGES)
 
 
@@ -83,14 +87,30 @@ def test_package_xml_is_format_3_with_its_build_type(package: str) -> None:
         assert (root.findtext(required) or "").strip(), f"{package}/package.xml lacks <{required}>"
 
 
-@pytest.mark.parametrize("package", PYTHON_PACKAGES)
+@pytest.mark.parametrize("package", [p for p in PYTHON_PACKAGES if p not in PURE_PACKAGES])
 def test_python_packages_depend_on_ros_runtime_and_messages(package: str) -> None:
     dependencies = _dependencies(package)
     assert {"rclpy", INTERFACES, "std_msgs", "python3-numpy"} <= dependencies
 
 
+def test_package_lists_agree() -> None:
+    import re
+    import tomllib
+
+    setup_sh = (REPO / "scripts" / "setup.sh").read_text()
+    match = re.search(r"^PACKAGES=\((.*)\)$", setup_sh, re.MULTILINE)
+    assert match, "scripts/setup.sh has no PACKAGES=(...) line"
+    assert sorted(match.group(1).split()) == list(PYTHON_PACKAGES)
+    tool = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["ruff"]
+    assert sorted(Path(p).name for p in tool["src"] if p.startswith("src/")) == list(PYTHON_PACKAGES)
+    assert set(tool["lint"]["isort"]["known-first-party"]) == {*PYTHON_PACKAGES, INTERFACES}
+
+
 def test_dependency_direction_follows_the_architecture() -> None:
     assert "quarter_car_plant" in _dependencies("suspension_controllers")
+    for package in set(PYTHON_PACKAGES) - {"rig_runtime", *PURE_PACKAGES}:
+        assert "rig_runtime" in _dependencies(package), f"{package} runs on rig_runtime"
+    assert not set(PYTHON_PACKAGES) & _dependencies("rig_runtime"), "rig_runtime depends on no rig package"
     assert set(ALL_PACKAGES) - {"suspension_rig"} <= _dependencies("suspension_rig")
     for package in ALL_PACKAGES:
         assert "suspension_rig" not in _dependencies(package), f"{package} must not depend on suspension_rig"

@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE, ProcessTuning
+from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE, ProcessTuning
 
 
 def run_child(code: str, tuning: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
@@ -37,7 +37,7 @@ def fifo_permitted() -> bool:
 # late), tunes itself and prints the policy, priority and nice value of every thread.
 THREAD_REPORT = """
     import os, threading
-    from quarter_car_plant.ros_runtime import tune_process
+    from rig_runtime.ros_runtime import tune_process
     stop = threading.Event()
     threading.Thread(target=stop.wait, daemon=True).start()
     print("IN_EFFECT", tune_process("child"))
@@ -96,7 +96,7 @@ def test_tuning_text_is_rejected_with_the_reason(text: str, reason: str) -> None
 def test_a_refused_request_is_reported_and_the_process_runs_without_it(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from quarter_car_plant import ros_runtime
+    from rig_runtime import ros_runtime
 
     def refuse(*_args: Any) -> None:
         raise PermissionError(1, "Operation not permitted")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from quarter_car_plant.node_parameters import STACK_DUMP_SIGNAL, declared_exit_code
+from rig_runtime.node_parameters import STACK_DUMP_SIGNAL, declared_exit_code
 from ros_env import ros_environment
 from suspension_rig import launcher
 from suspension_rig.launcher import GraphRunResult, NodeOutcome
@@ -18,7 +18,7 @@ from suspension_rig.launcher import GraphRunResult, NodeOutcome
 # A rig process (start_rclpy) that never looks at stop_requested(): it hangs in a named function.
 HANGING = """
     import time
-    from quarter_car_plant.ros_runtime import start_rclpy
+    from rig_runtime.ros_runtime import start_rclpy
 
     start_rclpy("hanging_node", ["hanging_node"])
 
@@ -89,7 +89,7 @@ def test_the_launcher_gets_the_stacks_of_a_node_that_does_not_stop(
 # A node whose work is done but whose DDS teardown never returns (seen in destroy_node under load).
 HUNG_TEARDOWN = """
     import time
-    from quarter_car_plant import ros_runtime
+    from rig_runtime import ros_runtime
 
     class NodeWhoseTeardownHangs:
         def destroy_node(self):

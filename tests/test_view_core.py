@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 from suspension_rig import launch_plan, launcher
 from suspension_rig.cli import RigError
 from suspension_rig.live_view import (
@@ -25,7 +26,6 @@ from suspension_rig.live_view import (
     parse_endpoint,
     port_problem,
 )
-from suspension_rig.rig_topics import RIG_TOPIC_TYPES
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
 from test_launch_file import _launch, rig_launch  # noqa: F401 (the fixture: rig.launch.py on stubs)
 

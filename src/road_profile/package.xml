@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <!-- road_node uses quarter_car_plant's node helpers (ros_runtime, node_parameters, sampled_plant) -->
+  <exec_depend>rig_runtime</exec_depend>
   <exec_depend>quarter_car_plant</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>suspension_interfaces</exec_depend>

@@ -31,17 +31,21 @@ import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from quarter_car_plant import ros_runtime
 from quarter_car_plant.command_gate import CommandDecision, CommandGate, RoadInput
 from quarter_car_plant.deadline_trip import DeadlineTrip
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.incident_log import IncidentLog
 from quarter_car_plant.model import outputs
-from quarter_car_plant.node_parameters import NodeConfigError, model_values, spec_table
+from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
 from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
-from quarter_car_plant.ros_runtime import (
+from quarter_car_plant.sampled_plant import SampledPlant
+from quarter_car_plant.validity import ValidityMonitor
+from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
+from rig_runtime import ros_runtime
+from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
     main_for,
@@ -49,10 +53,7 @@ from quarter_car_plant.ros_runtime import (
     stamp_for_step,
     table_validator,
 )
-from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity, new_run_id
-from quarter_car_plant.sampled_plant import SampledPlant
-from quarter_car_plant.validity import ValidityMonitor
-from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
+from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity, new_run_id
 from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerdict, ValveCommand
 
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule

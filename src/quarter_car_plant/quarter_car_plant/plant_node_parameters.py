@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from quarter_car_plant.command_gate import FALLBACK_POLICIES
 from quarter_car_plant.deadline_trip import DEFAULT_TRIP_LATE_SHARE, DEFAULT_TRIP_WINDOW
-from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from quarter_car_plant.model_parameter_specs import plant_model_specs
 from quarter_car_plant.plant import PLANT_KERNELS
 from quarter_car_plant.servovalve import COMMAND_LIMIT
+from rig_runtime.node_parameters import ParamSpec
 
 PLANT_MODES = ("lockstep", "realtime")
 TIMINGS = ("auto", "same_period", "pipelined")

@@ -2,7 +2,7 @@
 
 ``PROFILES`` maps a profile name to its ``ProfileSpec``: the class and one ``ParameterSpec``
 per parameter (name, default, unit, description, range, choices). The parameter specs use the
-same field names as ``quarter_car_plant.node_parameters.ParamSpec`` so the road node can turn
+same field names as ``rig_runtime.node_parameters.ParamSpec`` so the road node can turn
 them into ROS parameter declarations one to one (this core package imports nothing else).
 """
 

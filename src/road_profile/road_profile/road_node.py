@@ -22,16 +22,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quarter_car_plant.node_parameters import NodeConfigError
-from quarter_car_plant.ros_runtime import (
+from quarter_car_plant.sampled_plant import sample_time
+from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
     main_for,
     rig_qos,
     stamp_for_step,
 )
-from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
-from quarter_car_plant.sampled_plant import sample_time
+from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
 from road_profile.registry import make_profile
 from road_profile.road_node_parameters import profile_values, road_node_specs
 from suspension_interfaces.msg import PlantState, RoadSample

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from quarter_car_plant.node_parameters import ParamSpec
+from rig_runtime.node_parameters import ParamSpec
 from road_profile.registry import PROFILES
 
 ROAD_TIMINGS = ("on_state", "timer")

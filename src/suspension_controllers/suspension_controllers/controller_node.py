@@ -56,9 +56,11 @@ from typing import Any, Sequence
 from rclpy.parameter import Parameter
 
 from quarter_car_plant.incident_log import IncidentLog
-from quarter_car_plant.node_parameters import NodeConfigError, model_values, spec_table
+from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.ros_runtime import (
+from quarter_car_plant.sampled_plant import sample_time
+from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
     main_for,
@@ -66,8 +68,7 @@ from quarter_car_plant.ros_runtime import (
     seconds,
     table_validator,
 )
-from quarter_car_plant.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
-from quarter_car_plant.sampled_plant import sample_time
+from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
 from suspension_controllers.base import Controller, state_components
 from suspension_controllers.controller_node_parameters import (
     controller_classes,

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from quarter_car_plant.node_parameters import ParamSpec, plant_model_specs
+from quarter_car_plant.model_parameter_specs import plant_model_specs
+from rig_runtime.node_parameters import ParamSpec
 from suspension_controllers.delay_compensation import COMPENSATIONS
 from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES

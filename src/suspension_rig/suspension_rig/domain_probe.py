@@ -17,8 +17,8 @@ import sys
 import time
 from typing import Sequence
 
-from quarter_car_plant.node_parameters import NodeConfigError
-from quarter_car_plant.ros_runtime import start_rclpy
+from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.ros_runtime import start_rclpy
 
 PROBE_NODE = "rig_domain_probe"
 

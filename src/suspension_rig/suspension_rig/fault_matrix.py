@@ -37,13 +37,13 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import yaml
 
-from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE
 from quarter_car_plant.parameters import PlantParameters
-from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE
-from quarter_car_plant.run_identity import new_run_id
 from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
+from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
+from rig_runtime.rig_topics import RUN_VERDICT
+from rig_runtime.ros_runtime import PARENT_PID_VARIABLE
+from rig_runtime.run_identity import new_run_id
 from suspension_rig.cli import RigError
-from suspension_rig.rig_topics import RUN_VERDICT
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
 Progress = Callable[[str], None]

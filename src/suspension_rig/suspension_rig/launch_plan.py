@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from quarter_car_plant.node_parameters import PROCESS_TUNING_VARIABLE
-from quarter_car_plant.run_identity import new_run_id
+from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
+from rig_runtime.run_identity import new_run_id
 from suspension_rig.launcher import (
     NODE_MODULES,
     PLANT_EXIT_MEANINGS,

@@ -53,14 +53,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from quarter_car_plant.node_parameters import (
+from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
     STACK_DUMP_SIGNAL,
     ProcessTuning,
     declared_exit_code,
 )
-from quarter_car_plant.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
-from quarter_car_plant.run_identity import new_run_id
+from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
+from rig_runtime.run_identity import new_run_id
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
@@ -413,7 +413,7 @@ def domain_busy(found: Mapping[str, Any]) -> str:
     Passive observers (a test's subscriber, a viewer, a CLI) may be there: they send nothing a
     rig would consume.
     """
-    from suspension_rig.rig_topics import RIG_TOPIC_TYPES
+    from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 
     nodes = [n for n in found.get("nodes") or [] if n.rsplit("/", 1)[-1] in RIG_NODE_NAMES]
     topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES]
@@ -545,7 +545,7 @@ def view_parameters(sc: Scenario, view: Mapping[str, Any]) -> dict[str, Any]:
     """The view node's parameters: ``view``'s (checked against its table) and the reference lines
     of the scenario's true plant (``graph_report.plant_facts``: travel limit, spool stop, theta*).
     ``RigError`` for an unknown or invalid one, or a host:port it could not listen on now."""
-    from quarter_car_plant.node_parameters import check_values, spec_table
+    from rig_runtime.node_parameters import check_values, spec_table
     from suspension_rig.graph_report import plant_facts
     from suspension_rig.live_view import DEFAULT_HOST, DEFAULT_PORT, Reference, port_problem, view_node_specs
 

@@ -22,7 +22,7 @@ import socket
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from suspension_rig.rig_topics import (
+from rig_runtime.rig_topics import (
     CONTROLLER_COMMAND,
     CONTROLLER_STATUS,
     PLANT_STATE,
@@ -45,7 +45,7 @@ BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
 
 def view_node_specs() -> tuple[Any, ...]:
     """view_node's ROS parameters (``ParamSpec`` table; ``rig graph run --view`` sets them)."""
-    from quarter_car_plant.node_parameters import ParamSpec
+    from rig_runtime.node_parameters import ParamSpec
 
     nominal = Reference.nominal()
     return (

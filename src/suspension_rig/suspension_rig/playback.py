@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
+from rig_runtime.rig_topics import CLOCK
 from suspension_rig.bag_format import BagFormatError, BagReader
-from suspension_rig.rig_topics import CLOCK
 
 
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:

@@ -34,12 +34,12 @@ from rclpy.duration import Duration  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
-from quarter_car_plant.node_parameters import NodeConfigError  # noqa: E402
-from quarter_car_plant.ros_runtime import start_rclpy, stop_requested  # noqa: E402
+from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
+from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
+from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
 from suspension_rig import bag_format  # noqa: E402
 from suspension_rig.playback import PlaybackPlan, parse_remaps  # noqa: E402
 from suspension_rig.recorder_node import message_class  # noqa: E402
-from suspension_rig.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
 
 PUBLISH_DEPTH = 1000
 SPIN_TIMEOUT = 0.05

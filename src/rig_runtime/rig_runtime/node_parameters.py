@@ -4,9 +4,8 @@ A node declares its parameters from a tuple of ``ParamSpec``; the scenario loade
 and type-coerces scenario files against the same tables, and docs/nodes.md lists them. Keeping
 one table per node means a parameter's name, default, unit and range live in one place.
 
-This module sits in ``quarter_car_plant`` because every node package may depend on it
-(``suspension_controllers`` already depends on ``quarter_car_plant``; ``road_profile`` does for
-its node only), while nothing may import ``suspension_rig``.
+It lives in ``rig_runtime``, the package every node package depends on; the plant's model table
+(one parameter per ``PlantParameters`` field) is ``quarter_car_plant.model_parameter_specs``.
 """
 
 from __future__ import annotations
@@ -162,34 +161,6 @@ def check_values(
         except ValueError as exc:
             raise ValueError(f"{node}: {exc}") from None
     return checked
-
-
-def plant_model_specs(prefix: str, doc_prefix: str, read_only: bool = True) -> tuple[ParamSpec, ...]:
-    """One float parameter per ``PlantParameters`` field, e.g. ``model.m_b``."""
-    from quarter_car_plant.parameters import PlantParameters
-
-    nominal = PlantParameters()
-    non_negative = set(PlantParameters._NON_NEGATIVE)
-    specs = []
-    for name, (unit, doc) in PlantParameters.field_docs().items():
-        specs.append(
-            ParamSpec(
-                f"{prefix}.{name}",
-                float(getattr(nominal, name)),
-                unit,
-                f"{doc_prefix}: {doc}",
-                minimum=0.0,
-                exclusive_minimum=name not in non_negative,
-                read_only=read_only,
-            )
-        )
-    return tuple(specs)
-
-
-def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:
-    """The ``prefix.field`` entries of a parameter mapping, as PlantParameters keyword args."""
-    start = prefix + "."
-    return {k[len(start):]: float(v) for k, v in values.items() if k.startswith(start)}
 
 
 def names(specs: Sequence[ParamSpec]) -> list[str]:

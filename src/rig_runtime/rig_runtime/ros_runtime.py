@@ -45,7 +45,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from quarter_car_plant.node_parameters import (
+from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
     STACK_DUMP_SIGNAL,
     TEARDOWN_MARK,
