@@ -117,7 +117,7 @@ def recorder_run(
         [
             sys.executable,
             "-m",
-            "suspension_rig.recorder_node",
+            "suspension_bags.recorder_node",
             "--ros-args",
             "-p",
             f"output:={bag}",
@@ -193,8 +193,8 @@ def player_accuracy(bag: str, domain: int, work: Path, topic: str = "/plant/stat
     from rclpy.experimental import EventsExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from suspension_bags.bag_format import BagReader
     from suspension_interfaces.msg import PlantState
-    from suspension_rig.bag_format import BagReader
 
     with BagReader(bag) as reader:
         log_times = np.array([m.log_time for m in reader.messages([topic])], dtype=float) * 1e-9
@@ -215,7 +215,7 @@ def player_accuracy(bag: str, domain: int, work: Path, topic: str = "/plant/stat
         [
             sys.executable,
             "-m",
-            "suspension_rig.player_node",
+            "suspension_bags.player_node",
             "--ros-args",
             "-p",
             f"bag:={bag}",

@@ -18,8 +18,8 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, Header
 
-from suspension_rig import bag_format
-from suspension_rig.bag_format import BagWriter, QosProfile, TopicInfo
+from suspension_bags import bag_format
+from suspension_bags.bag_format import BagWriter, QosProfile, TopicInfo
 
 REPO = Path(__file__).resolve().parents[1]
 INTERFACE_MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"

@@ -11,9 +11,9 @@ from mcap.reader import make_reader
 
 from bag_fixtures import load_definition, write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
+from suspension_bags import bag_format
+from suspension_bags.bag_format import BagFormatError, BagReader, BagWriter
 from suspension_controllers.registry import make_controller
-from suspension_rig import bag_format
-from suspension_rig.bag_format import BagFormatError, BagReader, BagWriter
 from suspension_rig.cli import main
 from suspension_rig.simulator import simulate
 

@@ -15,8 +15,8 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
 from bag_fixtures import ARRAY, CLOCK, HEADER, header_message, write_test_bag
-from suspension_rig import bag_format
-from suspension_rig.bag_format import BagFormatError, BagReader, BagWriter, QosProfile
+from suspension_bags import bag_format
+from suspension_bags.bag_format import BagFormatError, BagReader, BagWriter, QosProfile
 
 
 def test_message_definition_has_dependencies_depth_first_once() -> None:

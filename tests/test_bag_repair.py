@@ -14,8 +14,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
 from bag_fixtures import write_test_bag
-from suspension_rig import bag_format
-from suspension_rig.bag_format import BagReader
+from suspension_bags import bag_format
+from suspension_bags.bag_format import BagReader
 from suspension_rig.cli import main
 
 CHUNK = 2048

@@ -11,10 +11,10 @@ import pytest
 
 from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
+from suspension_bags.bag_format import BagFormatError
+from suspension_bags.recorded_road import RecordedRoad
 from suspension_controllers.registry import make_controller
-from suspension_rig.bag_format import BagFormatError
 from suspension_rig.comparison import compare_bags, disturbance_end_from_road, load_run
-from suspension_rig.recorded_road import RecordedRoad
 from suspension_rig.simulator import simulate
 
 DURATION = 1.0
@@ -162,7 +162,7 @@ def _with_verdict_message(source: Path, target: Path, valid: bool, reasons: list
     from mcap_ros2._dynamic import serialize_dynamic
 
     from bag_fixtures import RIG_QOS, load_definition
-    from suspension_rig.bag_format import BagReader, BagWriter, TopicInfo
+    from suspension_bags.bag_format import BagReader, BagWriter, TopicInfo
 
     type_name = "suspension_interfaces/msg/RunVerdict"
     with BagReader(source) as reader:
@@ -184,7 +184,7 @@ def _with_verdict_message(source: Path, target: Path, valid: bool, reasons: list
 def test_the_verdict_comes_from_custom_data_else_the_verdict_topic_else_unknown(
     runs, tmp_path: Path, capsys
 ) -> None:
-    from suspension_rig import bag_format
+    from suspension_bags import bag_format
     from suspension_rig.cli import main
 
     _result, bag = runs["ii"]

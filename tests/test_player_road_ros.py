@@ -30,7 +30,7 @@ def test_player_answers_plant_states_with_the_recorded_road(
     ros_processes.env = with_pythonpath(ros_processes.env)
     ros_processes.start(
         "player",
-        python_module("suspension_rig.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
+        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
     )
     ros_processes.wait_for_output("player", "player ready: road replay", timeout=30)
 

@@ -8,7 +8,7 @@ import pytest
 
 from bag_fixtures import published_count, run_publisher, with_pythonpath
 from ros_env import python_module, ros_args
-from suspension_rig.bag_format import BagReader
+from suspension_bags.bag_format import BagReader
 
 pytestmark = pytest.mark.ros
 
@@ -34,7 +34,7 @@ def test_round_trip_through_the_player_reproduces_the_bag(ros_processes, tmp_pat
     start(
         ros_processes,
         "recorder1",
-        "suspension_rig.recorder_node",
+        "suspension_bags.recorder_node",
         "recorder ready",
         output=str(first),
         use_sim_time=True,
@@ -45,7 +45,7 @@ def test_round_trip_through_the_player_reproduces_the_bag(ros_processes, tmp_pat
     start(
         ros_processes,
         "recorder2",
-        "suspension_rig.recorder_node",
+        "suspension_bags.recorder_node",
         "recorder ready",
         output=str(second),
         use_sim_time=True,
@@ -54,7 +54,7 @@ def test_round_trip_through_the_player_reproduces_the_bag(ros_processes, tmp_pat
     start(
         ros_processes,
         "player",
-        "suspension_rig.player_node",
+        "suspension_bags.player_node",
         "player ready",
         bag=str(first),
         clock=True,
@@ -79,14 +79,14 @@ def test_round_trip_through_the_player_reproduces_the_bag(ros_processes, tmp_pat
 
 def test_topic_selection_remap_and_rate(ros_processes, tmp_path: Path) -> None:
     source, replayed = tmp_path / "source", tmp_path / "replayed"
-    start(ros_processes, "recorder1", "suspension_rig.recorder_node", "recorder ready", output=str(source))
+    start(ros_processes, "recorder1", "suspension_bags.recorder_node", "recorder ready", output=str(source))
     run_publisher(ros_processes.env, "--count", "300", "--rate", "1000")
     assert ros_processes.stop("recorder1") == 0
 
     start(
         ros_processes,
         "recorder2",
-        "suspension_rig.recorder_node",
+        "suspension_bags.recorder_node",
         "recorder ready",
         output=str(replayed),
         topics=["/again/header"],
@@ -94,7 +94,7 @@ def test_topic_selection_remap_and_rate(ros_processes, tmp_path: Path) -> None:
     start(
         ros_processes,
         "player",
-        "suspension_rig.player_node",
+        "suspension_bags.player_node",
         "player ready",
         bag=str(source),
         topics=["/test/header"],
@@ -111,12 +111,12 @@ def test_topic_selection_remap_and_rate(ros_processes, tmp_path: Path) -> None:
 
 def test_player_rejects_unknown_topic(ros_processes, tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    start(ros_processes, "recorder", "suspension_rig.recorder_node", "recorder ready", output=str(bag))
+    start(ros_processes, "recorder", "suspension_bags.recorder_node", "recorder ready", output=str(bag))
     run_publisher(ros_processes.env, "--count", "10", "--rate", "1000")
     assert ros_processes.stop("recorder") == 0
     ros_processes.start(
         "player",
-        python_module("suspension_rig.player_node", *ros_args({"bag": str(bag), "topics": ["/nope"]})),
+        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "topics": ["/nope"]})),
     )
     assert ros_processes.wait("player", timeout=30) == 2
     assert "has no topic /nope" in ros_processes.output("player")

@@ -18,8 +18,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from bag_fixtures import published_count, run_publisher, with_pythonpath
 from ros_env import clean_shared_memory, python_module, ros_args
-from suspension_rig import bag_format
-from suspension_rig.bag_format import BagFormatError, BagReader
+from suspension_bags import bag_format
+from suspension_bags.bag_format import BagFormatError, BagReader
 
 pytestmark = pytest.mark.ros
 
@@ -30,7 +30,7 @@ PERIOD_NS = 1_000_000
 def start_recorder(ros_processes, name: str, bag: Path, **params) -> None:
     ros_processes.env = with_pythonpath(ros_processes.env)
     ros_processes.start(
-        name, python_module("suspension_rig.recorder_node", *ros_args({"output": str(bag), **params}))
+        name, python_module("suspension_bags.recorder_node", *ros_args({"output": str(bag), **params}))
     )
     ros_processes.wait_for_output(name, "recorder ready", timeout=30)
 

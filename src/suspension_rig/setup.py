@@ -34,8 +34,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "recorder_node = suspension_rig.recorder_node:main",
-            "player_node = suspension_rig.player_node:main",
+            # aliases of suspension_bags' executables, kept for a release after they moved there
+            "recorder_node = suspension_bags.recorder_node:main",
+            "player_node = suspension_bags.player_node:main",
             "view_node = suspension_rig.view_node:main",
             "rig = suspension_rig.cli:main",
         ],

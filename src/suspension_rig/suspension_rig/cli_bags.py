@@ -12,7 +12,7 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any, Sequence
 
-from suspension_rig.bag_format import (
+from suspension_bags.bag_format import (
     BagFormatError,
     BagReader,
     RepairReport,
@@ -145,7 +145,7 @@ def _run_record(args: argparse.Namespace) -> int:
     }
     if args.chunk_size is not None:
         params["chunk_size"] = int(args.chunk_size)
-    from suspension_rig import recorder_node
+    from suspension_bags import recorder_node
 
     return recorder_node.main(_ros_args(params))
 
@@ -192,7 +192,7 @@ def _register_play(subparsers: Any) -> None:
 
 
 def _run_play(args: argparse.Namespace) -> int:
-    from suspension_rig.playback import PlaybackPlan, parse_remaps
+    from suspension_bags.playback import PlaybackPlan, parse_remaps
 
     with _open(args.bag, verify=True) as reader:
         try:
@@ -221,7 +221,7 @@ def _run_play(args: argparse.Namespace) -> int:
         "wait_for_subscribers": int(args.wait_for_subscribers),
         "road_from_bag": bool(args.road_from_bag),
     }
-    from suspension_rig import player_node
+    from suspension_bags import player_node
 
     return player_node.main(_ros_args(params))
 

@@ -51,7 +51,7 @@ def write_layout(path: Path) -> Path:
 def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: float, wait: bool, loop: bool,
               say: Any) -> dict[str, int]:
     """Serve ``bag`` until its end (or forever with ``loop``); returns the messages sent per topic."""
-    from suspension_rig.bag_format import SCHEMA_ENCODING, SERIALIZATION_FORMAT, BagFormatError, BagReader
+    from suspension_bags.bag_format import SCHEMA_ENCODING, SERIALIZATION_FORMAT, BagFormatError, BagReader
     from suspension_rig.live_view import Reference, SimTimeGrid, ViewError, ViewServer
 
     try:

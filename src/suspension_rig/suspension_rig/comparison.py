@@ -35,7 +35,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
-from suspension_rig.bag_format import BagFormatError, BagReader
+from suspension_bags.bag_format import BagFormatError, BagReader
 from suspension_rig.figures import PanelSeries, plot_paper_panels
 from suspension_rig.metrics import METRIC_UNITS, Metrics, compute_metrics
 from suspension_rig.tables import markdown_table, write_csv

@@ -762,7 +762,7 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
 
 
 def fault_plant_killed(settings: FaultSettings) -> FaultRow:
-    from suspension_rig import bag_format
+    from suspension_bags import bag_format
 
     with _Session(FAULTS["plant_killed"], settings) as s:
         sc = s.scenario()

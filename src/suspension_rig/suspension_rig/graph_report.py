@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quarter_car_plant.parameters import PlantParameters
-from suspension_rig import bag_format
-from suspension_rig.bag_format import annotate_bag
+from suspension_bags import bag_format
+from suspension_bags.bag_format import annotate_bag
 from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows, verdict_cell
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
 

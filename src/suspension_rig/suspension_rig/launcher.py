@@ -77,7 +77,7 @@ NODE_MODULES = {
     CONTROLLER_NODE: "suspension_controllers.controller_node",
 }
 RECORDER_NODE = "recorder"
-RECORDER_MODULE = "suspension_rig.recorder_node"
+RECORDER_MODULE = "suspension_bags.recorder_node"
 VIEW_NODE = "view_node"  # the Foxglove live view (run_scenario's ``view``): a passive observer
 VIEW_MODULE = "suspension_rig.view_node"
 POLL_PERIOD = 0.05  # [s]
@@ -763,7 +763,7 @@ def _record_verdict(result: GraphRunResult) -> None:
     bag = result.record_dir
     if bag is None or not (bag / "metadata.yaml").exists():
         return
-    from suspension_rig import bag_format
+    from suspension_bags import bag_format
 
     verdict = result.verdict
     try:

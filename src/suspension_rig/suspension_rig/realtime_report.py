@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from suspension_rig import bag_format
-from suspension_rig.bag_format import annotate_bag
+from suspension_bags import bag_format
+from suspension_bags.bag_format import annotate_bag
 from suspension_rig.comparison import VERDICT_KEY, VERDICT_REASONS_KEY
 from suspension_rig.scenario import CONTROLLER_NODE, Scenario
 

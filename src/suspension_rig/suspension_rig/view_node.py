@@ -32,7 +32,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
-from suspension_rig import bag_format
+from suspension_bags import bag_format
+from suspension_bags.recorder_node import message_class
 from suspension_rig.live_view import (
     Reference,
     SimTimeGrid,
@@ -40,7 +41,6 @@ from suspension_rig.live_view import (
     ViewServer,
     view_node_specs,
 )
-from suspension_rig.recorder_node import message_class
 
 ONCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 from rig_runtime.rig_topics import CLOCK
-from suspension_rig.bag_format import BagFormatError, BagReader
+from suspension_bags.bag_format import BagFormatError, BagReader
 
 
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:

@@ -37,9 +37,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
 from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
 from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_rig import bag_format  # noqa: E402
-from suspension_rig.playback import PlaybackPlan, parse_remaps  # noqa: E402
-from suspension_rig.recorder_node import message_class  # noqa: E402
+from suspension_bags import bag_format  # noqa: E402
+from suspension_bags.playback import PlaybackPlan, parse_remaps  # noqa: E402
+from suspension_bags.recorder_node import message_class  # noqa: E402
 
 PUBLISH_DEPTH = 1000
 SPIN_TIMEOUT = 0.05
@@ -199,8 +199,8 @@ class PlayerNode(Node):
     # -- road replay (lockstep road node) -------------------------------------------------
 
     def _setup_road_mode(self) -> None:
+        from suspension_bags.recorded_road import RecordedRoad
         from suspension_interfaces.msg import PlantState, RoadSample
-        from suspension_rig.recorded_road import RecordedRoad
 
         self.road = RecordedRoad.from_bag(self.reader.path, topic=self.road_topic)
         self.road_message = RoadSample

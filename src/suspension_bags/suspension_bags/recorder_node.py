@@ -41,7 +41,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
 from rig_runtime.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
 from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_rig import bag_format  # noqa: E402
+from suspension_bags import bag_format  # noqa: E402
 
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
