@@ -15,7 +15,8 @@ import pytest
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 from suspension_rig import launch_plan, launcher
 from suspension_rig.cli import RigError
-from suspension_rig.live_view import (
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
+from suspension_view.live_view import (
     REFERENCE_SCHEMA,
     REFERENCE_TOPIC,
     VIEW_TOPICS,
@@ -26,7 +27,6 @@ from suspension_rig.live_view import (
     parse_endpoint,
     port_problem,
 )
-from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
 from test_launch_file import _launch, rig_launch  # noqa: F401 (the fixture: rig.launch.py on stubs)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -137,7 +137,7 @@ def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_i
     names = list(launched.nodes)
     assert names[-1] == PLANT_NODE and launcher.VIEW_NODE in names
     node = launched.nodes[launcher.VIEW_NODE]
-    assert (node.package, node.executable) == ("suspension_rig", "view_node")
+    assert (node.package, node.executable) == ("suspension_view", "view_node")
     assert node.parameters[1]["port"] == 0 and node.parameters[1]["theta_true"] > 0
     assert node.kwargs["additional_env"] == {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING["recorder"]}
     assert launch_plan.stop_stages(names)[0] == tuple(n for n in names if n not in (PLANT_NODE, "recorder"))

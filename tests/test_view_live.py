@@ -166,7 +166,7 @@ def test_a_busy_port_is_one_line_and_exit_2_everywhere(live_run: tuple[Path, Rec
             assert done.returncode == 2, done.stderr
             lines = done.stderr.strip().splitlines()
             assert len(lines) == 1 and "in use" in lines[0] and str(port) in lines[0], done.stderr
-        node = subprocess.run([sys.executable, "-m", "suspension_rig.view_node", "--ros-args", "-p",
+        node = subprocess.run([sys.executable, "-m", "suspension_view.view_node", "--ros-args", "-p",
                                f"port:={port}"], env=env, capture_output=True, text=True, timeout=60)
         assert node.returncode == 2
         errors = [line for line in node.stderr.splitlines() if "error" in line]

@@ -37,7 +37,7 @@ setup(
             # aliases of suspension_bags' executables, kept for a release after they moved there
             "recorder_node = suspension_bags.recorder_node:main",
             "player_node = suspension_bags.player_node:main",
-            "view_node = suspension_rig.view_node:main",
+            "view_node = suspension_view.view_node:main",
             "rig = suspension_rig.cli:main",
         ],
     },

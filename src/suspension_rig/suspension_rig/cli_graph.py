@@ -60,7 +60,7 @@ def _domain_id(text: str) -> int | str:
 
 def _view_endpoint(text: str) -> dict[str, Any]:
     """argparse type of --view PORT or HOST:PORT -> the view node's parameters (alone: {})."""
-    from suspension_rig.live_view import ViewError, parse_endpoint, port_problem
+    from suspension_view.live_view import ViewError, parse_endpoint, port_problem
 
     try:
         host, port = parse_endpoint(text)

@@ -40,7 +40,7 @@ def _port(text: str) -> int:
 
 
 def write_layout(path: Path) -> Path:
-    from suspension_rig.live_view import layout_json
+    from suspension_view.live_view import layout_json
 
     if path.is_dir() or not path.parent.is_dir():
         raise RigError(f"--write-layout {path}: not a file in an existing directory")
@@ -52,7 +52,7 @@ def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: floa
               say: Any) -> dict[str, int]:
     """Serve ``bag`` until its end (or forever with ``loop``); returns the messages sent per topic."""
     from suspension_bags.bag_format import SCHEMA_ENCODING, SERIALIZATION_FORMAT, BagFormatError, BagReader
-    from suspension_rig.live_view import Reference, SimTimeGrid, ViewError, ViewServer
+    from suspension_view.live_view import Reference, SimTimeGrid, ViewError, ViewServer
 
     try:
         reader = BagReader(bag)
@@ -121,7 +121,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    from suspension_rig.live_view import DEFAULT_HOST, DEFAULT_MAX_RATE_HZ, DEFAULT_PORT
+    from suspension_view.live_view import DEFAULT_HOST, DEFAULT_MAX_RATE_HZ, DEFAULT_PORT
 
     p = subparsers.add_parser(
         "view", help="serve a recorded bag to Foxglove at its original rate (the live view's panels)",

@@ -79,7 +79,7 @@ NODE_MODULES = {
 RECORDER_NODE = "recorder"
 RECORDER_MODULE = "suspension_bags.recorder_node"
 VIEW_NODE = "view_node"  # the Foxglove live view (run_scenario's ``view``): a passive observer
-VIEW_MODULE = "suspension_rig.view_node"
+VIEW_MODULE = "suspension_view.view_node"
 POLL_PERIOD = 0.05  # [s]
 SIGINT_TIMEOUT = 8.0  # [s] for every node to stop after SIGINT (the recorder drains and writes)
 SIGTERM_TIMEOUT = 3.0  # [s]
@@ -547,7 +547,7 @@ def view_parameters(sc: Scenario, view: Mapping[str, Any]) -> dict[str, Any]:
     ``RigError`` for an unknown or invalid one, or a host:port it could not listen on now."""
     from rig_runtime.node_parameters import check_values, spec_table
     from suspension_rig.graph_report import plant_facts
-    from suspension_rig.live_view import DEFAULT_HOST, DEFAULT_PORT, Reference, port_problem, view_node_specs
+    from suspension_view.live_view import DEFAULT_HOST, DEFAULT_PORT, Reference, port_problem, view_node_specs
 
     facts = Reference.from_facts(plant_facts(sc))
     values: dict[str, Any] = {"travel_limit": facts.travel_limit, "spool_limit": facts.spool_limit,

@@ -34,7 +34,7 @@ from rig_runtime.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
 from suspension_bags import bag_format
 from suspension_bags.recorder_node import message_class
-from suspension_rig.live_view import (
+from suspension_view.live_view import (
     Reference,
     SimTimeGrid,
     ViewError,

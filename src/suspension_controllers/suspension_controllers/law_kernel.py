@@ -1,0 +1,90 @@
+"""How one controller's law runs on floats: its Python code, or the compiled step (``law_kernel``).
+
+``Controller(law_kernel=...)`` (and ``DelayCompensator`` through it):
+
+- ``"python"`` (the default): the laws' Python source, the reference, and what the lockstep bags
+  and the offline simulator run unless told otherwise;
+- ``"compiled"``: ``numba_law_step``, the whole step (steps 1-2, the generated terms, the law's
+  algebra, the filter and estimator update) in one numba call, and with ``predictor`` or
+  ``profile`` compensation the whole period (prediction and the law's M evaluations) in one
+  more. Bit for bit the Python path (tests/suspension_controllers/test_law_kernel.py): the
+  generated terms' integer powers go through C pow() as Python's ``**`` does (``libm_pow``).
+  ValueError without numba;
+- ``"auto"``: compiled where numba is installed, else python.
+
+Only the four model-based laws (``LAW_IDS``) have a compiled step; the others (passive,
+zero_force: a few operations) run their Python code whatever the setting. Batches (arrays) are
+``Controller.batch_kernel``'s business, not this.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from quarter_car_plant import compiled_integrator
+
+LAW_KERNELS = ("python", "compiled", "auto")
+DEFAULT_LAW_KERNEL = "python"
+# Controller.name -> numba_law_step's law id
+LAW_IDS = {"backstepping": 0, "ii": 1, "adaptive_backstepping": 2, "adaptive_ii": 3}
+
+
+def check_law_kernel(value: Any) -> str:
+    if value not in LAW_KERNELS:
+        raise ValueError(f"law_kernel must be one of {', '.join(LAW_KERNELS)}, got {value!r}")
+    return str(value)
+
+
+def resolve_law_kernel(value: Any) -> str:
+    """"python" or "compiled" for a setting (``LAW_KERNELS``); ValueError for "compiled" without numba."""
+    kernel = check_law_kernel(value)
+    if kernel == "auto":
+        return "compiled" if compiled_integrator.available() else "python"
+    if kernel == "compiled" and not compiled_integrator.available():
+        raise ValueError("law_kernel 'compiled' needs numba (pip install numba); 'python' or 'auto' "
+                         "runs without")
+    return kernel
+
+
+def _dependency_files() -> list[Path]:
+    # the files numba_law_step's kernels call into (their code is compiled into its cache)
+    from quarter_car_plant import numba_rk4_kernel
+    from suspension_controllers import compiled_law_terms, generated_laws_compiled, libm_pow
+
+    modules = (numba_rk4_kernel, generated_laws_compiled, libm_pow, compiled_law_terms)
+    return [Path(m.__file__) for m in modules]
+
+
+@functools.cache
+def compiled_step_module() -> ModuleType:
+    """``numba_law_step``, imported; its on-disk cache dropped first if a file it depends on changed.
+
+    numba's cache checks only the timestamp of the file that defines a kernel, so an edit of the
+    generated terms or of the plant's RK4 kernel would otherwise leave these kernels running the
+    old code from the cache. A digest of those files is kept beside the cache.
+    """
+    resolve_law_kernel("compiled")  # the clear error without numba
+    from suspension_controllers import numba_law_step
+
+    digest = hashlib.sha256(b"".join(path.read_bytes() for path in _dependency_files())).hexdigest()
+    # every kernel defined there (a callee's own cache is loaded when a caller compiles)
+    dispatchers = [value for value in vars(numba_law_step).values()
+                   if hasattr(value, "_cache") and hasattr(value, "py_func")
+                   and value.py_func.__module__ == numba_law_step.__name__]
+    stamp = Path(dispatchers[0]._cache.cache_path) / "numba_law_step.dependencies"
+    try:
+        current = stamp.read_text()
+    except OSError:
+        current = ""
+    if current != digest:
+        for dispatcher in dispatchers:
+            dispatcher._cache.flush()
+        try:
+            stamp.write_text(digest)
+        except OSError:  # a read-only cache recompiles in every process, which is still correct
+            pass
+    return numba_law_step

@@ -1,0 +1,32 @@
+"""ament_python package suspension_view.
+
+Built by colcon on a ROS 2 install; installed editable into .venv by scripts/setup.sh.
+"""
+
+from setuptools import find_packages, setup
+
+package_name = "suspension_view"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    # Listed explicitly (not only found) so an editable install maps the package even before its
+    # __init__.py exists; subpackages are found.
+    packages=sorted({package_name, *find_packages(include=[f"{package_name}.*"])}),
+    package_data={package_name: ["py.typed", "*.yaml", "*.json"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Active suspension rig maintainers",
+    maintainer_email="rig@example.org",
+    description="The live view of the rig: a Foxglove WebSocket server for the graph and for bags.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "view_node = suspension_view.view_node:main",
+        ],
+    },
+)
