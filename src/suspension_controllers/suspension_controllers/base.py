@@ -11,6 +11,9 @@ State formats accepted by ``reset`` and ``step`` (SI, x5 = P_L in Pa):
 
 Sample timing (docs/architecture.md, rig timeline): ``step(t_k, x_k, dt)`` computes u_k from x_k
 and the internal state at t_k, then advances the internal state to t_k + dt with x held at x_k.
+
+On floats a law runs its Python code or, with ``law_kernel="compiled"`` (``law_kernel``), the
+same step compiled with numba, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,6 +28,12 @@ from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
 from quarter_car_plant.model import STATE_NAMES
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.gains import ControllerGains
+from suspension_controllers.law_kernel import (
+    DEFAULT_LAW_KERNEL,
+    LAW_IDS,
+    compiled_step_module,
+    resolve_law_kernel,
+)
 
 
 class ControllerDivergedError(FloatingPointError):
@@ -118,7 +127,8 @@ class Controller(ABC):
     #: "auto" compiles them where numba is installed). Floats always take the Python path.
     batch_kernel: str = "auto"
 
-    def __init__(self, plant_params: PlantParameters | None = None, gains: ControllerGains | None = None):
+    def __init__(self, plant_params: PlantParameters | None = None, gains: ControllerGains | None = None,
+                 *, law_kernel: str = DEFAULT_LAW_KERNEL):
         self.params = plant_params if plant_params is not None else PlantParameters()
         if not isinstance(self.params, PlantParameters):
             raise TypeError(f"plant_params must be PlantParameters, got {type(self.params).__name__}")
@@ -135,6 +145,37 @@ class Controller(ABC):
         self._last: LawEvaluation | None = None
         self._last_x: tuple[Any, ...] | None = None
         self._last_xb: Any = None
+        self.law_kernel = law_kernel
+
+    # --- how the law runs on floats (law_kernel) ----------------------------------------------
+
+    @property
+    def law_kernel(self) -> str:
+        """"python", "compiled" or "auto" (``suspension_controllers.law_kernel``): how the law runs
+        on one plant's floats. Setting "compiled" without numba raises ValueError."""
+        return self._law_kernel_setting
+
+    @law_kernel.setter
+    def law_kernel(self, value: str) -> None:
+        kernel = resolve_law_kernel(value)
+        self._law_kernel_setting = str(value)
+        # the compiled step's law id, or None: the Python code runs
+        self._law_id: int | None = LAW_IDS.get(self.name) if kernel == "compiled" else None
+        self._law_step: Any = compiled_step_module().law_step if self._law_id is not None else None
+        self._law_tuples: tuple[Any, Any, Any, Any] | None = None
+
+    def compiled_law(self) -> tuple[int, Any, Any] | None:
+        """(law id, plant tuple, gains tuple) for ``numba_law_step`` when the compiled step runs,
+        else None. The tuples follow ``params`` and ``gains`` if they are replaced."""
+        if self._law_id is None:
+            return None
+        cached = self._law_tuples
+        if cached is None or cached[0] is not self.params or cached[1] is not self.gains:
+            from suspension_controllers.compiled_law_terms import law_tuples
+
+            cached = (self.params, self.gains, *law_tuples(self.params, self.gains))
+            self._law_tuples = cached
+        return self._law_id, cached[2], cached[3]
 
     # --- the law (pure functions of the measured and internal state) ------------------------
 
@@ -193,6 +234,8 @@ class Controller(ABC):
         profile runs the law ten times a period on states it has checked itself."""
         if self._xb is None:
             self.reset(comps, t)
+        if self._law_id is not None and ops is SCALAR:
+            return self._compiled_step(t, comps, dt)
         xb, estimator = self._xb, self._estimator
         try:
             ev = self.evaluate(comps, xb, estimator, ops)
@@ -219,6 +262,29 @@ class Controller(ABC):
         self._last, self._last_x, self._last_xb = ev, comps, xb
         self.t = float(t) + dt
         return ev.u
+
+    def _compiled_step(self, t: float, comps: tuple[float, ...], dt: float) -> float:
+        # step_components on numba_law_step.law_step: the same floats, the same state updates
+        law_id, p, g = self.compiled_law()  # type: ignore[misc]
+        xb, estimator = self._xb, self._estimator
+        u, e1, e2, e3, e4, theta, xb_next, estimator_next = self._law_step(
+            law_id, *comps, xb, estimator, dt, p, g)
+        if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(estimator_next)):
+            raise ControllerDivergedError(
+                f"{self.name}: command or internal state not finite at t={t:.6f} s "
+                f"(u={u!r}, xb={xb_next!r}, theta estimator={estimator_next!r}; compiled law step)"
+            )
+        self.record_compiled_step(comps, xb, xb_next, estimator_next,
+                                  LawEvaluation(u, (e1, e2, e3, e4)[:len(self.error_names)], theta))
+        self.t = float(t) + dt
+        return u
+
+    def record_compiled_step(self, x: tuple[float, ...], xb: float, xb_next: float,
+                             estimator_next: float, ev: LawEvaluation) -> None:
+        """Take the state a compiled step left (the delay compensator's period kernel too): ev at x
+        with filter state xb, then (xb_next, estimator_next). ``t`` is the caller's to set."""
+        self._xb, self._estimator = xb_next, estimator_next
+        self._last, self._last_x, self._last_xb = ev, x, xb
 
     def internal_state(self) -> dict[str, Any]:
         """The internal state at the last command, and what the next step starts from.

@@ -55,6 +55,11 @@ def _gains_tuple(g: ControllerGains) -> LawGains:
     return LawGains(*(float(getattr(g, name, math.nan)) for name in LawGains._fields))
 
 
+def law_tuples(p: PlantParameters, g: ControllerGains) -> tuple[LawPlant, LawGains]:
+    """The named tuples compiled law code takes for p and g (also ``numba_law_step``'s)."""
+    return _plant_tuple(p), _gains_tuple(g)
+
+
 @functools.cache
 def _compiled_terms(name: str) -> Callable[..., tuple]:
     if not compiled_integrator.available():

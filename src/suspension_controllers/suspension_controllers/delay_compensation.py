@@ -45,6 +45,11 @@ mu is a power of two: the plant integrates y5 = mu x5 and the controller measure
 so the prediction starts from mu (y5 / mu), which for mu = 1e-7 (the default) differs from the
 plant's y5 in the last bit for some values; with the default mu the states agree to rounding
 (about 1e-15 relative; the test allows 1e-12).
+
+With the law's ``law_kernel`` "compiled", ``predictor`` and ``profile`` run the prediction and the
+law's evaluations of a period in one numba call (``numba_law_step.period_step``; the road estimate
+stays here, one compiled hold call): the same floats as this module's Python loop, bit for bit
+(tests/suspension_controllers/test_law_kernel.py).
 """
 
 from __future__ import annotations
@@ -62,7 +67,7 @@ from quarter_car_plant.model import from_scaled, scaled_vector_field, to_scaled
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import integrate_hold, integrate_profile, resolve_plant_kernel
 from quarter_car_plant.servovalve import COMMAND_LIMIT
-from suspension_controllers.base import Controller, ControllerDivergedError
+from suspension_controllers.base import Controller, ControllerDivergedError, LawEvaluation, state_components
 from suspension_controllers.road_estimate import (
     DEFAULT_ROAD_ESTIMATE,
     WheelRoadEstimator,
@@ -170,6 +175,9 @@ class DelayCompensator:
         self.predicted_state: tuple[float, ...] | None = None  # x^_(k+d) of the last command
         self._internal: dict[str, Any] | None = None
         self._reset_done = False
+        # the compiled period (numba_law_step.period_step) when the law runs compiled
+        self._period_buffers: tuple[np.ndarray, ...] | None = None
+        self._sync_flight()
 
     # --- what the simulator and the node use ---------------------------------------------------
 
@@ -192,6 +200,7 @@ class DelayCompensator:
         """Start from the measured x at t: the in-flight commands are ``initial_command``, and
         the law is reset at the state predicted for t + d periods (``none``: at x)."""
         self._in_flight = deque([self.initial_command] * self.delay_steps)
+        self._sync_flight()
         self._internal = None
         if self._road is not None:
             self._road.reset()
@@ -223,6 +232,20 @@ class DelayCompensator:
         if self._road is not None:
             measured = to_scaled(self._state_floats(x), self.nominal)
             self._road.observe(t, measured)
+        if self._period_buffers is not None and self.law.compiled_law() is not None:
+            u, applied = self._compiled_period(t, x)
+        else:
+            u, applied = self._python_period(t, x)
+        acting = applied  # what the plant applies over [t, t + period]
+        if self.delay_steps:
+            self._in_flight.append(applied)
+            acting = self._in_flight.popleft()
+        if self._road is not None and measured is not None:
+            self._road.applied(t, measured, acting)
+        return u
+
+    def _python_period(self, t: float, x: Any) -> tuple[Command, Command]:
+        # the prediction and the law's evaluations of one period in Python (the reference)
         predicted, scaled = self._predict(x, t)
         t_effect = t + self.delay_steps * self.period
         if self.compensation == "predictor":
@@ -231,13 +254,92 @@ class DelayCompensator:
             applied: Command = _clip(float(u), self.command_limit)
         else:
             u, applied = self._profile(t_effect, predicted, scaled)
-        acting = applied  # what the plant applies over [t, t + period]
-        if self.delay_steps:
-            self._in_flight.append(applied)
-            acting = self._in_flight.popleft()
-        if self._road is not None and measured is not None:
-            self._road.applied(t, measured, acting)
-        return u
+        return u, applied
+
+    def _sync_flight(self) -> None:
+        """The compiled period's buffers from the commands in flight (a held command as M equal
+        sub-commands: a constant profile integrates as the held command, bit for bit); None when
+        the law runs its Python code."""
+        if self.compensation == "none" or self.law.compiled_law() is None:
+            self._period_buffers = None
+            return
+        m_sub = self.substeps if self.compensation == "profile" else 1
+        flight = np.empty((self.delay_steps, self.substeps))
+        for row, command in zip(flight, self._in_flight):
+            row[:] = command
+        if self._period_buffers is None:
+            self._pv = compiled_integrator.single_plant_parameters(self.nominal)
+        self._period_buffers = (flight, np.zeros((self.delay_steps + 1, 2)), np.empty(m_sub),
+                                np.empty(m_sub), np.empty(self._kernels().OUT_SIZE))
+
+    @staticmethod
+    def _kernels() -> Any:
+        from suspension_controllers.law_kernel import compiled_step_module
+
+        return compiled_step_module()
+
+    def _compiled_period(self, t: float, x: Any) -> tuple[Command, Command]:
+        # _python_period in one numba_law_step.period_step call, and the same errors
+        kernels = self._kernels()
+        law = self.law
+        law_id, p, g = law.compiled_law()  # type: ignore[misc]
+        flight, roads, subs, applied, out = self._period_buffers  # type: ignore[misc]
+        comps = self._state_floats(x)
+        if not self.delay_steps:
+            state_components(comps)  # the law's own check of a measured state (ValueError)
+        preview = self._preview()
+        if preview is not None:
+            for j in range(self.delay_steps + 1):
+                roads[j] = preview(t + j * self.period)
+        t_effect = t + self.delay_steps * self.period
+        profile = self.compensation == "profile"
+        xb, estimator = law._xb, law._estimator
+        status, m = kernels.period_step(kernels.PROFILE if profile else kernels.PREDICTOR, law_id, *comps,
+                                        flight, roads, xb, estimator, self.period, self._pv,
+                                        self.command_limit, p, g, subs, applied, out)
+        values = out.tolist()
+        if status == kernels.PREDICTION_NOT_FINITE:
+            raise ControllerDivergedError(
+                f"{self.name}: predicted state not finite at t={t:.6f} s (from x={comps!r})")
+        self.predicted_state = tuple(values[kernels.OUT_PREDICTED:kernels.OUT_PREDICTED + 6])
+        h = self.period / subs.shape[0]
+        done = m + 1 if status == kernels.SUBSTEP_NOT_FINITE else m  # law evaluations that succeeded
+        if done:  # the law's state after them, as its own steps leave it
+            n_errors = len(law.error_names)
+            last = values[kernels.OUT_LAST:kernels.OUT_LAST + 7]
+            law.record_compiled_step(
+                tuple(values[kernels.OUT_LAST_X:kernels.OUT_LAST_X + 6]), last[6],
+                values[kernels.OUT_NEXT], values[kernels.OUT_NEXT + 1],
+                LawEvaluation(last[0], tuple(last[1:1 + n_errors]), last[5]))
+            law.t = float(t_effect + (done - 1) * h) + h
+        if status == kernels.SUBSTEP_NOT_FINITE:
+            raise ControllerDivergedError(
+                f"{self.name}: predicted state not finite within the period at t={t_effect:.6f} s")
+        if status == kernels.LAW_NOT_FINITE:
+            raise ControllerDivergedError(
+                f"{self.name}: command or internal state not finite at t={t_effect + m * h:.6f} s "
+                f"(compiled law step, sub-step {m})")
+        if not profile:
+            self._internal = None
+            u0 = subs[0]
+            self._shift_flight(flight, float(applied[0]))
+            return float(u0), float(applied[0])
+        first = values[kernels.OUT_FIRST:kernels.OUT_FIRST + 7]
+        internal: dict[str, Any] = {"u": first[0], "xb": first[6], "theta_hat": first[5]}
+        internal.update(zip(law.error_names, first[1:5]))
+        internal["xb_next"] = values[kernels.OUT_NEXT]
+        internal["theta_hat_next"] = law.estimate(law._last_x, values[kernels.OUT_NEXT + 1], SCALAR)
+        self._internal = internal
+        applied_profile = tuple(applied.tolist())
+        self._shift_flight(flight, applied)
+        return tuple(subs.tolist()), applied_profile
+
+    @staticmethod
+    def _shift_flight(flight: np.ndarray, applied: Any) -> None:
+        # the buffer's rows follow the deque: the oldest leaves, the new command joins at the end
+        if flight.shape[0]:
+            flight[:-1] = flight[1:]
+            flight[-1] = applied
 
     def internal_state(self) -> dict[str, Any]:
         """The law's internal state for the last command (with ``profile``: the one its first
@@ -255,6 +357,15 @@ class DelayCompensator:
     @mask_divergence.setter
     def mask_divergence(self, value: bool) -> None:
         self.law.mask_divergence = value
+
+    @property
+    def law_kernel(self) -> str:
+        return self.law.law_kernel
+
+    @law_kernel.setter
+    def law_kernel(self, value: str) -> None:
+        self.law.law_kernel = value
+        self._sync_flight()
 
     @property
     def batch_kernel(self) -> str:
