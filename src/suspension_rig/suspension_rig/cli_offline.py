@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from suspension_rig.cli import RigError
-from suspension_rig.cli_types import count, positive
+from suspension_rig.cli.value_types import count, positive
+from suspension_rig.errors import RigError
 from suspension_rig.tables import markdown_table, write_csv
 
 METRIC_COLUMNS = (
@@ -123,6 +123,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             delay_steps=args.delay,
             compensation=args.compensation,
             road_estimate=args.road_estimate,
+            law_kernel=args.law_kernel,
             on_divergence="stop",
         )
         wall = time.perf_counter() - t0
@@ -512,6 +513,7 @@ MAX_SUBSTEPS = 10000
 
 def register(sub: Any) -> None:
     from suspension_controllers.delay_compensation import COMPENSATIONS
+    from suspension_controllers.law_kernel import DEFAULT_LAW_KERNEL, LAW_KERNELS
     from suspension_controllers.registry import CONTROLLERS, gain_sets
     from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
     from suspension_rig.studies import COMPENSATION_VARIANTS, STUDY_CONTROLLERS
@@ -538,6 +540,9 @@ def register(sub: Any) -> None:
                    help="delay compensation of the law (with --delay; docs/controllers.md; default none)")
     p.add_argument("--road-estimate", default=DEFAULT_ROAD_ESTIMATE, choices=list(ROAD_ESTIMATES),
                    help="what the compensation assumes of the road: wheel (default) or none (flat)")
+    p.add_argument("--law-kernel", default=DEFAULT_LAW_KERNEL, choices=list(LAW_KERNELS),
+                   help="how the law runs: python (default), compiled (numba, the same commands bit for "
+                        "bit), auto (compiled where numba is installed); controller_node's law_kernel")
     p.add_argument(
         "--theta-hat-scale", type=positive, default=None, help="adaptive laws: theta_hat(0) / theta*"
     )

@@ -34,6 +34,7 @@ from quarter_car_plant.sampled_plant import (
 from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
+from suspension_controllers.law_kernel import check_law_kernel
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, check_road_estimate
 from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
@@ -139,8 +140,14 @@ class SimulationSettings:
     # (numba, the same states bit for bit) or "auto" = compiled where numba is installed;
     # ``simulate_batch`` has its own ``kernel``
     plant_kernel: str = "auto"
+    # how the law runs on floats (controller_node's law_kernel): "python", "compiled" (numba, the same
+    # commands bit for bit) or "auto"; None (the default): the controller's own (``Controller.law_kernel``,
+    # "python" unless it was built otherwise)
+    law_kernel: str | None = None
 
     def __post_init__(self) -> None:
+        if self.law_kernel is not None:
+            check_law_kernel(self.law_kernel)
         if self.plant_kernel not in PLANT_KERNELS:
             raise ValueError(
                 f"plant_kernel must be one of {', '.join(PLANT_KERNELS)}, got {self.plant_kernel!r}"
@@ -396,6 +403,8 @@ def simulate(
     plant = QuarterCarPlant(params, x_init, settings.substeps, kernel=settings.plant_kernel)
     sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
+    if settings.law_kernel is not None and hasattr(controller, "law_kernel"):
+        controller.law_kernel = settings.law_kernel  # type: ignore[attr-defined]
     if settings.compensation != "none":
         controller = DelayCompensator(
             controller,  # type: ignore[arg-type]
