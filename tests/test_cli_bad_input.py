@@ -384,7 +384,7 @@ def test_a_supported_plot_format_still_works(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_report_override_uses_the_one_parser() -> None:
-    from suspension_rig import cli_bags
+    from suspension_rig.cli import bags as cli_bags
 
     assert cli_bags._parse_value("1e9") == 1e9
     with pytest.raises(cli.RigError, match="not a list"):

@@ -167,7 +167,10 @@ def test_console_scripts_are_the_architecture_executables() -> None:
 def test_console_script_target_exists_and_is_callable(package: str, executable: str, target: str) -> None:
     module_name, function_name = target.split(":")
     # an alias (suspension_rig's recorder_node) may run another package's module
-    module_file = SRC / module_name.split(".")[0] / (module_name.replace(".", "/") + ".py")
+    module_path = SRC / module_name.split(".")[0] / module_name.replace(".", "/")
+    module_file = module_path.with_suffix(".py")
+    if not module_file.is_file():
+        module_file = module_path / "__init__.py"  # a package (suspension_rig.cli)
     assert module_file.is_file(), f"{package}/{executable} -> {target}: {module_file} does not exist"
     module = importlib.import_module(module_name)
     assert callable(getattr(module, function_name, None)), f"{module_name} has no callable {function_name}"

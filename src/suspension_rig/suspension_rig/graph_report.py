@@ -167,7 +167,7 @@ def run_report(
 ) -> ReportResult:
     """Run (unless ``run_graph`` is False: compare existing bags) and write the report; with
     ``realtime`` also the realtime section (realtime_report: 1 kHz realtime runs, realtime.md)."""
-    from suspension_rig.cli import RigError
+    from suspension_rig.errors import RigError
     from suspension_rig.launcher import run_scenario
 
     say = progress or (lambda _m: None)

@@ -61,7 +61,7 @@ from rig_runtime.node_parameters import (
 )
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
-from suspension_rig.cli import RigError
+from suspension_rig.errors import RigError
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
     PLANT_NODE,

@@ -79,7 +79,7 @@ def run_realtime_section(
     process_tuning: str | None = "realtime",
 ) -> list[RealtimeRecord]:
     """Run (or with ``run_graph`` False, read back) every law of every case in the realtime rig."""
-    from suspension_rig.cli import RigError
+    from suspension_rig.errors import RigError
     from suspension_rig.graph_report import plant_facts
     from suspension_rig.launcher import GraphRunError, run_scenario
 

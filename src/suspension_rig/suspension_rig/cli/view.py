@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from suspension_rig.cli import RigError
-from suspension_rig.cli_types import non_negative, positive
+from suspension_rig.cli.value_types import non_negative, positive
+from suspension_rig.errors import RigError
 
 SUBSCRIBE_GRACE = 0.5  # [s] after the first subscription: a viewer subscribes to its panels' topics in turn
 LINGER = 0.5  # [s] after the last message, for the server to send what it queued

@@ -12,23 +12,19 @@ import importlib
 import sys
 from typing import NoReturn, Sequence
 
+from suspension_rig.errors import RigError
+
+__all__ = ["RigError", "main"]
+
 # Modules that add verbs; a module that is not written yet is skipped so the CLI still starts.
 VERB_MODULES = (
     "suspension_rig.cli_offline",  # offline simulator, paper cases, studies (issue: core)
-    "suspension_rig.cli_graph",  # run the ROS node graph for a scenario (issue: node graph)
-    "suspension_rig.cli_bags",  # record / play / repair / compare / main job report (issue: bags)
-    "suspension_rig.cli_faults",  # the fault matrix, the installation's self-test (issue 9)
-    "suspension_rig.cli_campaign",  # robustness campaigns on Dask (issue 12)
-    "suspension_rig.cli_view",  # the Foxglove live view of a running graph or a bag (issue 13)
+    "suspension_rig.cli.graph",  # run the ROS node graph for a scenario (issue: node graph)
+    "suspension_rig.cli.bags",  # record / play / repair / compare / main job report (issue: bags)
+    "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test (issue 9)
+    "suspension_rig.cli.campaign",  # robustness campaigns on Dask (issue 12)
+    "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag (issue 13)
 )
-
-
-class RigError(Exception):
-    """An error for the user: printed as one clear line, exit code 2 (or ``code``)."""
-
-    def __init__(self, message: str, code: int = 2) -> None:
-        super().__init__(message)
-        self.code = code
 
 
 class RigArgumentParser(argparse.ArgumentParser):
@@ -80,10 +76,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rig {name}: interrupted", file=sys.stderr)
         return 130
 
-
-if __name__ == "__main__":
-    # `python -m suspension_rig.cli` runs this file as __main__: dispatch through the imported
-    # module, so the RigError the verb modules raise is the class main() catches
-    from suspension_rig.cli import main as _main
-
-    sys.exit(_main())

@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from suspension_rig.cli import RigError
+from suspension_rig.errors import RigError
 
 
 def _domain(text: str) -> int | str:

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from suspension_rig.cli import RigError
+from suspension_rig.errors import RigError
 
 EPILOG = """\
 --set takes node.parameter=value (value in YAML: 2000.0, true, [0.0, 0.0]); a name without a node

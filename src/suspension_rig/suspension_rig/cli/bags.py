@@ -19,11 +19,11 @@ from suspension_bags.bag_format import (
     parse_custom_data,
     repair_bag,
 )
-from suspension_rig.cli import RigError
+from suspension_rig.errors import RigError
 
 
 def _domain_id(text: str) -> int | str:
-    from suspension_rig.cli_graph import _domain_id as parse
+    from suspension_rig.cli.graph import _domain_id as parse
 
     return parse(text)
 
