@@ -95,6 +95,12 @@ def state_components(x: Any) -> tuple[tuple[Any, ...], Ops]:
     return comps, SCALAR
 
 
+def _finite_float_tuple(x: Any) -> bool:
+    """x is a tuple of 6 finite Python floats (what ``state_components`` returns unchanged)."""
+    return (type(x) is tuple and len(x) == 6 and all(type(c) is float for c in x)
+            and math.isfinite(x[0] + x[1] + x[2] + x[3] + x[4] + x[5]))
+
+
 def _like(value: Any, template: Any, what: str) -> Any:
     """value as a float (scalar path) or as an array shaped like template (batch path)."""
     if isinstance(template, np.ndarray):
@@ -120,7 +126,7 @@ class Controller(ABC):
     error_names: ClassVar[tuple[str, ...]]
     gains_type: ClassVar[type[ControllerGains]]
     adaptive: ClassVar[bool] = False
-    #: batch runs (suspension_rig.batch): instead of raising ControllerDivergedError, return NaN
+    #: batch runs (suspension_sim.batch): instead of raising ControllerDivergedError, return NaN
     #: commands for the non-finite members and keep their internal state; the others go on.
     mask_divergence: bool = False
     #: batch runs: how the generated law terms run on arrays (compiled_law_terms.law_terms;
@@ -162,20 +168,20 @@ class Controller(ABC):
         # the compiled step's law id, or None: the Python code runs
         self._law_id: int | None = LAW_IDS.get(self.name) if kernel == "compiled" else None
         self._law_step: Any = compiled_step_module().law_step if self._law_id is not None else None
-        self._law_tuples: tuple[Any, Any, Any, Any] | None = None
+        self._law_vector: tuple[Any, Any, np.ndarray] | None = None
 
-    def compiled_law(self) -> tuple[int, Any, Any] | None:
-        """(law id, plant tuple, gains tuple) for ``numba_law_step`` when the compiled step runs,
-        else None. The tuples follow ``params`` and ``gains`` if they are replaced."""
+    def compiled_law(self) -> tuple[int, np.ndarray] | None:
+        """(law id, parameter vector) for ``numba_law_step`` when the compiled step runs, else
+        None. The vector follows ``params`` and ``gains`` if they are replaced."""
         if self._law_id is None:
             return None
-        cached = self._law_tuples
+        cached = self._law_vector
         if cached is None or cached[0] is not self.params or cached[1] is not self.gains:
-            from suspension_controllers.compiled_law_terms import law_tuples
+            from suspension_controllers.compiled_law_terms import law_vector
 
-            cached = (self.params, self.gains, *law_tuples(self.params, self.gains))
-            self._law_tuples = cached
-        return self._law_id, cached[2], cached[3]
+            cached = (self.params, self.gains, law_vector(self.params, self.gains))
+            self._law_vector = cached
+        return self._law_id, cached[2]
 
     # --- the law (pure functions of the measured and internal state) ------------------------
 
@@ -225,6 +231,9 @@ class Controller(ABC):
         """
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+        if self._law_id is not None and _finite_float_tuple(x):
+            # the compiled step's common case: state_components would return x itself (~7 us saved)
+            return self.step_components(t, x, SCALAR, dt)
         comps, ops = state_components(x)
         return self.step_components(t, comps, ops, dt)
 
@@ -265,10 +274,10 @@ class Controller(ABC):
 
     def _compiled_step(self, t: float, comps: tuple[float, ...], dt: float) -> float:
         # step_components on numba_law_step.law_step: the same floats, the same state updates
-        law_id, p, g = self.compiled_law()  # type: ignore[misc]
+        law_id, pg = self.compiled_law()  # type: ignore[misc]
         xb, estimator = self._xb, self._estimator
         u, e1, e2, e3, e4, theta, xb_next, estimator_next = self._law_step(
-            law_id, *comps, xb, estimator, dt, p, g)
+            law_id, *comps, xb, estimator, dt, pg)
         if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(estimator_next)):
             raise ControllerDivergedError(
                 f"{self.name}: command or internal state not finite at t={t:.6f} s "

@@ -55,9 +55,9 @@ def _gains_tuple(g: ControllerGains) -> LawGains:
     return LawGains(*(float(getattr(g, name, math.nan)) for name in LawGains._fields))
 
 
-def law_tuples(p: PlantParameters, g: ControllerGains) -> tuple[LawPlant, LawGains]:
-    """The named tuples compiled law code takes for p and g (also ``numba_law_step``'s)."""
-    return _plant_tuple(p), _gains_tuple(g)
+def law_vector(p: PlantParameters, g: ControllerGains) -> np.ndarray:
+    """``numba_law_step``'s parameter vector: the fields of ``LawPlant`` then of ``LawGains``."""
+    return np.array((*_plant_tuple(p), *_gains_tuple(g)), dtype=np.float64)
 
 
 @functools.cache

@@ -282,7 +282,7 @@ class DelayCompensator:
         # _python_period in one numba_law_step.period_step call, and the same errors
         kernels = self._kernels()
         law = self.law
-        law_id, p, g = law.compiled_law()  # type: ignore[misc]
+        law_id, pg = law.compiled_law()  # type: ignore[misc]
         flight, roads, subs, applied, out = self._period_buffers  # type: ignore[misc]
         comps = self._state_floats(x)
         if not self.delay_steps:
@@ -296,7 +296,7 @@ class DelayCompensator:
         xb, estimator = law._xb, law._estimator
         status, m = kernels.period_step(kernels.PROFILE if profile else kernels.PREDICTOR, law_id, *comps,
                                         flight, roads, xb, estimator, self.period, self._pv,
-                                        self.command_limit, p, g, subs, applied, out)
+                                        self.command_limit, pg, subs, applied, out)
         values = out.tolist()
         if status == kernels.PREDICTION_NOT_FINITE:
             raise ControllerDivergedError(

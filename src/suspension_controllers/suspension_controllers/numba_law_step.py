@@ -19,8 +19,10 @@ diverging loop is reported: Python raises OverflowError from ``**`` and ``math.e
 kernels produce inf, so a loop that overflows is reported as diverged by the finiteness checks
 (possibly a step later, if an intermediate inf cancels).
 
-The plant parameters and gains come as the module-level named tuples of ``compiled_law_terms``
-(so numba's on-disk cache finds their type again in a new process). numba's cache checks only
+The plant parameters and gains come as one float64 vector (``law_vector``: the fields of
+``compiled_law_terms.LawPlant`` then ``LawGains``), which the kernels turn into those named tuples
+(the generated terms read ``p.m_b``, ``g.c1``): numba types a vector argument in well under a
+microsecond, where typing two named tuples of 14 floats costs ~10 us a call. numba's cache checks only
 the timestamp of the file defining a function, so an edit of a file these kernels call into would
 go unnoticed by their cache; ``law_kernel`` drops this module's cache when any of those files
 changes (``DEPENDENCIES``).
@@ -32,6 +34,7 @@ import numba
 
 from quarter_car_plant.numba_rk4_kernel import single_free_substep, single_profile_interval
 from suspension_controllers import generated_laws_compiled
+from suspension_controllers.compiled_law_terms import LawGains, LawPlant
 
 # cache=True: compiled once per source version (~10 s here), then loaded from __pycache__
 _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -49,6 +52,19 @@ W3_CLAMP = 0.5  # servovalve.W3_CLAMP
 # period_step's output vector: the predicted state, then the first and the last law evaluation of
 # the period (u, four errors, theta, the xb it used), the internal state after it, the last state
 OUT_PREDICTED, OUT_FIRST, OUT_LAST, OUT_NEXT, OUT_LAST_X, OUT_SIZE = 0, 6, 13, 20, 22, 28
+
+
+# _tuples below spells the fields out by position: it must be rewritten if they change
+assert len(LawPlant._fields) == 14 and len(LawGains._fields) == 14, "numba_law_step._tuples is stale"
+
+
+@_jit
+def _tuples(v):
+    # law_vector -> (LawPlant, LawGains)
+    p = LawPlant(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12], v[13])
+    g = LawGains(v[14], v[15], v[16], v[17], v[18], v[19], v[20], v[21], v[22], v[23], v[24], v[25],
+                 v[26], v[27])
+    return p, g
 
 
 @_jit
@@ -175,9 +191,15 @@ def _immersion_invariance(x1, x2, x3, x4, x5, x6, xb, theta, dt, p, g):
 
 
 @_jit
-def law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g):
+def law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, pg):
     """(u, four error coordinates (I&I: eta1, eta2, NaN, NaN), the theta used, xb and estimator
-    after dt): ``evaluate`` then ``advance`` of the law with id ``law``."""
+    after dt): ``evaluate`` then ``advance`` of the law with id ``law``; pg: ``law_vector``."""
+    p, g = _tuples(pg)
+    return _law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g)
+
+
+@_jit
+def _law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g):
     if law == IMMERSION_INVARIANCE:
         return _immersion_invariance(x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g)
     if law == ADAPTIVE_IMMERSION_INVARIANCE:
@@ -229,14 +251,15 @@ def _record(out, at, u, e1, e2, e3, e4, theta, xb):
 
 @_jit
 def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimator, period, pv,
-                limit, p, g, subs, applied, out):
+                limit, pg, subs, applied, out):
     """One period of ``DelayCompensator.step`` (``predictor`` or ``profile``) after the road
     estimate, from the measured physical state x. ``in_flight``: (d, M) the commands the plant
     applies over the next d periods (a held command as M equal entries); ``roads``: (d + 1, 2) the
     (r0, r') assumed over each of them and over the period the command takes effect in; ``pv``:
-    the nominal model's single-plant parameter vector. Writes ``subs`` / ``applied`` (M entries,
+    the nominal model's single-plant parameter vector; ``pg``: the law's ``law_vector``. Writes ``subs`` / ``applied`` (M entries,
     or 1 for ``predictor``: the command as computed and clipped) and ``out`` (OUT_*); returns
     (status, the sub-step it concerns)."""
+    p, g = _tuples(pg)
     mu = pv[10]  # compiled_integrator.SINGLE_PARAMETER_ENTRIES: the nominal mu
     # _predict: model.to_scaled, the held intervals, model.from_scaled
     y1, y2, y3, y4, y5, y6 = x1, x2, x3, x4, x5 * mu, x6
@@ -259,7 +282,7 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
     r0, r_rate = roads[d, 0], roads[d, 1]
     for m in range(m_sub):
         xb_used = xb
-        u, e1, e2, e3, e4, theta, xb_next, est_next = law_step(
+        u, e1, e2, e3, e4, theta, xb_next, est_next = _law_step(
             law, z1, z2, z3, z4, z5, z6, xb, estimator, h, p, g)
         if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(est_next)):
             return LAW_NOT_FINITE, m
