@@ -35,3 +35,6 @@ controller_node:
     controller: ii
     gain_set: paper
     compensation: profile
+    # the law and the compensator's period compiled (numba, the same commands bit for bit as the
+    # Python law): 10 law evaluations a period in ~tens of us instead of ~0.5 ms
+    law_kernel: compiled

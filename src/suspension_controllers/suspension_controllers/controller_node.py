@@ -175,6 +175,7 @@ class ControllerNode(RigNode):
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
         law = make_controller(name, self.nominal, self.gain_set, **law_gains(values, name))
+        law.law_kernel = values["law_kernel"]  # ValueError for compiled without numba
         compensation = values["compensation"]
         if compensation == "none":
             return law

@@ -13,6 +13,7 @@ from quarter_car_plant.model_parameter_specs import plant_model_specs
 from rig_runtime.node_parameters import ParamSpec
 from suspension_controllers.delay_compensation import COMPENSATIONS
 from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
+from suspension_controllers.law_kernel import DEFAULT_LAW_KERNEL, LAW_KERNELS
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
 
 
@@ -69,6 +70,13 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   choices=ROAD_ESTIMATES, read_only=True),
         ParamSpec("substeps", 10, "1", "the plant's RK4 substeps per sample (for the predictor and profiles)",
                   minimum=1, maximum=10000, read_only=True),
+        ParamSpec("law_kernel", DEFAULT_LAW_KERNEL, "",
+                  "how the law runs (suspension_controllers.law_kernel): python = its Python code (the "
+                  "reference); compiled = numba, the law's step and with predictor/profile the whole period "
+                  "in one call, the same commands bit for bit (needs numba: the node does not start "
+                  "without); auto = compiled where numba is installed. Passive and zero_force always "
+                  "run their Python code",
+                  choices=LAW_KERNELS, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",
                   "testing only: publish NaN instead of the command answering this step (-1: never)",
                   minimum=-1),
