@@ -269,18 +269,19 @@ class DelayCompensator:
             row[:] = command
         if self._period_buffers is None:
             self._pv = compiled_integrator.single_plant_parameters(self.nominal)
+            self._kernels = self._step_module()
         self._period_buffers = (flight, np.zeros((self.delay_steps + 1, 2)), np.empty(m_sub),
-                                np.empty(m_sub), np.empty(self._kernels().OUT_SIZE))
+                                np.empty(m_sub), np.empty(self._kernels.OUT_SIZE))
 
     @staticmethod
-    def _kernels() -> Any:
+    def _step_module() -> Any:
         from suspension_controllers.law_kernel import compiled_step_module
 
         return compiled_step_module()
 
     def _compiled_period(self, t: float, x: Any) -> tuple[Command, Command]:
         # _python_period in one numba_law_step.period_step call, and the same errors
-        kernels = self._kernels()
+        kernels = self._kernels
         law = self.law
         law_id, pg = law.compiled_law()  # type: ignore[misc]
         flight, roads, subs, applied, out = self._period_buffers  # type: ignore[misc]
@@ -290,7 +291,7 @@ class DelayCompensator:
         preview = self._preview()
         if preview is not None:
             for j in range(self.delay_steps + 1):
-                roads[j] = preview(t + j * self.period)
+                roads[j, 0], roads[j, 1] = preview(t + j * self.period)
         t_effect = t + self.delay_steps * self.period
         profile = self.compensation == "profile"
         xb, estimator = law._xb, law._estimator
@@ -319,27 +320,17 @@ class DelayCompensator:
             raise ControllerDivergedError(
                 f"{self.name}: command or internal state not finite at t={t_effect + m * h:.6f} s "
                 f"(compiled law step, sub-step {m})")
+        # (period_step has moved the commands in flight on by one: the oldest out, this one in)
         if not profile:
             self._internal = None
-            u0 = subs[0]
-            self._shift_flight(flight, float(applied[0]))
-            return float(u0), float(applied[0])
+            return float(subs[0]), float(applied[0])
         first = values[kernels.OUT_FIRST:kernels.OUT_FIRST + 7]
         internal: dict[str, Any] = {"u": first[0], "xb": first[6], "theta_hat": first[5]}
         internal.update(zip(law.error_names, first[1:5]))
         internal["xb_next"] = values[kernels.OUT_NEXT]
         internal["theta_hat_next"] = law.estimate(law._last_x, values[kernels.OUT_NEXT + 1], SCALAR)
         self._internal = internal
-        applied_profile = tuple(applied.tolist())
-        self._shift_flight(flight, applied)
-        return tuple(subs.tolist()), applied_profile
-
-    @staticmethod
-    def _shift_flight(flight: np.ndarray, applied: Any) -> None:
-        # the buffer's rows follow the deque: the oldest leaves, the new command joins at the end
-        if flight.shape[0]:
-            flight[:-1] = flight[1:]
-            flight[-1] = applied
+        return tuple(subs.tolist()), tuple(applied.tolist())
 
     def internal_state(self) -> dict[str, Any]:
         """The law's internal state for the last command (with ``profile``: the one its first

@@ -256,9 +256,11 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
     estimate, from the measured physical state x. ``in_flight``: (d, M) the commands the plant
     applies over the next d periods (a held command as M equal entries); ``roads``: (d + 1, 2) the
     (r0, r') assumed over each of them and over the period the command takes effect in; ``pv``:
-    the nominal model's single-plant parameter vector; ``pg``: the law's ``law_vector``. Writes ``subs`` / ``applied`` (M entries,
-    or 1 for ``predictor``: the command as computed and clipped) and ``out`` (OUT_*); returns
-    (status, the sub-step it concerns)."""
+    the nominal model's single-plant parameter vector; ``pg``: the law's ``law_vector``. Writes
+    ``subs`` / ``applied`` (M entries, or 1 for ``predictor``: the command as computed and clipped)
+    and ``out`` (OUT_*); returns
+    (status, the sub-step it concerns). On OK the rows of ``in_flight`` move on by one period, as
+    the compensator's queue does: the oldest leaves, the command just computed joins at the end."""
     p, g = _tuples(pg)
     mu = pv[10]  # compiled_integrator.SINGLE_PARAMETER_ENTRIES: the nominal mu
     # _predict: model.to_scaled, the held intervals, model.from_scaled
@@ -304,4 +306,9 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
             z1, z2, z3, z4, z5, z6 = y1, y2, y3, y4, y5 / mu, y6
             if not _finite6(z1, z2, z3, z4, z5, z6):
                 return SUBSTEP_NOT_FINITE, m
+    if d:
+        for j in range(d - 1):
+            in_flight[j, :] = in_flight[j + 1, :]
+        for i in range(in_flight.shape[1]):
+            in_flight[d - 1, i] = applied[i] if mode == PROFILE else applied[0]
     return OK, m_sub
