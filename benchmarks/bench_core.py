@@ -33,8 +33,8 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant, QuarterCarPlant, resolve_plant_kernel
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import CONTROLLERS, make_controller
-from suspension_rig.batch import alpha_variations, simulate_batch
-from suspension_rig.simulator import SimulationSettings, simulate
+from suspension_sim.batch import alpha_variations, simulate_batch
+from suspension_sim.simulator import SimulationSettings, simulate
 
 NOMINAL = PlantParameters()
 SCENARIO = SimulationSettings(duration=3.0, rate_hz=1000.0, substeps=10)

@@ -38,7 +38,7 @@ from quarter_car_plant.plant import QuarterCarPlant
 from road_profile.profiles import CosineBump
 from suspension_controllers import backstepping, compiled_law_terms, immersion_invariance
 from suspension_controllers.registry import CONTROLLERS, make_controller
-from suspension_rig.simulator import SimulationSettings, simulate
+from suspension_sim.simulator import SimulationSettings, simulate
 
 NOMINAL = PlantParameters()
 SCENARIO = SimulationSettings(duration=3.0, rate_hz=1000.0, substeps=10)

@@ -10,7 +10,7 @@ from bag_fixtures import write_simulation_bag, write_test_bag
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import make_controller
 from suspension_rig.cli import main
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

@@ -15,7 +15,7 @@ from suspension_bags import bag_format
 from suspension_bags.bag_format import BagFormatError, BagReader, BagWriter
 from suspension_controllers.registry import make_controller
 from suspension_rig.cli import main
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 READ_VERBS = ("info", "compare", "play")
 

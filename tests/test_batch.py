@@ -8,8 +8,8 @@ import pytest
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump, StepRoad
 from suspension_controllers.registry import make_controller
-from suspension_rig.batch import alpha_variations, simulate_batch
-from suspension_rig.simulator import simulate
+from suspension_sim.batch import alpha_variations, simulate_batch
+from suspension_sim.simulator import simulate
 from test_simulator_support import LinearFeedback
 
 EARLY_BUMP = CosineBump(start=0.05, duration=0.1)

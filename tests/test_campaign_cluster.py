@@ -18,9 +18,9 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.registry import make_profile
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
-from suspension_rig.batch import simulate_batch
-from suspension_rig.campaign_file import load_campaign, parse_campaign, plan_chunks
-from suspension_rig.campaign_runner import chunk_path, local_cluster, read_rows, run_campaign, run_local
+from suspension_sim.batch import simulate_batch
+from suspension_sim.campaign_file import load_campaign, parse_campaign, plan_chunks
+from suspension_sim.campaign_runner import chunk_path, local_cluster, read_rows, run_campaign, run_local
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "ros2_ws" / "campaigns" / "ci_tiny.yaml"

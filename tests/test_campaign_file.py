@@ -15,10 +15,10 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.registry import make_profile
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
-from suspension_rig.batch import simulate_batch
-from suspension_rig.campaign_file import CampaignError, load_campaign, parse_campaign, plan_chunks
-from suspension_rig.campaign_runner import prepare_out_dir, run_members
-from suspension_rig.simulator import simulate
+from suspension_sim.batch import simulate_batch
+from suspension_sim.campaign_file import CampaignError, load_campaign, parse_campaign, plan_chunks
+from suspension_sim.campaign_runner import prepare_out_dir, run_members
+from suspension_sim.simulator import simulate
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "ros2_ws" / "campaigns" / "ci_tiny.yaml"
@@ -30,7 +30,7 @@ def tiny_doc() -> dict:
 
 
 def test_dry_run_prints_runs_and_chunks_and_runs_nothing(capsys, tmp_path, monkeypatch):
-    import suspension_rig.campaign_runner as runner
+    import suspension_sim.campaign_runner as runner
 
     monkeypatch.setattr(runner, "run_campaign", lambda *a, **k: pytest.fail("a dry run ran the campaign"))
     assert cli.main(["campaign", str(TINY), "--dry-run"]) == 0
@@ -87,7 +87,7 @@ def test_draws_are_reproducible_and_independent_per_parameter():
     ],
 )
 def test_a_malformed_campaign_is_one_line_before_any_worker(tmp_path, capsys, monkeypatch, change, expected):
-    import suspension_rig.campaign_runner as runner
+    import suspension_sim.campaign_runner as runner
 
     monkeypatch.setattr(runner, "local_cluster", lambda *a, **k: pytest.fail("a worker started"))
     doc = tiny_doc()
@@ -198,7 +198,7 @@ def test_the_rerun_line_of_a_row_reproduces_its_metrics(capsys):
     # plant fields (payload -> m_b) and compensation included
     import shlex
 
-    from suspension_rig.campaign_summary import rerun_command
+    from suspension_sim.campaign_summary import rerun_command
 
     doc = tiny_doc()
     doc["draws"] = 1

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from suspension_rig import cli, destinations, simulator
+from suspension_rig import cli, destinations
 from suspension_rig import scenario as sc
 from suspension_rig.assignments import (
     AssignmentError,
@@ -25,6 +25,7 @@ from suspension_rig.assignments import (
     parse_assignments,
     parse_value,
 )
+from suspension_sim import simulator
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -273,7 +274,7 @@ def test_memory_estimate_bounds_what_simulate_really_allocates(law: str) -> None
 def test_memory_estimate_bounds_what_a_batch_really_allocates() -> None:
     from quarter_car_plant.parameters import PlantParameters
     from suspension_controllers.registry import make_controller
-    from suspension_rig.batch import alpha_variations, simulate_batch
+    from suspension_sim.batch import alpha_variations, simulate_batch
 
     members = 12
     controller = make_controller("ii", PlantParameters())

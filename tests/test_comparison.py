@@ -15,7 +15,7 @@ from suspension_bags.bag_format import BagFormatError
 from suspension_bags.recorded_road import RecordedRoad
 from suspension_controllers.registry import make_controller
 from suspension_rig.comparison import compare_bags, disturbance_end_from_road, load_run
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 DURATION = 1.0
 

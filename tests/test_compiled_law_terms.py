@@ -19,7 +19,7 @@ from suspension_controllers.gains import (
     ImmersionInvarianceGains,
 )
 from suspension_controllers.registry import make_controller
-from suspension_rig.batch import alpha_variations, simulate_batch
+from suspension_sim.batch import alpha_variations, simulate_batch
 
 NOMINAL = PlantParameters()
 

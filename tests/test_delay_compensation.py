@@ -26,11 +26,11 @@ from road_profile.profiles import CosineBump, FlatRoad
 from suspension_controllers.delay_compensation import DelayCompensator
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
-from suspension_rig.batch import simulate_batch
-from suspension_rig.cases import case_by_key
-from suspension_rig.cli_offline import METRIC_COLUMNS
-from suspension_rig.simulator import SimulationSettings, simulate
-from suspension_rig.studies import compensated_run
+from suspension_rig.cli.offline import METRIC_COLUMNS
+from suspension_sim.batch import simulate_batch
+from suspension_sim.cases import case_by_key
+from suspension_sim.simulator import SimulationSettings, simulate
+from suspension_sim.studies import compensated_run
 
 X0 = [0.03, 0.0, 0.01, 0.0, 0.0, 0.0]  # body 3 cm up, wheel 1 cm: the loop has work to do
 RATE = 1000.0
@@ -317,7 +317,7 @@ def test_the_compiled_prediction_gives_the_python_commands_bit_for_bit(compensat
 
 
 def test_the_rate_study_has_a_compensation_dimension() -> None:
-    from suspension_rig.studies import rate_study, required_rates
+    from suspension_sim.studies import rate_study, required_rates
 
     rows = rate_study(controllers=["ii"], rates_hz=[1000.0], delays=[0, 1], duration=1.0,
                       compensations=["none", "profile"])

@@ -19,7 +19,7 @@ from bag_fixtures import with_pythonpath
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 pytestmark = pytest.mark.ros
 

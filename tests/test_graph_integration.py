@@ -40,7 +40,7 @@ from ros_env import clean_shared_memory  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402
 from suspension_interfaces.msg import ControllerStatus, PlantState, RigTiming  # noqa: E402
 from suspension_rig.launcher import GraphRunError, GraphRunResult, run_scenario  # noqa: E402
-from suspension_rig.simulator import simulate  # noqa: E402
+from suspension_sim.simulator import simulate  # noqa: E402
 
 RATE_HZ = 2000.0
 DURATION = 0.2  # [s] sim time: the bump below is over by then

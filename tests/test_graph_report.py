@@ -11,7 +11,6 @@ import yaml
 from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import make_controller
-from suspension_rig.cases import PAPER_CASES, run_case
 from suspension_rig.comparison import compare_bags
 from suspension_rig.graph_report import (
     annotate_bag,
@@ -20,7 +19,8 @@ from suspension_rig.graph_report import (
     plant_facts,
     run_report,
 )
-from suspension_rig.simulator import simulate
+from suspension_sim.cases import PAPER_CASES, run_case
+from suspension_sim.simulator import simulate
 
 
 def test_paper_scenarios_and_their_plant_facts() -> None:

@@ -25,7 +25,7 @@ INTERFACES = "suspension_interfaces"
 # pyproject.toml must name the same set (test_package_lists_agree).
 PYTHON_PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
 # rclpy-free packages: the pure core of the rig's offline tools (no node, no ROS dependency).
-PURE_PACKAGES: tuple[str, ...] = ()
+PURE_PACKAGES = ("suspension_sim",)
 ALL_PACKAGES = (INTERFACES, *PYTHON_PACKAGES)
 
 
@@ -111,6 +111,8 @@ def test_dependency_direction_follows_the_architecture() -> None:
     for package in set(PYTHON_PACKAGES) - {"rig_runtime", *PURE_PACKAGES}:
         assert "rig_runtime" in _dependencies(package), f"{package} runs on rig_runtime"
     assert not set(PYTHON_PACKAGES) & _dependencies("rig_runtime"), "rig_runtime depends on no rig package"
+    for package in PURE_PACKAGES:
+        assert not {"rclpy", "rig_runtime"} & _dependencies(package), f"{package} must not depend on ROS"
     assert set(ALL_PACKAGES) - {"suspension_rig"} <= _dependencies("suspension_rig")
     for package in ALL_PACKAGES:
         assert "suspension_rig" not in _dependencies(package), f"{package} must not depend on suspension_rig"

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from suspension_rig import paper_claims
-from suspension_rig.cases import PAPER_CASES, run_case
+from suspension_sim import paper_claims
+from suspension_sim.cases import PAPER_CASES, run_case
 
 # claim key -> why it does not hold here (docs/results.md, "Findings")
 FINDINGS = {

@@ -18,7 +18,7 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.registry import make_profile
 from suspension_controllers.registry import make_controller
 from suspension_rig.launcher import run_scenario
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 RATE_HZ = 1000.0
 STEPS = 300

@@ -12,7 +12,7 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant, StackedParameters, integrate_hold, resolve_kernel
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
-from suspension_rig.batch import simulate_batch
+from suspension_sim.batch import simulate_batch
 
 
 def varied_parameters(rng: np.random.Generator, n: int) -> list[PlantParameters]:

@@ -26,7 +26,7 @@ from quarter_car_plant.parameters import PlantParameters  # noqa: E402
 from road_profile.registry import make_profile  # noqa: E402
 from suspension_controllers.registry import make_controller  # noqa: E402
 from suspension_rig import scenario as sc  # noqa: E402
-from suspension_rig.simulator import simulate  # noqa: E402
+from suspension_sim.simulator import simulate  # noqa: E402
 from test_graph_integration import (  # noqa: E402
     BUMP,
     RATE_HZ,

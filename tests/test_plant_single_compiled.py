@@ -25,7 +25,7 @@ from quarter_car_plant.plant import QuarterCarPlant, integrate_hold, integrate_p
 from quarter_car_plant.sampled_plant import SampledPlant
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 NOMINAL = PlantParameters()
 # every field the kernel reads (travel_limit is only reported, never integrated)

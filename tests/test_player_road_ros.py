@@ -11,7 +11,7 @@ from bag_fixtures import with_pythonpath, write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
 from ros_env import python_module, ros_args
 from suspension_controllers.registry import make_controller
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 pytestmark = pytest.mark.ros
 

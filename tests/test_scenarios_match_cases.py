@@ -1,5 +1,5 @@
 """The ROS scenario files of the paper's cases describe the same cases as the offline
-``suspension_rig.cases.PAPER_CASES`` (one definition for the figures of both)."""
+``suspension_sim.cases.PAPER_CASES`` (one definition for the figures of both)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from suspension_rig.cases import PAPER_CASES
+from suspension_sim.cases import PAPER_CASES
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "ros2_ws" / "scenarios"
 

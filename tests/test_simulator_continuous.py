@@ -8,7 +8,7 @@ import pytest
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
-from suspension_rig.simulator import CONTINUOUS_MIN_RATE_HZ, simulate, simulate_continuous
+from suspension_sim.simulator import CONTINUOUS_MIN_RATE_HZ, simulate, simulate_continuous
 
 NOMINAL = PlantParameters()
 EARLY_BUMP = CosineBump(start=0.05)  # the paper's bump, moved early to keep the runs short

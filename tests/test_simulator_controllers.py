@@ -8,7 +8,7 @@ import pytest
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import CONTROLLERS, make_controller
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 NOMINAL = PlantParameters()
 BUMP = CosineBump()  # the paper's 8 cm bump at 0.5-0.75 s

@@ -9,6 +9,7 @@
 
   <exec_depend>rig_runtime</exec_depend>
   <exec_depend>suspension_bags</exec_depend>
+  <exec_depend>suspension_sim</exec_depend>
   <exec_depend>suspension_view</exec_depend>
   <exec_depend>road_profile</exec_depend>
   <exec_depend>quarter_car_plant</exec_depend>

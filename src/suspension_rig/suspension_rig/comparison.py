@@ -10,8 +10,8 @@ bag, so the interface package need not be installed). One bag is one run:
   (the panel of theta_hat is drawn for adaptive laws); without it the name comes from
   /controller/command, else "unknown".
 
-Metrics come from ``suspension_rig.metrics`` (the single implementation) and figures from
-``suspension_rig.figures`` (the same drawing as the offline simulator's). Plant facts a bag does
+Metrics come from ``suspension_sim.metrics`` (the single implementation) and figures from
+``suspension_sim.figures`` (the same drawing as the offline simulator's). Plant facts a bag does
 not carry (true theta, limits, the settling reference) come from the bag's ``custom_data``
 (keys ``theta_true``, ``travel_limit``, ``spool_limit``, ``settle_reference``), else from
 arguments, else from nominal parameters; the settling reference defaults to the first sample
@@ -36,9 +36,9 @@ import numpy as np
 
 from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
 from suspension_bags.bag_format import BagFormatError, BagReader
-from suspension_rig.figures import PanelSeries, plot_paper_panels
-from suspension_rig.metrics import METRIC_UNITS, Metrics, compute_metrics
-from suspension_rig.tables import markdown_table, write_csv
+from suspension_sim.figures import PanelSeries, plot_paper_panels
+from suspension_sim.metrics import METRIC_UNITS, Metrics, compute_metrics
+from suspension_sim.tables import markdown_table, write_csv
 
 ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
 VERDICT_TOPIC = RUN_VERDICT  # suspension_interfaces/msg/RunVerdict, once at the end of a run

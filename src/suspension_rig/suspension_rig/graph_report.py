@@ -84,7 +84,7 @@ def plant_facts(scenario: Scenario) -> dict[str, str]:
     """What the comparison needs about a run that its bag does not carry (bag custom_data)."""
     from road_profile.registry import make_profile
     from road_profile.road_node_parameters import profile_values
-    from suspension_rig.simulator import disturbance_end
+    from suspension_sim.simulator import disturbance_end
 
     plant = scenario.effective(PLANT_NODE)
     model = {k.split(".", 1)[1]: v for k, v in plant.items() if k.startswith("model.")}
@@ -272,7 +272,7 @@ def offline_run(sc: Scenario, controller: str) -> Any:
     from road_profile.registry import make_profile
     from road_profile.road_node_parameters import profile_values
     from suspension_controllers.registry import CONTROLLERS, make_controller
-    from suspension_rig.simulator import simulate
+    from suspension_sim.simulator import simulate
 
     def prefixed(values: dict[str, Any], prefix: str) -> dict[str, Any]:
         return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
@@ -327,7 +327,7 @@ def offline_agreement(sc: Scenario, comparison: ComparisonOutput) -> list[Offlin
 
 def _case_title(sc: Scenario) -> str:
     """Short enough for a figure title: the paper's figure caption (cases.PAPER_CASES) and the rig."""
-    from suspension_rig.cases import PAPER_CASES
+    from suspension_sim.cases import PAPER_CASES
 
     n = sc.rig.paper_case
     known = bool(n) and 1 <= n <= len(PAPER_CASES)

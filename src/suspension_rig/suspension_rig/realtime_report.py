@@ -147,9 +147,9 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
                  progress: Progress | None = None) -> dict[str, Any]:
     """Figures and metrics of the recorded runs (compare_bags, per case: ``realtime_<case>.png``)
     and the 20 kHz offline reference of each law; returns the comparisons by case."""
-    from suspension_rig.cases import PAPER_CASES
     from suspension_rig.comparison import compare_bags, metrics_rows
-    from suspension_rig.studies import reference_metrics
+    from suspension_sim.cases import PAPER_CASES
+    from suspension_sim.studies import reference_metrics
 
     say = progress or (lambda _m: None)
     comparisons: dict[str, Any] = {}
@@ -176,7 +176,7 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
 
 def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, Any]) -> str:
     """realtime.md: one row per run (late share, trip, verdict, fidelity), then the figures."""
-    from suspension_rig.studies import within_fidelity
+    from suspension_sim.studies import within_fidelity
 
     valid = sum(r.verdict == "valid" for r in records)
     lines = [

@@ -33,7 +33,7 @@ from rig_runtime.node_parameters import ParamSpec, check_values, spec_table
 from road_profile.road_node_parameters import road_node_specs
 from suspension_controllers.controller_node_parameters import controller_node_specs
 from suspension_rig.assignments import AssignmentError, parse_assignment
-from suspension_rig.simulator import MemoryLimitError, check_run_memory
+from suspension_sim.simulator import MemoryLimitError, check_run_memory
 
 ROAD_NODE = "road_node"
 PLANT_NODE = "plant_node"

@@ -18,7 +18,7 @@ __all__ = ["RigError", "main"]
 
 # Modules that add verbs; a module that is not written yet is skipped so the CLI still starts.
 VERB_MODULES = (
-    "suspension_rig.cli_offline",  # offline simulator, paper cases, studies (issue: core)
+    "suspension_rig.cli.offline",  # offline simulator, paper cases, studies (issue: core)
     "suspension_rig.cli.graph",  # run the ROS node graph for a scenario (issue: node graph)
     "suspension_rig.cli.bags",  # record / play / repair / compare / main job report (issue: bags)
     "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test (issue 9)

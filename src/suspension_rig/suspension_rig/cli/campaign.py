@@ -39,12 +39,12 @@ def _say(message: str) -> None:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from suspension_rig.campaign_file import CampaignError, describe, load_campaign, plan_chunks
+    from suspension_sim.campaign_file import CampaignError, describe, load_campaign, plan_chunks
 
     if args.summary:
         if args.file:
             raise RigError("give FILE or --summary DIR, not both")
-        from suspension_rig.campaign_summary import write_summary
+        from suspension_sim.campaign_summary import write_summary
 
         try:
             print(f"wrote {write_summary(Path(args.summary))}")
@@ -65,8 +65,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return 0
     if not args.out:
         raise RigError("--out DIR is needed to run a campaign (or --dry-run)")
-    from suspension_rig.campaign_runner import run_campaign
-    from suspension_rig.campaign_summary import write_summary
+    from suspension_sim.campaign_runner import run_campaign
+    from suspension_sim.campaign_summary import write_summary
 
     out = Path(args.out)
     print(f"campaign {campaign.name}: runs: {campaign.runs}, chunks: {len(chunks)} -> {out}", flush=True)

@@ -15,7 +15,7 @@ import numpy as np
 
 from suspension_rig.cli.value_types import count, positive
 from suspension_rig.errors import RigError
-from suspension_rig.tables import markdown_table, write_csv
+from suspension_sim.tables import markdown_table, write_csv
 
 METRIC_COLUMNS = (
     "peak_body_acceleration",
@@ -86,7 +86,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from quarter_car_plant.parameters import PlantParameters
     from road_profile.registry import make_profile
     from suspension_controllers.registry import make_controller
-    from suspension_rig.simulator import simulate
+    from suspension_sim.simulator import simulate
 
     if args.plot:
         problem = figure_format_problem(args.plot)
@@ -138,8 +138,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"DIVERGED at t = {result.diverged_at:.4f} s")
     print(markdown_table([row], ("controller", *METRIC_COLUMNS), METRIC_HEADERS), end="")
     if args.plot:
-        from suspension_rig.cases import panel_series
-        from suspension_rig.figures import plot_paper_panels
+        from suspension_sim.cases import panel_series
+        from suspension_sim.figures import plot_paper_panels
 
         path = plot_paper_panels(
             [panel_series(result, bool(result.extra) or theta0 is not None)],
@@ -166,10 +166,10 @@ def _case_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from suspension_rig import paper_claims
-    from suspension_rig.cases import PAPER_CASES, case_by_key, panel_series, run_case
-    from suspension_rig.figures import plot_paper_panels
-    from suspension_rig.simulator import SimulationSettings, check_run_memory
+    from suspension_sim import paper_claims
+    from suspension_sim.cases import PAPER_CASES, case_by_key, panel_series, run_case
+    from suspension_sim.figures import plot_paper_panels
+    from suspension_sim.simulator import SimulationSettings, check_run_memory
 
     out = _check_out_dir(args.out)
     if args.substeps is None:
@@ -244,11 +244,11 @@ def default_substeps(rate_hz: float) -> int:
 
 
 def cmd_compensation_study(args: argparse.Namespace) -> int:
-    from suspension_rig import studies
+    from suspension_sim import studies
 
     out = _check_out_dir(args.out)
     try:
-        from suspension_rig.simulator import SimulationSettings
+        from suspension_sim.simulator import SimulationSettings
 
         SimulationSettings(duration=args.duration, rate_hz=args.rate_hz, substeps=args.substeps,
                            delay_steps=args.delay_steps)
@@ -324,8 +324,8 @@ def cmd_compensation_study(args: argparse.Namespace) -> int:
 
 
 def cmd_rate_study(args: argparse.Namespace) -> int:
-    from suspension_rig import studies
-    from suspension_rig.figures import plot_xy_table
+    from suspension_sim import studies
+    from suspension_sim.figures import plot_xy_table
 
     out = _check_out_dir(args.out)
     try:
@@ -420,14 +420,14 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from suspension_rig import studies
-    from suspension_rig.figures import plot_xy_table
+    from suspension_sim import studies
+    from suspension_sim.figures import plot_xy_table
 
     out = _check_out_dir(args.out)
     if args.min_scale > args.max_scale:
         raise RigError(f"--min-scale {args.min_scale:g} is above --max-scale {args.max_scale:g}")
     try:
-        from suspension_rig.simulator import check_run_memory
+        from suspension_sim.simulator import check_run_memory
 
         # the batch holds points + 1 plants (the nominal one is added); before linspace allocates
         check_run_memory(args.duration, args.rate_hz, args.points + 1, what="the sweep's batch")
@@ -516,7 +516,7 @@ def register(sub: Any) -> None:
     from suspension_controllers.law_kernel import DEFAULT_LAW_KERNEL, LAW_KERNELS
     from suspension_controllers.registry import CONTROLLERS, gain_sets
     from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
-    from suspension_rig.studies import COMPENSATION_VARIANTS, STUDY_CONTROLLERS
+    from suspension_sim.studies import COMPENSATION_VARIANTS, STUDY_CONTROLLERS
 
     names = list(CONTROLLERS)
     p = sub.add_parser("simulate", help="run one scenario offline (no ROS) and print its metrics")

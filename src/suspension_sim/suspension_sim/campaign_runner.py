@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from suspension_rig.campaign_file import (
+from suspension_sim.campaign_file import (
     Campaign,
     CampaignError,
     Chunk,
@@ -48,7 +48,7 @@ def _peak_rss_mb() -> float:
 def _metric_rows(result: Any, refs: np.ndarray, params: Sequence[Any], metrics: Sequence[str]) -> list[dict]:
     """Each member's metrics with its own settling reference and limits (the batch's own
     ``metrics`` take one reference and the first plant's limits for all)."""
-    from suspension_rig.metrics import compute_metrics
+    from suspension_sim.metrics import compute_metrics
 
     out: list[dict] = [{} for _ in params]
     keys = [(float(refs[i]), p.spool_limit, p.travel_limit) for i, p in enumerate(params)]
@@ -112,8 +112,8 @@ def run_members(
     from quarter_car_plant.parameters import PlantParameters
     from road_profile.registry import make_profile
     from suspension_controllers.registry import CONTROLLERS, make_controller
-    from suspension_rig.batch import sample_roads, simulate_batch
-    from suspension_rig.simulator import SimulationSettings, simulate
+    from suspension_sim.batch import sample_roads, simulate_batch
+    from suspension_sim.simulator import SimulationSettings, simulate
 
     t0 = time.perf_counter()
     nominal = PlantParameters()

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from quarter_car_plant.parameters import PlantParameters
-from suspension_rig.tables import markdown_table, write_csv
+from suspension_sim.tables import markdown_table, write_csv
 
 DISTRIBUTIONS = (
     ("rms_body_acceleration", "RMS body acceleration [m/s²]"),
@@ -128,7 +128,7 @@ def worst_runs(cols: dict[str, list[Any]], per_law: int = WORST_PER_LAW) -> list
 
 
 def _plots(cols: dict[str, list[Any]], out_dir: Path, laws: Sequence[str]) -> list[Path]:
-    from suspension_rig.figures import _pyplot, _save
+    from suspension_sim.figures import _pyplot, _save
 
     plt = _pyplot()
     law = np.array(cols["law"])
@@ -164,7 +164,7 @@ def _plots(cols: dict[str, list[Any]], out_dir: Path, laws: Sequence[str]) -> li
 
 def write_summary(out_dir: Path, title: str | None = None) -> Path:
     """DIR/summary.md (+ summary.csv, distributions.png, cdf.png) from DIR's chunk files."""
-    from suspension_rig.campaign_runner import MANIFEST, read_rows
+    from suspension_sim.campaign_runner import MANIFEST, read_rows
 
     out_dir = Path(out_dir)
     table = read_rows(out_dir)

@@ -13,8 +13,8 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.registry import make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
-from suspension_rig.figures import PanelSeries
-from suspension_rig.simulator import SimulationResult, simulate
+from suspension_sim.figures import PanelSeries
+from suspension_sim.simulator import SimulationResult, simulate
 
 CONTINUOUS_RATE_HZ = 20000.0  # the offline stand-in for the paper's continuous time
 

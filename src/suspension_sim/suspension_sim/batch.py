@@ -25,7 +25,7 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant
 from quarter_car_plant.sampled_plant import SampledPlant
 from road_profile.profiles import CosineBump, RoadProfile
-from suspension_rig.simulator import (
+from suspension_sim.simulator import (
     Controller,
     SimulationResult,
     SimulationSettings,

@@ -12,7 +12,7 @@ from typing import Mapping
 
 import numpy as np
 
-from suspension_rig.simulator import SimulationResult
+from suspension_sim.simulator import SimulationResult
 
 CaseResults = Mapping[str, Mapping[str, SimulationResult]]  # case key -> controller -> result
 

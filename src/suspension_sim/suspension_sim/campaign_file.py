@@ -32,7 +32,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from quarter_car_plant.parameters import PlantParameters
-from suspension_rig.metrics import METRIC_UNITS
+from suspension_sim.metrics import METRIC_UNITS
 
 FORMAT_VERSION = 1
 DRAW_KINDS = ("uniform", "loguniform", "normal", "integers", "choice")
@@ -552,7 +552,7 @@ def _positive(value: Any) -> None:
 
 
 def _check_timing(timing: Mapping[str, Any]) -> None:
-    from suspension_rig.simulator import SimulationSettings, check_run_memory
+    from suspension_sim.simulator import SimulationSettings, check_run_memory
 
     for name in ("substeps", "delay_steps"):
         value = timing[name]
@@ -575,7 +575,7 @@ def draws_per_chunk(campaign: Campaign, timing: Mapping[str, Any], cells_in_grou
     (a batch call of the draws of one cell at a time, ``simulator.run_memory_bytes``), at most
     ``MAX_DRAWS_PER_CHUNK``. The layout depends on the file only, never on the workers, so a
     campaign resumes on any cluster."""
-    from suspension_rig.simulator import run_memory_bytes
+    from suspension_sim.simulator import run_memory_bytes
 
     if campaign.chunk_draws is not None:
         return campaign.chunk_draws
@@ -593,7 +593,7 @@ def draws_per_chunk(campaign: Campaign, timing: Mapping[str, Any], cells_in_grou
 
 def chunk_memory_bytes(campaign: Campaign, chunk: Chunk) -> float:
     """Estimated peak memory of one chunk on a worker (its largest batch call and its roads)."""
-    from suspension_rig.simulator import run_memory_bytes
+    from suspension_sim.simulator import run_memory_bytes
 
     members = [campaign.members[i] for i in chunk.run_ids]
     n = samples_per_run(members[0].timing_dict)

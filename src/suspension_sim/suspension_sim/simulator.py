@@ -8,7 +8,7 @@ these arrays to machine precision.
 
 ``simulate`` runs one plant on the fast scalar path; ``simulate_continuous`` runs the same loop
 at >= 20 kHz without delay as the stand-in for the paper's continuous-time results.
-``suspension_rig.batch`` runs many plant variations at once with the same loop.
+``suspension_sim.batch`` runs many plant variations at once with the same loop.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
 from suspension_controllers.law_kernel import check_law_kernel
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, check_road_estimate
-from suspension_rig.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
+from suspension_sim.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
 CONTINUOUS_MIN_RATE_HZ = 20000.0
 

@@ -14,8 +14,8 @@ from road_profile.profiles import CosineBump
 from suspension_controllers.delay_compensation import check_compensation
 from suspension_controllers.registry import make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
-from suspension_rig.batch import alpha_variations, simulate_batch
-from suspension_rig.simulator import SimulationResult, check_run_memory, simulate
+from suspension_sim.batch import alpha_variations, simulate_batch
+from suspension_sim.simulator import SimulationResult, check_run_memory, simulate
 
 REFERENCE_RATE_HZ = 20000.0
 PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this RK4 step
@@ -327,7 +327,7 @@ def compensation_study(
     """Every law of every paper case at ``rate_hz`` with ``delay_steps`` of delay, for each
     compensation, against the same law and case at 20 kHz without delay (the offline stand-in
     for the paper's continuous time)."""
-    from suspension_rig.cases import PAPER_CASES, case_by_key
+    from suspension_sim.cases import PAPER_CASES, case_by_key
 
     cases = [case_by_key(k) for k in case_keys] if case_keys else list(PAPER_CASES)
     for v in variants:
