@@ -7,7 +7,7 @@
 In one run, interleaved (A B A B ...) so a slow phase of the machine hits both conditions:
 1. lockstep: paper_case1_nominal at 1 kHz (``--lockstep-seconds`` of sim time, substeps 10,
    rig_1khz gains) without the view, and with ``view_node`` plus a WebSocket client speaking the
-   Foxglove protocol (tests/foxglove_client.py) subscribed to every topic the layout plots, at
+   Foxglove protocol (tests/helpers/foxglove_client.py) subscribed to every topic the layout plots, at
    the default decimation (100 messages per sim second per topic) or ``--max-rate-hz``. Figure:
    the plant's own steps per second (its summary line, stepping only), median over
    ``--repeats``, and the ratio with / without (issue 13's target: under 5 % slower).

@@ -6,7 +6,7 @@ or desktop app and a display).
         docs/foxglove/rig_layout_preview.png
 
 Runs ``rig view BAG`` on a free port, receives its messages with the Foxglove-protocol client of
-the tests (tests/foxglove_client.py), decodes them from the advertised schemas (mcap-ros2) and
+the tests (tests/helpers/foxglove_client.py), decodes them from the advertised schemas (mcap-ros2) and
 plots the six panels of docs/foxglove/rig_layout.json (the same paths, read from the layout
 file) over the receive time, as Foxglove's Plot panels do.
 """

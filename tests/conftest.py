@@ -1,6 +1,6 @@
 """Test-wide setup: DDS stays on localhost, each ROS test gets its own domain, logs go to temp dirs.
 
-Fixtures for tests that start ROS processes (see tests/ros_env.py):
+Fixtures for tests that start ROS processes (see tests/helpers/ros_env.py):
 - ``ros_domain_id``: a ROS_DOMAIN_ID (1-232) no other test on this machine holds right now.
 - ``ros_env``: an environment dict for subprocesses with that domain, LOCALHOST discovery,
   ROS_LOG_DIR in the test's tmp dir and AMENT_PREFIX_PATH including the venv.
@@ -29,6 +29,9 @@ from ros_env import (
     ros_environment,
     xdist_start_domain_id,
 )
+
+# The rig_launch fixture (rig.launch.py on stubs of launch/launch_ros) for every test that asks.
+pytest_plugins = ("launch_stubs",)
 
 _allocator: DomainIdAllocator | None = None
 _session_log_dir: str | None = None

@@ -9,6 +9,7 @@
 
   <exec_depend>rig_runtime</exec_depend>
   <exec_depend>suspension_bags</exec_depend>
+  <exec_depend>quarter_car_plant</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

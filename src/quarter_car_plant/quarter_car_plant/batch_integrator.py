@@ -13,8 +13,8 @@ inside ``rk4_hold_scalar6``, written for that:
 - the spool's hard stop is decided once per interval, not at every stage (``_spool_plan``).
 
 Each member sees exactly the floating-point operations of the scalar plant, in the same order,
-so member i equals ``QuarterCarPlant(params[i])`` bit for bit (tests/test_plant_plant.py,
-tests/test_plant_integrator.py).
+so member i equals ``QuarterCarPlant(params[i])`` bit for bit (tests/quarter_car_plant/test_plant.py,
+tests/quarter_car_plant/test_integrator.py).
 """
 
 from __future__ import annotations

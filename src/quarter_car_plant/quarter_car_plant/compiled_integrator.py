@@ -4,14 +4,16 @@
 30 calls per RK4 stage. Here one compiled call (``numba_rk4_kernel``) does the whole interval:
 each RK4 stage is a loop over the members, running the float arithmetic of
 ``rk4_hold_scalar6`` with ``scaled_vector_field`` operation for operation, so member i still
-equals ``QuarterCarPlant(params[i])`` bit for bit (tests/test_plant_compiled.py). Members are
-the inner loop because one member's stage is a chain of divisions and a square root that waits
-on itself; independent members let the CPU overlap them.
+equals ``QuarterCarPlant(params[i])`` bit for bit
+(tests/quarter_car_plant/test_compiled_integrator.py). Members are the inner loop because one
+member's stage is a chain of divisions and a square root that waits on itself; independent
+members let the CPU overlap them.
 
 The single plant (``QuarterCarPlant(kernel="compiled")``, the plant node's and the offline
 simulator's) has its own kernel, ``numba_rk4_kernel.single_hold_interval``: one call per sample
 does all its substeps on floats, operation for operation ``plant.integrate_hold`` (spool stop
-included), so it too equals the pure-Python plant bit for bit (tests/test_plant_single_compiled.py).
+included), so it too equals the pure-Python plant bit for bit
+(tests/quarter_car_plant/test_single_compiled_plant.py).
 ``single_plant_hold()`` gives that function, ``single_plant_profile()`` its twin for a command
 profile (one sub-command per substep, ``plant.integrate_profile``), ``single_plant_parameters(params)``
 their parameter vector.

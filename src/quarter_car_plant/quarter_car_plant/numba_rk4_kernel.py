@@ -14,8 +14,8 @@ the pure-Python plant need not pay. ``vector_field`` is ``model.scaled_vector_fi
 - ``single_profile_interval`` (``QuarterCarPlant.step_profile`` on the compiled kernel):
   ``plant.integrate_profile``, sub-command m of a float64 vector held over substep m.
 
-Both equal the pure-Python plant bit for bit (tests/test_plant_compiled.py,
-tests/test_plant_single_compiled.py). numba keeps IEEE semantics here: no fast-math, so no
+Both equal the pure-Python plant bit for bit (tests/quarter_car_plant/test_compiled_integrator.py,
+tests/quarter_car_plant/test_single_compiled_plant.py). numba keeps IEEE semantics here: no fast-math, so no
 reassociation and no fused multiply-add, and ``error_model="numpy"`` makes a division by zero
 inf/NaN (the batch plant flags the member, the single plant raises ``PlantDivergedError`` as
 its Python path does) instead of raising ZeroDivisionError.

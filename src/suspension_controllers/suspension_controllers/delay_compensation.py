@@ -31,7 +31,8 @@ most of the 1 kHz fidelity is lost. With "wheel" (the default), ``road_estimate.
 reads the road from the wheel velocity's one-period prediction error and extrapolates it over the
 horizon; docs/controllers.md "Delay compensation" measures both against the 20 kHz offline run.
 
-What "reproduces the undelayed loop" means (tests/test_delay_compensation.py). Take an exact
+What "reproduces the undelayed loop" means (tests/suspension_controllers/test_delay_compensation.py).
+Take an exact
 nominal model (the plant's parameters), a flat road and d >= 1. The plant's first d steps run
 open loop on ``initial_command``, so x_1 .. x_d are the same with or without the controller.
 At sample k the prediction integrates from x_k with exactly the commands the plant applies

@@ -4,7 +4,7 @@ The backstepping and I&I laws need time derivatives of their own stabilising fun
 the known vector field with r = 0 (spec section 3): L(h) = sum over x1..x5, xb of dh/dx_i f_i.
 Written by hand they run to hundreds of terms, so they are derived here with sympy and printed
 as plain Python with common-subexpression elimination (CSE). The output is checked in;
-``tests/test_generated_laws.py`` regenerates it and requires a byte-identical file.
+``tests/suspension_controllers/test_generated_laws.py`` regenerates it and requires a byte-identical file.
 
 It also writes ``suspension_controllers/generated_laws_compiled.py``, the same functions for
 numba (the compiled law step, ``numba_law_step``): the module's syntax tree with every ``a ** n``

@@ -1,7 +1,8 @@
 """What ``rig.launch.py`` starts, with which parameters, and in which order it stops it.
 
 Pure Python (no ``launch`` import) so the launch file stays a thin translation into launch
-actions and this logic is unit-tested without a ROS install (tests/test_launch_file.py). The node
+actions and this logic is unit-tested without a ROS install
+(tests/suspension_rig/test_launch_file.py). The node
 set, the startup counts and the stop order are the launcher's (``suspension_rig.launcher``), so
 ``ros2 launch`` and ``rig graph run`` start the same graph and stop it the same way:
 

@@ -42,7 +42,7 @@ CONTINUOUS_MIN_RATE_HZ = 20000.0
 
 # --- memory guard: a run keeps every sample, so rate_hz x duration sets its memory ---------
 # (substeps cost time, not memory: RK4 works in place.) The estimates add up what a run holds
-# at its peak per sample k; tests/test_cli_bad_input.py holds each between 1x and 2.5x the
+# at its peak per sample k; tests/suspension_rig/test_cli_bad_input.py holds each between 1x and 2.5x the
 # per-sample peak tracemalloc measures (docs/simulator.md, "Memory limit"):
 #   simulate: t, road, road rate arrays (3 x 8 B) and their Python lists (3 x 32 B); the recorded
 #   state tuple (88 B + 6 floats x 24 B + 8 B slot = 240 B); u and u_applied (2 x 32 B); up to

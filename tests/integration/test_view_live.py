@@ -1,6 +1,6 @@
 """The Foxglove live view end to end: a short real rig with ``--view`` (lockstep 0.5 s at 1 kHz,
 recorded) and ``rig view BAG``, each watched by a WebSocket client speaking the Foxglove protocol
-(tests/foxglove_client.py). What the client receives is decoded from the *advertised* schema with
+(tests/helpers/foxglove_client.py). What the client receives is decoded from the *advertised* schema with
 mcap-ros2-support and compared with the bag of the same run read by rosbags: neither side uses
 the rig's own decoder. Also: one line and exit 2 for a busy port, from every entry point."""
 

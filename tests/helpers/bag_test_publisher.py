@@ -1,6 +1,6 @@
 """A small publisher process for the bag tests: numbered messages on a few topics.
 
-Run as a script: ``python tests/bag_test_publisher.py --count 500 --rate 1000 [--sim]``.
+Run as a script: ``python tests/helpers/bag_test_publisher.py --count 500 --rate 1000 [--sim]``.
 Topics: /test/header (std_msgs/Header, stamp = t_k, frame_id = "k"), /test/array
 (std_msgs/Float64MultiArray, data = [k, k/2]: a sequence, so its CDR has no padding slack), and
 with ``--sim`` also /clock (t_k published before the step's messages). t_k = k / rate.

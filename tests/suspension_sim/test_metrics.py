@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from road_profile.profiles import CosineBump
+from simulator_support import LinearFeedback
 from suspension_sim.metrics import Metrics, compute_metrics, settling_time
 from suspension_sim.simulator import simulate
-from test_simulator_support import LinearFeedback
 
 T = np.linspace(0.0, 2.0, 2001)  # 1 kHz
 

@@ -22,12 +22,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.srv import GetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from quarter_car_plant.parameters import PlantParameters  # noqa: E402
-from road_profile.registry import make_profile  # noqa: E402
-from suspension_controllers.registry import make_controller  # noqa: E402
-from suspension_rig import scenario as sc  # noqa: E402
-from suspension_sim.simulator import simulate  # noqa: E402
-from test_graph_integration import (  # noqa: E402
+from graph_observer import (  # noqa: E402
     BUMP,
     RATE_HZ,
     GraphThread,
@@ -35,6 +30,11 @@ from test_graph_integration import (  # noqa: E402
     graph_overrides,
     run_observed,
 )
+from quarter_car_plant.parameters import PlantParameters  # noqa: E402
+from road_profile.registry import make_profile  # noqa: E402
+from suspension_controllers.registry import make_controller  # noqa: E402
+from suspension_rig import scenario as sc  # noqa: E402
+from suspension_sim.simulator import simulate  # noqa: E402
 
 
 def test_a_bad_plant_kernel_is_refused_before_any_node_starts() -> None:

@@ -10,8 +10,8 @@ import pytest
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
 from road_profile.profiles import CosineBump, SineRoad
+from simulator_support import BlowsUpAt, LinearFeedback, Recording, ZeroCommand
 from suspension_sim.simulator import SimulationSettings, simulate
-from test_simulator_support import BlowsUpAt, LinearFeedback, Recording, ZeroCommand
 
 SHORT = {"duration": 0.3, "rate_hz": 1000.0}
 EARLY_BUMP = CosineBump(start=0.05, duration=0.1)

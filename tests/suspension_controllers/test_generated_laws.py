@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-PACKAGE = Path(__file__).resolve().parents[1] / "src" / "suspension_controllers"
+PACKAGE = Path(__file__).resolve().parents[2] / "src" / "suspension_controllers"
 GENERATOR = PACKAGE / "tools" / "generate_laws.py"
 GENERATED = PACKAGE / "suspension_controllers" / "generated_laws.py"
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from launch_stubs import _launch
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 from suspension_rig import launch_plan, launcher
 from suspension_rig.cli import RigError
@@ -27,9 +28,8 @@ from suspension_view.live_view import (
     parse_endpoint,
     port_problem,
 )
-from test_launch_file import _launch, rig_launch  # noqa: F401 (the fixture: rig.launch.py on stubs)
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 LAYOUT = REPO / "docs" / "foxglove" / "rig_layout.json"
 MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"
 

@@ -21,13 +21,10 @@ from std_msgs.msg import Float64MultiArray, Header
 from suspension_bags import bag_format
 from suspension_bags.bag_format import BagWriter, QosProfile, TopicInfo
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 INTERFACE_MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"
 PUBLISHER_SCRIPT = Path(__file__).with_name("bag_test_publisher.py")
-PYTHONPATH = os.pathsep.join(
-    str(REPO / "src" / p)
-    for p in ("quarter_car_plant", "road_profile", "suspension_controllers", "suspension_rig")
-)
+PYTHONPATH = os.pathsep.join(str(setup.parent) for setup in sorted((REPO / "src").glob("*/setup.py")))
 
 HEADER = "std_msgs/msg/Header"
 ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -164,7 +161,7 @@ def write_simulation_bag(
 
 
 # ---------------------------------------------------------------------------------------------
-# Processes (started with tests/ros_env.py's RosProcesses)
+# Processes (started with tests/helpers/ros_env.py's RosProcesses)
 
 
 def with_pythonpath(env: dict[str, str]) -> dict[str, str]:
@@ -175,7 +172,7 @@ def with_pythonpath(env: dict[str, str]) -> dict[str, str]:
 
 
 def run_publisher(env: dict[str, str], *args: str, timeout: float = 60.0) -> str:
-    """Run tests/bag_test_publisher.py to the end; its stdout (``published N``)."""
+    """Run tests/helpers/bag_test_publisher.py to the end; its stdout (``published N``)."""
     done = subprocess.run(
         [sys.executable, str(PUBLISHER_SCRIPT), *args],
         env=env,

@@ -27,7 +27,7 @@ from suspension_rig.assignments import (
 )
 from suspension_sim import simulator
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def run_main(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:

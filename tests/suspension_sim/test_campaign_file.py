@@ -20,7 +20,7 @@ from suspension_sim.campaign_file import CampaignError, load_campaign, parse_cam
 from suspension_sim.campaign_runner import prepare_out_dir, run_members
 from suspension_sim.simulator import simulate
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "ros2_ws" / "campaigns" / "ci_tiny.yaml"
 EXAMPLE = REPO / "ros2_ws" / "campaigns" / "laws_on_iso_roads.yaml"
 

@@ -1,6 +1,6 @@
 """The recorder node with real processes and DDS: counts, timestamps, content, SIGINT, SIGKILL.
 
-A test publisher process (tests/bag_test_publisher.py) publishes numbered messages; the recorder
+A test publisher process (tests/helpers/bag_test_publisher.py) publishes numbered messages; the recorder
 writes them; independent readers (rosbags, mcap-ros2-support) check the bag.
 """
 

@@ -7,10 +7,10 @@ import pytest
 
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump, StepRoad
+from simulator_support import LinearFeedback
 from suspension_controllers.registry import make_controller
 from suspension_sim.batch import alpha_variations, simulate_batch
 from suspension_sim.simulator import simulate
-from test_simulator_support import LinearFeedback
 
 EARLY_BUMP = CosineBump(start=0.05, duration=0.1)
 SHORT = {"duration": 0.2}

@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "src"
 INTERFACES = "suspension_interfaces"
 # Every package directory with a setup.py is an ament_python package; the lists in setup.sh and

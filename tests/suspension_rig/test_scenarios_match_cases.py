@@ -10,7 +10,7 @@ import yaml
 
 from suspension_sim.cases import PAPER_CASES
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "ros2_ws" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "ros2_ws" / "scenarios"
 
 
 @pytest.mark.parametrize(

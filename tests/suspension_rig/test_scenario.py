@@ -14,7 +14,7 @@ from suspension_controllers.registry import CONTROLLERS, make_gains
 from suspension_rig import scenario as sc
 from suspension_rig.launcher import default_wall_timeout
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "ros2_ws" / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "ros2_ws" / "scenarios"
 
 
 def test_every_shipped_scenario_loads_and_the_paper_cases_are_all_there() -> None:

@@ -22,7 +22,7 @@ from suspension_sim.batch import simulate_batch
 from suspension_sim.campaign_file import load_campaign, parse_campaign, plan_chunks
 from suspension_sim.campaign_runner import chunk_path, local_cluster, read_rows, run_campaign, run_local
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "ros2_ws" / "campaigns" / "ci_tiny.yaml"
 KERNEL = "numpy"
 
