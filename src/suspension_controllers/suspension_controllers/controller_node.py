@@ -137,7 +137,8 @@ class ControllerNode(RigNode):
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
         self.state_sub: Any = None  # created in run(), once the readers of our topics matched
         self.get_logger().info(
-            f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz: {self.law.gains}"
+            f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz "
+            f"(law_kernel {self._values['law_kernel']}): {self.law.gains}"
         )
 
     def _warm_up(self) -> None:
