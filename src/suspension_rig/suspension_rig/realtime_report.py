@@ -41,6 +41,7 @@ REALTIME_OVERRIDES: dict[str, Any] = {
     "plant_node.substeps": 10,
     "controller_node.gain_set": "paper",
     "controller_node.compensation": "profile",
+    "controller_node.law_kernel": "compiled",  # the same commands as the Python law, in time for 1 kHz
 }
 RUN_KEYS = ("late_commands", "step", "tripped_at", "held_steps", "rejected_commands", "command_latency_p50",
             "command_latency_p99", "steps_per_second")
