@@ -207,44 +207,22 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from suspension_rig.scenario import NODES, ScenarioError, node_specs
+    from suspension_rig.parameter_docs import node_table, parameter_reference
+    from suspension_rig.scenario import NODES, ScenarioError
 
     nodes = [args.node] if args.node else list(NODES)
-    for node in nodes:
-        try:
-            specs = node_specs(node, args.gain_set)
-        except (ScenarioError, ValueError) as exc:
-            raise RigError(str(exc)) from None
-        print(f"## {node}\n")
-        print("| parameter | default | unit | description |")
-        print("| --- | --- | --- | --- |")
-        for spec in specs.values():
-            if not args.all and spec.name.split(".", 1)[0] in _namespaces_hidden(node):
-                continue
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            text = spec.describe(with_unit=False).replace("|", "/")
-            if spec.read_only:
-                text += " (read-only)"
-            print(f"| `{spec.name}` | {default} | {spec.unit} | {text} |")
-        print()
+    try:
+        if args.write:
+            if not args.all or args.node:
+                raise RigError("--write writes the whole reference: use it with --all and no node")
+            Path(args.write).write_text(parameter_reference(nodes, args.gain_set))
+            print(f"wrote {args.write}")
+            return 0
+        for node in nodes:
+            print(node_table(node, args.gain_set, every_row=args.all))
+    except (ScenarioError, ValueError, OSError) as exc:
+        raise RigError(str(exc)) from None
     return 0
-
-
-def _namespaces_hidden(node: str) -> set[str]:
-    """Long per-law / per-profile / model tables are summarised unless --all is given."""
-    from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE
-
-    if node == PLANT_NODE:
-        return {"model"}
-    if node == CONTROLLER_NODE:
-        from suspension_controllers.registry import CONTROLLERS
-
-        return {"nominal", *CONTROLLERS}
-    if node == ROAD_NODE:
-        from road_profile.registry import PROFILES
-
-        return set(PROFILES)
-    return set()
 
 
 def register(subparsers: Any) -> None:
@@ -306,4 +284,6 @@ def register(subparsers: Any) -> None:
     params.add_argument("--gain-set", default="paper", help="gain set the gain defaults come from")
     params.add_argument("--all", action="store_true",
                         help="include every per-law gain, per-profile and model parameter")
+    params.add_argument("--write", metavar="FILE",
+                        help="with --all: write the reference (docs/parameters.md) instead of printing")
     params.set_defaults(func=cmd_params)
