@@ -12,13 +12,13 @@ from typing import Any, Callable
 
 import pytest
 
-from suspension_rig import launcher
+from suspension_rig import graph_nodes
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_FILE = REPO / "src" / "suspension_rig" / "launch" / "rig.launch.py"
 SCENARIOS = sorted(p.stem for p in (REPO / "ros2_ws" / "scenarios").glob("*.yaml"))
-RECORDER = launcher.RECORDER_NODE
+RECORDER = graph_nodes.RECORDER_NODE
 THREE = {ROAD_NODE, CONTROLLER_NODE, PLANT_NODE}
 
 # ---- stubs with the real constructor signatures ---------------------------------------------------

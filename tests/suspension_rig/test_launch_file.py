@@ -32,7 +32,7 @@ from launch_stubs import (
     _logs,
     _shutdowns,
 )
-from suspension_rig import launch_plan, launcher
+from suspension_rig import graph_nodes, launch_plan, launcher
 from suspension_rig.cli import RigError
 from suspension_rig.launch_plan import Finish, Log, Stop, StopSequence
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, available, load
@@ -72,7 +72,7 @@ def test_package_and_executable_are_console_scripts_of_the_packages(
     rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
-    modules = {**launcher.NODE_MODULES, RECORDER: launcher.RECORDER_MODULE}
+    modules = {**graph_nodes.NODE_MODULES, RECORDER: graph_nodes.RECORDER_MODULE}
     for name, node in launched.nodes.items():
         scripts = _console_scripts(node.package)
         assert node.executable in scripts, f"{node.package} has no console script {node.executable}"
@@ -98,8 +98,8 @@ def test_stop_timeouts_are_the_launchers(rig_launch: ModuleType, tmp_path: Path,
                                          monkeypatch: pytest.MonkeyPatch) -> None:
     launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
     for node in launched.nodes.values():
-        assert float(node.kwargs["sigterm_timeout"]) == launcher.SIGINT_TIMEOUT
-        assert float(node.kwargs["sigkill_timeout"]) == launcher.SIGTERM_TIMEOUT
+        assert float(node.kwargs["sigterm_timeout"]) == graph_nodes.SIGINT_TIMEOUT
+        assert float(node.kwargs["sigkill_timeout"]) == graph_nodes.SIGTERM_TIMEOUT
 
 
 def test_tuning_reaches_each_node_as_the_launchers_preset(rig_launch: ModuleType, tmp_path: Path,

@@ -14,7 +14,7 @@ import pytest
 
 from launch_stubs import _launch
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES
-from suspension_rig import launch_plan, launcher
+from suspension_rig import graph_nodes, launch_plan, launcher
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
 from suspension_view.live_view import (
@@ -113,7 +113,7 @@ def test_reference_comes_from_the_scenarios_true_plant() -> None:
     assert (values["travel_limit"], values["spool_limit"]) == (0.08, 0.01)
     with pytest.raises(RigError, match="no parameter"):
         launcher.view_parameters(sc, {"prot": 1})
-    args = launcher.view_arguments(sc, {"port": 0, "host": "::1"})
+    args = graph_nodes.ros_arguments(launcher.view_parameters(sc, {"port": 0, "host": "::1"}))
     assert ["-p", 'host:="::1"'] == args[args.index('host:="::1"') - 1:args.index('host:="::1"') + 1]
 
 
@@ -131,12 +131,12 @@ def test_the_view_node_is_counted_where_it_subscribes() -> None:
 def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_it_with_the_others(
         rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: F811
     plain = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))
-    assert launcher.VIEW_NODE not in plain.nodes
+    assert graph_nodes.VIEW_NODE not in plain.nodes
     launched = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag2"), view="true",
                        view_port="0", tuning="realtime")
     names = list(launched.nodes)
-    assert names[-1] == PLANT_NODE and launcher.VIEW_NODE in names
-    node = launched.nodes[launcher.VIEW_NODE]
+    assert names[-1] == PLANT_NODE and graph_nodes.VIEW_NODE in names
+    node = launched.nodes[graph_nodes.VIEW_NODE]
     assert (node.package, node.executable) == ("suspension_view", "view_node")
     assert node.parameters[1]["port"] == 0 and node.parameters[1]["theta_true"] > 0
     assert node.kwargs["additional_env"] == {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING["recorder"]}

@@ -44,6 +44,7 @@ from rig_runtime.rig_topics import RUN_VERDICT
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE
 from rig_runtime.run_identity import new_run_id
 from suspension_rig.errors import RigError
+from suspension_rig.graph_nodes import NODE_MODULES, RECORDER_NODE
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
 
 Progress = Callable[[str], None]
@@ -69,13 +70,8 @@ ORDERLY_STOP_WITHIN = 10.0
 PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
 SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
-RECORDER = "recorder"
+RECORDER = RECORDER_NODE
 GRAPH_NODES = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
-NODE_MODULES = {
-    ROAD_NODE: "road_profile.road_node",
-    PLANT_NODE: "quarter_car_plant.plant_node",
-    CONTROLLER_NODE: "suspension_controllers.controller_node",
-}
 STEPPED_TOPICS = ("/plant/state", "/road", "/controller/command", "/controller/status", "/plant/timing",
                   "/clock")
 VERDICT_TOPIC = RUN_VERDICT  # one per run

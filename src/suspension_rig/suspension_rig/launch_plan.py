@@ -26,15 +26,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
 from rig_runtime.run_identity import new_run_id
+from suspension_rig.graph_nodes import SIGINT_TIMEOUT, SIGTERM_TIMEOUT, graph_nodes
+from suspension_rig.graph_nodes import stop_stages as _stop_stages
 from suspension_rig.launcher import (
-    NODE_MODULES,
     PLANT_EXIT_MEANINGS,
-    RECORDER_MODULE,
-    RECORDER_NODE,
-    SIGINT_TIMEOUT,
-    SIGTERM_TIMEOUT,
-    VIEW_MODULE,
-    VIEW_NODE,
     node_tuning,
     resolve_tuning,
     view_parameters,
@@ -42,11 +37,7 @@ from suspension_rig.launcher import (
     with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
 )
-from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
-
-# start order: the plant last, so its startup wait finds the others already subscribing
-START_ORDER = (ROAD_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE, PLANT_NODE)
-LAST_TO_STOP = (RECORDER_NODE,)
+from suspension_rig.scenario import PLANT_NODE, Scenario, resolve
 
 ParameterSource = str | Mapping[str, Any]  # a params file path, or a dict of parameters
 
@@ -84,12 +75,6 @@ class LaunchPlan:
                 f"params {self.params_file}")
 
 
-def _package_and_executable(module: str) -> tuple[str, str]:
-    # every node module is <package>.<executable> with a console script <executable> = module:main
-    package, _, executable = module.partition(".")
-    return package, executable
-
-
 def plan_launch(
     scenario: Path | str | Mapping[str, Any] | Scenario,
     *,
@@ -112,33 +97,21 @@ def plan_launch(
     sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder, view is not None)
     sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
-    modules = dict(NODE_MODULES)
-    if with_recorder:
-        modules[RECORDER_NODE] = RECORDER_MODULE
-    if view is not None:
-        modules[VIEW_NODE] = VIEW_MODULE
+    view_values = view_parameters(sc, view) if view is not None else None
     nodes = []
-    for name in START_ORDER:
-        if name not in modules:
-            continue
+    for node in graph_nodes(record_dir if with_recorder else None, view_values):
         params: tuple[ParameterSource, ...] = (str(params_file),)
-        if name == RECORDER_NODE:
-            # as the launcher's -p output:=... -p use_sim_time:=true (bag stamps on sim time)
-            params += ({"output": str(record_dir), "use_sim_time": True},)
-        elif name == VIEW_NODE:
-            params += (view_parameters(sc, view or {}),)
-        text = node_tuning(per_node, name)
+        if node.parameters:
+            params += (dict(node.parameters),)
+        text = node_tuning(per_node, node.name)
         environment = ((PROCESS_TUNING_VARIABLE, text),) if text else ()
-        nodes.append(NodeLaunch(name, *_package_and_executable(modules[name]), params,
-                                environment=environment))
+        nodes.append(NodeLaunch(node.name, node.package, node.executable, params, environment=environment))
     return LaunchPlan(sc, params_file, tuple(nodes))
 
 
 def stop_stages(names: Sequence[str]) -> list[tuple[str, ...]]:
-    """After the plant: everything but the recorder, then the recorder (empty stages left out)."""
-    first = tuple(n for n in names if n != PLANT_NODE and n not in LAST_TO_STOP)
-    last = tuple(n for n in names if n in LAST_TO_STOP)
-    return [stage for stage in (first, last) if stage]
+    """After the plant: the others in the graph's stop stages (``graph_nodes.stop_stages``)."""
+    return _stop_stages([n for n in names if n != PLANT_NODE])
 
 
 @dataclass(frozen=True)

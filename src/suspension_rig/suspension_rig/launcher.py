@@ -62,6 +62,17 @@ from rig_runtime.node_parameters import (
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
 from suspension_rig.errors import RigError
+from suspension_rig.graph_nodes import (
+    NODE_MODULES,
+    RECORDER_MODULE,
+    RECORDER_NODE,
+    SIGINT_TIMEOUT,
+    SIGTERM_TIMEOUT,
+    VIEW_NODE,
+    graph_nodes,
+    ros_arguments,
+    stop_stages,
+)
 from suspension_rig.scenario import (
     CONTROLLER_NODE,
     PLANT_NODE,
@@ -71,18 +82,7 @@ from suspension_rig.scenario import (
     resolve,
 )
 
-NODE_MODULES = {
-    ROAD_NODE: "road_profile.road_node",
-    PLANT_NODE: "quarter_car_plant.plant_node",
-    CONTROLLER_NODE: "suspension_controllers.controller_node",
-}
-RECORDER_NODE = "recorder"
-RECORDER_MODULE = "suspension_bags.recorder_node"
-VIEW_NODE = "view_node"  # the Foxglove live view (run_scenario's ``view``): a passive observer
-VIEW_MODULE = "suspension_view.view_node"
 POLL_PERIOD = 0.05  # [s]
-SIGINT_TIMEOUT = 8.0  # [s] for every node to stop after SIGINT (the recorder drains and writes)
-SIGTERM_TIMEOUT = 3.0  # [s]
 STACK_DUMP_WAIT = 0.5  # [s] for a node that did not stop to write its stacks (STACK_DUMP_SIGNAL)
 STACK_TAIL_LINES = 60
 LOG_TAIL_LINES = 12
@@ -563,16 +563,6 @@ def view_parameters(sc: Scenario, view: Mapping[str, Any]) -> dict[str, Any]:
     return values
 
 
-def view_arguments(sc: Scenario, view: Mapping[str, Any]) -> list[str]:
-    """``view_parameters`` as ``-p name:=value`` arguments of the view node."""
-    args: list[str] = []
-    for name, value in view_parameters(sc, view).items():
-        # YAML, as rcl reads -p values: a quoted string stays a string (a host "::1", a topic list)
-        text = json.dumps(value) if isinstance(value, str) else repr(value)
-        args += ["-p", f"{name}:={text}"]
-    return args
-
-
 def with_run_id(sc: Scenario, run_id: str) -> Scenario:
     """Every node of the run (that knows the parameter) gets the same run id."""
     overrides = {f"{node}.run_id": run_id for node in NODE_MODULES if "run_id" in sc.effective(node)}
@@ -613,7 +603,7 @@ def run_scenario(
             check_record_destination(Path(record_dir))  # type: ignore[arg-type]
         run_id = new_run_id()
         sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder, view is not None)), run_id)
-        view_args = view_arguments(sc, view) if view is not None else None
+        view_values = view_parameters(sc, view) if view is not None else None
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
     tuning = resolve_tuning(process_tuning)
@@ -624,7 +614,7 @@ def run_scenario(
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     try:
         return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say, probe,
-                            view_args)
+                            view_values)
     except DomainBusyError:
         if own_log_dir:
             shutil.rmtree(log_dir, ignore_errors=True)  # refused before any node ran: nothing to keep
@@ -645,9 +635,8 @@ def _run_claimed(
     tuning: dict[str, str],
     say: Progress,
     probe: DomainProbe | None = None,
-    view_args: list[str] | None = None,
+    view_values: Mapping[str, Any] | None = None,
 ) -> GraphRunResult:
-    with_recorder = record_dir is not None
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = sc.write_params_file(log_dir / f"{sc.name}.params.yaml")
     result = GraphRunResult(
@@ -658,17 +647,7 @@ def _run_claimed(
     env = _child_environment(domain_id, log_dir)
     wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc)
 
-    launches: list[tuple[str, str, list[str]]] = [
-        (ROAD_NODE, NODE_MODULES[ROAD_NODE], []),
-        (CONTROLLER_NODE, NODE_MODULES[CONTROLLER_NODE], []),
-    ]
-    if with_recorder:
-        launches.append(
-            (RECORDER_NODE, RECORDER_MODULE, ["-p", f"output:={record_dir}", "-p", "use_sim_time:=true"])
-        )
-    if view_args is not None:
-        launches.append((VIEW_NODE, VIEW_MODULE, view_args))
-    launches.append((PLANT_NODE, NODE_MODULES[PLANT_NODE], []))
+    launches = graph_nodes(record_dir, view_values)
 
     say(
         f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for {sc.duration:g} s "
@@ -679,10 +658,11 @@ def _run_claimed(
     previous_sigterm = _sigterm_as_interrupt()
     gate = StartGate() if probe is not None else None
     try:
-        for name, module, extra in launches:
+        for node in launches:
+            name = node.name
             log_path = log_dir / f"{name}.log"
-            cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
-                   "-r", f"__node:={name}", *extra]
+            cmd = [sys.executable, "-m", node.module, "--ros-args", "--params-file", str(params_file),
+                   "-r", f"__node:={name}", *ros_arguments(node.parameters)]
             node_env = dict(env)
             node_env.pop(PROCESS_TUNING_VARIABLE, None)  # the option decides, not the caller's shell
             if node_tuning(tuning, name):
@@ -698,7 +678,7 @@ def _run_claimed(
                 proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=node_env,
                                         stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=pass_fds)
             processes[name] = proc
-            result.nodes[name] = NodeOutcome(name, module, proc.pid, log_path)
+            result.nodes[name] = NodeOutcome(name, node.module, proc.pid, log_path)
             if gate is None:
                 say(_started_line(name, proc.pid, tuning))
             else:
@@ -860,7 +840,7 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
     The recorder goes last: the nodes wait for its acknowledgements of their last messages before
     they exit, and it drains what DDS still holds only after its SIGINT.
     """
-    groups = [[n for n in processes if n != RECORDER_NODE], [n for n in processes if n == RECORDER_NODE]]
+    groups = stop_stages(list(processes))
     killed: list[tuple[str, subprocess.Popen]] = []
     for group in groups:
         running = [(n, processes[n]) for n in group if processes[n].poll() is None]
