@@ -53,16 +53,9 @@ from rig_runtime.node_parameters import (
     ParamSpec,
     ProcessTuning,
 )
+from rig_runtime.ros_environment import default_localhost_discovery
 
-DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
-
-
-def default_localhost_discovery() -> None:
-    """Keep DDS discovery on this machine unless the user chose otherwise.
-
-    The rmw reads the variable when rclpy.init creates the context, so this must run before.
-    """
-    os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
+# (the rmw reads the discovery variable when rclpy.init creates the context: set before)
 
 
 # Every rig topic is reliable and volatile. The depth is the window in which a lagging recorder

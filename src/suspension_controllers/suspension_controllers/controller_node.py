@@ -48,7 +48,6 @@ traffic.
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from typing import Any, Sequence
@@ -60,6 +59,7 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -159,7 +159,7 @@ class ControllerNode(RigNode):
                   (self.status_pub, observers)]
         lacking = self.wait_for_matches(executor, wanted, self._values["startup_timeout"])
         if lacking:
-            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            domain = environment_domain_id()
             self.fail(STARTUP_EXIT, f"controller_node: {lacking}; are plant_node (and the recorder) running "
                                     f"on ROS_DOMAIN_ID {domain}?")
             return self.exit_code()

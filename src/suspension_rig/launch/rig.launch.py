@@ -24,7 +24,6 @@ same through ``suspension_rig.launcher``.
 
 from __future__ import annotations
 
-import os
 import shlex
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchContext, LaunchDescription
+from rig_runtime.ros_environment import default_localhost_discovery
 from suspension_rig.launch_plan import Finish, Log, Step, Stop, StopSequence, plan_launch
 
 
@@ -95,7 +95,7 @@ def _graph(context: LaunchContext) -> list:
 
 def generate_launch_description() -> LaunchDescription:
     # the nodes inherit the launch's environment: keep discovery on this machine unless asked
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    default_localhost_discovery()
     return LaunchDescription([
         DeclareLaunchArgument("scenario", default_value="paper_case1_nominal",
                               description="scenario name or YAML file"),

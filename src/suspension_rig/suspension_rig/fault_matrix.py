@@ -41,6 +41,7 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
 from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
 from rig_runtime.rig_topics import RUN_VERDICT
+from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE
 from rig_runtime.run_identity import new_run_id
 from suspension_rig.errors import RigError
@@ -208,10 +209,8 @@ def _fastdds_shm_clean() -> None:
 
 
 def _ros_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1", ROS_LOG_DIR=str(log_dir),
-               RCUTILS_COLORIZED_OUTPUT="0")
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = ros_process_environment(domain_id)
+    env.update(ROS_LOG_DIR=str(log_dir), RCUTILS_COLORIZED_OUTPUT="0")
     env.pop(PROCESS_TUNING_VARIABLE, None)
     return env
 

@@ -59,6 +59,7 @@ from rig_runtime.node_parameters import (
     ProcessTuning,
     declared_exit_code,
 )
+from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
 from suspension_rig.errors import RigError
@@ -294,11 +295,7 @@ def _started_line(name: str, pid: int, tuning: Mapping[str, str]) -> str:
 
 
 def _child_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("ROS_LOG_DIR", str(log_dir / "ros"))
-    env["PYTHONUNBUFFERED"] = "1"
+    env = ros_process_environment(domain_id, log_dir / "ros")
     env[PARENT_PID_VARIABLE] = str(os.getpid())
     return env
 
@@ -343,11 +340,9 @@ class DomainProbe:
 
     def __init__(self, domain_id: int, wait: float = PROBE_WAIT) -> None:
         self.domain_id = domain_id
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        env.pop(PROCESS_TUNING_VARIABLE, None)
         self._log_dir = tempfile.TemporaryDirectory(prefix="rig-probe-")
-        env.setdefault("ROS_LOG_DIR", self._log_dir.name)
+        env = ros_process_environment(domain_id, self._log_dir.name)
+        env.pop(PROCESS_TUNING_VARIABLE, None)
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "suspension_rig.domain_probe", "--wait", str(wait)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env,

@@ -430,17 +430,13 @@ def _register_report(subparsers: Any) -> None:
 
 
 def _run_report(args: argparse.Namespace) -> int:
-    import os
 
+    from suspension_rig.cli.graph import _default_domain_id
     from suspension_rig.destinations import output_dir_problem
     from suspension_rig.graph_report import run_report
     from suspension_rig.scenario import ScenarioError
 
-    try:
-        domain_id = (args.domain_id if args.domain_id is not None
-                     else _domain_id(os.environ.get("ROS_DOMAIN_ID", "0") or "0"))
-    except argparse.ArgumentTypeError as exc:
-        raise RigError(f"ROS_DOMAIN_ID {exc}") from None
+    domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
     for path, what in ((args.out, "--out"), (args.bags, "--bags")):
         problem = output_dir_problem(path, what)
         if problem:

@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -42,20 +41,16 @@ def _scenario(name: str, overrides: list[str]) -> Any:
         raise RigError(str(exc)) from None
 
 
-DOMAIN_ID_RANGE = (0, 232)
-
-
 def _domain_id(text: str) -> int | str:
     """argparse type of --domain-id: 0..232 or auto (the launcher picks a free domain)."""
+    from rig_runtime.ros_environment import parse_domain_id
+
     if text.strip() == "auto":
         return "auto"
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer 0-232 or auto, got {text!r}") from None
-    if not DOMAIN_ID_RANGE[0] <= value <= DOMAIN_ID_RANGE[1]:
-        raise argparse.ArgumentTypeError(f"must be in 0-232 (ROS 2 domain ids), got {value}")
-    return value
+        return parse_domain_id(text, alternative="auto")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _view_endpoint(text: str) -> dict[str, Any]:
@@ -73,14 +68,12 @@ def _view_endpoint(text: str) -> dict[str, Any]:
 
 
 def _default_domain_id() -> int:
-    text = (os.environ.get("ROS_DOMAIN_ID", "0") or "0").strip()
+    from rig_runtime.ros_environment import environment_domain_id
+
     try:
-        value = int(text)
-    except ValueError:
-        raise RigError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
-    if not DOMAIN_ID_RANGE[0] <= value <= DOMAIN_ID_RANGE[1]:
-        raise RigError(f"ROS_DOMAIN_ID must be in 0-232, got {value}")
-    return value
+        return environment_domain_id()
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
 
 
 def _sets_controller(overrides: list[str]) -> bool:
