@@ -441,12 +441,7 @@ def _run_report(args: argparse.Namespace) -> int:
         problem = output_dir_problem(path, what)
         if problem:
             raise RigError(problem)
-    overrides: dict[str, Any] = {}
-    for item in args.overrides:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise RigError(f"override {item!r} is not of the form NODE.PARAM=VALUE")
-        overrides[key] = _parse_value(value)
+    overrides = _report_overrides(args.overrides)
     try:
         result = run_report(
             Path(args.out),
@@ -479,11 +474,11 @@ def _run_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_value(text: str) -> Any:
-    """The rig's one value parser (``assignments.parse_value``: 1e9 is a number)."""
-    from suspension_rig.assignments import AssignmentError, parse_value
+def _report_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``--set`` of ``rig report``: the rig's one key=value parser (``assignments``: 1e9 is a number)."""
+    from suspension_rig.assignments import AssignmentError, parse_assignments
 
     try:
-        return parse_value(text)
+        return parse_assignments(items, "override", "NODE.PARAM=VALUE")
     except AssignmentError as exc:
         raise RigError(str(exc)) from None
