@@ -286,7 +286,7 @@ class Controller(ABC):
         self.record_compiled_step(comps, xb, xb_next, estimator_next,
                                   LawEvaluation(u, (e1, e2, e3, e4)[:len(self.error_names)], theta))
         self.t = float(t) + dt
-        return u
+        return float(u)
 
     def record_compiled_step(self, x: tuple[float, ...], xb: float, xb_next: float,
                              estimator_next: float, ev: LawEvaluation) -> None:

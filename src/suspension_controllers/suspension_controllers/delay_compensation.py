@@ -329,7 +329,8 @@ class DelayCompensator:
         internal: dict[str, Any] = {"u": first[0], "xb": first[6], "theta_hat": first[5]}
         internal.update(zip(law.error_names, first[1:5]))
         internal["xb_next"] = values[kernels.OUT_NEXT]
-        internal["theta_hat_next"] = law.estimate(law._last_x, values[kernels.OUT_NEXT + 1], SCALAR)
+        last_x = tuple(values[kernels.OUT_LAST_X:kernels.OUT_LAST_X + 6])  # the law's _last_x
+        internal["theta_hat_next"] = law.estimate(last_x, values[kernels.OUT_NEXT + 1], SCALAR)
         self._internal = internal
         return tuple(subs.tolist()), tuple(applied.tolist())
 

@@ -56,7 +56,7 @@ def _dependency_files() -> list[Path]:
     from suspension_controllers import compiled_law_terms, generated_laws_compiled, libm_pow
 
     modules = (numba_rk4_kernel, generated_laws_compiled, libm_pow, compiled_law_terms)
-    return [Path(m.__file__) for m in modules]
+    return [Path(str(m.__file__)) for m in modules]
 
 
 @functools.cache
