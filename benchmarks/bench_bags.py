@@ -193,7 +193,7 @@ def player_accuracy(bag: str, domain: int, work: Path, topic: str = "/plant/stat
     from rclpy.experimental import EventsExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from suspension_bags.bag_format import BagReader
+    from suspension_bags.reader import BagReader
     from suspension_interfaces.msg import PlantState
 
     with BagReader(bag) as reader:

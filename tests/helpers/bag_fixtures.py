@@ -18,8 +18,10 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, Header
 
-from suspension_bags import bag_format
-from suspension_bags.bag_format import BagWriter, QosProfile, TopicInfo
+from suspension_bags.definitions import _load_installed_msg, split_type_name, type_description_hash
+from suspension_bags.metadata import TopicInfo
+from suspension_bags.qos import QosProfile
+from suspension_bags.writer import BagWriter
 
 REPO = Path(__file__).resolve().parents[2]
 INTERFACE_MSG_DIR = REPO / "src" / "suspension_interfaces" / "msg"
@@ -35,10 +37,10 @@ RIG_QOS = [QosProfile(history="unknown", depth=0, reliability="reliable", durabi
 
 def load_definition(type_name: str) -> str:
     """.msg text: the repo's interface package first, then the installed share dirs."""
-    package, _namespace, name = bag_format.split_type_name(type_name)
+    package, _namespace, name = split_type_name(type_name)
     if package == "suspension_interfaces":
         return (INTERFACE_MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
-    return bag_format._load_installed_msg(type_name)
+    return _load_installed_msg(type_name)
 
 
 def header_message(k: int) -> bytes:
@@ -52,7 +54,7 @@ def write_test_bag(bag_dir: Path, n: int = 300, chunk_size: int = 4096) -> dict[
     sent: dict[str, list[bytes]] = {"/header": [], "/array": [], "/clock": []}
     qos = [QosProfile(history="keep_last", depth=10)]
     with BagWriter(bag_dir, chunk_size=chunk_size, custom_data={"case": "test"}) as writer:
-        writer.add_topic(TopicInfo("/header", HEADER, qos, bag_format.type_description_hash(HEADER)))
+        writer.add_topic(TopicInfo("/header", HEADER, qos, type_description_hash(HEADER)))
         writer.add_topic(TopicInfo("/array", ARRAY, [QosProfile()]))
         writer.add_topic(TopicInfo("/clock", CLOCK, []))
         for k in range(n):

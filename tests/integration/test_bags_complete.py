@@ -16,7 +16,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from suspension_bags.bag_format import content_difference
+from suspension_bags.fingerprint import content_difference
 from suspension_rig.launcher import run_scenario
 
 RUNS = 20

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from bag_fixtures import with_pythonpath
-from suspension_bags.bag_format import BagReader
+from suspension_bags.reader import BagReader
 from suspension_rig.comparison import load_run
 
 pytestmark = pytest.mark.ros

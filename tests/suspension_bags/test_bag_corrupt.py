@@ -11,8 +11,10 @@ from mcap.reader import make_reader
 
 from bag_fixtures import load_definition, write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
-from suspension_bags import bag_format
-from suspension_bags.bag_format import BagFormatError, BagReader, BagWriter
+from suspension_bags.errors import BagFormatError
+from suspension_bags.metadata import read_custom_data
+from suspension_bags.reader import BagReader
+from suspension_bags.writer import BagWriter
 from suspension_controllers.registry import make_controller
 from suspension_rig.cli import main
 from suspension_sim.simulator import simulate
@@ -140,7 +142,7 @@ def test_broken_metadata_yaml(capsys, rig_bag: Path, tmp_path: Path, content: by
     (bag / "metadata.yaml").write_bytes(content)
     every_read_verb(capsys, bag, tmp_path / "o", "metadata.yaml", needle, f"rig repair {bag}")
     with pytest.raises(BagFormatError, match=needle):
-        bag_format.read_custom_data(bag)
+        read_custom_data(bag)
 
 
 def test_an_empty_directory_and_a_missing_path(capsys, tmp_path: Path) -> None:

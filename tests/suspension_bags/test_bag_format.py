@@ -15,8 +15,18 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
 from bag_fixtures import ARRAY, CLOCK, HEADER, header_message, write_test_bag
-from suspension_bags import bag_format
-from suspension_bags.bag_format import BagFormatError, BagReader, BagWriter, QosProfile
+from suspension_bags.definitions import (
+    _interface_file,
+    definition_starts_with_stamp,
+    header_stamp_ns,
+    message_definition,
+    type_description_hash,
+)
+from suspension_bags.errors import BagFormatError
+from suspension_bags.qos import QosProfile, parse_qos_profiles, qos_profiles_yaml
+from suspension_bags.reader import BagReader
+from suspension_bags.repair import repair_bag
+from suspension_bags.writer import BagWriter
 
 
 def test_message_definition_has_dependencies_depth_first_once() -> None:
@@ -26,7 +36,7 @@ def test_message_definition_has_dependencies_depth_first_once() -> None:
         "other/C": "pkg/D d2\nstring s\n",
         "pkg/D": "int32 z\n",
     }
-    text = bag_format.message_definition("pkg/msg/Top", load=lambda name: texts[name])
+    text = message_definition("pkg/msg/Top", load=lambda name: texts[name])
     separator = "\n" + "=" * 80 + "\n"
     parts = text.split(separator)
     # rosbag2 order: dependencies sorted, each followed at once by its own (depth first), D once.
@@ -37,27 +47,27 @@ def test_message_definition_has_dependencies_depth_first_once() -> None:
 
 
 def test_installed_definition_of_header_includes_time() -> None:
-    text = bag_format.message_definition(HEADER)
-    assert text.startswith(Path(bag_format._interface_file(HEADER, ".msg")).read_text())
+    text = message_definition(HEADER)
+    assert text.startswith(Path(_interface_file(HEADER, ".msg")).read_text())
     assert "\n" + "=" * 80 + "\nMSG: builtin_interfaces/Time\n" in text
     assert "int32 sec" in text and "uint32 nanosec" in text
-    assert bag_format.type_description_hash(HEADER).startswith("RIHS01_")
+    assert type_description_hash(HEADER).startswith("RIHS01_")
 
 
 def test_unknown_type_is_a_clear_error() -> None:
     with pytest.raises(BagFormatError, match="no .msg definition found for nope_msgs/msg/Nothing"):
-        bag_format.message_definition("nope_msgs/msg/Nothing")
+        message_definition("nope_msgs/msg/Nothing")
 
 
 def test_qos_yaml_is_yaml_cpp_layout_and_round_trips() -> None:
     profile = QosProfile(history="keep_last", depth=7, reliability="best_effort", deadline_ns=1_500_000_000)
-    text = bag_format.qos_profiles_yaml([profile, QosProfile()])
+    text = qos_profiles_yaml([profile, QosProfile()])
     assert text.startswith("- history: keep_last\n  depth: 7\n  reliability: best_effort\n")
     assert "  deadline:\n    sec: 1\n    nsec: 500000000\n" in text
-    assert bag_format.parse_qos_profiles(text) == [profile, QosProfile()]
+    assert parse_qos_profiles(text) == [profile, QosProfile()]
     # older bags store integer policies (metadata version <= 8)
     legacy = yaml.safe_dump([{"history": 1, "depth": 5, "reliability": 2, "durability": 1, "liveliness": 1}])
-    parsed = bag_format.parse_qos_profiles(legacy)[0]
+    parsed = parse_qos_profiles(legacy)[0]
     assert (parsed.history, parsed.reliability, parsed.durability) == (
         "keep_last",
         "best_effort",
@@ -103,7 +113,7 @@ def test_metadata_yaml_is_version_9_and_matches_the_mcap_channels(tmp_path: Path
         assert topic["serialization_format"] == "cdr"
         channel = channels[topic["name"]]
         # rosbags reads nothing if these differ: the list in metadata.yaml is the channel's YAML.
-        assert bag_format.parse_qos_profiles(topic["offered_qos_profiles"]) == bag_format.parse_qos_profiles(
+        assert parse_qos_profiles(topic["offered_qos_profiles"]) == parse_qos_profiles(
             channel.metadata["offered_qos_profiles"]
         )
         assert topic["type_description_hash"] == channel.metadata["topic_type_hash"]
@@ -152,11 +162,11 @@ def test_bag_reader_decodes_with_the_stored_schemas(tmp_path: Path) -> None:
 
 
 def test_stamp_detection_and_parsing() -> None:
-    assert bag_format.definition_starts_with_stamp(bag_format.message_definition(HEADER))
-    assert bag_format.definition_starts_with_stamp(bag_format.message_definition(CLOCK))
-    assert bag_format.definition_starts_with_stamp("# c\nuint8 A=1\nstd_msgs/Header header\nfloat64 x\n")
-    assert not bag_format.definition_starts_with_stamp(bag_format.message_definition(ARRAY))
-    assert bag_format.header_stamp_ns(header_message(1234)) == 1_234_000_000
+    assert definition_starts_with_stamp(message_definition(HEADER))
+    assert definition_starts_with_stamp(message_definition(CLOCK))
+    assert definition_starts_with_stamp("# c\nuint8 A=1\nstd_msgs/Header header\nfloat64 x\n")
+    assert not definition_starts_with_stamp(message_definition(ARRAY))
+    assert header_stamp_ns(header_message(1234)) == 1_234_000_000
 
 
 def truncated_copy(source: Path, target_dir: Path, size: int) -> Path:
@@ -187,7 +197,7 @@ def test_repair_keeps_every_complete_chunk(tmp_path: Path, cut_fraction: float) 
     damaged = truncated_copy(mcap_file, tmp_path / "damaged", cut)
     with pytest.raises(BagFormatError, match="rig repair"):
         BagReader(damaged / "bag_0.mcap")
-    report = bag_format.repair_bag(damaged)
+    report = repair_bag(damaged)
     assert not report.was_complete
     assert report.messages_recovered == expected
     assert (damaged / "bag_0.mcap.damaged").stat().st_size == cut
@@ -220,7 +230,7 @@ def test_repair_of_a_complete_bag_only_rewrites_metadata(tmp_path: Path) -> None
     write_test_bag(bag, n=30)
     before = (bag / "bag_0.mcap").read_bytes()
     (bag / "metadata.yaml").unlink()
-    report = bag_format.repair_bag(bag)
+    report = repair_bag(bag)
     assert report.was_complete and report.messages_recovered == 90
     assert (bag / "bag_0.mcap").read_bytes() == before
     with RosbagsReader(bag) as reader:
@@ -240,7 +250,7 @@ def test_missing_and_corrupt_bags_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(BagFormatError, match="incomplete or corrupt"):
         BagReader(garbage)
     with pytest.raises(BagFormatError, match="not an MCAP file"):
-        bag_format.repair_bag(garbage)
+        repair_bag(garbage)
 
 
 def test_writer_refuses_a_non_empty_directory(tmp_path: Path) -> None:

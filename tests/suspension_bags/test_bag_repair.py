@@ -14,8 +14,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
 from bag_fixtures import write_test_bag
-from suspension_bags import bag_format
-from suspension_bags.bag_format import BagReader
+from suspension_bags.metadata import annotate_bag, read_custom_data
+from suspension_bags.reader import BagReader
+from suspension_bags.repair import repair_bag
 from suspension_rig.cli import main
 
 CHUNK = 2048
@@ -98,7 +99,7 @@ def test_one_flipped_byte_in_chunk_7_of_12_loses_only_that_chunk(capsys, source,
         expected = [m for k, m in enumerate(messages) if (topic, k * 1_000_000) not in lost_keys]
         assert got[topic] == expected
     assert sum(len(v) for v in got.values()) == total - lost
-    assert bag_format.read_custom_data(bag) == {"case": "test"}
+    assert read_custom_data(bag) == {"case": "test"}
     code, _out, err = run_cli(capsys, "info", str(bag))
     assert code == 0, err
 
@@ -114,7 +115,7 @@ def test_damaged_lengths_and_a_cut_end_are_skipped_too(source, tmp_path: Path) -
     data[offset3 + 9 + 8 + 8 + 8] ^= 0x10  # the stored CRC of chunk 4: its records fail the check
     last_offset, last_length, last_count = layout[-1]
     path.write_bytes(bytes(data[: last_offset + last_length // 2]))  # and the last chunk cut
-    report = bag_format.repair_bag(bag)
+    report = repair_bag(bag)
     assert not report.was_complete
     assert report.chunks_recovered == len(layout) - 3
     assert report.chunks_lost == 3 and report.messages_lost is None  # a cut chunk: count unknown
@@ -139,7 +140,7 @@ def test_a_broken_metadata_yaml_is_rebuilt_from_an_intact_mcap(capsys, source, t
         assert "complete, every chunk undamaged" in out and "metadata.yaml rebuilt (it was broken" in out, out
         assert "custom_data from the MCAP's rosbag2 record" in out
         assert (bag / "bag_0.mcap").read_bytes() == before  # an intact file is kept byte for byte
-        assert bag_format.read_custom_data(bag) == {"case": "test"}  # what the writer stored
+        assert read_custom_data(bag) == {"case": "test"}  # what the writer stored
         fresh = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
         rebuilt = yaml.safe_load((bag / "metadata.yaml").read_text())
         assert rebuilt == fresh  # the same metadata the writer wrote
@@ -149,10 +150,10 @@ def test_a_broken_metadata_yaml_is_rebuilt_from_an_intact_mcap(capsys, source, t
 def test_annotations_survive_a_repair(source, tmp_path: Path) -> None:
     bag_dir, _sent = source
     bag = copy_of(bag_dir, tmp_path / "annotated")
-    bag_format.annotate_bag(bag, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
+    annotate_bag(bag, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
     path = bag / "bag_0.mcap"
     path.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
-    report = bag_format.repair_bag(bag, keep_backup=False)
+    report = repair_bag(bag, keep_backup=False)
     assert report.backup is None and not (bag / "bag_0.mcap.damaged").exists()
     with BagReader(bag) as reader:
         assert reader.custom_data == {"case": "test", "rig.verdict": "valid", "rig.verdict_reasons": "[]"}

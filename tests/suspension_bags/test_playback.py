@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 
 from bag_fixtures import write_test_bag
-from suspension_bags.bag_format import BagFormatError, BagReader
+from suspension_bags.errors import BagFormatError
 from suspension_bags.playback import PlaybackPlan, parse_remaps
+from suspension_bags.reader import BagReader
 
 
 @pytest.fixture

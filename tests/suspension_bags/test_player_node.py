@@ -8,7 +8,7 @@ import pytest
 
 from bag_fixtures import published_count, run_publisher, with_pythonpath
 from ros_env import python_module, ros_args
-from suspension_bags.bag_format import BagReader
+from suspension_bags.reader import BagReader
 
 pytestmark = pytest.mark.ros
 

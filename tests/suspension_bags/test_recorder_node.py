@@ -18,8 +18,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from bag_fixtures import published_count, run_publisher, with_pythonpath
 from ros_env import clean_shared_memory, python_module, ros_args
-from suspension_bags import bag_format
-from suspension_bags.bag_format import BagFormatError, BagReader
+from suspension_bags.errors import BagFormatError
+from suspension_bags.reader import BagReader
+from suspension_bags.repair import repair_bag, scan_records
 
 pytestmark = pytest.mark.ros
 
@@ -82,7 +83,7 @@ def test_sim_time_recording_is_complete_monotonic_and_readable(ros_processes, tm
 
 
 def complete_chunk_messages(path: Path) -> int:
-    return len(bag_format.scan_records(path)[2])
+    return len(scan_records(path)[2])
 
 
 def test_sigkill_leaves_complete_chunks_that_repair_recovers(ros_processes, tmp_path: Path) -> None:
@@ -104,7 +105,7 @@ def test_sigkill_leaves_complete_chunks_that_repair_recovers(ros_processes, tmp_
     assert not (bag / "metadata.yaml").exists()
     with pytest.raises(BagFormatError, match="rig repair"):
         BagReader(bag)
-    report = bag_format.repair_bag(bag)
+    report = repair_bag(bag)
     assert report.messages_recovered == sent and not report.was_complete
     with RosbagsReader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

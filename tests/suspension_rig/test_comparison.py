@@ -11,7 +11,7 @@ import pytest
 
 from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
-from suspension_bags.bag_format import BagFormatError
+from suspension_bags.errors import BagFormatError
 from suspension_bags.recorded_road import RecordedRoad
 from suspension_controllers.registry import make_controller
 from suspension_rig.comparison import compare_bags, disturbance_end_from_road, load_run
@@ -162,7 +162,9 @@ def _with_verdict_message(source: Path, target: Path, valid: bool, reasons: list
     from mcap_ros2._dynamic import serialize_dynamic
 
     from bag_fixtures import RIG_QOS, load_definition
-    from suspension_bags.bag_format import BagReader, BagWriter, TopicInfo
+    from suspension_bags.metadata import TopicInfo
+    from suspension_bags.reader import BagReader
+    from suspension_bags.writer import BagWriter
 
     type_name = "suspension_interfaces/msg/RunVerdict"
     with BagReader(source) as reader:
@@ -184,7 +186,7 @@ def _with_verdict_message(source: Path, target: Path, valid: bool, reasons: list
 def test_the_verdict_comes_from_custom_data_else_the_verdict_topic_else_unknown(
     runs, tmp_path: Path, capsys
 ) -> None:
-    from suspension_bags import bag_format
+    from suspension_bags.metadata import annotate_bag
     from suspension_rig.cli import main
 
     _result, bag = runs["ii"]
@@ -197,16 +199,16 @@ def test_the_verdict_comes_from_custom_data_else_the_verdict_topic_else_unknown(
         "/rig/verdict",
     )
     # the launcher's custom_data wins over the topic
-    bag_format.annotate_bag(from_topic, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
+    annotate_bag(from_topic, {"rig.verdict": "valid", "rig.verdict_reasons": "[]"})
     assert load_run(from_topic).verdict == "valid"
     bad = _with_verdict_message(bag, tmp_path / "bad", True, [])
-    bag_format.annotate_bag(bad, {"rig.verdict": "maybe"})
+    annotate_bag(bad, {"rig.verdict": "maybe"})
     with pytest.raises(BagFormatError, match="neither 'valid' nor 'invalid'"):
         load_run(bad)
 
     invalid = _with_verdict_message(bag, tmp_path / "invalid", True, [])
     reasons = ["late commands 61 % > max_late_share 5 %", "fallback on 40 steps | no fault injected"]
-    bag_format.annotate_bag(invalid, {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(reasons)})
+    annotate_bag(invalid, {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(reasons)})
     out = tmp_path / "out"
     code = main(["compare", str(from_topic), str(invalid), "--out", str(out), "--name", "v"])
     assert code == 1  # after writing every output

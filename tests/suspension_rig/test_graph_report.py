@@ -109,7 +109,8 @@ def _write_run(
     from mcap_ros2._dynamic import serialize_dynamic
 
     from bag_fixtures import RIG_QOS, load_definition
-    from suspension_bags.bag_format import BagWriter, TopicInfo
+    from suspension_bags.metadata import TopicInfo
+    from suspension_bags.writer import BagWriter
 
     types = {
         "/plant/state": "suspension_interfaces/msg/PlantState",
@@ -156,7 +157,7 @@ def _write_run(
 
 
 def test_same_deterministic_content_ignores_only_the_volatile_parts(tmp_path: Path) -> None:
-    from suspension_bags.bag_format import content_difference, same_deterministic_content
+    from suspension_bags.fingerprint import content_difference, same_deterministic_content
 
     facts = {"scenario": "s", "theta_true": "1.5e10"}
     first = _write_run(

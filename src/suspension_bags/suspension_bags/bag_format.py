@@ -15,23 +15,20 @@ Every completed chunk is written to the operating system at once, so a writer ki
 SIGKILL leaves a file whose complete chunks ``repair_bag`` recovers. No rclpy here: messages are
 CDR bytes, decoded (when needed) from the schema text stored in the bag itself.
 
-The code lives in one module per concept (``errors``, ``definitions``, ``qos``, ``yaml_style``,
-``metadata``, ``writer``, ``reader``, ``mcap_records``, ``repair``, ``fingerprint``); this module
-re-exports every name it held before the split, so existing imports keep working.
+This module is the stable import for users (scripts, notebooks, ``docs/bags.md``): it re-exports
+the public names of the modules that implement the format, one concept each (rosbag2 and rosbags
+split it the same way): ``definitions`` (schema text, type hashes, header stamps), ``qos``
+(offered QoS profiles), ``metadata`` (metadata.yaml and custom_data), ``writer`` (``BagWriter``),
+``reader`` (``BagReader``, ``find_mcap_file``), ``repair`` (scan and repair), ``fingerprint``
+(deterministic content), with ``errors``, ``yaml_style`` and ``mcap_records`` under them. The
+rig's own code imports the defining modules, so a module's imports show which concept it uses.
 """
 
 from __future__ import annotations
 
-from suspension_bags.definitions import (  # noqa: F401
-    _MSG_FIELD_TYPE,
-    _PRIMITIVE_TYPES,
-    _ROS_NAME,
-    _STAMP_FIRST_FIELDS,
-    _TYPE_NAME,
+from suspension_bags.definitions import (
     DEFINITION_SEPARATOR,
     SCHEMA_ENCODING,
-    _interface_file,
-    _load_installed_msg,
     definition_starts_with_stamp,
     header_stamp_ns,
     message_definition,
@@ -40,37 +37,24 @@ from suspension_bags.definitions import (  # noqa: F401
     split_type_name,
     type_description_hash,
 )
-from suspension_bags.errors import (  # noqa: F401
+from suspension_bags.errors import (
     BagFormatError,
-    _one_line,
-    _repair_hint,
 )
-from suspension_bags.fingerprint import (  # noqa: F401
-    _CDR_SIZES,
+from suspension_bags.fingerprint import (
     VOLATILE_CUSTOM_DATA,
     VOLATILE_FIELDS,
     VOLATILE_TOPICS,
     ContentFingerprint,
-    _canonical_type,
-    _CdrField,
-    _CdrWalker,
-    _raw_messages,
-    _skip_strings,
     content_difference,
     content_fingerprint,
     fingerprint_difference,
     parse_schema_fields,
     same_deterministic_content,
 )
-from suspension_bags.mcap_records import (  # noqa: F401
-    _CHUNK_FIXED,
-    _MCAP_DAMAGE,
+from suspension_bags.mcap_records import (
     MCAP_MAGIC,
-    _chunk_record_end,
-    _stream_of,
-    _ZstdError,
 )
-from suspension_bags.metadata import (  # noqa: F401
+from suspension_bags.metadata import (
     METADATA_FILE,
     METADATA_VERSION,
     SERIALIZATION_FORMAT,
@@ -84,50 +68,80 @@ from suspension_bags.metadata import (  # noqa: F401
     read_custom_data,
     write_metadata_yaml,
 )
-from suspension_bags.qos import (  # noqa: F401
-    _DURABILITY,
-    _HISTORY,
-    _LIVELINESS,
-    _QOS_POLICIES,
-    _RELIABILITY,
+from suspension_bags.qos import (
     INFINITE_DURATION_NS,
     QosProfile,
-    _duration_dict,
-    _duration_ns,
     parse_qos_profiles,
     qos_profiles_yaml,
 )
-from suspension_bags.reader import (  # noqa: F401
+from suspension_bags.reader import (
     BagMessage,
     BagReader,
     BagTopic,
     find_mcap_file,
 )
-from suspension_bags.repair import (  # noqa: F401
-    _DATA_END_RECORD,
-    _KNOWN_OPCODES,
+from suspension_bags.repair import (
     McapScan,
     RepairReport,
-    _keep_record,
-    _next_good_chunk,
-    _read_chunk,
-    _repair_target,
-    _surviving_custom_data,
-    _topic_infos,
     repair_bag,
     scan_mcap,
     scan_records,
 )
-from suspension_bags.writer import (  # noqa: F401
+from suspension_bags.writer import (
     DEFAULT_CHUNK_SIZE,
     MCAP_PROFILE,
     BagWriter,
-    _UnbufferedFile,
     default_bag_name,
 )
-from suspension_bags.yaml_style import (  # noqa: F401
-    _PLAIN_SCALAR,
-    _YAML_SPECIAL,
-    _yaml_lines,
-    _yaml_scalar,
-)
+
+__all__ = [
+    "BagFormatError",
+    "BagMessage",
+    "BagReader",
+    "BagTopic",
+    "BagWriter",
+    "ContentFingerprint",
+    "DEFAULT_CHUNK_SIZE",
+    "DEFINITION_SEPARATOR",
+    "INFINITE_DURATION_NS",
+    "MCAP_MAGIC",
+    "MCAP_PROFILE",
+    "METADATA_FILE",
+    "METADATA_VERSION",
+    "McapScan",
+    "QosProfile",
+    "RepairReport",
+    "SCHEMA_ENCODING",
+    "SERIALIZATION_FORMAT",
+    "STORAGE_IDENTIFIER",
+    "TopicInfo",
+    "VOLATILE_CUSTOM_DATA",
+    "VOLATILE_FIELDS",
+    "VOLATILE_TOPICS",
+    "annotate_bag",
+    "bag_metadata",
+    "content_difference",
+    "content_fingerprint",
+    "default_bag_name",
+    "definition_starts_with_stamp",
+    "find_mcap_file",
+    "fingerprint_difference",
+    "header_stamp_ns",
+    "load_metadata",
+    "message_definition",
+    "message_dependencies",
+    "metadata_yaml_text",
+    "parse_custom_data",
+    "parse_qos_profiles",
+    "parse_schema_fields",
+    "qos_profiles_yaml",
+    "read_custom_data",
+    "repair_bag",
+    "same_deterministic_content",
+    "scan_mcap",
+    "scan_records",
+    "share_directories",
+    "split_type_name",
+    "type_description_hash",
+    "write_metadata_yaml",
+]

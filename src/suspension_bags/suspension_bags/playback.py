@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 from rig_runtime.rig_topics import CLOCK
-from suspension_bags.bag_format import BagFormatError, BagReader
+from suspension_bags.errors import BagFormatError
+from suspension_bags.reader import BagReader
 
 
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:

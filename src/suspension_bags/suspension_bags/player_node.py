@@ -37,8 +37,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
 from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
 from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_bags import bag_format  # noqa: E402
+from suspension_bags.errors import BagFormatError  # noqa: E402
 from suspension_bags.playback import PlaybackPlan, parse_remaps  # noqa: E402
+from suspension_bags.reader import BagMessage, BagReader, BagTopic  # noqa: E402
 from suspension_bags.recorder_node import message_class  # noqa: E402
 
 PUBLISH_DEPTH = 1000
@@ -47,7 +48,7 @@ BUSY_WAIT = 0.0005  # [s] the last stretch before a message's time is spun, not 
 PRELOAD_LIMIT = 2_000_000  # messages; a longer selection is read while playing
 
 
-def offered_qos(topic: bag_format.BagTopic) -> QoSProfile:
+def offered_qos(topic: BagTopic) -> QoSProfile:
     """rosbag2's adapt_offer_to_recorded_offers: the recorded publishers' reliability/durability."""
     offers = topic.info.offered_qos_profiles
     reliable = all(o.reliability != "best_effort" for o in offers)
@@ -80,7 +81,7 @@ class PlayerNode(Node):
         bag = str(value("bag"))
         if not bag:
             raise ValueError("parameter bag (a bag directory or .mcap file) is required")
-        self.reader = bag_format.BagReader(bag)
+        self.reader = BagReader(bag)
         self.road_mode = bool(value("road_from_bag"))
         self.road_topic = str(value("road_topic"))
         self.publish_clock = bool(value("clock"))
@@ -100,7 +101,7 @@ class PlayerNode(Node):
         if self.clock_rate < 0:
             raise ValueError(f"clock_rate must be >= 0 Hz, got {self.clock_rate}")
         self.published = 0
-        self._preloaded: list[bag_format.BagMessage] | None = None
+        self._preloaded: list[BagMessage] | None = None
         self.bag_publishers: dict[str, Any] = {}
         self.clock_publisher = None
         if self.road_mode:
@@ -179,7 +180,7 @@ class PlayerNode(Node):
             self.bag_publishers[message.topic].publish(message.data)
             self.published += 1
 
-    def messages(self) -> Sequence[bag_format.BagMessage] | Any:
+    def messages(self) -> Sequence[BagMessage] | Any:
         """The messages to play. A bag up to PRELOAD_LIMIT messages is read into memory first:
         reading a chunk takes milliseconds, which would otherwise delay every chunk's first message."""
         if self._preloaded is not None:
@@ -240,7 +241,7 @@ def main(args: Sequence[str] | None = None) -> int:
     try:
         try:
             node = PlayerNode()
-        except (ValueError, bag_format.BagFormatError, ImportError) as exc:
+        except (ValueError, BagFormatError, ImportError) as exc:
             print(f"player: error: {exc}", file=sys.stderr, flush=True)
             return 2
         executor = EventsExecutor()

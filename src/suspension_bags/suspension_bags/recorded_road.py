@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from rig_runtime.rig_topics import ROAD
-from suspension_bags.bag_format import BagFormatError, BagReader
+from suspension_bags.errors import BagFormatError
+from suspension_bags.reader import BagReader
 
 STAMP_TOLERANCE = 1e-9  # [s]
 

@@ -41,7 +41,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
 from rig_runtime.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
 from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_bags import bag_format  # noqa: E402
+from suspension_bags.definitions import (  # noqa: E402
+    definition_starts_with_stamp,
+    header_stamp_ns,
+    split_type_name,
+    type_description_hash,
+)
+from suspension_bags.errors import BagFormatError  # noqa: E402
+from suspension_bags.metadata import TopicInfo, parse_custom_data  # noqa: E402
+from suspension_bags.qos import QosProfile  # noqa: E402
+from suspension_bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name  # noqa: E402
 
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
@@ -50,7 +59,7 @@ DRAIN_LIMIT = 3.0  # [s] ... or after this long in any case
 
 def message_class(type_name: str) -> Any:
     """The generated Python class of ``pkg/msg/Type``; ImportError if not installed."""
-    package, namespace, name = bag_format.split_type_name(type_name)
+    package, namespace, name = split_type_name(type_name)
     module = importlib.import_module(f"{package}.{namespace}")
     try:
         return getattr(module, name)
@@ -58,10 +67,10 @@ def message_class(type_name: str) -> Any:
         raise ImportError(f"{package}.{namespace} has no message {name}") from None
 
 
-def qos_from_rclpy(profile: QoSProfile) -> bag_format.QosProfile:
+def qos_from_rclpy(profile: QoSProfile) -> QosProfile:
     """An endpoint's QoS as rosbag2 stores it (version-9 policy names, durations in ns)."""
-    name = bag_format.QosProfile.policy_name
-    return bag_format.QosProfile(
+    name = QosProfile.policy_name
+    return QosProfile(
         history=name("history", int(profile.history)),
         depth=int(profile.depth),
         reliability=name("reliability", int(profile.reliability)),
@@ -74,7 +83,7 @@ def qos_from_rclpy(profile: QoSProfile) -> bag_format.QosProfile:
     )
 
 
-def request_qos(offers: Sequence[bag_format.QosProfile], depth: int) -> QoSProfile:
+def request_qos(offers: Sequence[QosProfile], depth: int) -> QoSProfile:
     """rosbag2's adapt_request_to_offers: reliable / transient-local only if every publisher is."""
     reliable = all(o.reliability == "reliable" for o in offers) if offers else True
     transient = all(o.durability == "transient_local" for o in offers) if offers else False
@@ -106,14 +115,14 @@ class RecorderNode(Node):
         self.declare_parameter("exclude", list(INTERNAL_TOPICS))
         self.declare_parameter("discovery_period", 0.5)
         self.declare_parameter("flush_period", 0.5)
-        self.declare_parameter("chunk_size", bag_format.DEFAULT_CHUNK_SIZE)
+        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE)
         self.declare_parameter("compression", "zstd")
         self.declare_parameter("stamp_source", "auto")
         self.declare_parameter("queue_depth", 20000)
         self.declare_parameter("status_period", 0.0)
         self.declare_parameter("custom_data", [""])
 
-        output = str(self.get_parameter("output").value) or bag_format.default_bag_name()
+        output = str(self.get_parameter("output").value) or default_bag_name()
         self.topics_requested = [t for t in self.get_parameter("topics").value if t]
         self.exclude = set(self.get_parameter("exclude").value)
         self.discovery_period = float(self.get_parameter("discovery_period").value)
@@ -128,11 +137,11 @@ class RecorderNode(Node):
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.use_stamps = self.stamp_source == "header" or (self.stamp_source == "auto" and self.sim_time)
 
-        self.writer = bag_format.BagWriter(
+        self.writer = BagWriter(
             Path(output),
             chunk_size=int(self.get_parameter("chunk_size").value),
             compression=str(self.get_parameter("compression").value),
-            custom_data=bag_format.parse_custom_data(c for c in self.get_parameter("custom_data").value if c),
+            custom_data=parse_custom_data(c for c in self.get_parameter("custom_data").value if c),
         )
         self.bag_dir = self.writer.bag_dir
         self.recordings: dict[str, _TopicRecording] = {}
@@ -187,10 +196,10 @@ class RecorderNode(Node):
         try:
             msg_type = message_class(type_name)
             definition = self.writer.definition(type_name)
-        except (ImportError, ValueError, bag_format.BagFormatError) as exc:
+        except (ImportError, ValueError, BagFormatError) as exc:
             self._skip(topic, f"type {type_name} is not available here ({exc})")
             return
-        stamped = bag_format.definition_starts_with_stamp(definition)
+        stamped = definition_starts_with_stamp(definition)
         recording = _TopicRecording(topic, type_name, stamped)
         offers = [qos_from_rclpy(e.qos_profile) for e in self.get_publishers_info_by_topic(topic)]
         recording.subscription = self.create_subscription(
@@ -207,8 +216,8 @@ class RecorderNode(Node):
         endpoints = self.get_publishers_info_by_topic(recording.name)
         offers = [qos_from_rclpy(e.qos_profile) for e in endpoints]
         type_hash = next((e.topic_type_hash for e in endpoints if e.topic_type_hash), "")
-        type_hash = str(type_hash) or bag_format.type_description_hash(recording.type_name)
-        self.writer.add_topic(bag_format.TopicInfo(recording.name, recording.type_name, offers, type_hash))
+        type_hash = str(type_hash) or type_description_hash(recording.type_name)
+        self.writer.add_topic(TopicInfo(recording.name, recording.type_name, offers, type_hash))
 
     # -- messages ---------------------------------------------------------------------------
 
@@ -216,7 +225,7 @@ class RecorderNode(Node):
         stamp_ns = None
         if recording.stamped:
             try:
-                stamp_ns = bag_format.header_stamp_ns(data)
+                stamp_ns = header_stamp_ns(data)
             except ValueError:
                 stamp_ns = None
         if self.use_stamps and stamp_ns is not None:
@@ -266,7 +275,7 @@ def main(args: Sequence[str] | None = None) -> int:
     try:
         try:
             node = RecorderNode()
-        except (ValueError, bag_format.BagFormatError) as exc:
+        except (ValueError, BagFormatError) as exc:
             print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
             return 2
         executor = EventsExecutor()

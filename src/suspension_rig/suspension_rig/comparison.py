@@ -35,7 +35,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
-from suspension_bags.bag_format import BagFormatError, BagReader
+from suspension_bags.errors import BagFormatError
+from suspension_bags.reader import BagReader
 from suspension_sim.figures import PanelSeries, plot_paper_panels
 from suspension_sim.metrics import METRIC_UNITS, Metrics, compute_metrics
 from suspension_sim.tables import markdown_table, write_csv
@@ -159,7 +160,7 @@ def load_run(
         custom = reader.custom_data
         bag_dir = reader.bag_dir
         stored_verdict = verdict_from_custom_data(custom, bag_dir)
-        optional = (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD)
+        optional: tuple[str, ...] = (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD)
         if stored_verdict is None:
             optional += (VERDICT_TOPIC,)
         wanted = [PLANT_STATE] + [t for t in optional if t in reader.topics]
@@ -193,7 +194,8 @@ def load_run(
                 ) from None
     if not states:
         raise BagFormatError(f"bag {bag_dir} has no messages on {PLANT_STATE}")
-    verdict, reasons, source = "unknown", [], ""
+    verdict, source = "unknown", ""
+    reasons: list[str] = []
     if stored_verdict is not None:
         (verdict, reasons), source = stored_verdict, "custom_data"
     elif verdict_messages:  # the last one: a plant publishes once, at the end

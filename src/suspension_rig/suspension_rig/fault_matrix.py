@@ -217,7 +217,7 @@ def _ros_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
 
 def _log_lines(path: Path) -> list[tuple[float, str, str]]:
     """(wall time [s since the epoch], severity, message) of every ROS log line in a node's log."""
-    out = []
+    out: list[tuple[float, str, str]] = []
     try:
         text = path.read_text(errors="replace")
     except OSError:
@@ -757,7 +757,8 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
 
 
 def fault_plant_killed(settings: FaultSettings) -> FaultRow:
-    from suspension_bags import bag_format
+    from suspension_bags.errors import BagFormatError
+    from suspension_bags.repair import repair_bag
 
     with _Session(FAULTS["plant_killed"], settings) as s:
         sc = s.scenario()
@@ -781,9 +782,9 @@ def fault_plant_killed(settings: FaultSettings) -> FaultRow:
         repaired = ""
         if not contents.readable:
             try:
-                report = bag_format.repair_bag(s.bag())
+                report = repair_bag(s.bag())
                 repaired = f"repaired ({report.messages_recovered} messages)"
-            except bag_format.BagFormatError as exc:
+            except BagFormatError as exc:
                 repaired = f"repair failed: {exc}"
             contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, steps))

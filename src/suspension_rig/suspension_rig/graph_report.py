@@ -26,8 +26,9 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quarter_car_plant.parameters import PlantParameters
-from suspension_bags import bag_format
-from suspension_bags.bag_format import annotate_bag
+from suspension_bags.errors import BagFormatError
+from suspension_bags.fingerprint import content_difference
+from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows, verdict_cell
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
 
@@ -111,7 +112,7 @@ def _run_info(record: RunRecord) -> dict[str, str]:
 
 
 def _restore_run_info(record: RunRecord) -> None:
-    custom = bag_format.read_custom_data(record.bag)
+    custom = read_custom_data(record.bag)
     try:
         record.wall_time = float(custom.get("run_wall_time", "nan"))
         for key in RUN_INFO_KEYS:
@@ -138,8 +139,8 @@ def keep_or_replace(staged: Path, bag: Path) -> tuple[str, str]:
         outcome, difference = "new", ""
     else:
         try:
-            difference = bag_format.content_difference(bag, staged)
-        except bag_format.BagFormatError as exc:  # a damaged committed bag is replaced
+            difference = content_difference(bag, staged)
+        except BagFormatError as exc:  # a damaged committed bag is replaced
             difference = f"the earlier bag is unreadable ({exc})"
         outcome = "replaced" if difference else "unchanged"
     if outcome == "unchanged":
@@ -249,9 +250,9 @@ def run_report(
         realtime_index.write_text(realtime_report.realtime_markdown(realtime_records, rt_comparisons),
                                   encoding="utf-8")
     say(f"report assembled in {time.monotonic() - started:.0f} s")
-    index = _write_index(out_dir, scenarios, runs, comparisons, agreement, realtime=realtime)
+    index_path = _write_index(out_dir, scenarios, runs, comparisons, agreement, realtime=realtime)
     _write_all_metrics(out_dir / "metrics.csv", comparisons)
-    return ReportResult(out_dir, runs, comparisons, index, realtime_records, realtime_index)
+    return ReportResult(out_dir, runs, comparisons, index_path, realtime_records, realtime_index)
 
 
 @dataclass(frozen=True)
@@ -330,8 +331,10 @@ def _case_title(sc: Scenario) -> str:
     from suspension_sim.cases import PAPER_CASES
 
     n = sc.rig.paper_case
-    known = bool(n) and 1 <= n <= len(PAPER_CASES)
-    caption = PAPER_CASES[n - 1].title if known else (sc.rig.description or sc.name)
+    if n is not None and 1 <= n <= len(PAPER_CASES):
+        caption = PAPER_CASES[n - 1].title
+    else:
+        caption = sc.rig.description or sc.name
     return f"{caption} (ROS graph, lockstep {sc.rate_hz:g} Hz)"
 
 

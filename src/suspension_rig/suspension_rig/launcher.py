@@ -738,16 +738,17 @@ def _record_verdict(result: GraphRunResult) -> None:
     bag = result.record_dir
     if bag is None or not (bag / "metadata.yaml").exists():
         return
-    from suspension_bags import bag_format
+    from suspension_bags.errors import BagFormatError
+    from suspension_bags.metadata import annotate_bag
 
     verdict = result.verdict
     try:
-        bag_format.annotate_bag(bag, {
+        annotate_bag(bag, {
             "rig.verdict": "valid" if verdict["valid"] else "invalid",
             "rig.verdict_reasons": json.dumps(verdict["reasons"]),
             "rig.run_id": result.run_id,
         })
-    except (OSError, bag_format.BagFormatError) as exc:
+    except (OSError, BagFormatError) as exc:
         result.failures.append(f"could not write the verdict into {bag}/metadata.yaml: {exc}")
 
 
@@ -771,7 +772,7 @@ def _follow(
             outcome.exited_early = True
             outcome.returncode = _settled_code(outcome, proc.returncode, result, say)
             when = "while the plant was running" if plant_log.started else "before the run started"
-            meaning = NODE_EXIT_MEANINGS.get(outcome.returncode)
+            meaning = NODE_EXIT_MEANINGS.get(outcome.returncode) if outcome.returncode is not None else None
             message = (f"{name} exited with code {outcome.returncode}"
                        f"{f' ({meaning})' if meaning else ''} {when}")
             result.failures.append(message + ("\n" + _tail(outcome.log) if _tail(outcome.log) else ""))
@@ -793,7 +794,7 @@ def _follow(
                     f"rejected {s.get('rejected_commands')}, fallback steps {s.get('fallback_steps')}"
                 )
             else:
-                meaning = PLANT_EXIT_MEANINGS.get(code, "see its log")
+                meaning = PLANT_EXIT_MEANINGS.get(code, "see its log") if code is not None else "see its log"
                 reasons = (result.summary.get("verdict") or {}).get("reasons") or []
                 why = f"{meaning}: {'; '.join(reasons)}" if reasons else meaning
                 result.failures.append(

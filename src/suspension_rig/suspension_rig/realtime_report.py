@@ -24,8 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from suspension_bags import bag_format
-from suspension_bags.bag_format import annotate_bag
+from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_rig.comparison import VERDICT_KEY, VERDICT_REASONS_KEY
 from suspension_rig.scenario import CONTROLLER_NODE, Scenario
 
@@ -128,7 +127,7 @@ def _read_back(record: RealtimeRecord) -> None:
         record.error = record.error or f"no bag {record.bag} (run `rig report` without --compare-only)"
         return
     record.recorded = True
-    custom = bag_format.read_custom_data(record.bag)
+    custom = read_custom_data(record.bag)
     record.verdict = custom.get(VERDICT_KEY, "unknown")
     try:
         reasons = json.loads(custom.get(VERDICT_REASONS_KEY, "[]"))

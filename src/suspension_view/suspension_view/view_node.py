@@ -32,7 +32,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_runtime.node_parameters import NodeConfigError
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
-from suspension_bags import bag_format
+from suspension_bags.definitions import definition_starts_with_stamp, header_stamp_ns, message_definition
+from suspension_bags.errors import BagFormatError
 from suspension_bags.recorder_node import message_class
 from suspension_view.live_view import (
     Reference,
@@ -79,8 +80,8 @@ class ViewNode(RigNode):
         for topic in self.topics:
             try:
                 type_name = RIG_TOPIC_TYPES[topic]
-                schemas[topic] = (type_name, bag_format.message_definition(type_name))
-            except bag_format.BagFormatError as exc:
+                schemas[topic] = (type_name, message_definition(type_name))
+            except BagFormatError as exc:
                 raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
         try:
             self.server = ViewServer(values["host"], values["port"], topics=schemas, reference=reference)
@@ -98,7 +99,7 @@ class ViewNode(RigNode):
                 raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
             qos = ONCE_QOS if topic == RUN_VERDICT else stream_qos(values["queue_depth"])
             subscription = self.tap_node.create_subscription(msg_type, topic, _never_called, qos, raw=True)
-            self.taps[topic] = _Tap(subscription, bag_format.definition_starts_with_stamp(definition))
+            self.taps[topic] = _Tap(subscription, definition_starts_with_stamp(definition))
         self.get_logger().info(
             f"serving {', '.join(self.topics)} on {self.server.url} (max {values['max_rate_hz']:g} messages "
             f"per sim second per topic); open it in Foxglove with docs/foxglove/rig_layout.json"
@@ -117,7 +118,7 @@ class ViewNode(RigNode):
                 if taken is None:
                     break
                 data, info = taken
-                stamp = bag_format.header_stamp_ns(data) if tap.stamped else int(info["source_timestamp"])
+                stamp = header_stamp_ns(data) if tap.stamped else int(info["source_timestamp"])
                 if self.grid.admit(topic, stamp):
                     self.server.log(topic, data, stamp)
 

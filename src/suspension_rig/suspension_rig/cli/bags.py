@@ -12,13 +12,10 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any, Sequence
 
-from suspension_bags.bag_format import (
-    BagFormatError,
-    BagReader,
-    RepairReport,
-    parse_custom_data,
-    repair_bag,
-)
+from suspension_bags.errors import BagFormatError
+from suspension_bags.metadata import parse_custom_data
+from suspension_bags.reader import BagReader
+from suspension_bags.repair import RepairReport, repair_bag
 from suspension_rig.errors import RigError
 
 

@@ -51,7 +51,10 @@ def write_layout(path: Path) -> Path:
 def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: float, wait: bool, loop: bool,
               say: Any) -> dict[str, int]:
     """Serve ``bag`` until its end (or forever with ``loop``); returns the messages sent per topic."""
-    from suspension_bags.bag_format import SCHEMA_ENCODING, SERIALIZATION_FORMAT, BagFormatError, BagReader
+    from suspension_bags.definitions import SCHEMA_ENCODING
+    from suspension_bags.errors import BagFormatError
+    from suspension_bags.metadata import SERIALIZATION_FORMAT
+    from suspension_bags.reader import BagReader
     from suspension_view.live_view import Reference, SimTimeGrid, ViewError, ViewServer
 
     try:
