@@ -37,6 +37,8 @@ _MCAP_DAMAGE: tuple[type[BaseException], ...] = (
 )
 
 _CHUNK_FIXED = 8 + 8 + 8 + 4 + 4  # start, end, uncompressed size, crc, compression length
+
+
 def _stream_of(body: bytes) -> ReadDataStream:
     return ReadDataStream(io.BytesIO(body))
 

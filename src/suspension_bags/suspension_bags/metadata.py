@@ -11,12 +11,14 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from suspension_bags.errors import BagFormatError, _repair_hint
 from suspension_bags.qos import QosProfile
-from suspension_bags.yaml_style import _yaml_lines
+from suspension_bags.yaml_style import dump_yaml
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
+
+
 @dataclasses.dataclass
 class TopicInfo:
     """A topic of the bag: what rosbag2 stores as ``topic_metadata``."""
@@ -79,7 +81,13 @@ def bag_metadata(
 
 def metadata_yaml_text(metadata: Mapping[str, Any]) -> str:
     """The text of ``metadata.yaml`` for a BagMetadata node."""
-    return _yaml_lines({"rosbag2_bagfile_information": dict(metadata)}, 0)
+    return dump_yaml({"rosbag2_bagfile_information": dict(metadata)})
+
+
+def serialized_metadata_text(metadata: Mapping[str, Any]) -> str:
+    """The ``serialized_metadata`` of the MCAP's ``rosbag2`` metadata record: the same node
+    without the wrapper."""
+    return dump_yaml(dict(metadata))
 
 
 def write_metadata_yaml(bag_dir: Path, metadata: Mapping[str, Any]) -> Path:

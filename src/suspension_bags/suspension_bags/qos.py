@@ -7,10 +7,11 @@ import dataclasses
 from typing import Any, Mapping, Sequence
 
 from suspension_bags.errors import BagFormatError
-from suspension_bags.yaml_style import _yaml_lines
+from suspension_bags.yaml_style import dump_yaml
 
 # RMW_DURATION_INFINITE {9223372036 s, 854775807 ns}: what DDS reports for "no deadline" etc.
 INFINITE_DURATION_NS = 9223372036 * 1_000_000_000 + 854775807
+
 _HISTORY = {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}
 _RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}
 _DURABILITY = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown", 4: "best_available"}
@@ -105,7 +106,7 @@ def qos_profiles_yaml(profiles: Sequence[QosProfile]) -> str:
     """The channel metadata ``offered_qos_profiles`` string (``YAML::Dump`` of the list)."""
     if not profiles:
         return "[]"
-    return _yaml_lines([p.as_dict() for p in profiles], 0).rstrip("\n")
+    return dump_yaml([p.as_dict() for p in profiles]).rstrip("\n")
 
 
 def parse_qos_profiles(value: str | Sequence[Mapping[str, Any]] | None) -> list[QosProfile]:

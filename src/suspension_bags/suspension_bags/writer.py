@@ -13,9 +13,8 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from suspension_bags.definitions import SCHEMA_ENCODING, message_definition
 from suspension_bags.errors import BagFormatError
-from suspension_bags.metadata import TopicInfo, bag_metadata, write_metadata_yaml
+from suspension_bags.metadata import TopicInfo, bag_metadata, serialized_metadata_text, write_metadata_yaml
 from suspension_bags.qos import qos_profiles_yaml
-from suspension_bags.yaml_style import _yaml_lines
 
 MCAP_PROFILE = "ros2"
 DEFAULT_CHUNK_SIZE = 256 * 1024
@@ -213,7 +212,7 @@ class BagWriter:
             return self.metadata()
         metadata = self.metadata()
         self._writer.flush()
-        self._writer.add_metadata("rosbag2", {"serialized_metadata": _yaml_lines(metadata, 0)})
+        self._writer.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata_text(metadata)})
         self._writer.finish()
         self._sink.close()
         self._closed = True
