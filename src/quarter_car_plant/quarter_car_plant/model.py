@@ -13,7 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from quarter_car_plant.elementwise import Ops, ops_for
-from quarter_car_plant.parameters import PlantParameters
+from quarter_car_plant.parameters import ModelParameters
 from quarter_car_plant.servovalve import flow_factor, on_stop, spool_rate
 
 STATE_NAMES = ("x1", "x2", "x3", "x4", "x5", "x6")
@@ -21,7 +21,7 @@ STATE_UNITS = ("m", "m/s", "m", "m/s", "Pa", "m")
 
 
 def scaled_vector_field(
-    y: Sequence[Any], u: Any, r: Any, p: PlantParameters, ops: Ops
+    y: Sequence[Any], u: Any, r: Any, p: ModelParameters, ops: Ops
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """dy/dt with y = (x1, x2, x3, x4, mu*x5, x6); u is the valve command [m], r the road [m].
 
@@ -46,15 +46,15 @@ def scaled_vector_field(
     )
 
 
-def to_scaled(x: Sequence[Any], p: PlantParameters) -> tuple[Any, ...]:
+def to_scaled(x: Sequence[Any], p: ModelParameters) -> tuple[Any, ...]:
     return (x[0], x[1], x[2], x[3], x[4] * p.mu, x[5])
 
 
-def from_scaled(y: Sequence[Any], p: PlantParameters) -> tuple[Any, ...]:
+def from_scaled(y: Sequence[Any], p: ModelParameters) -> tuple[Any, ...]:
     return (y[0], y[1], y[2], y[3], y[4] / p.mu, y[5])
 
 
-def state_derivative(x: np.ndarray, u: Any, r: Any, params: PlantParameters) -> np.ndarray:
+def state_derivative(x: np.ndarray, u: Any, r: Any, params: ModelParameters) -> np.ndarray:
     """dx/dt in physical units for x of shape (..., 6): the f(t, x, u) of python-control."""
     x = np.asarray(x, dtype=float)
     cols = tuple(x[..., i] for i in range(6))
@@ -73,7 +73,7 @@ class PlantOutputs:
     travel_exceeded: Any  # |x1 - x3| > travel limit [bool]
 
 
-def outputs(x: Sequence[Any], params: PlantParameters) -> PlantOutputs:
+def outputs(x: Sequence[Any], params: ModelParameters) -> PlantOutputs:
     """Body acceleration, suspension travel and limit flags for a physical state x1..x6."""
     x1, x2, x3, x4, x5, x6 = (x[i] for i in range(6))
     zeta = x1 - x3

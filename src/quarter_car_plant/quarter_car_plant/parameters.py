@@ -5,7 +5,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
+
+import numpy as np
 
 PSI_TO_PA = 6895.0  # the spec rounds 1500 psi to 10 342 500 Pa, i.e. 6895 Pa/psi
 
@@ -86,3 +88,45 @@ class PlantParameters:
         return {
             f.name: (f.metadata["unit"], f.metadata["doc"]) for f in dataclasses.fields(PlantParameters)
         }
+
+
+class StackedParameters:
+    """Plant parameters with one value per batch member (arrays of shape (N,)); ``mu``, ``p_s``
+    and the limits are shared by the batch (floats)."""
+
+    m_b: np.ndarray
+    m_us: np.ndarray
+    k_a: np.ndarray
+    c_a: np.ndarray
+    k_t: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    tau: np.ndarray
+    area: np.ndarray
+    p_s: float
+    mu: float
+    spool_limit: float
+    travel_limit: float
+
+    def __init__(self, members: Sequence[PlantParameters]):
+        if not members:
+            raise ValueError("a batch needs at least one parameter set")
+        self.size = len(members)
+        for f in dataclasses.fields(PlantParameters):
+            setattr(self, f.name, np.array([getattr(m, f.name) for m in members], dtype=float))
+        for name in ("mu", "p_s", "spool_limit", "travel_limit"):
+            values = getattr(self, name)
+            # these enter comparisons and scalings that must be shared by the whole batch
+            if not np.all(values == values[0]):
+                raise ValueError(f"{name} must be the same for every batch member")
+            setattr(self, name, float(values[0]))
+
+    @property
+    def theta(self) -> np.ndarray:
+        theta: np.ndarray = self.alpha * self.area
+        return theta
+
+
+# What the model's equations take: one plant (floats) or a batch (arrays, shared mu/p_s/limits).
+ModelParameters = PlantParameters | StackedParameters

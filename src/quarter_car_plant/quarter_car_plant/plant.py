@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, Sequence
 
@@ -22,28 +21,7 @@ from quarter_car_plant.model import (
     scaled_vector_field,
     to_scaled,
 )
-from quarter_car_plant.parameters import PlantParameters
-
-
-class StackedParameters:
-    """Plant parameters with one value per batch member (arrays of shape (N,))."""
-
-    def __init__(self, members: Sequence[PlantParameters]):
-        if not members:
-            raise ValueError("a batch needs at least one parameter set")
-        self.size = len(members)
-        for f in dataclasses.fields(PlantParameters):
-            setattr(self, f.name, np.array([getattr(m, f.name) for m in members], dtype=float))
-        for name in ("mu", "p_s", "spool_limit", "travel_limit"):
-            values = getattr(self, name)
-            # these enter comparisons and scalings that must be shared by the whole batch
-            if not np.all(values == values[0]):
-                raise ValueError(f"{name} must be the same for every batch member")
-            setattr(self, name, float(values[0]))
-
-    @property
-    def theta(self) -> np.ndarray:
-        return self.alpha * self.area
+from quarter_car_plant.parameters import PlantParameters, StackedParameters
 
 
 def integrate_hold(
@@ -183,7 +161,9 @@ class QuarterCarPlant:
     def _compiled_hold(self, y: tuple[float, ...], u: float, r0: float, r_rate: float,
                        dt: float) -> tuple[float, ...]:
         y1, y2, y3, y4, y5, y6 = y
-        return self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps, self._parameter_vector())
+        out: tuple[float, ...] = self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps,
+                                            self._parameter_vector())
+        return out
 
     def reset(self, x0: Sequence[float] | None = None, t: float = 0.0) -> None:
         x = [0.0] * 6 if x0 is None else [float(v) for v in x0]

@@ -51,10 +51,10 @@ def check_rate(rate_hz: float) -> float:
 
 
 def check_command_limit(limit: Any) -> float:
-    limit = float(limit)
-    if not (math.isfinite(limit) and limit > 0.0):
-        raise ValueError(f"command_limit must be a finite positive voltage [V], got {limit!r}")
-    return limit
+    value = float(limit)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"command_limit must be a finite positive voltage [V], got {value!r}")
+    return value
 
 
 def clip_command(command: Any, limit: float) -> tuple[Any, Any]:
@@ -163,7 +163,8 @@ class SampledPlant:
         else:
             applied = command
         if is_profile(applied):
-            state = self.plant.step_profile(applied, self.dt, road_height, road_rate)  # type: ignore[attr-defined]
+            state: np.ndarray = self.plant.step_profile(  # type: ignore[attr-defined]
+                applied, self.dt, road_height, road_rate)
         else:
             state = self.plant.step(applied, self.dt, road_height, road_rate)
         self.applied_command = command_sample(applied)

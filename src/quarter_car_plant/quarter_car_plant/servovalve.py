@@ -36,7 +36,7 @@ def clamped_flow_factor(w3: Any, ops: Ops | None = None) -> Any:
     return ops.where(small, ops.where(w3 >= 0.0, W3_CLAMP, -W3_CLAMP), w3)
 
 
-def spool_rate(x6: Any, u: Any, tau: float, limit: float, ops: Ops | None = None) -> Any:
+def spool_rate(x6: Any, u: Any, tau: Any, limit: float, ops: Ops | None = None) -> Any:
     """x6' = (u - x6)/tau, zero while on the hard stop and pushed outward."""
     ops = ops or ops_for(x6)
     rate = (u - x6) / tau

@@ -119,7 +119,8 @@ def _descriptor(spec: ParamSpec, description: str | None = None) -> ParameterDes
 
 
 def _ros_value(spec: ParamSpec) -> Any:
-    return list(spec.default) if spec.kind == "float_array" else spec.default
+    default = spec.default
+    return list(default) if isinstance(default, tuple) else default
 
 
 def declare_from_specs(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:

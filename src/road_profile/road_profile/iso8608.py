@@ -91,11 +91,11 @@ class ISO8608Road:
 
     @property
     def spatial_frequencies(self) -> np.ndarray:
-        return self._spatial_frequencies.copy()  # type: ignore[attr-defined]
+        return np.array(self._spatial_frequencies)  # type: ignore[attr-defined]  # set in __post_init__
 
     @property
     def amplitudes(self) -> np.ndarray:
-        return self._amplitudes.copy()  # type: ignore[attr-defined]
+        return np.array(self._amplitudes)  # type: ignore[attr-defined]
 
     @property
     def variance(self) -> float:

@@ -102,7 +102,7 @@ def _spec(name: str, cls: type) -> ProfileSpec:
     params = tuple(
         ParameterSpec(
             name=f.name,
-            default=f.default,
+            default=f.default,  # type: ignore[arg-type]  # every profile field has a default
             unit=f.metadata["unit"],
             description=f.metadata["doc"],
             **_RANGES.get((name, f.name), {}),
@@ -135,4 +135,5 @@ def make_profile(name: str, **params: Any) -> RoadProfile:
     if spec is None:
         raise ValueError(f"unknown road profile {name!r}; known: {', '.join(PROFILES)}")
     checked = {key: spec.parameter(key).check(name, value) for key, value in params.items()}
-    return spec.cls(**checked)
+    profile: RoadProfile = spec.cls(**checked)
+    return profile

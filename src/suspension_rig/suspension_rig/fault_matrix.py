@@ -265,14 +265,15 @@ def read_bag(bag: Path) -> BagContents:
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+    from suspension_bags.errors import BagFormatError
+    from suspension_bags.metadata import read_custom_data
+
     bag = Path(bag)
     contents = BagContents(readable=False, metadata_present=(bag / "metadata.yaml").is_file())
     if contents.metadata_present:
         try:
-            info = yaml.safe_load((bag / "metadata.yaml").read_text()) or {}
-            custom = (info.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
-            contents.custom_data = {str(k): str(v) for k, v in custom.items()}
-        except (OSError, yaml.YAMLError, UnicodeDecodeError, AttributeError) as exc:
+            contents.custom_data = read_custom_data(bag)
+        except BagFormatError as exc:  # names the file and why (not UTF-8, not YAML, not rosbag2)
             contents.error = f"metadata.yaml: {exc}"
     try:
         typestore = get_typestore(Stores.ROS2_JAZZY)

@@ -237,7 +237,7 @@ def simulate_batch(
     for key in series_internal:
         series_internal[key] = np.where(invalid, np.nan, series_internal[key])
     # outputs on the (K, N) layout, where the per-member parameters (N,) broadcast
-    out_kn = outputs(np.moveaxis(states, 1, 0), plant.params)
+    out_kn = outputs(tuple(np.moveaxis(states, 1, 0)), plant.params)
     out = type(out_kn)(*(np.asarray(v).T for v in (
         out_kn.body_acceleration, out_kn.suspension_travel, out_kn.spool_on_stop, out_kn.travel_exceeded
     )))

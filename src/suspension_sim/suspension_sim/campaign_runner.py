@@ -45,12 +45,13 @@ def _peak_rss_mb() -> float:
     return peak / 1024.0 if sys.platform != "darwin" else peak / 2**20
 
 
-def _metric_rows(result: Any, refs: np.ndarray, params: Sequence[Any], metrics: Sequence[str]) -> list[dict]:
+def _metric_rows(result: Any, refs: np.ndarray, params: Sequence[Any],
+                 metrics: Sequence[str]) -> list[dict[str, Any]]:
     """Each member's metrics with its own settling reference and limits (the batch's own
     ``metrics`` take one reference and the first plant's limits for all)."""
     from suspension_sim.metrics import compute_metrics
 
-    out: list[dict] = [{} for _ in params]
+    out: list[dict[str, Any]] = [{} for _ in params]
     keys = [(float(refs[i]), p.spool_limit, p.travel_limit) for i, p in enumerate(params)]
     theta_true = np.array([p.theta for p in params])
     for key in dict.fromkeys(keys):
@@ -158,16 +159,16 @@ def run_members(
             ctrl = make_controller(first.law, nominal, first.gain_set, **dict(first.gains))
             group = [members[indices[p]] for p in positions]
             params = [m.plant_parameters(nominal) for m in group]
-            theta0 = None
+            thetas: np.ndarray | None = None
             if CONTROLLERS[first.law].adaptive:
-                theta0 = np.array([m.theta_hat_scale * nominal.theta for m in group])
+                thetas = np.array([m.theta_hat_scale * nominal.theta for m in group])
             sel = np.asarray(positions)
             res = simulate_batch(
                 ctrl,
                 None,
                 params,
                 settings=settings,
-                theta_hat0=theta0,
+                theta_hat0=thetas,
                 kernel=kernel,
                 road_samples=(heights[sel], rates[sel], refs[sel]),
             )

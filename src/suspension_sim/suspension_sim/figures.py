@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -28,7 +28,7 @@ LINE_STYLES: dict[str, dict[str, object]] = {
 }
 
 
-def _pyplot():
+def _pyplot() -> Any:
     """pyplot on the Agg backend (files only: the rig runs headless)."""
     import matplotlib
 
@@ -38,7 +38,7 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

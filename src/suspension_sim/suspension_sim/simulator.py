@@ -404,7 +404,7 @@ def simulate(
     sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
     if settings.law_kernel is not None and hasattr(controller, "law_kernel"):
-        controller.law_kernel = settings.law_kernel  # type: ignore[attr-defined]
+        controller.law_kernel = settings.law_kernel
     if settings.compensation != "none":
         controller = DelayCompensator(
             controller,  # type: ignore[arg-type]
@@ -477,7 +477,7 @@ def _assemble(
     u = rec.padded(rec.u, n)
     u_applied = rec.padded(rec.u_applied, n)
     internal = numeric_series(rec.internal, n, rec.padded)
-    out = outputs(states.T, params)
+    out = outputs(tuple(states.T), params)
     return SimulationResult(
         t=times,
         states=states,

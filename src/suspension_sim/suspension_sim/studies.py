@@ -175,7 +175,8 @@ class SweepResult:
     def relative_rms_change(self) -> np.ndarray:
         """RMS body acceleration relative to the nominal plant's (alpha scale 1)."""
         i = int(np.argmin(np.abs(self.alpha_scales - 1.0)))
-        return self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
+        change: np.ndarray = self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
+        return change
 
 
 def alpha_sweep(
