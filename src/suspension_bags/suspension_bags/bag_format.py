@@ -66,6 +66,7 @@ from suspension_bags.metadata import (
     metadata_yaml_text,
     parse_custom_data,
     read_custom_data,
+    serialized_custom_data,
     serialized_metadata_text,
     write_metadata_yaml,
 )
@@ -141,6 +142,7 @@ __all__ = [
     "same_deterministic_content",
     "scan_mcap",
     "scan_records",
+    "serialized_custom_data",
     "serialized_metadata_text",
     "share_directories",
     "split_type_name",

@@ -136,6 +136,21 @@ def load_metadata(bag_dir: Path | str) -> dict[str, Any]:
         raise broken("is not rosbag2 metadata (custom_data is not a mapping)")
     return info
 
+def serialized_custom_data(text: str) -> dict[str, str] | None:
+    """``custom_data`` of a ``serialized_metadata`` text (the MCAP's ``rosbag2`` record), None when
+    the text is no YAML mapping with a custom_data mapping (a damaged or foreign record)."""
+    import yaml
+
+    try:
+        node = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return None
+    custom = node.get("custom_data") if isinstance(node, dict) else None
+    if not isinstance(custom, dict):
+        return None
+    return {str(k): str(v) for k, v in custom.items()}
+
+
 def read_custom_data(bag_dir: Path) -> dict[str, str]:
     """``custom_data`` of a bag's metadata.yaml ({} if there is no metadata.yaml)."""
     if not (Path(bag_dir) / METADATA_FILE).is_file():

@@ -49,8 +49,11 @@ class BagTopic:
     channel_metadata: dict[str, str]
 
 
-def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
-    """(bag directory, mcap file) for a bag directory or an .mcap path; BagFormatError if none."""
+def find_mcap_file(bag: Path | str, *, use_metadata: bool = True) -> tuple[Path, Path]:
+    """(bag directory, mcap file) for a bag directory or an .mcap path; BagFormatError if none.
+
+    A directory's file is the one its metadata.yaml names; ``use_metadata=False`` (the repair,
+    for which metadata.yaml may be the broken part) takes the directory's one .mcap file instead."""
     path = Path(bag)
     if not path.exists():
         raise BagFormatError(f"bag {path} does not exist (give a bag directory or an .mcap file)")
@@ -60,7 +63,8 @@ def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
         return path.parent, path
     if not path.is_dir():
         raise BagFormatError(f"{path} is not a bag directory or an .mcap file")
-    if (path / METADATA_FILE).is_file():
+    has_metadata = (path / METADATA_FILE).is_file()
+    if has_metadata and use_metadata:
         info = load_metadata(path)
         files = [path / Path(f).name for f in info["relative_file_paths"]]
         if info.get("storage_identifier") != STORAGE_IDENTIFIER:
@@ -80,9 +84,11 @@ def find_mcap_file(bag: Path | str) -> tuple[Path, Path]:
     if not candidates:
         if not any(path.iterdir()):
             raise BagFormatError(f"{path} is an empty directory, not a bag (no metadata.yaml, no .mcap file)")
-        raise BagFormatError(f"{path} holds no metadata.yaml and no .mcap file: not a bag")
+        missing = ".mcap file" if has_metadata else "metadata.yaml and no .mcap file"
+        raise BagFormatError(f"{path} holds no {missing}: not a bag")
     if len(candidates) > 1:
-        raise BagFormatError(f"{path} holds {len(candidates)} .mcap files and no metadata.yaml")
+        which = "(one is needed)" if has_metadata else "and no metadata.yaml"
+        raise BagFormatError(f"{path} holds {len(candidates)} .mcap files {which}")
     return path, candidates[0]
 
 

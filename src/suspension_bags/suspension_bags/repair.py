@@ -21,9 +21,11 @@ from suspension_bags.metadata import (
     TopicInfo,
     bag_metadata,
     read_custom_data,
+    serialized_custom_data,
     write_metadata_yaml,
 )
 from suspension_bags.qos import parse_qos_profiles
+from suspension_bags.reader import find_mcap_file
 from suspension_bags.writer import BagWriter
 
 _KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
@@ -220,31 +222,10 @@ class RepairReport:
     custom_data_source: str = "metadata.yaml"  # metadata.yaml | the MCAP's rosbag2 record | none
 
 
-def _repair_target(bag: Path | str) -> tuple[Path, Path]:
-    path = Path(bag)
-    if path.is_file():
-        if path.suffix != ".mcap":
-            raise BagFormatError(f"{path} is not an .mcap file or a bag directory; nothing to repair")
-        return path.parent, path
-    if not path.exists():
-        raise BagFormatError(f"bag {path} does not exist (give a bag directory or an .mcap file)")
-    if not path.is_dir():
-        raise BagFormatError(f"{path} is not an .mcap file or a bag directory; nothing to repair")
-    candidates = sorted(path.glob("*.mcap"))
-    if not candidates:
-        what = "is an empty directory" if not any(path.iterdir()) else "holds no .mcap file"
-        raise BagFormatError(f"{path} {what}: nothing to repair")
-    if len(candidates) > 1:
-        raise BagFormatError(f"{path} must hold exactly one .mcap file to repair, found {len(candidates)}")
-    return path, candidates[0]
-
-
 def _surviving_custom_data(bag_dir: Path, scan: McapScan) -> tuple[dict[str, str], str, str]:
     """custom_data for the rebuilt metadata.yaml: the old metadata.yaml's when it still reads
     (it has what was annotated after the recording), else the MCAP's ``rosbag2`` metadata record
     (what the recorder knew at close). Returns (custom_data, state of metadata.yaml, source)."""
-    import yaml
-
     state = "missing"
     if (bag_dir / METADATA_FILE).is_file():
         try:
@@ -252,14 +233,9 @@ def _surviving_custom_data(bag_dir: Path, scan: McapScan) -> tuple[dict[str, str
         except BagFormatError as exc:
             state = "broken (" + str(exc).split(" ", 1)[1].split(";", 1)[0] + ")"
     serialized = scan.metadata_records.get("rosbag2", {}).get("serialized_metadata")
-    if serialized:
-        try:
-            node = yaml.safe_load(serialized)
-            custom = node.get("custom_data") if isinstance(node, dict) else None
-            if isinstance(custom, dict):
-                return {str(k): str(v) for k, v in custom.items()}, state, "the MCAP's rosbag2 record"
-        except yaml.YAMLError:
-            pass
+    custom = serialized_custom_data(serialized) if serialized else None
+    if custom is not None:
+        return custom, state, "the MCAP's rosbag2 record"
     return {}, state, "none"
 
 
@@ -288,7 +264,10 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
     summary and indexes, and metadata.yaml is rebuilt (custom_data kept from the old one, else
     from the MCAP's rosbag2 record). An intact file is kept byte for byte and only gets a new
     metadata.yaml. BagFormatError when nothing can be recovered."""
-    bag_dir, mcap_path = _repair_target(bag)
+    try:  # the .mcap file itself: metadata.yaml may be the part that is broken
+        bag_dir, mcap_path = find_mcap_file(bag, use_metadata=False)
+    except BagFormatError as exc:
+        raise BagFormatError(f"{exc}; nothing to repair") from None
     try:
         data = mcap_path.read_bytes()
     except OSError as exc:
