@@ -14,6 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
 from bag_fixtures import write_test_bag
+from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_bags.reader import BagReader
 from suspension_bags.repair import repair_bag
@@ -158,3 +159,72 @@ def test_annotations_survive_a_repair(source, tmp_path: Path) -> None:
     with BagReader(bag) as reader:
         assert reader.custom_data == {"case": "test", "rig.verdict": "valid", "rig.verdict_reasons": "[]"}
         assert reader.verify() >= 1 and reader.message_count == report.messages_recovered > 0
+
+
+
+def truncated_copy(source: Path, target_dir: Path, size: int) -> Path:
+    target_dir.mkdir()
+    data = source.read_bytes()[:size]
+    (target_dir / source.name).write_bytes(data)
+    return target_dir
+
+
+@pytest.mark.parametrize("cut_fraction", [0.3, 0.77, 0.999])
+def test_repair_keeps_every_complete_chunk(tmp_path: Path, cut_fraction: float) -> None:
+    source_bag = tmp_path / "bag"
+    sent = write_test_bag(source_bag, n=400, chunk_size=2048)
+    mcap_file = source_bag / "bag_0.mcap"
+    with open(mcap_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    data_end = max(
+        ci.chunk_start_offset + ci.chunk_length + ci.message_index_length for ci in summary.chunk_indexes
+    )
+    cut = int(data_end * cut_fraction)
+    # messages of the chunks that lie wholly before the cut (their message indexes may be cut)
+    expected = sum(
+        sum(len(v) for v in _chunk_message_counts(mcap_file, ci).values())
+        for ci in summary.chunk_indexes
+        if ci.chunk_start_offset + ci.chunk_length <= cut
+    )
+    assert 0 < expected < 1200 or cut_fraction > 0.99
+    damaged = truncated_copy(mcap_file, tmp_path / "damaged", cut)
+    with pytest.raises(BagFormatError, match="rig repair"):
+        BagReader(damaged / "bag_0.mcap")
+    report = repair_bag(damaged)
+    assert not report.was_complete
+    assert report.messages_recovered == expected
+    assert (damaged / "bag_0.mcap.damaged").stat().st_size == cut
+    with RosbagsReader(damaged) as reader:
+        recovered: dict[str, list[bytes]] = {}
+        for connection, _t, raw in reader.messages():
+            recovered.setdefault(connection.topic, []).append(bytes(raw))
+    assert sum(len(v) for v in recovered.values()) == expected
+    for topic, messages in recovered.items():  # a prefix of what was written, in order
+        assert messages == sent[topic][: len(messages)]
+
+
+def _chunk_message_counts(path: Path, chunk_index) -> dict[int, list[int]]:
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    with open(path, "rb") as stream:
+        stream.seek(chunk_index.chunk_start_offset)
+        record = next(StreamReader(stream, skip_magic=True, emit_chunks=True).records)
+    assert isinstance(record, Chunk)
+    counts: dict[int, list[int]] = {}
+    for item in breakup_chunk(record):
+        if hasattr(item, "channel_id") and hasattr(item, "log_time"):
+            counts.setdefault(item.channel_id, []).append(item.log_time)
+    return counts
+
+
+def test_repair_of_a_complete_bag_only_rewrites_metadata(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    write_test_bag(bag, n=30)
+    before = (bag / "bag_0.mcap").read_bytes()
+    (bag / "metadata.yaml").unlink()
+    report = repair_bag(bag)
+    assert report.was_complete and report.messages_recovered == 90
+    assert (bag / "bag_0.mcap").read_bytes() == before
+    with RosbagsReader(bag) as reader:
+        assert reader.message_count == 90
