@@ -1,7 +1,7 @@
 """The environment of every ROS process the rig starts (pure: no rclpy).
 
 One place for the two variables every process needs set right: DDS discovery stays on this
-machine unless the user chose otherwise (docs/ros2_rig_notes.md), and the domain comes from
+machine unless the user chose otherwise (docs/setup.md), and the domain comes from
 ``ROS_DOMAIN_ID`` read one way (unset or empty: 0; anything but 0-232: an error with the value).
 """
 

@@ -3,7 +3,7 @@
 This is the one helper module that imports rclpy outside a ``*_node.py``; it lives here so the
 plant, road and controller nodes can all use it (see ``node_parameters`` for why this package).
 
-Traps handled once here (docs/ros2_rig_notes.md): discovery stays on this machine unless the
+Traps of the ROS 2 wheels handled once here (docs/setup.md): discovery stays on this machine unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``; the EventsExecutor is only ever spun with a
 timeout (without one it hangs at 100 % CPU and ignores SIGINT); SIGINT/SIGTERM and external
 shutdown end the loop cleanly with exit code 0. SIGINT/SIGTERM are handled here, not by rclpy
@@ -61,12 +61,12 @@ from rig_runtime.ros_environment import default_localhost_discovery
 # Every rig topic is reliable and volatile. The depth is the window in which a lagging recorder
 # still gets samples resent: several seconds of a lockstep run at a few thousand steps per second
 # (the handshake itself never has more than a few messages in flight). It costs memory only while
-# a reader lags: acknowledged samples are not kept (measured: no RSS growth after 20 000 publishes).
+# a reader lags: acknowledged samples are not kept (docs/reliability.md, "Constants").
 RIG_QOS_DEPTH = 10000
 SPIN_TIMEOUT = 0.1  # [s] longest a node sleeps in the executor before checking for shutdown
-# [s] in all, for readers to acknowledge a node's last messages before it exits. Measured: the
-# plant waits 1.6-2.7 s for a recorder behind a 10 kHz lockstep run on 2 cores; the launcher
-# allows SIGINT_TIMEOUT (8 s) for a node to stop.
+# [s] in all, for readers to acknowledge a node's last messages before it exits: a lagging recorder
+# catches up within it (docs/reliability.md, "Constants"); the launcher allows a node 8 s
+# (graph_nodes.SIGINT_TIMEOUT) to stop.
 FLUSH_TIMEOUT = 5.0
 ORPHAN_FLUSH_TIMEOUT = 0.5  # [s] the same when the launcher died: the recorder is stopping too
 # [s] longest DDS teardown after the work is done (then stacks and exit 1); orphans: a shorter one

@@ -65,8 +65,8 @@ NAN_RUN_DURATION = 0.6  # [s] the NaN fault's two runs last at most this long
 MIN_DURATION, MAX_DURATION = 0.8, 10.0  # [s] a run must reach past the bump start and its fallback
 LATENCY_SLACK = 0.5  # [s] a fallback may come this long after command_timeout on a loaded machine
 NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop within 2 s")
-# [s] after SIGTERM to the launcher, which stops the rig in order: measured 2.3-5.1 s on this
-# 2-core VM under load (each node flushes what its readers have not acknowledged)
+# [s] after SIGTERM to the launcher, which stops the rig in order (each node flushes what its
+# readers have not acknowledged; docs/reliability.md, "Constants")
 ORDERLY_STOP_WITHIN = 10.0
 PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end

@@ -98,23 +98,20 @@ _MACHINE_TMP = Path("/tmp" if os.path.isdir("/tmp") else tempfile.gettempdir())
 DOMAIN_LOCK_DIR = _MACHINE_TMP / "suspension_rig_launcher_domains"
 # [s] least discovery time of the domain probe, then on until its graph is stable: other participants
 # do not always answer a newcomer at once, but every one re-announces itself every 3 s (Fast DDS's
-# lease announcement period). Measured: a hand-started plant_node was found in 2 of 6 probes after
-# 0.5-1 s, in 6 of 6 after 3.3 s. The nodes import meanwhile at their start gate.
+# lease announcement period; docs/reliability.md, "Constants"). The nodes import meanwhile at their
+# start gate.
 PROBE_WAIT = 3.3
 AUTO_DOMAIN_RANGE = range(100, 233)  # domain_id="auto" picks the first free one here
 # lockstep rate assumed for the default wall timeout: a hung run is caught late, a slow one is never
-# failed for being slow (the 10 kHz paper cases ran at 230-300 steps/s on a loaded 2-core VM, where
-# 400 steps/s failed three of them); the plant's own command_timeout catches a silent node anyway
+# failed for being slow (docs/reliability.md, "Constants"); the plant's own command_timeout catches a
+# silent node anyway
 MIN_STEPS_PER_SECOND = 100.0
 STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the default wall timeout
 
-# Measured on the shared 2-core VM (docs/nodes.md, "Realtime tuning"): with the critical pair on
-# SCHED_FIFO the late commands of the 1 kHz demo drop 4-13-fold (60 s runs: 0.8-2.4 % against
-# 8.5-10.1 %; 20 s runs 0.3-1.2 % against 5-26 %): the woken plant and controller no longer wait
-# behind other processes. Both at the same priority
-# (50, the middle of the range; 60 for either one measured the same); pinning them to CPUs made it
-# worse. nice 10 for road and recorder is what an unprivileged user can still do (alone it
-# changes little).
+# The critical pair on SCHED_FIFO at one priority (the middle of the range): the woken plant and
+# controller no longer wait behind other processes (docs/nodes.md, "Realtime tuning", has what it
+# changes and what did not help: other priorities, pinning to CPUs); nice 10 for road and recorder
+# is what an unprivileged user can still do.
 REALTIME_TUNING = {
     PLANT_NODE: "fifo=50",
     CONTROLLER_NODE: "fifo=50",
