@@ -6,8 +6,11 @@ For every law (paper gains) and compensation (none, predictor, profile; road est
 the default), ``DelayCompensator.step`` at 1 kHz with d = 1 and 10 substeps on the states of a
 recorded paper-bump run (0.3-0.9 s: the bump, where the laws work hardest), with the prediction
 on the Python plant ("python") and on the compiled kernels ("compiled", the node's default where
-numba is installed). Best of --repeats passes, in microseconds per step. The 1 kHz link leaves
-one period (1000 us) for the state to reach the controller, the law and the command to come back:
+numba is installed), the law in Python in both; and with the law compiled too ("compiled_law":
+``law_kernel="compiled"``, the law's step and with predictor/profile the whole period in one numba
+call, the prediction on the compiled kernels). Best of --repeats passes, in microseconds per step.
+The 1 kHz link leaves one period (1000 us) for the state to reach the controller, the law and the
+command to come back:
 the figures say how much of it the law takes. Load average and steal time are printed with
 them: speed depends on the machine and its load, so figures go to the report, not to tests.
 """
@@ -28,11 +31,12 @@ from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.delay_compensation import DelayCompensator
 from suspension_controllers.registry import make_controller
-from suspension_rig.simulator import simulate
+from suspension_sim.simulator import simulate
 
 LAWS = ("ii", "backstepping", "adaptive_ii", "adaptive_backstepping")
 COMPENSATIONS = ("none", "predictor", "profile")
-KERNELS = ("python", "compiled")
+KERNELS = ("python", "compiled")  # the prediction's integrator (the law in Python)
+COMPILED_LAW = "compiled_law"  # law_kernel="compiled": the law and the compensator's period in numba
 RATE_HZ = 1000.0
 SUBSTEPS = 10
 
@@ -57,8 +61,14 @@ def cost_per_step(law: str, compensation: str, kernel: str, states: np.ndarray, 
     rows = [tuple(float(v) for v in x) for x in states]
     best = float("inf")
     for _ in range(repeats):
-        comp = DelayCompensator(make_controller(law, p, "paper"), compensation, delay_steps=1,
-                                substeps=SUBSTEPS, period=1.0 / RATE_HZ, nominal=p, kernel=kernel)
+        controller = make_controller(law, p, "paper")
+        if kernel == COMPILED_LAW:
+            controller.law_kernel = "compiled"
+        plant_kernel = "compiled" if kernel == COMPILED_LAW else kernel
+        comp = DelayCompensator(controller, compensation, delay_steps=1,
+                                substeps=SUBSTEPS, period=1.0 / RATE_HZ, nominal=p, kernel=plant_kernel)
+        comp.reset(rows[0], 0.0)
+        comp.step(0.0, rows[0], 1.0 / RATE_HZ)  # compile or load numba's cache outside the timing
         comp.reset(rows[0], 0.0)
         started = time.perf_counter()
         for k, x in enumerate(rows):
@@ -86,7 +96,8 @@ def main() -> int:
     for law in LAWS:
         figures[law] = {}
         for compensation in COMPENSATIONS:
-            kernels = ("python",) if compensation == "none" else KERNELS  # none predicts nothing
+            # none predicts nothing: only the law's kernel matters
+            kernels = ("python", COMPILED_LAW) if compensation == "none" else (*KERNELS, COMPILED_LAW)
             figures[law][compensation] = {k: cost_per_step(law, compensation, k, states, args.repeats)
                                           for k in kernels}
             cells = "   ".join(f"{k} {v:7.1f} us" for k, v in figures[law][compensation].items())
@@ -113,14 +124,20 @@ def main() -> int:
             f"before, {load_after[0]:.2f} after, steal {100 * steal:.1f} % over the run. A 1 kHz period "
             "is 1000 us for the whole round trip (state to the controller, the law, command back).",
             "",
-            "| law | none | predictor (python) | predictor (compiled) | profile (python) "
-            "| profile (compiled) |",
-            "| --- | --- | --- | --- | --- | --- |",
+            "Columns: the prediction's integrator (python: the pure-Python plant; compiled: the plant's "
+            "numba kernels) with the law's Python code; *compiled law*: `law_kernel=compiled`, the law "
+            "(and with predictor/profile the whole period: prediction and the law's evaluations) in one "
+            "numba call, the same commands bit for bit.",
+            "",
+            "| law | none | none (compiled law) | predictor (python) | predictor (compiled) "
+            "| predictor (compiled law) | profile (python) | profile (compiled) | profile (compiled law) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for law, by in figures.items():
-            lines.append(f"| {law} | {by['none']['python']:.0f} | {by['predictor']['python']:.0f} | "
-                         f"{by['predictor']['compiled']:.0f} | {by['profile']['python']:.0f} | "
-                         f"{by['profile']['compiled']:.0f} |")
+            cells = [by["none"]["python"], by["none"][COMPILED_LAW]]
+            for compensation in ("predictor", "profile"):
+                cells += [by[compensation][k] for k in (*KERNELS, COMPILED_LAW)]
+            lines.append(f"| {law} | " + " | ".join(f"{v:.0f}" for v in cells) + " |")
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
         args.markdown.write_text("\n".join(lines) + "\n")
     return 0

@@ -36,5 +36,6 @@ controller_node:
     gain_set: paper
     compensation: profile
     # the law and the compensator's period compiled (numba, the same commands bit for bit as the
-    # Python law): 10 law evaluations a period in ~tens of us instead of ~0.5 ms
+    # Python law): the prediction and the 10 law evaluations of a period cost 74-85 us here against
+    # 540-850 us with the Python law (docs/results/bench_compensation)
     law_kernel: compiled
