@@ -193,3 +193,25 @@ def test_malformed_states_are_rejected_as_on_the_python_path():
     delayed.reset((0.0,) * 6)
     with pytest.raises(ControllerDivergedError, match="predicted state not finite"):
         delayed.step(0.0, (math.nan, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3)
+
+
+def test_the_cache_is_dropped_when_a_file_the_kernels_call_into_changes(tmp_path):
+    # numba checks only the defining file's timestamp; law_kernel keeps a digest of the others
+    class Cache:
+        flushed = 0
+
+        def flush(self):
+            Cache.flushed += 1
+
+    class Dispatcher:
+        _cache = Cache()
+
+    stamp = tmp_path / "numba_law_step.dependencies"
+    drop = law_kernel_module.drop_stale_cache
+    assert drop([Dispatcher(), Dispatcher()], stamp, "a") and Cache.flushed == 2  # no stamp yet
+    assert not drop([Dispatcher()], stamp, "a") and Cache.flushed == 2  # unchanged: cache kept
+    assert drop([Dispatcher()], stamp, "b") and Cache.flushed == 3 and stamp.read_text() == "b"
+    # and the real module's stamp is the digest of today's files
+    module = law_kernel_module.compiled_step_module()
+    real_stamp = Path(module.law_step._cache.cache_path) / "numba_law_step.dependencies"
+    assert real_stamp.read_text() == law_kernel_module.dependency_digest()

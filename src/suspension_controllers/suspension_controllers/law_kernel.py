@@ -59,6 +59,11 @@ def _dependency_files() -> list[Path]:
     return [Path(str(m.__file__)) for m in modules]
 
 
+def dependency_digest() -> str:
+    """sha256 of the files ``numba_law_step``'s kernels call into."""
+    return hashlib.sha256(b"".join(path.read_bytes() for path in _dependency_files())).hexdigest()
+
+
 @functools.cache
 def compiled_step_module() -> ModuleType:
     """``numba_law_step``, imported; its on-disk cache dropped first if a file it depends on changed.
@@ -70,21 +75,30 @@ def compiled_step_module() -> ModuleType:
     resolve_law_kernel("compiled")  # the clear error without numba
     from suspension_controllers import numba_law_step
 
-    digest = hashlib.sha256(b"".join(path.read_bytes() for path in _dependency_files())).hexdigest()
+    digest = dependency_digest()
     # every kernel defined there (a callee's own cache is loaded when a caller compiles)
     dispatchers = [value for value in vars(numba_law_step).values()
                    if hasattr(value, "_cache") and hasattr(value, "py_func")
                    and value.py_func.__module__ == numba_law_step.__name__]
-    stamp = Path(dispatchers[0]._cache.cache_path) / "numba_law_step.dependencies"
+    drop_stale_cache(dispatchers, Path(dispatchers[0]._cache.cache_path) / "numba_law_step.dependencies",
+                     digest)
+    return numba_law_step
+
+
+def drop_stale_cache(dispatchers: list[Any], stamp: Path, digest: str) -> bool:
+    """Flush the on-disk cache of ``dispatchers`` (numba's ``_cache.flush()``) unless ``stamp`` holds
+    ``digest``, then write it there; True if flushed. Two processes may both flush: each then
+    recompiles once, which is slow, not wrong."""
     try:
         current = stamp.read_text()
     except OSError:
         current = ""
-    if current != digest:
-        for dispatcher in dispatchers:
-            dispatcher._cache.flush()
-        try:
-            stamp.write_text(digest)
-        except OSError:  # a read-only cache recompiles in every process, which is still correct
-            pass
-    return numba_law_step
+    if current == digest:
+        return False
+    for dispatcher in dispatchers:
+        dispatcher._cache.flush()
+    try:
+        stamp.write_text(digest)
+    except OSError:  # a read-only cache recompiles in every process, which is still correct
+        pass
+    return True
