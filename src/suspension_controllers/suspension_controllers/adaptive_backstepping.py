@@ -32,6 +32,7 @@ class AdaptiveBackstepping(Controller):
     name = "adaptive_backstepping"
     error_names = ("z1", "z2", "z3", "z4")
     gains_type = AdaptiveBacksteppingGains
+    gains: AdaptiveBacksteppingGains
     adaptive = True
 
     def _omega4(self, bt: BacksteppingTerms, x6: Any, ops: Ops) -> Any:
@@ -48,11 +49,13 @@ class AdaptiveBackstepping(Controller):
         errors = (bt.target.z1, bt.target.z2, bt.z3, bt.z4)
         return LawEvaluation(u, errors, estimator, (bt, thetahat_dot))
 
-    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, ops: Ops):
+    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation,
+                       ops: Ops) -> tuple[Any, Any]:
         bt, thetahat_dot = ev.aux
         return filter_rate(xb, x[2], bt.target.e), thetahat_dot
 
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
+    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Any, Any]:
         p = self.params
         bt, thetahat_dot = ev.aux
         e = bt.target.e

@@ -26,6 +26,7 @@ class AdaptiveImmersionInvariance(Controller):
     name = "adaptive_ii"
     error_names = ("z1", "z2", "z3", "z4")
     gains_type = AdaptiveImmersionInvarianceGains
+    gains: AdaptiveImmersionInvarianceGains
     adaptive = True
 
     def beta1(self, x: Sequence[Any], ops: Ops) -> Any:
@@ -44,13 +45,15 @@ class AdaptiveImmersionInvariance(Controller):
         u = self.params.tau * bt.alpha4 / bt.w3c
         return LawEvaluation(u, (bt.target.z1, bt.target.z2, bt.z3, bt.z4), theta_est, bt)
 
-    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, ops: Ops):
+    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation,
+                       ops: Ops) -> tuple[Any, Any]:
         bt = ev.aux
         # bt.w2 = -beta x5 - s theta_est + gamma q, the bracket of eq. 38
         thetahat_dot = -self.gains.k * ops.sign(x[3] - x[1]) * bt.w2
         return filter_rate(xb, x[2], bt.target.e), thetahat_dot
 
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
+    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Any, Any]:
         xb_dot, thetahat_dot = self.internal_rates(x, xb, estimator, ev, ops)
         decay = self.gains.k * ops.fabs(ev.aux.target.s)
         return (

@@ -89,10 +89,12 @@ def backstepping_terms(
 class FilteredLaw(Controller):
     """A law whose only continuous internal state is the nonlinear filter xb."""
 
-    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, ops: Ops):
+    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation,
+                       ops: Ops) -> tuple[Any, Any]:
         return filter_rate(xb, x[2], ev.aux.target.e), estimator * 0.0
 
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
+    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Any, Any]:
         return advance_filter(xb, x[2], ev.aux.target.e, dt, ops), estimator
 
 
@@ -102,6 +104,7 @@ class Backstepping(FilteredLaw):
     name = "backstepping"
     error_names = ("z1", "z2", "z3", "z4")
     gains_type = BacksteppingGains
+    gains: BacksteppingGains
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         bt = backstepping_terms(x, xb, estimator, self.gains, self.params, ops, self.batch_kernel)

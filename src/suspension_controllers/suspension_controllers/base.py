@@ -108,15 +108,14 @@ def _like(value: Any, template: Any, what: str) -> Any:
         if not np.all(np.isfinite(out)):
             raise ValueError(f"{what} must be finite, got {value!r}")
         return out
-    if isinstance(value, np.ndarray) and value.size == 1:
-        value = value.item()
+    scalar = value.item() if isinstance(value, np.ndarray) and value.size == 1 else value
     try:
-        out = float(value)
+        number = float(scalar)
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be a number for a single plant, got {value!r}") from None
-    if not math.isfinite(out):
+    if not math.isfinite(number):
         raise ValueError(f"{what} must be finite, got {value!r}")
-    return out
+    return number
 
 
 class Controller(ABC):
@@ -323,7 +322,8 @@ class Controller(ABC):
 class FilterlessController(Controller):
     """A law without the nonlinear filter: it reports xb = x3 and keeps its estimator state."""
 
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops):
+    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Any, Any]:
         return x[2], estimator
 
     def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:

@@ -30,28 +30,30 @@ from suspension_controllers.gains import ControllerGains
 _ARRAY_ARGUMENTS = 12  # x1..x5, xb, w2, theta, phi0..phi3; then p, g
 
 
-def _gains_fields(cls: type = ControllerGains) -> list[str]:
+def _gains_fields(cls: type[Any] = ControllerGains) -> list[str]:
     """The fields of every gains dataclass, in a fixed order (first seen first)."""
     names = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
     for sub in cls.__subclasses__():
-        names += [n for n in _gains_fields(sub) if n not in names]
+        names += [n for n in _gains_fields(sub) if n not in names]  # sub: a gains subclass
     return names
 
 
 # Module-level named tuples, so numba's on-disk cache finds their type again in a new process
 # (a class made per call would miss it and recompile, ~1.4 s). A law's gains lack some fields
 # of the union: those are NaN, so a generated term reading one could not go unnoticed.
-LawPlant = namedtuple("LawPlant", [f.name for f in dataclasses.fields(PlantParameters)])
-LawGains = namedtuple("LawGains", _gains_fields())
+# Their field lists are computed, so to the type checker they are Any.
+_dynamic_namedtuple: Any = namedtuple
+LawPlant = _dynamic_namedtuple("LawPlant", [f.name for f in dataclasses.fields(PlantParameters)])
+LawGains = _dynamic_namedtuple("LawGains", _gains_fields())
 
 
 @functools.cache
-def _plant_tuple(p: PlantParameters) -> LawPlant:
+def _plant_tuple(p: PlantParameters) -> Any:
     return LawPlant(*(float(getattr(p, name)) for name in LawPlant._fields))
 
 
 @functools.cache
-def _gains_tuple(g: ControllerGains) -> LawGains:
+def _gains_tuple(g: ControllerGains) -> Any:
     return LawGains(*(float(getattr(g, name, math.nan)) for name in LawGains._fields))
 
 
@@ -61,14 +63,14 @@ def law_vector(p: PlantParameters, g: ControllerGains) -> np.ndarray:
 
 
 @functools.cache
-def _compiled_terms(name: str) -> Callable[..., tuple]:
+def _compiled_terms(name: str) -> Callable[..., tuple[Any, ...]]:
     if not compiled_integrator.available():
         raise RuntimeError("compiled law terms need numba (pip install numba); kernel='numpy' runs without")
     from suspension_controllers import numba_law_kernels
 
     loop = getattr(numba_law_kernels, name)
 
-    def terms(*args: Any) -> tuple:
+    def terms(*args: Any) -> tuple[Any, ...]:
         arrays, (p, g) = args[:_ARRAY_ARGUMENTS], args[_ARRAY_ARGUMENTS:]
         size = np.shape(args[0])[0]
         columns = [member_column(a, size) for a in arrays]
@@ -77,10 +79,11 @@ def _compiled_terms(name: str) -> Callable[..., tuple]:
     return terms
 
 
-def law_terms(name: str, ops: Ops, kernel: str = "auto") -> Callable[..., tuple]:
+def law_terms(name: str, ops: Ops, kernel: str = "auto") -> Callable[..., tuple[Any, ...]]:
     """``generated_laws.<name>`` or its compiled batch loop: ``name`` is "backstepping_terms" or
     "immersion_invariance_terms"; ops is the path (SCALAR: floats); kernel "auto", "numpy" or
     "compiled" as the batch plant's (``quarter_car_plant.plant.BATCH_KERNELS``)."""
     if ops is SCALAR or resolve_kernel(kernel) == "numpy":
-        return getattr(generated_laws, name)
+        generated: Callable[..., tuple[Any, ...]] = getattr(generated_laws, name)
+        return generated
     return _compiled_terms(name)

@@ -83,6 +83,12 @@ STARTUP_EXIT = 3  # the subscribers did not match within startup_timeout (as pla
 # [s] longest gap of missed states the law is stepped over; a longer one restarts it (stepping
 # costs 50-100 us a period here, so the catch-up stays below ~0.1 s of wall time)
 MAX_CATCH_UP = 1.0
+# A reader of /controller/status in a node whose name ends with this asks for a sample of the
+# topic: while every reader is such a sampler (a live view) the status goes out only for the first
+# state of each SAMPLED_PERIOD_NS cell of sim time (100 Hz); one reader that is not (a recorder)
+# gets every step, as before. The rule of plant_node's /plant/timing (tests/suspension_view).
+SAMPLED_READER_SUFFIX = "_sampled"
+SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -126,6 +132,9 @@ class ControllerNode(RigNode):
         self._rate_checked = False
         self._command_msg = ValveCommand()
         self._status_msg = ControllerStatus()
+        self._status_readers = 0  # /controller/status readers at the last census (_status_wanted)
+        self._status_every_step = False  # ... and whether one of them wants every step
+        self._status_cell = -1  # the grid cell of the last sampled status
         self.identity = RunIdentity(self._values["run_id"])
         logger = self.get_logger()
         self.law_failures = IncidentLog(logger, "law failure", level="error")
@@ -235,7 +244,7 @@ class ControllerNode(RigNode):
 
     def _roll_back(self, running: Controller, t: float, reason: str) -> None:
         """Set ``controller`` and the running law's gains back to what the running law uses."""
-        wanted = {"controller": running.name}
+        wanted: dict[str, Any] = {"controller": running.name}
         wanted.update({f"{running.name}.{g}": float(v) for g, v in running.gains.as_dict().items()})
         proposed = {name: self._values.get(name) for name in wanted}
         changes = [Parameter(name, value=v) for name, v in wanted.items() if self._values.get(name) != v]
@@ -347,9 +356,31 @@ class ControllerNode(RigNode):
         self.law.reset(x, t, theta_hat=theta_hat)
         self._started = True
 
+    def _status_wanted(self, stamp: Any) -> bool:
+        """Whether the status of the state stamped ``stamp`` goes out: every step for an ordinary
+        reader, only the grid steps while every reader is a sampler (SAMPLED_READER_SUFFIX),
+        nothing for none. Node names are looked up only when the number of readers changes."""
+        count = self.status_pub.get_subscription_count()
+        if not count:
+            return False  # a publish costs even without a reader (recorders subscribe before step 0)
+        if count != self._status_readers:
+            readers = self.get_subscriptions_info_by_topic(self.status_pub.topic_name)
+            # the graph cache may list a matched reader a moment late: until it lists them all,
+            # every step (a recorder's bag must not miss one) and look again at the next state
+            self._status_readers = count if len(readers) >= count else 0
+            self._status_every_step = len(readers) < count or any(
+                not info.node_name.endswith(SAMPLED_READER_SUFFIX) for info in readers)
+        if self._status_every_step:
+            return True
+        cell = (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
+        if cell == self._status_cell:
+            return False
+        self._status_cell = cell
+        return True
+
     def _publish_status(self, state: PlantState, k: int, u: float, compute_time: float) -> None:
-        if not self.status_pub.get_subscription_count():
-            return  # a publish costs even without a reader (recorders subscribe before step 0)
+        if not self._status_wanted(state.header.stamp):
+            return
         status = self._status_msg
         status.header.stamp = state.header.stamp
         status.run_id = self.identity.run_id

@@ -11,13 +11,14 @@ from typing import Any, Mapping
 
 from quarter_car_plant.model_parameter_specs import plant_model_specs
 from rig_runtime.node_parameters import ParamSpec
+from suspension_controllers.base import Controller
 from suspension_controllers.delay_compensation import COMPENSATIONS
 from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
 from suspension_controllers.law_kernel import DEFAULT_LAW_KERNEL, LAW_KERNELS
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
 
 
-def controller_classes() -> dict[str, type]:
+def controller_classes() -> dict[str, type[Controller]]:
     from suspension_controllers.registry import CONTROLLERS
 
     return dict(CONTROLLERS)

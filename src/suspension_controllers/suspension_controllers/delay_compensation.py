@@ -57,7 +57,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 
@@ -404,20 +404,21 @@ class DelayCompensator:
         if self._compiled is None:
             return integrate_hold(y, u, r0, r_rate, self.period, self.substeps, self.nominal)
         hold, _, _, pv = self._compiled
-        return hold(*y, float(u), r0, r_rate, self.period, self.substeps, pv)
+        return cast(tuple[float, ...], hold(*y, float(u), r0, r_rate, self.period, self.substeps, pv))
 
     def _hold_profile(self, y: Sequence[float], commands: tuple[float, ...], r0: float,
                       r_rate: float) -> tuple[float, ...]:
         if self._compiled is None:
             return integrate_profile(y, commands, r0, r_rate, self.period, self.nominal)
         _, profile, _, pv = self._compiled
-        return profile(*y, np.array(commands, dtype=np.float64), r0, r_rate, self.period, pv)
+        return cast(tuple[float, ...],
+                    profile(*y, np.array(commands, dtype=np.float64), r0, r_rate, self.period, pv))
 
     def _substep(self, y: Sequence[float], u: float, r0: float, r_rate: float, h: float) -> tuple[float, ...]:
         if self._compiled is None:
             return rk4_hold_scalar6(scaled_vector_field, y, u, r0, r_rate, self.nominal, SCALAR, h, 1)
         _, _, substep, pv = self._compiled
-        return substep(*y, u, r0, r_rate, h, pv)
+        return cast(tuple[float, ...], substep(*y, u, r0, r_rate, h, pv))
 
     def _state_floats(self, x: Any) -> tuple[float, ...]:
         try:
@@ -486,7 +487,7 @@ class DelayCompensator:
                 # the first sub-command through the checking step (the measured or predicted state
                 # may be malformed); the rest from states checked finite below
                 u = float(self.law.step(t_effect, z, h) if m == 0
-                          else law_step(t_effect + m * h, z, SCALAR, h))
+                          else law_step(t_effect + m * h, cast(tuple[float, ...], z), SCALAR, h))
                 if m == 0:
                     first = self.law.internal_state()
                 subs.append(u)

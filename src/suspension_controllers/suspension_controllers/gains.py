@@ -67,7 +67,9 @@ class ControllerGains:
     @classmethod
     def fields(cls) -> tuple[GainField, ...]:
         return tuple(
-            GainField(f.name, f.metadata["unit"], f.metadata["doc"], f.metadata["constraint"], f.default)
+            # every gain has a default (a gains dataclass is constructible empty)
+            GainField(f.name, f.metadata["unit"], f.metadata["doc"], f.metadata["constraint"],
+                      f.default)  # type: ignore[arg-type]
             for f in dataclasses.fields(cls)
         )
 

@@ -35,6 +35,7 @@ class ImmersionInvariance(FilteredLaw):
     name = "ii"
     error_names = ("eta1", "eta2")
     gains_type = ImmersionInvarianceGains
+    gains: ImmersionInvarianceGains
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         p, g = self.params, self.gains

@@ -1,3 +1,6 @@
+# mypy: disable-error-code="call-arg, var-annotated, no-untyped-call"
+# (numba intrinsics are called from jitted code without their typing context, and llvmlite is
+# untyped: the checker sees neither the way numba does)
 """Python's float power inside numba code, bit for bit: the C library's pow(), called opaquely.
 
 Python evaluates ``x ** 2`` on a float as C ``pow(x, 2.0)`` (CPython's float_pow, after its special

@@ -28,6 +28,7 @@ class ZeroForce(FilterlessController):
     name = "zero_force"
     error_names = ("z3", "z4")
     gains_type = ZeroForceGains
+    gains: ZeroForceGains
 
     def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
         p, g = self.params, self.gains
