@@ -2,10 +2,13 @@
 recorded) and ``rig view BAG``, each watched by a WebSocket client speaking the Foxglove protocol
 (tests/helpers/foxglove_client.py). What the client receives is decoded from the *advertised* schema with
 mcap-ros2-support and compared with the bag of the same run read by rosbags: neither side uses
-the rig's own decoder. Also: one line and exit 2 for a busy port, from every entry point."""
+the rig's own decoder. The publishers' sampling for the view: without a recorder the plant and the
+controller publish /plant/timing and /controller/status only on the view's grid; with one, every
+step (the bag is complete). Also: one line and exit 2 for a busy port, from every entry point."""
 
 from __future__ import annotations
 
+import re
 import socket
 import subprocess
 import sys
@@ -26,10 +29,19 @@ RATE_HZ, DURATION = 1000.0, 0.5
 STEPS = int(RATE_HZ * DURATION)
 GRID_STEPS = 10  # the default decimation, 100 Hz of sim time, at 1 kHz: every 10th step
 WATCHED = ["/plant/state", "/controller/command"]
+SAMPLED = ["/plant/timing", "/controller/status"]  # the publishers' sample when a view is their only reader
 STATE_FIELDS = ("step", "body_position", "body_velocity", "wheel_position", "wheel_velocity", "load_pressure",
                 "spool_position", "body_acceleration", "suspension_travel", "road_height", "applied_command",
                 "spool_on_stop", "command_fallback", "run_id")
 COMMAND_FIELDS = ("state_step", "voltage", "controller", "pipeline_steps", "run_id")
+
+
+def view_read_counts(log_dir: Path) -> dict[str, int]:
+    """topic -> messages the view node took from DDS (its last line, ``view_node: read ...``)."""
+    text = (log_dir / "view_node.log").read_text()
+    found = re.findall(r"view_node: read ([^;]*);", text)
+    assert found, text[-2000:]
+    return {topic: int(n) for topic, n in re.findall(r"(\S+)=(\d+)", found[-1])}
 
 
 def free_port() -> int:
@@ -85,30 +97,37 @@ def assert_same_as_bag(received: Received, bag: dict[str, list[tuple[int, Any]]]
         assert steps == sorted(set(steps)), "each step once, in order"
 
 
-@pytest.fixture(scope="module")
-def live_run(tmp_path_factory: pytest.TempPathFactory, module_ros_env: dict[str, str]) -> Iterator[
-        tuple[Path, Received]]:
-    """One recorded rig run with --view, watched by a client from before its first step."""
-    tmp = tmp_path_factory.mktemp("view_live")
+def viewed_run(tmp: Path, env: dict[str, str], watched: list[str], *extra: str) -> tuple[Received, Path]:
+    """A short lockstep rig with --view (logs in --log-dir), watched by a client from before its
+    first step: what the client received and the run's log directory."""
     port = free_port()
-    command = rig("graph", "run", "paper_case1_nominal", "--controller", "ii", "--record", str(tmp / "bags"),
-                  "--domain-id", module_ros_env["ROS_DOMAIN_ID"], "--view", str(port),
+    command = rig("graph", "run", "paper_case1_nominal", "--controller", "ii", *extra,
+                  "--log-dir", str(tmp / "logs"), "--domain-id", env["ROS_DOMAIN_ID"], "--view", str(port),
                   "--set", f"rate_hz={RATE_HZ}", "--set", f"duration={DURATION}",
                   "--set", "plant_node.substeps=10", "--set", "controller_node.gain_set=rig_1khz",
                   "--set", "road_node.bump.start=0.05",
                   # time for the client to subscribe once the view node listens, before step 0
                   "--set", "plant_node.startup_settle=2.0")
-    with FoxgloveClient(port, WATCHED) as client:
-        done = subprocess.run(command, env=with_pythonpath(module_ros_env), capture_output=True, text=True,
-                              timeout=240)
+    with FoxgloveClient(port, watched) as client:
+        done = subprocess.run(command, env=with_pythonpath(env), capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert client.received.connected, client.received.error
-    yield tmp / "bags" / "paper_case1_nominal" / "ii", client.received
+    return client.received, tmp / "logs" / "paper_case1_nominal" / "ii"
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory: pytest.TempPathFactory, module_ros_env: dict[str, str]) -> Iterator[
+        tuple[Path, Received, dict[str, int]]]:
+    """One recorded rig run with --view, watched by a client from before its first step: the bag,
+    what the client received and what the view node read."""
+    tmp = tmp_path_factory.mktemp("view_live")
+    received, logs = viewed_run(tmp, module_ros_env, WATCHED + SAMPLED, "--record", str(tmp / "bags"))
+    yield tmp / "bags" / "paper_case1_nominal" / "ii", received, view_read_counts(logs)
 
 
 def test_live_view_advertises_the_recorders_schemas_and_sends_the_bags_messages(
-        live_run: tuple[Path, Received]) -> None:
-    bag_dir, received = live_run
+        live_run: tuple[Path, Received, dict[str, int]]) -> None:
+    bag_dir, received, _read = live_run
     bag, schemas = read_bag(bag_dir)
     assert received.server_info["capabilities"] == ["time"]
     for topic in ("/plant/state", "/plant/timing", "/controller/command", "/controller/status",
@@ -125,9 +144,40 @@ def test_live_view_advertises_the_recorders_schemas_and_sends_the_bags_messages(
     assert received.times and max(received.times) >= states[-1] * 1_000_000  # the server clock is sim time
 
 
+def steps_of(messages: list[tuple[int, Any]]) -> list[int]:
+    return [int(getattr(m, "step", getattr(m, "state_step", -1))) for _t, m in messages]
+
+
+def test_with_a_recorder_the_publishers_send_every_step_to_both(
+        live_run: tuple[Path, Received, dict[str, int]]) -> None:
+    """The view asks for a sample of /plant/timing and /controller/status, the recorder for every
+    step: the recorder wins, the bag is complete, and the view read (and thinned) every step."""
+    bag_dir, _received, read = live_run
+    bag, _schemas = read_bag(bag_dir)
+    for topic in SAMPLED:
+        steps = sorted(steps_of(bag[topic]))
+        assert steps == list(range(steps[0], steps[-1] + 1)) and len(steps) >= STEPS, topic
+        assert read[topic] >= 0.8 * STEPS, (topic, read)
+
+
+def test_without_a_recorder_timing_and_status_are_published_on_the_views_grid_only(
+        tmp_path: Path, module_ros_env: dict[str, str]) -> None:
+    """A view alone: the plant and the controller publish /plant/timing and /controller/status for
+    the first step of each 10 ms of sim time (the view reads ~STEPS / 10 of them, not STEPS), and
+    the viewer still gets those grid steps; /plant/state is still read every step."""
+    received, logs = viewed_run(tmp_path, module_ros_env, WATCHED + SAMPLED)
+    read = view_read_counts(logs)
+    grid = STEPS // GRID_STEPS + 1
+    for topic in SAMPLED:
+        assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
+        steps = steps_of(received.decoded(topic))
+        assert len(steps) >= 0.8 * grid and all(k % GRID_STEPS == 0 for k in steps), (topic, steps)
+    assert read["/plant/state"] >= 0.8 * STEPS and read["/controller/command"] >= 0.8 * STEPS, read
+
+
 def test_rig_view_serves_the_bag_with_its_own_schemas_and_messages(
-        live_run: tuple[Path, Received], module_ros_env: dict[str, str]) -> None:
-    bag_dir, _live = live_run
+        live_run: tuple[Path, Received, dict[str, int]], module_ros_env: dict[str, str]) -> None:
+    bag_dir, _live, _read = live_run
     bag, schemas = read_bag(bag_dir)
     port = free_port()
     with FoxgloveClient(port, WATCHED) as client:
@@ -153,9 +203,9 @@ def _busy_port() -> tuple[socket.socket, int]:
     return holder, int(holder.getsockname()[1])
 
 
-def test_a_busy_port_is_one_line_and_exit_2_everywhere(live_run: tuple[Path, Received],
+def test_a_busy_port_is_one_line_and_exit_2_everywhere(live_run: tuple[Path, Received, dict[str, int]],
                                                        module_ros_env: dict[str, str]) -> None:
-    bag_dir, _live = live_run
+    bag_dir, _live, _read = live_run
     holder, port = _busy_port()
     env = with_pythonpath(module_ros_env)
     with holder:

@@ -17,6 +17,7 @@ from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 from suspension_rig import graph_nodes, launch_plan, launcher
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
+from suspension_view import live_view
 from suspension_view.live_view import (
     REFERENCE_SCHEMA,
     REFERENCE_TOPIC,
@@ -84,6 +85,27 @@ def test_grid_admits_the_first_message_of_each_cell_per_topic_and_restarts_on_a_
     assert all(every.admit("/plant/state", 7) for _ in range(5))
     with pytest.raises(ViewError):
         SimTimeGrid(-1.0)
+
+
+def test_the_view_asks_for_the_publishers_sample_only_on_a_grid_it_can_take_from_it() -> None:
+    """The taps' node is a sampler (the publishers then send /plant/timing and /controller/status
+    for the first step of each 10 ms cell only) when every cell of the view's grid starts on one of
+    those cells: its first sampled message is then the first message of the cell."""
+    assert SimTimeGrid(100.0).on_sampled_grid and SimTimeGrid(50.0).on_sampled_grid
+    assert SimTimeGrid(10.0).on_sampled_grid and SimTimeGrid(1.0).on_sampled_grid
+    for rate in (0.0, 1000.0, 200.0, 30.0, 70.0):  # every message, finer, or cells off the 10 ms grid
+        assert not SimTimeGrid(rate).on_sampled_grid, rate
+    assert SimTimeGrid(live_view.DEFAULT_MAX_RATE_HZ).on_sampled_grid, "the default must be sampled"
+
+
+def test_the_publishers_sample_by_the_views_rule() -> None:
+    """plant_node and controller_node cannot import the view: their copy of the rule must agree."""
+    plant_node = pytest.importorskip("quarter_car_plant.plant_node")
+    controller_node = pytest.importorskip("suspension_controllers.controller_node")
+    for module in (plant_node, controller_node):
+        assert module.SAMPLED_READER_SUFFIX == live_view.SAMPLED_READER_SUFFIX, module.__name__
+        assert module.SAMPLED_PERIOD_NS == live_view.SAMPLED_PERIOD_NS, module.__name__
+    assert live_view.SAMPLED_TOPICS == {"/plant/timing", "/controller/status"}
 
 
 def test_endpoints_always_name_a_port() -> None:

@@ -41,6 +41,15 @@ REFERENCE_TOPIC = "/view/reference"  # the constant lines of the panels (limits,
 SUBPROTOCOL = "foxglove.sdk.v1"
 SERVER_NAME = "suspension_rig"
 BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
+# The publishers' sampling (plant_node's /plant/timing, controller_node's /controller/status):
+# a reader in a node whose name ends with SAMPLED_READER_SUFFIX asks for the first message of each
+# SAMPLED_PERIOD_NS cell of sim time instead of every step; the plant and the controller publish
+# every step while any other reader (a recorder) is there. The view's taps are in such a node when
+# its grid is a multiple of that one (the default 100 Hz is it), so each step's publish of those
+# two topics, the view's main cost to a lockstep rig, is no longer made for a view alone.
+SAMPLED_READER_SUFFIX = "_sampled"
+SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time], 100 Hz
+SAMPLED_TOPICS = frozenset({PLANT_TIMING, CONTROLLER_STATUS})
 
 
 def view_node_specs() -> tuple[Any, ...]:
@@ -126,6 +135,13 @@ class SimTimeGrid:
             raise ViewError(f"max_rate_hz must be >= 0 (0: every message), got {max_rate_hz!r}")
         self.period_ns = round(1e9 / max_rate_hz) if max_rate_hz > 0 else 0
         self._last_cell: dict[str, int] = {}
+
+    @property
+    def on_sampled_grid(self) -> bool:
+        """Whether every cell of this grid starts on a cell of the publishers' sampling grid, so
+        the first sampled message of a cell is the first message of the cell (``SAMPLED_PERIOD_NS``):
+        the view may then read the publishers' sample of the sampled topics."""
+        return self.period_ns > 0 and self.period_ns % SAMPLED_PERIOD_NS == 0
 
     def admit(self, topic: str, stamp_ns: int) -> bool:
         if not self.period_ns or topic in UNDECIMATED_TOPICS:

@@ -12,7 +12,10 @@ The rig never waits on a viewer:
 - they belong to a node no executor spins: DDS fills their queues on its own threads and this
   node reads them every ``poll_period`` (not one Python wake-up per message), and only for
   topics a client has subscribed to;
-- the per-step topics are decimated on a sim-time grid (``max_rate_hz``);
+- the per-step topics are decimated on a sim-time grid (``max_rate_hz``); on the default grid
+  (any multiple of 10 ms) the taps' node is named ``view_node_sampled``, which asks the plant and
+  the controller for a sample of /plant/timing and /controller/status (live_view.SAMPLED_READER_SUFFIX):
+  without a recorder they publish those only on the grid, not every step;
 - the SDK's server thread sends to clients from a bounded backlog, dropping the oldest message
   for a client that does not keep up.
 ``/rig/verdict`` (once, transient local) is read reliably so a late viewer still gets it.
@@ -36,6 +39,8 @@ from suspension_bags.definitions import definition_starts_with_stamp, header_sta
 from suspension_bags.errors import BagFormatError
 from suspension_bags.recorder_node import message_class
 from suspension_view.live_view import (
+    SAMPLED_READER_SUFFIX,
+    SAMPLED_TOPICS,
     Reference,
     SimTimeGrid,
     ViewError,
@@ -89,7 +94,11 @@ class ViewNode(RigNode):
             raise NodeConfigError(f"view_node: {exc}") from None
         # The subscriptions live on a node of their own that no executor spins (see the module
         # doc); without the process's global arguments, so `-r __node:=...` does not rename it too.
-        self.tap_node = Node(f"{self.get_name()}_tap", use_global_arguments=False, context=self.context)
+        # Named as a sampler on a grid the publishers' sampling serves (see SAMPLED_READER_SUFFIX).
+        self.sampled = self.grid.on_sampled_grid
+        tap_name = f"{self.get_name()}{SAMPLED_READER_SUFFIX if self.sampled else '_tap'}"
+        self.tap_node = Node(tap_name, use_global_arguments=False, context=self.context)
+        self.read: dict[str, int] = {topic: 0 for topic in self.topics}  # messages taken per topic
         self.taps: dict[str, _Tap] = {}
         for topic, (type_name, definition) in schemas.items():
             try:
@@ -102,7 +111,10 @@ class ViewNode(RigNode):
             self.taps[topic] = _Tap(subscription, definition_starts_with_stamp(definition))
         self.get_logger().info(
             f"serving {', '.join(self.topics)} on {self.server.url} (max {values['max_rate_hz']:g} messages "
-            f"per sim second per topic); open it in Foxglove with docs/foxglove/rig_layout.json"
+            f"per sim second per topic"
+            + (f"; {', '.join(sorted(SAMPLED_TOPICS & set(self.topics)))} sampled by their publishers"
+               if self.sampled and SAMPLED_TOPICS & set(self.topics) else "")
+            + "); open it in Foxglove with docs/foxglove/rig_layout.json"
         )
         print(f"view_node ready: {self.server.url}", flush=True)
 
@@ -118,6 +130,7 @@ class ViewNode(RigNode):
                 if taken is None:
                     break
                 data, info = taken
+                self.read[topic] += 1
                 stamp = header_stamp_ns(data) if tap.stamped else int(info["source_timestamp"])
                 if self.grid.admit(topic, stamp):
                     self.server.log(topic, data, stamp)
@@ -132,7 +145,8 @@ class ViewNode(RigNode):
                 self.poll()
                 next_poll = now + self.poll_period
         self.poll()
-        print(f"view_node: forwarded {self.server.counts_text()}", flush=True)
+        read = ", ".join(f"{topic}={count}" for topic, count in sorted(self.read.items()))
+        print(f"view_node: read {read}; forwarded {self.server.counts_text()}", flush=True)
         return self.exit_code()
 
     def destroy_node(self) -> None:
