@@ -267,9 +267,11 @@ def test_profile_fidelity_on_the_bump_is_pinned(law: str, references: dict[str, 
 
 
 def test_paper_verb_with_compensation_writes_todays_metrics(tmp_path) -> None:
+    # the compiled law (the same commands bit for bit, tests/suspension_controllers/test_law_kernel.py):
+    # the verb's --law-kernel reaches the laws and the rerun line
     out = tmp_path / "paper"
     code = cli.main(["paper", "--rate-hz", "1000", "--delay-steps", "1", "--compensation", "profile",
-                     "--substeps", "5", "--case", "1", "--out", str(out)])
+                     "--substeps", "5", "--case", "1", "--law-kernel", "compiled", "--out", str(out)])
     assert code == 0
     with open(out / "paper_metrics.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
@@ -277,7 +279,7 @@ def test_paper_verb_with_compensation_writes_todays_metrics(tmp_path) -> None:
     assert [r["controller"] for r in rows] == ["ii", "backstepping"]
     assert all(r["diverged"] == "False" for r in rows)
     text = (out / "paper_cases.md").read_text(encoding="utf-8")
-    assert "--delay-steps 1 --compensation profile" in text
+    assert "--delay-steps 1 --compensation profile" in text and "--law-kernel compiled" in text
 
 
 # --- the compiled prediction --------------------------------------------------------------------

@@ -78,11 +78,12 @@ def run_case(
     progress: Callable[[str], None] | None = None,
     compensation: str = "none",
     road_estimate: str = DEFAULT_ROAD_ESTIMATE,
+    law_kernel: str | None = None,
 ) -> dict[str, SimulationResult]:
     """Every controller of ``case`` on the paper's bump; controller name -> result.
 
-    ``compensation``, ``road_estimate``: the laws' delay compensation and what it assumes of the
-    road (``SimulationSettings``)."""
+    ``compensation``, ``road_estimate``, ``law_kernel``: the laws' delay compensation, what it
+    assumes of the road, and how the law runs (``SimulationSettings``)."""
     nominal = PlantParameters()
     results: dict[str, SimulationResult] = {}
     for name in case.controllers:
@@ -102,6 +103,7 @@ def run_case(
             delay_steps=delay_steps,
             compensation=compensation,
             road_estimate=road_estimate,
+            law_kernel=law_kernel,
             on_divergence="stop",
         )
     return results

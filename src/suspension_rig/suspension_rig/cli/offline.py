@@ -181,7 +181,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         # the settings validate rate and substeps as the first run starts: here, before any output
         SimulationSettings(duration=duration, rate_hz=args.rate_hz, substeps=args.substeps,
                            delay_steps=args.delay_steps, compensation=args.compensation,
-                           road_estimate=args.road_estimate)
+                           road_estimate=args.road_estimate, law_kernel=args.law_kernel)
         if args.delay_steps >= duration * args.rate_hz:
             raise ValueError(f"--delay-steps {args.delay_steps} samples is not shorter than the run "
                              f"({duration * args.rate_hz:.0f} samples)")
@@ -195,6 +195,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         runs = run_case(
             case, rate_hz=args.rate_hz, substeps=args.substeps, gain_set=args.gain_set, progress=progress,
             delay_steps=args.delay_steps, compensation=args.compensation, road_estimate=args.road_estimate,
+            law_kernel=args.law_kernel,
         )
         results[case.key] = runs
         adaptive = case.theta_hat0_scale is not None
@@ -215,6 +216,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
         if args.compensation != "none":
             delay_options += f" --road-estimate {args.road_estimate}"
             delay_text += f" (road estimate '{args.road_estimate}')"
+    if args.law_kernel != "python":
+        delay_options += f" --law-kernel {args.law_kernel}"  # the same numbers; the rerun says how
     lines = [
         "# The paper's five cases, offline",
         "",
@@ -568,6 +571,9 @@ def register(sub: Any) -> None:
     p.add_argument("--road-estimate", default=DEFAULT_ROAD_ESTIMATE, choices=list(ROAD_ESTIMATES),
                    help="what the compensation assumes of the road: wheel = estimated from the wheel's "
                    "prediction error (default), none = r = 0")
+    p.add_argument("--law-kernel", default=DEFAULT_LAW_KERNEL, choices=list(LAW_KERNELS),
+                   help="how the laws run: python (default), compiled (numba, the same commands bit for "
+                        "bit), auto (compiled where numba is installed); controller_node's law_kernel")
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser(
