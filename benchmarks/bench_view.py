@@ -1,23 +1,31 @@
 """Benchmark of the Foxglove live view: does a connected viewer slow the rig?
 
-    .venv/bin/python benchmarks/bench_view.py                 # about 3 minutes on 2 cores
-    .venv/bin/python benchmarks/bench_view.py --quick         # smoke run
-    .venv/bin/python benchmarks/bench_view.py --json bench_view.json
+    .venv/bin/python benchmarks/bench_view.py                 # about 10 minutes on 2 loaded cores
+    .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
+    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the two conditions of issue 13
 
-In one run, interleaved (A B A B ...) so a slow phase of the machine hits both conditions:
+In one run, interleaved (the conditions' order rotates every repeat, so a slow phase of a shared
+machine hits each of them):
 1. lockstep: paper_case1_nominal at 1 kHz (``--lockstep-seconds`` of sim time, substeps 10,
    rig_1khz gains) without the view, and with ``view_node`` plus a WebSocket client speaking the
    Foxglove protocol (tests/helpers/foxglove_client.py) subscribed to every topic the layout plots, at
    the default decimation (100 messages per sim second per topic) or ``--max-rate-hz``. Figure:
-   the plant's own steps per second (its summary line, stepping only), median over
-   ``--repeats``, and the ratio with / without (issue 13's target: under 5 % slower).
+   the plant's own steps per second (its summary line, stepping only): the median over
+   ``--repeats`` per condition and the median of the paired ratios (with / without of the same
+   repeat; issue 13's target: under 5 % slower). With ``--diagnose`` (default) two more lockstep
+   conditions say where a view's cost goes: the view node without a client (its readers only),
+   and a viewer on a grid the publishers' sampling cannot serve (99.9 Hz, cells of 10.01 ms), so
+   the plant and the controller publish /plant/timing and /controller/status every step for the
+   view, as they all did before the sampling (session 5's configuration).
 2. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
    the late share (late commands / steps) and command latency p99 from the plant's summary
-   (target: unchanged). The deadline trip and the late-share verdict are disabled
-   (1.0) so a late run is measured to its end.
-Both conditions wait ``plant_node.startup_settle`` = 2 s before step 0 (the viewer subscribes
-meanwhile), so the start costs the same. The viewer's message counts are printed: it must
-receive something, or the "with" run measured nothing.
+   (target: unchanged). The deadline trip and the late-share verdict are disabled (1.0) so a
+   late run is measured to its end.
+Every condition waits ``plant_node.startup_settle`` = 2 s before step 0 (the viewer subscribes
+meanwhile), so the start costs the same. Per run it also reads each node's CPU seconds from /proc
+(the whole process life: startup included) and the viewer's message counts (it must receive
+something, or the "with" run measured nothing). The load average and the steal share of the
+machine over the run are printed and written beside the figures (``--out``: JSON and Markdown).
 """
 
 from __future__ import annotations
@@ -25,21 +33,33 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import socket
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "helpers"))
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests" / "helpers"))
 
 from foxglove_client import FoxgloveClient  # noqa: E402
 
 WATCHED = ["/plant/state", "/plant/timing", "/controller/command", "/controller/status", "/rig/verdict",
            "/view/reference"]
+UNSAMPLED_RATE_HZ = 99.9  # [Hz] a grid of 10.01 ms cells: not on the publishers' 10 ms sampling grid
+DEFAULT_OUT = REPO / "docs" / "results" / "bench_view"
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+# condition -> (view node?, client?, view max_rate_hz or None for the default), in run order
+Condition = tuple[bool, bool, "float | None"]
+LOCKSTEP = {"without": (False, False, None), "with": (True, True, None)}
+DIAGNOSE = {"node only": (True, False, None), "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ)}
+REALTIME = {"without": (False, False, None), "with": (True, True, None)}
 
 
 def progress(message: str) -> None:
@@ -52,69 +72,166 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def run(scenario: Any, domain_id: int | str, view: bool, max_rate_hz: float | None) -> dict[str, Any]:
+def cpu_ticks() -> tuple[int, int]:
+    """(steal, total) jiffies of the machine so far (/proc/stat)."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    return fields[7], sum(fields[:8])
+
+
+class NodeCpu:
+    """CPU seconds per node of this process's children (the launcher's nodes), sampled from /proc
+    every 0.1 s while a run goes: the last reading before a node exits is its total, within 0.1 s."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+
+    def __enter__(self) -> NodeCpu:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _sample(self) -> None:
+        me = os.getpid()
+        while not self._stop.wait(0.1):
+            for entry in Path("/proc").iterdir():
+                if not entry.name.isdigit():
+                    continue
+                try:
+                    stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                    if int(stat[1]) != me:
+                        continue
+                    argv = (entry / "cmdline").read_text().split("\0")
+                except (OSError, IndexError, ValueError):
+                    continue  # gone meanwhile
+                if len(argv) < 3 or argv[1] != "-m":
+                    continue
+                name = argv[2].rsplit(".", 1)[-1]  # quarter_car_plant.plant_node -> plant_node
+                used = (int(stat[11]) + int(stat[12])) / CLOCK_TICKS
+                self.seconds[name] = max(self.seconds.get(name, 0.0), used)
+
+
+def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[str, Any]:
     from suspension_rig.launcher import GraphRunError, run_scenario
 
+    with_node, with_client, rate = condition
+    rate = rate if rate is not None else max_rate_hz
     port = free_port()
     settings: dict[str, Any] | None = None
-    if view:
+    if with_node:
         settings = {"port": port}
-        if max_rate_hz is not None:
-            settings["max_rate_hz"] = max_rate_hz
+        if rate is not None:
+            settings["max_rate_hz"] = rate
     log_dir = Path(tempfile.mkdtemp(prefix="bench-view-"))
-    client = FoxgloveClient(port, WATCHED) if view else None
+    client = FoxgloveClient(port, WATCHED) if with_client else None
     error = ""
-    try:
-        if client is not None:
-            client.__enter__()
+    with NodeCpu() as cpu:
         try:
-            result = run_scenario(scenario, domain_id=domain_id, log_dir=log_dir, view=settings)
-        except GraphRunError as exc:
-            result, error = exc.result, str(exc).splitlines()[0]
-    finally:
-        if client is not None:
-            time.sleep(0.3)
-            client.close()
+            if client is not None:
+                client.__enter__()
+            try:
+                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings)
+            except GraphRunError as exc:
+                result, error = exc.result, str(exc).splitlines()[0]
+        finally:
+            if client is not None:
+                time.sleep(0.3)
+                client.close()
     s = result.summary
     steps = s.get("step") or 0
     received = {t: len(m) for t, m in client.received.messages.items()} if client else {}
-    return {"view": view, "steps_per_second": s.get("steps_per_second"), "steps": steps,
+    return {"view_node": with_node, "client": with_client, "max_rate_hz": rate,
+            "steps_per_second": s.get("steps_per_second"), "steps": steps,
             "late_commands": s.get("late_commands"),
             "late_share": (s.get("late_commands") or 0) / steps if steps else None,
             "latency_p99": s.get("command_latency_p99"),
+            "cpu_seconds": {k: round(v, 2) for k, v in sorted(cpu.seconds.items()) if k != "domain_probe"},
             "received": received, "error": error, "domain_id": result.domain_id}
 
 
-def scenario_for(name: str, seconds: float, lockstep: bool) -> Any:
-    from suspension_rig.scenario import resolve
-
-    overrides: dict[str, Any] = {"duration": seconds, "plant_node.startup_settle": 2.0,
-                                 "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0}
-    if lockstep:
-        overrides.update({"rate_hz": 1000.0, "plant_node.substeps": 10,
-                          "controller_node.gain_set": "rig_1khz"})
-    return resolve(name).with_overrides(overrides)
-
-
-def section(title: str, scenario: Any, repeats: int, domain_id: int | str, max_rate_hz: float | None,
-            key: str) -> dict[str, Any]:
-    runs: list[dict[str, Any]] = []
+def section(title: str, scenario: Any, conditions: dict[str, Condition], repeats: int,
+            max_rate_hz: float | None, key: str) -> dict[str, Any]:
+    names = list(conditions)
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
     for i in range(repeats):
-        for view in (False, True):
-            progress(f"{title}: run {i + 1}/{repeats} {'with' if view else 'without'} a viewer")
-            outcome = run(scenario, domain_id, view, max_rate_hz)
-            progress(f"  {key} {outcome[key]}, received {outcome['received']}"
+        order = names[i % len(names):] + names[:i % len(names)]  # rotated: no condition always first
+        for name in order:
+            progress(f"{title}: repeat {i + 1}/{repeats}, {name}")
+            outcome = run(scenario, conditions[name], max_rate_hz)
+            progress(f"  {key} {outcome[key]}, cpu {outcome['cpu_seconds']}, received {outcome['received']}"
                      + (f", ERROR {outcome['error']}" if outcome["error"] else ""))
-            runs.append(outcome)
+            runs[name].append(outcome)
 
-    def median(view: bool, field: str) -> float | None:
+    def usable(r: dict[str, Any]) -> bool:
         # a run the verdict calls invalid (a starved road on a loaded machine) still measured its figure
-        values = [r[field] for r in runs if r["view"] == view and r[field] is not None and r["steps"]]
-        return statistics.median(values) if values else None
+        return r[key] is not None and bool(r["steps"])
 
-    without, with_view = median(False, key), median(True, key)
-    return {"runs": runs, "without": without, "with": with_view,
-            "ratio": (with_view / without) if without and with_view is not None else None}
+    figures: dict[str, Any] = {}
+    base = runs[names[0]]
+    for name in names:
+        values = [r[key] for r in runs[name] if usable(r)]
+        pairs = [r[key] / b[key] for r, b in zip(runs[name], base) if usable(r) and usable(b) and b[key]]
+        cpu: dict[str, float] = {}
+        for node in sorted({n for r in runs[name] for n in r["cpu_seconds"]}):
+            cpu[node] = statistics.median(r["cpu_seconds"].get(node, 0.0) for r in runs[name])
+        figures[name] = {"median": statistics.median(values) if values else None,
+                         "values": values,
+                         "paired_ratio": statistics.median(pairs) if pairs else None,
+                         "cpu_seconds_median": cpu}
+    return {"figure": key, "conditions": figures, "runs": runs}
+
+
+def fmt(value: Any, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def markdown(report: dict[str, Any]) -> str:
+    a = report["args"]
+    lock, real = report["lockstep"]["conditions"], report["realtime"]["conditions"]
+    decimation = "default (100 Hz of sim time)" if a["max_rate_hz"] is None else f"{a['max_rate_hz']:g} Hz"
+    lines = [
+        "# bench_view: what a connected Foxglove viewer costs the rig",
+        "",
+        f"`{report['command']}`",
+        "",
+        f"{report['cpus']} CPUs; load average {report['load_before'][0]:.2f} before, "
+        f"{report['load_after'][0]:.2f} after (1 min; 5 min {report['load_after'][1]:.2f}); steal "
+        f"{100 * report['steal_share']:.1f} % of the CPU time over the run; {a['repeats']} repeats per "
+        f"condition, interleaved; wall time {report['wall_time']:.0f} s; view decimation "
+        f"{decimation}.",
+        "",
+        f"## Lockstep 1 kHz, {a['lockstep_seconds']:g} s of sim time: the plant's steps per second",
+        "",
+        "| condition | steps/s (median) | runs | with / without (median of paired runs) | "
+        "CPU s per node (median) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for name, f in lock.items():
+        cpu = ", ".join(f"{n} {v:.1f}" for n, v in f["cpu_seconds_median"].items())
+        lines.append(f"| {name} | {fmt(f['median'], '.0f')} | {', '.join(f'{v:.0f}' for v in f['values'])} | "
+                     f"{fmt(f['paired_ratio'], '.3f')} | {cpu} |")
+    lines += [
+        "",
+        f"## Realtime 1 kHz, {a['realtime_seconds']:g} s: late share (late commands / steps)",
+        "",
+        "| condition | late share (median) | runs | latency p99 [ms] (median) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name, f in real.items():
+        p99 = [r["latency_p99"] for r in report["realtime"]["runs"][name] if r["latency_p99"] is not None]
+        lines.append(f"| {name} | {fmt(f['median'], '.4f')} | {', '.join(f'{v:.4f}' for v in f['values'])} | "
+                     f"{fmt(1e3 * statistics.median(p99) if p99 else None, '.2f')} |")
+    lines += ["", "Conditions: *without* no view node; *with* view_node and a Foxglove-protocol client "
+              "subscribed to every plotted topic; *node only* view_node, no client; *with, publishers every "
+              f"step* a viewer at {UNSAMPLED_RATE_HZ:g} Hz, a grid the publishers' sampling cannot serve, so "
+              "/plant/timing and /controller/status go out every step for it (the view before the "
+              "sampling). CPU seconds are per process life (startup included). Noisy: a shared 2-core "
+              "machine; compare within this table only.", ""]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,45 +243,54 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="runs per condition (median)")
     parser.add_argument("--max-rate-hz", type=float, default=None,
                         help="the view's decimation (default: its own)")
-    parser.add_argument("--domain-id", default="auto", help="ROS_DOMAIN_ID (default: a free one per run)")
-    parser.add_argument("--quick", action="store_true", help="2 s runs, one repeat")
-    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    parser.add_argument("--no-diagnose", dest="diagnose", action="store_false",
+                        help="leave out the lockstep conditions 'node only' and 'publishers every step'")
+    parser.add_argument("--quick", action="store_true", help="2 s runs, one repeat, nothing written")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help="where bench_view.json and bench_view.md go (default docs/results/bench_view)")
     args = parser.parse_args(argv)
     if args.quick:
         args.lockstep_seconds, args.realtime_seconds, args.repeats = 2.0, 2.0, 1
-    domain: int | str = args.domain_id if args.domain_id == "auto" else int(args.domain_id)
+    command = shlex.join([".venv/bin/python", "benchmarks/bench_view.py", *(sys.argv[1:] if argv is None
+                                                                            else argv)])
     started = time.monotonic()
+    load_before = os.getloadavg()
+    steal0, total0 = cpu_ticks()
+    from suspension_rig.scenario import resolve
+
+    def scenario_for(name: str, seconds: float, lockstep: bool) -> Any:
+        overrides: dict[str, Any] = {"duration": seconds, "plant_node.startup_settle": 2.0,
+                                     "plant_node.verdict.max_late_share": 1.0,
+                                     "plant_node.trip.late_share": 1.0}
+        if lockstep:
+            overrides.update({"rate_hz": 1000.0, "plant_node.substeps": 10,
+                              "controller_node.gain_set": "rig_1khz"})
+        return resolve(name).with_overrides(overrides)
+
+    lock_conditions = {**LOCKSTEP, **(DIAGNOSE if args.diagnose else {})}
     lockstep = section("lockstep 1 kHz", scenario_for("paper_case1_nominal", args.lockstep_seconds, True),
-                       args.repeats, domain, args.max_rate_hz, "steps_per_second")
+                       lock_conditions, args.repeats, args.max_rate_hz, "steps_per_second")
     realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
-                       args.repeats, domain, args.max_rate_hz, "late_share")
-    report = {"lockstep": lockstep, "realtime": realtime, "wall_time": time.monotonic() - started,
-              "max_rate_hz": args.max_rate_hz, "cpus": os.cpu_count()}
-
-    def fmt(value: Any, spec: str) -> str:
-        return "n/a" if value is None else format(value, spec)
-
-    print(f"bench_view ({os.cpu_count()} CPUs, {args.repeats} runs per condition, decimation "
-          f"{'default 100' if args.max_rate_hz is None else f'{args.max_rate_hz:g}'} Hz of sim time)")
-    print("| figure | without viewer | with viewer | with / without |")
-    print("| --- | --- | --- | --- |")
-    print(f"| lockstep 1 kHz, {args.lockstep_seconds:g} s: steps/s (median) | "
-          f"{fmt(lockstep['without'], '.0f')} | {fmt(lockstep['with'], '.0f')} | "
-          f"{fmt(lockstep['ratio'], '.3f')} |")
-    print(f"| realtime 1 kHz, {args.realtime_seconds:g} s: late share (median) | "
-          f"{fmt(realtime['without'], '.4f')} | {fmt(realtime['with'], '.4f')} | "
-          f"{fmt(realtime['ratio'], '.2f')} |")
-    for name, sec in (("lockstep", lockstep), ("realtime", realtime)):
-        for r in sec["runs"]:
-            print(f"  {name} {'with' if r['view'] else 'without'}: {r['steps']} steps, "
-                  f"{fmt(r['steps_per_second'], '.0f')} steps/s, late {r['late_commands']}, "
-                  f"viewer received {r['received'] or '-'}" + (f", ERROR {r['error']}" if r["error"] else ""))
-    slower = None if lockstep["ratio"] is None else 1 - lockstep["ratio"]
-    print(f"lockstep: {fmt(None if slower is None else 100 * slower, '.1f')} % slower with a viewer "
-          f"(target < 5 %: {'met' if slower is not None and slower < 0.05 else 'not met'}); "
-          f"wall time {report['wall_time']:.0f} s")
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+                       REALTIME, args.repeats, args.max_rate_hz, "late_share")
+    steal1, total1 = cpu_ticks()
+    report = {"command": command,
+              "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+              "lockstep": lockstep, "realtime": realtime, "wall_time": time.monotonic() - started,
+              "cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg(),
+              "steal_share": (steal1 - steal0) / max(1, total1 - total0)}
+    text = markdown(report)
+    print(text)
+    ratio = lockstep["conditions"]["with"]["paired_ratio"]
+    slower = None if ratio is None else 1 - ratio
+    change = "n/a" if slower is None else (f"{100 * slower:.1f} % slower" if slower >= 0
+                                          else f"{-100 * slower:.1f} % faster")
+    print(f"lockstep with a viewer: {change} (median of paired runs; target under 5 % slower: "
+          f"{'met' if slower is not None and slower < 0.05 else 'not met'})")
+    if not args.quick:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench_view.json").write_text(json.dumps(report, indent=2) + "\n")
+        (args.out / "bench_view.md").write_text(text)
+        print(f"wrote {args.out / 'bench_view.json'} and {args.out / 'bench_view.md'}")
     return 0
 
 
