@@ -16,7 +16,7 @@ from mcap.stream_reader import get_chunk_data_stream
 
 from suspension_bags.definitions import DEFINITION_SEPARATOR
 from suspension_bags.errors import BagFormatError, _one_line
-from suspension_bags.mcap_records import _MCAP_DAMAGE, _chunk_record_end, _stream_of
+from suspension_bags.mcap_records import _MCAP_OR_OS_DAMAGE, _chunk_record_end, _stream_of
 from suspension_bags.reader import BagReader
 
 # Topics and fields that measure the wall clock or name the run, not the simulation: a rerun of an
@@ -262,7 +262,7 @@ def content_fingerprint(bag: Path | str) -> ContentFingerprint:
                         f"not match its schema ({_one_line(exc)})"
                     ) from None
                 digests[topic_name].add(blake2b(pack_time(log_time) + body, digest_size=16).digest())
-        except (*_MCAP_DAMAGE, OSError) as exc:
+        except _MCAP_OR_OS_DAMAGE as exc:
             raise reader._damaged("while reading messages", exc) from None
         custom = {k: v for k, v in reader.custom_data.items() if k not in VOLATILE_CUSTOM_DATA}
     return ContentFingerprint(topics, {k: frozenset(v) for k, v in digests.items()}, custom)

@@ -35,6 +35,8 @@ _MCAP_DAMAGE: tuple[type[BaseException], ...] = (
     IndexError,
     OverflowError,  # a damaged length or offset too large for a seek or a read
 )
+# The same and the OS's errors around reading the file (one tuple: mypy rejects a starred one in except).
+_MCAP_OR_OS_DAMAGE: tuple[type[BaseException], ...] = (*_MCAP_DAMAGE, OSError)
 
 _CHUNK_FIXED = 8 + 8 + 8 + 4 + 4  # start, end, uncompressed size, crc, compression length
 

@@ -19,7 +19,7 @@ from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 
 from suspension_bags.definitions import SCHEMA_ENCODING
 from suspension_bags.errors import BagFormatError, _one_line, _repair_hint
-from suspension_bags.mcap_records import _CHUNK_FIXED, _MCAP_DAMAGE
+from suspension_bags.mcap_records import _CHUNK_FIXED, _MCAP_OR_OS_DAMAGE
 from suspension_bags.metadata import (
     METADATA_FILE,
     STORAGE_IDENTIFIER,
@@ -138,7 +138,7 @@ class BagReader:
                     definition=schema.data.decode("utf-8") if schema else "",
                     channel_metadata=dict(channel.metadata),
                 )
-        except (*_MCAP_DAMAGE, OSError) as exc:
+        except _MCAP_OR_OS_DAMAGE as exc:
             self._stream.close()
             raise BagFormatError(
                 f"bag {self.bag_dir}: {self.path.name} is incomplete or corrupt ({_one_line(exc)}); "
@@ -192,7 +192,7 @@ class BagReader:
                     get_chunk_data_stream(chunk, validate_crc=True)
                 else:
                     breakup_chunk(chunk)
-            except (*_MCAP_DAMAGE, OSError) as exc:
+            except _MCAP_OR_OS_DAMAGE as exc:
                 raise self._damaged(
                     f"chunk {number} of {len(indexes)} at byte {index.chunk_start_offset}", exc
                 ) from None
@@ -220,7 +220,7 @@ class BagReader:
                 item = next(iterator)
             except StopIteration:
                 return
-            except (*_MCAP_DAMAGE, OSError) as exc:
+            except _MCAP_OR_OS_DAMAGE as exc:
                 raise self._damaged("while reading messages", exc) from None
             _schema, channel, message = item
             yield BagMessage(
