@@ -148,6 +148,8 @@ class PlayerNode(Node):
     def _publish_clock(self, time_ns: int) -> None:
         from rosgraph_msgs.msg import Clock
 
+        if self.clock_publisher is None:  # only called where the clock is published
+            return
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = divmod(int(time_ns), 1_000_000_000)
         self.clock_publisher.publish(clock)

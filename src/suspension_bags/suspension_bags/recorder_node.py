@@ -24,6 +24,7 @@ rebuilds the rest.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import sys
@@ -205,7 +206,7 @@ class RecorderNode(Node):
         recording.subscription = self.create_subscription(
             msg_type,
             topic,
-            lambda data, r=recording: self.on_message(r, data),
+            functools.partial(self.on_message, recording),
             request_qos(offers, self.queue_depth),
             raw=True,
         )
