@@ -103,9 +103,16 @@ def test_two_lockstep_runs_of_one_scenario_give_bags_with_the_same_messages(
 ) -> None:
     (first, _), (second, _) = recorded_runs[:2]
     assert content_difference(first, second) == ""
-    # and with the independent reader: the same states, commands and road, step by step
+    # and with the independent reader: the same states, commands and road, step by step. A state
+    # the plant re-sent (no answer within resend_interval: a stall of the loaded machine, seen at
+    # load 6 on 2 cores) is answered again, so a step can appear twice in a row on the wire; the
+    # fingerprint above counts such a repeat once, and so does this comparison
     a, b = decoded_steps(first), decoded_steps(second)
-    assert a == b
+    assert {t: _without_repeats(s) for t, s in a.items()} == {t: _without_repeats(s) for t, s in b.items()}
+
+
+def _without_repeats(steps: list[int]) -> list[int]:
+    return [k for i, k in enumerate(steps) if i == 0 or steps[i - 1] != k]
 
 
 def test_the_verdict_is_in_every_bag(recorded_runs: list[tuple[Path, Any]]) -> None:
