@@ -57,9 +57,10 @@ CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
 # condition -> (view node?, client?, view max_rate_hz or None for the default), in run order
 Condition = tuple[bool, bool, "float | None"]
-LOCKSTEP = {"without": (False, False, None), "with": (True, True, None)}
-DIAGNOSE = {"node only": (True, False, None), "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ)}
-REALTIME = {"without": (False, False, None), "with": (True, True, None)}
+LOCKSTEP: dict[str, Condition] = {"without": (False, False, None), "with": (True, True, None)}
+DIAGNOSE: dict[str, Condition] = {"node only": (True, False, None),
+                                   "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ)}
+REALTIME: dict[str, Condition] = {"without": (False, False, None), "with": (True, True, None)}
 
 
 def progress(message: str) -> None:
