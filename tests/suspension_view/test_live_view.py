@@ -99,12 +99,14 @@ def test_the_view_asks_for_the_publishers_sample_only_on_a_grid_it_can_take_from
 
 
 def test_the_publishers_sample_by_the_views_rule() -> None:
-    """plant_node and controller_node cannot import the view: their copy of the rule must agree."""
+    """The plant, the controller and the view take the rule from one place."""
+    from rig_runtime import reader_sampling
+
     plant_node = pytest.importorskip("quarter_car_plant.plant_node")
     controller_node = pytest.importorskip("suspension_controllers.controller_node")
     for module in (plant_node, controller_node):
-        assert module.SAMPLED_READER_SUFFIX == live_view.SAMPLED_READER_SUFFIX, module.__name__
-        assert module.SAMPLED_PERIOD_NS == live_view.SAMPLED_PERIOD_NS, module.__name__
+        assert module.ReaderSampling is reader_sampling.ReaderSampling, module.__name__
+    assert live_view.SAMPLED_PERIOD_NS == reader_sampling.SAMPLED_PERIOD_NS
     assert live_view.SAMPLED_TOPICS == {"/plant/timing", "/controller/status"}
 
 

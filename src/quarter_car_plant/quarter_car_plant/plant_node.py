@@ -45,6 +45,7 @@ from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
 from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.reader_sampling import ReaderSampling
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -58,13 +59,6 @@ from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerd
 
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
 VERDICT_TOPIC = "/rig/verdict"
-# A reader of /plant/timing in a node whose name ends with this asks for a sample of the topic,
-# not every step: while every reader is such a sampler (a live view) the plant publishes the
-# timing only on a sim-time grid, the first step of each SAMPLED_PERIOD_NS cell (100 Hz; a 1 kHz
-# run every 10th step). One reader that is not (a recorder) gets every step, as before. The same
-# rule as the controller's /controller/status and suspension_view's tap (tests/suspension_view).
-SAMPLED_READER_SUFFIX = "_sampled"
-SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]
 VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
@@ -162,9 +156,8 @@ class PlantNode(RigNode):
         self._state_msg.header.frame_id = "quarter_car"
         self._state_msg.run_id = self.identity.run_id
         self._clock_msg = Clock()
-        self._timing_readers = 0  # /plant/timing readers at the last census (see _timing_wanted)
-        self._timing_every_step = False  # ... and whether one of them wants every step
-        self._timing_cell = -1  # the grid cell of the last sampled timing
+        # /plant/timing every step, or on a sim-time grid while only a live view samples it
+        self._timing_sampling = ReaderSampling(self, self.timing_pub)
         self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id,
                                      timing=self.timing, pipeline_steps=self.pipeline_steps)
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
@@ -287,28 +280,11 @@ class PlantNode(RigNode):
             self.clock_pub.publish(self._clock_msg)
 
     def _timing_stamp(self, k: int) -> Any:
-        """Step k's stamp if its timing goes out, else None: every step for an ordinary reader,
-        only the grid steps while every reader is a sampler (SAMPLED_READER_SUFFIX), nothing for
-        none. The readers' node names are looked up only when their number changes (a look-up
-        costs more than a step's publish; the count is a cheap call)."""
-        count = self.timing_pub.get_subscription_count()
-        if not count:
+        """Step k's stamp if its timing goes out (``rig_runtime.reader_sampling``), else None."""
+        if not self._timing_sampling.has_readers():
             return None
-        if count != self._timing_readers:
-            readers = self.get_subscriptions_info_by_topic(self.timing_pub.topic_name)
-            # the graph cache may list a matched reader a moment late: until it lists them all,
-            # every step (a recorder's bag must not miss one) and look again at the next step
-            self._timing_readers = count if len(readers) >= count else 0
-            self._timing_every_step = len(readers) < count or any(
-                not info.node_name.endswith(SAMPLED_READER_SUFFIX) for info in readers)
         stamp = stamp_for_step(k, self.rate_hz)
-        if self._timing_every_step:
-            return stamp
-        cell = (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
-        if cell == self._timing_cell:
-            return None
-        self._timing_cell = cell
-        return stamp
+        return stamp if self._timing_sampling.wanted(stamp) else None
 
     def _publish_timing(self, k: int, period: float, latency: float) -> None:
         stamp = self._timing_stamp(k)

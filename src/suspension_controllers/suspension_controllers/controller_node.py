@@ -59,6 +59,7 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.reader_sampling import ReaderSampling
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
     RigNode,
@@ -83,12 +84,6 @@ STARTUP_EXIT = 3  # the subscribers did not match within startup_timeout (as pla
 # [s] longest gap of missed states the law is stepped over; a longer one restarts it (stepping
 # costs 50-100 us a period here, so the catch-up stays below ~0.1 s of wall time)
 MAX_CATCH_UP = 1.0
-# A reader of /controller/status in a node whose name ends with this asks for a sample of the
-# topic: while every reader is such a sampler (a live view) the status goes out only for the first
-# state of each SAMPLED_PERIOD_NS cell of sim time (100 Hz); one reader that is not (a recorder)
-# gets every step, as before. The rule of plant_node's /plant/timing (tests/suspension_view).
-SAMPLED_READER_SUFFIX = "_sampled"
-SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -132,9 +127,6 @@ class ControllerNode(RigNode):
         self._rate_checked = False
         self._command_msg = ValveCommand()
         self._status_msg = ControllerStatus()
-        self._status_readers = 0  # /controller/status readers at the last census (_status_wanted)
-        self._status_every_step = False  # ... and whether one of them wants every step
-        self._status_cell = -1  # the grid cell of the last sampled status
         self.identity = RunIdentity(self._values["run_id"])
         logger = self.get_logger()
         self.law_failures = IncidentLog(logger, "law failure", level="error")
@@ -144,6 +136,8 @@ class ControllerNode(RigNode):
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
+        # every step for a recorder, a sim-time grid while only a live view samples it
+        self._status_sampling = ReaderSampling(self, self.status_pub)
         self.state_sub: Any = None  # created in run(), once the readers of our topics matched
         self.get_logger().info(
             f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz "
@@ -357,26 +351,10 @@ class ControllerNode(RigNode):
         self._started = True
 
     def _status_wanted(self, stamp: Any) -> bool:
-        """Whether the status of the state stamped ``stamp`` goes out: every step for an ordinary
-        reader, only the grid steps while every reader is a sampler (SAMPLED_READER_SUFFIX),
-        nothing for none. Node names are looked up only when the number of readers changes."""
-        count = self.status_pub.get_subscription_count()
-        if not count:
-            return False  # a publish costs even without a reader (recorders subscribe before step 0)
-        if count != self._status_readers:
-            readers = self.get_subscriptions_info_by_topic(self.status_pub.topic_name)
-            # the graph cache may list a matched reader a moment late: until it lists them all,
-            # every step (a recorder's bag must not miss one) and look again at the next state
-            self._status_readers = count if len(readers) >= count else 0
-            self._status_every_step = len(readers) < count or any(
-                not info.node_name.endswith(SAMPLED_READER_SUFFIX) for info in readers)
-        if self._status_every_step:
-            return True
-        cell = (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
-        if cell == self._status_cell:
-            return False
-        self._status_cell = cell
-        return True
+        """Whether the status of the state stamped ``stamp`` goes out (``rig_runtime.reader_sampling``:
+        every step for a recorder, a sim-time grid while only a live view samples it; none without
+        readers: a publish costs even without one)."""
+        return self._status_sampling.wanted(stamp)
 
     def _publish_status(self, state: PlantState, k: int, u: float, compute_time: float) -> None:
         if not self._status_wanted(state.header.stamp):

@@ -22,6 +22,7 @@ import socket
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS
 from rig_runtime.rig_topics import (
     CONTROLLER_COMMAND,
     CONTROLLER_STATUS,
@@ -41,14 +42,10 @@ REFERENCE_TOPIC = "/view/reference"  # the constant lines of the panels (limits,
 SUBPROTOCOL = "foxglove.sdk.v1"
 SERVER_NAME = "suspension_rig"
 BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
-# The publishers' sampling (plant_node's /plant/timing, controller_node's /controller/status):
-# a reader in a node whose name ends with SAMPLED_READER_SUFFIX asks for the first message of each
-# SAMPLED_PERIOD_NS cell of sim time instead of every step; the plant and the controller publish
-# every step while any other reader (a recorder) is there. The view's taps are in such a node when
-# its grid is a multiple of that one (the default 100 Hz is it), so each step's publish of those
-# two topics, the view's main cost to a lockstep rig, is no longer made for a view alone.
-SAMPLED_READER_SUFFIX = "_sampled"
-SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time], 100 Hz
+# The publishers' sampling (rig_runtime.reader_sampling: plant_node's /plant/timing,
+# controller_node's /controller/status). The view's taps are in a sampler node when its grid is a
+# multiple of the publishers' (the default 100 Hz is it), so each step's publish of those two
+# topics, the view's main cost to a lockstep rig, is no longer made for a view alone.
 SAMPLED_TOPICS = frozenset({PLANT_TIMING, CONTROLLER_STATUS})
 
 

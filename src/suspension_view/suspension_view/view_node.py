@@ -14,7 +14,7 @@ The rig never waits on a viewer:
   topics a client has subscribed to;
 - the per-step topics are decimated on a sim-time grid (``max_rate_hz``); on the default grid
   (any multiple of 10 ms) the taps' node is named ``view_node_sampled``, which asks the plant and
-  the controller for a sample of /plant/timing and /controller/status (live_view.SAMPLED_READER_SUFFIX):
+  the controller for a sample of /plant/timing and /controller/status (rig_runtime.reader_sampling):
   without a recorder they publish those only on the grid, not every step;
 - the SDK's server thread sends to clients from a bounded backlog, dropping the oldest message
   for a client that does not keep up.
@@ -33,13 +33,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.reader_sampling import SAMPLED_READER_SUFFIX
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
 from suspension_bags.definitions import definition_starts_with_stamp, header_stamp_ns, message_definition
 from suspension_bags.errors import BagFormatError
 from suspension_bags.recorder_node import message_class
 from suspension_view.live_view import (
-    SAMPLED_READER_SUFFIX,
     SAMPLED_TOPICS,
     Reference,
     SimTimeGrid,

@@ -1,0 +1,52 @@
+"""Per-step topics published on a sim-time grid while every reader only samples them.
+
+A reader in a node whose name ends with ``SAMPLED_READER_SUFFIX`` (the live view's taps) asks for
+the first message of each ``SAMPLED_PERIOD_NS`` cell of sim time, not every step. While every
+reader of a topic is such a sampler, its publisher sends only those grid steps (at 1 kHz every
+10th); one reader that is not (a recorder, ``ros2 topic echo``) gets every step, as without the
+rule. The plant (``/plant/timing``) and the controller (``/controller/status``) publish by it; the
+view names its node by it. Pure: the node and publisher are duck-typed rclpy objects.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+SAMPLED_READER_SUFFIX = "_sampled"
+SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]: 100 Hz
+
+
+class ReaderSampling:
+    """Whether a publisher's message of a step goes out (``wanted``), by the readers it has."""
+
+    def __init__(self, node: Any, publisher: Any) -> None:
+        self._node = node
+        self._publisher = publisher
+        self._readers = 0  # readers at the last census
+        self._every_step = False  # ... and whether one of them wants every step
+        self._cell = -1  # the grid cell of the last sampled message
+
+    def has_readers(self) -> bool:
+        return bool(self._publisher.get_subscription_count())
+
+    def wanted(self, stamp: Any) -> bool:
+        """The message stamped ``stamp`` (sim time) goes out: every step for an ordinary reader,
+        only the grid steps while every reader is a sampler, nothing for none. Node names are
+        looked up only when the number of readers changes (a look-up costs more than a publish)."""
+        count = self._publisher.get_subscription_count()
+        if not count:
+            return False
+        if count != self._readers:
+            readers = self._node.get_subscriptions_info_by_topic(self._publisher.topic_name)
+            # the graph cache may list a matched reader a moment late: until it lists them all,
+            # every step (a recorder's bag must not miss one) and look again at the next step
+            self._readers = count if len(readers) >= count else 0
+            self._every_step = len(readers) < count or any(
+                not info.node_name.endswith(SAMPLED_READER_SUFFIX) for info in readers)
+        if self._every_step:
+            return True
+        cell = (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
+        if cell == self._cell:
+            return False
+        self._cell = cell
+        return True

@@ -1,0 +1,63 @@
+"""rig_runtime.reader_sampling: every step for an ordinary reader, a sim-time grid for samplers only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS, SAMPLED_READER_SUFFIX, ReaderSampling
+
+
+@dataclass
+class FakeGraph:
+    """A node and a publisher as far as the sampling asks them (rclpy duck types)."""
+
+    readers: list[str] = field(default_factory=list)  # node names of the readers the graph lists
+    matched: int = 0  # what the publisher's subscription count says
+    lookups: int = 0
+    topic_name: str = "/plant/timing"
+
+    def get_subscription_count(self) -> int:
+        return self.matched
+
+    def get_subscriptions_info_by_topic(self, topic: str) -> list[SimpleNamespace]:
+        assert topic == self.topic_name
+        self.lookups += 1
+        return [SimpleNamespace(node_name=n) for n in self.readers]
+
+
+def stamp(step: int, rate_hz: float = 1000.0) -> SimpleNamespace:
+    ns = round(step * 1e9 / rate_hz)
+    return SimpleNamespace(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def sent(sampling: ReaderSampling, steps: range) -> list[int]:
+    return [k for k in steps if sampling.wanted(stamp(k))]
+
+
+def test_nothing_goes_out_without_readers_and_every_step_to_a_recorder() -> None:
+    graph = FakeGraph()
+    sampling = ReaderSampling(graph, graph)
+    assert not sampling.has_readers() and sent(sampling, range(5)) == []
+    graph.readers, graph.matched = ["recorder"], 1
+    assert sent(sampling, range(30)) == list(range(30))
+    assert graph.lookups == 1  # looked up once, when the count changed
+
+
+def test_samplers_alone_get_the_first_step_of_each_grid_cell() -> None:
+    graph = FakeGraph(readers=[f"view_node{SAMPLED_READER_SUFFIX}"], matched=1)
+    sampling = ReaderSampling(graph, graph)
+    per_cell = SAMPLED_PERIOD_NS // 1_000_000  # steps of 1 ms in a cell
+    assert sent(sampling, range(35)) == [0, per_cell, 2 * per_cell, 3 * per_cell]
+    # a recorder joins: every step again
+    graph.readers.append("recorder")
+    graph.matched = 2
+    assert sent(sampling, range(35, 40)) == list(range(35, 40))
+
+
+def test_a_reader_the_graph_does_not_list_yet_gets_every_step_until_it_does() -> None:
+    graph = FakeGraph(readers=[f"view_node{SAMPLED_READER_SUFFIX}"], matched=2)  # one unlisted
+    sampling = ReaderSampling(graph, graph)
+    assert sent(sampling, range(3)) == [0, 1, 2] and graph.lookups == 3  # and asks again each step
+    graph.readers.append(f"other{SAMPLED_READER_SUFFIX}")
+    assert sent(sampling, range(10, 25)) == [10, 20]
