@@ -152,6 +152,24 @@ def test_the_view_node_is_counted_where_it_subscribes() -> None:
         assert viewed.effective(CONTROLLER_NODE)["startup_observers"] == ctrl + 1
 
 
+@pytest.mark.parametrize(("topics", "plant", "observers", "readers"), [
+    ("/plant/state /plant/timing", 1, 0, 0),  # the controller's topics unread: not counted there
+    ("/plant/state /controller/command", 1, 0, 1),  # one more command reader, no status reader
+    ("/controller/status", 0, 0, 0),  # a status reader alone cannot be counted (see with_startup_counts)
+    ("/controller/command /controller/status", 0, 1, 0),
+])
+def test_a_view_of_some_topics_is_counted_only_where_it_reads(topics: str, plant: int, observers: int,
+                                                              readers: int) -> None:
+    sc = resolve("paper_case1_nominal")
+    base = launcher.with_startup_counts(sc, True)
+    viewed = launcher.with_startup_counts(sc, True, launcher.view_topics({"topics": topics}))
+    assert (viewed.effective(PLANT_NODE)["startup_subscribers"]
+            == base.effective(PLANT_NODE)["startup_subscribers"] + plant)
+    for name, extra in (("startup_observers", observers), ("startup_subscribers", readers)):
+        assert viewed.effective(CONTROLLER_NODE)[name] == base.effective(CONTROLLER_NODE)[name] + extra, name
+    assert launcher.view_topics({}) == launcher.view_topics({"topics": " ".join(VIEW_TOPICS)})
+
+
 def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_it_with_the_others(
         rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: F811
     plain = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"))

@@ -33,6 +33,7 @@ from suspension_rig.launcher import (
     node_tuning,
     resolve_tuning,
     view_parameters,
+    view_topics,
     with_pipeline,
     with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
@@ -94,7 +95,7 @@ def plan_launch(
     """
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
-    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder, view is not None)
+    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder, view_topics(view))
     sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     view_values = view_parameters(sc, view) if view is not None else None

@@ -51,7 +51,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Collection, Mapping
 
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
@@ -59,6 +59,9 @@ from rig_runtime.node_parameters import (
     ProcessTuning,
     declared_exit_code,
 )
+from rig_runtime.rig_topics import CONTROLLER_COMMAND as CONTROLLER_COMMAND_TOPIC
+from rig_runtime.rig_topics import CONTROLLER_STATUS as CONTROLLER_STATUS_TOPIC
+from rig_runtime.rig_topics import PLANT_STATE as PLANT_STATE_TOPIC
 from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
@@ -484,15 +487,29 @@ def _fastdds_shm_clean() -> None:
         subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
-def with_startup_counts(sc: Scenario, with_recorder: bool, with_view: bool = False) -> Scenario:
+def view_topics(view: Mapping[str, Any] | None) -> frozenset[str]:
+    """The rig topics a view started with these parameters reads (its ``topics``, default all)."""
+    from suspension_view.live_view import VIEW_TOPICS
+
+    if view is None:
+        return frozenset()
+    topics = view.get("topics")
+    return frozenset(str(topics).split() if topics is not None else VIEW_TOPICS)
+
+
+def with_startup_counts(sc: Scenario, with_recorder: bool,
+                        with_view: bool | Collection[str] = False) -> Scenario:
     """The plant waits for every subscriber of /plant/state: a timer road has none, a recorder is one
     more (and an observer of /plant/timing, /clock and /rig/verdict); road and controller wait for
     the recorder on their topics too, so the bag starts at step 0 on every topic.
 
-    The view node (``with_view``) subscribes to /plant/state, /controller/command and
-    /controller/status (``live_view.VIEW_TOPICS``): it is counted there, or a plant or controller
-    could take its match for the recorder's and start before the bag does. The rig so waits for
-    the view *node* to start, never for a viewer to connect."""
+    The view node (``with_view``: True for its default topics, or the topics it reads,
+    ``view_topics``) is counted where it subscribes, or a plant or controller could take its match
+    for the recorder's and start before the bag does: /plant/state at the plant; /controller/command
+    and /controller/status (both: an observer; the command only: one more command reader) at the
+    controller. A view of the status alone is not counted there (the controller counts status
+    readers as observers of both topics). The rig so waits for the view *node* to start, never for
+    a viewer to connect."""
     plant = sc.effective(PLANT_NODE)
     subscribers, observers = plant["startup_subscribers"], plant["startup_observers"]
     if subscribers and sc.effective(ROAD_NODE)["timing"] == "timer":
@@ -502,13 +519,22 @@ def with_startup_counts(sc: Scenario, with_recorder: bool, with_view: bool = Fal
     if with_recorder:
         subscribers, observers = subscribers + 1, observers + 1
         road_readers, controller_observers = road_readers + 1, controller_observers + 1
-    if with_view:
-        subscribers, controller_observers = subscribers + 1, controller_observers + 1
+    controller_readers = sc.effective(CONTROLLER_NODE).get("startup_subscribers")
+    viewed = (view_topics({}) if with_view is True else frozenset(with_view) if with_view else frozenset())
+    if PLANT_STATE_TOPIC in viewed:
+        subscribers += 1
+    if {CONTROLLER_COMMAND_TOPIC, CONTROLLER_STATUS_TOPIC} <= viewed:
+        controller_observers += 1
+    elif CONTROLLER_COMMAND_TOPIC in viewed and controller_readers is not None:
+        controller_readers += 1
     overrides: dict[str, Any] = {f"{PLANT_NODE}.startup_subscribers": subscribers,
                                  f"{PLANT_NODE}.startup_observers": observers,
                                  f"{ROAD_NODE}.startup_subscribers": road_readers}
     if "startup_observers" in sc.effective(CONTROLLER_NODE):
         overrides[f"{CONTROLLER_NODE}.startup_observers"] = controller_observers
+    if controller_readers is not None and controller_readers != sc.effective(CONTROLLER_NODE).get(
+            "startup_subscribers"):
+        overrides[f"{CONTROLLER_NODE}.startup_subscribers"] = controller_readers
     return sc.with_overrides(overrides)
 
 
@@ -594,7 +620,7 @@ def run_scenario(
         if with_recorder:
             check_record_destination(Path(record_dir))  # type: ignore[arg-type]
         run_id = new_run_id()
-        sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder, view is not None)), run_id)
+        sc = with_run_id(with_pipeline(with_startup_counts(sc, with_recorder, view_topics(view))), run_id)
         view_values = view_parameters(sc, view) if view is not None else None
     except ScenarioError as exc:
         raise RigError(str(exc)) from None
