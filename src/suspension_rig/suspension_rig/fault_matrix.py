@@ -664,23 +664,34 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         road_steps = contents.steps("/road")
         last_road = max(road_steps) if road_steps else -1
         states = _state_by_step(contents)
-        # state k carries the road height the plant held over step k-1: past the last sample j
-        # every state must show the same height r_j + r'_j dt (held, rate 0), never a ramp
-        held = [states[k].road_height for k in sorted(states) if k >= last_road + 2]
-        last_sample = contents.messages["/road"][road_steps.index(last_road)] if road_steps else None
+        lost = _first_log(s.log(PLANT_NODE), "road lost")
+        # the plant names the first step it had no sample for; the bag may end earlier, since DDS
+        # cannot re-send to the recorder what a killed writer still had queued (the controller-kill
+        # fault sees the same for commands), so the plant's own account says where holding began
+        match = re.search(r"no road sample for step (\d+)", lost[1]) if lost else None
+        first_missing = int(match.group(1)) if match else last_road + 1
+        last_had = first_missing - 1
+        # state k carries the road height the plant held over step k-1: from state j + 1 on, past the
+        # last sample j, every state must show the same height r_j + r'_j dt (held, rate 0), never a ramp
+        held = [states[k].road_height for k in sorted(states) if k >= last_had + 1]
+        by_step = {int(m.step): m for m in contents.messages.get("/road", [])}
+        last_sample = by_step.get(last_had)
         expected = (last_sample.height + last_sample.height_rate / sc.rate_hz) if last_sample else math.nan
         spread = (max(held) - min(held)) if held else math.nan
-        s.value(last_road_step=last_road, held_road=expected, held_spread=spread, held_states=len(held))
-        s.figure("road held", f"{expected:.5f} m from step {last_road + 1} ({len(held)} steps, "
-                              f"spread {spread:.1e} m)")
+        s.value(last_road_step=last_road, plant_last_road_step=last_had, held_road=expected,
+                held_spread=spread, held_states=len(held))
+        s.figure("road held", f"{held[0] if held else math.nan:.5f} m from step {last_had + 1} "
+                              f"({len(held)} steps, spread {spread:.1e} m); the bag's road ends at step "
+                              f"{last_road}")
         s.check("the plant holds the last road height with zero rate (never extrapolates)",
-                bool(held) and spread == 0.0 and abs(held[0] - expected) <= 1e-12,
-                f"{len(held)} states after the last road sample (step {last_road}); heights "
-                f"{min(held) if held else math.nan:.6f}..{max(held) if held else math.nan:.6f} m, "
-                f"last sample gives {expected:.6f} m")
+                bool(held) and spread == 0.0
+                and (last_sample is None or abs(held[0] - expected) <= 1e-12),
+                f"{len(held)} states after the plant's last road sample (step {last_had}); heights "
+                f"{min(held) if held else math.nan:.6f}..{max(held) if held else math.nan:.6f} m"
+                + (f", that sample gives {expected:.6f} m" if last_sample else
+                   f" (the bag ends at road step {last_road})"))
         ok, text = physical_state(list(states.values()))
         s.check("the state stays physical", ok, text)
-        lost = _first_log(s.log(PLANT_NODE), "road lost")
         killed_wall = watch.killed[ROAD_NODE][0]
         if lost:
             s.figure("fallback latency", f"{lost[0] - killed_wall:.3f} s (kill -> 'road lost')")
@@ -700,7 +711,8 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         _check_bag_complete(s, contents, steps)
         _check_bag_verdict(s, contents, "road")
         s.row.did = (f"road_node SIGKILLed at t = {watch.killed[ROAD_NODE][1]:.3f} s; the plant used its "
-                     f"lookahead up to step {last_road}, then held the road at {expected:.4f} m with rate 0"
+                     f"lookahead up to step {last_had}, then held the road at "
+                     f"{held[0] if held else math.nan:.4f} m with rate 0"
                      + (f"; '{lost[1][:60]}'" if lost else "") + f"; launcher: {run.first_line[:110]}")
     return s.row
 
