@@ -54,6 +54,7 @@ from rig_runtime.node_parameters import (
     ProcessTuning,
 )
 from rig_runtime.ros_environment import default_localhost_discovery
+from rig_runtime.stamps import seconds as seconds  # the nodes import it from here
 
 # (the rmw reads the discovery variable when rclpy.init creates the context: set before)
 
@@ -89,10 +90,6 @@ def stamp_for_step(step: int, rate_hz: float) -> Time:
     """Sim time of sample k, t_k = k / rate_hz, rounded to the nanosecond."""
     ns = round(step * 1_000_000_000 / rate_hz)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _descriptor(spec: ParamSpec, description: str | None = None) -> ParameterDescriptor:
@@ -131,10 +128,17 @@ def declare_from_specs(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]
     """
     values: dict[str, Any] = {}
     for spec in specs:
-        param = node.declare_parameter(spec.name, _ros_value(spec), _descriptor(spec))
+        default = _ros_value(spec)
+        if spec.kind == "str_array" and not default:
+            # rclpy would type an empty list as a byte array and then refuse `-p name:=['a']`:
+            # declared by type instead, unset until given (None: empty)
+            default = Parameter.Type.STRING_ARRAY
+        param = node.declare_parameter(spec.name, default, _descriptor(spec))
         value = param.value
         if spec.kind == "float_array":
             value = tuple(float(v) for v in value)
+        elif spec.kind == "str_array":
+            value = tuple(value or ())
         reason = spec.validate(value)
         if reason:
             raise NodeConfigError(f"{node.get_name()}: {reason}")

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from rig_runtime.rig_topics import ROAD
+from rig_runtime.stamps import seconds
 from suspension_bags.errors import BagFormatError
 from suspension_bags.reader import BagReader
 
@@ -80,8 +81,7 @@ class RecordedRoad:
             reader.require_topics([topic])
             for _message, sample in reader.decoded([topic]):
                 try:
-                    stamp = sample.header.stamp
-                    times.append(stamp.sec + stamp.nanosec * 1e-9 - time_shift)
+                    times.append(seconds(sample.header.stamp) - time_shift)
                     heights.append(float(sample.height))
                     rates.append(float(sample.height_rate))
                 except AttributeError:

@@ -35,6 +35,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
+from rig_runtime.stamps import seconds
 from suspension_bags.errors import BagFormatError
 from suspension_bags.reader import BagReader
 from suspension_sim.figures import PanelSeries, plot_paper_panels
@@ -89,10 +90,6 @@ class BagRun:
     def missing_steps(self) -> int:
         """Plant states absent between the first and the last recorded step (0 for a complete run)."""
         return int(self.steps[-1] - self.steps[0] + 1 - self.steps.size) if self.steps.size else 0
-
-
-def _stamp_seconds(stamp: Any) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _custom_float(custom: dict[str, str], key: str, bag: Path) -> float | None:
@@ -174,7 +171,7 @@ def load_run(
             try:
                 if message.topic == PLANT_STATE:
                     states[int(decoded.step)] = (
-                        _stamp_seconds(decoded.header.stamp),
+                        seconds(decoded.header.stamp),
                         [float(getattr(decoded, f)) for f in _STATE_FIELDS],
                         bool(decoded.spool_on_stop),
                     )
