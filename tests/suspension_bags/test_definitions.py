@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +14,7 @@ from suspension_bags.definitions import (
     definition_starts_with_stamp,
     header_stamp_ns,
     message_definition,
+    share_directories,
     type_description_hash,
 )
 from suspension_bags.errors import BagFormatError
@@ -53,3 +56,23 @@ def test_stamp_detection_and_parsing() -> None:
     assert definition_starts_with_stamp("# c\nuint8 A=1\nstd_msgs/Header header\nfloat64 x\n")
     assert not definition_starts_with_stamp(message_definition(ARRAY))
     assert header_stamp_ns(header_message(1234)) == 1_234_000_000
+
+
+def test_share_directories_are_the_ament_prefixes_then_this_python_and_the_venv(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    first, second, empty, venv = (tmp_path / n for n in ("first", "second", "empty", "venv"))
+    for prefix in (first, second, venv):
+        (prefix / "share").mkdir(parents=True)
+    empty.mkdir()  # a prefix without share/ is skipped
+    ament = os.pathsep.join(map(str, (second, tmp_path / "missing", empty, first, second)))
+    monkeypatch.setenv("AMENT_PREFIX_PATH", ament)
+    monkeypatch.setenv("VIRTUAL_ENV", str(venv))
+    python_share = Path(sys.prefix) / "share"
+    after = [python_share] if python_share.is_dir() else []
+    assert share_directories() == [second / "share", first / "share", *after, venv / "share"]
+    # the pip/venv setup: no AMENT_PREFIX_PATH, the venv's share is still searched
+    monkeypatch.delenv("AMENT_PREFIX_PATH")
+    assert share_directories() == [*after, venv / "share"]
+    monkeypatch.setenv("AMENT_PREFIX_PATH", "")
+    assert share_directories() == [*after, venv / "share"]

@@ -29,10 +29,25 @@ _ROS_NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_NAME = re.compile(rf"^({_ROS_NAME})/(?:({_ROS_NAME})/)?({_ROS_NAME})$")
 
 
+def _ament_prefixes() -> list[str]:
+    """AMENT_PREFIX_PATH's prefixes as the ament index reads them; none when it is unset or empty."""
+    try:
+        from ament_index_python.search_paths import get_search_paths
+    except ImportError:  # it comes with rclpy; the bag format itself works without ROS
+        return []
+    try:
+        return get_search_paths()
+    except OSError:  # EnvironmentError: AMENT_PREFIX_PATH unset or empty
+        return []
+
+
 def share_directories() -> list[Path]:
-    """Install prefixes' ``share`` dirs to search: AMENT_PREFIX_PATH, then this Python's prefix."""
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes += [sys.prefix, os.environ.get("VIRTUAL_ENV", "")]
+    """Install prefixes' ``share`` dirs to search: AMENT_PREFIX_PATH, then this Python's prefix.
+
+    The pip/venv setup installs the interface packages into the venv without sourcing a ROS
+    setup file, so AMENT_PREFIX_PATH may be unset there: this Python's prefix and VIRTUAL_ENV
+    are searched after it."""
+    prefixes = [*_ament_prefixes(), sys.prefix, os.environ.get("VIRTUAL_ENV", "")]
     seen: list[Path] = []
     for prefix in prefixes:
         if not prefix:
