@@ -10,10 +10,12 @@ import yaml
 
 from bag_fixtures import write_simulation_bag
 from quarter_car_plant.parameters import PlantParameters
+from rerun_bags import write_run
 from suspension_controllers.registry import make_controller
 from suspension_rig.comparison import compare_bags
 from suspension_rig.graph_report import (
     annotate_bag,
+    keep_or_replace,
     offline_agreement,
     paper_scenarios,
     plant_facts,
@@ -92,119 +94,22 @@ def test_offline_agreement_is_zero_for_the_simulators_own_runs(tmp_path: Path) -
 
 
 # ---------------------------------------------------------------------------------------------
-# Deterministic content: a rerun differs only in run ids, wall-clock fields and /plant/timing
-
-
-def _write_run(
-    bag: Path,
-    run_id: str,
-    seed: float,
-    *,
-    resend: tuple[int, ...] = (),
-    position_change: float = 0.0,
-    law_errors_at: int = -1,
-    custom: dict[str, str] | None = None,
-    without: tuple[str, ...] = (),
-) -> Path:
-    from mcap_ros2._dynamic import serialize_dynamic
-
-    from bag_fixtures import RIG_QOS, load_definition
-    from suspension_bags.metadata import TopicInfo
-    from suspension_bags.writer import BagWriter
-
-    types = {
-        "/plant/state": "suspension_interfaces/msg/PlantState",
-        "/controller/status": "suspension_interfaces/msg/ControllerStatus",
-        "/plant/timing": "suspension_interfaces/msg/RigTiming",
-    }
-    writer = BagWriter(bag, chunk_size=1024, definition_loader=load_definition, custom_data=custom)
-    encode = {}
-    for topic, type_name in types.items():
-        if topic in without:
-            continue
-        writer.add_topic(TopicInfo(topic, type_name, RIG_QOS))
-        definition = writer.definition(type_name)
-        assert "string run_id" in definition  # every rig message names its run
-        encode[topic] = serialize_dynamic(type_name, definition)[type_name]
-    for k in range(20):
-        header = {"stamp": {"sec": 0, "nanosec": k * 1_000_000}, "frame_id": ""}
-        messages = {
-            "/plant/state": {
-                "header": header,
-                "run_id": run_id,
-                "step": k,
-                "body_position": 1e-3 * k + (position_change if k == 5 else 0.0),
-            },
-            "/controller/status": {
-                "header": header,
-                "run_id": run_id,
-                "state_step": k,
-                "controller": "ii",
-                "error_names": ["eta1", "eta2"],
-                "error_coordinates": [0.1 * k, -0.2 * k],
-                "command": 0.01 * k,
-                "compute_time": seed * (k + 1),  # wall time: differs in every run
-                "law_errors": 1 if k == law_errors_at else 0,
-            },
-            "/plant/timing": {"header": header, "run_id": run_id, "step": k, "period": seed + k},
-        }
-        for topic, message in messages.items():
-            if topic in encode:
-                for _ in range(2 if (topic == "/plant/state" and k in resend) else 1):
-                    writer.write(topic, k * 1_000_000, encode[topic](message))
-    writer.close()
-    return bag
-
-
-def test_same_deterministic_content_ignores_only_the_volatile_parts(tmp_path: Path) -> None:
-    from suspension_bags.fingerprint import content_difference, same_deterministic_content
-
-    facts = {"scenario": "s", "theta_true": "1.5e10"}
-    first = _write_run(
-        tmp_path / "a", "run-0123456789ab", 1e-5, custom={**facts, "run_wall_time": "1.0", "rig.run_id": "x"}
-    )
-    # another run id (the launcher's are all of one length), other compute times and timing, and a
-    # state sent twice
-    second = _write_run(
-        tmp_path / "b",
-        "run-fedcba987654",
-        7e-5,
-        resend=(3,),
-        custom={**facts, "run_wall_time": "2.5", "rig.run_id": "y"},
-    )
-    assert (first / "a_0.mcap").read_bytes() != (second / "b_0.mcap").read_bytes()
-    assert content_difference(first, second) == "" and same_deterministic_content(first, second)
-
-    moved = _write_run(tmp_path / "c", "run-0123456789ab", 1e-5, position_change=1e-12, custom=facts)
-    assert content_difference(first, moved).startswith("/plant/state: ")
-    after_compute_time = _write_run(tmp_path / "d", "run-0123456789ab", 1e-5, law_errors_at=4, custom=facts)
-    assert content_difference(first, after_compute_time).startswith("/controller/status: ")
-    other_plant = _write_run(tmp_path / "e", "run-0123456789ab", 1e-5, custom={**facts, "theta_true": "2e10"})
-    assert content_difference(first, other_plant) == "custom_data theta_true: '1.5e10' vs '2e10'"
-    no_status = _write_run(
-        tmp_path / "f", "run-0123456789ab", 1e-5, custom=facts, without=("/controller/status",)
-    )
-    assert "only in the first: /controller/status" in content_difference(first, no_status)
-    # /plant/timing is wall clock as a whole: a bag without it has the same deterministic content
-    no_timing = _write_run(tmp_path / "g", "run-aaaaaaaaaaaa", 1e-5, custom=facts, without=("/plant/timing",))
-    assert same_deterministic_content(first, no_timing)
+# Committed bags: a rerun replaces one only when its deterministic content changed
 
 
 def test_keep_or_replace_keeps_an_unchanged_bag_byte_for_byte(tmp_path: Path) -> None:
-    from suspension_rig.graph_report import keep_or_replace
-
-    committed = _write_run(tmp_path / "bags" / "ii", "run-1", 1e-5, custom={"scenario": "s"})
+    committed = write_run(tmp_path / "bags" / "ii", "run-1", 1e-5, custom={"scenario": "s"})
     before = {p.name: p.read_bytes() for p in committed.iterdir()}
-    rerun = _write_run(tmp_path / "staging1" / "ii", "run-2", 9e-5, custom={"scenario": "s"})
+    rerun = write_run(tmp_path / "staging1" / "ii", "run-2", 9e-5, custom={"scenario": "s"})
     assert keep_or_replace(rerun, committed) == ("unchanged", "")
     assert {p.name: p.read_bytes() for p in committed.iterdir()} == before and not rerun.exists()
 
-    changed = _write_run(
+    changed = write_run(
         tmp_path / "staging2" / "ii", "run-3", 1e-5, position_change=1.0, custom={"scenario": "s"}
     )
     staged_bytes = (changed / "ii_0.mcap").read_bytes()
     outcome, difference = keep_or_replace(changed, committed)
     assert outcome == "replaced" and difference.startswith("/plant/state")
     assert (committed / "ii_0.mcap").read_bytes() == staged_bytes and not changed.exists()
-    fresh = _write_run(tmp_path / "staging3" / "ii", "run-4", 1e-5)
+    fresh = write_run(tmp_path / "staging3" / "ii", "run-4", 1e-5)
     assert keep_or_replace(fresh, tmp_path / "bags" / "new" / "ii") == ("new", "")
