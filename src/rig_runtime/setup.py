@@ -13,7 +13,7 @@ setup(
     # Listed explicitly (not only found) so an editable install maps the package even before its
     # __init__.py exists; subpackages are found.
     packages=sorted({package_name, *find_packages(include=[f"{package_name}.*"])}),
-    package_data={package_name: ["py.typed", "*.yaml", "*.json"]},
+    package_data={package_name: ["py.typed", "*.yaml", "*.json", "*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),

@@ -304,8 +304,11 @@ def test_colcon_build_of_workspace_creates_the_executables(tmp_path: Path) -> No
     # With the workspace sourced, the messages come from the workspace, not from the venv.
     probe = subprocess.run(
         ["bash", "-c", f'source "{install_base}/setup.bash" && python -c '
-         '"import suspension_interfaces.msg as m; print(m.__file__)"'],
+         '"import suspension_interfaces.msg as m; print(m.__file__); '
+         'from rig_runtime.ros_environment import RIG_DDS_PROFILES as p; print(p.is_file())"'],
         env=env, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert probe.returncode == 0, probe.stderr
-    assert probe.stdout.strip().startswith(str(install_base / INTERFACES)), probe.stdout
+    messages, profile_found = probe.stdout.split()
+    assert messages.startswith(str(install_base / INTERFACES)), probe.stdout
+    assert profile_found == "True", "rig_runtime's fastdds_profiles.xml is not installed with it"

@@ -1,12 +1,18 @@
-"""rig_runtime.ros_environment: discovery stays local unless asked, the domain is read one way."""
+"""rig_runtime.ros_environment: discovery stays local unless asked, the rig's Fast DDS profile
+applies unless the user names another, the domain is read one way."""
 
 from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
 
 import pytest
 
 from rig_runtime.ros_environment import (
     DISCOVERY_VARIABLE,
+    PROFILES_VARIABLE,
+    RIG_DDS_PROFILES,
     default_localhost_discovery,
+    default_rig_dds,
     environment_domain_id,
     parse_domain_id,
     ros_process_environment,
@@ -20,6 +26,29 @@ def test_discovery_defaults_to_localhost_and_keeps_the_users_choice() -> None:
     chosen = {DISCOVERY_VARIABLE: "SUBNET"}
     default_localhost_discovery(chosen)
     assert chosen[DISCOVERY_VARIABLE] == "SUBNET"
+
+
+def test_the_rig_profile_is_the_default_and_a_users_profile_wins() -> None:
+    env: dict[str, str] = {}
+    default_rig_dds(env)
+    assert env == {DISCOVERY_VARIABLE: "LOCALHOST", PROFILES_VARIABLE: str(RIG_DDS_PROFILES)}
+    mine = {PROFILES_VARIABLE: "/etc/my_profiles.xml", DISCOVERY_VARIABLE: "SUBNET"}
+    default_rig_dds(mine)
+    assert mine == {PROFILES_VARIABLE: "/etc/my_profiles.xml", DISCOVERY_VARIABLE: "SUBNET"}
+    assert ros_process_environment(3, base={})[PROFILES_VARIABLE] == str(RIG_DDS_PROFILES)
+
+
+def test_the_profile_sets_a_short_default_writer_heartbeat_and_no_qos() -> None:
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ElementTree.parse(RIG_DDS_PROFILES).getroot()
+    (writer,) = root.findall("f:profiles/f:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    period = writer.find("f:times/f:heartbeatPeriod", ns)
+    assert period is not None
+    seconds = (int(period.findtext("f:sec", "", ns)) + int(period.findtext("f:nanosec", "", ns)) * 1e-9)
+    assert 0.0 < seconds <= 0.2  # Fast DDS's 3 s default made every node's exit wait 2-3 s
+    # QoS stays the nodes' own (rig_topics): the profile must not set any policy
+    assert writer.find("f:qos", ns) is None and not root.findall("f:profiles/f:participant", ns)
 
 
 def test_a_child_environment_has_its_domain_local_discovery_and_its_log_dir() -> None:

@@ -1,7 +1,9 @@
 """The environment of every ROS process the rig starts (pure: no rclpy).
 
-One place for the two variables every process needs set right: DDS discovery stays on this
-machine unless the user chose otherwise (docs/setup.md), and the domain comes from
+One place for the variables every process needs set right: DDS discovery stays on this machine
+unless the user chose otherwise (docs/setup.md), Fast DDS reads the rig's profile
+(``fastdds_profiles.xml``: a 0.1 s writer heartbeat, so a node's exit does not wait 2-3 s for its
+readers' acknowledgements) unless the user named another, and the domain comes from
 ``ROS_DOMAIN_ID`` read one way (unset or empty: 0; anything but 0-232: an error with the value).
 """
 
@@ -14,6 +16,9 @@ from typing import Mapping, MutableMapping
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DOMAIN_VARIABLE = "ROS_DOMAIN_ID"
 DOMAIN_ID_RANGE = (0, 232)  # ROS 2 domain ids (Fast DDS ports exist for these)
+# Fast DDS 2.x (Jazzy's) reads this name; the FASTDDS_ spelling is 3.x's and is ignored by 2.14
+PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+RIG_DDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
 
 
 def default_localhost_discovery(env: MutableMapping[str, str] | None = None) -> None:
@@ -22,13 +27,23 @@ def default_localhost_discovery(env: MutableMapping[str, str] | None = None) -> 
     (os.environ if env is None else env).setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
 
 
+def default_rig_dds(env: MutableMapping[str, str] | None = None) -> None:
+    """LOCALHOST discovery and the rig's Fast DDS profile, each unless ``env`` (default this
+    process's environment) already sets it; before rclpy.init, which reads both."""
+    env = os.environ if env is None else env
+    default_localhost_discovery(env)
+    if not env.get(PROFILES_VARIABLE):
+        env[PROFILES_VARIABLE] = str(RIG_DDS_PROFILES)
+
+
 def ros_process_environment(domain_id: int, log_dir: str | Path | None = None,
                             base: Mapping[str, str] | None = None) -> dict[str, str]:
     """A child's environment: ``base`` (default this process's) on ``domain_id``, discovery on this
-    machine unless ``base`` says otherwise, ROS logs in ``log_dir`` unless ``base`` sets them."""
+    machine and the rig's DDS profile unless ``base`` says otherwise, ROS logs in ``log_dir``
+    unless ``base`` sets them."""
     env = dict(os.environ if base is None else base)
     env[DOMAIN_VARIABLE] = str(domain_id)
-    default_localhost_discovery(env)
+    default_rig_dds(env)
     if log_dir is not None:
         env.setdefault("ROS_LOG_DIR", str(log_dir))
     env["PYTHONUNBUFFERED"] = "1"

@@ -53,10 +53,10 @@ from rig_runtime.node_parameters import (
     ParamSpec,
     ProcessTuning,
 )
-from rig_runtime.ros_environment import default_localhost_discovery
+from rig_runtime.ros_environment import default_rig_dds
 from rig_runtime.stamps import seconds as seconds  # the nodes import it from here
 
-# (the rmw reads the discovery variable when rclpy.init creates the context: set before)
+# (the rmw reads the discovery and profile variables when rclpy.init creates the context)
 
 
 # Every rig topic is reliable and volatile. The depth is the window in which a lagging recorder
@@ -398,16 +398,17 @@ def start_rclpy(name: str, args: Sequence[str] | None = None) -> list[str]:
     """The start of every rig process; returns its argv.
 
     ``RIG_PROCESS_TUNING`` first (before rclpy.init, so the DDS threads inherit it), LOCALHOST
-    discovery unless the environment says otherwise, rclpy.init without rclpy's signal handlers,
-    and SIGINT/SIGTERM setting ``stop_requested()``: the context stays valid, so a node can still
-    drain its subscriptions and flush its publishers before it exits. ``STACK_DUMP_SIGNAL``
+    discovery and the rig's Fast DDS profile unless the environment says otherwise, rclpy.init
+    without rclpy's signal handlers, and SIGINT/SIGTERM setting ``stop_requested()``: the context
+    stays valid, so a node can still drain its subscriptions and flush its publishers before it
+    exits. ``STACK_DUMP_SIGNAL``
     (SIGUSR1) prints every thread's stack. ``NodeConfigError`` for an invalid tuning.
     """
     global PROCESS_TUNING_IN_EFFECT
     argv = list(sys.argv if args is None else args)
     wait_at_start_gate(name)
     PROCESS_TUNING_IN_EFFECT = tune_process(name)
-    default_localhost_discovery()
+    default_rig_dds()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _StopRequest.handle)
     signal.signal(signal.SIGTERM, _StopRequest.handle)

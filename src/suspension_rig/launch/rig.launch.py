@@ -36,7 +36,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchContext, LaunchDescription
-from rig_runtime.ros_environment import default_localhost_discovery
+from rig_runtime.ros_environment import default_rig_dds
 from suspension_rig.launch_plan import Finish, Log, Step, Stop, StopSequence, plan_launch
 
 
@@ -94,8 +94,9 @@ def _graph(context: LaunchContext) -> list:
 
 
 def generate_launch_description() -> LaunchDescription:
-    # the nodes inherit the launch's environment: keep discovery on this machine unless asked
-    default_localhost_discovery()
+    # the nodes inherit the launch's environment: discovery on this machine and the rig's DDS
+    # profile unless asked otherwise
+    default_rig_dds()
     return LaunchDescription([
         DeclareLaunchArgument("scenario", default_value="paper_case1_nominal",
                               description="scenario name or YAML file"),
