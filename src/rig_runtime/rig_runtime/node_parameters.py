@@ -10,12 +10,15 @@ It lives in ``rig_runtime``, the package every node package depends on; the plan
 
 from __future__ import annotations
 
+import json
 import math
+import numbers
 import signal
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
-ParamValue = bool | int | float | str | tuple[float, ...]
+ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...]
+ARRAY_ITEMS = ("float", "str")  # what a ParamSpec's array holds (its ``array_of``)
 
 
 class NodeConfigError(ValueError):
@@ -27,7 +30,9 @@ class ParamSpec:
     """One ROS parameter: the type is the type of ``default``; ranges are inclusive.
 
     ``exclusive_minimum`` makes ``minimum`` strict (ROS ranges are inclusive, so the strict
-    bound is checked by ``validate``). ``length`` fixes the size of a float-array parameter.
+    bound is checked by ``validate``). ``length`` fixes the size of an array parameter. A tuple
+    default is an array of ``array_of`` items: "float" or "str" (said, not inferred, because an
+    empty default has no items to tell by).
     """
 
     name: str
@@ -40,10 +45,18 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     length: int | None = None
+    array_of: str = "float"
+
+    def __post_init__(self) -> None:
+        if self.array_of not in ARRAY_ITEMS:
+            raise ValueError(f"parameter {self.name}: array_of must be one of {', '.join(ARRAY_ITEMS)}, "
+                             f"got {self.array_of!r}")
+        if isinstance(self.default, tuple):
+            self.coerce(self.default)  # a default that breaks its own type is a programming error
 
     @property
     def kind(self) -> str:
-        """bool | int | float | str | float_array."""
+        """bool | int | float | str | float_array | str_array."""
         if isinstance(self.default, bool):
             return "bool"
         if isinstance(self.default, int):
@@ -52,7 +65,7 @@ class ParamSpec:
             return "float"
         if isinstance(self.default, str):
             return "str"
-        return "float_array"
+        return f"{self.array_of}_array"
 
     def describe(self, with_unit: bool = True) -> str:
         """Description with unit and allowed values, as shown by `ros2 param describe`."""
@@ -89,6 +102,9 @@ class ParamSpec:
         elif kind == "str":
             if isinstance(value, str):
                 return value
+        elif kind == "str_array":
+            if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+                return tuple(value)
         elif isinstance(value, (list, tuple)) and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):
@@ -99,15 +115,15 @@ class ParamSpec:
         """None if ``value`` (already of the right type) is allowed, else the reason."""
         if self.choices and value not in self.choices:
             return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
+        if self.kind.endswith("_array") and self.length is not None and len(value) != self.length:
+            return f"{self.name} needs {self.length} values, got {len(value)}"
         if self.kind == "float_array":
-            if self.length is not None and len(value) != self.length:
-                return f"{self.name} needs {self.length} values, got {len(value)}"
-            numbers = list(value)
+            values = list(value)
         elif self.kind in ("int", "float"):
-            numbers = [value]
+            values = [value]
         else:
             return None
-        for v in numbers:
+        for v in values:
             if not math.isfinite(v):
                 return f"{self.name} must be finite, got {v!r}"
             if self.minimum is not None:
@@ -165,6 +181,66 @@ def check_values(
 
 def names(specs: Sequence[ParamSpec]) -> list[str]:
     return [s.name for s in specs]
+
+
+# --- parameters on a command line: ``--ros-args -p name:=value`` ---
+
+
+def ros_value(value: Any) -> str:
+    """``value`` as the text after ``name:=`` that rcl reads back as the same ROS type.
+
+    rcl reads the text as YAML, so the type is in the spelling: a float keeps its point or
+    exponent (``1`` would be an integer, which a double parameter rejects); a string is
+    double-quoted (JSON's escapes are YAML's), so "1.5", "true", "" or "/a:=/b" stay strings; a
+    bool is true/false; an array is a flow list of one item type (ROS arrays hold one type: ints
+    among floats are written as floats). ``ValueError`` for an empty array (it has no ROS type on
+    a command line: leave the parameter out), ``TypeError`` for anything else.
+    """
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise ValueError("an empty list has no ROS type on the command line: leave the parameter out")
+        if all(isinstance(v, bool) for v in value):
+            kind: type = bool
+        elif all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in value):
+            kind = int
+        elif all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
+            kind = float
+        elif all(isinstance(v, str) for v in value):
+            kind = str
+        else:
+            raise TypeError(f"a ROS array holds one type (bools, ints, floats or strings), "
+                            f"got {list(value)!r}")
+        return "[" + ", ".join(_scalar_text(kind(v)) for v in value) + "]"
+    return _scalar_text(value)
+
+
+def _scalar_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        number = float(value)
+        if math.isnan(number):
+            return ".nan"
+        if math.isinf(number):
+            return ".inf" if number > 0 else "-.inf"
+        return repr(number)  # a finite float's repr always has a "." or an "e"
+    if isinstance(value, str):
+        return json.dumps(value)
+    raise TypeError(f"cannot pass a {type(value).__name__} as a ROS parameter: {value!r}")
+
+
+def ros_arguments(parameters: Mapping[str, Any]) -> list[str]:
+    """``parameters`` as ``-p name:=value`` arguments (``ros_value``; the errors name the parameter)."""
+    args: list[str] = []
+    for name, value in parameters.items():
+        try:
+            text = ros_value(value)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"parameter {name}: {exc}") from None
+        args += ["-p", f"{name}:={text}"]
+    return args
 
 
 # Every rig process prints all its threads' Python stacks to stderr (its log) on this signal
