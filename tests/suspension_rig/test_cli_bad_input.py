@@ -364,6 +364,8 @@ def test_every_offline_verb_has_the_memory_guard(
         (["sweep", "--rate-hz", "3", "--out", "{tmp}/s"], "must divide 20000"),
         (["sweep", "--min-scale", "2", "--max-scale", "1", "--out", "{tmp}/s"], "above --max-scale"),
         (["sweep", "--points", "0"], "must be >= 1"),
+        # a run that ends before the bump has a zero reference: the ratios were a ZeroDivisionError
+        (["compensation-study", "--duration", "0.4", "--out", "{tmp}/c"], "must reach the bump"),
     ],
 )
 def test_offline_verbs_refuse_bad_options_before_running(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +75,22 @@ def test_rate_study_report_names_the_required_rate_and_a_figure_per_delay(tmp_pa
     figures = sorted(p.name for p in tmp_path.glob("*.png"))
     assert figures == ["rate_study_delay0.png", "rate_study_delay1.png"]
     text = report.markdown.read_text(encoding="utf-8")
-    assert "`./rig rate-study --out o --gain-set paper`" in text  # default delays: not repeated
+    # default delays: not repeated; a subset of the laws is named, so the line reruns this study
+    assert "`./rig rate-study --out o --gain-set paper --controllers ii`" in text
+
+
+def test_rate_study_rerun_line_names_rates_and_duration_only_when_given(tmp_path: Path) -> None:
+    laws = ["backstepping", "ii", "adaptive_ii", "adaptive_backstepping"]
+    rows = [dataclasses.replace(_rate_row(rate, 0, 0.01), controller=law)
+            for law in laws for rate in (500.0, 1000.0)]
+    given = write_rate_study_report(tmp_path / "a", rows, out_arg="o", controllers=laws,
+                                    gain_set="paper", delays=[0], compensation_args=[],
+                                    rates_arg=[500.0, 1000.0], duration=1.5)
+    assert ("`./rig rate-study --out o --gain-set paper --delays 0 --rates 500 1000 --duration 1.5`"
+            in given.markdown.read_text(encoding="utf-8"))
+    defaults = write_rate_study_report(tmp_path / "b", rows, out_arg="o", controllers=laws,
+                                       gain_set="paper", delays=[0, 1], compensation_args=[])
+    assert "`./rig rate-study --out o --gain-set paper`" in defaults.markdown.read_text(encoding="utf-8")
 
 
 def test_sweep_report_has_the_change_against_the_nominal_plant(tmp_path: Path) -> None:

@@ -1,5 +1,5 @@
 """Offline studies: which control rate each law needs (with and without one sample of delay),
-and robustness to the plant's alpha. Plain numpy; the CLI writes their tables and plots."""
+and robustness to the plant's alpha. Plain numpy; ``study_reports`` writes their tables and plots."""
 
 from __future__ import annotations
 
@@ -335,6 +335,11 @@ def compensation_study(
         if v not in COMPENSATION_VARIANTS:
             raise ValueError(f"compensation must be one of {', '.join(COMPENSATION_VARIANTS)}, got {v!r}")
     check_run_memory(duration, REFERENCE_RATE_HZ, what="each 20 kHz reference")
+    bump = CosineBump()
+    if not duration > bump.start:
+        # the figures are ratios to the reference, whose body acceleration is zero before the bump
+        raise ValueError(f"duration must reach the bump (starts at {bump.start:g} s, ends at "
+                         f"{bump.end:g} s), got {duration:g} s")
     rows = []
     total = sum(len(c.controllers) for c in cases) * (1 + len(variants))
     done = 0

@@ -226,9 +226,11 @@ def write_rate_study_report(
     gain_set: str,
     delays: Sequence[int],
     compensation_args: Sequence[str],
+    rates_arg: Sequence[float] | None = None,
+    duration: float = 3.0,
 ) -> StudyReport:
     """rate_study.csv, one figure per delay and compensation, and rate_study.md with the required
-    rate of each law."""
+    rate of each law; its rerun line names every option that differs from the default."""
     table = [dict(r.__dict__, acceptable=r.acceptable) for r in rows]
     columns = (
         "controller",
@@ -275,6 +277,12 @@ def write_rate_study_report(
     options = "".join(f" --compensation {c}" for c in compensation_args)
     if list(delays) != [0, 1]:
         options += " --delays " + " ".join(str(d) for d in delays)
+    if list(controllers) != list(studies.STUDY_CONTROLLERS):
+        options += " --controllers " + " ".join(controllers)
+    if rates_arg:
+        options += " --rates " + " ".join(f"{r:g}" for r in rates_arg)
+    if duration != 3.0:
+        options += f" --duration {duration:g}"
     need_columns = ("controller", "delay_steps", "compensation", "required_rate_hz")
     text = [
         f"# Sample-rate and delay study (gains '{gain_set}')",

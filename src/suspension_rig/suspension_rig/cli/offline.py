@@ -228,7 +228,8 @@ def cmd_rate_study(args: argparse.Namespace) -> int:
         raise RigError(str(exc)) from None
     report = study_reports.write_rate_study_report(
         out, rows, out_arg=args.out, controllers=args.controllers, gain_set=args.gain_set,
-        delays=args.delays, compensation_args=args.compensation,
+        delays=args.delays, compensation_args=args.compensation, rates_arg=args.rates,
+        duration=args.duration,
     )
     print(report.summary, end="")
     print(f"wrote {report.markdown}")
