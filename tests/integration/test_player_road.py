@@ -65,3 +65,49 @@ def test_player_answers_plant_states_with_the_recorded_road(
         assert answers[k].height == result.road[index] and answers[k].height_rate == result.road_rate[index]
         assert answers[k].header.stamp.nanosec == round(t * 1e9) % 1_000_000_000
     assert answers[len(times) - 1].height_rate == 0.0  # after the record: flat
+
+
+def test_road_replay_follows_one_run_and_stops_on_another(
+    ros_processes, rclpy_context, tmp_path: Path
+) -> None:
+    """As road_node: the answers carry the run of the states, a state of another run is foreign (exit 5)."""
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+
+    from rig_runtime.ros_runtime import rig_qos
+    from suspension_interfaces.msg import PlantState, RoadSample
+
+    result = simulate(make_controller("passive", PlantParameters()), duration=0.1, rate_hz=500.0)
+    bag = write_simulation_bag(tmp_path / "recorded", result)
+    ros_processes.env = with_pythonpath(ros_processes.env)
+    ros_processes.start(
+        "player",
+        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
+    )
+    ros_processes.wait_for_output("player", "player ready: road replay", timeout=30)
+
+    node = Node("fake_plant", context=rclpy_context)
+    answers: list[RoadSample] = []
+    node.create_subscription(RoadSample, "/road", answers.append, rig_qos())
+    states = node.create_publisher(PlantState, "/plant/state", rig_qos())
+    executor = EventsExecutor(context=rclpy_context)
+    executor.add_node(node)
+    deadline = time.monotonic() + 30
+    # the player subscribes to the states only once its /road has this reader
+    while states.get_subscription_count() < 1 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    states.publish(PlantState(step=0, run_id="run-a"))
+    while not answers and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    assert [(a.step, a.run_id) for a in answers] == [(0, "run-a")]
+    states.publish(PlantState(step=1, run_id="run-b"))
+    player = ros_processes._processes["player"]
+    while player.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)  # an answer to the foreign state would arrive here
+    code = ros_processes.wait("player", timeout=30)
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    assert code == 5
+    assert "foreign traffic: plant state of run run-b while this node belongs to run run-a" in (
+        ros_processes.output("player"))
+    assert [a.step for a in answers] == [0]

@@ -120,3 +120,28 @@ def test_player_rejects_unknown_topic(ros_processes, tmp_path: Path) -> None:
     )
     assert ros_processes.wait("player", timeout=30) == 2
     assert "has no topic /nope" in ros_processes.output("player")
+
+
+@pytest.mark.parametrize(
+    ("params", "reason"),
+    [
+        ({}, "parameter bag (a bag directory or .mcap file) is required"),
+        ({"bag": "BAG", "rate": 0.0}, "rate must be > 0, got 0.0"),
+        ({"bag": "BAG", "remap": ["/header=/x"]}, "is not of the form /from:=/to"),
+        ({"bag": "MISSING"}, "MISSING"),
+    ],
+)
+def test_an_invalid_parameter_is_refused_with_its_reason(
+    ros_processes, tmp_path: Path, params: dict, reason: str
+) -> None:
+    from bag_fixtures import write_test_bag
+
+    write_test_bag(tmp_path / "bag", n=5)
+    where = {"BAG": str(tmp_path / "bag"), "MISSING": str(tmp_path / "MISSING")}
+    params = {name: where.get(value, value) if isinstance(value, str) else value
+              for name, value in params.items()}
+    ros_processes.env = with_pythonpath(ros_processes.env)
+    ros_processes.start("player", python_module("suspension_bags.player_node", *ros_args(params)))
+    assert ros_processes.wait("player", timeout=60) == 2
+    output = ros_processes.output("player")
+    assert reason in output and "Traceback" not in output, output

@@ -16,7 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
-from bag_fixtures import published_count, run_publisher, with_pythonpath
+from bag_fixtures import published_count, run_publisher, with_pythonpath, write_test_bag
 from ros_env import clean_shared_memory, python_module, ros_args
 from suspension_bags.errors import BagFormatError
 from suspension_bags.reader import BagReader
@@ -112,3 +112,27 @@ def test_sigkill_leaves_complete_chunks_that_repair_recovers(ros_processes, tmp_
         assert counts == {"/test/header": sent // 2, "/test/array": sent // 2}
         stamps = [timestamp for _c, timestamp, _raw in reader.messages()]
     assert stamps == sorted(stamps)  # wall-clock receipt times
+
+
+@pytest.mark.parametrize(
+    ("params", "reason"),
+    [
+        ({"stamp_source": "later"}, "stamp_source must be one of auto, header, receipt, got 'later'"),
+        ({"chunk_size": 100}, "chunk_size out of range"),  # the descriptor's range, checked by rclpy
+        ({"flush_period": 1}, "expecting type 'DOUBLE'"),  # `1` is an integer to rcl
+        ({"custom_data": ["novalue"]}, "custom data 'novalue' is not of the form key=value"),
+        ({"output": "EXISTING"}, "already exists and is not empty"),
+    ],
+)
+def test_an_invalid_parameter_is_refused_with_its_reason(
+    ros_processes, tmp_path: Path, params: dict, reason: str
+) -> None:
+    if params.get("output") == "EXISTING":
+        write_test_bag(tmp_path / "existing", n=1)
+        params = {"output": str(tmp_path / "existing")}
+    ros_processes.env = with_pythonpath(ros_processes.env)
+    ros_processes.start("recorder", python_module("suspension_bags.recorder_node", *ros_args(params)))
+    assert ros_processes.wait("recorder", timeout=60) == 2
+    output = ros_processes.output("recorder")
+    assert reason in output and "Traceback" not in output, output
+    assert "recorder ready" not in output

@@ -98,3 +98,29 @@ def test_record_rejects_bad_custom_data_and_existing_output(capsys, tmp_path: Pa
     write_test_bag(tmp_path / "bag", n=1)
     code, _, err = run(capsys, "record", "-o", str(tmp_path / "bag"))
     assert_one_line_error(code, err, "record", "already")
+
+
+def test_record_and_play_spell_their_parameters_by_the_node_tables() -> None:
+    from rig_runtime import node_parameters
+    from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
+    from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
+    from suspension_rig import graph_nodes
+    from suspension_rig.cli.bags import _node_argv
+    from suspension_rig.errors import RigError
+
+    # the launcher's rule is the same one
+    assert graph_nodes.ros_arguments is node_parameters.ros_arguments
+    argv = _node_argv(RECORDER_NODE, RECORDER_NODE_PARAMETERS, {
+        "output": "", "topics": [], "use_sim_time": True, "flush_period": 1, "chunk_size": 4096,
+        "custom_data": ["theta_true=1.5e10", "note=a b: c"]})
+    # an int for a double is widened by the table (rcl would read `1` as an integer); the empty
+    # topic list is left out (the node's default: every topic); the empty output stays a string
+    assert argv == ["rig", "--ros-args", "-p", 'output:=""', "-p", "use_sim_time:=true",
+                    "-p", "flush_period:=1.0", "-p", "chunk_size:=4096",
+                    "-p", 'custom_data:=["theta_true=1.5e10", "note=a b: c"]']
+    argv = _node_argv(PLAYER_NODE, PLAYER_NODE_PARAMETERS, {"bag": "b", "remap": ["/a:=/b"], "rate": 2})
+    assert argv[2:] == ["-p", 'bag:="b"', "-p", 'remap:=["/a:=/b"]', "-p", "rate:=2.0"]
+    with pytest.raises(RigError, match="recorder: stamp_source must be one of auto, header, receipt"):
+        _node_argv(RECORDER_NODE, RECORDER_NODE_PARAMETERS, {"stamp_source": "later"})
+    with pytest.raises(RigError, match="player has no parameter 'speed'"):
+        _node_argv(PLAYER_NODE, PLAYER_NODE_PARAMETERS, {"speed": 2.0})

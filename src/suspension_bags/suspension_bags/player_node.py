@@ -1,46 +1,38 @@
 """Player node: republishes a rosbag2 MCAP bag with its original timing (like ``ros2 bag play``).
 
 Messages go out as the CDR bytes stored in the bag, in log-time order, at wall times
-``start + (log_time - bag_start - start_offset) / rate``. Parameters:
+``start + (log_time - bag_start - start_offset) / rate``; publishers offer the recorded
+reliability and durability. The parameters are the table ``player_node_parameters`` (``-h``
+prints it).
 
-- ``bag`` (string, required): bag directory or .mcap file.
-- ``rate`` (double, 1.0): playback speed factor; ``loop`` (bool): start again at the end.
-- ``start_offset`` (double, 0.0 s): skip this much of the bag's beginning.
-- ``topics`` (string array, empty = all): topics to play; an unknown topic is an error.
-- ``remap`` (string array of ``from:=to``): publish a bag topic under another name.
-- ``clock`` (bool): publish /clock with the bag time (the bag's own /clock is then not played);
-  ``clock_rate`` (double, 0.0 Hz): 0 = a /clock tick before every message with a new time,
-  otherwise ticks at this wall rate.
-- ``wait_for_subscribers`` (int, 0): before starting, wait until every played topic has this
-  many subscribers (at most ``wait_timeout`` s); ``start_delay`` (double, 0.5 s) for discovery.
-- ``road_from_bag`` (bool): road-replay mode instead of playback. The node then acts as the
-  rig's road node in lockstep: it answers every /plant/state with the /road sample for that
-  step (same step and stamp), from the bag's recorded road (``recorded_road.RecordedRoad``).
+``road_from_bag``: road replay instead of playback. The node is then the rig's road node in
+lockstep (what road_node does with timing on_state, on the same QoS, run identity and start
+handshake): it answers every /plant/state with the /road sample at that state's stamp (same
+step and stamp), from the bag's recorded road (``recorded_road.RecordedRoad``), and subscribes
+to the states only once /road has a matched reader, so no answer is lost to a plant whose
+subscription has not matched yet.
 
-Exit code 0 after the last message (all acknowledged), 2 for a bad bag or parameter.
+Exit code 0 after the last message (all acknowledged), 2 for a bad bag or parameter or readers
+that did not come within ``wait_timeout``, 5 (road replay) for another run's states.
 """
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from typing import Any, Sequence
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-import rclpy  # noqa: E402
-from rclpy.duration import Duration  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
-from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD  # noqa: E402
-from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_bags.errors import BagFormatError  # noqa: E402
-from suspension_bags.playback import PlaybackPlan, parse_remaps  # noqa: E402
-from suspension_bags.reader import BagMessage, BagReader, BagTopic  # noqa: E402
-from suspension_bags.recorder_node import message_class  # noqa: E402
+from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD
+from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for, rig_qos
+from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
+from suspension_bags.errors import BagFormatError
+from suspension_bags.playback import PlaybackPlan, parse_remaps
+from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
+from suspension_bags.reader import BagMessage, BagReader, BagTopic
+from suspension_bags.recorder_node import message_class
 
 PUBLISH_DEPTH = 1000
 SPIN_TIMEOUT = 0.05
@@ -61,52 +53,45 @@ def offered_qos(topic: BagTopic) -> QoSProfile:
     )
 
 
-class PlayerNode(Node):
+class PlayerNode(RigNode):
     def __init__(self) -> None:
-        super().__init__("player")
-        self.declare_parameter("bag", "")
-        self.declare_parameter("rate", 1.0)
-        self.declare_parameter("loop", False)
-        self.declare_parameter("start_offset", 0.0)
-        self.declare_parameter("topics", [""])
-        self.declare_parameter("remap", [""])
-        self.declare_parameter("clock", False)
-        self.declare_parameter("clock_rate", 0.0)
-        self.declare_parameter("wait_for_subscribers", 0)
-        self.declare_parameter("wait_timeout", 30.0)
-        self.declare_parameter("start_delay", 0.5)
-        self.declare_parameter("road_from_bag", False)
-        self.declare_parameter("road_topic", ROAD)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
-        bag = str(value("bag"))
-        if not bag:
-            raise ValueError("parameter bag (a bag directory or .mcap file) is required")
-        self.reader = BagReader(bag)
-        self.road_mode = bool(value("road_from_bag"))
-        self.road_topic = str(value("road_topic"))
-        self.publish_clock = bool(value("clock"))
-        self.clock_rate = float(value("clock_rate"))
-        self.loop = bool(value("loop"))
-        self.wait_for_subscribers = int(value("wait_for_subscribers"))
-        self.wait_timeout = float(value("wait_timeout"))
-        self.start_delay = float(value("start_delay"))
-        self.plan = PlaybackPlan.create(
-            self.reader,
-            topics=[t for t in value("topics") if t],
-            remaps=parse_remaps([r for r in value("remap") if r]),
-            rate=float(value("rate")),
-            start_offset=float(value("start_offset")),
-            drop_bag_clock=self.publish_clock,
-        )
-        if self.clock_rate < 0:
-            raise ValueError(f"clock_rate must be >= 0 Hz, got {self.clock_rate}")
+        super().__init__(PLAYER_NODE)
+        values = declare_from_specs(self, PLAYER_NODE_PARAMETERS)
+        if not values["bag"]:
+            raise NodeConfigError(f"{PLAYER_NODE}: parameter bag (a bag directory or .mcap file) is required")
+        self.road_mode: bool = values["road_from_bag"]
+        self.publish_clock: bool = values["clock"]
+        self.clock_rate: float = values["clock_rate"]
+        self.loop: bool = values["loop"]
+        self.wait_for_subscribers: int = values["wait_for_subscribers"]
+        self.wait_timeout: float = values["wait_timeout"]
+        self.start_delay: float = values["start_delay"]
         self.published = 0
         self._preloaded: list[BagMessage] | None = None
         self.bag_publishers: dict[str, Any] = {}
-        self.clock_publisher = None
-        if self.road_mode:
-            self._setup_road_mode()
-            return
+        self.clock_publisher: Any = None
+        try:
+            self.reader = BagReader(values["bag"])
+            try:
+                if self.road_mode:
+                    self._setup_road_mode(values["road_topic"], values["run_id"])
+                else:
+                    self._setup_playback(values)
+            except BaseException:
+                self.reader.close()
+                raise
+        except (ValueError, BagFormatError) as exc:  # a bag that is not there, a topic it lacks
+            raise NodeConfigError(f"{PLAYER_NODE}: {exc}") from None
+
+    def _setup_playback(self, values: dict[str, Any]) -> None:
+        self.plan = PlaybackPlan.create(
+            self.reader,
+            topics=[t for t in values["topics"] if t],
+            remaps=parse_remaps([r for r in values["remap"] if r]),
+            rate=values["rate"],
+            start_offset=values["start_offset"],
+            drop_bag_clock=self.publish_clock,
+        )
         for bag_topic, out_topic in self.plan.topic_map.items():
             topic = self.reader.topics[bag_topic]
             try:
@@ -121,29 +106,43 @@ class PlayerNode(Node):
 
             self.clock_publisher = self.create_publisher(Clock, CLOCK, QoSProfile(depth=PUBLISH_DEPTH))
 
+    def run(self, executor: Any) -> int:
+        """Play (or answer states, in road replay) until done or SIGINT/SIGTERM (``main_for``)."""
+        try:
+            if self.road_mode:
+                return self._run_road_mode(executor)
+            return self._run_playback(executor)
+        finally:
+            self.reader.close()
+
     # -- playback ---------------------------------------------------------------------------
 
-    def wait_for_readers(self, executor: Any) -> None:
-        deadline = time.monotonic() + self.wait_timeout
-        publishers = [
-            *self.bag_publishers.values(),
-            *([self.clock_publisher] if self.clock_publisher else []),
-        ]
-        while self.wait_for_subscribers > 0 and not stop_requested():
-            if all(p.get_subscription_count() >= self.wait_for_subscribers for p in publishers):
-                break
-            if time.monotonic() > deadline:
-                missing = [
-                    p.topic_name for p in publishers if p.get_subscription_count() < self.wait_for_subscribers
-                ]
-                raise TimeoutError(
-                    f"no {self.wait_for_subscribers} subscriber(s) on {', '.join(missing)} "
-                    f"after {self.wait_timeout:g} s"
-                )
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    def _run_playback(self, executor: Any) -> int:
+        publishers = [*self.bag_publishers.values()]
+        if self.clock_publisher is not None:
+            publishers.append(self.clock_publisher)
+        if self.wait_for_subscribers > 0:
+            missing = self.wait_for_matches(
+                executor, [(p, self.wait_for_subscribers) for p in publishers], self.wait_timeout
+            )
+            if missing:
+                print(f"player: error: subscribers not matched {missing}", file=sys.stderr, flush=True)
+                return 2
         end = time.monotonic() + self.start_delay
-        while time.monotonic() < end and not stop_requested():
+        while time.monotonic() < end and self.running():
             executor.spin_once(timeout_sec=min(SPIN_TIMEOUT, max(0.0, end - time.monotonic())))
+        if not self.running():
+            return self.exit_code()
+        self.messages()  # preload before the clock starts
+        print(f"player ready: {len(self.bag_publishers)} topics from {self.reader.path}", flush=True)
+        while self.running():
+            self.play_once()
+            if not self.loop:
+                break
+        # every reader has what was sent (bounded) before the line that says so
+        self.flush_publishers()
+        print(f"player: published {self.published} messages", flush=True)
+        return self.exit_code()
 
     def _publish_clock(self, time_ns: int) -> None:
         from rosgraph_msgs.msg import Clock
@@ -160,7 +159,7 @@ class PlayerNode(Node):
         last_clock = -1
         next_clock_wall = wall_start
         for message in self.messages():
-            if stop_requested():
+            if not self.running():
                 return
             target = wall_start + plan.wall_offset(message.log_time)
             while True:
@@ -169,7 +168,7 @@ class PlayerNode(Node):
                     self._publish_clock(plan.bag_time_at(now - wall_start))
                     next_clock_wall += 1.0 / self.clock_rate
                 remaining = target - now
-                if remaining <= 0 or stop_requested():
+                if remaining <= 0 or not self.running():
                     break
                 if remaining > BUSY_WAIT:
                     limit = remaining - BUSY_WAIT
@@ -194,33 +193,48 @@ class PlayerNode(Node):
         self._preloaded = list(stream)
         return self._preloaded
 
-    def finish(self) -> None:
-        for publisher in [*self.bag_publishers.values(), self.clock_publisher]:
-            if publisher is not None:
-                publisher.wait_for_all_acked(Duration(seconds=5.0))
+    # -- road replay (the lockstep road node) ---------------------------------------------
 
-    # -- road replay (lockstep road node) -------------------------------------------------
-
-    def _setup_road_mode(self) -> None:
+    def _setup_road_mode(self, road_topic: str, run_id: str) -> None:
         from suspension_bags.recorded_road import RecordedRoad
-        from suspension_interfaces.msg import PlantState, RoadSample
+        from suspension_interfaces.msg import RoadSample
 
-        self.road = RecordedRoad.from_bag(self.reader.path, topic=self.road_topic)
-        self.road_message = RoadSample
-        qos = QoSProfile(depth=PUBLISH_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.road_publisher = self.create_publisher(RoadSample, ROAD, qos)
-        self.create_subscription(PlantState, PLANT_STATE, self.on_plant_state, qos)
+        self.road = RecordedRoad.from_bag(self.reader.path, topic=road_topic)
+        self.identity = RunIdentity(run_id)
+        self.road_publisher = self.create_publisher(RoadSample, ROAD, rig_qos())
+        self._road_msg = RoadSample()
+        self._road_msg.header.frame_id = "road"
         self.get_logger().info(
             f"road replay from {self.reader.path} ({self.road.times.size} samples, "
             f"{self.road.times[0]:.3f}..{self.road.end_time:.3f} s): answering {PLANT_STATE} on {ROAD}"
         )
 
+    def _run_road_mode(self, executor: Any) -> int:
+        from suspension_interfaces.msg import PlantState
+
+        print("player ready: road replay", flush=True)
+        # As road_node: subscribing only once /road has its readers is the signal the plant waits
+        # for (it counts /plant/state readers before step 0), so no answer goes to an unmatched plant.
+        wanted = max(1, self.wait_for_subscribers)
+        while self.running() and self.road_publisher.get_subscription_count() < wanted:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if self.running():
+            # depth 1: a replay that fell behind answers the newest state, as road_node does
+            self.create_subscription(PlantState, PLANT_STATE, self.on_plant_state, rig_qos(depth=1))
+        code = super().run(executor)
+        print(f"player: published {self.published} messages", flush=True)
+        return code
+
     def on_plant_state(self, state: Any) -> None:
+        reason = self.identity.check(state.run_id, "plant state")
+        if reason:
+            self.fail(FOREIGN_TRAFFIC_EXIT, reason)
+            return
         stamp = state.header.stamp
         height, rate = self.road.sample(stamp.sec + stamp.nanosec * 1e-9)
-        sample = self.road_message()
+        sample = self._road_msg  # reused: filling a message costs less than building one
         sample.header.stamp = stamp
-        sample.header.frame_id = "road"
+        sample.run_id = self.identity.run_id
         sample.step = state.step
         sample.height = height
         sample.height_rate = rate
@@ -229,51 +243,7 @@ class PlayerNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    # SIGINT/SIGTERM end the replay but leave the context alive (start_rclpy), so the last
-    # messages can still go out
-    try:
-        start_rclpy("player", args)
-    except NodeConfigError as exc:
-        print(f"player: error: {exc}", file=sys.stderr, flush=True)
-        return 2
-    from rclpy.experimental import EventsExecutor
-
-    node: PlayerNode | None = None
-    executor = None
-    try:
-        try:
-            node = PlayerNode()
-        except (ValueError, BagFormatError, ImportError) as exc:
-            print(f"player: error: {exc}", file=sys.stderr, flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        if node.road_mode:
-            print("player ready: road replay", flush=True)
-            while rclpy.ok() and not stop_requested():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        else:
-            try:
-                node.wait_for_readers(executor)
-            except TimeoutError as exc:
-                print(f"player: error: {exc}", file=sys.stderr, flush=True)
-                return 2
-            node.messages()  # preload before the clock starts
-            print(f"player ready: {len(node.bag_publishers)} topics from {node.reader.path}", flush=True)
-            while not stop_requested():
-                node.play_once()
-                if not node.loop:
-                    break
-            node.finish()
-        print(f"player: published {node.published} messages", flush=True)
-        return 0
-    finally:
-        if node is not None:
-            node.reader.close()
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return main_for(PlayerNode, args, __doc__ or "", lambda: PLAYER_NODE_PARAMETERS)
 
 
 if __name__ == "__main__":

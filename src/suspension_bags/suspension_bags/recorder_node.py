@@ -3,6 +3,7 @@
 Subscriptions are ``raw=True`` (the CDR bytes exactly as received go into the bag). With an
 empty ``topics`` parameter every discovered topic is recorded (ROS-internal /rosout and
 /parameter_events only when named); topics are discovered again every ``discovery_period``.
+The parameters are the table ``recorder_node_parameters`` (``-h`` prints it).
 
 Timestamps (the MCAP log time, rosbag2's receive time):
 - wall clock (``use_sim_time`` false): log time = system time at receipt, publish time = the
@@ -19,39 +20,35 @@ monotonic sim timeline.
 SIGINT/SIGTERM: stop taking new work, drain what DDS still holds, write the summary and
 metadata.yaml, print the message counts, exit 0. SIGKILL: every chunk closed so far is in the
 file (chunks close at ``chunk_size`` bytes and every ``flush_period`` seconds); ``rig repair``
-rebuilds the rest.
+rebuilds the rest. Exit code 2: an invalid parameter or an output directory that is not empty.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+import rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from rig_runtime.node_parameters import NodeConfigError  # noqa: E402
-from rig_runtime.rig_topics import INTERNAL_TOPICS, RIG_TOPIC_TYPES  # noqa: E402
-from rig_runtime.ros_runtime import start_rclpy, stop_requested  # noqa: E402
-from suspension_bags.definitions import (  # noqa: E402
+from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.rig_topics import RIG_TOPIC_TYPES
+from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
+from suspension_bags.definitions import (
     definition_starts_with_stamp,
     header_stamp_ns,
     split_type_name,
     type_description_hash,
 )
-from suspension_bags.errors import BagFormatError  # noqa: E402
-from suspension_bags.metadata import TopicInfo, parse_custom_data  # noqa: E402
-from suspension_bags.qos import QosProfile  # noqa: E402
-from suspension_bags.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_name  # noqa: E402
+from suspension_bags.errors import BagFormatError
+from suspension_bags.metadata import TopicInfo, parse_custom_data
+from suspension_bags.qos import QosProfile
+from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
+from suspension_bags.writer import BagWriter, default_bag_name
 
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
@@ -108,42 +105,32 @@ class _TopicRecording:
         self.subscription: Any = None
 
 
-class RecorderNode(Node):
-    def __init__(self) -> None:
-        super().__init__("recorder")
-        self.declare_parameter("output", "")
-        self.declare_parameter("topics", [""])
-        self.declare_parameter("exclude", list(INTERNAL_TOPICS))
-        self.declare_parameter("discovery_period", 0.5)
-        self.declare_parameter("flush_period", 0.5)
-        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE)
-        self.declare_parameter("compression", "zstd")
-        self.declare_parameter("stamp_source", "auto")
-        self.declare_parameter("queue_depth", 20000)
-        self.declare_parameter("status_period", 0.0)
-        self.declare_parameter("custom_data", [""])
+class RecorderNode(RigNode):
+    closed = True  # nothing to close until the bag is open
 
-        output = str(self.get_parameter("output").value) or default_bag_name()
-        self.topics_requested = [t for t in self.get_parameter("topics").value if t]
-        self.exclude = set(self.get_parameter("exclude").value)
-        self.discovery_period = float(self.get_parameter("discovery_period").value)
-        self.flush_period = float(self.get_parameter("flush_period").value)
-        self.stamp_source = str(self.get_parameter("stamp_source").value)
-        self.queue_depth = int(self.get_parameter("queue_depth").value)
-        self.status_period = float(self.get_parameter("status_period").value)
-        if self.stamp_source not in ("auto", "header", "receipt"):
-            raise ValueError(f"stamp_source must be auto, header or receipt, got {self.stamp_source!r}")
-        if self.queue_depth < 1:
-            raise ValueError(f"queue_depth must be >= 1, got {self.queue_depth}")
+    def __init__(self) -> None:
+        super().__init__(RECORDER_NODE)
+        values = declare_from_specs(self, RECORDER_NODE_PARAMETERS)
+        output = values["output"] or default_bag_name()
+        self.topics_requested: list[str] = [t for t in values["topics"] if t]
+        self.exclude = set(values["exclude"])
+        self.discovery_period: float = values["discovery_period"]
+        self.flush_period: float = values["flush_period"]
+        self.stamp_source: str = values["stamp_source"]
+        self.queue_depth: int = values["queue_depth"]
+        self.status_period: float = values["status_period"]
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.use_stamps = self.stamp_source == "header" or (self.stamp_source == "auto" and self.sim_time)
-
-        self.writer = BagWriter(
-            Path(output),
-            chunk_size=int(self.get_parameter("chunk_size").value),
-            compression=str(self.get_parameter("compression").value),
-            custom_data=parse_custom_data(c for c in self.get_parameter("custom_data").value if c),
-        )
+        try:
+            self.writer = BagWriter(
+                Path(output),
+                chunk_size=values["chunk_size"],
+                compression=values["compression"],
+                custom_data=parse_custom_data(c for c in values["custom_data"] if c),
+            )
+        except (ValueError, BagFormatError) as exc:  # a malformed custom_data entry, an output in use
+            raise NodeConfigError(f"{RECORDER_NODE}: {exc}") from None
+        self.closed = False
         self.bag_dir = self.writer.bag_dir
         self.recordings: dict[str, _TopicRecording] = {}
         self.unrecordable: dict[str, str] = {}
@@ -253,71 +240,62 @@ class RecorderNode(Node):
     def counts_text(self) -> str:
         return ", ".join(f"{name}={r.received}" for name, r in sorted(self.recordings.items()))
 
-    def close(self) -> dict[str, Any]:
+    # -- the loop ---------------------------------------------------------------------------
+
+    def run(self, executor: Any) -> int:
+        """Record until SIGINT/SIGTERM, then drain and close the bag (``main_for`` calls this).
+
+        The stop leaves the context alive (``start_rclpy``), so the messages already in flight
+        can still be taken and written before the bag is closed.
+        """
+        print(f"recorder ready: {self.bag_dir}", flush=True)
+        try:
+            next_discovery = next_flush = next_status = time.monotonic()
+            while self.running():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+                now = time.monotonic()
+                if now >= next_discovery:
+                    self.discover()
+                    next_discovery = now + self.discovery_period
+                if now >= next_flush:
+                    self.writer.flush()
+                    next_flush = now + self.flush_period
+                if self.status_period > 0 and now >= next_status:
+                    if now > next_status or self.received:
+                        self.get_logger().info(f"received {self.received}: {self.counts_text()}")
+                    next_status = now + self.status_period
+            # Drain: DDS may still hold messages published just before the stop request.
+            stopped_at = time.monotonic()
+            while rclpy.ok():
+                now = time.monotonic()
+                if now - stopped_at > DRAIN_LIMIT or now - max(self.last_arrival, stopped_at) > DRAIN_QUIET:
+                    break
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        finally:
+            self.close()
+        return self.exit_code()
+
+    def close(self) -> None:
+        """Write the bag's summary and metadata.yaml and say what it holds (once)."""
+        if self.closed:
+            return
+        self.closed = True
         for recording in self.recordings.values():
             self.destroy_subscription(recording.subscription)
-        return self.writer.close()
+        self.writer.close()
+        print(
+            f"recorder: wrote {self.writer.message_count} messages on {len(self.writer.topics)} topics "
+            f"to {self.bag_dir} ({self.counts_text()})",
+            flush=True,
+        )
+
+    def destroy_node(self) -> None:
+        self.close()  # a bag is closed even when its loop never ran (an exception before it)
+        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    # SIGINT/SIGTERM end the loop but leave the context alive (start_rclpy), so the messages
-    # already in flight can still be taken and written before the bag is closed; the launcher's
-    # realtime tuning (nice 10: off the loop's critical path) applies before rclpy.init.
-    try:
-        start_rclpy("recorder", args)
-    except NodeConfigError as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
-        return 2
-    from rclpy.experimental import EventsExecutor
-
-    node: RecorderNode | None = None
-    executor = None
-    code = 0
-    try:
-        try:
-            node = RecorderNode()
-        except (ValueError, BagFormatError) as exc:
-            print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        print(f"recorder ready: {node.bag_dir}", flush=True)
-        next_discovery = next_flush = next_status = time.monotonic()
-        while rclpy.ok() and not stop_requested():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            now = time.monotonic()
-            if now >= next_discovery:
-                node.discover()
-                next_discovery = now + node.discovery_period
-            if now >= next_flush:
-                node.writer.flush()
-                next_flush = now + node.flush_period
-            if node.status_period > 0 and now >= next_status:
-                if now > next_status or node.received:
-                    node.get_logger().info(f"received {node.received}: {node.counts_text()}")
-                next_status = now + node.status_period
-        # Drain: DDS may still hold messages published just before the stop request.
-        stopped_at = time.monotonic()
-        while rclpy.ok():
-            now = time.monotonic()
-            if now - stopped_at > DRAIN_LIMIT or now - max(node.last_arrival, stopped_at) > DRAIN_QUIET:
-                break
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    except ExternalShutdownException:
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            print(
-                f"recorder: wrote {node.writer.message_count} messages on {len(node.writer.topics)} topics "
-                f"to {node.bag_dir} ({node.counts_text()})",
-                flush=True,
-            )
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return main_for(RecorderNode, args, __doc__ or "", lambda: RECORDER_NODE_PARAMETERS)
 
 
 if __name__ == "__main__":

@@ -7,11 +7,15 @@ of its own) and the launch file (``launch_plan`` -> ``rig.launch.py``, processes
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+# the launcher spells a node's extra parameters as `-p name:=value` by the rig's one rule, which
+# `rig record` and `rig play` use too (floats keep their point, strings are quoted: a host "::1"
+# or a path of digits stays a string)
+from rig_runtime.node_parameters import ros_arguments as ros_arguments
+from suspension_bags.recorder_node_parameters import RECORDER_NODE as RECORDER_NODE
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE
 
 NODE_MODULES = {
@@ -19,7 +23,6 @@ NODE_MODULES = {
     PLANT_NODE: "quarter_car_plant.plant_node",
     CONTROLLER_NODE: "suspension_controllers.controller_node",
 }
-RECORDER_NODE = "recorder"
 RECORDER_MODULE = "suspension_bags.recorder_node"
 VIEW_NODE = "view_node"  # the Foxglove live view: a passive observer
 VIEW_MODULE = "suspension_view.view_node"
@@ -72,17 +75,3 @@ def stop_stages(names: Sequence[str]) -> list[tuple[str, ...]]:
     first = tuple(n for n in names if n not in LAST_TO_STOP)
     last = tuple(n for n in names if n in LAST_TO_STOP)
     return [stage for stage in (first, last) if stage]
-
-
-def ros_arguments(parameters: Mapping[str, Any]) -> list[str]:
-    """``parameters`` as ``-p name:=value`` arguments, values in YAML as rcl reads them (a string
-    is quoted so it stays a string: a host "::1", a path of digits; numbers and lists as Python
-    writes them)."""
-    args: list[str] = []
-    for name, value in parameters.items():
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        else:
-            text = json.dumps(value) if isinstance(value, str) else repr(value)
-        args += ["-p", f"{name}:={text}"]
-    return args

@@ -10,8 +10,9 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
+from rig_runtime.node_parameters import ParamSpec, check_values, ros_arguments, spec_table
 from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import parse_custom_data
 from suspension_bags.reader import BagReader
@@ -33,24 +34,17 @@ def register(subparsers: Any) -> None:
     _register_report(subparsers)
 
 
-def _ros_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        text = repr(value)
-        return text if any(c in text for c in ".eEn") else text + ".0"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(f"'{v}'" for v in value) + "]"
-    return str(value)
-
-
-def _ros_args(params: dict[str, Any], extra: Sequence[str] = ()) -> list[str]:
-    args = ["rig", "--ros-args"]
-    for name, value in params.items():
-        if isinstance(value, (list, tuple)) and not value:
-            continue  # an empty array keeps the node's default (ROS cannot type an empty list)
-        args += ["-p", f"{name}:={_ros_value(value)}"]
-    return args + list(extra)
+def _node_argv(node: str, specs: Sequence[ParamSpec], params: Mapping[str, Any]) -> list[str]:
+    """The argv that runs a bag node in this process with ``params``: checked against (and typed
+    by) the node's table first, so a bad value is one line here, then spelled as rcl reads them
+    back (``ros_arguments``). An empty list is left out (rcl has no type for one): every list these
+    verbs pass has an empty default."""
+    try:
+        checked = check_values(spec_table(specs), params, node)
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    given = {name: value for name, value in checked.items() if value != ()}
+    return ["rig", "--ros-args", *ros_arguments(given)]
 
 
 def _open(bag: str, *, verify: bool = False) -> BagReader:
@@ -143,8 +137,9 @@ def _run_record(args: argparse.Namespace) -> int:
     if args.chunk_size is not None:
         params["chunk_size"] = int(args.chunk_size)
     from suspension_bags import recorder_node
+    from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
 
-    return recorder_node.main(_ros_args(params))
+    return recorder_node.main(_node_argv(RECORDER_NODE, RECORDER_NODE_PARAMETERS, params))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -219,8 +214,9 @@ def _run_play(args: argparse.Namespace) -> int:
         "road_from_bag": bool(args.road_from_bag),
     }
     from suspension_bags import player_node
+    from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
 
-    return player_node.main(_ros_args(params))
+    return player_node.main(_node_argv(PLAYER_NODE, PLAYER_NODE_PARAMETERS, params))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,50 @@
+"""The recorder node's ROS parameters (pure table; the node, ``rig record`` and the docs use it)."""
+
+from __future__ import annotations
+
+from rig_runtime.node_parameters import ParamSpec
+from rig_runtime.rig_topics import INTERNAL_TOPICS
+from suspension_bags.writer import DEFAULT_CHUNK_SIZE
+
+RECORDER_NODE = "recorder"  # the node's ROS name
+STAMP_SOURCES = ("auto", "header", "receipt")
+COMPRESSIONS = ("zstd", "lz4", "none")  # what BagWriter accepts
+
+RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("output", "", "",
+              "bag directory to create (it must not exist, or be empty); empty: rosbag2_YYYY_MM_DD-HH_MM_SS "
+              "in the working directory, as ros2 bag record names it",
+              read_only=True),
+    ParamSpec("topics", (), "",
+              "topics to record; empty: every discovered topic but those in exclude. The rig's topics are "
+              "subscribed at once (their types are known), so a lockstep run that starts before discovery "
+              "finished loses no first steps",
+              array_of="str", read_only=True),
+    ParamSpec("exclude", INTERNAL_TOPICS, "",
+              "left out of every-discovered-topic (ROS-internal topics); a topic named in topics is recorded",
+              array_of="str", read_only=True),
+    ParamSpec("discovery_period", 0.5, "s", "wall time between looks for new topics",
+              minimum=0.0, exclusive_minimum=True, maximum=3600.0, read_only=True),
+    ParamSpec("flush_period", 0.5, "s",
+              "the open chunk is closed (written to the file) at least this often: the most a SIGKILL or "
+              "power cut can lose; 0 closes one per spin",
+              minimum=0.0, maximum=3600.0, read_only=True),
+    ParamSpec("chunk_size", DEFAULT_CHUNK_SIZE, "bytes",
+              "a chunk also closes at this uncompressed size (below 1 KiB the chunk index would outweigh "
+              "the messages)",
+              minimum=1024, read_only=True),
+    ParamSpec("compression", "zstd", "", "chunk compression", choices=COMPRESSIONS, read_only=True),
+    ParamSpec("stamp_source", "auto", "",
+              "log time of a stamped message: header = its header stamp, receipt = the clock at receipt, "
+              "auto = header under use_sim_time (the bag's timeline is the simulation's), else receipt",
+              choices=STAMP_SOURCES, read_only=True),
+    ParamSpec("queue_depth", 20000, "messages",
+              "subscription history per topic: how far the recorder may fall behind without losing a "
+              "message (memory is used only while it is behind)",
+              minimum=1, read_only=True),
+    ParamSpec("status_period", 0.0, "s", "log the message counts this often; 0: never",
+              minimum=0.0, read_only=True),
+    ParamSpec("custom_data", (), "",
+              "key=value entries for metadata.yaml's custom_data (the values stay text)",
+              array_of="str", read_only=True),
+)
