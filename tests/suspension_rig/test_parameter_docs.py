@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from suspension_rig.parameter_docs import _hidden_namespaces, parameter_reference
+from suspension_rig.parameter_docs import BAG_NODES, _hidden_namespaces, parameter_reference, reference_nodes
 from suspension_rig.scenario import NODES, node_specs
 
 REPO = Path(__file__).resolve().parents[2]
@@ -47,9 +47,12 @@ def _matches(name: str, known: set[str]) -> bool:
 
 
 def test_docs_parameters_md_is_generated_from_the_tables() -> None:
-    expected = parameter_reference(list(NODES))
+    assert reference_nodes() == (*NODES, "recorder", "player")
+    expected = parameter_reference(list(reference_nodes()))
     actual = (REPO / "docs" / "parameters.md").read_text()
     assert actual == expected, "stale: run ./rig graph params --all --write docs/parameters.md"
+    for node, specs in BAG_NODES.items():
+        assert f"## {node}\n" in actual and all(f"| `{s.name}` |" in actual for s in specs)
 
 
 @pytest.mark.parametrize("doc", ["docs/nodes.md", "README.md"])

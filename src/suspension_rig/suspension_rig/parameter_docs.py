@@ -9,6 +9,16 @@ from __future__ import annotations
 
 from typing import Iterable
 
+from rig_runtime.node_parameters import ParamSpec, spec_table
+from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
+from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
+
+# the bag nodes: not configured by scenarios, documented with the graph's nodes
+BAG_NODES: dict[str, tuple[ParamSpec, ...]] = {
+    RECORDER_NODE: RECORDER_NODE_PARAMETERS,
+    PLAYER_NODE: PLAYER_NODE_PARAMETERS,
+}
+
 GENERATED_NOTE = ("<!-- Generated from the nodes' ParamSpec tables by "
                   "`./rig graph params --all --write docs/parameters.md`; do not edit. -->")
 
@@ -30,11 +40,18 @@ def _hidden_namespaces(node: str) -> set[str]:
     return set()
 
 
+def reference_nodes() -> tuple[str, ...]:
+    """Every node docs/parameters.md holds: the scenario's, then the bag nodes."""
+    from suspension_rig.scenario import NODES
+
+    return (*NODES, *BAG_NODES)
+
+
 def node_table(node: str, gain_set: str = "paper", every_row: bool = False) -> str:
     """One node's table: parameter, default, unit, description (with range or choices)."""
     from suspension_rig.scenario import node_specs
 
-    specs = node_specs(node, gain_set)
+    specs = spec_table(BAG_NODES[node]) if node in BAG_NODES else node_specs(node, gain_set)
     hidden = set() if every_row else _hidden_namespaces(node)
     lines = [f"## {node}", "", "| parameter | default | unit | description |", "| --- | --- | --- | --- |"]
     for spec in specs.values():

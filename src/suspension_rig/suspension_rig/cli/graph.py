@@ -200,10 +200,10 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from suspension_rig.parameter_docs import node_table, parameter_reference
-    from suspension_rig.scenario import NODES, ScenarioError
+    from suspension_rig.parameter_docs import node_table, parameter_reference, reference_nodes
+    from suspension_rig.scenario import ScenarioError
 
-    nodes = [args.node] if args.node else list(NODES)
+    nodes = [args.node] if args.node else list(reference_nodes())
     try:
         if args.write:
             if not args.all or args.node:
@@ -272,8 +272,9 @@ def register(subparsers: Any) -> None:
         "params", help="print a node's parameter table (markdown)",
         description="Parameters of the rig's nodes: name, default, unit, description, range.",
     )
-    params.add_argument("node", nargs="?", choices=("road_node", "plant_node", "controller_node"),
-                        help="one node (default: all three)")
+    params.add_argument("node", nargs="?",
+                        choices=("road_node", "plant_node", "controller_node", "recorder", "player"),
+                        help="one node (default: all: the graph's three and the bag nodes)")
     params.add_argument("--gain-set", default="paper", help="gain set the gain defaults come from")
     params.add_argument("--all", action="store_true",
                         help="include every per-law gain, per-profile and model parameter")
