@@ -26,6 +26,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO
 
+from rig_runtime.node_parameters import ros_arguments
+
 DOMAIN_ID_MIN = 1  # 0 is everyone's default domain: tests stay off it
 DOMAIN_ID_MAX = 232  # the largest ID the default Fast DDS port mapping allows
 LOCK_DIR = Path(tempfile.gettempdir()) / "suspension_rig_ros_domain_locks"
@@ -120,29 +122,13 @@ def ros_environment(domain_id: int, log_dir: Path, base: Mapping[str, str] | Non
     return env
 
 
-def format_parameter(value: object) -> str:
-    """A value for ``--ros-args -p name:=value`` that keeps its ROS type (a float stays a double)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        text = repr(value)
-        # `-p gain:=2` is an integer and a double parameter rejects it.
-        return text if any(c in text for c in ".eEn") else text + ".0"
-    if isinstance(value, int | str):
-        return str(value)
-    if isinstance(value, Sequence):
-        return "[" + ", ".join(format_parameter(v) for v in value) + "]"
-    raise TypeError(f"cannot pass a {type(value).__name__} as a ROS parameter: {value!r}")
-
-
 def ros_args(parameters: Mapping[str, object] | None = None, params_file: Path | None = None) -> list[str]:
     """``--ros-args`` arguments setting ``parameters`` (and loading ``params_file``)."""
     args = ["--ros-args"]
     if params_file is not None:
         args += ["--params-file", str(params_file)]
-    for name, value in (parameters or {}).items():
-        args += ["-p", f"{name}:={format_parameter(value)}"]
-    return args
+    # the nodes' own rule (rig_runtime.node_parameters, tested against rcl there)
+    return args + ros_arguments(parameters or {})
 
 
 def python_module(module: str, *args: str) -> list[str]:

@@ -16,7 +16,6 @@ from ros_env import (
     DOMAIN_ID_MIN,
     DomainIdAllocator,
     RosProcesses,
-    format_parameter,
     ros_args,
     ros_environment,
     xdist_start_domain_id,
@@ -100,18 +99,10 @@ def test_fixture_domains_differ_from_the_session_domain(ros_domain_id: int, ros_
     assert ros_domain_id != int(os.environ["ROS_DOMAIN_ID"])
 
 
-@pytest.mark.parametrize(
-    ("value", "text"),
-    [(2.0, "2.0"), (2, "2"), (1e-05, "1e-05"), (True, "true"), ("ii", "ii"), ([1.0, 2.5], "[1.0, 2.5]")],
-)
-def test_parameters_keep_their_ros_type(value: object, text: str) -> None:
-    assert format_parameter(value) == text
-
-
 def test_ros_args_and_bad_parameter() -> None:
     assert ros_args({"rate_hz": 1000.0}) == ["--ros-args", "-p", "rate_hz:=1000.0"]
     with pytest.raises(TypeError, match="dict"):
-        format_parameter({"a": 1})
+        ros_args({"a": {"b": 1}})
 
 
 def _start(processes: RosProcesses, name: str, code: str) -> None:

@@ -98,7 +98,7 @@ def test_topic_selection_remap_and_rate(ros_processes, tmp_path: Path) -> None:
         "player ready",
         bag=str(source),
         topics=["/test/header"],
-        remap="['/test/header:=/again/header']",
+        remap=["/test/header:=/again/header"],
         rate=3.0,
         wait_for_subscribers=1,
     )

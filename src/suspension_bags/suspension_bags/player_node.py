@@ -28,6 +28,7 @@ from rig_runtime.node_parameters import NodeConfigError
 from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for, rig_qos
 from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
+from rig_runtime.stamps import seconds
 from suspension_bags.errors import BagFormatError
 from suspension_bags.playback import PlaybackPlan, parse_remaps
 from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
@@ -231,7 +232,7 @@ class PlayerNode(RigNode):
             self.fail(FOREIGN_TRAFFIC_EXIT, reason)
             return
         stamp = state.header.stamp
-        height, rate = self.road.sample(stamp.sec + stamp.nanosec * 1e-9)
+        height, rate = self.road.sample(seconds(stamp))
         sample = self._road_msg  # reused: filling a message costs less than building one
         sample.header.stamp = stamp
         sample.run_id = self.identity.run_id

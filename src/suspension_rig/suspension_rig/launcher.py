@@ -65,6 +65,7 @@ from rig_runtime.rig_topics import PLANT_STATE as PLANT_STATE_TOPIC
 from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
+from suspension_bags.player_node_parameters import PLAYER_NODE
 from suspension_rig.errors import RigError
 from suspension_rig.graph_nodes import (
     NODE_MODULES,
@@ -399,7 +400,8 @@ class StartGate:
                 pass
 
 
-RIG_NODE_NAMES = (*NODE_MODULES, RECORDER_NODE, "player_node")
+# the ROS names (not the executables): a hand-started player is "player"
+RIG_NODE_NAMES = (*NODE_MODULES, RECORDER_NODE, PLAYER_NODE)
 
 
 def domain_busy(found: Mapping[str, Any]) -> str:
