@@ -25,8 +25,8 @@ from typing import Any, Callable, Sequence
 from quarter_car_plant.parameters import PlantParameters
 
 ROAD_ESTIMATES = ("none", "wheel")
-# what the compensator assumes of the road by default, offline and in the node: "wheel" (measured:
-# 10 of 12 paper runs within the fidelity bounds at 1 kHz with `profile`, against 3 of 12 with r = 0)
+# what the compensator assumes of the road by default, offline and in the node: "wheel", the one
+# that keeps the paper runs within the fidelity bounds at 1 kHz with `profile` (docs/controllers.md)
 DEFAULT_ROAD_ESTIMATE = "wheel"
 
 # y_prev (scaled), command over the period, r0, r_rate -> scaled state one period later

@@ -48,11 +48,11 @@ CONTINUOUS_MIN_RATE_HZ = 20000.0
 #   state tuple (88 B + 6 floats x 24 B + 8 B slot = 240 B); u and u_applied (2 x 32 B); up to
 #   10 internal-state series (10 x 32 B); then the padded arrays (states 48 B, u 16 B, internal
 #   10 x 8 B) and the outputs (about 8 x 8 B) while the lists are still alive: 952 B, plus a
-#   quarter for the allocator (tracemalloc sees 580-810 B, the process's RSS grows 690-990 B).
+#   quarter for the allocator.
 #   simulate_batch: per sample a fixed part (the list of times, one small numpy array object
 #   per internal-state key and step) plus, per member, the (K, 6, N) state block, commands,
-#   road and outputs, their transposed copies and NaN masks (measured 1.0-4.3 kB per sample
-#   for 1-12 members, 9.4 kB for 30).
+#   road and outputs, their transposed copies and NaN masks.
+#   What tracemalloc and the RSS show against these: docs/simulator.md, "Memory limit".
 _SCALAR_ARRAYS = 3 * 8 + 3 * 32 + 240 + 2 * 32 + 10 * 32 + 48 + 16 + 10 * 8 + 8 * 8  # 952 B
 SCALAR_BYTES_PER_SAMPLE = int(_SCALAR_ARRAYS * 1.25)
 BATCH_BYTES_PER_SAMPLE = 3200
