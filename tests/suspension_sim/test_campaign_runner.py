@@ -20,7 +20,14 @@ from suspension_controllers.registry import make_controller
 from suspension_rig import cli
 from suspension_sim.batch import simulate_batch
 from suspension_sim.campaign_file import load_campaign, parse_campaign, plan_chunks
-from suspension_sim.campaign_runner import chunk_path, local_cluster, read_rows, run_campaign, run_local
+from suspension_sim.campaign_runner import (
+    QUIET_WORKER_CONFIG,
+    chunk_path,
+    local_cluster,
+    read_rows,
+    run_campaign,
+    run_local,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "ros2_ws" / "campaigns" / "ci_tiny.yaml"
@@ -57,6 +64,22 @@ def _rows_by_id(table):
 
 def _same(a, b):
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def _worker_settings():
+    import dask
+
+    return {key: dask.config.get(key) for key in QUIET_WORKER_CONFIG}
+
+
+def test_the_workers_run_without_the_profiler_and_fast_ticks(client):
+    # the worker processes themselves, asked over the cluster: the settings must reach them
+    # (their profiler and ticks took 25 % of a chunk's time on 2 cores)
+    answers = client.run(_worker_settings)
+    assert len(answers) == 2
+    for settings in answers.values():
+        assert settings == QUIET_WORKER_CONFIG
+        assert settings["distributed.worker.profile.enabled"] is False
 
 
 def test_rows_equal_the_single_process_batch(client, tmp_path):

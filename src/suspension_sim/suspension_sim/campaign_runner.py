@@ -317,23 +317,32 @@ def _dashboard_available() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
+# A chunk is one long compiled batch call on the worker's one task thread; the worker's own
+# threads take the GIL from it: its statistical profiler samples the task's stack every 10 ms and
+# its event loop ticks every 20 ms. On a 2-core machine that made a chunk on one worker 25-37 %
+# slower than the same chunk in a plain process (docs/campaigns.md, "Benchmark"). Without the
+# profiler and with slow ticks the dashboard's profile page is empty; nothing else changes.
+QUIET_WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+}
+
+
 def local_cluster(
     workers: int, memory_limit: str | float | None = "auto", local_directory: str | Path | None = None
 ) -> Any:
     """A LocalCluster of ``workers`` processes, one thread each, on 127.0.0.1 only;
     ``local_directory``: the workers' scratch space (default: dask's, under the temp dir)."""
-    import contextlib
-
     import dask
     from distributed import LocalCluster
 
     # the scheduler's scratch space follows dask's temporary-directory, the workers' this argument
-    scope = (
-        contextlib.nullcontext()
-        if local_directory is None
-        else dask.config.set({"temporary-directory": str(local_directory)})
-    )
-    with scope:
+    settings: dict[str, Any] = dict(QUIET_WORKER_CONFIG)
+    if local_directory is not None:
+        settings["temporary-directory"] = str(local_directory)
+    with dask.config.set(settings):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
