@@ -16,6 +16,20 @@ from suspension_sim.simulator import simulate
 pytestmark = pytest.mark.ros
 
 
+def _start_road_player(ros_processes, tmp_path: Path, duration: float):
+    """A passive run of ``duration`` at 500 Hz written as a bag, and a player replaying its road
+    (ready when this returns); the simulation result."""
+    result = simulate(make_controller("passive", PlantParameters()), duration=duration, rate_hz=500.0)
+    bag = write_simulation_bag(tmp_path / "recorded", result)
+    ros_processes.env = with_pythonpath(ros_processes.env)
+    ros_processes.start(
+        "player",
+        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
+    )
+    ros_processes.wait_for_output("player", "player ready: road replay", timeout=30)
+    return result
+
+
 def test_player_answers_plant_states_with_the_recorded_road(
     ros_processes, rclpy_context, tmp_path: Path
 ) -> None:
@@ -25,14 +39,7 @@ def test_player_answers_plant_states_with_the_recorded_road(
 
     from suspension_interfaces.msg import PlantState, RoadSample
 
-    result = simulate(make_controller("passive", PlantParameters()), duration=0.8, rate_hz=500.0)
-    bag = write_simulation_bag(tmp_path / "recorded", result)
-    ros_processes.env = with_pythonpath(ros_processes.env)
-    ros_processes.start(
-        "player",
-        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
-    )
-    ros_processes.wait_for_output("player", "player ready: road replay", timeout=30)
+    result = _start_road_player(ros_processes, tmp_path, duration=0.8)
 
     node = Node("fake_plant", context=rclpy_context)
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -77,14 +84,7 @@ def test_road_replay_follows_one_run_and_stops_on_another(
     from rig_runtime.ros_runtime import rig_qos
     from suspension_interfaces.msg import PlantState, RoadSample
 
-    result = simulate(make_controller("passive", PlantParameters()), duration=0.1, rate_hz=500.0)
-    bag = write_simulation_bag(tmp_path / "recorded", result)
-    ros_processes.env = with_pythonpath(ros_processes.env)
-    ros_processes.start(
-        "player",
-        python_module("suspension_bags.player_node", *ros_args({"bag": str(bag), "road_from_bag": True})),
-    )
-    ros_processes.wait_for_output("player", "player ready: road replay", timeout=30)
+    _start_road_player(ros_processes, tmp_path, duration=0.1)
 
     node = Node("fake_plant", context=rclpy_context)
     answers: list[RoadSample] = []
