@@ -55,12 +55,14 @@ UNSAMPLED_RATE_HZ = 99.9  # [Hz] a grid of 10.01 ms cells: not on the publishers
 DEFAULT_OUT = REPO / "docs" / "results" / "bench_view"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
-# condition -> (view node?, client?, view max_rate_hz or None for the default), in run order
-Condition = tuple[bool, bool, "float | None"]
-LOCKSTEP: dict[str, Condition] = {"without": (False, False, None), "with": (True, True, None)}
-DIAGNOSE: dict[str, Condition] = {"node only": (True, False, None),
-                                   "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ)}
-REALTIME: dict[str, Condition] = {"without": (False, False, None), "with": (True, True, None)}
+# condition -> (view node?, client?, view max_rate_hz or None for the default, view node at nice 10?),
+# in run order
+Condition = tuple[bool, bool, "float | None", bool]
+LOCKSTEP: dict[str, Condition] = {"without": (False, False, None, False), "with": (True, True, None, False)}
+DIAGNOSE: dict[str, Condition] = {"node only": (True, False, None, False),
+                                   "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ, False),
+                                   "with, view at nice 10": (True, True, None, True)}
+REALTIME: dict[str, Condition] = {"without": (False, False, None, False), "with": (True, True, None, False)}
 
 
 def progress(message: str) -> None:
@@ -119,7 +121,7 @@ class NodeCpu:
 def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[str, Any]:
     from suspension_rig.launcher import GraphRunError, run_scenario
 
-    with_node, with_client, rate = condition
+    with_node, with_client, rate, niced = condition
     rate = rate if rate is not None else max_rate_hz
     port = free_port()
     settings: dict[str, Any] | None = None
@@ -135,7 +137,9 @@ def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[
             if client is not None:
                 client.__enter__()
             try:
-                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings)
+                tuning = {"view_node": "nice=10"} if niced else None
+                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings,
+                                      process_tuning=tuning)
             except GraphRunError as exc:
                 result, error = exc.result, str(exc).splitlines()[0]
         finally:
@@ -146,6 +150,7 @@ def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[
     steps = s.get("step") or 0
     received = {t: len(m) for t, m in client.received.messages.items()} if client else {}
     return {"view_node": with_node, "client": with_client, "max_rate_hz": rate,
+            "view_nice_10": niced,
             "steps_per_second": s.get("steps_per_second"), "steps": steps,
             "late_commands": s.get("late_commands"),
             "late_share": (s.get("late_commands") or 0) / steps if steps else None,
@@ -230,7 +235,8 @@ def markdown(report: dict[str, Any]) -> str:
               "subscribed to every plotted topic; *node only* view_node, no client; *with, publishers every "
               f"step* a viewer at {UNSAMPLED_RATE_HZ:g} Hz, a grid the publishers' sampling cannot serve, so "
               "/plant/timing and /controller/status go out every step for it (the view before the "
-              "sampling). CPU seconds are per process life (startup included). Noisy: a shared 2-core "
+              "sampling); *with, view at nice 10* as *with*, the view node at nice 10 (session 7: slower "
+              "than *with*). CPU seconds are per process life (startup included). Noisy: a shared 2-core "
               "machine; compare within this table only.", ""]
     return "\n".join(lines)
 
