@@ -3,10 +3,10 @@
   The rig's Fast DDS defaults (rig_runtime.ros_environment points FASTRTPS_DEFAULT_PROFILES_FILE
   here unless the user set it). One change from Fast DDS's defaults: a reliable writer announces
   what it holds every 0.1 s instead of every 3 s. A node waits for its readers to acknowledge its
-  last messages before it exits (RigNode.flush_publishers), and readers acknowledge on a heartbeat:
-  with the 3 s default that wait took 2-3 s per node per run (measured: 3.0 s for one message to
-  one reader; 0.05 s with this profile). Lost samples are also repaired sooner. QoS policies are
-  not set here: the nodes' own QoS (rig_topics) apply on top of this profile.
+  last messages before it exits (RigNode.flush_publishers), and readers acknowledge on a heartbeat,
+  so with the 3 s default every node's exit waited for the next one (what it cost and gave back:
+  docs/reliability.md, "Constants"). Lost samples are also repaired sooner. QoS policies are not
+  set here: the nodes' own QoS (rig_topics) apply on top of this profile.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

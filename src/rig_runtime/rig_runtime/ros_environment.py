@@ -2,9 +2,10 @@
 
 One place for the variables every process needs set right: DDS discovery stays on this machine
 unless the user chose otherwise (docs/setup.md), Fast DDS reads the rig's profile
-(``fastdds_profiles.xml``: a 0.1 s writer heartbeat, so a node's exit does not wait 2-3 s for its
-readers' acknowledgements) unless the user named another, and the domain comes from
-``ROS_DOMAIN_ID`` read one way (unset or empty: 0; anything but 0-232: an error with the value).
+(``fastdds_profiles.xml``: a 0.1 s writer heartbeat instead of the default 3 s, so a node's exit
+does not wait seconds for its readers' acknowledgements) unless the user named another, and the
+domain comes from ``ROS_DOMAIN_ID`` read one way (unset or empty: 0; anything but 0-232: an
+error with the value).
 """
 
 from __future__ import annotations

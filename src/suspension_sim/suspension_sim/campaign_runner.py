@@ -318,10 +318,10 @@ def _dashboard_available() -> bool:
 
 
 # A chunk is one long compiled batch call on the worker's one task thread; the worker's own
-# threads take the GIL from it: its statistical profiler samples the task's stack every 10 ms and
-# its event loop ticks every 20 ms. On a 2-core machine that made a chunk on one worker 25-37 %
-# slower than the same chunk in a plain process (docs/campaigns.md, "Benchmark"). Without the
-# profiler and with slow ticks the dashboard's profile page is empty; nothing else changes.
+# threads take the GIL from it: its statistical profiler (a stack sample every 10 ms), its event
+# loop's ticks and its memory monitor. What that cost and what these settings gave back:
+# docs/campaigns.md, "Benchmark". The price: the dashboard's profile page stays empty, and a
+# worker over its memory limit is noticed within 0.5 s instead of 0.1 s.
 QUIET_WORKER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
