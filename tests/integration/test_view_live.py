@@ -4,7 +4,9 @@ recorded) and ``rig view BAG``, each watched by a WebSocket client speaking the 
 mcap-ros2-support and compared with the bag of the same run read by rosbags: neither side uses
 the rig's own decoder. The publishers' sampling for the view: without a recorder the plant and the
 controller publish /plant/timing and /controller/status only on the view's grid; with one, every
-step (the bag is complete). Also: one line and exit 2 for a busy port, from every entry point."""
+step (the bag is complete); /plant/state and /controller/command reach the view only as their
+100 Hz sampled copies, with a recorder too, and the bag holds no copy. Also: one line and exit 2
+for a busy port, from every entry point."""
 
 from __future__ import annotations
 
@@ -151,20 +153,27 @@ def steps_of(messages: list[tuple[int, Any]]) -> list[int]:
 def test_with_a_recorder_the_publishers_send_every_step_to_both(
         live_run: tuple[Path, Received, dict[str, int]]) -> None:
     """The view asks for a sample of /plant/timing and /controller/status, the recorder for every
-    step: the recorder wins, the bag is complete, and the view read (and thinned) every step."""
+    step: the recorder wins, the bag is complete, and the view read (and thinned) every step. The
+    loop's own topics reach the view as their sampled copies only, which the bag leaves out."""
     bag_dir, _received, read = live_run
     bag, _schemas = read_bag(bag_dir)
     for topic in SAMPLED:
         steps = sorted(steps_of(bag[topic]))
         assert steps == list(range(steps[0], steps[-1] + 1)) and len(steps) >= STEPS, topic
         assert read[topic] >= 0.8 * STEPS, (topic, read)
+    grid = STEPS // GRID_STEPS + 1
+    for topic in WATCHED:
+        assert len(bag[topic]) >= STEPS, topic
+        assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
+    assert not [topic for topic in bag if topic.endswith("/sampled")], sorted(bag)
 
 
 def test_without_a_recorder_timing_and_status_are_published_on_the_views_grid_only(
         tmp_path: Path, module_ros_env: dict[str, str]) -> None:
     """A view alone: the plant and the controller publish /plant/timing and /controller/status for
     the first step of each 10 ms of sim time (the view reads ~STEPS / 10 of them, not STEPS), and
-    the viewer still gets those grid steps; /plant/state is still read every step."""
+    the viewer still gets those grid steps; so do /plant/state and /controller/command, read from
+    their sampled copies."""
     received, logs = viewed_run(tmp_path, module_ros_env, WATCHED + SAMPLED)
     read = view_read_counts(logs)
     grid = STEPS // GRID_STEPS + 1
@@ -172,7 +181,10 @@ def test_without_a_recorder_timing_and_status_are_published_on_the_views_grid_on
         assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
         steps = steps_of(received.decoded(topic))
         assert len(steps) >= 0.8 * grid and all(k % GRID_STEPS == 0 for k in steps), (topic, steps)
-    assert read["/plant/state"] >= 0.8 * STEPS and read["/controller/command"] >= 0.8 * STEPS, read
+    for topic in WATCHED:
+        assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
+        steps = steps_of(received.decoded(topic))
+        assert len(steps) >= 0.8 * grid and all(k % GRID_STEPS == 0 for k in steps), (topic, steps)
 
 
 def test_rig_view_serves_the_bag_with_its_own_schemas_and_messages(

@@ -5,7 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
-from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS, SAMPLED_READER_SUFFIX, ReaderSampling
+from rig_runtime.reader_sampling import (
+    SAMPLED_PERIOD_NS,
+    SAMPLED_READER_SUFFIX,
+    GridCell,
+    ReaderSampling,
+    SampledCopy,
+    grid_cell,
+)
 
 
 @dataclass
@@ -61,3 +68,47 @@ def test_a_reader_the_graph_does_not_list_yet_gets_every_step_until_it_does() ->
     assert sent(sampling, range(3)) == [0, 1, 2] and graph.lookups == 3  # and asks again each step
     graph.readers.append(f"other{SAMPLED_READER_SUFFIX}")
     assert sent(sampling, range(10, 25)) == [10, 20]
+
+
+@dataclass
+class FakePublisher:
+    """A publisher as far as ``SampledCopy`` uses it: its reader count and what it published."""
+
+    matched: int = 0
+    published: list[int] = field(default_factory=list)
+    counted: int = 0
+
+    def get_subscription_count(self) -> int:
+        self.counted += 1
+        return self.matched
+
+    def publish(self, msg: SimpleNamespace) -> None:
+        self.published.append(msg.step)
+
+
+def message(step: int, rate_hz: float = 1000.0) -> SimpleNamespace:
+    return SimpleNamespace(step=step, header=SimpleNamespace(stamp=stamp(step, rate_hz)))
+
+
+def test_a_sampled_copy_sends_the_first_message_of_each_cell_and_only_while_read() -> None:
+    publisher = FakePublisher()
+    copy = SampledCopy(publisher)
+    for k in range(25):
+        copy.offer(message(k))
+    assert publisher.published == [] and publisher.counted == 3  # asked once a cell, not each step
+    publisher.matched = 1  # a view subscribes mid-cell: from the next cell on
+    for k in (25, 25, 26, 30, 30, 31, 45, 50, 50):  # re-sent states repeat a step
+        copy.offer(message(k))
+    assert publisher.published == [30, 45, 50]  # the first message seen in each cell
+    # at 10 kHz a cell is 100 steps; whoever reads it (a recorder too) gets the grid only
+    fast = FakePublisher(matched=1)
+    copy = SampledCopy(fast)
+    for k in range(350):
+        copy.offer(message(k, 10_000.0))
+    assert fast.published == [0, 100, 200, 300]
+
+
+def test_grid_cells_follow_the_sim_time_stamp() -> None:
+    assert [grid_cell(stamp(k)) for k in (0, 9, 10, 999, 1000, 1010)] == [0, 0, 1, 99, 100, 101]
+    first = GridCell()
+    assert [first.first(stamp(k)) for k in (0, 0, 5, 10, 10, 31)] == [True, False, False, True, False, True]

@@ -142,32 +142,70 @@ def test_reference_comes_from_the_scenarios_true_plant() -> None:
 
 
 def test_the_view_node_is_counted_where_it_subscribes() -> None:
+    """On its default grid the view reads the sampled copies of /plant/state and
+    /controller/command: counted as their readers, not as readers of the loop's topics."""
     sc = resolve("paper_case1_nominal")
     for recorder in (False, True):
-        base = launcher.with_startup_counts(sc, recorder).effective(PLANT_NODE)
+        base = launcher.with_startup_counts(sc, recorder)
         viewed = launcher.with_startup_counts(sc, recorder, True)
-        assert viewed.effective(PLANT_NODE)["startup_subscribers"] == base["startup_subscribers"] + 1
-        assert viewed.effective(PLANT_NODE)["startup_observers"] == base["startup_observers"]
-        ctrl = launcher.with_startup_counts(sc, recorder).effective(CONTROLLER_NODE)["startup_observers"]
-        assert viewed.effective(CONTROLLER_NODE)["startup_observers"] == ctrl + 1
+        for node in (PLANT_NODE, CONTROLLER_NODE):
+            for name in ("startup_subscribers", "startup_observers"):
+                assert viewed.effective(node)[name] == base.effective(node)[name], (node, name)
+            assert viewed.effective(node)["startup_sample_readers"] == 1, node
+            assert base.effective(node)["startup_sample_readers"] == 0, node
 
 
-@pytest.mark.parametrize(("topics", "plant", "observers", "readers"), [
-    ("/plant/state /plant/timing", 1, 0, 0),  # the controller's topics unread: not counted there
-    ("/plant/state /controller/command", 1, 0, 1),  # one more command reader, no status reader
-    ("/controller/status", 0, 0, 0),  # a status reader alone cannot be counted (see with_startup_counts)
-    ("/controller/command /controller/status", 0, 1, 0),
+COUNTS = ("plant subscribers", "plant sample readers", "controller observers", "controller subscribers",
+          "controller sample readers")
+
+
+@pytest.mark.parametrize(("topics", "max_rate_hz", "extra"), [
+    ("/plant/state /plant/timing", 100.0, (0, 1, 0, 0, 0)),  # the state's copy; the controller unread
+    ("/plant/state /plant/timing", 0.0, (1, 0, 0, 0, 0)),  # every message: the state itself
+    ("/plant/state /controller/command", 100.0, (0, 1, 0, 0, 1)),
+    ("/plant/state /controller/command", 0.0, (1, 0, 0, 1, 0)),  # one more command reader, no status
+    ("/plant/state /controller/command", 30.0, (1, 0, 0, 1, 0)),  # off the publishers' grid: the topics
+    ("/controller/status", 0.0, (0, 0, 0, 0, 0)),  # a status reader alone cannot be counted
+    ("/controller/command /controller/status", 0.0, (0, 0, 1, 0, 0)),
+    ("/controller/command /controller/status", 50.0, (0, 0, 0, 0, 1)),
 ])
-def test_a_view_of_some_topics_is_counted_only_where_it_reads(topics: str, plant: int, observers: int,
-                                                              readers: int) -> None:
+def test_a_view_of_some_topics_is_counted_only_where_it_reads(topics: str, max_rate_hz: float,
+                                                              extra: tuple[int, ...]) -> None:
     sc = resolve("paper_case1_nominal")
     base = launcher.with_startup_counts(sc, True)
-    viewed = launcher.with_startup_counts(sc, True, launcher.view_topics({"topics": topics}))
-    assert (viewed.effective(PLANT_NODE)["startup_subscribers"]
-            == base.effective(PLANT_NODE)["startup_subscribers"] + plant)
-    for name, extra in (("startup_observers", observers), ("startup_subscribers", readers)):
-        assert viewed.effective(CONTROLLER_NODE)[name] == base.effective(CONTROLLER_NODE)[name] + extra, name
+    viewed = launcher.with_startup_counts(sc, True, launcher.view_topics({"topics": topics,
+                                                                          "max_rate_hz": max_rate_hz}))
+
+    def counts(s: Any) -> tuple[int, ...]:
+        plant, controller = s.effective(PLANT_NODE), s.effective(CONTROLLER_NODE)
+        return (plant["startup_subscribers"], plant["startup_sample_readers"],
+                controller["startup_observers"], controller["startup_subscribers"],
+                controller["startup_sample_readers"])
+
+    got = tuple(v - b for v, b in zip(counts(viewed), counts(base)))
+    assert got == extra, dict(zip(COUNTS, got))
     assert launcher.view_topics({}) == launcher.view_topics({"topics": " ".join(VIEW_TOPICS)})
+
+
+def test_the_view_reads_the_sampled_copies_on_the_publishers_grid_only() -> None:
+    from rig_runtime.rig_topics import SAMPLED_COPIES
+
+    assert live_view.view_subscriptions(VIEW_TOPICS, 100.0) == {
+        topic: SAMPLED_COPIES.get(topic, topic) for topic in VIEW_TOPICS}
+    assert set(SAMPLED_COPIES) == {"/plant/state", "/controller/command"}
+    for every_message_or_off_grid in (0.0, 30.0, 1000.0):
+        own = live_view.view_subscriptions(VIEW_TOPICS, every_message_or_off_grid)
+        assert own == {t: t for t in VIEW_TOPICS}
+    # a bad rate never breaks the counting; view_parameters refuses it with the reason
+    assert launcher.view_topics({"max_rate_hz": -1}) == launcher.view_topics({})
+
+
+def test_a_recorder_of_everything_leaves_the_sampled_copies_out() -> None:
+    from rig_runtime.rig_topics import SAMPLED_COPIES
+    from suspension_bags.recorder_node_parameters import RECORDER_NODE_PARAMETERS
+
+    exclude = next(spec.default for spec in RECORDER_NODE_PARAMETERS if spec.name == "exclude")
+    assert set(SAMPLED_COPIES.values()) <= set(exclude) and "/rosout" in exclude
 
 
 def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_it_with_the_others(

@@ -4,9 +4,11 @@ Per step k (docs/architecture.md, rig timeline): publish /clock = t_k and /plant
 for the road sample and the valve command answering step k (matched by step index); integrate
 to x_{k+1} with ``SampledPlant.advance`` (the offline simulator's step, so lockstep equals the
 offline simulator bit for bit). /plant/timing for step k goes out right after state k+1, off the
-critical path of the handshake. After ``duration`` the node publishes the last state, judges the
-run (``verdict.judge``: late share, fallback steps, road lost, travel limit, divergence), publishes
-the verdict once on /rig/verdict (transient local), prints a summary line and exits.
+critical path of the handshake; /plant/state/sampled carries the first state of each 10 ms of
+sim time while a live view reads it (``reader_sampling.SampledCopy``). After ``duration`` the node
+publishes the last state, judges the run (``verdict.judge``: late share, fallback steps, road
+lost, travel limit, divergence), publishes the verdict once on /rig/verdict (transient local),
+prints a summary line and exits.
 
 Safety (docs/reliability.md): commands are clipped to +-command_limit, an earlier command is held
 for at most hold_timeout, a missing road sample holds the last height with zero rate, and a state
@@ -45,7 +47,8 @@ from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
 from rig_runtime.node_parameters import NodeConfigError, spec_table
-from rig_runtime.reader_sampling import ReaderSampling
+from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
+from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -130,11 +133,14 @@ class PlantNode(RigNode):
         self.progress_interval: float = values["progress_interval"]
         self.startup_subscribers: int = values["startup_subscribers"]
         self.startup_observers: int = values["startup_observers"]
+        self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
 
         qos = rig_qos()
         self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
+        # its 100 Hz sample for a live view (rig_topics.SAMPLED_COPIES): nothing goes out unread
+        self.state_sample = SampledCopy(self.create_publisher(PlantState, PLANT_STATE_SAMPLED, qos))
         self.timing_pub = self.create_publisher(RigTiming, "/plant/timing", qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.verdict_pub = self.create_publisher(RunVerdict, VERDICT_TOPIC, verdict_qos())
@@ -273,6 +279,8 @@ class PlantNode(RigNode):
             msg.command_fallback = self._last_fallback
             msg.command_clipped = self._last_clipped
         self.state_pub.publish(msg)  # first: the other nodes start on it at once
+        if not resend:
+            self.state_sample.offer(msg)
         # /clock and /plant/timing cost a publish each step even with no reader: skip them then
         # (observers that must see every message subscribe before step 0, see startup_subscribers)
         if not resend and self.clock_pub.get_subscription_count():
@@ -485,6 +493,7 @@ class PlantNode(RigNode):
                 and self.command_sub.get_publisher_count() >= 1
                 and self.timing_pub.get_subscription_count() >= observers
                 and self.clock_pub.get_subscription_count() >= observers
+                and self.state_sample.publisher.get_subscription_count() >= self.startup_sample_readers
             )
 
         while self.running() and not ready():
@@ -494,15 +503,17 @@ class PlantNode(RigNode):
                     f"{self.state_pub.get_subscription_count()} of {self.startup_subscribers} subscribers, "
                     f"/road {self.road_sub.get_publisher_count()} publishers, /controller/command "
                     f"{self.command_sub.get_publisher_count()} publishers, /plant/timing "
-                    f"{self.timing_pub.get_subscription_count()} of {observers} observers; are road_node and "
-                    f"controller_node running on ROS_DOMAIN_ID the same as this node?"
+                    f"{self.timing_pub.get_subscription_count()} of {observers} observers, "
+                    f"{PLANT_STATE_SAMPLED} {self.state_sample.publisher.get_subscription_count()} of "
+                    f"{self.startup_sample_readers} readers; are road_node and controller_node running on "
+                    f"ROS_DOMAIN_ID the same as this node?"
                 )
                 self._progress("summary", status="no_peers",
                                verdict={"valid": False, "status": "no_peers", "reasons": ["peers not found"]})
                 return False
             executor.spin_once(timeout_sec=0.02)
-        if observers > 0:
-            # observers (recorders) also subscribe to the other nodes' topics; let those match
+        if observers > 0 or self.startup_sample_readers > 0:
+            # observers (recorders, a view) also subscribe to the other nodes' topics; let those match
             settle = time.monotonic() + self.startup_settle
             while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)

@@ -108,11 +108,15 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "step 0 (those topics are not published while nobody subscribes); at the end the plant waits "
               "up to 2 s for as many readers of /rig/verdict",
               minimum=0, maximum=100, read_only=True),
+    ParamSpec("startup_sample_readers", 0, "1",
+              "readers of /plant/state/sampled (its 100 Hz sample: a live view) to wait for before step 0 "
+              "(the launcher: 1 with --view)",
+              minimum=0, maximum=100, read_only=True),
     ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
               minimum=0.0, exclusive_minimum=True, read_only=True),
     ParamSpec("startup_settle", 1.0, "s",
-              "with startup_observers: wall time to wait after they matched, so they also match the road's "
-              "and controller's topics (a recorder rediscovers every 0.5 s)",
+              "with startup_observers or startup_sample_readers: wall time to wait after they matched, so "
+              "they also match the road's and controller's topics (a recorder rediscovers every 0.5 s)",
               minimum=0.0, read_only=True),
     ParamSpec("progress_interval", 0.5, "s", "sim time between progress lines on stdout",
               minimum=0.0, exclusive_minimum=True),

@@ -5,7 +5,9 @@ the first message of each ``SAMPLED_PERIOD_NS`` cell of sim time, not every step
 reader of a topic is such a sampler, its publisher sends only those grid steps (at 1 kHz every
 10th); one reader that is not (a recorder, ``ros2 topic echo``) gets every step, as without the
 rule. The plant (``/plant/timing``) and the controller (``/controller/status``) publish by it; the
-view names its node by it. Pure: the node and publisher are duck-typed rclpy objects.
+view names its node by it. ``GridCell`` is the grid itself; the sampled copies of /plant/state and
+/controller/command (``rig_topics.SAMPLED_COPIES``) are published on it whoever reads them.
+Pure: the node and publisher are duck-typed rclpy objects.
 """
 
 from __future__ import annotations
@@ -16,6 +18,26 @@ SAMPLED_READER_SUFFIX = "_sampled"
 SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]: 100 Hz
 
 
+def grid_cell(stamp: Any) -> int:
+    """The cell of the sampling grid a ``builtin_interfaces/Time`` stamp (sim time) falls in."""
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
+
+
+class GridCell:
+    """``first(stamp)``: whether ``stamp`` is the first of its grid cell seen here (stamps rise;
+    a repeated stamp, a re-sent state's, is not)."""
+
+    def __init__(self) -> None:
+        self._cell = -1
+
+    def first(self, stamp: Any) -> bool:
+        cell = grid_cell(stamp)
+        if cell == self._cell:
+            return False
+        self._cell = cell
+        return True
+
+
 class ReaderSampling:
     """Whether a publisher's message of a step goes out (``wanted``), by the readers it has."""
 
@@ -24,7 +46,7 @@ class ReaderSampling:
         self._publisher = publisher
         self._readers = 0  # readers at the last census
         self._every_step = False  # ... and whether one of them wants every step
-        self._cell = -1  # the grid cell of the last sampled message
+        self._grid = GridCell()
 
     def has_readers(self) -> bool:
         return bool(self._publisher.get_subscription_count())
@@ -43,10 +65,18 @@ class ReaderSampling:
             self._readers = count if len(readers) >= count else 0
             self._every_step = len(readers) < count or any(
                 not info.node_name.endswith(SAMPLED_READER_SUFFIX) for info in readers)
-        if self._every_step:
-            return True
-        cell = (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
-        if cell == self._cell:
-            return False
-        self._cell = cell
-        return True
+        return self._every_step or self._grid.first(stamp)
+
+
+class SampledCopy:
+    """A per-step topic's sampled copy (``rig_topics.SAMPLED_COPIES``): ``offer`` each step's
+    message; the first of each grid cell goes out on ``publisher``, and only while it has a reader
+    (the count is asked once a cell, not every step)."""
+
+    def __init__(self, publisher: Any) -> None:
+        self.publisher = publisher
+        self._grid = GridCell()
+
+    def offer(self, msg: Any) -> None:
+        if self._grid.first(msg.header.stamp) and self.publisher.get_subscription_count():
+            self.publisher.publish(msg)

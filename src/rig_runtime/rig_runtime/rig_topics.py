@@ -20,5 +20,15 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     RUN_VERDICT: "suspension_interfaces/msg/RunVerdict",
 }
 
+# 100 Hz (sim time) samples of the two per-step loop topics, for the live view: the plant and the
+# controller publish the first message of each 10 ms cell there, and only while it has a reader
+# (rig_runtime.reader_sampling.GridCell), so a viewer costs the loop one publish in ten steps and
+# the view process reads 200 messages per second instead of 2000. Copies, not data: a recorder of
+# "everything" leaves them out (recorder_node's exclude).
+PLANT_STATE_SAMPLED = "/plant/state/sampled"
+CONTROLLER_COMMAND_SAMPLED = "/controller/command/sampled"
+SAMPLED_COPIES: dict[str, str] = {PLANT_STATE: PLANT_STATE_SAMPLED,
+                                   CONTROLLER_COMMAND: CONTROLLER_COMMAND_SAMPLED}
+
 # ROS-internal topics a recorder of "everything" leaves out unless asked for by name.
 INTERNAL_TOPICS = ("/rosout", "/parameter_events")

@@ -37,7 +37,8 @@ Faults (docs/nodes.md, controller_node):
   node fail with ``FOREIGN_TRAFFIC_EXIT`` (5) without answering it. Every ValveCommand and
   ControllerStatus carries the run id.
 - Complete bags: ``run`` first waits until /controller/command has ``startup_subscribers +
-  startup_observers`` matched readers and /controller/status ``startup_observers`` (exit 3 after
+  startup_observers`` matched readers, /controller/status ``startup_observers`` and
+  /controller/command/sampled ``startup_sample_readers`` (a live view; exit 3 after
   ``startup_timeout``), without spinning: a state that arrives meanwhile stays in the
   subscription (depth 1, the newest) and is answered once the loop spins.
 
@@ -59,7 +60,8 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
-from rig_runtime.reader_sampling import ReaderSampling
+from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
+from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
     RigNode,
@@ -136,6 +138,9 @@ class ControllerNode(RigNode):
         qos = rig_qos()
         self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
         self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
+        # its 100 Hz sample for a live view (rig_topics.SAMPLED_COPIES): nothing goes out unread
+        self.command_sample = SampledCopy(
+            self.create_publisher(ValveCommand, CONTROLLER_COMMAND_SAMPLED, qos))
         # every step for a recorder, a sim-time grid while only a live view samples it
         self._status_sampling = ReaderSampling(self, self.status_pub)
         self.state_sub: Any = None  # created in run(), once the readers of our topics matched
@@ -159,7 +164,8 @@ class ControllerNode(RigNode):
     def run(self, executor: Any) -> int:
         observers = self._values["startup_observers"]
         wanted = [(self.command_pub, self._values["startup_subscribers"] + observers),
-                  (self.status_pub, observers)]
+                  (self.status_pub, observers),
+                  (self.command_sample.publisher, self._values["startup_sample_readers"])]
         lacking = self.wait_for_matches(executor, wanted, self._values["startup_timeout"])
         if lacking:
             domain = environment_domain_id()
@@ -302,6 +308,7 @@ class ControllerNode(RigNode):
         command.pipeline_steps = self._values["pipeline_steps"]
         command.profile = list(profile)
         self.command_pub.publish(command)
+        self.command_sample.offer(command)
         self._last_step, self._last_x, self._last_command = k, x, command
         self._publish_status(msg, k, u, compute_time)
 

@@ -48,6 +48,10 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   "recorders or observers that must also have subscribed to /controller/command and "
                   "/controller/status before the first state is answered (the launcher: 1 when recording)",
                   minimum=0, maximum=100, read_only=True),
+        ParamSpec("startup_sample_readers", 0, "1",
+                  "readers of /controller/command/sampled (its 100 Hz sample: a live view) to wait for "
+                  "before the first state is answered (the launcher: 1 with --view)",
+                  minimum=0, maximum=100, read_only=True),
         ParamSpec("startup_timeout", 30.0, "s",
                   "wall time to wait for those subscribers before giving up (exit 3)",
                   minimum=0.0, exclusive_minimum=True, read_only=True),

@@ -60,6 +60,7 @@ from rig_runtime.node_parameters import (
     declared_exit_code,
 )
 from rig_runtime.rig_topics import CONTROLLER_COMMAND as CONTROLLER_COMMAND_TOPIC
+from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED, PLANT_STATE_SAMPLED
 from rig_runtime.rig_topics import CONTROLLER_STATUS as CONTROLLER_STATUS_TOPIC
 from rig_runtime.rig_topics import PLANT_STATE as PLANT_STATE_TOPIC
 from rig_runtime.ros_environment import ros_process_environment
@@ -490,13 +491,19 @@ def _fastdds_shm_clean() -> None:
 
 
 def view_topics(view: Mapping[str, Any] | None) -> frozenset[str]:
-    """The rig topics a view started with these parameters reads (its ``topics``, default all)."""
-    from suspension_view.live_view import VIEW_TOPICS
+    """The topics a view started with these parameters subscribes to (its ``topics``, default all;
+    the sampled copies of /plant/state and /controller/command on its default grid)."""
+    from suspension_view.live_view import DEFAULT_MAX_RATE_HZ, VIEW_TOPICS, ViewError, view_subscriptions
 
     if view is None:
         return frozenset()
     topics = view.get("topics")
-    return frozenset(str(topics).split() if topics is not None else VIEW_TOPICS)
+    served = str(topics).split() if topics is not None else list(VIEW_TOPICS)
+    try:
+        max_rate_hz = float(view.get("max_rate_hz", DEFAULT_MAX_RATE_HZ))
+        return frozenset(view_subscriptions(served, max_rate_hz).values())
+    except (TypeError, ValueError, ViewError):  # view_parameters refuses the value with its reason
+        return frozenset(view_subscriptions(served, DEFAULT_MAX_RATE_HZ).values())
 
 
 def with_startup_counts(sc: Scenario, with_recorder: bool,
@@ -505,13 +512,14 @@ def with_startup_counts(sc: Scenario, with_recorder: bool,
     more (and an observer of /plant/timing, /clock and /rig/verdict); road and controller wait for
     the recorder on their topics too, so the bag starts at step 0 on every topic.
 
-    The view node (``with_view``: True for its default topics, or the topics it reads,
+    The view node (``with_view``: True for its default topics, or the topics it subscribes to,
     ``view_topics``) is counted where it subscribes, or a plant or controller could take its match
     for the recorder's and start before the bag does: /plant/state at the plant; /controller/command
     and /controller/status (both: an observer; the command only: one more command reader) at the
     controller. A view of the status alone is not counted there (the controller counts status
-    readers as observers of both topics). The rig so waits for the view *node* to start, never for
-    a viewer to connect."""
+    readers as observers of both topics). On its default grid the view reads the sampled copies
+    instead (rig_topics.SAMPLED_COPIES), counted as ``startup_sample_readers`` of the plant and the
+    controller. The rig so waits for the view *node* to start, never for a viewer to connect."""
     plant = sc.effective(PLANT_NODE)
     subscribers, observers = plant["startup_subscribers"], plant["startup_observers"]
     if subscribers and sc.effective(ROAD_NODE)["timing"] == "timer":
@@ -525,6 +533,9 @@ def with_startup_counts(sc: Scenario, with_recorder: bool,
     viewed = (view_topics({}) if with_view is True else frozenset(with_view) if with_view else frozenset())
     if PLANT_STATE_TOPIC in viewed:
         subscribers += 1
+    plant_samplers = plant.get("startup_sample_readers", 0) + (PLANT_STATE_SAMPLED in viewed)
+    controller_samplers = (sc.effective(CONTROLLER_NODE).get("startup_sample_readers", 0)
+                           + (CONTROLLER_COMMAND_SAMPLED in viewed))
     if {CONTROLLER_COMMAND_TOPIC, CONTROLLER_STATUS_TOPIC} <= viewed:
         controller_observers += 1
     elif CONTROLLER_COMMAND_TOPIC in viewed and controller_readers is not None:
@@ -534,6 +545,10 @@ def with_startup_counts(sc: Scenario, with_recorder: bool,
                                  f"{ROAD_NODE}.startup_subscribers": road_readers}
     if "startup_observers" in sc.effective(CONTROLLER_NODE):
         overrides[f"{CONTROLLER_NODE}.startup_observers"] = controller_observers
+    if plant_samplers:
+        overrides[f"{PLANT_NODE}.startup_sample_readers"] = plant_samplers
+    if controller_samplers and "startup_sample_readers" in sc.effective(CONTROLLER_NODE):
+        overrides[f"{CONTROLLER_NODE}.startup_sample_readers"] = controller_samplers
     if controller_readers is not None and controller_readers != sc.effective(CONTROLLER_NODE).get(
             "startup_subscribers"):
         overrides[f"{CONTROLLER_NODE}.startup_subscribers"] = controller_readers

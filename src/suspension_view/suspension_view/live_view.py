@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import socket
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS
 from rig_runtime.rig_topics import (
@@ -29,6 +29,7 @@ from rig_runtime.rig_topics import (
     PLANT_STATE,
     PLANT_TIMING,
     RUN_VERDICT,
+    SAMPLED_COPIES,
 )
 
 DEFAULT_HOST = "127.0.0.1"  # nothing listens off this machine unless asked
@@ -47,6 +48,16 @@ BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
 # multiple of the publishers' (the default 100 Hz is it), so each step's publish of those two
 # topics, the view's main cost to a lockstep rig, is no longer made for a view alone.
 SAMPLED_TOPICS = frozenset({PLANT_TIMING, CONTROLLER_STATUS})
+# /plant/state and /controller/command are the loop's own topics, published every step whoever
+# reads them: on such a grid the view reads their sampled copies (rig_topics.SAMPLED_COPIES)
+# instead, and serves them under the original names.
+
+
+def view_subscriptions(topics: Sequence[str], max_rate_hz: float) -> dict[str, str]:
+    """Per topic served, the topic the view subscribes to for it: a sampled copy where the grid
+    allows (``SimTimeGrid.on_sampled_grid``), else the topic itself."""
+    sampled = SimTimeGrid(max_rate_hz).on_sampled_grid
+    return {topic: SAMPLED_COPIES.get(topic, topic) if sampled else topic for topic in topics}
 
 
 def view_node_specs() -> tuple[Any, ...]:

@@ -15,7 +15,10 @@ The rig never waits on a viewer:
 - the per-step topics are decimated on a sim-time grid (``max_rate_hz``); on the default grid
   (any multiple of 10 ms) the taps' node is named ``view_node_sampled``, which asks the plant and
   the controller for a sample of /plant/timing and /controller/status (rig_runtime.reader_sampling):
-  without a recorder they publish those only on the grid, not every step;
+  without a recorder they publish those only on the grid, not every step; /plant/state and
+  /controller/command, which the loop needs every step, are read from their sampled copies
+  (/plant/state/sampled, /controller/command/sampled: the publishers send the grid steps only,
+  ``live_view.view_subscriptions``) and served under their own names;
 - the SDK's server thread sends to clients from a bounded backlog, dropping the oldest message
   for a client that does not keep up.
 ``/rig/verdict`` (once, transient local) is read reliably so a late viewer still gets it.
@@ -46,6 +49,7 @@ from suspension_view.live_view import (
     ViewError,
     ViewServer,
     view_node_specs,
+    view_subscriptions,
 )
 
 ONCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -100,6 +104,7 @@ class ViewNode(RigNode):
         self.tap_node = Node(tap_name, use_global_arguments=False, context=self.context)
         self.read: dict[str, int] = {topic: 0 for topic in self.topics}  # messages taken per topic
         self.taps: dict[str, _Tap] = {}
+        subscribed = view_subscriptions(self.topics, values["max_rate_hz"])
         for topic, (type_name, definition) in schemas.items():
             try:
                 msg_type = message_class(type_name)
@@ -107,13 +112,16 @@ class ViewNode(RigNode):
                 self.server.close()
                 raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
             qos = ONCE_QOS if topic == RUN_VERDICT else stream_qos(values["queue_depth"])
-            subscription = self.tap_node.create_subscription(msg_type, topic, _never_called, qos, raw=True)
+            subscription = self.tap_node.create_subscription(msg_type, subscribed[topic], _never_called, qos,
+                                                             raw=True)
             self.taps[topic] = _Tap(subscription, definition_starts_with_stamp(definition))
         self.get_logger().info(
             f"serving {', '.join(self.topics)} on {self.server.url} (max {values['max_rate_hz']:g} messages "
             f"per sim second per topic"
             + (f"; {', '.join(sorted(SAMPLED_TOPICS & set(self.topics)))} sampled by their publishers"
                if self.sampled and SAMPLED_TOPICS & set(self.topics) else "")
+            + "".join(f"; {topic} read from {source}" for topic, source in subscribed.items()
+                      if source != topic)
             + "); open it in Foxglove with docs/foxglove/rig_layout.json"
         )
         print(f"view_node ready: {self.server.url}", flush=True)
