@@ -142,11 +142,14 @@ def fastdds_executable() -> str | None:
 
 
 def clean_shared_memory() -> None:
-    """Remove Fast DDS shared-memory segments whose owners died (``fastdds shm clean``)."""
+    """Remove Fast DDS shared-memory segments whose owners died (``fastdds shm clean``), and the
+    orphaned port files the tool cannot see (``rig_runtime.shm_cleanup``, as the launcher does)."""
+    from rig_runtime.shm_cleanup import remove_orphan_ports
+
     fastdds = fastdds_executable()
-    if fastdds is None:
-        return
-    subprocess.run([fastdds, "shm", "clean"], check=False, capture_output=True, timeout=30)
+    if fastdds is not None:
+        subprocess.run([fastdds, "shm", "clean"], check=False, capture_output=True, timeout=30)
+    remove_orphan_ports()
 
 
 def _signal_group(process: subprocess.Popen, signum: int) -> None:

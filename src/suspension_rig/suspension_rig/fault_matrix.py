@@ -44,6 +44,7 @@ from rig_runtime.rig_topics import RUN_VERDICT
 from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE
 from rig_runtime.run_identity import new_run_id
+from rig_runtime.shm_cleanup import clean_fastdds_shm
 from suspension_rig.errors import RigError
 from suspension_rig.graph_nodes import NODE_MODULES, RECORDER_NODE
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, resolve
@@ -200,12 +201,6 @@ def _alive(pid: int, started: str | None) -> bool:
             return True
         return False
     return started is None or now == started
-
-
-def _fastdds_shm_clean() -> None:
-    tool = Path(sys.executable).parent / "fastdds"
-    if tool.exists():
-        subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
 
 
 def _ros_environment(domain_id: int, log_dir: Path) -> dict[str, str]:
@@ -452,7 +447,7 @@ class _Session:
         try:
             self._check_processes_gone()
         finally:
-            _fastdds_shm_clean()  # the victims' shared-memory segments
+            clean_fastdds_shm()  # the victims' shared-memory segments
             if self._own_dir:
                 shutil.rmtree(self.dir, ignore_errors=True)
             self.row.wall_time = time.monotonic() - self._t0

@@ -34,7 +34,8 @@ Trust (docs/reliability.md):
   the launcher dies by any signal; SIGTERM to the launcher stops the rig in order like SIGINT.
   Logs go to ``log_dir`` when given; otherwise to a temporary directory that is removed after a
   valid run and kept (and named) after a failed one. Fast DDS shared-memory files that no live
-  process holds are removed after every run (``fastdds shm clean``).
+  process holds are removed after every run (``fastdds shm clean``, then the port files it cannot
+  see: ``rig_runtime.shm_cleanup``).
 """
 
 from __future__ import annotations
@@ -66,6 +67,7 @@ from rig_runtime.rig_topics import PLANT_STATE as PLANT_STATE_TOPIC
 from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
+from rig_runtime.shm_cleanup import clean_fastdds_shm
 from suspension_bags.player_node_parameters import PLAYER_NODE
 from suspension_rig.errors import RigError
 from suspension_rig.graph_nodes import (
@@ -484,12 +486,6 @@ def check_record_destination(record_dir: Path) -> None:
         raise RigError(f"record destination {path}: {parent} is not writable")
 
 
-def _fastdds_shm_clean() -> None:
-    tool = Path(sys.executable).parent / "fastdds"
-    if tool.exists():
-        subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
-
-
 def view_topics(view: Mapping[str, Any] | None) -> frozenset[str]:
     """The topics a view started with these parameters subscribes to (its ``topics``, default all;
     the sampled copies of /plant/state and /controller/command on its default grid)."""
@@ -745,7 +741,7 @@ def _run_claimed(
         finally:
             _restore_sigterm(previous_sigterm)
             result.wall_time = time.monotonic() - started_at
-            _fastdds_shm_clean()
+            clean_fastdds_shm()
             _record_verdict(result)
     if result.ok and not result.verdict["valid"]:
         result.failures.append("run invalid: " + "; ".join(result.verdict["reasons"]))
