@@ -26,6 +26,12 @@ run's nodes and killed after them: ``python -S -c`` running a pure-Python busy l
 at the default priority, pinned to no CPU (the scheduler moves it), which stops by itself when
 this benchmark is gone or after the run's length plus a margin. Its CPU share is reported.
 
+Before the realtime runs, the machine's own floor (``benchmarks/wakeup_floor.py``, ``--floor-seconds``,
+default the realtime runs' length): a process that only sleeps to 1 ms deadlines at SCHED_FIFO 50,
+no ROS, and how often it wakes late by more than 0.3 / 0.5 / 1 / 2 / 5 ms. A realtime late share
+below that floor is out of reach on the machine, whatever the rig does; it is printed beside the
+targets (JSON ``wakeup_floor``).
+
 Every run also reports the hypervisor's steal time over it: when other VMs on the host take the
 CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets of issue 10
 are printed (and written) with met true/false; they are conclusive for 60 s realtime runs only.
@@ -539,6 +545,21 @@ def _share(value: Any) -> str:
     return f"{fnum(value, 100, 3)} % late"
 
 
+def wakeup_floor_run(seconds: float) -> dict[str, Any] | None:
+    """``wakeup_floor.py`` in a child process (it sets its own scheduling), its figures or None."""
+    with tempfile.TemporaryDirectory(prefix="bench-floor-") as tmp:
+        out = Path(tmp) / "floor.json"
+        done = subprocess.run([sys.executable, str(Path(__file__).with_name("wakeup_floor.py")),
+                               "--seconds", f"{seconds:g}", "--json", str(out)],
+                              capture_output=True, text=True, timeout=seconds + 60, check=False)
+        if done.returncode != 0 or not out.exists():
+            progress(f"wake-up floor failed (exit {done.returncode}): {done.stderr.strip()[-300:]}")
+            return None
+        floor: dict[str, Any] = json.loads(out.read_text())
+        floor["line"] = done.stdout.strip()
+        return floor
+
+
 def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
     """Issue 10's benchmark targets over the runs this benchmark made (a run that measured nothing
     does not meet its target). ``conclusive``: realtime targets need 60 s runs."""
@@ -603,6 +624,12 @@ def print_summary(report: dict[str, Any]) -> None:
         for t in report["targets"]:
             note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
             print(f"    {'MET    ' if t['met'] else 'NOT MET'} {t['description']}: {t['shown']}{note}")
+    floor = report.get("wakeup_floor")
+    if floor:
+        shares = floor["late_share_over_ms"]
+        print(f"machine floor (a loop that only sleeps, {floor['scheduling']}, {floor['seconds']:g} s): woke "
+              f"> 0.5 ms late in {100 * shares['0.5']:.3f} % and > 1 ms late in {100 * shares['1']:.3f} % of "
+              f"periods; no realtime late share below that is reachable here")
 
 
 # --- command line -------------------------------------------------------------------------------
@@ -651,6 +678,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--compensation", type=word_list, default=None, metavar="MODE,...",
                         help="controller_node.compensation for the realtime runs (none|predictor|profile; "
                              "default: the scenario's own)")
+    parser.add_argument("--floor-seconds", type=float, default=None,
+                        help="length of the wake-up floor run before the realtime runs [s] (default: "
+                             "--seconds; 0 skips it)")
     parser.add_argument("--domain-base", type=int, default=201,
                         help="ROS_DOMAIN_ID of the first run; the others use the next ones (201)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
@@ -701,6 +731,8 @@ def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, st
             realtime_scenario(case, seconds, args.set)
     except (RigError, ScenarioError) as exc:
         raise BenchError(str(exc).splitlines()[0]) from None
+    if args.floor_seconds is not None and not (math.isfinite(args.floor_seconds) and args.floor_seconds >= 0):
+        raise BenchError(f"--floor-seconds must be >= 0, got {args.floor_seconds:g}")
     count = 4 + len(cases)  # ping-pong, three lockstep runs, one domain per realtime run
     if not 0 <= args.domain_base <= 233 - count:
         raise BenchError(f"--domain-base must leave room for {count} domains in 0..232")
@@ -729,10 +761,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_graph: error: {exc}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops like Ctrl-C: runs and load killed
-    estimate = (0 if args.only == "realtime" else (50 if args.quick else 90)) + len(cases) * (seconds + 9)
+    floor_seconds = seconds if args.floor_seconds is None else args.floor_seconds
+    estimate = ((0 if args.only == "realtime" else (50 if args.quick else 90)) + len(cases) * (seconds + 9)
+                + (floor_seconds if cases else 0))
     progress(f"{len(cases)} realtime runs of {seconds:g} s; about {estimate / 60:.1f} min in all")
     report: dict[str, Any] = {
-        "pingpong": None, "lockstep": [], "realtime": [], "steal": None, "targets": [],
+        "pingpong": None, "lockstep": [], "realtime": [], "wakeup_floor": None, "steal": None, "targets": [],
         "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0]},
         "background_load": {"command": [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
                             "what": "one pure-Python busy loop per unit of load, default priority, no CPU "
@@ -758,6 +792,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"p99 {pp['p99_round_trip_s'] * 1e6:.0f} us; steal {fnum(pp['steal'], 100, 1)} %")
             report["lockstep"] = lockstep_section(args.quick, pp, [domain + 1, domain + 2, domain + 3])
         domain += 4
+        if cases and floor_seconds > 0:
+            progress(f"wake-up floor: {floor_seconds:g} s of 1 ms sleeps (benchmarks/wakeup_floor.py)")
+            report["wakeup_floor"] = wakeup_floor_run(floor_seconds)
+            if report["wakeup_floor"]:
+                print(f"wake-up floor: {report['wakeup_floor']['line']}")
         for index, case in enumerate(cases):
             progress(f"realtime run {index + 1} of {len(cases)}: {case.describe()}, {seconds:g} s "
                      f"(domain {domain + index})")
