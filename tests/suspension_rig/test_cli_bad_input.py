@@ -182,6 +182,31 @@ def test_record_into_an_existing_bag_or_nonempty_dir_is_refused(
     assert_one_line(code, err, str(bag))
 
 
+@pytest.mark.parametrize("content", ["metadata.yaml", "run_0.mcap"])
+@pytest.mark.parametrize("inside", [False, True])
+def test_record_into_a_directory_inside_a_bag_is_refused_before_any_node_starts(
+    tmp_path: Path, content: str, inside: bool, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from suspension_rig import launcher
+
+    def no_start(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("a node was started")
+
+    monkeypatch.setattr(launcher, "run_scenario", no_start)
+    old_bag = tmp_path / "old_bag"
+    old_bag.mkdir()
+    (old_bag / content).write_text("x")
+    record = old_bag / "sub" if inside else old_bag  # --record OLD_BAG or a new folder in it
+    argv = ["graph", "run", "paper_case1_nominal", "--controller", "ii", "--record", str(record)]
+    code, err = run_main(argv, capsys)
+    assert_one_line(code, err, f"inside the bag {old_bag}")
+    assert sorted(p.name for p in old_bag.iterdir()) == [content]  # nothing was created in it
+    code, err = run_main(["record", "-o", str(record / "new")], capsys)
+    assert_one_line(code, err, "--output", f"inside the bag {old_bag}")
+    assert destinations.bag_destination_problem(tmp_path / "elsewhere" / "bag") is None
+
+
 def test_record_destinations_that_cannot_be_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

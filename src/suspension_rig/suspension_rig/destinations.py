@@ -28,15 +28,38 @@ def _creatable(path: Path, what: str) -> str | None:
     return None
 
 
+def _holds_bag(folder: Path) -> bool:
+    """Whether ``folder`` holds a bag's files (metadata.yaml or an .mcap); unreadable: no."""
+    try:
+        with os.scandir(folder) as entries:
+            return any(e.name == "metadata.yaml" or e.name.endswith(".mcap") for e in entries)
+    except OSError:
+        return False
+
+
+def _enclosing_bag(path: Path) -> Path | None:
+    """The nearest existing parent of ``path`` that holds a bag, or None."""
+    for parent in Path(os.path.abspath(path)).parents:
+        if parent.is_dir() and _holds_bag(parent):
+            return parent
+    return None
+
+
 def bag_destination_problem(path: Path | str, what: str = "record destination") -> str | None:
-    """A bag directory must not exist yet, or be an empty writable directory.
+    """A bag directory must not exist yet, or be an empty writable directory, and no existing
+    parent of it may hold a bag.
 
     A directory holding a bag (metadata.yaml or *.mcap) or anything else is refused: the recorder
     would fail after every node started, and a second run must never mix into a first run's bag.
+    A new directory inside a bag (``--record OLD_BAG`` makes OLD_BAG/SCENARIO/LAW) would write a
+    bag into the old one, which then reads as neither.
     """
     path = Path(path)
     if path.is_symlink() and not path.exists():
         return f"{what} {path} is a dangling symbolic link"
+    enclosing = _enclosing_bag(path)
+    if enclosing is not None:
+        return f"{what} {path} lies inside the bag {enclosing}: choose a directory outside any bag"
     if path.exists():
         if not path.is_dir():
             return f"{what} {path} exists and is not a directory"
