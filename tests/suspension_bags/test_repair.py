@@ -4,6 +4,7 @@ the independent readers rosbags and mcap-ros2-support read every repaired bag.""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from bag_fixtures import write_test_bag
 from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_bags.reader import BagReader
-from suspension_bags.repair import repair_bag
+from suspension_bags.repair import lost_data_text, mark_lost_data, repair_bag
 from suspension_rig.cli import main
 
 CHUNK = 2048
@@ -100,9 +101,12 @@ def test_one_flipped_byte_in_chunk_7_of_12_loses_only_that_chunk(capsys, source,
         expected = [m for k, m in enumerate(messages) if (topic, k * 1_000_000) not in lost_keys]
         assert got[topic] == expected
     assert sum(len(v) for v in got.values()) == total - lost
-    assert read_custom_data(bag) == {"case": "test"}
-    code, _out, err = run_cli(capsys, "info", str(bag))
+    # the bag says it is no complete record any more (a verdict of the run would turn invalid)
+    assert read_custom_data(bag) == {"case": "test", "rig.repaired": f"lost 1 chunk(s), {lost} messages"}
+    assert "custom_data rig.repaired records the loss: the run reads as invalid" in out, out
+    code, out, err = run_cli(capsys, "info", str(bag))
     assert code == 0, err
+    assert f"rig.repaired=lost 1 chunk(s), {lost} messages" in out, out
 
 
 def test_damaged_lengths_and_a_cut_end_are_skipped_too(source, tmp_path: Path) -> None:
@@ -119,11 +123,16 @@ def test_damaged_lengths_and_a_cut_end_are_skipped_too(source, tmp_path: Path) -
     report = repair_bag(bag)
     assert not report.was_complete
     assert report.chunks_recovered == len(layout) - 3
-    assert report.chunks_lost == 3 and report.messages_lost is None  # a cut chunk: count unknown
     expected = sum(len(v) for v in sent.values()) - first_count - count3 - last_count
+    # the cut chunk's count is not in the file, but metadata.yaml's total says what is gone
+    assert report.chunks_lost == 3 and report.messages_lost == first_count + count3 + last_count
     assert report.messages_recovered == expected
     got = independent_read(bag)
     assert sum(len(v) for v in got.values()) == expected
+    (bag / "metadata.yaml").unlink()  # without it (a killed recorder), the count is unknown
+    shutil.copy(bag / "bag_0.mcap.damaged", path)
+    again = repair_bag(bag, keep_backup=False)
+    assert again.chunks_lost == 3 and again.messages_lost is None
 
 
 def test_a_broken_metadata_yaml_is_rebuilt_from_an_intact_mcap(capsys, source, tmp_path: Path) -> None:
@@ -156,9 +165,32 @@ def test_annotations_survive_a_repair(source, tmp_path: Path) -> None:
     path.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
     report = repair_bag(bag, keep_backup=False)
     assert report.backup is None and not (bag / "bag_0.mcap.damaged").exists()
-    with BagReader(bag) as reader:
-        assert reader.custom_data == {"case": "test", "rig.verdict": "valid", "rig.verdict_reasons": "[]"}
+    assert report.lost == f"lost 0 chunk(s), {400 * len(_sent) - report.messages_recovered} messages"
+    with BagReader(bag) as reader:  # kept, and the verdict given on the complete bag withdrawn
+        assert reader.custom_data == {
+            "case": "test",
+            "rig.verdict": "invalid",
+            "rig.verdict_reasons": json.dumps([f"repair {report.lost}"]),
+            "rig.repaired": report.lost,
+        }
         assert reader.verify() >= 1 and reader.message_count == report.messages_recovered > 0
+
+
+def test_each_lossy_repair_is_recorded_and_keeps_the_verdicts_reasons() -> None:
+    assert lost_data_text(0, 0) is None
+    assert lost_data_text(2, None) == "lost 2 chunk(s), an unknown number of messages"
+    first = mark_lost_data({"rig.verdict": "invalid", "rig.verdict_reasons": '["road lost"]'},
+                           "lost 1 chunk(s), 45 messages")
+    assert json.loads(first["rig.verdict_reasons"]) == ["road lost", "repair lost 1 chunk(s), 45 messages"]
+    second = mark_lost_data(first, "lost 2 chunk(s), 7 messages")
+    assert second["rig.repaired"] == "lost 2 chunk(s), 7 messages; before that lost 1 chunk(s), 45 messages"
+    assert json.loads(second["rig.verdict_reasons"])[-1] == "repair lost 2 chunk(s), 7 messages"
+    assert mark_lost_data({"case": "x"}, "lost 1 chunk(s), 3 messages") == {
+        "case": "x", "rig.repaired": "lost 1 chunk(s), 3 messages"}  # no verdict: none is made up
+    odd = mark_lost_data({"rig.verdict": "valid", "rig.verdict_reasons": "not json"},
+                         "lost 1 chunk(s), 3 messages")
+    assert odd["rig.verdict"] == "invalid"
+    assert json.loads(odd["rig.verdict_reasons"]) == ["not json", "repair lost 1 chunk(s), 3 messages"]
 
 
 

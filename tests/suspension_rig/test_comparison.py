@@ -224,3 +224,54 @@ def test_the_verdict_comes_from_custom_data_else_the_verdict_topic_else_unknown(
     assert [r["verdict"] for r in rows] == ["valid", "invalid"]
     assert rows[1]["verdict_reasons"] == "; ".join(reasons)
     assert (out / "v.png").stat().st_size > 0
+
+
+def test_an_incomplete_bag_is_never_valid() -> None:
+    from suspension_rig.comparison import incomplete_run_verdict
+
+    assert incomplete_run_verdict("valid", [], "", 0) == ("valid", [])
+    assert incomplete_run_verdict("valid", [], "lost 1 chunk(s), 5 messages", 0) == (
+        "invalid", ["repair lost 1 chunk(s), 5 messages"])
+    stored = ["road lost", "repair lost 1 chunk(s), 5 messages"]  # rig repair wrote it already
+    assert incomplete_run_verdict("invalid", stored, "lost 1 chunk(s), 5 messages", 0) == ("invalid", stored)
+    missing = ["2 plant states missing from the bag"]
+    assert incomplete_run_verdict("unknown", [], "", 2) == ("invalid", missing)
+
+
+def test_a_valid_run_repaired_with_a_lost_chunk_reads_as_invalid(runs, tmp_path: Path, capsys) -> None:
+    from mcap.reader import make_reader
+
+    from suspension_bags.repair import repair_bag
+    from suspension_rig.cli import main
+    from suspension_rig.comparison import verdict_cell
+
+    result, _bag = runs["backstepping"]
+    valid = {"rig.verdict": "valid", "rig.verdict_reasons": "[]"}
+    gappy = write_simulation_bag(tmp_path / "gappy", result, custom_data=valid,
+                                 missing_state_steps=[10, 11, 500])
+    assert verdict_cell(load_run(gappy)) == "invalid: 3 plant states missing from the bag"
+
+    bag = write_simulation_bag(tmp_path / "damaged", result, custom_data=valid)
+    path = next(bag.glob("*.mcap"))
+    with open(path, "rb") as stream:
+        indexes = sorted(make_reader(stream).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(indexes) >= 3
+    middle = indexes[len(indexes) // 2]
+    data = bytearray(path.read_bytes())
+    data[middle.chunk_start_offset + middle.chunk_length - middle.chunk_length // 3] ^= 0x01
+    path.write_bytes(bytes(data))
+    report = repair_bag(bag)
+    assert report.chunks_lost == 1 and report.messages_lost
+
+    run = load_run(bag)
+    assert run.verdict == "invalid" and run.missing_steps > 0
+    assert verdict_cell(run).startswith(f"invalid: repair lost 1 chunk(s), {report.messages_lost} messages; "
+                                        f"{run.missing_steps} plant states missing")
+    code = main(["compare", str(bag), "--out", str(tmp_path / "out"), "--name", "c"])
+    captured = capsys.readouterr()
+    assert code == 1 and "1 of 1 runs are invalid" in captured.err
+    table = (tmp_path / "out" / "c.md").read_text()
+    assert "| invalid: repair lost 1 chunk(s)" in table and "| valid |" not in table
+    assert main(["info", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "rig.verdict=invalid" in out and f"rig.repaired={report.lost}" in out

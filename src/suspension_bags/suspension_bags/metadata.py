@@ -17,6 +17,11 @@ METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
+# custom_data keys of the rig's runs: the launcher's verdict, and what a repair lost (a bag that
+# lost data is no complete record of its run, whatever the verdict said before)
+VERDICT_KEY = "rig.verdict"
+VERDICT_REASONS_KEY = "rig.verdict_reasons"
+REPAIRED_KEY = "rig.repaired"
 
 
 @dataclasses.dataclass

@@ -5,6 +5,7 @@ files; this also salvages files whose writer was killed or whose bytes were dama
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import struct
 from pathlib import Path
@@ -18,8 +19,12 @@ from suspension_bags.errors import BagFormatError
 from suspension_bags.mcap_records import _MCAP_DAMAGE, MCAP_MAGIC, _chunk_record_end, _stream_of
 from suspension_bags.metadata import (
     METADATA_FILE,
+    REPAIRED_KEY,
+    VERDICT_KEY,
+    VERDICT_REASONS_KEY,
     TopicInfo,
     bag_metadata,
+    load_metadata,
     read_custom_data,
     serialized_custom_data,
     write_metadata_yaml,
@@ -220,6 +225,34 @@ class RepairReport:
     messages_lost: int | None = 0  # None: not known (a chunk cut by the end of the file)
     metadata_before: str = "ok"  # ok | missing | broken (reason)
     custom_data_source: str = "metadata.yaml"  # metadata.yaml | the MCAP's rosbag2 record | none
+    lost: str | None = None  # what custom_data ``rig.repaired`` now says (None: nothing lost)
+
+
+def lost_data_text(chunks_lost: int, messages_lost: int | None) -> str | None:
+    """What a repair lost, for custom_data ``rig.repaired``; None when it lost nothing."""
+    if chunks_lost == 0 and messages_lost == 0:
+        return None
+    messages = "an unknown number of messages" if messages_lost is None else f"{messages_lost} messages"
+    return f"lost {chunks_lost} chunk(s), {messages}"
+
+
+def mark_lost_data(custom: dict[str, str], lost: str) -> dict[str, str]:
+    """custom_data of a bag a repair lost data of: ``rig.repaired`` says what (after what an earlier
+    repair lost), and a stored verdict turns invalid with the loss as a reason, since the verdict
+    was given on the complete bag and every reader (info, compare, the report) shows it."""
+    out = dict(custom)
+    earlier = out.get(REPAIRED_KEY, "").strip()
+    out[REPAIRED_KEY] = f"{lost}; before that {earlier}" if earlier else lost
+    if VERDICT_KEY in out:
+        try:
+            reasons = json.loads(out.get(VERDICT_REASONS_KEY) or "[]")
+        except ValueError:
+            reasons = None
+        if not isinstance(reasons, list):
+            reasons = [out.get(VERDICT_REASONS_KEY, "")]  # kept as text: nothing is dropped
+        out[VERDICT_KEY] = "invalid"
+        out[VERDICT_REASONS_KEY] = json.dumps([*reasons, f"repair {lost}"])
+    return out
 
 
 def _surviving_custom_data(bag_dir: Path, scan: McapScan) -> tuple[dict[str, str], str, str]:
@@ -237,6 +270,15 @@ def _surviving_custom_data(bag_dir: Path, scan: McapScan) -> tuple[dict[str, str
     if custom is not None:
         return custom, state, "the MCAP's rosbag2 record"
     return {}, state, "none"
+
+
+def _recorded_message_count(bag_dir: Path) -> int | None:
+    """The message count metadata.yaml gives (written when the bag was closed), None if unknown."""
+    try:
+        count = load_metadata(bag_dir).get("message_count")
+    except BagFormatError:
+        return None
+    return count if isinstance(count, int) and count >= 0 else None
 
 
 def _topic_infos(scan: McapScan) -> dict[int, tuple[TopicInfo, str, dict[str, str]]]:
@@ -287,6 +329,10 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
     chunks_lost = scan.chunks_damaged
     if scan.indexed_chunks is not None:
         chunks_lost = max(scan.indexed_chunks - scan.chunks_recovered, chunks_lost)
+    recorded = _recorded_message_count(bag_dir) if metadata_before == "ok" else None
+    if recorded is not None and recorded > len(usable) and not scan.intact:
+        # a file cut between chunks shows no damaged chunk, but metadata.yaml counted more
+        messages_lost = max(messages_lost or 0, recorded - len(usable))
 
     if scan.intact:
         counts = {info.name: 0 for info, _d, _m in topics.values()}
@@ -328,6 +374,9 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
             f"{scan.bytes_discarded} of {len(data)} bytes unreadable); nothing to repair"
         )
 
+    lost = lost_data_text(chunks_lost, messages_lost)
+    if lost is not None:
+        custom = mark_lost_data(custom, lost)
     tmp_dir = bag_dir / f".{mcap_path.stem}.repair"
     if tmp_dir.exists():
         shutil.rmtree(tmp_dir)
@@ -365,4 +414,5 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
         messages_lost,
         metadata_before,
         source,
+        lost,
     )

@@ -20,8 +20,11 @@ after the road's last non-zero rate (the end of a bump).
 The run's verdict comes from the bag's ``custom_data`` (``rig.verdict`` = valid | invalid and
 ``rig.verdict_reasons``, a JSON list, stored by the launcher after the recording), else from the
 last ``suspension_interfaces/msg/RunVerdict`` on ``/rig/verdict`` (the plant's, at the run's end),
-else "unknown" (bags recorded before verdicts existed). Messages are always decoded with the
-schema stored in the bag, so bags recorded before a field was added (``run_id``) still read.
+else "unknown" (bags recorded before verdicts existed). Whatever it says, a run reads as invalid
+when a repair lost some of its bag (custom_data ``rig.repaired``) or when plant states are missing
+between its first and last step: a verdict was given on the complete run, not on what is left.
+Messages are always decoded with the schema stored in the bag, so bags recorded before a field was
+added (``run_id``) still read.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import numpy as np
 from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_STATE, ROAD, RUN_VERDICT
 from rig_runtime.stamps import seconds
 from suspension_bags.errors import BagFormatError
+from suspension_bags.metadata import REPAIRED_KEY, VERDICT_KEY, VERDICT_REASONS_KEY
 from suspension_bags.reader import BagReader
 from suspension_sim.figures import PanelSeries, plot_paper_panels
 from suspension_sim.metrics import METRIC_UNITS, Metrics, compute_metrics
@@ -44,8 +48,6 @@ from suspension_sim.tables import markdown_table, write_csv
 
 ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
 VERDICT_TOPIC = RUN_VERDICT  # suspension_interfaces/msg/RunVerdict, once at the end of a run
-VERDICT_KEY = "rig.verdict"
-VERDICT_REASONS_KEY = "rig.verdict_reasons"
 RUN_ID_KEY = "rig.run_id"
 VERDICTS = ("valid", "invalid", "unknown")
 _STATE_FIELDS = (
@@ -119,6 +121,22 @@ def verdict_from_custom_data(custom: dict[str, str], bag: Path) -> tuple[str, li
     if not isinstance(reasons, list):
         raise BagFormatError(f"bag {bag}: custom_data {VERDICT_REASONS_KEY} is not a JSON list of strings")
     return verdict, [str(r) for r in reasons]
+
+
+def incomplete_run_verdict(
+    verdict: str, reasons: list[str], repaired: str, missing: int
+) -> tuple[str, list[str]]:
+    """The verdict of a run whose bag is incomplete: invalid when a repair lost data (``repaired``,
+    custom_data ``rig.repaired``) or ``missing`` plant states are absent, with that as a reason
+    (the repair's once: ``rig repair`` already adds it to a stored verdict's reasons)."""
+    added = []
+    if repaired.strip() and not any(r.startswith("repair lost") for r in reasons):
+        added.append(f"repair {repaired.strip()}")
+    if missing > 0:
+        added.append(f"{missing} plant states missing from the bag")
+    if not added and not (repaired.strip() and verdict != "invalid"):
+        return verdict, reasons
+    return "invalid", reasons + added
 
 
 def short_reasons(reasons: Sequence[str], limit: int = 80) -> str:
@@ -199,6 +217,8 @@ def load_run(
         valid, reasons = verdict_messages[-1]
         verdict, source = ("valid" if valid else "invalid"), VERDICT_TOPIC
     steps = np.array(sorted(states))
+    verdict, reasons = incomplete_run_verdict(verdict, list(reasons), custom.get(REPAIRED_KEY, ""),
+                                              int(steps[-1] - steps[0] + 1 - steps.size))
     t = np.array([states[k][0] for k in steps])
     values = np.array([states[k][1] for k in steps]).T
     on_stop = np.array([states[k][2] for k in steps])

@@ -14,7 +14,7 @@ from typing import Any, Mapping, Sequence
 
 from rig_runtime.node_parameters import ParamSpec, check_values, ros_arguments, spec_table
 from suspension_bags.errors import BagFormatError
-from suspension_bags.metadata import parse_custom_data
+from suspension_bags.metadata import REPAIRED_KEY, parse_custom_data
 from suspension_bags.reader import BagReader
 from suspension_bags.repair import RepairReport, repair_bag
 from suspension_rig.errors import RigError
@@ -314,6 +314,7 @@ def repair_summary(report: RepairReport) -> str:
         f"{report.chunks_recovered} complete chunks; lost {report.chunks_lost} damaged or cut "
         f"chunk(s) with {lost_messages} messages, discarded {report.bytes_discarded} bytes; "
         f"{metadata}{backup}"
+        + (f"; custom_data {REPAIRED_KEY} records the loss: the run reads as invalid" if report.lost else "")
     )
 
 
