@@ -421,6 +421,34 @@ def test_report_override_uses_the_one_parser() -> None:
         cli_bags._report_overrides(["duration=1.0", "duration=2.0"])
 
 
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--theta-true", "nan", "--theta-true: must be a finite number > 0, got nan"),
+        ("--theta-true", "-5", "--theta-true: must be a finite number > 0, got -5"),
+        ("--theta-true", "0", "--theta-true: must be a finite number > 0"),
+        ("--settle-reference", "-1e9", "--settle-reference: must be a finite number >= 0, got -1e9"),
+        ("--settle-reference", "inf", "--settle-reference: must be a finite number >= 0"),
+    ],
+)
+def test_compare_refuses_non_physical_plant_facts(
+    option: str, value: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["compare", str(tmp_path / "bag"), "--out", str(tmp_path / "out"), f"{option}={value}"]
+    code, err = run_main(argv, capsys)
+    assert_one_line(code, err, "rig compare: error: argument " + message)
+    assert not (tmp_path / "out").exists()
+
+
+def test_compare_reads_plant_facts_in_scientific_notation(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["compare", str(tmp_path / "no_bag"), "--out", str(tmp_path / "out"),
+            "--theta-true", "1.5e10", "--settle-reference", "0"]
+    code, err = run_main(argv, capsys)
+    assert_one_line(code, err, "no_bag does not exist")  # past the options: the bag is what is wrong
+
+
 # ---------------------------------------------------------------------------------------------
 # through the real entry point
 

@@ -17,6 +17,7 @@ from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import REPAIRED_KEY, parse_custom_data
 from suspension_bags.reader import BagReader
 from suspension_bags.repair import RepairReport, repair_bag
+from suspension_rig.cli.value_types import non_negative, positive
 from suspension_rig.errors import RigError
 
 
@@ -333,12 +334,14 @@ def _register_compare(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--name", default="comparison", help="file name stem of the outputs (default comparison)")
     p.add_argument("--title", help="figure and table title")
+    # theta = alpha A is a positive physical constant; the settling window starts at a sim time
+    # (>= 0): nan, inf or a sign error would only show as nonsense metrics in the table
     p.add_argument(
-        "--theta-true", type=float, help="the plant's true theta = alpha A [N/m^3] for theta_hat errors"
+        "--theta-true", type=positive, help="the plant's true theta = alpha A [N/m^3] for theta_hat errors"
     )
     p.add_argument(
         "--settle-reference",
-        type=float,
+        type=non_negative,
         help="start of the settling-time window [s] (default: custom_data, else the road's end)",
     )
     p.set_defaults(func=_run_compare)
