@@ -244,6 +244,45 @@ def test_record_verb_checks_its_destination_and_options(
         assert_one_line(code, err, message)
 
 
+def test_a_failed_or_interrupted_run_names_its_kept_log_directory(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from suspension_rig import launcher
+
+    kept = tmp_path / "rig-paper_case1_nominal-abcd"
+    result = launcher.GraphRunResult("paper_case1_nominal", "ii", "lockstep", 1, kept / "p.yaml", kept, None)
+    result.failures.append("controller_node exited with code 1\nTraceback ...")
+    with pytest.raises(launcher.GraphRunError) as failed:
+        launcher._check_outcome(result)
+    assert str(failed.value).splitlines()[0].endswith(f"(logs kept in {kept})")
+
+    def fail(*_args: object, **_kwargs: object) -> None:
+        raise failed.value
+
+    monkeypatch.setattr(launcher, "run_scenario", fail)
+    code, err = run_main(["graph", "run", "paper_case1_nominal", "--controller", "ii", "--quiet"], capsys)
+    lines = err.strip().splitlines()
+    assert code == 1 and lines[-1] == f"rig graph run: error: 1 of 1 runs failed: ii (logs in {kept})"
+
+    def interrupt(*_args: object, **_kwargs: object) -> None:
+        raise KeyboardInterrupt(f"logs kept in {kept}")  # as the launcher says
+
+    monkeypatch.setattr(launcher, "run_scenario", interrupt)
+    code, err = run_main(["graph", "run", "paper_case1_nominal", "--controller", "ii", "--quiet"], capsys)
+    assert code == 130
+    last = err.strip().splitlines()[-1]
+    assert last == f"rig graph run: interrupted: logs kept in {kept}"
+
+
+def test_the_log_dir_help_says_where_logs_go(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["graph", "run", "--help"])
+    text = "".join(capsys.readouterr().out.split())  # argparse wraps lines, even at a hyphen
+    for said in ("ROS logs (ros/) in DIR/SCENARIO/LAW, always kept",
+                 "default: /tmp/rig-SCENARIO-xxxx, removed after a valid run, kept and named after a failed"):
+        assert "".join(said.split()) in text
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

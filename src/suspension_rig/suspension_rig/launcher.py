@@ -650,6 +650,10 @@ def run_scenario(
         if own_log_dir:
             shutil.rmtree(log_dir, ignore_errors=True)  # refused before any node ran: nothing to keep
         raise
+    except KeyboardInterrupt:
+        # the logs of an interrupted run are kept: the command line's last line names them, also
+        # when a second Ctrl-C cut the orderly stop short
+        raise KeyboardInterrupt(f"logs kept in {log_dir}") from None
     finally:
         if probe is not None:
             probe.cancel()
@@ -921,6 +925,6 @@ def _check_outcome(result: GraphRunResult) -> None:
     detail = "\n".join(result.failures)
     raise GraphRunError(
         f"graph run of {result.scenario} failed: {'; '.join(first_lines)} "
-        f"(logs in {result.log_dir})\n{detail}",
+        f"(logs kept in {result.log_dir})\n{detail}",
         result,
     )

@@ -72,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rig {name}: error: out of memory (lower the rate, duration or batch size)",
               file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"rig {name}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # the launcher's says where the run's logs were kept
+        print(f"rig {name}: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
         return 130
 

@@ -156,7 +156,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
             if not args.quiet:
                 print("\n".join(str(exc).splitlines()[1:]), file=sys.stderr, flush=True)
-            failed.append(law)
+            failed.append(f"{law} (logs in {exc.result.log_dir})")
             continue
         s = result.summary
         line = (f"{run_sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
@@ -244,7 +244,9 @@ def register(subparsers: Any) -> None:
     run.add_argument("--record", metavar="DIR",
                      help="record each run with the recorder node into DIR/SCENARIO/LAW (rosbag2 MCAP)")
     run.add_argument("--log-dir", metavar="DIR",
-                     help="node logs and params file in DIR/SCENARIO/LAW (default: a temporary directory)")
+                     help="node logs, params file and ROS logs (ros/) in DIR/SCENARIO/LAW, always kept; "
+                          "default: /tmp/rig-SCENARIO-xxxx, removed after a valid run, kept and named "
+                          "after a failed or interrupted one (docs/nodes.md, Logs)")
     run.add_argument("--quiet", action="store_true", help="only the result line of each run")
     run.add_argument("--tuning", choices=("none", "realtime"), default="none",
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
