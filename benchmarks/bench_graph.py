@@ -11,7 +11,9 @@ Measured in the same run, each run on its own ROS domain (``--domain-base`` and 
 2. lockstep graph: road + plant + controller processes at 1 kHz (realtime_1khz_demo in lockstep)
    with ``timing`` same_period and pipelined d = 1 (the plant integrates step k with the answer to
    state k - 1, so its integration overlaps the controller's answer), and the paper case at
-   10 kHz (same_period): steps per second, the factor over real time and over the ping-pong rate.
+   10 kHz (same_period): steps per second, the factor over real time and over the ping-pong rate;
+   each ``--lockstep-repeats`` (3) times, interleaved, the median reported beside every run (one
+   run of a few seconds on a shared VM varies by up to 2x from the next).
 3. realtime graph: ``--seconds`` (60) at 1 kHz (realtime_1khz_demo) for every combination of
    timing (same_period, pipelined d = 1, d = 2: ``--pipeline-steps 0,1,2``), process tuning (the
    launcher's preset ``realtime``, plant and controller on SCHED_FIFO where the OS allows it, and
@@ -431,39 +433,58 @@ def controller_settings(sc: Any) -> dict[str, Any]:
             "compensation": ctrl.get("compensation", "none")}
 
 
-def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int]) -> list[dict[str, Any]]:
+def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int],
+                     repeats: int = 1) -> list[dict[str, Any]]:
+    """Each lockstep configuration ``repeats`` times, interleaved (the order rotates every repeat,
+    so a slow phase of a shared machine hits every configuration); figures of the median run."""
     seconds = 2.0 if quick else 5.0
     plan = (  # (scenario, rate, substeps, d): the 1 kHz demo both ways, the paper case at 10 kHz
         (REALTIME_SCENARIO, 1000.0, 10, 0),
         (REALTIME_SCENARIO, 1000.0, 10, 1),
         (PAPER_SCENARIO, 10000.0, 2, 0),
     )
+    runs: dict[int, list[dict[str, Any]]] = {i: [] for i in range(len(plan))}
+    for repeat in range(repeats):
+        order = [(i + repeat) % len(plan) for i in range(len(plan))]
+        for i in order:
+            name, rate, substeps, d = plan[i]
+            timing = "pipelined" if d else "same_period"
+            progress(f"lockstep {name} at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
+                     + f", {seconds:g} s sim, repeat {repeat + 1}/{repeats} (domain {domains[i]})")
+            sc = lockstep_scenario(name, seconds, rate, substeps, d)
+            out = run_graph(sc, domains[i], None, f"lockstep-{rate:g}-{timing}")
+            s = out.summary
+            sps = s.get("steps_per_second")
+            runs[i].append({
+                "rate_hz": rate, "steps_per_s": sps, "timing": timing,
+                "pipeline_steps": d, "scenario": name,
+                "sim_seconds": seconds, "substeps": substeps, "steps": s.get("step"),
+                **controller_settings(sc), "tuning": "none", "fallback_steps": s.get("fallback_steps"),
+                "steal": out.steal,
+                "verdict_valid": bool(out.verdict.get("valid")), "error": out.error,
+                "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
+            })
     entries = []
-    for (name, rate, substeps, d), domain in zip(plan, domains):
-        timing = "pipelined" if d else "same_period"
-        progress(f"lockstep {name} at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
-                 + f", {seconds:g} s sim (domain {domain})")
-        sc = lockstep_scenario(name, seconds, rate, substeps, d)
-        out = run_graph(sc, domain, None, f"lockstep-{rate:g}-{timing}")
-        s = out.summary
-        sps = s.get("steps_per_second")
-        ratio = sps / pingpong["round_trips_per_s"] if sps and pingpong else None
-        entry = {
-            "rate_hz": rate, "steps_per_s": sps, "pingpong_ratio": ratio, "timing": timing,
-            "pipeline_steps": d, "real_time_factor": sps / rate if sps else None, "scenario": name,
-            "sim_seconds": seconds, "substeps": substeps, "steps": s.get("step"), **controller_settings(sc),
-            "tuning": "none", "fallback_steps": s.get("fallback_steps"), "steal": out.steal,
-            "verdict_valid": bool(out.verdict.get("valid")), "error": out.error,
-            "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
-        }
+    for i, (name, rate, _substeps, d) in enumerate(plan):
+        done = runs[i]
+        measured = sorted((r for r in done if r["steps_per_s"]), key=lambda r: r["steps_per_s"])
+        entry = dict(measured[len(measured) // 2] if measured else done[-1])
+        sps = entry["steps_per_s"]
+        entry["runs_steps_per_s"] = [r["steps_per_s"] for r in done]
+        entry["repeats"] = len(done)
+        entry["error"] = next((r["error"] for r in done if r["error"]), None)
+        entry["pingpong_ratio"] = sps / pingpong["round_trips_per_s"] if sps and pingpong else None
+        entry["real_time_factor"] = sps / rate if sps else None
         entries.append(entry)
+        timing = entry["timing"]
+        listed = ", ".join(fnum(v) for v in entry["runs_steps_per_s"])
         print(f"lockstep graph at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
-              + f" ({name}, {seconds:g} s sim, {fnum(s.get('step'))} steps): {fnum(sps)} steps/s = "
-              f"{fnum(entry['real_time_factor'], digits=2)} x real time = {fnum(ratio, digits=2)} x the "
-              f"ping-pong rate; fallback steps {fnum(s.get('fallback_steps'))}; "
-              f"steal {fnum(out.steal, 100, 1)} %")
-        if out.error:
-            print(f"    RUN FAILED: {out.error}")
+              + f" ({name}, {seconds:g} s sim, {fnum(entry['steps'])} steps; median of {len(done)}: "
+              f"{listed}): {fnum(sps)} steps/s = {fnum(entry['real_time_factor'], digits=2)} x real time = "
+              f"{fnum(entry['pingpong_ratio'], digits=2)} x the ping-pong rate; fallback steps "
+              f"{fnum(entry['fallback_steps'])}; steal {fnum(entry['steal'], 100, 1)} %")
+        if entry["error"]:
+            print(f"    RUN FAILED: {entry['error']}")
         print_nodes(entry["nodes"])
     return entries
 
@@ -678,6 +699,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--compensation", type=word_list, default=None, metavar="MODE,...",
                         help="controller_node.compensation for the realtime runs (none|predictor|profile; "
                              "default: the scenario's own)")
+    parser.add_argument("--lockstep-repeats", type=int, default=3,
+                        help="runs per lockstep configuration, interleaved; the median is reported (3)")
     parser.add_argument("--floor-seconds", type=float, default=None,
                         help="length of the wake-up floor run before the realtime runs [s] (default: "
                              "--seconds; 0 skips it)")
@@ -731,6 +754,8 @@ def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, st
             realtime_scenario(case, seconds, args.set)
     except (RigError, ScenarioError) as exc:
         raise BenchError(str(exc).splitlines()[0]) from None
+    if not 1 <= args.lockstep_repeats <= 20:
+        raise BenchError(f"--lockstep-repeats must be in 1..20, got {args.lockstep_repeats}")
     if args.floor_seconds is not None and not (math.isfinite(args.floor_seconds) and args.floor_seconds >= 0):
         raise BenchError(f"--floor-seconds must be >= 0, got {args.floor_seconds:g}")
     count = 4 + len(cases)  # ping-pong, three lockstep runs, one domain per realtime run
@@ -762,7 +787,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops like Ctrl-C: runs and load killed
     floor_seconds = seconds if args.floor_seconds is None else args.floor_seconds
-    estimate = ((0 if args.only == "realtime" else (50 if args.quick else 90)) + len(cases) * (seconds + 9)
+    lockstep_estimate = (50 if args.quick else 90) * args.lockstep_repeats
+    estimate = ((0 if args.only == "realtime" else lockstep_estimate) + len(cases) * (seconds + 9)
                 + (floor_seconds if cases else 0))
     progress(f"{len(cases)} realtime runs of {seconds:g} s; about {estimate / 60:.1f} min in all")
     report: dict[str, Any] = {
@@ -790,7 +816,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"bare rclpy ping-pong (2 processes, PlantState -> ValveCommand): "
                   f"{pp['round_trips_per_s']:.0f} round trips/s, p50 {pp['p50_round_trip_s'] * 1e6:.0f} us, "
                   f"p99 {pp['p99_round_trip_s'] * 1e6:.0f} us; steal {fnum(pp['steal'], 100, 1)} %")
-            report["lockstep"] = lockstep_section(args.quick, pp, [domain + 1, domain + 2, domain + 3])
+            report["lockstep"] = lockstep_section(args.quick, pp, [domain + 1, domain + 2, domain + 3],
+                                                  args.lockstep_repeats)
         domain += 4
         if cases and floor_seconds > 0:
             progress(f"wake-up floor: {floor_seconds:g} s of 1 ms sleeps (benchmarks/wakeup_floor.py)")
