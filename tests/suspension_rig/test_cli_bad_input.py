@@ -182,7 +182,7 @@ def test_record_into_an_existing_bag_or_nonempty_dir_is_refused(
     assert_one_line(code, err, str(bag))
 
 
-@pytest.mark.parametrize("content", ["metadata.yaml", "run_0.mcap"])
+@pytest.mark.parametrize("content", ["metadata.yaml", "old_bag_0.mcap"])  # a bag, or one killed early
 @pytest.mark.parametrize("inside", [False, True])
 def test_record_into_a_directory_inside_a_bag_is_refused_before_any_node_starts(
     tmp_path: Path, content: str, inside: bool, capsys: pytest.CaptureFixture[str],
@@ -205,6 +205,15 @@ def test_record_into_a_directory_inside_a_bag_is_refused_before_any_node_starts(
     code, err = run_main(["record", "-o", str(record / "new")], capsys)
     assert_one_line(code, err, "--output", f"inside the bag {old_bag}")
     assert destinations.bag_destination_problem(tmp_path / "elsewhere" / "bag") is None
+
+
+def test_a_loose_recording_does_not_make_its_folder_a_bag(tmp_path: Path) -> None:
+    """A folder holding someone's run.mcap is not a bag: a new bag may go beside it."""
+    (tmp_path / "run.mcap").write_text("x")
+    (tmp_path / "notes_a.mcap").write_text("x")
+    assert destinations.bag_destination_problem(tmp_path / "new" / "bag") is None
+    (tmp_path / f"{tmp_path.name}_3.mcap").write_text("x")  # as a recorder names a bag's files
+    assert "inside the bag" in (destinations.bag_destination_problem(tmp_path / "new" / "bag") or "")
 
 
 def test_record_destinations_that_cannot_be_written(

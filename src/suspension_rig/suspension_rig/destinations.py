@@ -29,16 +29,22 @@ def _creatable(path: Path, what: str) -> str | None:
 
 
 def _holds_bag(folder: Path) -> bool:
-    """Whether ``folder`` holds a bag's files (metadata.yaml or an .mcap); unreadable: no."""
+    """Whether ``folder`` is a bag: metadata.yaml, or an .mcap named as a recorder names its files
+    in a bag directory (``FOLDER_N.mcap``: a bag whose recorder was killed before its metadata).
+    A loose recording elsewhere (``~/run.mcap``) does not make its folder a bag. Unreadable: no."""
+    stem = f"{folder.name}_"
     try:
         with os.scandir(folder) as entries:
-            return any(e.name == "metadata.yaml" or e.name.endswith(".mcap") for e in entries)
+            return any(e.name == "metadata.yaml"
+                       or (e.name.startswith(stem) and e.name.endswith(".mcap")
+                           and e.name[len(stem):-len(".mcap")].isdigit())
+                       for e in entries)
     except OSError:
         return False
 
 
 def _enclosing_bag(path: Path) -> Path | None:
-    """The nearest existing parent of ``path`` that holds a bag, or None."""
+    """The nearest existing parent of ``path`` that is a bag, or None."""
     for parent in Path(os.path.abspath(path)).parents:
         if parent.is_dir() and _holds_bag(parent):
             return parent
