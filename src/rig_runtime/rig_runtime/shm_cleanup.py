@@ -139,6 +139,17 @@ def clean_fastdds_shm(shm_dir: Path = SHM_DIR) -> list[str]:
     return remove_orphan_ports(shm_dir)
 
 
-if __name__ == "__main__":  # `python -m rig_runtime.shm_cleanup`: by hand, after a kill -9
+def main(argv: list[str] | None = None) -> int:
+    """``python -m rig_runtime.shm_cleanup``: by hand, after a kill -9."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m rig_runtime.shm_cleanup",
+                                     description=(__doc__ or "").splitlines()[0])
+    parser.parse_args(argv)
     orphans = clean_fastdds_shm()
     print(f"removed {len(orphans) // 2} orphaned Fast DDS port(s) besides `fastdds shm clean`'s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
