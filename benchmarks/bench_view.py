@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shlex
 import socket
 import statistics
@@ -159,6 +160,91 @@ def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[
             "received": received, "error": error, "domain_id": result.domain_id}
 
 
+PROGRESS_LINE = re.compile(r"plant_node: t = ([0-9.]+) /")
+TOGGLE_SETTLE = 0.3  # [s] windows starting this soon after a viewer came or went are left out
+
+
+def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[str, Any]:
+    """One lockstep run with the view node throughout and a viewer that connects for ``period``
+    wall seconds, then stays away for as long, and so on: the plant's rate in the windows between
+    its progress lines (every 0.1 s of sim time), with and without a connected viewer. The runs'
+    differences (start-up, where the scheduler put the processes) are gone; a slow phase of the
+    machine falls on both states alike."""
+    from suspension_rig.launcher import GraphRunError, run_scenario
+
+    port = free_port()
+    settings: dict[str, Any] = {"port": port}
+    if max_rate_hz is not None:
+        settings["max_rate_hz"] = max_rate_hz
+    marks: list[tuple[float, float]] = []  # (wall, sim t) of the plant's progress lines
+    states: list[tuple[float, bool]] = [(0.0, False)]  # (wall from, viewer connected)
+    started, stop = threading.Event(), threading.Event()
+    closing: list[float] = []  # [s] each close handshake
+
+    def on_progress(line: str) -> None:
+        found = PROGRESS_LINE.search(line)
+        if found:
+            marks.append((time.monotonic(), float(found.group(1))))
+            started.set()
+
+    def toggler() -> None:
+        started.wait()
+        while not stop.is_set():
+            client = FoxgloveClient(port, WATCHED)
+            client.__enter__()
+            if client.wait_subscribed(10.0):
+                states.append((time.monotonic(), True))
+            stop.wait(period)
+            left = time.monotonic()
+            states.append((left, False))  # it stops reading now; the close handshake may take longer
+            client.close()
+            closing.append(time.monotonic() - left)
+            stop.wait(max(0.0, period - (time.monotonic() - left)))
+
+    thread = threading.Thread(target=toggler, daemon=True)
+    thread.start()
+    log_dir = Path(tempfile.mkdtemp(prefix="bench-view-toggle-"))
+    error = ""
+    try:
+        result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings,
+                              progress=on_progress)
+    except GraphRunError as exc:
+        result, error = exc.result, str(exc).splitlines()[0]
+    finally:
+        stop.set()
+        thread.join(timeout=15)
+    rate_hz = float(scenario.rate_hz)
+    windows: dict[bool, list[float]] = {True: [], False: []}
+    blocks: list[tuple[float, bool, list[float]]] = []  # (state began, connected, its windows' rates)
+    for (w0, t0), (w1, t1) in zip(marks, marks[1:]):
+        if w1 <= w0 or t1 <= t0:
+            continue
+        began, on = [(at, connected) for at, connected in states if at <= w0][-1]
+        if w0 - began < TOGGLE_SETTLE or any(w0 < change <= w1 for change, _ in states):
+            continue  # just after a change, or a change inside the window
+        rate = (t1 - t0) * rate_hz / (w1 - w0)
+        windows[on].append(rate)
+        if blocks and blocks[-1][0] == began:
+            blocks[-1][2].append(rate)
+        else:
+            blocks.append((began, on, [rate]))
+    # each connected block against the mean of the blocks without a viewer beside it
+    ratios = []
+    for i, (_began, on, rates) in enumerate(blocks):
+        beside = [statistics.median(r) for _b, o, r in blocks[max(0, i - 1):i + 2] if not o]
+        if on and beside:
+            ratios.append(statistics.median(rates) / statistics.mean(beside))
+    return {
+        "period": period, "steps_per_second": result.summary.get("steps_per_second"), "error": error,
+        "windows_connected": len(windows[True]), "windows_alone": len(windows[False]),
+        "median_connected": statistics.median(windows[True]) if windows[True] else None,
+        "median_alone": statistics.median(windows[False]) if windows[False] else None,
+        "block_ratios": ratios, "block_ratio_median": statistics.median(ratios) if ratios else None,
+        "connections": sum(1 for _at, on in states if on),
+        "close_seconds_max": max(closing, default=None),
+    }
+
+
 def section(title: str, scenario: Any, conditions: dict[str, Condition], repeats: int,
             max_rate_hz: float | None, key: str) -> dict[str, Any]:
     names = list(conditions)
@@ -220,6 +306,26 @@ def markdown(report: dict[str, Any]) -> str:
         cpu = ", ".join(f"{n} {v:.1f}" for n, v in f["cpu_seconds_median"].items())
         lines.append(f"| {name} | {fmt(f['median'], '.0f')} | {', '.join(f'{v:.0f}' for v in f['values'])} | "
                      f"{fmt(f['paired_ratio'], '.3f')} | {cpu} |")
+    toggle = report.get("toggle")
+    if toggle:
+        ratios = ", ".join(f"{r:.3f}" for r in toggle["block_ratios"])
+        lines += [
+            "",
+            f"## Lockstep 1 kHz, one run of {a['toggle_seconds']:g} s with the view node, a viewer "
+            f"{a['toggle_period']:g} s on and {a['toggle_period']:g} s off",
+            "",
+            "The plant's rate between its progress lines (0.1 s of sim time), windows starting "
+            f"{TOGGLE_SETTLE:g} s or more after the viewer came or went:",
+            "",
+            "| viewer | windows | steps/s (median) |",
+            "| --- | --- | --- |",
+            f"| connected | {toggle['windows_connected']} | {fmt(toggle['median_connected'], '.0f')} |",
+            f"| away | {toggle['windows_alone']} | {fmt(toggle['median_alone'], '.0f')} |",
+            "",
+            f"Each connected block against the blocks without a viewer beside it ({toggle['connections']} "
+            f"connections): median ratio **{fmt(toggle['block_ratio_median'], '.3f')}** (blocks: {ratios}); "
+            f"the longest close handshake took {fmt(toggle['close_seconds_max'], '.2f')} s.",
+        ]
     lines += [
         "",
         f"## Realtime 1 kHz, {a['realtime_seconds']:g} s: late share (late commands / steps)",
@@ -252,12 +358,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="the view's decimation (default: its own)")
     parser.add_argument("--no-diagnose", dest="diagnose", action="store_false",
                         help="leave out the lockstep conditions 'node only' and 'publishers every step'")
+    parser.add_argument("--toggle-seconds", type=float, default=60.0,
+                        help="sim time of the one lockstep run with a viewer that comes and goes [s] "
+                             "(0: skip)")
+    parser.add_argument("--toggle-period", type=float, default=2.0,
+                        help="wall time the viewer stays connected, then away [s]")
     parser.add_argument("--quick", action="store_true", help="2 s runs, one repeat, nothing written")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
                         help="where bench_view.json and bench_view.md go (default docs/results/bench_view)")
     args = parser.parse_args(argv)
     if args.quick:
         args.lockstep_seconds, args.realtime_seconds, args.repeats = 2.0, 2.0, 1
+        args.toggle_seconds = min(args.toggle_seconds, 10.0)
+    if not (args.toggle_seconds >= 0 and args.toggle_period > 0):
+        parser.error("--toggle-seconds must be >= 0 and --toggle-period > 0")
     command = shlex.join([".venv/bin/python", "benchmarks/bench_view.py", *(sys.argv[1:] if argv is None
                                                                             else argv)])
     started = time.monotonic()
@@ -277,12 +391,21 @@ def main(argv: list[str] | None = None) -> int:
     lock_conditions = {**LOCKSTEP, **(DIAGNOSE if args.diagnose else {})}
     lockstep = section("lockstep 1 kHz", scenario_for("paper_case1_nominal", args.lockstep_seconds, True),
                        lock_conditions, args.repeats, args.max_rate_hz, "steps_per_second")
+    toggle = None
+    if args.toggle_seconds > 0:
+        progress(f"lockstep 1 kHz, {args.toggle_seconds:g} s, a viewer for {args.toggle_period:g} s on, "
+                 f"{args.toggle_period:g} s off")
+        toggle_scenario = scenario_for("paper_case1_nominal", args.toggle_seconds, True).with_overrides(
+            {"plant_node.progress_interval": 0.1})
+        toggle = toggle_run(toggle_scenario, args.toggle_period, args.max_rate_hz)
+        progress(f"  {toggle}")
     realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
                        REALTIME, args.repeats, args.max_rate_hz, "late_share")
     steal1, total1 = cpu_ticks()
     report = {"command": command,
               "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
-              "lockstep": lockstep, "realtime": realtime, "wall_time": time.monotonic() - started,
+              "lockstep": lockstep, "toggle": toggle, "realtime": realtime,
+              "wall_time": time.monotonic() - started,
               "cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg(),
               "steal_share": (steal1 - steal0) / max(1, total1 - total0)}
     text = markdown(report)
@@ -293,6 +416,11 @@ def main(argv: list[str] | None = None) -> int:
                                           else f"{-100 * slower:.1f} % faster")
     print(f"lockstep with a viewer: {change} (median of paired runs; target under 5 % slower: "
           f"{'met' if slower is not None and slower < 0.05 else 'not met'})")
+    if toggle and toggle["block_ratio_median"] is not None:
+        slower = 1 - toggle["block_ratio_median"]
+        print(f"lockstep, one run, a viewer connected against away: {100 * slower:.1f} % slower (median of "
+              f"{len(toggle['block_ratios'])} blocks; target under 5 % slower: "
+              f"{'met' if slower < 0.05 else 'not met'})")
     if not args.quick:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "bench_view.json").write_text(json.dumps(report, indent=2) + "\n")
