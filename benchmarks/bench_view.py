@@ -164,6 +164,30 @@ PROGRESS_LINE = re.compile(r"plant_node: t = ([0-9.]+) /")
 TOGGLE_SETTLE = 0.3  # [s] windows starting this soon after a viewer came or went are left out
 
 
+def plant_clock_marks(log_dir: Path, arrivals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """(wall, sim t) of the plant's progress records on its own clock, not when the launcher read
+    them (it polls the log, so arrival times bunch). The plant's ``wall_time`` counts from its own
+    start on CLOCK_MONOTONIC, the clock of ``time.monotonic`` here: the start is placed where every
+    record arrives at or after it was written (the smallest arrival - wall_time)."""
+    logs = sorted(log_dir.rglob("plant_node.log"))
+    if not logs:
+        return arrivals
+    written: list[tuple[float, float]] = []
+    for line in logs[0].read_text(errors="replace").splitlines():
+        if line.startswith("RIG progress "):
+            try:
+                record = json.loads(line[len("RIG progress "):])
+                written.append((float(record["wall_time"]), float(record["t"])))
+            except (ValueError, KeyError):
+                continue
+    by_t = {round(t, 6): wall for wall, t in written}
+    offsets = [arrived - by_t[round(t, 6)] for arrived, t in arrivals if round(t, 6) in by_t]
+    if not offsets:
+        return arrivals
+    start = min(offsets)
+    return [(start + wall, t) for wall, t in written]
+
+
 def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[str, Any]:
     """One lockstep run with the view node throughout and a viewer that connects for ``period``
     wall seconds, then stays away for as long, and so on: the plant's rate in the windows between
@@ -213,6 +237,7 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
     finally:
         stop.set()
         thread.join(timeout=15)
+    marks = plant_clock_marks(log_dir, marks)
     rate_hz = float(scenario.rate_hz)
     windows: dict[bool, list[float]] = {True: [], False: []}
     blocks: list[tuple[float, bool, list[float]]] = []  # (state began, connected, its windows' rates)
@@ -242,6 +267,9 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
         "block_ratios": ratios, "block_ratio_median": statistics.median(ratios) if ratios else None,
         "connections": sum(1 for _at, on in states if on),
         "close_seconds_max": max(closing, default=None),
+        # the raw record: (wall s from the first progress line, sim s) and (wall s, connected)
+        "marks": [(round(w - marks[0][0], 4), t) for w, t in marks] if marks else [],
+        "states": [(round(max(0.0, at - marks[0][0]), 4), on) for at, on in states] if marks else [],
     }
 
 

@@ -25,6 +25,7 @@ from mcap_ros2.decoder import DecoderFactory
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01
 TIME = 0x02
+CLOSE_TIMEOUT = 1.0  # [s] for the server to answer our close frame; websockets waits 10 s by default
 
 
 @dataclass
@@ -92,7 +93,8 @@ class FoxgloveClient:
         give_up = time.monotonic() + self.connect_timeout
         while True:  # the server starts with the rig: try until it listens
             try:
-                return await websockets.connect(self.url, subprotocols=[SUBPROTOCOL], max_size=None)
+                return await websockets.connect(self.url, subprotocols=[SUBPROTOCOL], max_size=None,
+                                              close_timeout=CLOSE_TIMEOUT)
             except OSError:
                 if time.monotonic() > give_up or self._stop.is_set():
                     raise
