@@ -1,6 +1,6 @@
 """Benchmark of the Foxglove live view: does a connected viewer slow the rig?
 
-    .venv/bin/python benchmarks/bench_view.py                 # about 10 minutes on 2 loaded cores
+    .venv/bin/python benchmarks/bench_view.py                 # about 6 minutes (--repeats 5: 9)
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
     .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the two conditions of issue 13
 
@@ -17,7 +17,12 @@ machine hits each of them):
    and a viewer on a grid the publishers' sampling cannot serve (99.9 Hz, cells of 10.01 ms), so
    the plant and the controller publish /plant/timing and /controller/status every step for the
    view, as they all did before the sampling (session 5's configuration).
-2. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
+2. toggle: one lockstep run of ``--toggle-seconds`` (60) with the view node throughout and a viewer
+   that connects for ``--toggle-period`` (2 s) and stays away as long, again and again: the
+   plant's rate in the windows between its progress records (0.1 s of sim time, on the plant's
+   own clock), each connected block against the blocks beside it. The differences between runs
+   (start-up, process placement) are out of this comparison; 0 skips it.
+3. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
    the late share (late commands / steps) and command latency p99 from the plant's summary
    (target: unchanged). The deadline trip and the late-share verdict are disabled (1.0) so a
    late run is measured to its end.
