@@ -119,8 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="also write the figures as JSON")
     args = parser.parse_args(argv)
-    if not args.seconds > 0 or not 0 <= args.priority <= 99:
-        parser.error("--seconds must be > 0 and --priority in 0..99")
+    if not 0 < args.seconds <= 3600 or not 0 <= args.priority <= 99:
+        parser.error("--seconds must be in (0, 3600] and --priority in 0..99")
+    if args.json is not None and not args.json.resolve().parent.is_dir():
+        parser.error(f"--json {args.json}: directory {args.json.resolve().parent} does not exist")
     floor = measure(args.seconds, priority=args.priority)
     print(describe(floor))
     if args.json:
