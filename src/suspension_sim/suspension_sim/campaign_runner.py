@@ -19,6 +19,7 @@ import os
 import sys
 import tempfile
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -435,10 +436,13 @@ def _submit_and_write(
 
     by_key = {}
     futures = []
+    submission = uuid.uuid4().hex[:8]
     for chunk in todo:
         members = [campaign.members[i] for i in chunk.run_ids]
-        # the key names the campaign and the chunk: a re-submitted chunk is the same task
-        key = f"campaign-{campaign.digest()}-chunk-{chunk.index:05d}"
+        # the key names the campaign, the chunk and this submission: an interrupted run cancels its
+        # futures on the way out, and a resume in the same client under the same key got that
+        # cancelled future back (FutureCancelledError, seen once in the resume test under CI)
+        key = f"campaign-{campaign.digest()}-chunk-{chunk.index:05d}-{submission}"
         future = client.submit(
             run_members, members, campaign.metrics, chunk.index, kernel, key=key, pure=False, retries=1
         )
