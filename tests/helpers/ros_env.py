@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import fcntl
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -136,20 +135,12 @@ def python_module(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def fastdds_executable() -> str | None:
-    candidate = Path(sys.prefix) / "bin" / "fastdds"
-    return str(candidate) if candidate.is_file() else shutil.which("fastdds")
-
-
 def clean_shared_memory() -> None:
-    """Remove Fast DDS shared-memory segments whose owners died (``fastdds shm clean``), and the
-    orphaned port files the tool cannot see (``rig_runtime.shm_cleanup``, as the launcher does)."""
-    from rig_runtime.shm_cleanup import remove_orphan_ports
+    """Remove Fast DDS shared-memory segments whose owners died and the orphaned port files the
+    tool cannot see: the launcher's own cleanup (``rig_runtime.shm_cleanup``)."""
+    from rig_runtime.shm_cleanup import clean_fastdds_shm
 
-    fastdds = fastdds_executable()
-    if fastdds is not None:
-        subprocess.run([fastdds, "shm", "clean"], check=False, capture_output=True, timeout=30)
-    remove_orphan_ports()
+    clean_fastdds_shm()
 
 
 def _signal_group(process: subprocess.Popen, signum: int) -> None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -127,13 +128,19 @@ def remove_orphan_ports(
     return removed
 
 
+def fastdds_tool() -> str | None:
+    """The ``fastdds`` tool: the venv's (PyPI wheels), else the one on PATH (a ROS install)."""
+    candidate = Path(sys.prefix) / "bin" / "fastdds"
+    return str(candidate) if candidate.is_file() else shutil.which("fastdds")
+
+
 def clean_fastdds_shm(shm_dir: Path = SHM_DIR) -> list[str]:
-    """``fastdds shm clean`` (when the venv has it), then ``remove_orphan_ports``: the files that
+    """``fastdds shm clean`` (where the tool is found), then ``remove_orphan_ports``: the files that
     the processes of a run, killed or not, left in shared memory. Returns the orphans removed."""
-    tool = Path(sys.executable).parent / "fastdds"
-    if tool.exists():
+    tool = fastdds_tool()
+    if tool is not None:
         try:
-            subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
+            subprocess.run([tool, "shm", "clean"], capture_output=True, timeout=30, check=False)
         except subprocess.TimeoutExpired:
             pass  # a stuck tool must not hang the launcher's shutdown; the orphans still go
     return remove_orphan_ports(shm_dir)
