@@ -66,6 +66,8 @@ def thread_report(out: str) -> tuple[str, list[tuple[int, int, int, list[int]]]]
     (" nice = 10 ", ProcessTuning(nice=10)),
     ("fifo=1,cpus=1", ProcessTuning(fifo_priority=1, cpus=(1,))),
     ("nice=-5,cpus=0-2+5", ProcessTuning(nice=-5, cpus=(0, 1, 2, 5))),
+    ("sched=idle", ProcessTuning(idle=True)),
+    ("sched=idle,cpus=1", ProcessTuning(idle=True, cpus=(1,))),
 ])
 def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) -> None:
     tuning = ProcessTuning.parse(text)
@@ -84,6 +86,9 @@ def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) 
     ("fifo", "key=value"),
     ("nice=1,nice=2", "twice"),
     ("fifo=50,nice=5", "exclude"),
+    ("sched=batch", "must be idle"),
+    ("sched=idle,nice=5", "excludes fifo and nice"),
+    ("fifo=10,sched=idle", "excludes fifo and nice"),
     ("rr=10", "unknown process tuning item"),
 ])
 def test_tuning_text_is_rejected_with_the_reason(text: str, reason: str) -> None:
@@ -110,6 +115,8 @@ def test_a_refused_request_is_reported_and_the_process_runs_without_it(
     monkeypatch.setattr(os, "setpriority", refuse)
     in_effect, refused = ros_runtime.apply_process_tuning(ProcessTuning(nice=-5))
     assert in_effect == "default" and "nice -5 refused" in refused[0]
+    in_effect, refused = ros_runtime.apply_process_tuning(ProcessTuning(idle=True))
+    assert in_effect == "default" and "SCHED_IDLE refused" in refused[0]
 
 
 def test_nice_and_affinity_reach_every_thread_of_the_process() -> None:
@@ -121,6 +128,16 @@ def test_nice_and_affinity_reach_every_thread_of_the_process() -> None:
     assert len(threads) >= 2
     assert all(nice == 7 and cpus == [cpu] for _policy, _priority, nice, cpus in threads), threads
     assert f"in effect: nice=7,cpus={cpu}" in child.stderr
+
+
+def test_sched_idle_reaches_every_thread_of_the_process() -> None:
+    """SCHED_IDLE needs no privileges: every thread has it."""
+    child = run_child(THREAD_REPORT, "sched=idle")
+    assert child.returncode == 0, child.stderr
+    in_effect, threads = thread_report(child.stdout)
+    assert in_effect == "sched=idle"
+    assert len(threads) >= 2
+    assert all(policy == os.SCHED_IDLE for policy, _prio, _nice, _cpus in threads), threads
 
 
 def test_sched_fifo_reaches_every_thread_or_is_refused_with_a_message() -> None:

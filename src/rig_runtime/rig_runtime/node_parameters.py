@@ -261,12 +261,15 @@ class ProcessTuning:
 
     Text form (``RIG_PROCESS_TUNING``, the launcher's ``scheduling`` option): comma-separated
     items ``fifo=P`` (SCHED_FIFO priority 1..99), ``nice=N`` (-20..19; below the current value
-    needs privileges), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity).
+    needs privileges), ``sched=idle`` (SCHED_IDLE: the process runs only on CPU time no other
+    process wants, and any other process that wakes takes the CPU from it at once; no privileges
+    needed), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity).
     """
 
     fifo_priority: int | None = None
     nice: int | None = None
     cpus: tuple[int, ...] | None = None
+    idle: bool = False
 
     @property
     def empty(self) -> bool:
@@ -279,6 +282,8 @@ class ProcessTuning:
             items.append(f"fifo={self.fifo_priority}")
         if self.nice is not None:
             items.append(f"nice={self.nice}")
+        if self.idle:
+            items.append("sched=idle")
         if self.cpus is not None:
             items.append("cpus=" + "+".join(str(c) for c in self.cpus))
         return ",".join(items)
@@ -303,10 +308,16 @@ class ProcessTuning:
                 fields["nice"] = _int_in(key, value, NICE_RANGE)
             elif key == "cpus":
                 fields["cpus"] = _cpu_list(value)
+            elif key == "sched":
+                if value != "idle":
+                    raise ValueError(f"process tuning sched must be idle (SCHED_IDLE), got {value!r}")
+                fields["idle"] = True
             else:
-                raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, cpus")
+                raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, sched, cpus")
         if "fifo_priority" in fields and "nice" in fields:
             raise ValueError("process tuning: fifo and nice exclude each other (nice is for SCHED_OTHER)")
+        if "idle" in fields and ("fifo_priority" in fields or "nice" in fields):
+            raise ValueError("process tuning: sched=idle excludes fifo and nice (SCHED_IDLE has no priority)")
         return cls(**fields)
 
 

@@ -214,6 +214,13 @@ def apply_process_tuning(tuning: ProcessTuning) -> tuple[str, list[str]]:
             applied["nice"] = tuning.nice
         except (OSError, AttributeError) as exc:
             refused.append(f"nice {tuning.nice} refused ({exc}): a lower nice value needs CAP_SYS_NICE")
+    if tuning.idle:
+        try:
+            for tid in threads:
+                os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+            applied["idle"] = True
+        except (OSError, AttributeError) as exc:
+            refused.append(f"SCHED_IDLE refused ({exc}); running with the default scheduler")
     return ProcessTuning(**applied).text() or "default", refused
 
 
