@@ -26,6 +26,7 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01
 TIME = 0x02
 CLOSE_TIMEOUT = 1.0  # [s] for the server to answer our close frame; websockets waits 10 s by default
+STOP_POLL = 0.05  # [s] how soon close() is acted on
 
 
 @dataclass
@@ -110,35 +111,46 @@ class FoxgloveClient:
             return
         r.connected = True
         assert ws.subprotocol == SUBPROTOCOL, ws.subprotocol
-        async with ws:
+
+        async def close_when_stopped() -> None:
             while not self._stop.is_set():
-                try:
-                    frame = await asyncio.wait_for(ws.recv(), timeout=0.05)
-                except TimeoutError:
-                    continue
-                except websockets.ConnectionClosed:
-                    return
-                if isinstance(frame, str):
-                    message = json.loads(frame)
-                    if message["op"] == "serverInfo":
-                        r.server_info = message
-                    elif message["op"] == "advertise":
-                        wanted = []
-                        for channel in message["channels"]:
-                            r.channels[channel["topic"]] = channel
-                            if channel["topic"] in self.topics and channel["topic"] not in self._subscribed:
-                                sub_id = len(by_subscription) + 1
-                                by_subscription[sub_id] = channel["topic"]
-                                self._subscribed[channel["topic"]] = sub_id
-                                wanted.append({"id": sub_id, "channelId": channel["id"]})
-                        if wanted:
-                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": wanted}))
-                            r.subscribed_at = time.monotonic()
-                    continue
-                opcode = frame[0]
-                if opcode == MESSAGE_DATA:
-                    sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
-                    topic = by_subscription[sub_id]
-                    r.messages.setdefault(topic, []).append((log_time, bytes(frame[13:])))
-                elif opcode == TIME:
-                    r.times.append(struct.unpack_from("<Q", frame, 1)[0])
+                await asyncio.sleep(STOP_POLL)
+            await ws.close()
+
+        # one task for the stop, not a timeout per frame: a timeout per frame costs this process
+        # more than the frame, and the benchmark runs the client beside the rig (bench_view)
+        closer = asyncio.create_task(close_when_stopped())
+        async with ws:
+            try:
+                async for frame in ws:
+                    await self._take(ws, frame, by_subscription)
+            except websockets.ConnectionClosed:
+                pass
+        closer.cancel()
+
+    async def _take(self, ws: Any, frame: str | bytes, by_subscription: dict[int, str]) -> None:
+        r = self.received
+        if isinstance(frame, str):
+            message = json.loads(frame)
+            if message["op"] == "serverInfo":
+                r.server_info = message
+            elif message["op"] == "advertise":
+                wanted = []
+                for channel in message["channels"]:
+                    r.channels[channel["topic"]] = channel
+                    if channel["topic"] in self.topics and channel["topic"] not in self._subscribed:
+                        sub_id = len(by_subscription) + 1
+                        by_subscription[sub_id] = channel["topic"]
+                        self._subscribed[channel["topic"]] = sub_id
+                        wanted.append({"id": sub_id, "channelId": channel["id"]})
+                if wanted:
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": wanted}))
+                    r.subscribed_at = time.monotonic()
+            return
+        opcode = frame[0]
+        if opcode == MESSAGE_DATA:
+            sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
+            topic = by_subscription[sub_id]
+            r.messages.setdefault(topic, []).append((log_time, bytes(frame[13:])))
+        elif opcode == TIME:
+            r.times.append(struct.unpack_from("<Q", frame, 1)[0])

@@ -14,6 +14,8 @@ import re
 import socket
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,7 @@ pytestmark = pytest.mark.ros
 RATE_HZ, DURATION = 1000.0, 0.5
 STEPS = int(RATE_HZ * DURATION)
 GRID_STEPS = 10  # the default decimation, 100 Hz of sim time, at 1 kHz: every 10th step
+STATUS_GRID_STEPS = 50  # the status topics' default, 20 Hz: every 50th step
 WATCHED = ["/plant/state", "/controller/command"]
 SAMPLED = ["/plant/timing", "/controller/status"]  # the publishers' sample when a view is their only reader
 STATE_FIELDS = ("step", "body_position", "body_velocity", "wheel_position", "wheel_velocity", "load_pressure",
@@ -172,15 +175,17 @@ def test_without_a_recorder_timing_and_status_are_published_on_the_views_grid_on
         tmp_path: Path, module_ros_env: dict[str, str]) -> None:
     """A view alone: the plant and the controller publish /plant/timing and /controller/status for
     the first step of each 10 ms of sim time (the view reads ~STEPS / 10 of them, not STEPS), and
-    the viewer still gets those grid steps; so do /plant/state and /controller/command, read from
-    their sampled copies."""
+    the viewer gets the first of each 50 ms (the status topics' grid); /plant/state and
+    /controller/command, read from their sampled copies, each 10 ms step."""
     received, logs = viewed_run(tmp_path, module_ros_env, WATCHED + SAMPLED)
     read = view_read_counts(logs)
     grid = STEPS // GRID_STEPS + 1
-    for topic in SAMPLED:
+    status_grid = STEPS // STATUS_GRID_STEPS + 1
+    for topic in SAMPLED:  # published on the 10 ms grid, forwarded on the status topics' 50 ms one
         assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
         steps = steps_of(received.decoded(topic))
-        assert len(steps) >= 0.8 * grid and all(k % GRID_STEPS == 0 for k in steps), (topic, steps)
+        assert 0.8 * status_grid <= len(steps) <= status_grid, (topic, steps)
+        assert all(k % STATUS_GRID_STEPS == 0 for k in steps), (topic, steps)
     for topic in WATCHED:
         assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
         steps = steps_of(received.decoded(topic))
@@ -233,3 +238,55 @@ def test_a_busy_port_is_one_line_and_exit_2_everywhere(live_run: tuple[Path, Rec
         assert node.returncode == 2
         errors = [line for line in node.stderr.splitlines() if "error" in line]
         assert len(errors) == 1 and "in use" in errors[0] and "Traceback" not in node.stderr, node.stderr
+
+
+def test_a_topic_no_viewer_wants_is_no_longer_read_until_one_subscribes(tmp_path: Path,
+                                                                         ros_domain_id: int) -> None:
+    """A realtime rig with the view and no viewer: once the run has started, the view drops its
+    taps (the plant and the controller then publish nothing for it); a viewer that connects later
+    makes it read them again and receives the grid steps from then on."""
+    from suspension_rig.launcher import run_scenario
+
+    port = free_port()
+    overrides = {"rate_hz": 1000.0, "duration": 8.0, "plant_node.mode": "realtime",
+                 "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
+                 "controller_node.compensation": "none",
+                 "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
+                 "plant_node.road_timeout": 1.0}
+    results: list[Any] = []
+    errors: list[BaseException] = []
+
+    def go() -> None:
+        try:
+            results.append(run_scenario("realtime_1khz_demo", domain_id=ros_domain_id, log_dir=tmp_path,
+                                        overrides=overrides, view={"port": port}))
+        except BaseException as exc:  # noqa: BLE001 (re-raised in the test's thread below)
+            errors.append(exc)
+
+    runner = threading.Thread(target=go, daemon=True)
+    runner.start()
+
+    def view_log() -> str:
+        found = sorted(tmp_path.rglob("view_node.log"))
+        return found[0].read_text(errors="replace") if found else ""
+
+    drops = ("no viewer on /plant/state: stopped reading /plant/state/sampled",
+             "no viewer on /controller/command: stopped reading /controller/command/sampled")
+    try:
+        deadline = time.monotonic() + 60.0
+        while not all(line in view_log() for line in drops) and time.monotonic() < deadline:
+            assert runner.is_alive(), (errors, view_log()[-2000:])
+            time.sleep(0.1)
+        dropped = view_log()
+        assert all(line in dropped for line in drops), dropped[-2000:]
+        assert "stopped reading /rig/verdict" not in dropped, "the verdict (once, at the end) is always read"
+        with FoxgloveClient(port, WATCHED) as client:
+            assert client.wait_for("/plant/state", 20, 30.0), client.received.error or view_log()[-2000:]
+    finally:
+        runner.join(timeout=60.0)  # the run ends by itself: no node outlives the test
+    assert not errors, errors
+    assert results and results[0].summary["status"] == "done", results
+    assert "a viewer on /plant/state: reading /plant/state/sampled again" in view_log()
+    steps = [int(m.step) for _t, m in client.received.decoded("/plant/state")]
+    assert steps == sorted(set(steps)) and all(k % GRID_STEPS == 0 for k in steps), steps
+    assert steps[0] > 0, "only what was published after the viewer came: the start was never read for it"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import re
 import socket
+import time
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -85,6 +86,63 @@ def test_grid_admits_the_first_message_of_each_cell_per_topic_and_restarts_on_a_
     assert all(every.admit("/plant/state", 7) for _ in range(5))
     with pytest.raises(ViewError):
         SimTimeGrid(-1.0)
+
+
+def test_the_status_topics_go_on_a_grid_of_their_own() -> None:
+    grid = SimTimeGrid(100.0, 20.0)  # 10 ms cells, 50 ms for /plant/timing and /controller/status
+    ms = 1_000_000
+    steps = range(0, 120 * ms, ms)
+    assert [t for t in steps if grid.admit("/plant/state", t)] == list(range(0, 120 * ms, 10 * ms))
+    for topic in ("/plant/timing", "/controller/status"):
+        assert [t for t in steps if grid.admit(topic, t)] == [0, 50 * ms, 100 * ms], topic
+    assert grid.on_sampled_grid and grid.status_on_sampled_grid
+    assert not SimTimeGrid(100.0, 30.0).status_on_sampled_grid, "33.3 ms cells are off the 10 ms grid"
+    assert SimTimeGrid(100.0, 30.0).on_sampled_grid
+    assert SimTimeGrid(0.0, 0.0).admit("/plant/timing", 7) and SimTimeGrid(0.0, 0.0).admit("/plant/timing", 7)
+    assert SimTimeGrid(100.0).status_period_ns == SimTimeGrid(100.0).period_ns, "one grid unless asked"
+    with pytest.raises(ViewError, match="status_rate_hz"):
+        SimTimeGrid(100.0, -1.0)
+    assert live_view.DEFAULT_STATUS_RATE_HZ == 20.0
+    assert SimTimeGrid(live_view.DEFAULT_MAX_RATE_HZ, live_view.DEFAULT_STATUS_RATE_HZ).status_on_sampled_grid
+
+
+def test_the_server_sends_the_reference_and_its_clock_less_often_than_the_data() -> None:
+    """A real server and client (no ROS): every state logged arrives; the reference comes every
+    100 ms of sim time, the clock when ``sync_time`` is called (at most every ``min_step_ns``); a
+    replay from the start sends the reference at once again."""
+    from foxglove_client import FoxgloveClient
+    from suspension_bags.definitions import message_definition
+
+    type_name = RIG_TOPIC_TYPES["/plant/state"]
+    server = live_view.ViewServer("127.0.0.1", 0, topics={"/plant/state": (type_name,
+                                                                         message_definition(type_name))},
+                                  reference=Reference.nominal())
+    ms = 1_000_000
+    try:
+        with FoxgloveClient(server.port, ["/plant/state", REFERENCE_TOPIC]) as client:
+            assert client.wait_subscribed(20.0), client.received.error
+            deadline = time.monotonic() + 20.0
+            while not server.subscribed("/plant/state") and time.monotonic() < deadline:
+                time.sleep(0.02)
+            time.sleep(0.2)  # the reference's subscription came in the same request
+            for t in range(0, 1000 * ms, 10 * ms):  # 1 s of sim time at the default 100 Hz
+                server.log("/plant/state", b"\x00\x01\x00\x00", t)
+                server.sync_time(live_view.TIME_PERIOD_NS)
+            server.sync_time()
+            server.log("/plant/state", b"\x00\x01\x00\x00", 0)  # from the start again
+            assert client.wait_for("/plant/state", 101, 20.0)
+            assert client.wait_for(REFERENCE_TOPIC, 11, 20.0)
+            deadline = time.monotonic() + 20.0
+            while len(client.received.times) < 20 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            time.sleep(0.2)  # anything more on its way
+    finally:
+        server.close()
+    received = client.received
+    assert [t for t, _ in received.messages["/plant/state"]] == [*range(0, 1000 * ms, 10 * ms), 0]
+    assert [t for t, _ in received.messages[REFERENCE_TOPIC]] == [*range(0, 1000 * ms, 100 * ms), 0]
+    assert json.loads(received.messages[REFERENCE_TOPIC][0][1]) == Reference.nominal().message()
+    assert received.times == [*range(0, 1000 * ms, 50 * ms), 990 * ms], "every 50 ms, then the newest"
 
 
 def test_the_view_asks_for_the_publishers_sample_only_on_a_grid_it_can_take_from_it() -> None:

@@ -12,7 +12,11 @@ oldest queued message for a client that does not keep up (``message_backlog_size
 
 Decimation (``SimTimeGrid``): the per-step topics are forwarded at most ``max_rate_hz`` times per
 second of *sim* time, the first message of each cell of one grid 1/max_rate_hz wide: the state k
-and the command and status answering it share a stamp, so they are forwarded together.
+and the command answering it share a stamp, so they are forwarded together. The rig's status
+topics (/plant/timing: counters and latency; /controller/status: theta_hat), which change slowly,
+go on a coarser grid of their own (``status_rate_hz``). Every frame costs a viewer's process a
+wake-up on the rig's machine, and those wake-ups, not the view node's own work, are what slowed a
+lockstep loop (benchmarks/bench_view.py, docs/live_view.md).
 """
 
 from __future__ import annotations
@@ -35,11 +39,20 @@ from rig_runtime.rig_topics import (
 DEFAULT_HOST = "127.0.0.1"  # nothing listens off this machine unless asked
 DEFAULT_PORT = 8765  # foxglove_bridge's port: Foxglove's "Open connection" offers it
 DEFAULT_MAX_RATE_HZ = 100.0  # [Hz of sim time] per topic; a 1 kHz run is shown at every 10th step
+# 100 Hz resolves the wheel hop (about 10 Hz) in the acceleration and the command; the status
+# topics carry counters, a latency sample and theta_hat, which 20 Hz draws as well.
+DEFAULT_STATUS_RATE_HZ = 20.0  # [Hz of sim time] /plant/timing and /controller/status
 # What the layout's panels read. /road and /clock are left out: the road height is in PlantState,
 # and a reader of /clock makes the plant publish it every step.
 VIEW_TOPICS = (PLANT_STATE, PLANT_TIMING, CONTROLLER_COMMAND, CONTROLLER_STATUS, RUN_VERDICT)
 UNDECIMATED_TOPICS = frozenset({RUN_VERDICT})  # once per run
 REFERENCE_TOPIC = "/view/reference"  # the constant lines of the panels (limits, theta*), JSON
+# Frames a viewer needs less often than the data: a constant line is drawn between its points, and
+# the server clock only moves Foxglove's playhead. Each is one more frame a client wakes for (with
+# one of each per state, they were 40 % of all frames).
+REFERENCE_PERIOD_NS = 100_000_000  # [ns of sim time] between reference messages
+TIME_PERIOD_NS = 50_000_000  # [ns of sim time] between time broadcasts of a bag replay
+REWIND_NS = 1_000_000_000  # [ns] a time this far before the newest is a new run or a replay's restart
 SUBPROTOCOL = "foxglove.sdk.v1"
 SERVER_NAME = "suspension_rig"
 BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
@@ -55,7 +68,7 @@ SAMPLED_TOPICS = frozenset({PLANT_TIMING, CONTROLLER_STATUS})
 
 def view_subscriptions(topics: Sequence[str], max_rate_hz: float) -> dict[str, str]:
     """Per topic served, the topic the view subscribes to for it: a sampled copy where the grid
-    allows (``SimTimeGrid.on_sampled_grid``), else the topic itself."""
+    allows (``SimTimeGrid.on_sampled_grid`` of the per-step topics' grid), else the topic itself."""
     sampled = SimTimeGrid(max_rate_hz).on_sampled_grid
     return {topic: SAMPLED_COPIES.get(topic, topic) if sampled else topic for topic in topics}
 
@@ -76,6 +89,18 @@ def view_node_specs() -> tuple[Any, ...]:
                   "decimation of the per-step topics: at most this many messages per second of sim time "
                   "per topic, on one grid (a state and its command go together); 0: every message",
                   minimum=0.0, read_only=True),
+        ParamSpec("status_rate_hz", DEFAULT_STATUS_RATE_HZ, "Hz",
+                  "decimation of /plant/timing and /controller/status (slow signals: counters, latency, "
+                  "theta_hat), on a grid of their own; 0: every message", minimum=0.0, read_only=True),
+        ParamSpec("sched_idle", True, "",
+                  "run every thread of the view at SCHED_IDLE: it takes only CPU time the rig's processes "
+                  "leave, and a loop process that wakes takes a CPU from it at once (without it a lockstep "
+                  "loop ran ~5-10 % slower with a viewer, docs/live_view.md); a RIG_PROCESS_TUNING given "
+                  "to this node wins", read_only=True),
+        ParamSpec("keep_taps", False, "",
+                  "keep reading every topic while no viewer subscribes to it; false: once the run has "
+                  "started, a topic no viewer has wanted for 2 s is no longer read (its publishers then "
+                  "send nothing for the view) until one subscribes again", read_only=True),
         ParamSpec("poll_period", 0.02, "s",
                   "how often the queues are read and forwarded: the node wakes at this rate, not per "
                   "message", minimum=0.001, maximum=1.0, read_only=True),
@@ -135,30 +160,48 @@ def port_problem(host: str, port: int) -> str:
 
 class SimTimeGrid:
     """Per topic, admit the first message of each cell of a sim-time grid ``1 / max_rate_hz`` wide
-    (``max_rate_hz`` 0: every message). A stamp before the last admitted cell (a new run, a replay
-    from the start) starts the topic over."""
+    (``max_rate_hz`` 0: every message); the status topics (``SAMPLED_TOPICS``) on a grid of
+    ``status_rate_hz`` (None: the same grid). A stamp before the last admitted cell (a new run, a
+    replay from the start) starts the topic over."""
 
-    def __init__(self, max_rate_hz: float) -> None:
-        if not max_rate_hz >= 0.0:
-            raise ViewError(f"max_rate_hz must be >= 0 (0: every message), got {max_rate_hz!r}")
-        self.period_ns = round(1e9 / max_rate_hz) if max_rate_hz > 0 else 0
+    def __init__(self, max_rate_hz: float, status_rate_hz: float | None = None) -> None:
+        self.period_ns = _grid_period_ns("max_rate_hz", max_rate_hz)
+        self.status_period_ns = (self.period_ns if status_rate_hz is None
+                                 else _grid_period_ns("status_rate_hz", status_rate_hz))
         self._last_cell: dict[str, int] = {}
 
     @property
     def on_sampled_grid(self) -> bool:
-        """Whether every cell of this grid starts on a cell of the publishers' sampling grid, so
-        the first sampled message of a cell is the first message of the cell (``SAMPLED_PERIOD_NS``):
-        the view may then read the publishers' sample of the sampled topics."""
-        return self.period_ns > 0 and self.period_ns % SAMPLED_PERIOD_NS == 0
+        """Whether every cell of the per-step topics' grid starts on a cell of the publishers'
+        sampling grid, so the first sampled message of a cell is the first message of the cell
+        (``SAMPLED_PERIOD_NS``): the view may then read the sampled copies of those topics."""
+        return _on_sampled_grid(self.period_ns)
+
+    @property
+    def status_on_sampled_grid(self) -> bool:
+        """The same for the status topics' grid: the view may then ask their publishers for the
+        sample only (``SAMPLED_TOPICS``, its taps' node named as a sampler)."""
+        return _on_sampled_grid(self.status_period_ns)
 
     def admit(self, topic: str, stamp_ns: int) -> bool:
-        if not self.period_ns or topic in UNDECIMATED_TOPICS:
+        period = self.status_period_ns if topic in SAMPLED_TOPICS else self.period_ns
+        if not period or topic in UNDECIMATED_TOPICS:
             return True
-        cell = stamp_ns // self.period_ns
+        cell = stamp_ns // period
         if self._last_cell.get(topic) == cell:
             return False
         self._last_cell[topic] = cell
         return True
+
+
+def _grid_period_ns(name: str, rate_hz: float) -> int:
+    if not rate_hz >= 0.0:
+        raise ViewError(f"{name} must be >= 0 (0: every message), got {rate_hz!r}")
+    return round(1e9 / rate_hz) if rate_hz > 0 else 0
+
+
+def _on_sampled_grid(period_ns: int) -> bool:
+    return period_ns > 0 and period_ns % SAMPLED_PERIOD_NS == 0
 
 
 @dataclass(frozen=True)
@@ -244,7 +287,9 @@ class ViewServer:
             reason = str(exc).removeprefix("FoxgloveError: ")
             raise ViewError(f"cannot serve the Foxglove view on {host}:{port}: {reason}") from None
         self.host = host
-        self._last_time = -1
+        self._newest = -1  # [ns] the newest sim time logged
+        self._time_sent = -1  # [ns] the last time broadcast
+        self._reference_sent = -1  # [ns] the time of the last reference message
 
     @property
     def port(self) -> int:
@@ -264,14 +309,26 @@ class ViewServer:
 
     def log(self, topic: str, data: bytes, log_ns: int) -> None:
         """Forward one CDR message at sim time ``log_ns``; with a /plant/state, the reference
-        lines at the same time; the server's clock follows the newest time."""
+        lines at the same time, every ``REFERENCE_PERIOD_NS`` of it. The server's clock is moved by
+        ``sync_time``. Topics may interleave a little out of time order (the view node forwards a
+        poll's messages topic by topic); a time ``REWIND_NS`` before the newest starts over."""
         self.channels[topic].log(data, log_time=log_ns)
         self.forwarded[topic] += 1
-        if topic == PLANT_STATE and self._reference is not None:
+        if log_ns < self._newest - REWIND_NS:
+            self._newest = self._time_sent = self._reference_sent = -1
+        self._newest = max(self._newest, log_ns)
+        if (topic == PLANT_STATE and self._reference is not None
+                and (self._reference_sent < 0 or abs(log_ns - self._reference_sent) >= REFERENCE_PERIOD_NS)):
             self._reference.log(self._reference_bytes, log_time=log_ns)
-        if log_ns > self._last_time:
-            self._last_time = log_ns
-            self.server.broadcast_time(log_ns)
+            self._reference_sent = log_ns
+
+    def sync_time(self, min_step_ns: int = 0) -> None:
+        """Broadcast the newest sim time logged if it moved ``min_step_ns`` or more since the last
+        broadcast (0: if it moved at all)."""
+        if self._newest >= 0 and self._newest != self._time_sent and (
+                self._time_sent < 0 or self._newest - self._time_sent >= min_step_ns):
+            self.server.broadcast_time(self._newest)
+            self._time_sent = self._newest
 
     def counts_text(self) -> str:
         return ", ".join(f"{topic}={count}" for topic, count in sorted(self.forwarded.items()))

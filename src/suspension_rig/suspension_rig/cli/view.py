@@ -49,13 +49,19 @@ def write_layout(path: Path) -> Path:
 
 
 def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: float, wait: bool, loop: bool,
-              say: Any) -> dict[str, int]:
+              say: Any, status_rate_hz: float | None = None) -> dict[str, int]:
     """Serve ``bag`` until its end (or forever with ``loop``); returns the messages sent per topic."""
     from suspension_bags.definitions import SCHEMA_ENCODING
     from suspension_bags.errors import BagFormatError
     from suspension_bags.metadata import SERIALIZATION_FORMAT
     from suspension_bags.reader import BagReader
-    from suspension_view.live_view import Reference, SimTimeGrid, ViewError, ViewServer
+    from suspension_view.live_view import (
+        DEFAULT_STATUS_RATE_HZ,
+        Reference,
+        SimTimeGrid,
+        ViewError,
+        ViewServer,
+    )
 
     try:
         reader = BagReader(bag)
@@ -82,7 +88,8 @@ def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: floa
                     time.sleep(0.02)
                 time.sleep(SUBSCRIBE_GRACE)
             while True:
-                _play(reader, server, list(topics), rate, SimTimeGrid(max_rate_hz))
+                _play(reader, server, list(topics), rate, SimTimeGrid(
+                    max_rate_hz, DEFAULT_STATUS_RATE_HZ if status_rate_hz is None else status_rate_hz))
                 time.sleep(LINGER)
                 if not loop:
                     break
@@ -96,6 +103,8 @@ def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: floa
 
 
 def _play(reader: Any, server: Any, topics: list[str], rate: float, grid: Any) -> None:
+    from suspension_view.live_view import TIME_PERIOD_NS
+
     started = time.monotonic()
     first = None
     for message in reader.messages(topics):
@@ -107,6 +116,8 @@ def _play(reader: Any, server: Any, topics: list[str], rate: float, grid: Any) -
             time.sleep(ahead)
         if grid.admit(message.topic, message.log_time):
             server.log(message.topic, message.data, message.log_time)
+            server.sync_time(TIME_PERIOD_NS)
+    server.sync_time()  # the bag's last time
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -118,13 +129,19 @@ def cmd_view(args: argparse.Namespace) -> int:
     if not args.bag:
         raise RigError("give a bag to serve (rig view BAG) or --write-layout FILE")
     serve_bag(Path(args.bag), host=args.host, port=args.port, rate=args.rate, max_rate_hz=args.max_rate_hz,
+              status_rate_hz=args.status_rate_hz,
               wait=not args.no_wait, loop=args.loop,
               say=lambda message: print(f"rig view: {message}", file=sys.stderr, flush=True))
     return 0
 
 
 def register(subparsers: Any) -> None:
-    from suspension_view.live_view import DEFAULT_HOST, DEFAULT_MAX_RATE_HZ, DEFAULT_PORT
+    from suspension_view.live_view import (
+        DEFAULT_HOST,
+        DEFAULT_MAX_RATE_HZ,
+        DEFAULT_PORT,
+        DEFAULT_STATUS_RATE_HZ,
+    )
 
     p = subparsers.add_parser(
         "view", help="serve a recorded bag to Foxglove at its original rate (the live view's panels)",
@@ -139,6 +156,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--max-rate-hz", type=non_negative, default=DEFAULT_MAX_RATE_HZ, metavar="HZ",
                    help=f"decimation: at most this many messages per topic and second of the bag's time "
                         f"(default {DEFAULT_MAX_RATE_HZ:g}; 0: every message)")
+    p.add_argument("--status-rate-hz", type=non_negative, default=DEFAULT_STATUS_RATE_HZ, metavar="HZ",
+                   help="the same for /plant/timing and /controller/status "
+                        f"(default {DEFAULT_STATUS_RATE_HZ:g})")
     p.add_argument("--no-wait", action="store_true", help="start at once, not when a viewer subscribes")
     p.add_argument("--loop", action="store_true", help="play the bag again and again until Ctrl-C")
     p.add_argument("--write-layout", metavar="FILE", help="write the Foxglove layout (JSON) to FILE")
