@@ -1,27 +1,30 @@
 """Benchmark of the Foxglove live view: does a connected viewer slow the rig?
 
-    .venv/bin/python benchmarks/bench_view.py                 # about 6 minutes (--repeats 5: 9)
+    .venv/bin/python benchmarks/bench_view.py                 # about 12 minutes
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
-    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the two conditions of issue 13
+    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the conditions of issue 13
 
-In one run, interleaved (the conditions' order rotates every repeat, so a slow phase of a shared
-machine hits each of them):
+The viewer is a process of its own (benchmarks/viewer_process.py, with the tests' protocol client
+tests/helpers/foxglove_client.py), as a Foxglove app would be: it subscribes to every topic the
+layout plots and keeps every frame. In one run, interleaved (the conditions' order rotates every
+repeat, so a slow phase of a shared machine hits each of them):
 1. lockstep: paper_case1_nominal at 1 kHz (``--lockstep-seconds`` of sim time, substeps 10,
-   rig_1khz gains) without the view, and with ``view_node`` plus a WebSocket client speaking the
-   Foxglove protocol (tests/helpers/foxglove_client.py) subscribed to every topic the layout plots, at
-   the default decimation (100 messages per sim second per topic) or ``--max-rate-hz``. Figure:
-   the plant's own steps per second (its summary line, stepping only): the median over
-   ``--repeats`` per condition and the median of the paired ratios (with / without of the same
-   repeat; issue 13's target: under 5 % slower). With ``--diagnose`` (default) two more lockstep
-   conditions say where a view's cost goes: the view node without a client (its readers only),
-   and a viewer on a grid the publishers' sampling cannot serve (99.9 Hz, cells of 10.01 ms), so
-   the plant and the controller publish /plant/timing and /controller/status every step for the
-   view, as they all did before the sampling (session 5's configuration).
-2. toggle: one lockstep run of ``--toggle-seconds`` (60) with the view node throughout and a viewer
-   that connects for ``--toggle-period`` (2 s) and stays away as long, again and again: the
-   plant's rate in the windows between its progress records (0.1 s of sim time, on the plant's
-   own clock), each connected block against the blocks beside it. The differences between runs
-   (start-up, process placement) are out of this comparison; 0 skips it.
+   rig_1khz gains) without the view, and with ``view_node`` and the viewer at the default
+   decimation (100 messages per sim second for the loop's topics, 20 for the status topics) or
+   ``--max-rate-hz``. Figure: the plant's own steps per second (its summary line, stepping only):
+   the median over ``--repeats`` per condition and the median of the paired ratios (with /
+   without of the same repeat). With ``--diagnose`` (default) three more conditions say where a
+   view's cost goes: the view node without a viewer, the view node at the default scheduler
+   (``sched_idle:=false``), and a view on a grid the publishers' sampling cannot serve (99.9 Hz
+   for every topic: the view reads the loop's topics themselves and the publishers send
+   /plant/timing and /controller/status every step for it, session 5's configuration).
+2. toggle (issue 13's figure): one lockstep run of ``--toggle-seconds`` (200) with the view node
+   throughout and the viewer connected for ``--toggle-period`` (2 s) and away as long, again and
+   again: the plant's rate in the windows between its progress records (0.1 s of sim time, on the
+   plant's own clock), each connected block against the blocks beside it, the median and its 95 %
+   bootstrap interval over the blocks. Separate runs of one condition differ by up to 1.5x here
+   (start-up, where the scheduler puts the processes); within one run they are gone. With
+   ``--diagnose`` a second toggle run has the view node at the default scheduler. 0 skips it.
 3. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
    the late share (late commands / steps) and command latency p99 from the plant's summary
    (target: unchanged). The deadline trip and the late-share verdict are disabled (1.0) so a
@@ -38,10 +41,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import re
 import shlex
 import socket
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -51,24 +56,55 @@ from typing import Any
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests" / "helpers"))
-
-from foxglove_client import FoxgloveClient  # noqa: E402
-
-WATCHED = ["/plant/state", "/plant/timing", "/controller/command", "/controller/status", "/rig/verdict",
-           "/view/reference"]
+VIEWER = Path(__file__).resolve().parent / "viewer_process.py"
 UNSAMPLED_RATE_HZ = 99.9  # [Hz] a grid of 10.01 ms cells: not on the publishers' 10 ms sampling grid
 DEFAULT_OUT = REPO / "docs" / "results" / "bench_view"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+BOOTSTRAP = 2000  # resamples of the blocks for the toggle's 95 % interval (seeded: reproducible)
 
-# condition -> (view node?, client?, view max_rate_hz or None for the default, view node at nice 10?),
-# in run order
-Condition = tuple[bool, bool, "float | None", bool]
-LOCKSTEP: dict[str, Condition] = {"without": (False, False, None, False), "with": (True, True, None, False)}
-DIAGNOSE: dict[str, Condition] = {"node only": (True, False, None, False),
-                                   "with, publishers every step": (True, True, UNSAMPLED_RATE_HZ, False),
-                                   "with, view at nice 10": (True, True, None, True)}
-REALTIME: dict[str, Condition] = {"without": (False, False, None, False), "with": (True, True, None, False)}
+# condition -> (view node?, viewer?, view_node parameters beside the port), in run order
+Condition = tuple[bool, bool, dict[str, Any]]
+LOCKSTEP: dict[str, Condition] = {"without": (False, False, {}), "with": (True, True, {})}
+DIAGNOSE: dict[str, Condition] = {
+    "node only": (True, False, {}),
+    "with, view at the default scheduler": (True, True, {"sched_idle": False}),
+    "with, every topic off the sampling grid": (True, True, {"max_rate_hz": UNSAMPLED_RATE_HZ,
+                                                             "status_rate_hz": UNSAMPLED_RATE_HZ}),
+}
+REALTIME: dict[str, Condition] = {"without": (False, False, {}), "with": (True, True, {})}
+# toggle runs: name -> view_node parameters (the first is issue 13's figure)
+TOGGLES: dict[str, dict[str, Any]] = {"defaults": {}, "view at the default scheduler": {"sched_idle": False}}
+
+
+class Viewer:
+    """The viewer process (viewer_process.py): ``connect(port)`` before or while a rig runs,
+    ``wait()`` until subscribed, ``disconnect()`` -> messages received per topic."""
+
+    def __init__(self) -> None:
+        self.process = subprocess.Popen([sys.executable, str(VIEWER)], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, text=True)
+        self.cpu_seconds: float | None = None
+
+    def _ask(self, command: str) -> str:
+        assert self.process.stdin is not None and self.process.stdout is not None
+        self.process.stdin.write(command + "\n")
+        self.process.stdin.flush()
+        return self.process.stdout.readline().strip()
+
+    def connect(self, port: int) -> None:
+        self._ask(f"c {port}")
+
+    def wait(self) -> bool:
+        return self._ask("w") == "subscribed"
+
+    def disconnect(self) -> dict[str, int]:
+        answer = self._ask("d")
+        return json.loads(answer.split(" ", 1)[1]) if answer.startswith("closed ") else {}
+
+    def close(self) -> None:
+        answer = self._ask("q")
+        self.cpu_seconds = float(answer.split()[1]) if answer.startswith("cpu ") else None
+        self.process.wait(timeout=30)
 
 
 def progress(message: str) -> None:
@@ -124,39 +160,33 @@ class NodeCpu:
                 self.seconds[name] = max(self.seconds.get(name, 0.0), used)
 
 
-def run(scenario: Any, condition: Condition, max_rate_hz: float | None) -> dict[str, Any]:
+def run(scenario: Any, condition: Condition, max_rate_hz: float | None, viewer: Viewer) -> dict[str, Any]:
     from suspension_rig.launcher import GraphRunError, run_scenario
 
-    with_node, with_client, rate, niced = condition
-    rate = rate if rate is not None else max_rate_hz
+    with_node, with_client, extra = condition
     port = free_port()
     settings: dict[str, Any] | None = None
     if with_node:
-        settings = {"port": port}
-        if rate is not None:
-            settings["max_rate_hz"] = rate
+        settings = {"port": port, **extra}
+        if max_rate_hz is not None:
+            settings["max_rate_hz"] = max_rate_hz
     log_dir = Path(tempfile.mkdtemp(prefix="bench-view-"))
-    client = FoxgloveClient(port, WATCHED) if with_client else None
     error = ""
+    received: dict[str, int] = {}
     with NodeCpu() as cpu:
+        if with_client:
+            viewer.connect(port)  # it tries until the view node listens
         try:
-            if client is not None:
-                client.__enter__()
-            try:
-                tuning = {"view_node": "nice=10"} if niced else None
-                result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings,
-                                      process_tuning=tuning)
-            except GraphRunError as exc:
-                result, error = exc.result, str(exc).splitlines()[0]
+            result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings)
+        except GraphRunError as exc:
+            result, error = exc.result, str(exc).splitlines()[0]
         finally:
-            if client is not None:
+            if with_client:
                 time.sleep(0.3)
-                client.close()
+                received = viewer.disconnect()
     s = result.summary
     steps = s.get("step") or 0
-    received = {t: len(m) for t, m in client.received.messages.items()} if client else {}
-    return {"view_node": with_node, "client": with_client, "max_rate_hz": rate,
-            "view_nice_10": niced,
+    return {"view_node": with_node, "client": with_client, "view_parameters": settings,
             "steps_per_second": s.get("steps_per_second"), "steps": steps,
             "late_commands": s.get("late_commands"),
             "late_share": (s.get("late_commands") or 0) / steps if steps else None,
@@ -193,7 +223,8 @@ def plant_clock_marks(log_dir: Path, arrivals: list[tuple[float, float]]) -> lis
     return [(start + wall, t) for wall, t in written]
 
 
-def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[str, Any]:
+def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: Viewer,
+               extra: dict[str, Any] | None = None, tuning: dict[str, str] | None = None) -> dict[str, Any]:
     """One lockstep run with the view node throughout and a viewer that connects for ``period``
     wall seconds, then stays away for as long, and so on: the plant's rate in the windows between
     its progress lines (every 0.1 s of sim time), with and without a connected viewer. The runs'
@@ -202,7 +233,7 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
     from suspension_rig.launcher import GraphRunError, run_scenario
 
     port = free_port()
-    settings: dict[str, Any] = {"port": port}
+    settings: dict[str, Any] = {"port": port, **(extra or {})}
     if max_rate_hz is not None:
         settings["max_rate_hz"] = max_rate_hz
     marks: list[tuple[float, float]] = []  # (wall, sim t) of the plant's progress lines
@@ -219,14 +250,13 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
     def toggler() -> None:
         started.wait()
         while not stop.is_set():
-            client = FoxgloveClient(port, WATCHED)
-            client.__enter__()
-            if client.wait_subscribed(10.0):
+            viewer.connect(port)
+            if viewer.wait():
                 states.append((time.monotonic(), True))
             stop.wait(period)
             left = time.monotonic()
             states.append((left, False))  # it stops reading now; the close handshake may take longer
-            client.close()
+            viewer.disconnect()
             closing.append(time.monotonic() - left)
             stop.wait(max(0.0, period - (time.monotonic() - left)))
 
@@ -236,7 +266,7 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
     error = ""
     try:
         result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings,
-                              progress=on_progress)
+                              progress=on_progress, process_tuning=tuning)
     except GraphRunError as exc:
         result, error = exc.result, str(exc).splitlines()[0]
     finally:
@@ -264,7 +294,14 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
         beside = [statistics.median(r) for _b, o, r in blocks[max(0, i - 1):i + 2] if not o]
         if on and beside:
             ratios.append(statistics.median(rates) / statistics.mean(beside))
+    rng = random.Random(13)
+    interval = None
+    if len(ratios) >= 2:
+        medians = sorted(statistics.median(rng.choices(ratios, k=len(ratios))) for _ in range(BOOTSTRAP))
+        interval = [medians[int(0.025 * BOOTSTRAP)], medians[int(0.975 * BOOTSTRAP) - 1]]
     return {
+        "view_parameters": {k: v for k, v in settings.items() if k != "port"},
+        "block_ratio_interval": interval,
         "period": period, "steps_per_second": result.summary.get("steps_per_second"), "error": error,
         "windows_connected": len(windows[True]), "windows_alone": len(windows[False]),
         "median_connected": statistics.median(windows[True]) if windows[True] else None,
@@ -279,14 +316,14 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None) -> dict[
 
 
 def section(title: str, scenario: Any, conditions: dict[str, Condition], repeats: int,
-            max_rate_hz: float | None, key: str) -> dict[str, Any]:
+            max_rate_hz: float | None, key: str, viewer: Viewer) -> dict[str, Any]:
     names = list(conditions)
     runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
     for i in range(repeats):
         order = names[i % len(names):] + names[:i % len(names)]  # rotated: no condition always first
         for name in order:
             progress(f"{title}: repeat {i + 1}/{repeats}, {name}")
-            outcome = run(scenario, conditions[name], max_rate_hz)
+            outcome = run(scenario, conditions[name], max_rate_hz, viewer)
             progress(f"  {key} {outcome[key]}, cpu {outcome['cpu_seconds']}, received {outcome['received']}"
                      + (f", ERROR {outcome['error']}" if outcome["error"] else ""))
             runs[name].append(outcome)
@@ -339,26 +376,28 @@ def markdown(report: dict[str, Any]) -> str:
         cpu = ", ".join(f"{n} {v:.1f}" for n, v in f["cpu_seconds_median"].items())
         lines.append(f"| {name} | {fmt(f['median'], '.0f')} | {', '.join(f'{v:.0f}' for v in f['values'])} | "
                      f"{fmt(f['paired_ratio'], '.3f')} | {cpu} |")
-    toggle = report.get("toggle")
-    if toggle:
-        ratios = ", ".join(f"{r:.3f}" for r in toggle["block_ratios"])
+    toggles = report.get("toggles") or {}
+    if toggles:
         lines += [
             "",
-            f"## Lockstep 1 kHz, one run of {a['toggle_seconds']:g} s with the view node, a viewer "
+            f"## Lockstep 1 kHz, one run of {a['toggle_seconds']:g} s per row with the view node, a viewer "
             f"{a['toggle_period']:g} s on and {a['toggle_period']:g} s off",
             "",
             "The plant's rate between its progress lines (0.1 s of sim time), windows starting "
-            f"{TOGGLE_SETTLE:g} s or more after the viewer came or went:",
+            f"{TOGGLE_SETTLE:g} s or more after the viewer came or went; each connected block against the "
+            "blocks without a viewer beside it (median, and its 95 % bootstrap interval over the blocks):",
             "",
-            "| viewer | windows | steps/s (median) |",
-            "| --- | --- | --- |",
-            f"| connected | {toggle['windows_connected']} | {fmt(toggle['median_connected'], '.0f')} |",
-            f"| away | {toggle['windows_alone']} | {fmt(toggle['median_alone'], '.0f')} |",
-            "",
-            f"Each connected block against the blocks without a viewer beside it ({toggle['connections']} "
-            f"connections): median ratio **{fmt(toggle['block_ratio_median'], '.3f')}** (blocks: {ratios}); "
-            f"the longest close handshake took {fmt(toggle['close_seconds_max'], '.2f')} s.",
+            "| view node | connected blocks | connected / away (median) | 95 % interval | "
+            "steps/s connected | steps/s away | longest close [s] |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
         ]
+        for name, t in toggles.items():
+            interval = t["block_ratio_interval"]
+            lines.append(
+                f"| {name} | {len(t['block_ratios'])} | **{fmt(t['block_ratio_median'], '.3f')}** | "
+                + (f"{interval[0]:.3f}-{interval[1]:.3f}" if interval else "n/a")
+                + f" | {fmt(t['median_connected'], '.0f')} | {fmt(t['median_alone'], '.0f')} | "
+                f"{fmt(t['close_seconds_max'], '.2f')} |")
     lines += [
         "",
         f"## Realtime 1 kHz, {a['realtime_seconds']:g} s: late share (late commands / steps)",
@@ -370,13 +409,18 @@ def markdown(report: dict[str, Any]) -> str:
         p99 = [r["latency_p99"] for r in report["realtime"]["runs"][name] if r["latency_p99"] is not None]
         lines.append(f"| {name} | {fmt(f['median'], '.4f')} | {', '.join(f'{v:.4f}' for v in f['values'])} | "
                      f"{fmt(1e3 * statistics.median(p99) if p99 else None, '.2f')} |")
-    lines += ["", "Conditions: *without* no view node; *with* view_node and a Foxglove-protocol client "
-              "subscribed to every plotted topic; *node only* view_node, no client; *with, publishers every "
-              f"step* a viewer at {UNSAMPLED_RATE_HZ:g} Hz, a grid the publishers' sampling cannot serve, so "
-              "/plant/timing and /controller/status go out every step for it (the view before the "
-              "sampling); *with, view at nice 10* as *with*, the view node at nice 10 (session 7: slower "
-              "than *with*). CPU seconds are per process life (startup included). Noisy: a shared 2-core "
-              "machine; compare within this table only.", ""]
+    viewer_cpu = report.get("viewer_cpu_seconds")
+    lines += ["", "Conditions: *without* no view node; *with* view_node at its defaults and a viewer, a "
+              "process of its own speaking the Foxglove protocol (benchmarks/viewer_process.py) subscribed "
+              "to every plotted topic; *node only* view_node, no viewer; *with, view at the default "
+              "scheduler* as *with*, view_node with `sched_idle:=false`; *with, every topic off the "
+              f"sampling grid* a view at {UNSAMPLED_RATE_HZ:g} Hz for every topic, a grid the publishers' "
+              "sampling cannot serve, so it reads /plant/state and /controller/command themselves and "
+              "/plant/timing and /controller/status go out every step for it (the view of session 5). CPU "
+              "seconds are per process life (startup included)"
+              + (f"; the viewer process used {viewer_cpu:.1f} s of CPU in all" if viewer_cpu is not None
+                 else "")
+              + ". Noisy: a shared 2-core machine; compare within this table only.", ""]
     return "\n".join(lines)
 
 
@@ -390,8 +434,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-rate-hz", type=float, default=None,
                         help="the view's decimation (default: its own)")
     parser.add_argument("--no-diagnose", dest="diagnose", action="store_false",
-                        help="leave out the lockstep conditions 'node only' and 'publishers every step'")
-    parser.add_argument("--toggle-seconds", type=float, default=60.0,
+                        help="only issue 13's conditions: leave out the lockstep conditions of DIAGNOSE and "
+                             "the toggle run with the view at the default scheduler")
+    parser.add_argument("--toggle-seconds", type=float, default=200.0,
                         help="sim time of the one lockstep run with a viewer that comes and goes [s] "
                              "(0: skip)")
     parser.add_argument("--toggle-period", type=float, default=2.0,
@@ -422,22 +467,31 @@ def main(argv: list[str] | None = None) -> int:
         return resolve(name).with_overrides(overrides)
 
     lock_conditions = {**LOCKSTEP, **(DIAGNOSE if args.diagnose else {})}
-    lockstep = section("lockstep 1 kHz", scenario_for("paper_case1_nominal", args.lockstep_seconds, True),
-                       lock_conditions, args.repeats, args.max_rate_hz, "steps_per_second")
-    toggle = None
-    if args.toggle_seconds > 0:
-        progress(f"lockstep 1 kHz, {args.toggle_seconds:g} s, a viewer for {args.toggle_period:g} s on, "
-                 f"{args.toggle_period:g} s off")
-        toggle_scenario = scenario_for("paper_case1_nominal", args.toggle_seconds, True).with_overrides(
-            {"plant_node.progress_interval": 0.1})
-        toggle = toggle_run(toggle_scenario, args.toggle_period, args.max_rate_hz)
-        progress(f"  {toggle}")
-    realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
-                       REALTIME, args.repeats, args.max_rate_hz, "late_share")
+    viewer = Viewer()
+    try:
+        lockstep = section("lockstep 1 kHz", scenario_for("paper_case1_nominal", args.lockstep_seconds, True),
+                           lock_conditions, args.repeats, args.max_rate_hz, "steps_per_second", viewer)
+        toggles: dict[str, Any] = {}
+        if args.toggle_seconds > 0:
+            toggle_scenario = scenario_for("paper_case1_nominal", args.toggle_seconds, True).with_overrides(
+                {"plant_node.progress_interval": 0.1})
+            for name, extra in (TOGGLES if args.diagnose else dict(list(TOGGLES.items())[:1])).items():
+                progress(f"lockstep 1 kHz, {args.toggle_seconds:g} s, view node {name}, a viewer for "
+                         f"{args.toggle_period:g} s on, {args.toggle_period:g} s off")
+                toggles[name] = toggle_run(toggle_scenario, args.toggle_period, args.max_rate_hz, viewer,
+                                           extra)
+                t = toggles[name]
+                progress(f"  connected / away {fmt(t['block_ratio_median'], '.3f')} over "
+                         f"{len(t['block_ratios'])} blocks, 95 % interval {t['block_ratio_interval']}")
+        realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
+                           REALTIME, args.repeats, args.max_rate_hz, "late_share", viewer)
+    finally:
+        viewer.close()
     steal1, total1 = cpu_ticks()
     report = {"command": command,
               "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
-              "lockstep": lockstep, "toggle": toggle, "realtime": realtime,
+              "lockstep": lockstep, "toggles": toggles, "realtime": realtime,
+              "viewer_cpu_seconds": viewer.cpu_seconds,
               "wall_time": time.monotonic() - started,
               "cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg(),
               "steal_share": (steal1 - steal0) / max(1, total1 - total0)}
@@ -449,11 +503,15 @@ def main(argv: list[str] | None = None) -> int:
                                           else f"{-100 * slower:.1f} % faster")
     print(f"lockstep with a viewer: {change} (median of paired runs; target under 5 % slower: "
           f"{'met' if slower is not None and slower < 0.05 else 'not met'})")
+    toggle = next(iter(toggles.values()), None)
     if toggle and toggle["block_ratio_median"] is not None:
         slower = 1 - toggle["block_ratio_median"]
+        interval = toggle["block_ratio_interval"]
         print(f"lockstep, one run, a viewer connected against away: {100 * slower:.1f} % slower (median of "
-              f"{len(toggle['block_ratios'])} blocks; target under 5 % slower: "
-              f"{'met' if slower < 0.05 else 'not met'})")
+              f"{len(toggle['block_ratios'])} blocks"
+              + (f", 95 % interval {100 * (1 - interval[1]):.1f} to {100 * (1 - interval[0]):.1f} % slower"
+                 if interval else "")
+              + f"; target under 5 % slower: {'met' if slower < 0.05 else 'not met'})")
     if not args.quick:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "bench_view.json").write_text(json.dumps(report, indent=2) + "\n")
