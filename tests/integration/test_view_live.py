@@ -174,15 +174,15 @@ def test_with_a_recorder_the_publishers_send_every_step_to_both(
 def test_without_a_recorder_timing_and_status_are_published_on_the_views_grid_only(
         tmp_path: Path, module_ros_env: dict[str, str]) -> None:
     """A view alone: the plant and the controller publish /plant/timing and /controller/status for
-    the first step of each 10 ms of sim time (the view reads ~STEPS / 10 of them, not STEPS), and
-    the viewer gets the first of each 50 ms (the status topics' grid); /plant/state and
-    /controller/command, read from their sampled copies, each 10 ms step."""
+    the first step of each 50 ms of sim time (the view reads ~STEPS / 50 of them, not STEPS), and
+    the viewer gets them all; /plant/state and /controller/command, read from their sampled
+    copies, each 10 ms step."""
     received, logs = viewed_run(tmp_path, module_ros_env, WATCHED + SAMPLED)
     read = view_read_counts(logs)
     grid = STEPS // GRID_STEPS + 1
     status_grid = STEPS // STATUS_GRID_STEPS + 1
-    for topic in SAMPLED:  # published on the 10 ms grid, forwarded on the status topics' 50 ms one
-        assert 0.8 * grid <= read[topic] <= grid + 1, (topic, read)
+    for topic in SAMPLED:  # published and forwarded on the status topics' 50 ms grid
+        assert 0.8 * status_grid <= read[topic] <= status_grid + 1, (topic, read)
         steps = steps_of(received.decoded(topic))
         assert 0.8 * status_grid <= len(steps) <= status_grid, (topic, steps)
         assert all(k % STATUS_GRID_STEPS == 0 for k in steps), (topic, steps)

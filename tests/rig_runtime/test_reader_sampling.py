@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 from rig_runtime.reader_sampling import (
-    SAMPLED_PERIOD_NS,
     SAMPLED_READER_SUFFIX,
+    STATUS_SAMPLED_PERIOD_NS,
     GridCell,
     ReaderSampling,
     SampledCopy,
@@ -54,12 +54,12 @@ def test_nothing_goes_out_without_readers_and_every_step_to_a_recorder() -> None
 def test_samplers_alone_get_the_first_step_of_each_grid_cell() -> None:
     graph = FakeGraph(readers=[f"view_node{SAMPLED_READER_SUFFIX}"], matched=1)
     sampling = ReaderSampling(graph, graph)
-    per_cell = SAMPLED_PERIOD_NS // 1_000_000  # steps of 1 ms in a cell
-    assert sent(sampling, range(35)) == [0, per_cell, 2 * per_cell, 3 * per_cell]
+    per_cell = STATUS_SAMPLED_PERIOD_NS // 1_000_000  # steps of 1 ms in a cell: 50
+    assert sent(sampling, range(3 * per_cell + 5)) == [0, per_cell, 2 * per_cell, 3 * per_cell]
     # a recorder joins: every step again
     graph.readers.append("recorder")
     graph.matched = 2
-    assert sent(sampling, range(35, 40)) == list(range(35, 40))
+    assert sent(sampling, range(200, 205)) == list(range(200, 205))
 
 
 def test_a_reader_the_graph_does_not_list_yet_gets_every_step_until_it_does() -> None:
@@ -67,7 +67,7 @@ def test_a_reader_the_graph_does_not_list_yet_gets_every_step_until_it_does() ->
     sampling = ReaderSampling(graph, graph)
     assert sent(sampling, range(3)) == [0, 1, 2] and graph.lookups == 3  # and asks again each step
     graph.readers.append(f"other{SAMPLED_READER_SUFFIX}")
-    assert sent(sampling, range(10, 25)) == [10, 20]
+    assert sent(sampling, range(10, 125)) == [10, 50, 100]
 
 
 @dataclass
@@ -112,3 +112,6 @@ def test_grid_cells_follow_the_sim_time_stamp() -> None:
     assert [grid_cell(stamp(k)) for k in (0, 9, 10, 999, 1000, 1010)] == [0, 0, 1, 99, 100, 101]
     first = GridCell()
     assert [first.first(stamp(k)) for k in (0, 0, 5, 10, 10, 31)] == [True, False, False, True, False, True]
+    assert [grid_cell(stamp(k), STATUS_SAMPLED_PERIOD_NS) for k in (0, 49, 50, 999)] == [0, 0, 1, 19]
+    status = GridCell(STATUS_SAMPLED_PERIOD_NS)
+    assert [k for k in range(120) if status.first(stamp(k))] == [0, 50, 100]

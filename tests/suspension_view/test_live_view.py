@@ -96,14 +96,13 @@ def test_the_status_topics_go_on_a_grid_of_their_own() -> None:
     for topic in ("/plant/timing", "/controller/status"):
         assert [t for t in steps if grid.admit(topic, t)] == [0, 50 * ms, 100 * ms], topic
     assert grid.on_sampled_grid and grid.status_on_sampled_grid
-    assert not SimTimeGrid(100.0, 30.0).status_on_sampled_grid, "33.3 ms cells are off the 10 ms grid"
+    assert not SimTimeGrid(100.0, 30.0).status_on_sampled_grid, "33.3 ms cells are off the 50 ms grid"
     assert SimTimeGrid(100.0, 30.0).on_sampled_grid
     assert SimTimeGrid(0.0, 0.0).admit("/plant/timing", 7) and SimTimeGrid(0.0, 0.0).admit("/plant/timing", 7)
     assert SimTimeGrid(100.0).status_period_ns == SimTimeGrid(100.0).period_ns, "one grid unless asked"
     with pytest.raises(ViewError, match="status_rate_hz"):
         SimTimeGrid(100.0, -1.0)
     assert live_view.DEFAULT_STATUS_RATE_HZ == 20.0
-    assert SimTimeGrid(live_view.DEFAULT_MAX_RATE_HZ, live_view.DEFAULT_STATUS_RATE_HZ).status_on_sampled_grid
 
 
 def test_the_server_sends_the_reference_and_its_clock_less_often_than_the_data() -> None:
@@ -146,14 +145,21 @@ def test_the_server_sends_the_reference_and_its_clock_less_often_than_the_data()
 
 
 def test_the_view_asks_for_the_publishers_sample_only_on_a_grid_it_can_take_from_it() -> None:
-    """The taps' node is a sampler (the publishers then send /plant/timing and /controller/status
-    for the first step of each 10 ms cell only) when every cell of the view's grid starts on one of
-    those cells: its first sampled message is then the first message of the cell."""
+    """The view reads the sampled copies (10 ms cells) when every cell of its grid for the loop's
+    topics starts on one of those cells, and its taps' node is a sampler (the publishers then send
+    /plant/timing and /controller/status for the first step of each 50 ms cell only) when every
+    cell of its status grid starts on one of those: its first sampled message is then the first
+    message of the cell."""
     assert SimTimeGrid(100.0).on_sampled_grid and SimTimeGrid(50.0).on_sampled_grid
     assert SimTimeGrid(10.0).on_sampled_grid and SimTimeGrid(1.0).on_sampled_grid
     for rate in (0.0, 1000.0, 200.0, 30.0, 70.0):  # every message, finer, or cells off the 10 ms grid
         assert not SimTimeGrid(rate).on_sampled_grid, rate
+    for rate in (20.0, 10.0, 1.0):
+        assert SimTimeGrid(100.0, rate).status_on_sampled_grid, rate
+    for rate in (0.0, 100.0, 50.0, 30.0):  # every message, finer, or off the 50 ms grid
+        assert not SimTimeGrid(100.0, rate).status_on_sampled_grid, rate
     assert SimTimeGrid(live_view.DEFAULT_MAX_RATE_HZ).on_sampled_grid, "the default must be sampled"
+    assert SimTimeGrid(live_view.DEFAULT_MAX_RATE_HZ, live_view.DEFAULT_STATUS_RATE_HZ).status_on_sampled_grid
 
 
 def test_the_publishers_sample_by_the_views_rule() -> None:

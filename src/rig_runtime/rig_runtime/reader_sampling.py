@@ -1,12 +1,13 @@
 """Per-step topics published on a sim-time grid while every reader only samples them.
 
 A reader in a node whose name ends with ``SAMPLED_READER_SUFFIX`` (the live view's taps) asks for
-the first message of each ``SAMPLED_PERIOD_NS`` cell of sim time, not every step. While every
-reader of a topic is such a sampler, its publisher sends only those grid steps (at 1 kHz every
-10th); one reader that is not (a recorder, ``ros2 topic echo``) gets every step, as without the
-rule. The plant (``/plant/timing``) and the controller (``/controller/status``) publish by it; the
-view names its node by it. ``GridCell`` is the grid itself; the sampled copies of /plant/state and
-/controller/command (``rig_topics.SAMPLED_COPIES``) are published on it whoever reads them.
+the first message of each ``STATUS_SAMPLED_PERIOD_NS`` cell of sim time, not every step. While
+every reader of a topic is such a sampler, its publisher sends only those grid steps (at 1 kHz
+every 50th); one reader that is not (a recorder, ``ros2 topic echo``) gets every step, as without
+the rule. The plant (``/plant/timing``) and the controller (``/controller/status``) publish by it
+(``ReaderSampling``); the view names its node by it. The sampled copies of /plant/state and
+/controller/command (``rig_topics.SAMPLED_COPIES``, ``SampledCopy``) are published on a finer
+grid, ``SAMPLED_PERIOD_NS``, whoever reads them. ``GridCell`` is a grid.
 Pure: the node and publisher are duck-typed rclpy objects.
 """
 
@@ -15,23 +16,27 @@ from __future__ import annotations
 from typing import Any
 
 SAMPLED_READER_SUFFIX = "_sampled"
-SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]: 100 Hz
+SAMPLED_PERIOD_NS = 10_000_000  # [ns of sim time]: 100 Hz, the sampled copies of the loop's topics
+# The status topics carry counters, a latency sample and theta_hat: the view shows them at 20 Hz
+# (live_view.DEFAULT_STATUS_RATE_HZ), so a finer sample would be published only to be dropped.
+STATUS_SAMPLED_PERIOD_NS = 50_000_000  # [ns of sim time]: 20 Hz, /plant/timing and /controller/status
 
 
-def grid_cell(stamp: Any) -> int:
-    """The cell of the sampling grid a ``builtin_interfaces/Time`` stamp (sim time) falls in."""
-    return (stamp.sec * 1_000_000_000 + stamp.nanosec) // SAMPLED_PERIOD_NS
+def grid_cell(stamp: Any, period_ns: int = SAMPLED_PERIOD_NS) -> int:
+    """The cell of a sampling grid a ``builtin_interfaces/Time`` stamp (sim time) falls in."""
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) // period_ns
 
 
 class GridCell:
     """``first(stamp)``: whether ``stamp`` is the first of its grid cell seen here (stamps rise;
     a repeated stamp, a re-sent state's, is not)."""
 
-    def __init__(self) -> None:
+    def __init__(self, period_ns: int = SAMPLED_PERIOD_NS) -> None:
+        self._period_ns = period_ns
         self._cell = -1
 
     def first(self, stamp: Any) -> bool:
-        cell = grid_cell(stamp)
+        cell = grid_cell(stamp, self._period_ns)
         if cell == self._cell:
             return False
         self._cell = cell
@@ -46,7 +51,7 @@ class ReaderSampling:
         self._publisher = publisher
         self._readers = 0  # readers at the last census
         self._every_step = False  # ... and whether one of them wants every step
-        self._grid = GridCell()
+        self._grid = GridCell(STATUS_SAMPLED_PERIOD_NS)
 
     def has_readers(self) -> bool:
         return bool(self._publisher.get_subscription_count())

@@ -26,7 +26,7 @@ import socket
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS
+from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS, STATUS_SAMPLED_PERIOD_NS
 from rig_runtime.rig_topics import (
     CONTROLLER_COMMAND,
     CONTROLLER_STATUS,
@@ -57,9 +57,9 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 SERVER_NAME = "suspension_rig"
 BACKLOG = 4096  # [messages] queued per client before the oldest is dropped
 # The publishers' sampling (rig_runtime.reader_sampling: plant_node's /plant/timing,
-# controller_node's /controller/status). The view's taps are in a sampler node when its grid is a
-# multiple of the publishers' (the default 100 Hz is it), so each step's publish of those two
-# topics, the view's main cost to a lockstep rig, is no longer made for a view alone.
+# controller_node's /controller/status). The view's taps are in a sampler node when its status grid
+# is a multiple of the publishers' 50 ms (the default 20 Hz is it), so each step's publish of those
+# two topics, once the view's main cost to a lockstep rig, is no longer made for a view alone.
 SAMPLED_TOPICS = frozenset({PLANT_TIMING, CONTROLLER_STATUS})
 # /plant/state and /controller/command are the loop's own topics, published every step whoever
 # reads them: on such a grid the view reads their sampled copies (rig_topics.SAMPLED_COPIES)
@@ -175,13 +175,14 @@ class SimTimeGrid:
         """Whether every cell of the per-step topics' grid starts on a cell of the publishers'
         sampling grid, so the first sampled message of a cell is the first message of the cell
         (``SAMPLED_PERIOD_NS``): the view may then read the sampled copies of those topics."""
-        return _on_sampled_grid(self.period_ns)
+        return _on_sampled_grid(self.period_ns, SAMPLED_PERIOD_NS)
 
     @property
     def status_on_sampled_grid(self) -> bool:
-        """The same for the status topics' grid: the view may then ask their publishers for the
-        sample only (``SAMPLED_TOPICS``, its taps' node named as a sampler)."""
-        return _on_sampled_grid(self.status_period_ns)
+        """The same for the status topics' grid and their publishers' (``STATUS_SAMPLED_PERIOD_NS``,
+        50 ms): the view may then ask for their sample only (``SAMPLED_TOPICS``, its taps' node
+        named as a sampler)."""
+        return _on_sampled_grid(self.status_period_ns, STATUS_SAMPLED_PERIOD_NS)
 
     def admit(self, topic: str, stamp_ns: int) -> bool:
         period = self.status_period_ns if topic in SAMPLED_TOPICS else self.period_ns
@@ -200,8 +201,8 @@ def _grid_period_ns(name: str, rate_hz: float) -> int:
     return round(1e9 / rate_hz) if rate_hz > 0 else 0
 
 
-def _on_sampled_grid(period_ns: int) -> bool:
-    return period_ns > 0 and period_ns % SAMPLED_PERIOD_NS == 0
+def _on_sampled_grid(period_ns: int, publishers_period_ns: int) -> bool:
+    return period_ns > 0 and period_ns % publishers_period_ns == 0
 
 
 @dataclass(frozen=True)

@@ -18,12 +18,13 @@ The rig never waits on a viewer, and pays for the view only while someone looks:
 - the per-step topics are decimated on a sim-time grid (``max_rate_hz``, 100 Hz), the status
   topics on a coarser one (``status_rate_hz``, 20 Hz): a viewer's process on the rig's machine
   wakes for every frame, and those wake-ups slow a loop beside it;
-- on the default grids (multiples of 10 ms) the taps' node is named ``view_node_sampled``, which
-  asks the plant and the controller for a sample of /plant/timing and /controller/status
-  (rig_runtime.reader_sampling): without a recorder they publish those only on the 10 ms grid,
-  not every step; /plant/state and /controller/command, which the loop needs every step, are
-  read from their sampled copies (/plant/state/sampled, /controller/command/sampled, published
-  on that grid, ``live_view.view_subscriptions``) and served under their own names;
+- on a status grid that is a multiple of 50 ms (the default) the taps' node is named
+  ``view_node_sampled``, which asks the plant and the controller for a sample of /plant/timing
+  and /controller/status (rig_runtime.reader_sampling): without a recorder they publish those
+  only on the 50 ms grid, not every step; on a grid for the loop's topics that is a multiple of
+  10 ms (the default), /plant/state and /controller/command, which the loop needs every step,
+  are read from their sampled copies (/plant/state/sampled, /controller/command/sampled,
+  published on the 10 ms grid, ``live_view.view_subscriptions``) and served under their own names;
 - every thread of the view runs at SCHED_IDLE (``sched_idle``): a plant or a controller that
   wakes never waits for a core the view holds;
 - the SDK's server thread sends to clients from a bounded backlog, dropping the oldest message
