@@ -1,6 +1,6 @@
 """Benchmark of the Foxglove live view: does a connected viewer slow the rig?
 
-    .venv/bin/python benchmarks/bench_view.py                 # about 12 minutes
+    .venv/bin/python benchmarks/bench_view.py                 # about 15 minutes
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
     .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the conditions of issue 13
 
@@ -27,8 +27,10 @@ repeat, so a slow phase of a shared machine hits each of them):
    ``--diagnose`` a second toggle run has the view node at the default scheduler. 0 skips it.
 3. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
    the late share (late commands / steps) and command latency p99 from the plant's summary
-   (target: unchanged). The deadline trip and the late-share verdict are disabled (1.0) so a
-   late run is measured to its end.
+   (target: unchanged); then one run of ``--realtime-toggle-seconds`` (120) with the viewer
+   coming and going as in 2., the late share of the connected and the away windows (the plant's
+   progress records count late commands). The deadline trip and the late-share verdict are
+   disabled (1.0) so a late run is measured to its end.
 Every condition waits ``plant_node.startup_settle`` = 2 s before step 0 (the viewer subscribes
 meanwhile), so the start costs the same. Per run it also reads each node's CPU seconds from /proc
 (the whole process life: startup included) and the viewer's message counts (it must receive
@@ -199,28 +201,47 @@ PROGRESS_LINE = re.compile(r"plant_node: t = ([0-9.]+) /")
 TOGGLE_SETTLE = 0.3  # [s] windows starting this soon after a viewer came or went are left out
 
 
-def plant_clock_marks(log_dir: Path, arrivals: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """(wall, sim t) of the plant's progress records on its own clock, not when the launcher read
-    them (it polls the log, so arrival times bunch). The plant's ``wall_time`` counts from its own
-    start on CLOCK_MONOTONIC, the clock of ``time.monotonic`` here: the start is placed where every
-    record arrives at or after it was written (the smallest arrival - wall_time)."""
+def plant_clock_marks(log_dir: Path, arrivals: list[tuple[float, float]]) -> list[tuple[float, float, int]]:
+    """(wall, sim t, late commands so far) of the plant's progress records on its own clock, not
+    when the launcher read them (it polls the log, so arrival times bunch). The plant's
+    ``wall_time`` counts from its own start on CLOCK_MONOTONIC, the clock of ``time.monotonic``
+    here: the start is placed where every record arrives at or after it was written (the smallest
+    arrival - wall_time)."""
     logs = sorted(log_dir.rglob("plant_node.log"))
     if not logs:
-        return arrivals
-    written: list[tuple[float, float]] = []
+        return [(wall, t, 0) for wall, t in arrivals]
+    written: list[tuple[float, float, int]] = []
     for line in logs[0].read_text(errors="replace").splitlines():
         if line.startswith("RIG progress "):
             try:
                 record = json.loads(line[len("RIG progress "):])
-                written.append((float(record["wall_time"]), float(record["t"])))
+                written.append((float(record["wall_time"]), float(record["t"]), int(record["late_commands"])))
             except (ValueError, KeyError):
                 continue
-    by_t = {round(t, 6): wall for wall, t in written}
+    by_t = {round(t, 6): wall for wall, t, _late in written}
     offsets = [arrived - by_t[round(t, 6)] for arrived, t in arrivals if round(t, 6) in by_t]
     if not offsets:
-        return arrivals
+        return [(wall, t, 0) for wall, t in arrivals]
     start = min(offsets)
-    return [(start + wall, t) for wall, t in written]
+    return [(start + wall, t, late) for wall, t, late in written]
+
+
+def late_share_difference_interval(blocks: list[tuple[bool, list[int]]]) -> list[float] | None:
+    """95 % bootstrap interval of (late share connected - late share away), resampling whole blocks
+    (late commands come in bursts, so single steps are not independent): blocks are
+    (connected, [late commands, steps])."""
+    on = [c for connected, c in blocks if connected and c[1]]
+    off = [c for connected, c in blocks if not connected and c[1]]
+    if len(on) < 2 or len(off) < 2:
+        return None
+
+    def share(sample: list[list[int]]) -> float:
+        return sum(late for late, _ in sample) / sum(steps for _, steps in sample)
+
+    rng = random.Random(17)
+    differences = sorted(share(rng.choices(on, k=len(on))) - share(rng.choices(off, k=len(off)))
+                         for _ in range(BOOTSTRAP))
+    return [differences[int(0.025 * BOOTSTRAP)], differences[int(0.975 * BOOTSTRAP) - 1]]
 
 
 def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: Viewer,
@@ -272,11 +293,13 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: 
     finally:
         stop.set()
         thread.join(timeout=15)
-    marks = plant_clock_marks(log_dir, marks)
+    records = plant_clock_marks(log_dir, marks)
     rate_hz = float(scenario.rate_hz)
     windows: dict[bool, list[float]] = {True: [], False: []}
+    late = {True: [0, 0], False: [0, 0]}  # connected -> [late commands, steps] in its windows
+    late_blocks: dict[float, tuple[bool, list[int]]] = {}  # state began -> (connected, [late, steps])
     blocks: list[tuple[float, bool, list[float]]] = []  # (state began, connected, its windows' rates)
-    for (w0, t0), (w1, t1) in zip(marks, marks[1:]):
+    for (w0, t0, late0), (w1, t1, late1) in zip(records, records[1:]):
         if w1 <= w0 or t1 <= t0:
             continue
         began, on = [(at, connected) for at, connected in states if at <= w0][-1]
@@ -284,6 +307,11 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: 
             continue  # just after a change, or a change inside the window
         rate = (t1 - t0) * rate_hz / (w1 - w0)
         windows[on].append(rate)
+        late[on][0] += late1 - late0
+        late[on][1] += round((t1 - t0) * rate_hz)
+        counts = late_blocks.setdefault(began, (on, [0, 0]))[1]
+        counts[0] += late1 - late0
+        counts[1] += round((t1 - t0) * rate_hz)
         if blocks and blocks[-1][0] == began:
             blocks[-1][2].append(rate)
         else:
@@ -299,8 +327,10 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: 
     if len(ratios) >= 2:
         medians = sorted(statistics.median(rng.choices(ratios, k=len(ratios))) for _ in range(BOOTSTRAP))
         interval = [medians[int(0.025 * BOOTSTRAP)], medians[int(0.975 * BOOTSTRAP) - 1]]
+    late_interval = late_share_difference_interval(list(late_blocks.values()))
     return {
         "view_parameters": {k: v for k, v in settings.items() if k != "port"},
+        "late_share_difference_interval": late_interval,
         "block_ratio_interval": interval,
         "period": period, "steps_per_second": result.summary.get("steps_per_second"), "error": error,
         "windows_connected": len(windows[True]), "windows_alone": len(windows[False]),
@@ -309,9 +339,13 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: 
         "block_ratios": ratios, "block_ratio_median": statistics.median(ratios) if ratios else None,
         "connections": sum(1 for _at, on in states if on),
         "close_seconds_max": max(closing, default=None),
-        # the raw record: (wall s from the first progress line, sim s) and (wall s, connected)
-        "marks": [(round(w - marks[0][0], 4), t) for w, t in marks] if marks else [],
-        "states": [(round(max(0.0, at - marks[0][0]), 4), on) for at, on in states] if marks else [],
+        "late_share_connected": late[True][0] / late[True][1] if late[True][1] else None,
+        "late_share_alone": late[False][0] / late[False][1] if late[False][1] else None,
+        "late_counts": {"connected": late[True], "away": late[False]},
+        # the raw record: (wall s from the first progress line, sim s, late commands so far) and
+        # (wall s, connected)
+        "marks": [(round(w - records[0][0], 4), t, n) for w, t, n in records] if records else [],
+        "states": [(round(max(0.0, at - records[0][0]), 4), on) for at, on in states] if records else [],
     }
 
 
@@ -409,6 +443,24 @@ def markdown(report: dict[str, Any]) -> str:
         p99 = [r["latency_p99"] for r in report["realtime"]["runs"][name] if r["latency_p99"] is not None]
         lines.append(f"| {name} | {fmt(f['median'], '.4f')} | {', '.join(f'{v:.4f}' for v in f['values'])} | "
                      f"{fmt(1e3 * statistics.median(p99) if p99 else None, '.2f')} |")
+    rt = report.get("realtime_toggle")
+    if rt:
+        counts = rt["late_counts"]
+        lines += [
+            "",
+            f"One realtime run of {a['realtime_toggle_seconds']:g} s with the view node, a viewer "
+            f"{a['toggle_period']:g} s on and {a['toggle_period']:g} s off (the same windows):",
+            "",
+            "| viewer | late commands / steps | late share |",
+            "| --- | --- | --- |",
+            f"| connected | {counts['connected'][0]} / {counts['connected'][1]} | "
+            f"{fmt(rt['late_share_connected'], '.4f')} |",
+            f"| away | {counts['away'][0]} / {counts['away'][1]} | {fmt(rt['late_share_alone'], '.4f')} |",
+        ]
+        interval = rt.get("late_share_difference_interval")
+        if interval:
+            lines += ["", f"Connected minus away, 95 % bootstrap interval over the blocks: "
+                          f"{100 * interval[0]:+.1f} to {100 * interval[1]:+.1f} percentage points."]
     viewer_cpu = report.get("viewer_cpu_seconds")
     lines += ["", "Conditions: *without* no view node; *with* view_node at its defaults and a viewer, a "
               "process of its own speaking the Foxglove protocol (benchmarks/viewer_process.py) subscribed "
@@ -439,6 +491,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--toggle-seconds", type=float, default=200.0,
                         help="sim time of the one lockstep run with a viewer that comes and goes [s] "
                              "(0: skip)")
+    parser.add_argument("--realtime-toggle-seconds", type=float, default=120.0,
+                        help="length of the one realtime run with a viewer that comes and goes [s] (0: skip)")
     parser.add_argument("--toggle-period", type=float, default=2.0,
                         help="wall time the viewer stays connected, then away [s]")
     parser.add_argument("--quick", action="store_true", help="2 s runs, one repeat, nothing written")
@@ -448,8 +502,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.lockstep_seconds, args.realtime_seconds, args.repeats = 2.0, 2.0, 1
         args.toggle_seconds = min(args.toggle_seconds, 10.0)
-    if not (args.toggle_seconds >= 0 and args.toggle_period > 0):
-        parser.error("--toggle-seconds must be >= 0 and --toggle-period > 0")
+        args.realtime_toggle_seconds = min(args.realtime_toggle_seconds, 10.0)
+    if not (args.toggle_seconds >= 0 and args.realtime_toggle_seconds >= 0 and args.toggle_period > 0):
+        parser.error("--toggle-seconds and --realtime-toggle-seconds must be >= 0, --toggle-period > 0")
     command = shlex.join([".venv/bin/python", "benchmarks/bench_view.py", *(sys.argv[1:] if argv is None
                                                                             else argv)])
     started = time.monotonic()
@@ -485,12 +540,22 @@ def main(argv: list[str] | None = None) -> int:
                          f"{len(t['block_ratios'])} blocks, 95 % interval {t['block_ratio_interval']}")
         realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
                            REALTIME, args.repeats, args.max_rate_hz, "late_share", viewer)
+        realtime_toggle = None
+        if args.realtime_toggle_seconds > 0:
+            progress(f"realtime 1 kHz, {args.realtime_toggle_seconds:g} s, a viewer for "
+                     f"{args.toggle_period:g} s on, {args.toggle_period:g} s off")
+            realtime_toggle = toggle_run(
+                scenario_for("realtime_1khz_demo", args.realtime_toggle_seconds, False).with_overrides(
+                    {"plant_node.progress_interval": 0.1}), args.toggle_period, args.max_rate_hz, viewer)
+            progress(f"  late share connected {realtime_toggle['late_share_connected']}, away "
+                     f"{realtime_toggle['late_share_alone']}")
     finally:
         viewer.close()
     steal1, total1 = cpu_ticks()
     report = {"command": command,
               "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
               "lockstep": lockstep, "toggles": toggles, "realtime": realtime,
+              "realtime_toggle": realtime_toggle,
               "viewer_cpu_seconds": viewer.cpu_seconds,
               "wall_time": time.monotonic() - started,
               "cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg(),
@@ -512,6 +577,12 @@ def main(argv: list[str] | None = None) -> int:
               + (f", 95 % interval {100 * (1 - interval[1]):.1f} to {100 * (1 - interval[0]):.1f} % slower"
                  if interval else "")
               + f"; target under 5 % slower: {'met' if slower < 0.05 else 'not met'})")
+    if realtime_toggle and realtime_toggle["late_share_difference_interval"]:
+        low, high = realtime_toggle["late_share_difference_interval"]
+        print(f"realtime, one run, late share with a viewer connected minus away: "
+              f"{100 * (realtime_toggle['late_share_connected'] - realtime_toggle['late_share_alone']):+.2f} "
+              f"points (95 % interval {100 * low:+.1f} to {100 * high:+.1f}; target unchanged: "
+              f"{'met, 0 is inside' if low <= 0 <= high else 'not met'})")
     if not args.quick:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "bench_view.json").write_text(json.dumps(report, indent=2) + "\n")
