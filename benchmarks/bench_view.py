@@ -29,8 +29,9 @@ repeat, so a slow phase of a shared machine hits each of them):
    the late share (late commands / steps) and command latency p99 from the plant's summary
    (target: unchanged); then one run of ``--realtime-toggle-seconds`` (120) with the viewer
    coming and going as in 2., the late share of the connected and the away windows (the plant's
-   progress records count late commands). The deadline trip and the late-share verdict are
-   disabled (1.0) so a late run is measured to its end.
+   progress records count late commands). Both with the launcher's ``realtime`` process tuning
+   (``--realtime-tuning``), as the main job's realtime section runs. The deadline trip and the
+   late-share verdict are disabled (1.0) so a late run is measured to its end.
 Every condition waits ``plant_node.startup_settle`` = 2 s before step 0 (the viewer subscribes
 meanwhile), so the start costs the same. Per run it also reads each node's CPU seconds from /proc
 (the whole process life: startup included) and the viewer's message counts (it must receive
@@ -162,7 +163,8 @@ class NodeCpu:
                 self.seconds[name] = max(self.seconds.get(name, 0.0), used)
 
 
-def run(scenario: Any, condition: Condition, max_rate_hz: float | None, viewer: Viewer) -> dict[str, Any]:
+def run(scenario: Any, condition: Condition, max_rate_hz: float | None, viewer: Viewer,
+        tuning: str | None = None) -> dict[str, Any]:
     from suspension_rig.launcher import GraphRunError, run_scenario
 
     with_node, with_client, extra = condition
@@ -179,7 +181,8 @@ def run(scenario: Any, condition: Condition, max_rate_hz: float | None, viewer: 
         if with_client:
             viewer.connect(port)  # it tries until the view node listens
         try:
-            result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings)
+            result = run_scenario(scenario, domain_id="auto", log_dir=log_dir, view=settings,
+                                  process_tuning=tuning)
         except GraphRunError as exc:
             result, error = exc.result, str(exc).splitlines()[0]
         finally:
@@ -245,7 +248,8 @@ def late_share_difference_interval(blocks: list[tuple[bool, list[int]]]) -> list
 
 
 def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: Viewer,
-               extra: dict[str, Any] | None = None, tuning: dict[str, str] | None = None) -> dict[str, Any]:
+               extra: dict[str, Any] | None = None,
+               tuning: str | dict[str, str] | None = None) -> dict[str, Any]:
     """One lockstep run with the view node throughout and a viewer that connects for ``period``
     wall seconds, then stays away for as long, and so on: the plant's rate in the windows between
     its progress lines (every 0.1 s of sim time), with and without a connected viewer. The runs'
@@ -350,14 +354,14 @@ def toggle_run(scenario: Any, period: float, max_rate_hz: float | None, viewer: 
 
 
 def section(title: str, scenario: Any, conditions: dict[str, Condition], repeats: int,
-            max_rate_hz: float | None, key: str, viewer: Viewer) -> dict[str, Any]:
+            max_rate_hz: float | None, key: str, viewer: Viewer, tuning: str | None = None) -> dict[str, Any]:
     names = list(conditions)
     runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
     for i in range(repeats):
         order = names[i % len(names):] + names[:i % len(names)]  # rotated: no condition always first
         for name in order:
             progress(f"{title}: repeat {i + 1}/{repeats}, {name}")
-            outcome = run(scenario, conditions[name], max_rate_hz, viewer)
+            outcome = run(scenario, conditions[name], max_rate_hz, viewer, tuning)
             progress(f"  {key} {outcome[key]}, cpu {outcome['cpu_seconds']}, received {outcome['received']}"
                      + (f", ERROR {outcome['error']}" if outcome["error"] else ""))
             runs[name].append(outcome)
@@ -434,7 +438,8 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{fmt(t['close_seconds_max'], '.2f')} |")
     lines += [
         "",
-        f"## Realtime 1 kHz, {a['realtime_seconds']:g} s: late share (late commands / steps)",
+        f"## Realtime 1 kHz, {a['realtime_seconds']:g} s, process tuning {a['realtime_tuning']}: late share "
+        "(late commands / steps)",
         "",
         "| condition | late share (median) | runs | latency p99 [ms] (median) |",
         "| --- | --- | --- | --- |",
@@ -493,6 +498,10 @@ def main(argv: list[str] | None = None) -> int:
                              "(0: skip)")
     parser.add_argument("--realtime-toggle-seconds", type=float, default=120.0,
                         help="length of the one realtime run with a viewer that comes and goes [s] (0: skip)")
+    parser.add_argument("--realtime-tuning", choices=("realtime", "none"), default="realtime",
+                        help="process tuning of the realtime runs: the launcher's preset (plant and "
+                             "controller SCHED_FIFO 50, road 40; the main job's realtime section runs so) "
+                             "or none")
     parser.add_argument("--toggle-period", type=float, default=2.0,
                         help="wall time the viewer stays connected, then away [s]")
     parser.add_argument("--quick", action="store_true", help="2 s runs, one repeat, nothing written")
@@ -539,14 +548,16 @@ def main(argv: list[str] | None = None) -> int:
                 progress(f"  connected / away {fmt(t['block_ratio_median'], '.3f')} over "
                          f"{len(t['block_ratios'])} blocks, 95 % interval {t['block_ratio_interval']}")
         realtime = section("realtime 1 kHz", scenario_for("realtime_1khz_demo", args.realtime_seconds, False),
-                           REALTIME, args.repeats, args.max_rate_hz, "late_share", viewer)
+                           REALTIME, args.repeats, args.max_rate_hz, "late_share", viewer,
+                           args.realtime_tuning)
         realtime_toggle = None
         if args.realtime_toggle_seconds > 0:
             progress(f"realtime 1 kHz, {args.realtime_toggle_seconds:g} s, a viewer for "
                      f"{args.toggle_period:g} s on, {args.toggle_period:g} s off")
             realtime_toggle = toggle_run(
                 scenario_for("realtime_1khz_demo", args.realtime_toggle_seconds, False).with_overrides(
-                    {"plant_node.progress_interval": 0.1}), args.toggle_period, args.max_rate_hz, viewer)
+                    {"plant_node.progress_interval": 0.1}), args.toggle_period, args.max_rate_hz, viewer,
+                tuning=args.realtime_tuning)
             progress(f"  late share connected {realtime_toggle['late_share_connected']}, away "
                      f"{realtime_toggle['late_share_alone']}")
     finally:
