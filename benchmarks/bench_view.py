@@ -42,6 +42,7 @@ machine over the run are printed and written beside the figures (``--out``: JSON
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 import random
@@ -481,6 +482,28 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+RAW_NAME = "bench_view_raw.json.gz"  # the toggle runs' raw records, beside the report
+
+
+def write_report(out: Path, report: dict[str, Any]) -> None:
+    """bench_view.json (indented, without the toggle runs' raw records) and the raw records
+    (each toggle run's ``marks`` and ``states``, by run) compact and gzipped: they are thousands
+    of points, and they let every figure be computed again."""
+    toggle_runs = {**{f"lockstep {name}": t for name, t in (report.get("toggles") or {}).items()},
+                   **({"realtime": report["realtime_toggle"]} if report.get("realtime_toggle") else {})}
+    raw = {name: {"marks": t["marks"], "states": t["states"]} for name, t in toggle_runs.items()}
+    slim = json.loads(json.dumps(report))
+    slimmed = list((slim.get("toggles") or {}).values())
+    if slim.get("realtime_toggle"):
+        slimmed.append(slim["realtime_toggle"])
+    for t in slimmed:
+        del t["marks"], t["states"]
+    slim["raw_records"] = RAW_NAME
+    (out / "bench_view.json").write_text(json.dumps(slim, indent=2) + "\n")
+    with gzip.open(out / RAW_NAME, "wt") as stream:
+        json.dump(raw, stream, separators=(",", ":"))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -596,9 +619,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{'met, 0 is inside' if low <= 0 <= high else 'not met'})")
     if not args.quick:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "bench_view.json").write_text(json.dumps(report, indent=2) + "\n")
+        write_report(args.out, report)
         (args.out / "bench_view.md").write_text(text)
-        print(f"wrote {args.out / 'bench_view.json'} and {args.out / 'bench_view.md'}")
+        print(f"wrote {args.out / 'bench_view.json'}, {args.out / RAW_NAME} and {args.out / 'bench_view.md'}")
     return 0
 
 
