@@ -287,3 +287,94 @@ def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_i
     assert launch_plan.stop_stages(names)[0] == tuple(n for n in names if n not in (PLANT_NODE, "recorder"))
     with pytest.raises(ValueError, match="view_port"):
         _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag3"), view="true", view_port="x")
+
+
+class _FakeHandle:
+    def __init__(self, queue: list[Any]) -> None:
+        self.queue = queue
+
+    def __enter__(self) -> _FakeHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def take_message(self, _msg_type: Any, _raw: bool) -> Any:
+        return self.queue.pop(0) if self.queue else None
+
+
+class _FakeTapNode:
+    """create_subscription / destroy_subscription as the view node uses them; one queue per topic."""
+
+    def __init__(self) -> None:
+        self.queues: dict[str, list[Any]] = {}
+        self.open: dict[str, Any] = {}
+
+    def create_subscription(self, msg_type: Any, topic: str, _callback: Any, _qos: Any, raw: bool) -> Any:
+        assert raw
+        sub = type("Sub", (), {})()
+        sub.handle, sub.msg_type, sub.topic = _FakeHandle(self.queues.setdefault(topic, [])), msg_type, topic
+        self.open[topic] = sub
+        return sub
+
+    def destroy_subscription(self, sub: Any) -> None:
+        del self.open[sub.topic]
+
+
+def test_a_tap_is_dropped_only_after_a_message_came_through_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A viewer that comes and goes before step 0 must not make the view drop a tap the plant or
+    the controller still waits for at its start: a tap goes only once a message came through it
+    and no viewer has wanted it for TAP_LINGER; it comes back with a viewer; keep_taps and the
+    verdict keep theirs."""
+    view_node = pytest.importorskip("suspension_view.view_node")
+    clock = [100.0]
+    monkeypatch.setattr(view_node.time, "monotonic", lambda: clock[0])
+    logged: list[str] = []
+    watched: set[str] = set()
+    node = object.__new__(view_node.ViewNode)
+    node.tap_node = _FakeTapNode()
+    node.server = type("Server", (), {"subscribed": lambda _s, topic: topic in watched,
+                                      "log": lambda _s, *a: None, "sync_time": lambda _s: None})()
+    node.get_logger = lambda: type("Log", (), {"info": lambda _s, m: logged.append(m)})()
+    node.grid, node.keep_taps = SimTimeGrid(100.0, 20.0), False
+    node.read = {"/plant/state": 0, "/rig/verdict": 0}
+    node.taps = {"/plant/state": view_node._Tap("/plant/state/sampled", None, None, False),
+                 "/rig/verdict": view_node._Tap("/rig/verdict", None, None, False)}
+    for tap in node.taps.values():
+        node._open(tap)
+    queue = node.tap_node.queues["/plant/state/sampled"]
+
+    watched.add("/plant/state")
+    node.poll()  # a viewer before step 0: nothing flows yet
+    watched.clear()
+    node.poll()  # the viewer left
+    clock[0] += 10.0
+    node.poll()
+    assert "/plant/state/sampled" in node.tap_node.open, "no message came through it: the run has not started"
+    queue.append((b"\x00\x01\x00\x00", {"source_timestamp": 0}))  # step 0
+    clock[0] += 0.02
+    node.poll()  # the run has started, and no viewer for 10 s
+    assert "/plant/state/sampled" not in node.tap_node.open
+    assert logged[-1].startswith("no viewer on /plant/state")
+    assert "/rig/verdict" in node.tap_node.open, "the verdict is always read"
+    watched.add("/plant/state")
+    node.poll()
+    assert "/plant/state/sampled" in node.tap_node.open and "again" in logged[-1]
+    node.tap_node.queues["/plant/state/sampled"].append((b"\x00\x01\x00\x00", {"source_timestamp": 0}))
+    node.poll()
+    watched.clear()
+    node.poll()  # the viewer left
+    clock[0] += 0.5 * view_node.TAP_LINGER
+    node.poll()
+    assert "/plant/state/sampled" in node.tap_node.open, "within TAP_LINGER of the viewer leaving"
+    clock[0] += view_node.TAP_LINGER
+    node.poll()
+    assert "/plant/state/sampled" not in node.tap_node.open
+    watched.add("/plant/state")
+    node.poll()
+    node.keep_taps = True
+    watched.clear()
+    clock[0] += 60.0
+    node.poll()
+    node.poll()
+    assert "/plant/state/sampled" in node.tap_node.open, "keep_taps keeps it"

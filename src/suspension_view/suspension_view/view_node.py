@@ -195,11 +195,11 @@ class ViewNode(RigNode):
                 self._open(tap)
                 self.get_logger().info(f"a viewer on {topic}: reading {tap.source} again")
                 continue  # DDS matches the new reader meanwhile
-            tap.flowing = True
             while True:
                 taken = self._take(tap)
                 if taken is None:
                     break
+                tap.flowing = True  # a message, not a viewer: a viewer may come and go before step 0
                 data, info = taken
                 self.read[topic] += 1
                 stamp = header_stamp_ns(data) if tap.stamped else int(info["source_timestamp"])
