@@ -22,7 +22,7 @@ repeat, so a slow phase of a shared machine hits each of them):
    throughout and the viewer connected for ``--toggle-period`` (2 s) and away as long, again and
    again: the plant's rate in the windows between its progress records (0.1 s of sim time, on the
    plant's own clock), each connected block against the blocks beside it, the median and its 95 %
-   bootstrap interval over the blocks. Separate runs of one condition differ by up to 1.5x here
+   bootstrap interval over the blocks. Separate runs of one condition differ by up to 2x here
    (start-up, where the scheduler puts the processes); within one run they are gone. With
    ``--diagnose`` a second toggle run has the view node at the default scheduler. 0 skips it.
 3. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
