@@ -232,12 +232,14 @@ def process_tuning_from_environment() -> ProcessTuning:
         raise NodeConfigError(f"{PROCESS_TUNING_VARIABLE}: {exc}") from None
 
 
-def tune_process(name: str) -> str:
-    """Apply ``RIG_PROCESS_TUNING`` (call before rclpy.init); log the outcome on stderr.
+def tune_process(name: str, tuning: ProcessTuning | None = None) -> str:
+    """Apply ``tuning`` (default: ``RIG_PROCESS_TUNING``, to be called before rclpy.init) to every
+    thread of this process; log the outcome on stderr.
 
     Returns what is in effect (``"default"`` for nothing).
     """
-    tuning = process_tuning_from_environment()
+    if tuning is None:
+        tuning = process_tuning_from_environment()
     if tuning.empty:
         return "default"
     applied, refused = apply_process_tuning(tuning)

@@ -15,8 +15,8 @@ second of *sim* time, the first message of each cell of one grid 1/max_rate_hz w
 and the command answering it share a stamp, so they are forwarded together. The rig's status
 topics (/plant/timing: counters and latency; /controller/status: theta_hat), which change slowly,
 go on a coarser grid of their own (``status_rate_hz``). Every frame costs a viewer's process a
-wake-up on the rig's machine, and those wake-ups, not the view node's own work, are what slowed a
-lockstep loop (benchmarks/bench_view.py, docs/live_view.md).
+wake-up on the rig's machine, and such wake-ups beside a lockstep loop slow it
+(benchmarks/bench_view.py, docs/live_view.md).
 """
 
 from __future__ import annotations
@@ -94,9 +94,9 @@ def view_node_specs() -> tuple[Any, ...]:
                   "theta_hat), on a grid of their own; 0: every message", minimum=0.0, read_only=True),
         ParamSpec("sched_idle", True, "",
                   "run every thread of the view at SCHED_IDLE: it takes only CPU time the rig's processes "
-                  "leave, and a loop process that wakes takes a CPU from it at once (without it a lockstep "
-                  "loop ran ~5-10 % slower with a viewer, docs/live_view.md); a RIG_PROCESS_TUNING given "
-                  "to this node wins", read_only=True),
+                  "leave, and a loop process that wakes takes a CPU from it at once (a connected viewer "
+                  "cost a lockstep loop 3-6 % without it, 0-4 % with it: docs/live_view.md); a "
+                  "RIG_PROCESS_TUNING given to this node wins", read_only=True),
         ParamSpec("keep_taps", False, "",
                   "keep reading every topic while no viewer subscribes to it; false: once the run has "
                   "started, a topic no viewer has wanted for 2 s is no longer read (its publishers then "

@@ -48,10 +48,10 @@ from rig_runtime.reader_sampling import SAMPLED_READER_SUFFIX
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES, RUN_VERDICT
 from rig_runtime.ros_runtime import (
     RigNode,
-    apply_process_tuning,
     declare_from_specs,
     main_for,
     process_tuning_from_environment,
+    tune_process,
 )
 from suspension_bags.definitions import definition_starts_with_stamp, header_stamp_ns, message_definition
 from suspension_bags.errors import BagFormatError
@@ -103,10 +103,7 @@ class ViewNode(RigNode):
         values = declare_from_specs(self, view_node_specs())
         if values["sched_idle"] and process_tuning_from_environment().empty:
             # every thread that exists now (rclpy's, DDS's); the SDK's, started below, inherit it
-            in_effect, refused = apply_process_tuning(ProcessTuning(idle=True))
-            for message in refused:
-                self.get_logger().warning(f"sched_idle: {message}")
-            self.get_logger().info(f"scheduling: {in_effect} (sched_idle)")
+            tune_process("view_node", ProcessTuning(idle=True))
         self.topics = values["topics"].split()
         unknown = [t for t in self.topics if t not in RIG_TOPIC_TYPES]
         if unknown or not self.topics:

@@ -48,20 +48,14 @@ def write_layout(path: Path) -> Path:
     return path
 
 
-def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: float, wait: bool, loop: bool,
-              say: Any, status_rate_hz: float | None = None) -> dict[str, int]:
+def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: float, status_rate_hz: float,
+              wait: bool, loop: bool, say: Any) -> dict[str, int]:
     """Serve ``bag`` until its end (or forever with ``loop``); returns the messages sent per topic."""
     from suspension_bags.definitions import SCHEMA_ENCODING
     from suspension_bags.errors import BagFormatError
     from suspension_bags.metadata import SERIALIZATION_FORMAT
     from suspension_bags.reader import BagReader
-    from suspension_view.live_view import (
-        DEFAULT_STATUS_RATE_HZ,
-        Reference,
-        SimTimeGrid,
-        ViewError,
-        ViewServer,
-    )
+    from suspension_view.live_view import Reference, SimTimeGrid, ViewError, ViewServer
 
     try:
         reader = BagReader(bag)
@@ -88,8 +82,7 @@ def serve_bag(bag: Path, *, host: str, port: int, rate: float, max_rate_hz: floa
                     time.sleep(0.02)
                 time.sleep(SUBSCRIBE_GRACE)
             while True:
-                _play(reader, server, list(topics), rate, SimTimeGrid(
-                    max_rate_hz, DEFAULT_STATUS_RATE_HZ if status_rate_hz is None else status_rate_hz))
+                _play(reader, server, list(topics), rate, SimTimeGrid(max_rate_hz, status_rate_hz))
                 time.sleep(LINGER)
                 if not loop:
                     break
