@@ -15,6 +15,7 @@
   <exec_depend>road_profile</exec_depend>
   <exec_depend>quarter_car_plant</exec_depend>
   <exec_depend>suspension_controllers</exec_depend>
+  <exec_depend>suspension_baselines</exec_depend>
   <exec_depend>suspension_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -139,7 +139,7 @@ def test_rejected_parameters_leave_the_running_controller_untouched(
     def try_bad_values(observer: Observer, graph: GraphThread) -> None:
         observer.spin_until(lambda: len(observer.states) > 50, 60.0, "state 50")
         replies["gain"] = observer.set_parameters({"ii.p1": -5.0})[0]
-        replies["law"] = observer.set_parameters({"controller": "lqr"})[0]
+        replies["law"] = observer.set_parameters({"controller": "no_such_law"})[0]
         replies["type"] = observer.set_parameters({"ii.p2": "fast"})[0]
         replies["read_only"] = observer.set_parameters({"gain_set": "rig_1khz"})[0]
         replies["after"] = observer.get_parameters(["ii.p1", "controller", "gain_set"])
@@ -149,7 +149,7 @@ def test_rejected_parameters_leave_the_running_controller_untouched(
     try:
         assert graph.error is None, graph.error
         assert not replies["gain"].successful and "p1" in replies["gain"].reason
-        assert not replies["law"].successful and "lqr" in replies["law"].reason
+        assert not replies["law"].successful and "no_such_law" in replies["law"].reason
         assert not replies["type"].successful
         assert not replies["read_only"].successful
         assert replies["after"] == [1200.0, "ii", "paper"]

@@ -25,7 +25,7 @@ INTERFACES = "suspension_interfaces"
 # pyproject.toml must name the same set (test_package_lists_agree).
 PYTHON_PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
 # rclpy-free packages: the pure core of the rig's offline tools (no node, no ROS dependency).
-PURE_PACKAGES = ("suspension_sim",)
+PURE_PACKAGES = ("suspension_sim", "suspension_baselines")
 ALL_PACKAGES = (INTERFACES, *PYTHON_PACKAGES)
 
 

@@ -15,6 +15,7 @@ from suspension_controllers.gains import (
     ImmersionInvarianceGains,
 )
 from suspension_controllers.registry import (
+    BUILTIN_LAWS,
     CONTROLLERS,
     describe,
     gain_parameters,
@@ -41,16 +42,17 @@ def states(n: int, seed: int = 0) -> np.ndarray:
 
 
 def test_registry_has_every_law() -> None:
-    assert tuple(CONTROLLERS) == NAMES
-    for name, cls in CONTROLLERS.items():
+    # the built-ins first, in this order; plugins (suspension_baselines, ...) after them
+    assert tuple(CONTROLLERS)[: len(NAMES)] == NAMES == tuple(BUILTIN_LAWS)
+    for name, cls in BUILTIN_LAWS.items():
         assert cls.name == name
         # u = 0 has no error coordinates; every designed law has some
         assert bool(cls.error_names) == (name != "passive")
 
 
 def test_unknown_controller_names_it_and_lists_valid_ones() -> None:
-    with pytest.raises(ValueError, match=r"unknown controller 'lqr'.*backstepping.*adaptive_ii"):
-        make_controller("lqr")
+    with pytest.raises(ValueError, match=r"unknown controller 'h_infinity'.*backstepping.*adaptive_ii"):
+        make_controller("h_infinity")
 
 
 def test_unknown_gain_set_is_rejected() -> None:

@@ -169,6 +169,15 @@ class Controller(ABC):
         self._law_step: Any = compiled_step_module().law_step if self._law_id is not None else None
         self._law_vector: tuple[Any, Any, np.ndarray] | None = None
 
+    def kernel_note(self) -> str:
+        """How the law runs on floats, in words: "python", "compiled", or "python (no compiled
+        step)" when a compiled kernel was asked for and this law has none (plugins, passive)."""
+        if self._law_id is not None:
+            return "compiled"
+        if resolve_law_kernel(self._law_kernel_setting) == "compiled":
+            return f"python ({self.name} has no compiled step)"
+        return "python"
+
     def compiled_law(self) -> tuple[int, np.ndarray] | None:
         """(law id, parameter vector) for ``numba_law_step`` when the compiled step runs, else
         None. The vector follows ``params`` and ``gains`` if they are replaced."""

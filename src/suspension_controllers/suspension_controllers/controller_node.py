@@ -146,7 +146,7 @@ class ControllerNode(RigNode):
         self.state_sub: Any = None  # created in run(), once the readers of our topics matched
         self.get_logger().info(
             f"{self.law.name} with gain set {self.gain_set} at {self.rate_hz:g} Hz "
-            f"(law_kernel {self._values['law_kernel']}): {self.law.gains}"
+            f"(law_kernel {self._values['law_kernel']}: {self.law.kernel_note()}): {self.law.gains}"
         )
 
     def _warm_up(self) -> None:
@@ -238,7 +238,7 @@ class ControllerNode(RigNode):
         self._started = True
         self.get_logger().info(
             f"t={t:.4f} s: now {new.name} {new.gains} (xb {'carried' if xb is not None else 'from x3'}, "
-            f"thetahat {'carried' if theta_hat is not None else 'nominal/scaled'})"
+            f"thetahat {'carried' if theta_hat is not None else 'nominal/scaled'}, {new.kernel_note()})"
         )
         return u
 

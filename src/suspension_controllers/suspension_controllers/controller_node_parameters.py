@@ -79,8 +79,8 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   "how the law runs (suspension_controllers.law_kernel): python = its Python code (the "
                   "reference); compiled = numba, the law's step and with predictor/profile the whole period "
                   "in one call, the same commands bit for bit (needs numba: the node does not start "
-                  "without); auto = compiled where numba is installed. Passive and zero_force always "
-                  "run their Python code",
+                  "without); auto = compiled where numba is installed. Laws without a compiled step "
+                  "(passive, zero_force, plugins: `rig laws`) always run their Python code",
                   choices=LAW_KERNELS, read_only=True),
         ParamSpec("test_nan_command_step", -1, "sample",
                   "testing only: publish NaN instead of the command answering this step (-1: never)",

@@ -1,9 +1,15 @@
-"""Controllers by name, and the gain parameters the ROS node declares (``<name>.<gain>``)."""
+"""Controllers by name, and the gain parameters the ROS node declares (``<name>.<gain>``).
+
+``CONTROLLERS`` is the one list of laws: the built-ins (``BUILTIN_LAWS``) and the plugins of the
+entry-point group ``suspension_controllers.laws`` (``law_plugins``), loaded on first use. Every
+place that lists laws (the controller node's ``controller`` choices and ``<law>.<gain>``
+parameters, the CLI, campaigns, studies, ``rig score``, the generated parameter docs) reads it.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterator, Mapping
 
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.adaptive_backstepping import AdaptiveBackstepping
@@ -12,10 +18,11 @@ from suspension_controllers.backstepping import Backstepping
 from suspension_controllers.base import Controller
 from suspension_controllers.gains import GAIN_SETS, ControllerGains
 from suspension_controllers.immersion_invariance import ImmersionInvariance
+from suspension_controllers.law_plugins import LawSource, PluginProblem, builtin_source, load_plugins
 from suspension_controllers.passive import Passive
 from suspension_controllers.zero_force import ZeroForce
 
-CONTROLLERS: dict[str, type[Controller]] = {
+BUILTIN_LAWS: dict[str, type[Controller]] = {
     cls.name: cls
     for cls in (
         Passive,
@@ -28,12 +35,70 @@ CONTROLLERS: dict[str, type[Controller]] = {
 }
 
 
+class LawRegistry(Mapping[str, type[Controller]]):
+    """Law name -> class: the built-ins, then the plugins in name order (loaded on first read)."""
+
+    def __init__(self, builtins: Mapping[str, type[Controller]]) -> None:
+        self._builtins = dict(builtins)
+        self._laws: dict[str, type[Controller]] | None = None
+        self._sources: dict[str, LawSource] = {}
+        self._problems: list[PluginProblem] = []
+
+    def _loaded(self) -> dict[str, type[Controller]]:
+        if self._laws is None:
+            plugins, sources, problems = load_plugins(self._builtins)
+            self._sources = {name: builtin_source(cls) for name, cls in self._builtins.items()}
+            self._sources.update(sources)
+            self._problems = problems
+            self._laws = {**self._builtins, **plugins}
+        return self._laws
+
+    def __getitem__(self, name: str) -> type[Controller]:
+        return self._loaded()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._loaded())
+
+    def __len__(self) -> int:
+        return len(self._loaded())
+
+    def sources(self) -> dict[str, LawSource]:
+        """Where each law comes from and whether it has a compiled step."""
+        self._loaded()
+        return dict(self._sources)
+
+    def problems(self) -> tuple[PluginProblem, ...]:
+        """The plugins that were not loaded, each with its reason."""
+        self._loaded()
+        return tuple(self._problems)
+
+    def reload(self) -> None:
+        """Look the entry points up again (after a package was installed into this process's path)."""
+        self._laws = None
+
+
+CONTROLLERS = LawRegistry(BUILTIN_LAWS)
+
+
+def adaptive_laws() -> tuple[str, ...]:
+    """The laws that estimate theta (``Controller.adaptive``)."""
+    return tuple(name for name, cls in CONTROLLERS.items() if cls.adaptive)
+
+
+def has_compiled_step(name: str) -> bool:
+    """Whether law ``name`` has a numba step (law_kernel compiled/auto); else it runs its Python code."""
+    controller_class(name)
+    return CONTROLLERS.sources()[name].compiled_step
+
+
 def controller_class(name: str) -> type[Controller]:
     try:
         return CONTROLLERS[name]
     except (KeyError, TypeError):
         valid = ", ".join(CONTROLLERS)
-        raise ValueError(f"unknown controller {name!r}; valid controllers: {valid}") from None
+        failed = [problem.line() for problem in CONTROLLERS.problems() if problem.name == name]
+        why = f" ({failed[0]})" if failed else ""
+        raise ValueError(f"unknown controller {name!r}{why}; valid controllers: {valid}") from None
 
 
 def make_gains(name: str, gain_set: str = "paper", **gain_overrides: float) -> ControllerGains:
@@ -88,8 +153,12 @@ def describe() -> dict[str, Any]:
             name: {
                 "error_names": cls.error_names,
                 "adaptive": cls.adaptive,
+                "origin": CONTROLLERS.sources()[name].origin,
+                "distribution": CONTROLLERS.sources()[name].distribution,
+                "compiled_step": CONTROLLERS.sources()[name].compiled_step,
                 "gains": {f.name: (f.unit, f.doc, f.constraint) for f in cls.gains_type.fields()},
             }
             for name, cls in CONTROLLERS.items()
         },
+        "plugin_problems": [problem.line() for problem in CONTROLLERS.problems()],
     }

@@ -42,11 +42,11 @@ from rig_runtime.stamps import seconds
 from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import REPAIRED_KEY, VERDICT_KEY, VERDICT_REASONS_KEY
 from suspension_bags.reader import BagReader
+from suspension_controllers.registry import adaptive_laws
 from suspension_sim.figures import PanelSeries, plot_paper_panels
 from suspension_sim.metrics import METRIC_UNITS, Metrics, compute_metrics
 from suspension_sim.tables import markdown_table, write_csv
 
-ADAPTIVE_CONTROLLERS = ("adaptive_ii", "adaptive_backstepping")
 VERDICT_TOPIC = RUN_VERDICT  # suspension_interfaces/msg/RunVerdict, once at the end of a run
 RUN_ID_KEY = "rig.run_id"
 VERDICTS = ("valid", "invalid", "unknown")
@@ -229,7 +229,7 @@ def load_run(
     # Every law reports theta_hat (the nominal theta if not adaptive): the metrics use it for all,
     # the panels draw it for the adaptive laws only, as the paper does.
     theta_hat = _held_series(steps, theta_by_step) if theta_by_step else None
-    panel_theta_hat = theta_hat if controller in ADAPTIVE_CONTROLLERS else None
+    panel_theta_hat = theta_hat if controller in adaptive_laws() else None
     theta_true = theta_true if theta_true is not None else _custom_float(custom, "theta_true", bag_dir)
     if settle_reference is None:
         settle_reference = _custom_float(custom, "settle_reference", bag_dir)

@@ -11,7 +11,7 @@ from typing import Callable
 
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
-from suspension_controllers.registry import make_controller
+from suspension_controllers.registry import controller_class, make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_sim.figures import PanelSeries
 from suspension_sim.simulator import SimulationResult, simulate
@@ -30,7 +30,7 @@ class PaperCase:
     theta_hat0_scale: float | None = None  # thetahat(0) / theta* for the adaptive laws
 
     def theta_hat0(self, controller: str, nominal: PlantParameters) -> float | None:
-        if self.theta_hat0_scale is None or not controller.startswith("adaptive"):
+        if self.theta_hat0_scale is None or not controller_class(controller).adaptive:
             return None
         return self.theta_hat0_scale * nominal.theta
 
