@@ -131,6 +131,48 @@ def test_controller_switch_mid_run_is_bumpless_and_bounded(
         observer.close()
 
 
+def test_live_switch_to_a_plugin_law_and_back(rclpy_context: Any, ros_domain_id: int, tmp_path: Path) -> None:
+    # skyhook comes from suspension_baselines, a separate package found through its entry point:
+    # the node declares it and its gains like a built-in, and switches to it and back bumplessly
+    to_plugin, back = 300, 600
+
+    def switch(observer: Observer, graph: GraphThread) -> None:
+        observer.spin_until(lambda: len(observer.states) > to_plugin, 60.0, f"state {to_plugin}")
+        results = observer.set_parameters({"controller": "skyhook", "skyhook.c_sky": 1200.0})
+        assert all(r.successful for r in results), [r.reason for r in results]
+        observer.spin_until(lambda: len(observer.states) > back, 60.0, f"state {back}")
+        results = observer.set_parameters({"controller": "ii"})
+        assert results[0].successful, results[0].reason
+
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "duration": PARAMETER_TEST_DURATION,
+                                   "plant_node.command_limit": WIDE_COMMAND_LIMIT})
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides, during=switch)
+    try:
+        assert graph.error is None, graph.error
+        names = [observer.statuses[k].controller for k in sorted(observer.statuses)]
+        first_plugin = names.index("skyhook")
+        first_back = first_plugin + names[first_plugin:].index("ii")
+        assert first_plugin > to_plugin and first_back > back
+        assert set(names[:first_plugin]) == {"ii"} and set(names[first_plugin:first_back]) == {"skyhook"}
+        assert set(names[first_back:]) == {"ii"} and len(names) > first_back + 50
+        statuses = [observer.statuses[k] for k in sorted(observer.statuses)]
+        assert list(statuses[first_plugin].error_names) == ["e_pressure", "e_spool"]
+        commands = np.array([s.command for s in statuses])
+        assert np.all(np.isfinite(commands))
+        # the plugin really commanded the valve (not the running law's, not zero)
+        assert np.any(commands[first_plugin:first_back] != 0.0)
+        states = observer.state_array()
+        assert np.all(np.isfinite(states))
+        # bounded: within the envelope of the two laws alone on this bump, with some room
+        alone = [offline(law, duration=PARAMETER_TEST_DURATION, command_limit=WIDE_COMMAND_LIMIT)
+                 for law in ("ii", "skyhook")]
+        travel_limit = 1.5 * max(np.max(np.abs(r.suspension_travel)) for r in alone)
+        assert np.max(np.abs(states[:, 0] - states[:, 2])) <= travel_limit
+        assert not any(s.command_fallback for s in observer.states.values())
+    finally:
+        observer.close()
+
+
 def test_rejected_parameters_leave_the_running_controller_untouched(
     rclpy_context: Any, ros_domain_id: int, tmp_path: Path
 ) -> None:

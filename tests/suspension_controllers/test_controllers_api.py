@@ -107,7 +107,9 @@ def test_gain_parameters_for_the_node() -> None:
     assert by_name["ii.p1"].unit == "1/s"
     assert by_name["adaptive_ii.k"].unit == "1/m"
     assert by_name["backstepping.b3"].constraint == "non_negative"
-    assert {p.controller for p in params} == set(NAMES) - {"passive"}  # u = 0 has no gains
+    # every law with gains, plugins too; u = 0 has none
+    assert {p.controller for p in params} == {n for n, c in CONTROLLERS.items() if c.gains_type.fields()}
+    assert set(NAMES) - {"passive"} <= {p.controller for p in params}
     assert all(p.doc and p.unit for p in params)
     assert set(gain_sets()) == {"paper", "paper_literal", "rig_1khz"}
     assert describe()["controllers"]["ii"]["error_names"] == ("eta1", "eta2")

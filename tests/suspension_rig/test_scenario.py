@@ -57,7 +57,7 @@ def test_an_integer_for_a_float_parameter_is_widened_in_the_params_file(tmp_path
         ("plant_node.alpha_scale=-1", "alpha_scale must be > 0"),
         ("plant_node.alpha_scal=1.0", "no parameter 'alpha_scal'"),
         ("controller_node.ii.p1=0", "ii.p1 must be > 0"),
-        ("controller_node.controller=lqr", "controller must be one of"),
+        ("controller_node.controller=no_such_law", "controller must be one of"),
         ("plant_node.mode=fast", "mode must be one of lockstep, realtime"),
         ("plant_node.rate_hz=2000", "rate_hz differs between nodes"),
         ("plant_node.substeps=2.5", "substeps must be int"),

@@ -17,7 +17,7 @@ from suspension_controllers.registry import make_controller  # noqa: E402
 from suspension_sim.gym_env import SuspensionEnv  # noqa: E402
 from suspension_sim.simulator import SimulationSettings, simulate  # noqa: E402
 
-SETTINGS = SimulationSettings(duration=0.5, rate_hz=1000.0, substeps=10, delay_steps=1)
+SETTINGS = SimulationSettings(duration=1.0, rate_hz=1000.0, substeps=10, delay_steps=1)
 
 
 class Replay:
@@ -53,9 +53,10 @@ def test_a_rollout_is_the_offline_simulator_bit_for_bit(road: Any) -> None:
     rng = np.random.default_rng(5)
     n = SETTINGS.n_steps
     # commands beyond the amplifier's 1 V too: both clip them the same way
-    commands = np.concatenate([rng.uniform(-0.02, 0.02, n - 5), [3.0, -3.0, 0.5, -0.5, 0.0]])
+    commands = np.concatenate([rng.uniform(-0.005, 0.005, n - 5), [3.0, -3.0, 0.5, -0.5, 0.0]])
     plant = PlantParameters().with_alpha_scale(1.05)
-    env = SuspensionEnv(road, plant, settings=SETTINGS)
+    # random commands may well pass the travel limit: the episode goes on (the simulator's does)
+    env = SuspensionEnv(road, plant, settings=SETTINGS, terminate_on_travel=False)
     obs, _ = env.reset(seed=1)
     states = [obs]
     for k in range(n):

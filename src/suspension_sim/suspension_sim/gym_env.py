@@ -7,9 +7,11 @@ held over the period with the road held first-order), so a rollout with a given 
 sequence gives the simulator's states bit for bit.
 
 - observation: the measured state x_k = (x1, x2, x3, x4, x5, x6), float64, SI: body and wheel
-  positions [m] in [-1, 1], their velocities [m/s] in [-20, 20], load pressure P_L [Pa] in
-  [-2 P_s, 2 P_s], spool position [m] in [-spool_limit, spool_limit] (the hard stop). A state
-  outside these bounds ends the episode (``terminated``, info["reason"] = "diverged").
+  positions [m] in [-1, 1], their velocities [m/s] in [-50, 50], load pressure P_L [Pa] in
+  [-20 P_s, 20 P_s] (the plant's validity limits, ``quarter_car_plant.validity``; the locked
+  piston reaches 5.7 P_s on the paper's bump), spool position [m] in [-spool_limit, spool_limit]
+  (the hard stop). A state outside these bounds ends the episode (``terminated``,
+  info["reason"] = "diverged").
 - action: the valve command u_k [V], shape (1,), in [-command_limit, command_limit] (1 V).
 - reward per step: -(a_b^2 / a_ref^2 + (x1 - x3)^2 / travel_limit^2) dt with a_b the body
   acceleration of the new state and a_ref = 1 m/s^2 (``reward_weights`` scales the two terms);
@@ -34,11 +36,13 @@ from quarter_car_plant.model import outputs
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
 from quarter_car_plant.sampled_plant import SampledPlant
+from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
 from road_profile.iso8608 import ISO8608Road
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_sim.simulator import SimulationSettings
 
 ACCELERATION_REFERENCE = 1.0  # [m/s^2] a_ref of the reward
+VELOCITY_BOUND = 50.0  # [m/s] of the observation space (the plant has no velocity limit of its own)
 
 
 class SuspensionEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -69,7 +73,9 @@ class SuspensionEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.travel_penalty = float(travel_penalty)
         self.terminate_on_travel = bool(terminate_on_travel)
         p = self.base_params
-        high = np.array([1.0, 20.0, 1.0, 20.0, 2.0 * p.p_s, p.spool_limit])
+        # the plant's own validity limits (quarter_car_plant.validity) where it has them
+        high = np.array([POSITION_LIMIT, VELOCITY_BOUND, POSITION_LIMIT, VELOCITY_BOUND,
+                         PRESSURE_LIMIT_FACTOR * p.p_s, p.spool_limit])
         self._high = high
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
         limit = self.settings.command_limit

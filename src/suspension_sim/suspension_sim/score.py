@@ -4,7 +4,8 @@ Benchmark version 1 (``BENCHMARK_VERSION``; a change of any number below is a ne
 
 - ``paper_20khz``: the paper's five cases (``cases.PAPER_CASES``: the bump, plant alpha 1, 1.05,
   0.95; adaptive laws from thetahat(0) = 1.1 and 0.9 theta* in cases 4-5), every law on each,
-  20 kHz, 1 substep, no delay, gain set ``paper``;
+  20 kHz, 1 substep, no delay, gain set ``paper``; one plant per run, each run a task on the
+  same Dask cluster as the robustness set;
 - ``paper_1khz_delay``: the same cases at 1 kHz, 20 substeps, one period of command delay (the
   rig's pipelined loop), gain set ``rig_1khz``;
 - ``robustness``: ``ROBUSTNESS_DRAWS`` ISO 8608 roads (classes A-E, 5-30 m/s, a seeded phase
@@ -15,26 +16,28 @@ Benchmark version 1 (``BENCHMARK_VERSION``; a change of any number below is a ne
 
 Each run gives RMS and peak body acceleration, peak suspension travel and whether it passed the
 8 cm limit, peak valve command (valve effort) and time on the spool stop, and whether it diverged.
-The ranking (``rank``): fewer divergences first, then fewer travel violations, then the lower
-mean over every case of RMS body acceleration relative to the case's best law.
+The ranking (``rank``): fewer diverged runs first, then the lower mean over every case of RMS
+body acceleration relative to the case's best law (a diverged case counts as infinite). Runs
+beyond the 8 cm travel limit are a column beside it, not a rank key: ranked first, they would put
+the locked piston (``passive``, 30 times the acceleration, never near the limit) above every law.
 Runs are deterministic: the same laws, version and seeds give the same table on any machine
 (up to the last bits where numba is or is not installed).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import CONTROLLERS, controller_class, make_controller
-from suspension_sim.batch import simulate_batch
 from suspension_sim.cases import PAPER_CASES, PaperCase
 from suspension_sim.simulator import SimulationSettings
 
@@ -126,46 +129,55 @@ def _row(part: str, case: str, law: str, metrics: dict[str, np.ndarray]) -> Scor
     )
 
 
-def _theta_hat0(case: PaperCase, law: str, nominal: PlantParameters) -> float | None:
-    return case.theta_hat0(law, nominal)
+def paper_case_row(law: str, case_key: str, part: str) -> ScoreRow:
+    """One law on one paper case with the timing of ``part`` (``PAPER_TIMINGS``): one plant, the
+    law's compiled step where it has one (the same commands as its Python code, bit for bit)."""
+    from road_profile.profiles import CosineBump
+    from suspension_sim.cases import case_by_key
+    from suspension_sim.simulator import simulate
+
+    timing = dict(PAPER_TIMINGS[part])
+    gain_set = timing.pop("gain_set")
+    case = case_by_key(case_key)
+    nominal = PlantParameters()
+    result = simulate(make_controller(law, nominal, gain_set), CosineBump(), nominal,
+                      settings=SimulationSettings(duration=DURATION, law_kernel="auto", **timing),
+                      plant_alpha_scale=case.plant_alpha_scale, theta_hat0=case.theta_hat0(law, nominal),
+                      on_divergence="stop")
+    metrics = result.metrics
+    values = {name: np.atleast_1d(np.asarray(getattr(metrics, name))) for name in SCORE_METRICS}
+    return _row(part, case.key, law, values)
 
 
 def score_paper_cases(
     laws: Sequence[str],
-    part: str,
+    parts: Sequence[str],
+    client: Any,
     cases: Sequence[PaperCase] = PAPER_CASES,
     progress: Callable[[str], None] | None = None,
 ) -> list[ScoreRow]:
-    """Every law on every paper case, with the timing of ``part`` (``PAPER_TIMINGS``): the five
-    cases of one law run as one batch (one plant each, the law's theta_hat(0) per case)."""
-    timing = dict(PAPER_TIMINGS[part])
-    gain_set = timing.pop("gain_set")
-    settings = SimulationSettings(duration=DURATION, **timing)
-    nominal = PlantParameters()
-    rows: list[ScoreRow] = []
-    for i, law in enumerate(laws):
+    """Every law on every paper case at the timings of ``parts``, one run per task on ``client``
+    (a Dask client), in a fixed order whatever order they finish in."""
+    from distributed import as_completed
+
+    jobs = [(law, case.key, part) for part in parts for law in laws for case in cases]
+    futures = {client.submit(paper_case_row, *job, pure=False): i for i, job in enumerate(jobs)}
+    rows: list[ScoreRow | None] = [None] * len(jobs)
+    for done, future in enumerate(as_completed(list(futures)), 1):
+        row = future.result()
+        rows[futures[future]] = row
         if progress:
-            progress(f"{part}: {law} ({i + 1}/{len(laws)}), {len(cases)} cases")
-        ctrl = make_controller(law, nominal, gain_set)
-        params = [nominal.with_alpha_scale(c.plant_alpha_scale) for c in cases]
-        theta0 = None
-        if controller_class(law).adaptive:
-            theta0 = np.array([_theta_hat0(c, law, nominal) or nominal.theta for c in cases])
-        res = simulate_batch(ctrl, None, params, settings=settings, theta_hat0=theta0)
-        metrics = res.metrics
-        for k, case in enumerate(cases):
-            values = {name: np.atleast_1d(np.asarray(getattr(metrics, name))[k]) for name in SCORE_METRICS}
-            rows.append(_row(part, case.key, law, values))
-    return rows
+            progress(f"[{done}/{len(jobs)} paper runs] {row.part} {row.case} {row.law}: RMS accel "
+                     f"{row.rms_body_acceleration:.3g} m/s^2{', DIVERGED' if row.divergences else ''}")
+    return [r for r in rows if r is not None]
 
 
 def score_robustness(
     laws: Sequence[str],
     out_dir: Path,
+    client: Any,
     *,
     draws: int = ROBUSTNESS_DRAWS,
-    scheduler: str | None = None,
-    workers: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[ScoreRow]:
     """The robustness set on the campaign runner (``--scheduler`` scales it out); its rows are
@@ -174,7 +186,7 @@ def score_robustness(
     from suspension_sim.campaign_runner import read_rows, run_campaign
 
     campaign = parse_campaign(robustness_campaign(laws, draws), source="rig score robustness set")
-    run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers, progress=progress)
+    run_campaign(campaign, out_dir, client=client, progress=progress)
     table = read_rows(out_dir)
     rows = table.to_pylist() if hasattr(table, "to_pylist") else list(table)
     out: list[ScoreRow] = []
@@ -202,7 +214,7 @@ class Ranking:
 
 
 def rank(rows: Sequence[ScoreRow]) -> list[Ranking]:
-    """Laws ordered by divergences, then travel violations, then relative RMS acceleration."""
+    """Laws ordered by diverged runs, then relative RMS acceleration (module doc)."""
     best: dict[tuple[str, str], float] = {}
     for r in rows:
         if math.isfinite(r.rms_body_acceleration) and r.divergences == 0:
@@ -227,9 +239,45 @@ def rank(rows: Sequence[ScoreRow]) -> list[Ranking]:
             peak_command=float(np.nanmax([r.peak_command for r in mine])),
             divergences=sum(r.divergences for r in mine),
         ))
-    aggregates.sort(key=lambda a: (a["divergences"], a["travel_violations"], a["relative_rms_acceleration"],
-                                   a["law"]))
+    aggregates.sort(key=lambda a: (a["divergences"], a["relative_rms_acceleration"], a["law"]))
     return [Ranking(rank=i + 1, **a) for i, a in enumerate(aggregates)]
+
+
+@contextlib.contextmanager
+def _dask_client(scheduler: str | None, workers: int | None,
+                 progress: Callable[[str], None] | None) -> Iterator[Any]:
+    """A client of the scheduler at ``scheduler``, else of a new LocalCluster of ``workers``
+    processes (default: the cores), closed afterwards."""
+    import os
+    import tempfile
+
+    from distributed import Client
+
+    from suspension_sim.campaign_file import CampaignError
+    from suspension_sim.campaign_runner import local_cluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    with tempfile.TemporaryDirectory(prefix="rig-score-dask-") as scratch:
+        cluster = local_cluster(workers or os.cpu_count() or 1, local_directory=scratch)
+        try:
+            client = Client(cluster)
+            if progress:
+                progress(f"LocalCluster of {len(cluster.workers)} worker(s)")
+            try:
+                yield client
+            finally:
+                client.close()
+        finally:
+            cluster.close()
 
 
 @dataclass
@@ -277,12 +325,13 @@ def run_score(
         raise ValueError(f"draws must be a whole number >= 1, got {draws!r}")
     t0 = time.perf_counter()
     rows: list[ScoreRow] = []
-    for part in PAPER_TIMINGS:
-        if part in parts:
-            rows.extend(score_paper_cases(laws, part, cases, progress))
-    if "robustness" in parts:
-        rows.extend(score_robustness(laws, Path(out_dir) / "robustness_campaign", draws=draws,
-                                     scheduler=scheduler, workers=workers, progress=progress))
+    with _dask_client(scheduler, workers, progress) as client:
+        paper_parts = [p for p in PAPER_TIMINGS if p in parts]
+        if paper_parts:
+            rows.extend(score_paper_cases(laws, paper_parts, client, cases, progress))
+        if "robustness" in parts:
+            rows.extend(score_robustness(laws, Path(out_dir) / "robustness_campaign", client, draws=draws,
+                                         progress=progress))
     standard = (draws == ROBUSTNESS_DRAWS and [c.key for c in cases] == [c.key for c in PAPER_CASES]
                 and list(parts) == list(PARTS))
     return ScoreReport(list(laws), rows, rank(rows), draws, [c.key for c in cases],

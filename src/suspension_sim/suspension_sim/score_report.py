@@ -131,9 +131,8 @@ def write_score(report: ScoreReport, out_dir: Path, command: str) -> dict[str, P
         f"Paper cases {', '.join(identity['paper_cases'])} at 20 kHz (gain set paper) and at 1 kHz with one "
         f"period of delay (rig_1khz); robustness: {identity['robustness_draws']} ISO 8608 roads and plants, "
         f"seed {identity['robustness_seed']} (1 kHz, one period of delay, rig_1khz). Ranked by diverged "
-        "runs, "
-        "then runs beyond the 8 cm travel limit, then the mean over cases of RMS body acceleration "
-        "relative to the best law of the case (suspension_sim/score.py).",
+        "runs, then the mean over cases of RMS body acceleration relative to the best law of the case; "
+        "runs beyond the 8 cm travel limit are a column, not a rank key (suspension_sim/score.py).",
         "",
         "## Ranking",
         "",
