@@ -10,6 +10,7 @@ it remains. Select them with ``-m ros -k fault`` or one by name (``-k road_kille
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -223,3 +224,38 @@ def test_rig_faults_bad_input_is_one_line_and_exit_2() -> None:
                             capture_output=True, text=True, timeout=60)
     assert listed.returncode == 0
     assert [line.split()[0] for line in listed.stdout.splitlines()] == list(FAULTS)
+
+
+needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="mounts a file system of its own: needs root")
+
+
+@ros
+def test_fault_recorder_under_load_a_bag_is_complete_or_the_run_says_what_it_lacks(
+        settings: FaultSettings) -> None:
+    row = run_fault("recorder_under_load", settings)
+    v = row.values
+    sent = v["sent_and_recorded"]
+    assert sent["/plant/state"][0] >= round(DURATION * 1000)  # the plant said it sent every state
+    if v["short_topics"]:
+        assert v["valid"] is False  # and run_fault checked the reasons name each short topic
+    else:
+        assert all(held >= count for count, held in sent.values())
+
+
+@ros
+@needs_root
+def test_fault_disk_full_is_one_line_an_orderly_stop_and_repairs_elsewhere(settings: FaultSettings) -> None:
+    row = run_fault("disk_full", settings)
+    v = row.values
+    assert "No space left on device" in v["launcher_message"] and v["verdict_valid"] is False
+    assert v["repair_out_exit"] == 0 and v["repaired_contiguous"] and v["repaired_last_state"] >= 0
+
+
+@ros
+@needs_root
+def test_fault_read_only_destination_is_one_line_an_orderly_stop_and_repairs_elsewhere(
+        settings: FaultSettings) -> None:
+    row = run_fault("read_only_destination", settings)
+    v = row.values
+    assert "Read-only file system" in v["launcher_message"] and v["verdict_valid"] is False
+    assert v["repair_out_exit"] == 0 and v["repaired_contiguous"] and v["repaired_last_state"] >= 0

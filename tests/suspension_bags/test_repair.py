@@ -260,3 +260,57 @@ def test_repair_of_a_complete_bag_only_rewrites_metadata(tmp_path: Path) -> None
     assert (bag / "bag_0.mcap").read_bytes() == before
     with RosbagsReader(bag) as reader:
         assert reader.message_count == 90
+
+
+def test_repair_out_writes_elsewhere_and_leaves_the_bag_as_it_was(capsys, tmp_path: Path) -> None:
+    source_bag = tmp_path / "bag"
+    sent = write_test_bag(source_bag, n=400, chunk_size=2048)
+    mcap_file = source_bag / "bag_0.mcap"
+    cut = truncated_copy(mcap_file, tmp_path / "cut", int(mcap_file.stat().st_size * 0.6))
+    before = {p.name: p.read_bytes() for p in cut.iterdir()}
+    code, out, _err = run_cli(capsys, "repair", str(cut), "--out", str(tmp_path / "fixed"))
+    assert code == 0
+    assert f"written to {tmp_path / 'fixed'}" in out and f"{cut} left as it was" in out
+    assert {p.name: p.read_bytes() for p in cut.iterdir()} == before  # nothing written there
+    got = independent_read(tmp_path / "fixed")
+    assert 0 < len(got["/header"]) < 400
+    assert got["/header"] == sent["/header"][: len(got["/header"])]  # every message from the first
+
+
+def test_repair_out_of_an_intact_bag_copies_it(tmp_path: Path) -> None:
+    write_test_bag(tmp_path / "bag", n=30, chunk_size=2048)
+    report = repair_bag(tmp_path / "bag", out=tmp_path / "copy")
+    assert report.was_complete and report.repaired_from == tmp_path / "bag"
+    assert (tmp_path / "copy" / "bag_0.mcap").read_bytes() == (tmp_path / "bag" / "bag_0.mcap").read_bytes()
+    assert len(independent_read(tmp_path / "copy")["/header"]) == 30
+
+
+def test_repair_out_refuses_a_directory_in_use(tmp_path: Path) -> None:
+    write_test_bag(tmp_path / "bag", n=10)
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "something").write_text("x")
+    with pytest.raises(BagFormatError, match="is not an empty directory"):
+        repair_bag(tmp_path / "bag", out=tmp_path / "used")
+
+
+def test_repair_onto_a_full_disk_is_one_line_naming_the_file(capsys, monkeypatch, tmp_path: Path) -> None:
+    import errno
+    import os
+
+    import suspension_bags.writer as writer_module
+
+    source_bag = tmp_path / "bag"
+    write_test_bag(source_bag, n=200, chunk_size=2048)
+    mcap_file = source_bag / "bag_0.mcap"
+    cut = truncated_copy(mcap_file, tmp_path / "cut", int(mcap_file.stat().st_size * 0.5))
+
+    def no_space(_fd: int, _data: object) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(writer_module.os, "write", no_space)  # the bag writer's one way to the disk
+    code, out, err = run_cli(capsys, "repair", str(cut))
+    monkeypatch.undo()
+    assert code != 0 and out == ""
+    (line,) = err.strip().splitlines()
+    assert "No space left on device" in line and "--out DIR" in line and str(cut) in line
+    assert sorted(p.name for p in cut.iterdir()) == ["bag_0.mcap"]  # the bag is unchanged, no leftovers

@@ -173,6 +173,7 @@ class PlantNode(RigNode):
         self.late_commands = 0
         self.tripped_steps = 0  # steps on the safe command after the deadline trip
         self.overruns = 0
+        self._unacknowledged: tuple[str, ...] = ()  # topics a reader had not acknowledged at the end
         self._last_applied = 0.0
         self._last_fallback = False
         self._last_clipped = False
@@ -423,6 +424,9 @@ class PlantNode(RigNode):
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
+        # before the verdict: a recorder that has not acknowledged every state would hold a bag
+        # without them, and the verdict it records must say so
+        self._unacknowledged = tuple(self.flush_publishers()) if self.startup_observers else ()
         verdict = self._judge()
         self._publish_verdict(verdict)
         rate = self.k / wall if wall else 0.0
@@ -457,6 +461,7 @@ class PlantNode(RigNode):
             limit_exceeded=self.monitor.limit_exceeded, diverged=self.monitor.diverged,
             foreign_traffic=self.failure is not None and self.failure[0] == FOREIGN_TRAFFIC_EXIT,
             max_abs_travel=self.monitor.max_abs_travel, detail=detail,
+            unacknowledged=self._unacknowledged,
         )
         self._counters = counters
         return judge(counters, self.criteria)

@@ -44,6 +44,9 @@ class RunCounters:
     diverged: bool = False
     foreign_traffic: bool = False
     max_abs_travel: float = 0.0
+    # topics whose readers (a recorder) had not acknowledged every message when the run ended:
+    # the bag of the run would lack them
+    unacknowledged: tuple[str, ...] = ()
     detail: dict[str, str] = field(default_factory=dict)  # reason texts from the monitors
 
     @property
@@ -82,6 +85,9 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
             f"late commands {c.late_commands} of {c.steps} steps ({100 * c.late_share:.2f} %) > "
             f"max_late_share {100 * criteria.max_late_share:g} %"
         )
+    if c.unacknowledged:
+        reasons.append(c.detail.get("unacknowledged", "a reader (the recorder) had not received every "
+                                    "message on " + ", ".join(c.unacknowledged) + " when the run ended"))
     # late steps are judged by max_late_share; the rest were missing or invalid commands
     unexcused = c.fallback_steps - c.late_commands
     if unexcused > criteria.max_fallback_steps:

@@ -349,6 +349,24 @@ def _cpu_list(value: str) -> tuple[int, ...]:
 TEARDOWN_MARK = "rig node finished; tearing down with exit code"
 
 
+# the line a node prints at its exit with what it sent per topic (launcher protocol: the bag's
+# completeness check): ``RIG sent {"/topic": {"count": N, "first_ns": t0, "last_ns": t1}, ...}``
+SENT_MARK = "RIG sent"
+
+
+def declared_sent(log_text: str) -> dict[str, dict[str, Any]] | None:
+    """What a node said it sent per topic (its last ``SENT_MARK`` line), None if it did not say."""
+    lines = [line for line in log_text.splitlines() if line.startswith(SENT_MARK + " ")]
+    if not lines:
+        return None
+    try:
+        record = json.loads(lines[-1][len(SENT_MARK) + 1:])
+    except ValueError:
+        return None
+    return {str(k): dict(v) for k, v in record.items() if isinstance(v, dict)} if isinstance(record, dict) \
+        else None
+
+
 def declared_exit_code(log_text: str) -> int | None:
     """The exit code a node declared before its teardown (``TEARDOWN_MARK``), None if it did not."""
     codes = [line.split(TEARDOWN_MARK, 1)[1].strip()

@@ -21,6 +21,7 @@ the node runs on without it.
 from __future__ import annotations
 
 import faulthandler
+import json
 import os
 import signal
 import sys
@@ -42,11 +43,13 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
+    SENT_MARK,
     STACK_DUMP_SIGNAL,
     TEARDOWN_MARK,
     NodeConfigError,
@@ -302,6 +305,33 @@ def start_parent_watchdog() -> None:
     threading.Thread(target=_watch_parent, args=(parent,), name="rig-parent-watchdog", daemon=True).start()
 
 
+def _stamp_ns(msg: Any) -> int | None:
+    """A message's sim-time stamp in ns: its header's, a Clock's, else None (raw bytes too)."""
+    stamp = getattr(getattr(msg, "header", None), "stamp", None) or getattr(msg, "clock", None)
+    if stamp is None:
+        return None
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class CountedPublisher(Publisher):
+    """A publisher that counts what it sent (and the first and last stamps): a node says at its
+    exit what a complete bag of the run must hold (``SENT_MARK``)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.sent = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+
+    def publish(self, msg: Any) -> None:
+        super().publish(msg)
+        stamp = _stamp_ns(msg)
+        if self.sent == 0:
+            self.first_ns = stamp
+        self.sent += 1
+        self.last_ns = stamp
+
+
 class RigNode(Node):
     """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code.
 
@@ -351,6 +381,24 @@ class RigNode(Node):
                 return f"after {timeout:g} s: " + ", ".join(lacking)
             time.sleep(0.02)
         return ""
+
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
+        """rclpy's, counting what is sent (``CountedPublisher``) unless another class is asked for."""
+        kwargs.setdefault("publisher_class", CountedPublisher)
+        return super().create_publisher(*args, **kwargs)
+
+    def sent_counts(self) -> dict[str, dict[str, Any]]:
+        """topic -> {count, first_ns, last_ns} of every counted publisher but rclpy's own."""
+        out: dict[str, dict[str, Any]] = {}
+        for pub in self.publishers:
+            if pub.topic_name in _NOT_FLUSHED or not isinstance(pub, CountedPublisher):
+                continue
+            entry = out.setdefault(pub.topic_name, {"count": 0, "first_ns": None, "last_ns": None})
+            entry["count"] += pub.sent
+            for key, value, pick in (("first_ns", pub.first_ns, min), ("last_ns", pub.last_ns, max)):
+                if value is not None:
+                    entry[key] = value if entry[key] is None else pick(entry[key], value)
+        return out
 
     def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:
         """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
@@ -471,6 +519,8 @@ def main_for(
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
+        # what it sent, for the launcher's check that the bag holds it all
+        print(f"{SENT_MARK} {json.dumps(node.sent_counts())}", flush=True)
         finished = True
     except (KeyboardInterrupt, ExternalShutdownException):
         code, finished = 0, True

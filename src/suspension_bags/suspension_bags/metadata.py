@@ -99,8 +99,15 @@ def write_metadata_yaml(bag_dir: Path, metadata: Mapping[str, Any]) -> Path:
     """Write ``metadata.yaml`` atomically (a reader never sees half a file)."""
     path = Path(bag_dir) / METADATA_FILE
     tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(metadata_yaml_text(metadata), encoding="utf-8")
-    tmp.replace(path)
+    try:
+        tmp.write_text(metadata_yaml_text(metadata), encoding="utf-8")
+        tmp.replace(path)
+    except OSError:
+        try:
+            tmp.unlink(missing_ok=True)  # a full disk: no half file left behind
+        except OSError:
+            pass  # a read-only destination: nothing was written either
+        raise
     return path
 
 def load_metadata(bag_dir: Path | str) -> dict[str, Any]:

@@ -21,12 +21,23 @@ SIGINT/SIGTERM: stop taking new work, drain what DDS still holds, write the summ
 metadata.yaml, print the message counts, exit 0. SIGKILL: every chunk closed so far is in the
 file (chunks close at ``chunk_size`` bytes and every ``flush_period`` seconds); ``rig repair``
 rebuilds the rest. Exit code 2: an invalid parameter or an output directory that is not empty.
+
+A write that fails (a full disk, a destination made read-only, an I/O error) ends the recording
+at once with one line naming the file and the cause (``RIG write_error {...}`` for the launcher,
+which stops the run in order) and exit code 7: what was written before is in the file, and
+``rig repair BAG --out DIR`` rebuilds it elsewhere when the destination cannot take more.
+
+For the launcher's completeness check the node prints what it has received per topic
+(``RIG received {...}``) every ``RECEIVED_PERIOD`` while the counts change: the launcher stops
+the recorder only once it has every message the publishers said they sent (or it stops gaining).
 """
 
 from __future__ import annotations
 
+import errno
 import functools
 import importlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -47,12 +58,26 @@ from suspension_bags.definitions import (
 from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import TopicInfo, parse_custom_data
 from suspension_bags.qos import QosProfile
-from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
+from suspension_bags.recorder_node_parameters import (
+    EXIT_WRITE_ERROR,
+    RECEIVED_MARK,
+    RECORDER_NODE,
+    RECORDER_NODE_PARAMETERS,
+    WRITE_ERROR_MARK,
+)
 from suspension_bags.writer import BagWriter, default_bag_name
 
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
 DRAIN_LIMIT = 3.0  # [s] ... or after this long in any case
+RECEIVED_PERIOD = 0.2  # [s] between the launcher's ``RIG received`` lines (only when counts changed)
+
+
+def write_error_text(path: Path, exc: OSError) -> str:
+    """One line: the file and the cause, e.g. ``cannot write bag_0.mcap: No space left on device``."""
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    code = errno.errorcode.get(exc.errno or 0, "")
+    return f"cannot write {exc.filename or path}: {cause}" + (f" ({code})" if code else "")
 
 
 def message_class(type_name: str) -> Any:
@@ -131,6 +156,8 @@ class RecorderNode(RigNode):
         except (ValueError, BagFormatError) as exc:  # a malformed custom_data entry, an output in use
             raise NodeConfigError(f"{RECORDER_NODE}: {exc}") from None
         self.closed = False
+        self.write_error = ""
+        self._reported: dict[str, int] = {}
         self.bag_dir = self.writer.bag_dir
         self.recordings: dict[str, _TopicRecording] = {}
         self.unrecordable: dict[str, str] = {}
@@ -220,18 +247,40 @@ class RecorderNode(RigNode):
             log_ns = stamp_ns
         else:
             log_ns = max(self.get_clock().now().nanoseconds, recording.last_log_time)
-        if not self.writer.has_topic(recording.name):
-            self._register_in_bag(recording)
-        self.writer.write(
-            recording.name,
-            log_ns,
-            data,
-            stamp_ns if stamp_ns is not None else log_ns,
-            sequence=recording.received,
-        )
+        if self.write_error:
+            recording.received += 1  # received, not written: the bag says what it holds
+            return
+        try:
+            if not self.writer.has_topic(recording.name):
+                self._register_in_bag(recording)
+            self.writer.write(
+                recording.name,
+                log_ns,
+                data,
+                stamp_ns if stamp_ns is not None else log_ns,
+                sequence=recording.received,
+            )
+        except OSError as exc:
+            self._write_failed(exc)
         recording.received += 1
         recording.last_log_time = log_ns
         self.last_arrival = time.monotonic()
+
+    def _write_failed(self, exc: OSError) -> None:
+        """A full disk or a read-only destination: stop recording, say so in one line, exit 7."""
+        if self.write_error:
+            return
+        self.write_error = write_error_text(self.writer.path, exc)
+        record = {"file": str(exc.filename or self.writer.path), "error": self.write_error}
+        print(f"{WRITE_ERROR_MARK} {json.dumps(record)}", flush=True)
+        self.fail(EXIT_WRITE_ERROR, f"{self.write_error}; recording stopped (what was written before is in "
+                                    f"the file: `rig repair {self.bag_dir} --out DIR` rebuilds it elsewhere)")
+
+    def _report_received(self) -> None:
+        counts = {name: r.received for name, r in sorted(self.recordings.items())}
+        if counts != self._reported:
+            print(f"{RECEIVED_MARK} {json.dumps(counts)}", flush=True)
+            self._reported = counts
 
     @property
     def received(self) -> int:
@@ -250,7 +299,7 @@ class RecorderNode(RigNode):
         """
         print(f"recorder ready: {self.bag_dir}", flush=True)
         try:
-            next_discovery = next_flush = next_status = time.monotonic()
+            next_discovery = next_flush = next_status = next_report = time.monotonic()
             while self.running():
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
                 now = time.monotonic()
@@ -258,22 +307,34 @@ class RecorderNode(RigNode):
                     self.discover()
                     next_discovery = now + self.discovery_period
                 if now >= next_flush:
-                    self.writer.flush()
+                    self._flush()
                     next_flush = now + self.flush_period
+                if now >= next_report:
+                    self._report_received()
+                    next_report = now + RECEIVED_PERIOD
                 if self.status_period > 0 and now >= next_status:
                     if now > next_status or self.received:
                         self.get_logger().info(f"received {self.received}: {self.counts_text()}")
                     next_status = now + self.status_period
             # Drain: DDS may still hold messages published just before the stop request.
             stopped_at = time.monotonic()
-            while rclpy.ok():
+            while rclpy.ok() and not self.write_error:
                 now = time.monotonic()
                 if now - stopped_at > DRAIN_LIMIT or now - max(self.last_arrival, stopped_at) > DRAIN_QUIET:
                     break
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         finally:
             self.close()
+            self._report_received()
         return self.exit_code()
+
+    def _flush(self) -> None:
+        if self.write_error:
+            return
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self._write_failed(exc)
 
     def close(self) -> None:
         """Write the bag's summary and metadata.yaml and say what it holds (once)."""
@@ -282,7 +343,17 @@ class RecorderNode(RigNode):
         self.closed = True
         for recording in self.recordings.values():
             self.destroy_subscription(recording.subscription)
-        self.writer.close()
+        if not self.write_error:
+            try:
+                self.writer.close()
+            except OSError as exc:  # the summary or metadata.yaml did not fit
+                self._write_failed(exc)
+        if self.write_error:
+            self.writer.abandon()
+            written = self.writer.message_count
+            print(f"recorder: {self.write_error}; {self.bag_dir} holds at most the {written} messages "
+                  f"written before, without its summary ({self.counts_text()} received)", flush=True)
+            return
         print(
             f"recorder: wrote {self.writer.message_count} messages on {len(self.writer.topics)} topics "
             f"to {self.bag_dir} ({self.counts_text()})",

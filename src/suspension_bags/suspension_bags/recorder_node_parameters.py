@@ -9,6 +9,10 @@ from suspension_bags.writer import DEFAULT_CHUNK_SIZE
 RECORDER_NODE = "recorder"  # the node's ROS name
 STAMP_SOURCES = ("auto", "header", "receipt")
 COMPRESSIONS = ("zstd", "lz4", "none")  # what BagWriter accepts
+# the recorder's side of the launcher protocol (its log's stdout lines)
+EXIT_WRITE_ERROR = 7  # the bag could not be written (a full disk, a read-only destination, an I/O error)
+WRITE_ERROR_MARK = "RIG write_error"  # + {"file": ..., "error": one line naming the file and the cause}
+RECEIVED_MARK = "RIG received"  # + {topic: messages received so far}
 
 RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("output", "", "",

@@ -226,6 +226,18 @@ class RepairReport:
     metadata_before: str = "ok"  # ok | missing | broken (reason)
     custom_data_source: str = "metadata.yaml"  # metadata.yaml | the MCAP's rosbag2 record | none
     lost: str | None = None  # what custom_data ``rig.repaired`` now says (None: nothing lost)
+    repaired_from: Path | None = None  # ``out``: the bag read (left as it was); bag_dir is the new one
+
+
+class BagWriteError(BagFormatError):
+    """The repaired bag could not be written (a full disk, a read-only destination)."""
+
+
+def _write_error(exc: OSError, fallback: Path, out: Path | None) -> BagWriteError:
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    hint = ("choose a destination with room for it" if out is not None
+            else "repair into another directory with `rig repair BAG --out DIR`; the bag is unchanged")
+    return BagWriteError(f"cannot write {exc.filename or fallback}: {cause}; {hint}")
 
 
 def lost_data_text(chunks_lost: int, messages_lost: int | None) -> str | None:
@@ -300,12 +312,33 @@ def _topic_infos(scan: McapScan) -> dict[int, tuple[TopicInfo, str, dict[str, st
     return out
 
 
-def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
+def repair_bag(bag: Path | str, *, keep_backup: bool = True, out: Path | str | None = None) -> RepairReport:
     """Recover a bag whose writer died or whose file is damaged: every undamaged chunk is kept
     (a damaged chunk is skipped and the scan goes on), the MCAP file is rewritten with a new
     summary and indexes, and metadata.yaml is rebuilt (custom_data kept from the old one, else
     from the MCAP's rosbag2 record). An intact file is kept byte for byte and only gets a new
-    metadata.yaml. BagFormatError when nothing can be recovered."""
+    metadata.yaml. BagFormatError when nothing can be recovered.
+
+    ``out``: write the repaired bag into this new (or empty) directory and leave ``bag`` as it is
+    (a full disk or a read-only medium, where nothing more can be written). ``BagWriteError``, one
+    line naming the file and the cause, when the repaired bag cannot be written."""
+    out_dir = Path(out) if out is not None else None
+    if out_dir is not None and out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise BagWriteError(f"--out {out_dir} exists and is not an empty directory: choose a new one")
+    try:
+        return _repair(bag, keep_backup, out_dir)
+    except OSError as exc:
+        raise _write_error(exc, out_dir or Path(bag), out_dir) from None
+
+
+def _copy_intact(mcap_path: Path, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / mcap_path.name
+    shutil.copyfile(mcap_path, target)
+    return target
+
+
+def _repair(bag: Path | str, keep_backup: bool, out_dir: Path | None) -> RepairReport:
     try:  # the .mcap file itself: metadata.yaml may be the part that is broken
         bag_dir, mcap_path = find_mcap_file(bag, use_metadata=False)
     except BagFormatError as exc:
@@ -348,6 +381,11 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
             duration_ns=(max(times) - min(times)) if times else 0,
             custom_data=custom,
         )
+        if out_dir is not None:
+            target = _copy_intact(mcap_path, out_dir)
+            write_metadata_yaml(out_dir, metadata)
+            return RepairReport(out_dir, target, True, scan.chunks_recovered, len(usable), 0, None, 0, 0,
+                                metadata_before, source, repaired_from=bag_dir)
         write_metadata_yaml(bag_dir, metadata)
         return RepairReport(
             bag_dir,
@@ -377,22 +415,16 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
     lost = lost_data_text(chunks_lost, messages_lost)
     if lost is not None:
         custom = mark_lost_data(custom, lost)
+    if out_dir is not None:
+        metadata = _write_messages(out_dir, mcap_path.name, custom, topics, usable).close()
+        return RepairReport(out_dir, out_dir / mcap_path.name, False, scan.chunks_recovered, len(usable),
+                            scan.bytes_discarded, None, chunks_lost, messages_lost, metadata_before, source,
+                            lost, repaired_from=bag_dir)
     tmp_dir = bag_dir / f".{mcap_path.stem}.repair"
     if tmp_dir.exists():
         shutil.rmtree(tmp_dir)
     try:
-        writer = BagWriter(tmp_dir, file_name=mcap_path.name, custom_data=custom)
-        for info, definition, channel_metadata in topics.values():
-            if not writer.has_topic(info.name):
-                writer.add_topic(info, definition=definition, channel_metadata=channel_metadata)
-        for message in usable:
-            writer.write(
-                topics[message.channel_id][0].name,
-                message.log_time,
-                bytes(message.data),
-                message.publish_time,
-                message.sequence,
-            )
+        writer = _write_messages(tmp_dir, mcap_path.name, custom, topics, usable)
         metadata = writer.close()
         backup = None
         if keep_backup:
@@ -416,3 +448,23 @@ def repair_bag(bag: Path | str, *, keep_backup: bool = True) -> RepairReport:
         source,
         lost,
     )
+
+
+def _write_messages(
+    bag_dir: Path, file_name: str, custom: dict[str, str],
+    topics: dict[int, tuple[TopicInfo, str, dict[str, str]]], usable: list[Message],
+) -> BagWriter:
+    """A new bag in ``bag_dir`` holding ``usable`` (not yet closed)."""
+    writer = BagWriter(bag_dir, file_name=file_name, custom_data=custom)
+    for info, definition, channel_metadata in topics.values():
+        if not writer.has_topic(info.name):
+            writer.add_topic(info, definition=definition, channel_metadata=channel_metadata)
+    for message in usable:
+        writer.write(
+            topics[message.channel_id][0].name,
+            message.log_time,
+            bytes(message.data),
+            message.publish_time,
+            message.sequence,
+        )
+    return writer

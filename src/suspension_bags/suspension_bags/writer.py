@@ -28,13 +28,17 @@ class _UnbufferedFile:
     """
 
     def __init__(self, path: Path) -> None:
+        self._path = path
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         self._offset = 0
 
     def write(self, data: bytes | memoryview) -> int:
         view = memoryview(data)
         while view:
-            written = os.write(self._fd, view)
+            try:
+                written = os.write(self._fd, view)
+            except OSError as exc:  # a full disk, a read-only file system: the error names the file
+                raise OSError(exc.errno, exc.strerror, str(self._path)) from None
             view = view[written:]
         self._offset += len(data)
         return len(data)
@@ -218,6 +222,18 @@ class BagWriter:
         self._closed = True
         write_metadata_yaml(self.bag_dir, metadata)
         return metadata
+
+    def abandon(self) -> None:
+        """Close the file as it is, writing nothing more (after a write error: a full disk, a
+        read-only destination). Every chunk handed to the OS before is in it; ``rig repair``
+        rebuilds the summary and metadata.yaml."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._sink.close()
+        except OSError:
+            pass  # the descriptor is released whatever close reports (a deferred write error)
 
     def __enter__(self) -> BagWriter:
         return self

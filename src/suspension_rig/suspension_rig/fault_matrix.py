@@ -528,13 +528,15 @@ class _Session:
         return domain_id
 
     def run_graph(self, sc: Scenario, watch: _Watch, record: bool, tag: str = "",
-                  domain_id: int | str | None = None) -> _GraphRun:
+                  domain_id: int | str | None = None, record_dir: Path | None = None,
+                  process_tuning: str | None = None) -> _GraphRun:
         from suspension_rig.launcher import GraphRunError, run_scenario
 
-        bag = self.dir / f"bag{tag}" if record else None
+        bag = (record_dir or self.dir / f"bag{tag}") if record else None
         try:
             result = run_scenario(sc, domain_id=self.domain() if domain_id is None else domain_id,
-                                  record_dir=bag, progress=watch, log_dir=self.dir / f"logs{tag}")
+                                  record_dir=bag, progress=watch, log_dir=self.dir / f"logs{tag}",
+                                  process_tuning=process_tuning)
             run = _GraphRun(result, None, watch)
         except GraphRunError as exc:
             run = _GraphRun(exc.result, exc, watch)
@@ -1258,6 +1260,200 @@ def fault_nan_command(settings: FaultSettings) -> FaultRow:
     return s.row
 
 
+# --- the bag's faults: a recorder under load, a full disk, a destination turned read-only ---
+
+# the tuned realtime run of the probe that lost a bag's tail: every other criterion relaxed, so
+# that only the bag can make it invalid
+LOADED_REALTIME_OVERRIDES = {"plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
+                             "plant_node.verdict.max_fallback_steps": 100000, "plant_node.road_timeout": 10.0}
+BUSY_LOOP = "while True: pass"  # one CPU's worth of load beside the rig (killed by pid at the end)
+TINY_TMPFS = "2m"  # the full disk's size
+FREE_ROOM = 48 * 1024  # [bytes] left free on it before the run: less than a 1 s run's bag
+READ_ONLY_AT = 0.3  # [s] sim time at which the destination turns read-only
+EXT4_IMAGE_SIZE = 16 * 1024 * 1024  # [bytes] the read-only fault's file system
+
+
+def _sent_vs_recorded(run: _GraphRun, contents: BagContents
+                      ) -> tuple[dict[str, tuple[int, int]], list[str]]:
+    """topic -> (sent, in the bag by rosbags), and the topics the bag holds fewer of."""
+    from suspension_rig.launcher import sent_by_nodes
+
+    sent = sent_by_nodes(run.result) if run.result is not None else {}
+    pairs = {topic: (entry.count, contents.count(topic)) for topic, entry in sorted(sent.items())}
+    return pairs, [topic for topic, (n, held) in pairs.items() if held < n]
+
+
+def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["recorder_under_load"], settings) as s:
+        sc = s.scenario(LOADED_REALTIME_OVERRIDES, mode="realtime")
+        busy = s.start_process("busy_loop", [sys.executable, "-c", BUSY_LOOP], os.environ,
+                               s.dir / "busy_loop.log", watchdog=False)
+        try:
+            run = s.run_graph(sc, _Watch(s), record=True, process_tuning="realtime")
+            loaded = busy.poll() is None
+        finally:
+            busy.kill()
+            busy.wait()
+        s.check("fault injected: a busy loop ran beside the whole run", loaded,
+                f"busy loop exit {busy.returncode}")
+        contents = read_bag(s.bag())
+        pairs, short = _sent_vs_recorded(run, contents)
+        verdict = run.result.verdict if run.result is not None else {}
+        s.figure("samples", samples_figure(contents, sc.steps))
+        s.figure("sent/in bag", ", ".join(f"{TOPIC_LABELS.get(t, t)} {n}/{h}" for t, (n, h) in pairs.items()))
+        s.figure("verdict", _verdict_text(verdict))
+        s.value(sent_and_recorded=pairs, short_topics=short, valid=verdict.get("valid"))
+        reasons = " ".join(verdict.get("reasons") or [])
+        s.check("the publishers said what they sent", bool(pairs) and "/plant/state" in pairs,
+                f"{len(pairs)} topics counted")
+        if short:
+            s.check("the bag lacks messages and the run is invalid, naming each topic",
+                    bool(verdict) and not verdict["valid"] and all(t in reasons for t in short),
+                    f"short: {', '.join(short)}; {_verdict_text(verdict)}")
+        else:
+            s.check("the bag (rosbags) holds every message the publishers sent", contents.readable,
+                    contents.error or "every topic complete")
+        bag_verdict = contents.custom_data.get("rig.verdict", "")
+        said_valid = bool(verdict.get("valid"))
+        recorded = contents.messages.get(VERDICT_TOPIC, [])
+        topic_verdict = bool(recorded[-1].valid) if recorded else None
+        s.figure("exit / metadata / /rig/verdict",
+                 f"launcher {'success' if run.error is None else 'GraphRunError'}, rig.verdict "
+                 f"{bag_verdict or 'none'}, /rig/verdict "
+                 f"{'none' if topic_verdict is None else 'valid' if topic_verdict else 'invalid'}")
+        # a /rig/verdict missing from the bag is one of the messages the verdict names as missing
+        topic_agrees = topic_verdict == said_valid if topic_verdict is not None else VERDICT_TOPIC in short
+        s.check("exit code, metadata.yaml and /rig/verdict agree",
+                (run.error is None) == said_valid and bag_verdict == ("valid" if said_valid else "invalid")
+                and topic_agrees,
+                f"launcher {'ok' if run.error is None else 'failed'}, verdict valid {said_valid}, "
+                f"rig.verdict {bag_verdict or 'missing'}, /rig/verdict {topic_verdict}")
+        s.row.did = (f"tuned realtime {sc.duration:g} s beside a busy loop: "
+                     + (f"bag short on {', '.join(short)}: " if short else "bag complete; ")
+                     + _verdict_text(verdict)[:120])
+    return s.row
+
+
+def _mount(*args: str) -> str:
+    """Run mount/umount/losetup; "" when it worked, else its one line of complaint."""
+    done = subprocess.run(list(args), capture_output=True, text=True, timeout=30, check=False)
+    if done.returncode == 0:
+        return ""
+    return (done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[0]
+
+
+def _repair_cli(s: _Session, bag: Path, *extra: str) -> tuple[int, list[str]]:
+    env = _ros_environment(0, s.dir / "ros_log")
+    done = subprocess.run(_rig_cli("repair", str(bag), *extra), capture_output=True, text=True, env=env,
+                          timeout=SUBPROCESS_TIMEOUT, check=False)
+    return done.returncode, [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+
+
+def _check_write_error_run(s: _Session, run: _GraphRun, bag: Path, cause: str, steps: int) -> None:
+    """What a run whose destination failed must show: one line naming the file and the cause, an
+    orderly stop, an invalid verdict; `rig repair` on the destination one line, `--out` elsewhere
+    recovering what was written (rosbags, /plant/state from step 0)."""
+    message = str(run.error or "")
+    s.figure("launcher said", run.first_line[:160] or "success")
+    s.check(f"one line naming the file and the cause ({cause})",
+            run.error is not None and cause in run.first_line and ".mcap" in run.first_line
+            and "Traceback" not in message,
+            run.first_line or "the launcher reported success")
+    result = run.result
+    killed = [n for n, o in result.nodes.items() if o.killed] if result is not None else ["?"]
+    summary = run.summary
+    s.check("the run stopped in order (no node killed, the plant's summary written)",
+            result is not None and not killed and bool(summary),
+            f"killed: {', '.join(killed) or 'none'}; plant summary {'present' if summary else 'missing'}")
+    verdict = result.verdict if result is not None else {}
+    s.figure("verdict", _verdict_text(verdict))
+    s.figure("plant", f"step {summary.get('step')} of {steps}, exit {run.exit_code(PLANT_NODE)}")
+    s.check("the verdict is invalid and names the write error",
+            bool(verdict) and not verdict["valid"] and any(cause in r for r in verdict["reasons"]),
+            _verdict_text(verdict))
+    code, said = _repair_cli(s, bag)
+    s.figure("rig repair on the destination", f"exit {code}: {(said or [''])[-1][:120]}")
+    s.check("`rig repair` on the destination: one line with the cause, non-zero",
+            code != 0 and len(said) == 1 and cause in said[0] and "--out" in said[0],
+            f"exit {code}, {len(said)} lines: {' | '.join(said)[:300]}")
+    out = s.dir / "repaired"
+    code, said = _repair_cli(s, bag, "--out", str(out))
+    contents = read_bag(out)
+    complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+    s.figure("rig repair --out", f"exit {code}: {(said or [''])[-1][:120]}")
+    s.figure("repaired samples", samples_figure(contents, steps))
+    s.value(repair_out_exit=code, repaired_last_state=last, repaired_contiguous=complete,
+            launcher_message=run.first_line, verdict_valid=verdict.get("valid"))
+    s.check("`rig repair --out DIR` recovers what was written (rosbags, /plant/state from step 0)",
+            code == 0 and contents.readable and complete and last >= 0,
+            contents.error or f"exit {code}; /plant/state 0..{last}, contiguous {complete}")
+    s.row.did = (f"{run.first_line[:120]}; repair --out: /plant/state 0..{last}")
+
+
+def fault_disk_full(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["disk_full"], settings) as s:
+        if os.geteuid() != 0:
+            s.row.error = "needs root: it mounts a tmpfs"
+            return s.row
+        tiny = s.dir / "tiny"
+        tiny.mkdir()
+        problem = _mount("mount", "-t", "tmpfs", "-o", f"size={TINY_TMPFS}", "tmpfs", str(tiny))
+        if problem:
+            s.row.error = f"could not mount a {TINY_TMPFS} tmpfs: {problem}"
+            return s.row
+        try:
+            room = os.statvfs(tiny)
+            (tiny / "filler").write_bytes(b"\0" * max(0, room.f_bavail * room.f_frsize - FREE_ROOM))
+            sc = s.scenario()
+            run = s.run_graph(sc, _Watch(s), record=True, record_dir=tiny / "bag")
+            _check_write_error_run(s, run, tiny / "bag", "No space left on device", sc.steps)
+        finally:
+            problem = _mount("umount", str(tiny))
+            s.check("the tmpfs unmounted", not problem, problem or "unmounted")
+    return s.row
+
+
+def fault_read_only_destination(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["read_only_destination"], settings) as s:
+        if os.geteuid() != 0:
+            s.row.error = "needs root: it mounts an ext4 image"
+            return s.row
+        image, mount_point = s.dir / "ext4.img", s.dir / "ro"
+        mount_point.mkdir()
+        with image.open("wb") as stream:
+            stream.truncate(EXT4_IMAGE_SIZE)
+        problem = (_mount("mkfs.ext4", "-q", "-F", str(image))
+                   or _mount("mount", "-o", "loop,errors=remount-ro", str(image), str(mount_point)))
+        if problem:
+            s.row.error = f"could not mount an ext4 image: {problem}"
+            return s.row
+        try:
+            device = subprocess.run(["findmnt", "-n", "-o", "SOURCE", str(mount_point)], capture_output=True,
+                                    text=True, check=False).stdout.strip()
+            trigger = Path("/sys/fs/ext4") / Path(device).name / "trigger_fs_error"
+            watch = _Watch(s)
+
+            def turn_read_only(w: _Watch) -> None:
+                # an ext4 error with errors=remount-ro: the kernel turns the file system read-only
+                # under the open bag, as after a failing disk (a remount is refused while it is open)
+                trigger.write_text("rig faults: destination read-only\n")
+                w.killed["destination"] = (time.time(), w.t)
+                s.say(f"injected: {mount_point} read-only at t = {w.t} s")
+
+            watch.when(lambda w: w.t is not None and w.t >= READ_ONLY_AT, turn_read_only)
+            sc = s.scenario()
+            run = s.run_graph(sc, watch, record=True, record_dir=mount_point / "bag")
+            hit = watch.killed.get("destination")
+            when = "never: the plant's progress did not reach it" if hit is None else f"at t = {hit[1]:.3f} s"
+            s.check(f"fault injected: the destination turned read-only at t >= {READ_ONLY_AT:g} s",
+                    hit is not None, when)
+            _check_write_error_run(s, run, mount_point / "bag", "Read-only file system", sc.steps)
+        finally:
+            problem = _mount("umount", str(mount_point))
+            s.check("the image unmounted", not problem, problem or "unmounted")
+    return s.row
+
+
 FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("road_killed", "road_node killed mid-bump",
           "the plant holds the road (never extrapolates), the state stays physical, the run is INVALID "
@@ -1314,6 +1510,22 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "(verdict.max_fallback_steps)",
           "controller_node test_nan_command_step 300, lockstep 1 kHz for 0.6 s, recorded; again with "
           "plant_node.verdict.max_fallback_steps 1", fault_nan_command),
+    Fault("recorder_under_load", "tuned realtime recorded run beside a busy loop",
+          "the bag holds every message the publishers sent, or the run is invalid naming the topics and "
+          "steps missing; exit code, metadata.yaml and /rig/verdict agree",
+          "realtime 1 kHz, --tuning realtime, every other criterion relaxed, recorded, with "
+          "`python3 -c 'while True: pass'` running; the publishers' counts against the bag read with rosbags",
+          fault_recorder_under_load),
+    Fault("disk_full", "recording onto a full disk",
+          "one line naming the file and the cause, the run stopped in order, the verdict invalid; `rig "
+          "repair` there says so in one line, `rig repair --out DIR` recovers what was written",
+          f"lockstep 1 kHz recorded onto a {TINY_TMPFS} tmpfs filled to {FREE_ROOM // 1024} KiB free (root); "
+          "repaired bag read with rosbags", fault_disk_full),
+    Fault("read_only_destination", "the destination turns read-only mid-run",
+          "as for a full disk: one line, an orderly stop, an invalid verdict, `rig repair --out DIR` "
+          "recovers what was written",
+          f"lockstep 1 kHz recorded onto an ext4 image (errors=remount-ro, root); at t >= {READ_ONLY_AT:g} s "
+          "an ext4 error turns it read-only under the open bag", fault_read_only_destination),
 )}
 
 

@@ -59,6 +59,7 @@ from rig_runtime.node_parameters import (
     STACK_DUMP_SIGNAL,
     ProcessTuning,
     declared_exit_code,
+    declared_sent,
 )
 from rig_runtime.rig_topics import CONTROLLER_COMMAND as CONTROLLER_COMMAND_TOPIC
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED, PLANT_STATE_SAMPLED
@@ -68,7 +69,14 @@ from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.run_identity import new_run_id
 from rig_runtime.shm_cleanup import clean_fastdds_shm
+from suspension_bags.completeness import SentTopic, incomplete_topics, merge_sent, recorded_stamps
 from suspension_bags.player_node_parameters import PLAYER_NODE
+from suspension_bags.recorder_node_parameters import (
+    EXIT_WRITE_ERROR,
+    RECEIVED_MARK,
+    RECORDER_NODE_PARAMETERS,
+    WRITE_ERROR_MARK,
+)
 from suspension_rig.errors import RigError
 from suspension_rig.graph_nodes import (
     NODE_MODULES,
@@ -99,7 +107,13 @@ PLANT_EXIT_MEANINGS = {
     5: "foreign traffic: another rig on this ROS_DOMAIN_ID", 6: "the run is invalid",
 }
 NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
-                      5: "foreign traffic: another rig on this ROS_DOMAIN_ID"}
+                      5: "foreign traffic: another rig on this ROS_DOMAIN_ID",
+                      EXIT_WRITE_ERROR: "the bag could not be written"}
+# [s] after the other nodes stopped, for the recorder to take every message they said they sent
+# before it is stopped: given up when its counts have not grown for RECORDER_STALL, or after
+# RECORDER_CATCH_UP_LIMIT in all (a bag still short of messages is then invalid, naming them)
+RECORDER_STALL = 3.0
+RECORDER_CATCH_UP_LIMIT = 60.0
 # machine-wide on purpose (not TMPDIR, which differs per user session or test worker)
 _MACHINE_TMP = Path("/tmp" if os.path.isdir("/tmp") else tempfile.gettempdir())
 DOMAIN_LOCK_DIR = _MACHINE_TMP / "suspension_rig_launcher_domains"
@@ -746,6 +760,7 @@ def _run_claimed(
             _restore_sigterm(previous_sigterm)
             result.wall_time = time.monotonic() - started_at
             clean_fastdds_shm()
+            check_bag_complete(result, sc.rate_hz)
             _record_verdict(result)
     if result.ok and not result.verdict["valid"]:
         result.failures.append("run invalid: " + "; ".join(result.verdict["reasons"]))
@@ -812,6 +827,14 @@ def _follow(
             outcome.exited_early = True
             outcome.returncode = _settled_code(outcome, proc.returncode, result, say)
             when = "while the plant was running" if plant_log.started else "before the run started"
+            write_error = recorder_write_error(outcome.log) if name == RECORDER_NODE else ""
+            if write_error:
+                # a run whose bag cannot be written is lost: stop it in order, in one line
+                message = f"recorder: {write_error}; the run was stopped"
+                result.failures.append(message)
+                say(f"{message} (the bag holds what was written before: rig repair {result.record_dir} "
+                    "--out DIR rebuilds it elsewhere)")
+                return
             meaning = NODE_EXIT_MEANINGS.get(outcome.returncode) if outcome.returncode is not None else None
             message = (f"{name} exited with code {outcome.returncode}"
                        f"{f' ({meaning})' if meaning else ''} {when}")
@@ -850,6 +873,109 @@ def _follow(
         time.sleep(POLL_PERIOD)
 
 
+def recorder_write_error(log: Path) -> str:
+    """The recorder's one line for a write that failed (``WRITE_ERROR_MARK``), "" if none."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return ""
+    for line in text.splitlines():
+        if line.startswith(WRITE_ERROR_MARK + " "):
+            try:
+                return str(json.loads(line[len(WRITE_ERROR_MARK) + 1:]).get("error", ""))
+            except (ValueError, AttributeError):
+                return line[len(WRITE_ERROR_MARK) + 1:].strip()
+    return ""
+
+
+def _recorder_received(log: Path) -> dict[str, int]:
+    """The recorder's latest ``RIG received`` counts per topic (empty before its first)."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return {}
+    for line in reversed(lines):
+        if line.startswith(RECEIVED_MARK + " "):
+            try:
+                record = json.loads(line[len(RECEIVED_MARK) + 1:])
+            except ValueError:
+                continue
+            return {str(k): int(v) for k, v in record.items()} if isinstance(record, dict) else {}
+    return {}
+
+
+def _not_recorded() -> set[str]:
+    """The topics the launcher's recorder leaves out (its ``exclude`` default)."""
+    return set(next(spec.default for spec in RECORDER_NODE_PARAMETERS if spec.name == "exclude"))
+
+
+def sent_by_nodes(result: GraphRunResult) -> dict[str, SentTopic]:
+    """topic -> what the run's nodes (not the recorder) said at their exit they sent on it, for
+    the topics the recorder records. A node that did not say (killed) adds nothing."""
+    records = []
+    for name, outcome in result.nodes.items():
+        if name == RECORDER_NODE:
+            continue
+        try:
+            sent = declared_sent(outcome.log.read_text(errors="replace"))
+        except OSError:
+            sent = None
+        if sent:
+            records.append({topic: SentTopic.from_record(entry) for topic, entry in sent.items()})
+    left_out = _not_recorded()
+    return {topic: sent for topic, sent in merge_sent(records).items() if topic not in left_out}
+
+
+def _wait_for_recorder(recorder: subprocess.Popen, result: GraphRunResult, say: Progress) -> None:
+    """Before the recorder's SIGINT: wait until it has received every message the other nodes
+    said they sent, while its counts still grow (``RECORDER_STALL``), ``RECORDER_CATCH_UP_LIMIT``
+    in all. A recorder that fell behind under load catches up here instead of being cut off."""
+    expected = {topic: sent.count for topic, sent in sent_by_nodes(result).items()}
+    if not expected:
+        return
+    log = result.nodes[RECORDER_NODE].log
+    started = last_gain = time.monotonic()
+    best = -1
+    said = False
+    while recorder.poll() is None:
+        received = _recorder_received(log)
+        behind = sum(max(0, count - received.get(topic, 0)) for topic, count in expected.items())
+        if behind == 0:
+            return
+        total = sum(received.values())
+        now = time.monotonic()
+        if total > best:
+            best, last_gain = total, now
+        if not said:
+            say(f"waiting for the recorder: {behind} messages sent and not yet received")
+            said = True
+        if now - last_gain > RECORDER_STALL or now - started > RECORDER_CATCH_UP_LIMIT:
+            say(f"recorder still {behind} messages short after {now - started:.1f} s: stopping it")
+            return
+        time.sleep(POLL_PERIOD)
+
+
+def check_bag_complete(result: GraphRunResult, rate_hz: float) -> None:
+    """A closed bag that holds fewer messages than the nodes sent is a failure naming the topics
+    and the step ranges missing (the verdict, metadata.yaml and the exit code then say invalid)."""
+    bag = result.record_dir
+    if bag is None or not (bag / "metadata.yaml").exists():
+        return  # not closed: the recorder's failure says why
+    sent = sent_by_nodes(result)
+    if not sent:
+        return
+    from suspension_bags.errors import BagFormatError
+
+    try:
+        stamps = recorded_stamps(bag)
+    except BagFormatError as exc:
+        result.failures.append(f"the bag could not be checked for completeness: {exc}")
+        return
+    missing = incomplete_topics(sent, stamps, rate_hz)
+    if missing:
+        result.failures.append("bag incomplete: " + "; ".join(missing))
+
+
 def _wait(processes: list[tuple[str, subprocess.Popen]], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     for _name, proc in processes:
@@ -880,6 +1006,8 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
     killed: list[tuple[str, subprocess.Popen]] = []
     for group in groups:
         running = [(n, processes[n]) for n in group if processes[n].poll() is None]
+        if RECORDER_NODE in dict(running) and len(groups) > 1:
+            _wait_for_recorder(processes[RECORDER_NODE], result, say)
         if running:
             say(f"stopping {', '.join(n for n, _ in running)}")
         for sig, timeout in ((signal.SIGINT, SIGINT_TIMEOUT), (signal.SIGTERM, SIGTERM_TIMEOUT)):
@@ -912,7 +1040,10 @@ def _stop_all(processes: dict[str, subprocess.Popen], result: GraphRunResult, sa
         outcome = result.nodes[name]
         if outcome.returncode is None:
             outcome.returncode = _settled_code(outcome, proc.returncode, result, say)
-            if outcome.returncode != 0 and not outcome.killed and name != PLANT_NODE:
+            write_error = recorder_write_error(outcome.log) if name == RECORDER_NODE else ""
+            if write_error:  # its summary or metadata.yaml did not fit: one line, no log tail
+                result.failures.append(f"recorder: {write_error} (the bag was not finalised)")
+            elif outcome.returncode != 0 and not outcome.killed and name != PLANT_NODE:
                 result.failures.append(
                     f"{name} exited with code {outcome.returncode} when stopped\n{_tail(outcome.log)}"
                 )

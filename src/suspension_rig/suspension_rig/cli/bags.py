@@ -286,12 +286,15 @@ def _register_repair(subparsers: Any) -> None:
     )
     p.add_argument("bag", help="bag directory or .mcap file")
     p.add_argument("--no-backup", action="store_true", help="delete the damaged file instead of keeping it")
+    p.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="write the repaired bag into DIR (new or empty) and leave BAG as it is: for a bag on "
+                   "a full disk or a read-only medium")
     p.set_defaults(func=_run_repair)
 
 
 def _run_repair(args: argparse.Namespace) -> int:
     try:
-        report = repair_bag(args.bag, keep_backup=not args.no_backup)
+        report = repair_bag(args.bag, keep_backup=not args.no_backup, out=args.out)
     except BagFormatError as exc:
         raise RigError(str(exc)) from None
     print(repair_summary(report))
@@ -303,6 +306,8 @@ def repair_summary(report: RepairReport) -> str:
     metadata = "metadata.yaml rewritten" if report.metadata_before == "ok" else "metadata.yaml rebuilt"
     if report.metadata_before != "ok":
         metadata += f" (it was {report.metadata_before}; custom_data from {report.custom_data_source})"
+    if report.repaired_from is not None:
+        metadata += f"; written to {report.bag_dir}, {report.repaired_from} left as it was"
     if report.was_complete:
         return (
             f"{report.mcap_file}: complete, every chunk undamaged ({report.chunks_recovered} chunks, "
