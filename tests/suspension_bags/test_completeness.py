@@ -26,7 +26,7 @@ def test_a_lost_tail_is_named_in_steps() -> None:
     stamps = [k * MS for k in range(7533)]
     assert missing_ranges(stamps, sent_steps(0, 10000), RATE_HZ) == [(7533, 10000)]
     (reason,) = incomplete_topics({"/plant/state": sent_steps(0, 10000)}, {"/plant/state": stamps}, RATE_HZ)
-    assert reason == "/plant/state: 2468 of 10001 messages missing (steps 7533-10000)"
+    assert reason == "/plant/state: 2468 of 10001 messages missing (none recorded in steps 7533-10000)"
 
 
 def test_a_lost_head_and_a_gap_are_named_too() -> None:
@@ -49,7 +49,7 @@ def test_a_complete_topic_and_a_repeat_are_no_loss() -> None:
 
 def test_a_topic_absent_from_the_bag_is_missing_whole() -> None:
     (reason,) = incomplete_topics({"/rig/verdict": SentTopic(1, 10 * MS, 10 * MS)}, {}, RATE_HZ)
-    assert reason == "/rig/verdict: 1 of 1 messages missing (steps 10)"
+    assert reason == "/rig/verdict: 1 of 1 messages missing (none recorded in steps 10)"
 
 
 def test_only_the_named_topics_are_judged() -> None:

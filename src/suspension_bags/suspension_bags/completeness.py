@@ -91,14 +91,14 @@ def missing_ranges(stamps: Sequence[int], sent: SentTopic, rate_hz: float) -> li
     if not steps:
         return [(first, last)]
     spacings = [b - a for a, b in zip(steps, steps[1:])]
-    usual = statistics.median(spacings) if spacings else 1
-    out = []
+    usual = round(statistics.median(spacings)) if spacings else 1
+    out: list[tuple[int, int]] = []
     if steps[0] > first:
         out.append((first, steps[0] - usual))
     out.extend((a + usual, b - usual) for a, b in zip(steps, steps[1:]) if b - a > GAP_FACTOR * usual)
     if steps[-1] < last:
         out.append((steps[-1] + usual, last))
-    return [(int(a), int(b)) for a, b in out if b >= a]
+    return [(a, b) for a, b in out if b >= a]
 
 
 def _ranges_text(ranges: Sequence[tuple[int, int]]) -> str:
@@ -112,7 +112,9 @@ def incomplete_topics(
     topics: Iterable[str] | None = None,
 ) -> list[str]:
     """One reason per topic the bag holds fewer messages of than were sent, e.g.
-    ``/plant/state: 2468 of 10001 messages missing (steps 7533-10000)``; ``topics``: only these."""
+    ``/plant/state: 2468 of 10001 messages missing (none recorded in steps 7533-10000)``; ``topics``:
+    only these. The ranges are where the bag has nothing; a publisher that skips steps (a controller
+    that did not answer a state) leaves gaps there that were never sent."""
     wanted = set(topics) if topics is not None else set(sent)
     reasons = []
     for topic in sorted(wanted & set(sent)):
@@ -121,6 +123,6 @@ def incomplete_topics(
         if held >= expected:
             continue
         ranges = missing_ranges(stamps.get(topic, ()), sent[topic], rate_hz)
-        where = f" (steps {_ranges_text(ranges)})" if ranges else ""
+        where = f" (none recorded in steps {_ranges_text(ranges)})" if ranges else ""
         reasons.append(f"{topic}: {expected - held} of {expected} messages missing{where}")
     return reasons

@@ -906,7 +906,8 @@ def _recorder_received(log: Path) -> dict[str, int]:
 
 def _not_recorded() -> set[str]:
     """The topics the launcher's recorder leaves out (its ``exclude`` default)."""
-    return set(next(spec.default for spec in RECORDER_NODE_PARAMETERS if spec.name == "exclude"))
+    default = next(spec.default for spec in RECORDER_NODE_PARAMETERS if spec.name == "exclude")
+    return {str(topic) for topic in default} if isinstance(default, tuple) else set()
 
 
 def sent_by_nodes(result: GraphRunResult) -> dict[str, SentTopic]:
