@@ -756,6 +756,11 @@ def _run_claimed(
             gate.close()
         try:
             _stop_all(processes, result, say)
+            if not result.summary and PLANT_NODE in result.nodes:
+                # a run stopped early (a node failed first): the plant's summary came at its stop
+                plant_log = _PlantLog(result.nodes[PLANT_NODE].log, lambda _message: None)
+                plant_log.poll()
+                result.summary = plant_log.summary
         finally:
             _restore_sigterm(previous_sigterm)
             result.wall_time = time.monotonic() - started_at
