@@ -101,6 +101,7 @@ def test_a_clean_run_is_valid() -> None:
         ({"diverged": True}, "diverged", "diverged"),
         ({"steps": 400}, "400 of 1000", "interrupted"),
         ({"foreign_traffic": True}, "foreign", "foreign_traffic"),
+        ({"unacknowledged": ("/plant/state", "/clock")}, "/plant/state, /clock", "done"),
     ],
 )
 def test_every_failed_criterion_makes_the_run_invalid(kw: dict[str, object], word: str, status: str) -> None:
