@@ -30,6 +30,12 @@ Trust (docs/reliability.md):
 - The verdict: the run is a success only if every node ended well and the plant's verdict is
   valid (``GraphRunResult.verdict``); with a recorder it is written into the bag's metadata.yaml
   (custom_data ``rig.verdict``, ``rig.verdict_reasons``, ``rig.run_id``).
+- A complete bag: every node says at its exit what it sent per topic (``RIG sent``); before the
+  recorder's SIGINT the launcher waits while the recorder's counts (``RIG received``) still grow
+  until it has them all, then checks the closed bag against them: a bag short of messages makes
+  the run invalid, naming the topics and step ranges (``check_bag_complete``).
+- A bag that cannot be written (a full disk, a read-only destination): the recorder stops with
+  one line naming the file and the cause (exit 7) and the launcher stops the run in order.
 - Lifetime: the nodes get ``RIG_PARENT_PID``, so they stop (the recorder closing its bag) when
   the launcher dies by any signal; SIGTERM to the launcher stops the rig in order like SIGINT.
   Logs go to ``log_dir`` when given; otherwise to a temporary directory that is removed after a
@@ -132,7 +138,9 @@ STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the def
 # The critical pair on SCHED_FIFO at one priority (the middle of the range): the woken plant and
 # controller no longer wait behind other processes (docs/nodes.md, "Realtime tuning", has what it
 # changes and what did not help: other priorities, pinning to CPUs); nice 10 for road and recorder
-# is what an unprivileged user can still do.
+# is what an unprivileged user can still do. A recorder at nice -10 or SCHED_FIFO 30 kept no more of
+# a loaded run's bag (SCHED_FIFO lost more; docs/reliability.md, "A recorder under load"): what
+# keeps a realtime bag honest is the completeness check (check_bag_complete), not its priority.
 REALTIME_TUNING = {
     PLANT_NODE: "fifo=50",
     CONTROLLER_NODE: "fifo=50",
