@@ -63,6 +63,11 @@ from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerd
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
 VERDICT_TOPIC = "/rig/verdict"
 VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
+# [s] in all, for a lagging recorder to acknowledge the run's messages before the verdict (checked
+# every RECORDER_FLUSH_SLICE): a recorder starved by the realtime preset catches up once the loop
+# stops (docs/reliability.md, "A recorder under load")
+RECORDER_FLUSH_LIMIT = 60.0
+RECORDER_FLUSH_SLICE = 0.5
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
 
@@ -426,7 +431,7 @@ class PlantNode(RigNode):
         wall = time.perf_counter() - wall_start
         # before the verdict: a recorder that has not acknowledged every state would hold a bag
         # without them, and the verdict it records must say so
-        self._unacknowledged = tuple(self.flush_publishers()) if self.startup_observers else ()
+        self._unacknowledged = self._flush_for_the_record() if self.startup_observers else ()
         verdict = self._judge()
         self._publish_verdict(verdict)
         rate = self.k / wall if wall else 0.0
@@ -443,6 +448,22 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def _flush_for_the_record(self) -> tuple[str, ...]:
+        """Wait until the readers acknowledged every message, the usual ``FLUSH_TIMEOUT``, and on
+        up to ``RECORDER_FLUSH_LIMIT`` while an observer (the recorder) is what lags: /clock and
+        /plant/timing, which only observers read, still unacknowledged. A recorder that fell
+        behind under the realtime preset catches up once the loop stops; a dead controller or
+        road (a /plant/state reader that will never acknowledge) costs no more than before."""
+        late = self.flush_publishers()
+        observed = {self.clock_pub.topic_name, self.timing_pub.topic_name}
+        if not observed & set(late):
+            return tuple(late)
+        give_up = time.monotonic() + RECORDER_FLUSH_LIMIT - ros_runtime.FLUSH_TIMEOUT
+        while observed & set(late) and time.monotonic() < give_up and not ros_runtime.orphaned():
+            late = self.flush_publishers(RECORDER_FLUSH_SLICE, warn=False)
+        # the observers caught up; the rest (/plant/state, read by them too) gets the usual bound
+        return tuple(self.flush_publishers()) if late else ()
 
     def _judge(self) -> Verdict:
         detail = {"diverged": self.monitor.divergence_reason, "limit": self.monitor.limit_reason}

@@ -400,10 +400,11 @@ class RigNode(Node):
                     entry[key] = value if entry[key] is None else pick(entry[key], value)
         return out
 
-    def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:
+    def flush_publishers(self, timeout: float = FLUSH_TIMEOUT, warn: bool = True) -> list[str]:
         """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
         them together; returns the topics that were not (a reader that died without leaving keeps
-        its writer waiting until then). Needs no executor: the acknowledgements are DDS's own."""
+        its writer waiting until then), and logs them unless ``warn`` is False. Needs no executor:
+        the acknowledgements are DDS's own."""
         if not rclpy.ok():
             return []  # an invalid context: rcl refuses the call
         deadline = time.monotonic() + timeout
@@ -414,7 +415,7 @@ class RigNode(Node):
             remaining = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(Duration(seconds=remaining)):
                 late.append(pub.topic_name)
-        if late:
+        if late and warn:
             self.get_logger().warning(
                 f"exiting with messages not acknowledged within {timeout:g} s on {', '.join(late)}"
             )
