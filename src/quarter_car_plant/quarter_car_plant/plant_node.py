@@ -46,7 +46,7 @@ from quarter_car_plant.sampled_plant import SampledPlant
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
-from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
@@ -63,11 +63,7 @@ from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerd
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
 VERDICT_TOPIC = "/rig/verdict"
 VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
-# [s] in all, for a lagging recorder to acknowledge the run's messages before the verdict (checked
-# every RECORDER_FLUSH_SLICE): a recorder starved by the realtime preset catches up once the loop
-# stops (docs/reliability.md, "A recorder under load")
-RECORDER_FLUSH_LIMIT = 60.0
-RECORDER_FLUSH_SLICE = 0.5
+RECORDER_FLUSH_SLICE = 0.5  # [s] between looks at a lagging recorder (RECORDER_FLUSH_LIMIT in all)
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
 

@@ -352,6 +352,10 @@ TEARDOWN_MARK = "rig node finished; tearing down with exit code"
 # the line a node prints at its exit with what it sent per topic (launcher protocol: the bag's
 # completeness check): ``RIG sent {"/topic": {"count": N, "first_ns": t0, "last_ns": t1}, ...}``
 SENT_MARK = "RIG sent"
+# [s] in all, for a lagging recorder to acknowledge a run's messages before the plant's verdict (the
+# plant waits this long only while the recorder is what lags; the launcher allows for it in its
+# default wall timeout): docs/reliability.md, "A recorder under load"
+RECORDER_FLUSH_LIMIT = 60.0
 
 
 def declared_sent(log_text: str) -> dict[str, dict[str, Any]] | None:

@@ -62,6 +62,7 @@ from typing import Any, Callable, Collection, Mapping
 
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
+    RECORDER_FLUSH_LIMIT,
     STACK_DUMP_SIGNAL,
     ProcessTuning,
     declared_exit_code,
@@ -702,7 +703,9 @@ def _run_claimed(
         run_id=run_id,
     )
     env = _child_environment(domain_id, log_dir)
-    wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc)
+    # a recorded run: the plant may wait at its end for a recorder that lags (RECORDER_FLUSH_LIMIT)
+    recorder_allowance = RECORDER_FLUSH_LIMIT if record_dir else 0.0
+    wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc) + recorder_allowance
 
     launches = graph_nodes(record_dir, view_values)
 
