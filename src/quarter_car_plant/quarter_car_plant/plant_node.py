@@ -13,7 +13,13 @@ prints a summary line and exits.
 Safety (docs/reliability.md): commands are clipped to +-command_limit, an earlier command is held
 for at most hold_timeout, a missing road sample holds the last height with zero rate, and a state
 that is non-finite or non-physical (``validity.ValidityMonitor``) stops the run. Messages of
-another run (``run_id``) are foreign traffic: the run stops and is invalid.
+another run (``run_id``) are foreign traffic: the run stops and is invalid. One commander per run
+(``single_publisher.SinglePublisher``): /controller/command and /road each have the one publisher
+they started with; a second one appearing mid-run (the ROS graph's count, read before each
+message is used and every 10 ms of sim time) cuts that input off: the safe 0 V latched (or the
+road held) to the end, its messages counted and never integrated, the run invalid (foreign
+traffic). States then carry ``controller_cut_off``, as after the deadline trip, so the controller
+stops sending.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
 last, ``RIG summary {...}`` (with ``verdict``). Exit codes: 0 a valid run, 2 invalid parameters,
@@ -43,6 +49,7 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
 from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
 from quarter_car_plant.sampled_plant import SampledPlant
+from quarter_car_plant.single_publisher import SinglePublisher
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
@@ -65,6 +72,9 @@ VERDICT_TOPIC = "/rig/verdict"
 VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
+GRAPH_CHECK_PERIOD = 0.01  # [s] of sim time between counts of the inputs' publishers (the ROS graph)
+COMMAND_TOPIC = "/controller/command"
+ROAD_TOPIC = "/road"
 
 
 def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str, float]:
@@ -144,10 +154,11 @@ class PlantNode(RigNode):
         self.timing_pub = self.create_publisher(RigTiming, "/plant/timing", qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.verdict_pub = self.create_publisher(RunVerdict, VERDICT_TOPIC, verdict_qos())
-        self.road_sub = self.create_subscription(RoadSample, "/road", self._on_road, qos)
-        self.command_sub = self.create_subscription(
-            ValveCommand, "/controller/command", self._on_command, qos
-        )
+        self.road_sub = self.create_subscription(RoadSample, ROAD_TOPIC, self._on_road, qos)
+        self.command_sub = self.create_subscription(ValveCommand, COMMAND_TOPIC, self._on_command, qos)
+        self.commander = SinglePublisher(COMMAND_TOPIC)
+        self.road_source = SinglePublisher(ROAD_TOPIC)
+        self._commanding_law = ""  # the controller field of the commander's last command
 
         self.k = 0  # the step whose answers are awaited
         # timing: same_period (integrate step k with the answer to state k) or pipelined (with the
@@ -228,6 +239,14 @@ class PlantNode(RigNode):
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
+        if not self._admitted(self.commander, self.command_sub):
+            return
+        if msg.controller != self._commanding_law:
+            # the one commander may switch its law (a parameter change): its field follows
+            if self._commanding_law:
+                self.get_logger().info(f"commands for step {step} on are from {msg.controller or 'unnamed'} "
+                                       f"(was {self._commanding_law})")
+            self._commanding_law = msg.controller
         if msg.pipeline_steps and msg.pipeline_steps != self.pipeline_steps:
             # a law compensating for another delay would act on a wrong prediction
             self.gate.rejected += 1
@@ -252,8 +271,44 @@ class PlantNode(RigNode):
         elif step in self._sent_at and step not in self._received_at:
             self._received_at[step] = time.perf_counter()
 
+    def _admitted(self, source: SinglePublisher, sub: Any) -> bool:
+        """A message may be used while its input has the one publisher it started with (a count
+        in the ROS graph, ~5 us); from a second one on, the input is cut off."""
+        was_cut = source.cut_off
+        count = sub.get_publisher_count()
+        names = self._publisher_names(source.topic) if count > len(source.publishers) and not was_cut else ()
+        admitted = source.admit(count, self.k, names)
+        if source.cut_off and not was_cut:
+            self._report_cut_off(source)
+        return admitted
+
+    def _report_cut_off(self, source: SinglePublisher) -> None:
+        what = "safe 0 V latched" if source is self.commander else "the road held"
+        self.get_logger().error(f"{source.reason}: {what} to the end; the run is invalid")
+
+    def _check_graph(self) -> None:
+        """Count the inputs' publishers: a second one mid-run cuts its input off."""
+        for source, sub in ((self.commander, self.command_sub), (self.road_source, self.road_sub)):
+            if source.cut_off:
+                continue
+            count = sub.get_publisher_count()
+            if count > len(source.publishers):
+                names = self._publisher_names(source.topic)
+                if source.observe_graph(count, self.k, names):
+                    self._report_cut_off(source)
+
+    def _publisher_names(self, topic: str) -> list[str]:
+        infos = self.get_publishers_info_by_topic(topic)
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+
+    @property
+    def controller_cut_off(self) -> bool:
+        return self.trip.tripped or self.commander.cut_off
+
     def _on_road(self, msg: RoadSample) -> None:
         if self._foreign(msg.run_id, "road sample"):
+            return
+        if not self._admitted(self.road_source, self.road_sub):
             return
         reason = self.road.offer(int(msg.step), msg.height, msg.height_rate, self.k)
         if reason:
@@ -278,6 +333,7 @@ class PlantNode(RigNode):
             msg.travel_limit_exceeded = bool(out.travel_exceeded)
             msg.command_fallback = self._last_fallback
             msg.command_clipped = self._last_clipped
+            msg.controller_cut_off = self.controller_cut_off
         self.state_pub.publish(msg)  # first: the other nodes start on it at once
         if not resend:
             self.state_sample.offer(msg)
@@ -335,6 +391,8 @@ class PlantNode(RigNode):
             "overruns": self.overruns,
             "tripped_at": self.trip.tripped_at,
             "tripped_steps": self.tripped_steps,
+            "foreign_commands": self.commander.refused,
+            "foreign_road_samples": self.road_source.refused,
             **extra,
         }
         if kind != "progress":  # what RIG_PROCESS_TUNING achieved (refusals are in the log)
@@ -345,11 +403,19 @@ class PlantNode(RigNode):
     def run(self, executor: Any) -> int:
         if not self._wait_for_peers(executor):
             return self.exit_code(3)  # 5 if what it met meanwhile was another run's traffic
+        for source in (self.commander, self.road_source):
+            refused = source.start(self._publisher_names(source.topic))
+            if refused:
+                self.fail(FOREIGN_TRAFFIC_EXIT, refused)
+                self._progress("summary", status="foreign_traffic",
+                               verdict={"valid": False, "status": "foreign_traffic", "reasons": [refused]})
+                return self.exit_code()
         self.get_logger().info("peers matched; starting")
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
+        graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()
         schedule_start = wall_start
         schedule_index = 0
@@ -394,7 +460,9 @@ class PlantNode(RigNode):
                     late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
             else:
                 late = False
-                self._await_lockstep(executor, k, needed if needed >= 0 else None)
+                # a controller cut off sends nothing more: the plant does not wait for it
+                waited = needed if needed >= 0 and not self.controller_cut_off else None
+                self._await_lockstep(executor, k, waited)
             if not self.running():
                 break
             received = self._received_at.pop(needed, None)
@@ -420,6 +488,8 @@ class PlantNode(RigNode):
                 self._publish_state(self.k)
                 self._publish_timing(k, period, latency)
                 break
+            if self.k % graph_every == 0:
+                self._check_graph()
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
@@ -449,11 +519,17 @@ class PlantNode(RigNode):
             detail["foreign"] = self.failure[1]
         if self.trip.tripped:
             detail["tripped"] = self.trip.reason
+        for source in (self.commander, self.road_source):
+            if source.cut_off:  # the graph names a node some time after it counts its publisher
+                source.name_newcomers(self._publisher_names(source.topic))
+        intruded = tuple(f"{s.reason}; {s.refused} messages on it refused (never integrated)"
+                         for s in (self.commander, self.road_source) if s.cut_off)
         counters = RunCounters(
             steps=self.k, expected_steps=self.n_steps, late_commands=self.late_commands,
             fallback_steps=self.gate.fallback_steps, held_steps=self.gate.held_steps,
             clipped_commands=int(self.sampled.clipped_steps), road_missing_steps=self.road.missing_steps,
-            rejected_commands=self.gate.rejected, road_lost=self.road.lost, tripped=self.trip.tripped,
+            rejected_commands=self.gate.rejected + self.commander.refused, road_lost=self.road.lost,
+            tripped=self.trip.tripped, foreign_publishers=intruded,
             limit_exceeded=self.monitor.limit_exceeded, diverged=self.monitor.diverged,
             foreign_traffic=self.failure is not None and self.failure[0] == FOREIGN_TRAFFIC_EXIT,
             max_abs_travel=self.monitor.max_abs_travel, detail=detail,
@@ -527,8 +603,9 @@ class PlantNode(RigNode):
         give_up = started + self.command_timeout
         resend_at = started + self.resend_interval
         while self.running():
-            need_command = command_step is not None and not self.gate.answered(command_step)
-            need_road = not self.road.has(k)
+            need_command = (command_step is not None and not self.gate.answered(command_step)
+                            and not self.controller_cut_off)  # cut off meanwhile: it sends no more
+            need_road = not self.road.has(k) and not self.road_source.cut_off  # a cut-off road is held
             if self.controller_lost and not need_command:
                 self.controller_lost = False
                 self.get_logger().info(f"controller answers again at step {k}")
@@ -599,6 +676,8 @@ class PlantNode(RigNode):
                 self.get_logger().error(f"{self.trip.reason}; the run is invalid")
             decision = CommandDecision(0.0, True, "tripped: safe 0 V")
             self.tripped_steps += 1
+        elif self.commander.cut_off:
+            decision = CommandDecision(0.0, True, "a second commander: safe 0 V")
         elif decision.fallback:
             self._fallback_log(f"step {k}: {decision.reason}")
         was_lost = self.road.lost

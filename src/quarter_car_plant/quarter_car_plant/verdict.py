@@ -42,7 +42,9 @@ class RunCounters:
     tripped: bool = False  # the deadline trip cut the controller off (DeadlineTrip)
     limit_exceeded: bool = False
     diverged: bool = False
-    foreign_traffic: bool = False
+    foreign_traffic: bool = False  # another run's messages: the run stopped
+    # one reason per input cut off because a second publisher appeared on it (SinglePublisher)
+    foreign_publishers: tuple[str, ...] = ()
     max_abs_travel: float = 0.0
     detail: dict[str, str] = field(default_factory=dict)  # reason texts from the monitors
 
@@ -67,6 +69,7 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
     reasons: list[str] = []
     if c.foreign_traffic:
         reasons.append(c.detail.get("foreign", "foreign traffic: another rig on this ROS_DOMAIN_ID"))
+    reasons.extend(c.foreign_publishers)
     if c.diverged:
         reasons.append(c.detail.get("diverged", "the plant diverged"))
     if c.steps < c.expected_steps:
@@ -89,7 +92,7 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
             f"{unexcused} steps on the fallback command (missing or invalid commands) > "
             f"max_fallback_steps {criteria.max_fallback_steps}"
         )
-    if c.foreign_traffic:
+    if c.foreign_traffic or c.foreign_publishers:
         status = "foreign_traffic"
     elif c.diverged:
         status = "diverged"

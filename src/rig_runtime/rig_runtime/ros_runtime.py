@@ -443,10 +443,13 @@ def main_for(
     args: Sequence[str] | None = None,
     description: str = "",
     specs: Callable[[], Iterable[ParamSpec]] | None = None,
+    teardown_stacks: bool = True,
 ) -> int:
     """Init rclpy, build the node, run it with an EventsExecutor, shut down cleanly.
 
     ``-h``/``--help`` before ``--ros-args`` prints ``description`` and the parameter table.
+    ``teardown_stacks`` False: a teardown that hangs still exits after ``TEARDOWN_TIMEOUT``, but
+    without every thread's stack in the log (a node that owns no data: the live view).
     """
     from rclpy.experimental import EventsExecutor
 
@@ -478,11 +481,11 @@ def main_for(
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         code, finished = 2, True
     finally:
-        _tear_down(executor, node, code if finished else None)
+        _tear_down(executor, node, code if finished else None, teardown_stacks)
     return code
 
 
-def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> None:
+def _tear_down(executor: Any, node: RigNode | None, declared: int | None, stacks: bool = True) -> None:
     """Release the executor, the node and DDS, bounded by ``TEARDOWN_TIMEOUT``.
 
     Everything the node had to deliver is flushed before this; what is left is DDS teardown,
@@ -494,7 +497,11 @@ def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> Non
     """
     if declared is not None:
         print(f"{TEARDOWN_MARK} {declared}", file=sys.stderr, flush=True)
-    faulthandler.dump_traceback_later(ORPHAN_TEARDOWN_TIMEOUT if orphaned() else TEARDOWN_TIMEOUT, exit=True)
+    timeout = ORPHAN_TEARDOWN_TIMEOUT if orphaned() else TEARDOWN_TIMEOUT
+    # without stacks the guard writes them where nobody reads (it needs a file; exit=True still
+    # ends the process after the timeout, with code 1)
+    sink = sys.stderr if stacks else open(os.devnull, "w")  # noqa: SIM115 (open until the guard is cancelled)
+    faulthandler.dump_traceback_later(timeout, exit=True, file=sink)
     try:
         if executor is not None:
             executor.shutdown(timeout_sec=0.3 if orphaned() else 1.0)
@@ -505,3 +512,5 @@ def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> Non
         rclpy.try_shutdown()
     finally:
         faulthandler.cancel_dump_traceback_later()
+        if sink is not sys.stderr:
+            sink.close()

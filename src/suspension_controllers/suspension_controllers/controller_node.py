@@ -6,14 +6,18 @@ internal state as ControllerStatus. A state that was already answered (the plant
 state while waiting) gets the same command again without stepping the law twice.
 
 Parameters changed at run time are validated without side effects (the on-set callback builds
-the gains it would use and rejects the change with the reason if they are invalid) and applied
+the gains it would use, each within its bound (``gains``), then runs a throwaway copy of every law
+the change concerns once on the last state received, or the rest state before the first, with the
+running law's filter state and estimate; it rejects the change with the reason if a gain is out of
+range or the trial gives no finite command, so "successful" means the law runs) and applied
 at the next state: a new law, or new gains, starts from the running law's filter state xb and,
 for adaptive laws, its estimate thetahat (bumpless; never NaN, it seeds from the state if the
 running law has nothing finite to hand over).
 
 Faults (docs/nodes.md, controller_node):
 
-- A failed switch is rolled back at once, never retried: the switch (build the law, reset it
+- A failed switch (the trial at set time passed, the next state did not) is rolled back at
+  once, never retried: the switch (build the law, reset it
   with the handover, compute its first command) is tried at the state after the change; if any
   part raises, the running law answers that state as if nothing happened, one ERROR names the
   reason, and the parameters are set back (``controller`` and the running law's gains) so that
@@ -32,6 +36,10 @@ Faults (docs/nodes.md, controller_node):
 - A law that fails (non-finite state, overflow) publishes NaN for that state (the plant falls
   back at once) and restarts from the next; failures are counted in ControllerStatus.law_errors
   and logged through an ``IncidentLog`` (the first ten, then every thousandth with the count).
+- Cut off by the plant (``PlantState.controller_cut_off``: the deadline trip, or a second
+  commander on /controller/command): the plant applies the safe 0 V to the end, so the node stops
+  publishing commands and status (one ERROR says why) instead of stepping a law whose commands
+  no longer act (its filter and estimate would run away: thousands of volts).
 - One rig per graph: every state's ``run_id`` is checked against the node's (``run_id``
   parameter, or the first run heard from when it is empty); a state of another run makes the
   node fail with ``FOREIGN_TRAFFIC_EXIT`` (5) without answering it. Every ValveCommand and
@@ -127,6 +135,7 @@ class ControllerNode(RigNode):
         self._last_x: tuple[float, ...] | None = None
         self._last_command: ValveCommand | None = None
         self._rate_checked = False
+        self.cut_off_at: int | None = None  # the step of the first state saying controller_cut_off
         self._command_msg = ValveCommand()
         self._status_msg = ControllerStatus()
         self.identity = RunIdentity(self._values["run_id"])
@@ -197,13 +206,41 @@ class ControllerNode(RigNode):
     def _check_change(self, changes: dict[str, Any]) -> str | None:
         proposed = {**self._values, **changes}
         laws = {proposed["controller"]} | {n.split(".", 1)[0] for n in changes if "." in n}
-        for law in laws & set(controller_classes()):
+        for law in sorted(laws & set(controller_classes())):
             try:
                 cls = controller_classes()[law]
                 cls.gains_type.from_set(self.gain_set, **law_gains(proposed, law))
             except ValueError as exc:
                 return str(exc)
+            failure = self._trial(law, proposed)
+            if failure:
+                return failure
         return None
+
+    def _trial(self, name: str, values: dict[str, Any]) -> str:
+        """Run a throwaway copy of law ``name`` with ``values`` once, as a switch would start it: on
+        the last state received (the rest state before the first), with the running law's filter
+        state and estimate. "" if it gives a finite command, else why not. Side-effect free: the
+        running law is only read."""
+        x = self._last_x if self._last_x is not None else (0.0,) * 6
+        t = sample_time(self._last_step or 0, self.rate_hz)
+        try:
+            law = self._build(name, values)
+            handover = self.law.internal_state() if self._started else {}
+            xb = _finite_or_none(handover.get("xb_next"))
+            theta_hat = _finite_or_none(handover.get("theta_hat_next")) if law.adaptive else None
+            if theta_hat is None and law.adaptive:
+                theta_hat = values["theta_hat_scale"] * self.nominal.theta
+            law.reset(x, t, xb=xb, theta_hat=theta_hat)
+            u = law.step(t, x, self.dt)
+        except (ValueError, ArithmeticError, RuntimeError) as exc:
+            return f"{name} with these gains fails on the {'last' if self._last_x else 'rest'} state: " \
+                   f"{type(exc).__name__}: {exc}"
+        commands = u if isinstance(u, tuple) else (u,)
+        if not all(math.isfinite(float(v)) for v in commands):
+            return (f"{name} with these gains gives a non-finite command ({u!r}) on the "
+                    f"{'last' if self._last_x else 'rest'} state; refused")
+        return ""
 
     def _note_change(self, params: Sequence[Any]) -> None:
         changed = [p.name for p in params if p.name in self._specs]
@@ -269,6 +306,13 @@ class ControllerNode(RigNode):
             self.fail(FOREIGN_TRAFFIC_EXIT, f"controller_node: {reason}")
             return
         k = int(msg.step)
+        if msg.controller_cut_off or self.cut_off_at is not None:
+            if self.cut_off_at is None:
+                self.cut_off_at = k
+                self.get_logger().error(
+                    f"state {k}: the plant has cut this controller off (deadline trip or a second commander; "
+                    "it applies the safe 0 V to the end): publishing no more commands")
+            return
         if k == self._last_step and self._last_command is not None:
             self.command_pub.publish(self._last_command)  # a re-sent state: same answer
             return

@@ -100,8 +100,9 @@ def gain_specs(gain_set: str) -> tuple[ParamSpec, ...]:
                     f"{law}.{f.name}",
                     float(start[f.name]),
                     f.unit,
-                    f"{law}: {f.doc}",
+                    f"{law}: {f.doc}; at most {f.maximum:g}: {f.bound_reason}",
                     minimum=0.0,
+                    maximum=f.maximum,
                     exclusive_minimum=f.constraint != NON_NEGATIVE,
                 )
             )

@@ -15,6 +15,11 @@ Named gain sets (``GAIN_SETS``), the same names for every law:
 - ``paper_literal``: ``paper`` with b3 = b4 = 0.01, as printed.
 - ``rig_1khz``: gains that stay stable in a 1 kHz loop with zero-order hold and one extra
   sample of command delay (study: tools/rig_gain_study.py, docs/controllers.md).
+
+Every gain also has an upper bound (``maximum``, with its reason in ``bound_reason``): a value
+the law can run with, so that a gain accepted by the parameter service gives finite commands.
+The bounds come from the laws' structure and the rig's scales (the ``*_MAX`` constants below);
+docs/parameters.md lists every gain's with its reason.
 """
 
 from __future__ import annotations
@@ -27,9 +32,35 @@ from typing import Any, ClassVar, Mapping
 POSITIVE = "positive"
 NON_NEGATIVE = "non_negative"
 
+# Upper bounds of the gains, from the laws' structure and the rig's scales.
+# [1/s] every rate of a law (filter rates, step gains c_i, I&I poles p_i): the rig samples at
+# rate_hz <= 1e6 Hz, and a pole faster than the fastest sampling cannot be held by a sampled
+# loop (p Ts > 1); four such rates multiplied (alpha3 holds c1 c2 c3 c4, 1e24 1/s^4) times the
+# plant's largest scale (P_s ~ 1e7 Pa) stay far inside float64 (1e308), so the law is finite.
+RATE_MAX = 1.0e6
+RATE_BOUND = "a rate above the rig's fastest sample rate (rate_hz <= 1e6 Hz) cannot be sampled"
+# [m] lengths of the filter's phi: |x1|, |x3| beyond 1 m stop the run (validity monitor), so a
+# dead band or scale beyond 1 m only makes the filter linear; nothing larger means anything
+LENGTH_MAX = 1.0
+LENGTH_BOUND = "the states stay within 1 m (the validity monitor's bound): a longer length changes nothing"
+# nonlinear damping b3 h3^2, b4 h4^2: the paper's printed 0.01 already makes b h^2 1e3..1e15 1/s
+# (too stiff to simulate, docs/controllers.md); a larger b only makes it stiffer
+DAMPING_MAX = 0.01
+DAMPING_BOUND = "the paper's 0.01 already makes b h^2 up to 1e15 1/s (too stiff); more is only stiffer"
+# [1/m] the I&I estimator's z' = -k |s| z: k |s| is a rate, with |s| up to about 1
+ESTIMATOR_GAIN_MAX = RATE_MAX
+ESTIMATOR_BOUND = "k |s| is a rate (|s| up to about 1): bounded as the rates are"
+# [1/m^2] the tuning function's Gamma: the estimate's rate is proportional to it; four decades
+# above the spec's 1e10 is a bound of scale (a typo such as 1e308 is refused), and the trial
+# evaluation at set time (controller_node) checks that the law still gives a finite command
+ADAPTATION_GAIN_MAX = 1.0e14
+ADAPTATION_BOUND = "four decades above the spec's Gamma = 1e10 (thetahat's rate is proportional to it)"
 
-def gain(default: float, unit: str, doc: str, constraint: str = POSITIVE) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc, "constraint": constraint})
+
+def gain(default: float, unit: str, doc: str, constraint: str = POSITIVE, maximum: float = RATE_MAX,
+         bound_reason: str = RATE_BOUND) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc, "constraint": constraint,
+                                            "maximum": maximum, "bound_reason": bound_reason})
 
 
 @dataclass(frozen=True)
@@ -41,6 +72,8 @@ class GainField:
     doc: str
     constraint: str  # POSITIVE (> 0) or NON_NEGATIVE (>= 0)
     default: float
+    maximum: float  # the largest value the law runs with (inclusive)
+    bound_reason: str  # why ``maximum``
 
 
 @dataclass(frozen=True)
@@ -62,6 +95,9 @@ class ControllerGains:
                 raise ValueError(f"gain {label} must be > 0, got {value!r}")
             if f.metadata["constraint"] == NON_NEGATIVE and not value >= 0.0:
                 raise ValueError(f"gain {label} must be >= 0, got {value!r}")
+            if value > f.metadata["maximum"]:
+                raise ValueError(f"gain {label} must be <= {f.metadata['maximum']:g} "
+                                 f"({f.metadata['bound_reason']}), got {value!r}")
             object.__setattr__(self, f.name, float(value))
 
     @classmethod
@@ -69,7 +105,7 @@ class ControllerGains:
         return tuple(
             # every gain has a default (a gains dataclass is constructible empty)
             GainField(f.name, f.metadata["unit"], f.metadata["doc"], f.metadata["constraint"],
-                      f.default)  # type: ignore[arg-type]
+                      f.default, f.metadata["maximum"], f.metadata["bound_reason"])  # type: ignore[arg-type]
             for f in dataclasses.fields(cls)
         )
 
@@ -109,8 +145,10 @@ class TargetGains(ControllerGains):
 
     eps0: float = gain(1.5, "1/s", "filter base rate eps_0 in e = eps_0 + kappa_1 phi(zeta)")
     kappa1: float = gain(0.0125, "1/s", "filter gain kappa_1 on phi(zeta) (0: linear filter)", NON_NEGATIVE)
-    m1: float = gain(0.055, "m", "dead band of phi: phi = 0 for |zeta| <= m_1", NON_NEGATIVE)
-    m2: float = gain(0.005, "m", "scale of phi outside the dead band: ((|zeta| - m_1)/m_2)^4")
+    m1: float = gain(0.055, "m", "dead band of phi: phi = 0 for |zeta| <= m_1", NON_NEGATIVE,
+                     LENGTH_MAX, LENGTH_BOUND)
+    m2: float = gain(0.005, "m", "scale of phi outside the dead band: ((|zeta| - m_1)/m_2)^4", POSITIVE,
+                     LENGTH_MAX, LENGTH_BOUND)
     c1: float = gain(200.0, "1/s", "step 1 gain c_1 (z1 = x1 - xb)")
     c2: float = gain(200.0, "1/s", "step 2 gain c_2 (z2 = x2 - alpha1)")
 
@@ -138,8 +176,10 @@ class BacksteppingGains(TargetGains):
 
     c3: float = gain(200.0, "1/s", "step 3 gain c_3 (z3 = mu (x5 - F_d/A))")
     c4: float = gain(200.0, "1/s", "step 4 gain c_4 (z4 = x6 w3 - alpha3)")
-    b3: float = gain(0.0, "s m^2/Pa^2", "nonlinear damping b_3 h_3^2 on z3 (paper: 0.01)", NON_NEGATIVE)
-    b4: float = gain(0.0, "s/Pa", "nonlinear damping b_4 h_4^2 on z4 (paper: 0.01)", NON_NEGATIVE)
+    b3: float = gain(0.0, "s m^2/Pa^2", "nonlinear damping b_3 h_3^2 on z3 (paper: 0.01)", NON_NEGATIVE,
+                     DAMPING_MAX, DAMPING_BOUND)
+    b4: float = gain(0.0, "s/Pa", "nonlinear damping b_4 h_4^2 on z4 (paper: 0.01)", NON_NEGATIVE,
+                     DAMPING_MAX, DAMPING_BOUND)
 
 
 @dataclass(frozen=True)
@@ -154,14 +194,16 @@ class ImmersionInvarianceGains(TargetGains):
 class AdaptiveImmersionInvarianceGains(BacksteppingGains):
     """Adaptive I&I, paper eq. 38-39 (spec section 6): backstepping gains plus k."""
 
-    k: float = gain(20.0, "1/m", "I&I estimator gain k in beta1 = k sgn(-s) x5; z' = -k|s| z")
+    k: float = gain(20.0, "1/m", "I&I estimator gain k in beta1 = k sgn(-s) x5; z' = -k|s| z", POSITIVE,
+                    ESTIMATOR_GAIN_MAX, ESTIMATOR_BOUND)
 
 
 @dataclass(frozen=True)
 class AdaptiveBacksteppingGains(BacksteppingGains):
     """Tuning-function adaptive backstepping, paper eq. 27 (spec section 7)."""
 
-    adaptation_gain: float = gain(1e10, "1/m^2", "tuning-function gain Gamma in mu thetahat' = Gamma tau4")
+    adaptation_gain: float = gain(1e10, "1/m^2", "tuning-function gain Gamma in mu thetahat' = Gamma tau4",
+                                  POSITIVE, ADAPTATION_GAIN_MAX, ADAPTATION_BOUND)
 
 
 GAIN_SETS: dict[str, str] = {

@@ -16,3 +16,4 @@ bool spool_on_stop           # |x6| is at the spool hard stop
 bool travel_limit_exceeded   # |x1 - x3| beyond the travel limit (reported, not a stop)
 bool command_fallback        # the last step used the safe fallback command (none/invalid/late)
 bool command_clipped         # the last step's command was clipped to +-command_limit
+bool controller_cut_off      # the plant applies the safe 0 V to the end (deadline trip, or a second commander): commands are ignored

@@ -70,6 +70,11 @@ NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop
 # readers have not acknowledged; docs/reliability.md, "Constants")
 ORDERLY_STOP_WITHIN = 10.0
 PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
+INTRUDER_AT = 0.3  # [s] sim time at which the second commander starts publishing
+INTRUDER_RUN_DURATION = 3.0  # [s] its run: long enough in lockstep for the outsider to join mid-run
+INTRUDER_VALUES = (1e30, -1e30, 1e308, -5.0)  # [V] finite and absurd, as an outside probe sent
+ABSURD_GAINS = (("ii.p1", 1e308), ("backstepping.c1", 1e308),
+                ("adaptive_backstepping.adaptation_gain", 1e300))
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
 SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
 RECORDER = RECORDER_NODE
@@ -1137,7 +1142,7 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         sc = s.scenario({"plant_node.deadline_fraction": fraction, "plant_node.timing": "same_period"},
                         mode="realtime")
         watch = _Watch(s)
-        run = s.run_graph(sc, watch, record=False)
+        run = s.run_graph(sc, watch, record=True)
         summary = run.summary
         verdict = run.result.verdict if run.result is not None else {}
         late = int(summary.get("late_commands") or 0)
@@ -1158,6 +1163,17 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
                  if tripped_at is not None else "no trip")
         s.check("the deadline trip cut the controller off (safe 0 V latched)",
                 tripped_at is not None and any("cut off" in r for r in reasons), f"tripped_at {tripped_at}")
+        contents = read_bag(s.bag())
+        commands = contents.messages.get("/controller/command", [])
+        after = [m for m in commands if tripped_at is not None and int(m.state_step) > int(tripped_at)]
+        largest = max((abs(m.voltage) for m in after), default=0.0)
+        s.figure("after the trip", f"{len(after)} commands from the controller (largest {largest:.3g} V), "
+                                   f"{len(commands)} in all")
+        s.value(commands_after_trip=len(after))
+        s.check("the cut-off controller stops publishing commands",
+                contents.readable and tripped_at is not None and bool(commands) and not after,
+                contents.error or f"{len(after)} commands for states after step {tripped_at}, "
+                                  f"largest {largest:.3g} V")
         code = run.exit_code(PLANT_NODE)
         s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
         s.check("exit non-zero", run.error is not None and code not in (0, None), f"plant_node exit {code}")
@@ -1258,6 +1274,176 @@ def fault_nan_command(settings: FaultSettings) -> FaultRow:
     return s.row
 
 
+def _probe_report(output: str) -> dict[str, Any]:
+    """The ``PROBE {json}`` line of a fault_probes process ({} if it printed none)."""
+    for line in reversed(output.splitlines()):
+        if line.startswith("PROBE "):
+            try:
+                return dict(json.loads(line[len("PROBE "):]))
+            except json.JSONDecodeError:
+                return {}
+    return {}
+
+
+def _probe_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "suspension_rig.fault_probes", *args]
+
+
+def fault_second_commander(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["second_commander"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero",
+                         "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
+        domain = s.concrete_domain()
+        env = _ros_environment(domain, s.dir / "logs_probe")
+        log = s.dir / "logs_probe" / "intruder.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        # an outsider: its own process, only DDS shared; it listens (passive, as the launcher's
+        # probe allows) until told to publish
+        with log.open("w") as stream:
+            intruder = subprocess.Popen(
+                _probe_command("commander", "--topic", "/controller/command",
+                               "--values", ",".join(repr(v) for v in INTRUDER_VALUES)),
+                stdin=subprocess.PIPE, stdout=stream, stderr=subprocess.STDOUT, env=env, text=True,
+                start_new_session=True)
+        s.track("intruder", intruder.pid)
+        go: dict[str, Any] = {}
+
+        def start_publishing(w: _Watch) -> None:
+            go["t"] = w.t
+            assert intruder.stdin is not None
+            intruder.stdin.write("go\n")
+            intruder.stdin.flush()
+            s.say(f"injected: the intruder publishes on /controller/command from t = {w.t} s")
+
+        watch = _Watch(s)
+        watch.when(lambda w: w.t is not None and w.t >= INTRUDER_AT, start_publishing)
+        run = s.run_graph(sc, watch, record=True, domain_id=domain)
+        assert intruder.stdin is not None
+        intruder.stdin.close()  # the run is over: it stops and reports
+        try:
+            intruder.wait(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            _stop(intruder)
+        probe = _probe_report(log.read_text(errors="replace"))
+        sent = int(probe.get("sent") or 0)
+        s.figure("intruder", f"started at t {go.get('t')} s, sent {sent} commands for steps "
+                             f"{probe.get('first_step')}..{probe.get('last_step')} with run_id of the run "
+                             f"{probe.get('run_id') == run.summary.get('run_id')}")
+        s.check("fault injected: a second process published commands of this run mid-run",
+                sent > 0 and go.get("t") is not None and probe.get("run_id") == run.summary.get("run_id"),
+                f"sent {sent}, run id {probe.get('run_id')!r} vs {run.summary.get('run_id')!r}, "
+                f"go at {go.get('t')}")
+        summary = run.summary
+        verdict = run.result.verdict if run.result is not None else {}
+        reasons = " ".join(verdict.get("reasons") or [])
+        code = run.exit_code(PLANT_NODE)
+        refused = int(summary.get("foreign_commands") or 0)
+        s.value(sent=sent, refused=refused, plant_exit=code, valid=verdict.get("valid"))
+        s.figure("verdict", _verdict_text(verdict))
+        s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
+        s.figure("refused", f"{refused} commands counted and never applied")
+        s.check("the run is invalid, naming the second publisher, exit 5 (foreign traffic)",
+                bool(verdict) and not verdict.get("valid")
+                and "second publisher on /controller/command" in reasons
+                and code == 5 and run.error is not None,
+                f"{_verdict_text(verdict)}, plant exit {code}")
+        s.check("its commands are counted", refused > 0, f"foreign_commands {refused}")
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, sc.steps))
+        _check_bag_verdict(s, contents, "second publisher")
+        states = _state_by_step(contents)
+        own: dict[int, float] = {}
+        for m in contents.messages.get("/controller/command", []):
+            if m.controller != "evil":
+                own.setdefault(int(m.state_step), float(m.voltage))
+        delay = int(sc.effective(PLANT_NODE)["command_delay_steps"])
+        limit = float(sc.effective(PLANT_NODE)["command_limit"])
+        cut = [k for k, m in sorted(states.items()) if m.controller_cut_off]
+        first_cut = cut[0] if cut else None
+        wrong = []
+        for k, m in sorted(states.items()):
+            if k == 0:
+                continue
+            # state k shows the decision for step j (lockstep, same period, the extra delay): the
+            # controller's command before the cut-off, 0 V from it; the cut-off came at step F - 1
+            # (a message out of sequence) or F (the graph), F the first state that says so
+            j = k - 1 - delay
+            mine = max(-limit, min(limit, own[j])) if j in own else 0.0
+            if first_cut is None or j < first_cut - 1:
+                allowed = {mine}
+            elif j == first_cut - 1:
+                allowed = {mine, 0.0}
+            else:
+                allowed = {0.0}
+            if m.applied_command not in allowed:
+                wrong.append((k, m.applied_command))
+        s.value(first_cut_state=first_cut, wrong_states=len(wrong))
+        s.figure("cut off", "never" if first_cut is None
+                 else f"safe 0 V from state {first_cut} of {sc.steps}")
+        s.check("none of its commands reached the integrator: every applied command is the controller's, "
+                "then the safe 0 V", bool(states) and first_cut is not None and not wrong,
+                f"{len(wrong)} states with another command, first {wrong[:3]}" if wrong
+                else f"first cut-off state {first_cut}")
+        after = sorted(k for k in own if first_cut is not None and k >= first_cut + 1)
+        s.check("the controller stops publishing once cut off", first_cut is not None and not after,
+                f"controller commands for states {after[:3]}..{after[-3:]} ({len(after)}) after the cut-off"
+                if after else "none after the cut-off")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        s.row.did = (f"an outside process sent {sent} absurd commands with the run's run_id from t = "
+                     f"{go.get('t')} s: {refused} refused, 0 V from state {first_cut}; run "
+                     f"{'VALID' if verdict.get('valid') else 'invalid'} (exit {code})")
+    return s.row
+
+
+def fault_absurd_gain(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["absurd_gain"], settings) as s:
+        domain = s.concrete_domain()
+        env = _ros_environment(domain, s.dir / "logs")
+        # the controller alone (no plant: it answers nothing), with the fault's gains, so the
+        # parameter service is the only thing exercised; it starts at once (no readers awaited)
+        sc = s.scenario()
+        params = {CONTROLLER_NODE: {"ros__parameters": {**sc.effective(CONTROLLER_NODE),
+                                                        "startup_subscribers": 0, "startup_observers": 0,
+                                                        "startup_sample_readers": 0}}}
+        params_file = s.dir / "controller.yaml"
+        params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+        controller = s.start_process(CONTROLLER_NODE, s.node_command(CONTROLLER_NODE, params_file), env,
+                                     s.log(CONTROLLER_NODE))
+        law = str(sc.effective(CONTROLLER_NODE)["controller"])
+        assignments = [f"{n}={v!r}" for n, v in ABSURD_GAINS] + [
+            f"controller={ABSURD_GAINS[1][0].split('.')[0]}", f"{law}.p1=310.0"]
+        try:
+            probe_run = subprocess.run(_probe_command("set-parameters", f"/{CONTROLLER_NODE}", *assignments),
+                                       capture_output=True, text=True, env=env, timeout=SUBPROCESS_TIMEOUT)
+            probe = _probe_report(probe_run.stdout)
+        finally:
+            code = _stop(controller)
+        results = {r["name"]: r for r in probe.get("results") or []}
+        s.value(results=results, controller_exit=code)
+        s.check("the parameter client got an answer for every change",
+                len(results) == len(assignments) and not probe.get("error"),
+                probe.get("error") or f"{len(results)} of {len(assignments)} answers")
+        for name, value in ABSURD_GAINS:
+            r = results.get(name, {})
+            s.check(f"{name}={value:g} refused at set time with the reason, value unchanged",
+                    r.get("successful") is False and "must be <=" in str(r.get("reason"))
+                    and r.get("after") != value,
+                    f"successful {r.get('successful')}, reason {r.get('reason')!r}, "
+                    f"value after {r.get('after')!r}")
+        s.figure("refused", "; ".join(f"{n}: {results.get(n, {}).get('reason', 'no answer')}"
+                                      for n, _v in ABSURD_GAINS[:1]))
+        switch = results.get("controller", {})
+        s.check("a switch to a law whose stored gains are its own is accepted",
+                switch.get("successful") is True, f"{switch}")
+        valid = results.get(f"{law}.p1", {})
+        s.check("a gain within its bound is accepted", valid.get("successful") is True
+                and valid.get("after") == 310.0, f"{valid}")
+        answers = ", ".join(f"{n} {'accepted' if r['successful'] else 'refused'}" for n, r in results.items())
+        s.row.did = f"{len(results)} parameter changes through the controller's service: {answers}"
+    return s.row
+
+
 FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("road_killed", "road_node killed mid-bump",
           "the plant holds the road (never extrapolates), the state stays physical, the run is INVALID "
@@ -1314,6 +1500,19 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "(verdict.max_fallback_steps)",
           "controller_node test_nan_command_step 300, lockstep 1 kHz for 0.6 s, recorded; again with "
           "plant_node.verdict.max_fallback_steps 1", fault_nan_command),
+    Fault("second_commander", "a second commander publishes mid-run",
+          "none of its commands reaches the integrator (the plant latches 0 V once a second publisher "
+          "appears), they are counted, the controller stops sending, the run is INVALID with the reason "
+          "(metadata, /rig/verdict, exit 5)",
+          "lockstep 1 kHz for 3 s, recorded; a separate rclpy process reads the run_id from /plant/state and "
+          "from t >= 0.3 s publishes ValveCommand controller='evil' (1e30, -1e30, 1e308, -5 V); every "
+          "applied command in the bag (rosbags) checked against the controller's own",
+          fault_second_commander),
+    Fault("absurd_gain", "absurd gains through the parameter service",
+          "a gain beyond its bound (1e308) is refused at set time with the reason and the value unchanged; "
+          "gains within bounds and switches are accepted",
+          "controller_node alone; a separate rclpy process calls set_parameters for ii.p1, backstepping.c1, "
+          "adaptive_backstepping.adaptation_gain, a switch and a valid gain", fault_absurd_gain),
 )}
 
 

@@ -96,7 +96,8 @@ STACK_TAIL_LINES = 60
 LOG_TAIL_LINES = 12
 PLANT_EXIT_MEANINGS = {
     2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged",
-    5: "foreign traffic: another rig on this ROS_DOMAIN_ID", 6: "the run is invalid",
+    5: "foreign traffic: another rig, or a second publisher on an input, on this ROS_DOMAIN_ID",
+    6: "the run is invalid",
 }
 NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
                       5: "foreign traffic: another rig on this ROS_DOMAIN_ID"}

@@ -32,11 +32,18 @@ The rig never waits on a viewer, and pays for the view only while someone looks:
 ``/rig/verdict`` (once, transient local) is read reliably so a late viewer still gets it.
 
 A port that is busy or a host that does not resolve: one line, exit 2.
+
+The teardown is bounded and quiet: the view owns no data (it only reads), so stopping the SDK's
+server waits at most ``SERVER_STOP_TIMEOUT`` (a client that never answers the close must not hold
+the rig's stop; one line says so), and the DDS teardown after it is bounded as every node's, but
+without the stack dump (``main_for(..., teardown_stacks=False)``): a viewer's hung socket is not a
+fault of the run.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from typing import Any, Sequence
 
@@ -80,6 +87,7 @@ def _never_called(_data: bytes) -> None:
 
 
 TAP_LINGER = 2.0  # [s] a tap no viewer has wanted for this long is dropped (keep_taps false)
+SERVER_STOP_TIMEOUT = 1.0  # [s] the SDK server's stop (it releases the GIL while it waits)
 
 
 class _Tap:
@@ -219,13 +227,24 @@ class ViewNode(RigNode):
         return self.exit_code()
 
     def destroy_node(self) -> None:
-        self.server.close()
+        self._stop_server()
         self.tap_node.destroy_node()
         super().destroy_node()
 
+    def _stop_server(self) -> None:
+        """Stop the Foxglove server, waiting at most ``SERVER_STOP_TIMEOUT``: the SDK's stop waits
+        for every client's close, and a client that never answers must not hold the rig's stop
+        (the server's threads end with the process)."""
+        stopper = threading.Thread(target=self.server.close, name="view-server-stop", daemon=True)
+        stopper.start()
+        stopper.join(SERVER_STOP_TIMEOUT)
+        if stopper.is_alive():
+            print(f"view_node: the Foxglove server did not stop within {SERVER_STOP_TIMEOUT:g} s "
+                  "(a client did not close); exiting without it", file=sys.stderr, flush=True)
+
 
 def main(args: Sequence[str] | None = None) -> int:
-    return main_for(ViewNode, args, __doc__ or "", view_node_specs)
+    return main_for(ViewNode, args, __doc__ or "", view_node_specs, teardown_stacks=False)
 
 
 if __name__ == "__main__":
