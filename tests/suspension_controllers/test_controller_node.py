@@ -93,8 +93,10 @@ class PlantStandIn:
         self.spin_until(lambda: self.state_pub.get_subscription_count() >= 1, timeout,
                         "the controller's state subscription")
 
-    def send(self, k: int, x: tuple[float, ...] | None = None, run_id: str = "") -> None:
+    def send(self, k: int, x: tuple[float, ...] | None = None, run_id: str = "",
+             cut_off: bool = False) -> None:
         msg = PlantState()
+        msg.controller_cut_off = cut_off
         msg.header.stamp = stamp_for_step(k, RATE_HZ)
         msg.run_id = run_id
         msg.step = k
@@ -137,9 +139,15 @@ def plant(rclpy_context: Any) -> Any:
     stand_in.close()
 
 
-def reference(law_name: str, steps: list[int], catch_up: bool) -> tuple[float, dict[str, Any]]:
-    """The pure law fed the states ``steps``; with ``catch_up`` stepped over the missing periods
-    with the last state held (what the node must do), else advanced once per received state."""
+def reference(law_name: str, steps: list[int], catch_up: bool,
+              states: dict[int, tuple[float, ...]] | None = None) -> tuple[float, dict[str, Any]]:
+    """The pure law fed the states ``steps`` (``states`` replaces some of ``state_at``); with
+    ``catch_up`` stepped over the missing periods with the last state held (what the node must
+    do), else advanced once per received state."""
+
+    def state_at(k: int) -> tuple[float, ...]:
+        return (states or {}).get(k) or globals()["state_at"](k)
+
     nominal = PlantParameters()
     law = make_controller(law_name, nominal, "paper")
     dt = 1.0 / RATE_HZ
@@ -187,37 +195,66 @@ def test_skipped_states_advance_the_law_over_the_missed_periods(ros_processes: A
     assert "restarting the law" in ros_processes.output("controller")
 
 
-def test_failed_switch_is_rolled_back_and_the_parameter_names_the_running_law(
+def test_absurd_gains_are_refused_at_set_time_and_a_switch_failing_later_is_rolled_back(
     ros_processes: Any, plant: Any
 ) -> None:
     start_controller(ros_processes, controller="ii")
     plant.wait_for_controller()
     for k in (0, 1, 2):
         plant.answer(k)
-    # accepted by validation (c1 > 0), but backstepping overflows at its first evaluation
-    results = plant.set_parameters({"controller": "backstepping", "backstepping.c1": 1e300})
+    # beyond its bound: refused where it is set, with the bound and its reason; nothing stored
+    (result,) = plant.set_parameters({"backstepping.c1": 1e300})
+    assert not result.successful and "c1 must be <= 1e+06 (a rate above" in result.reason, result.reason
+    assert plant.get_parameters(["backstepping.c1"]) == [200.0]
+
+    # within every bound and fine on the last state (travel inside phi's dead band), but a tiny
+    # m2 overflows phi once the travel leaves it: the trial passes, the switch fails on state 3
+    results = plant.set_parameters({"controller": "backstepping", "backstepping.m2": 1e-80})
     assert all(r.successful for r in results), [r.reason for r in results]
-    command, status = plant.answer(3)
-    u_ii, ii_state = reference("ii", [0, 1, 2, 3], catch_up=True)
+    far = (0.004, 0.05, 0.2, 0.1, 2e5, 1e-4)  # 20 cm of travel: far outside the dead band
+    command, status = plant.answer(3, x=far)
+    u_ii, _ = reference("ii", [0, 1, 2, 3], catch_up=True, states={3: far})
     assert command.controller == status.controller == "ii"
     assert command.voltage == pytest.approx(u_ii, rel=1e-12, abs=0.0)  # the running law, undisturbed
-    assert plant.get_parameters(["controller", "backstepping.c1", "ii.p1"]) == ["ii", 1e300, 1200.0]
-    log = ros_processes.output("controller")
-    errors = [line for line in log.splitlines() if "ERROR" in line]
+    assert plant.get_parameters(["controller", "backstepping.m2"]) == ["ii", 1e-80]
+    errors = [line for line in ros_processes.output("controller").splitlines() if "ERROR" in line]
     assert len(errors) == 1, errors
-    assert "switch to controller=backstepping failed" in errors[0] and "OverflowError" in errors[0]
+    assert "switch to controller=backstepping failed" in errors[0]
     assert status.law_errors == 0
 
-    # the rollback did not re-trigger a switch, and later switches work
+    # now the last state is the far one: the same switch is refused at set time, with the reason
+    (result,) = plant.set_parameters({"controller": "backstepping"})
+    assert not result.successful and "backstepping with these gains" in result.reason, result.reason
+    assert plant.get_parameters(["controller"]) == ["ii"]
     command, _ = plant.answer(4)
     assert command.controller == "ii"
     assert ros_processes.output("controller").count("now backstepping") == 0
-    results = plant.set_parameters({"controller": "backstepping", "backstepping.c1": 200.0})
-    assert all(r.successful for r in results)
+
+    # with a sane m2 the switch is accepted and happens at the next state
+    results = plant.set_parameters({"backstepping.m2": 0.005, "controller": "backstepping"})
+    assert all(r.successful for r in results), [r.reason for r in results]
     command, status = plant.answer(5)
     assert command.controller == status.controller == "backstepping"
     assert math.isfinite(command.voltage)
     assert plant.get_parameters(["controller"]) == ["backstepping"]
+
+
+def test_a_controller_cut_off_by_the_plant_publishes_nothing_more(ros_processes: Any, plant: Any) -> None:
+    start_controller(ros_processes, controller="ii")
+    plant.wait_for_controller()
+    for k in (0, 1, 2):
+        plant.answer(k)
+    plant.send(3, cut_off=True)
+    plant.spin_for(0.5)  # one at a time: the node reads the newest state (depth 1)
+    plant.send(4, cut_off=True)
+    plant.spin_for(0.5)
+    assert 3 not in plant.commands and 4 not in plant.commands
+    assert 3 not in plant.statuses and 4 not in plant.statuses
+    errors = [line for line in ros_processes.output("controller").splitlines() if "ERROR" in line]
+    assert len(errors) == 1 and "state 3: the plant has cut this controller off" in errors[0], errors
+    plant.send(5)  # latched: a later state without the flag gets no answer either
+    plant.spin_for(0.5)
+    assert 5 not in plant.commands
 
 
 def test_failing_law_is_counted_and_its_errors_rate_limited(ros_processes: Any, plant: Any) -> None:

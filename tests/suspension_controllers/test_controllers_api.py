@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -284,10 +285,12 @@ def test_internal_update_is_the_exact_solution_with_x_held(name: str, dt: float)
 
 
 def test_divergence_is_reported() -> None:
-    ctrl = make_controller("adaptive_backstepping", adaptation_gain=1e300)
+    # the largest Gamma the bounds allow (1e14) still runs away on this state: the bounds refuse
+    # absurd values, the divergence check reports what is left
+    ctrl = make_controller("adaptive_backstepping", adaptation_gain=1e14)
     x = states(1, seed=4)[0]
     with pytest.raises(ControllerDivergedError, match="adaptive_backstepping"):
-        for k in range(5):
+        for k in range(50):
             ctrl.step(k * 1e-3, x, 1e-3)
 
 
@@ -300,3 +303,18 @@ def test_gains_are_typed_dataclasses() -> None:
     g = BacksteppingGains(c1=100)
     assert isinstance(g.c1, float)
     assert {f.name for f in BacksteppingGains.fields()} >= {"c1", "b3", "b4"}
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_every_gain_has_an_upper_bound_with_a_reason_and_the_sets_keep_within_it(name: str) -> None:
+    gains_type = CONTROLLERS[name].gains_type
+    for gain_set in ("paper", "paper_literal", "rig_1khz"):
+        values = gains_type.from_set(gain_set).as_dict()
+        for f in gains_type.fields():
+            assert math.isfinite(f.maximum) and f.bound_reason, f.name
+            assert values[f.name] <= f.maximum, (gain_set, f.name)
+    for f in gains_type.fields():
+        assert gains_type().replace(**{f.name: f.maximum}).as_dict()[f.name] == f.maximum  # inclusive
+        bound = re.escape(f"{f.name} must be <= {f.maximum:g} (")
+        with pytest.raises(ValueError, match=bound + r".+\), got 1e\+308"):
+            gains_type().replace(**{f.name: 1e308})

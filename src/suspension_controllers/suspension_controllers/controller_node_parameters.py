@@ -101,8 +101,9 @@ def gain_specs(gain_set: str) -> tuple[ParamSpec, ...]:
                     float(start[f.name]),
                     f.unit,
                     f"{law}: {f.doc}; at most {f.maximum:g}: {f.bound_reason}",
+                    # the upper bound is checked by the gains (controller_node's on-set check), whose
+                    # refusal gives its reason; a ROS range would answer first, without it
                     minimum=0.0,
-                    maximum=f.maximum,
                     exclusive_minimum=f.constraint != NON_NEGATIVE,
                 )
             )

@@ -16,10 +16,13 @@ Named gain sets (``GAIN_SETS``), the same names for every law:
 - ``rig_1khz``: gains that stay stable in a 1 kHz loop with zero-order hold and one extra
   sample of command delay (study: tools/rig_gain_study.py, docs/controllers.md).
 
-Every gain also has an upper bound (``maximum``, with its reason in ``bound_reason``): a value
-the law can run with, so that a gain accepted by the parameter service gives finite commands.
-The bounds come from the laws' structure and the rig's scales (the ``*_MAX`` constants below);
-docs/parameters.md lists every gain's with its reason.
+Every gain also has an upper bound (``maximum``, with its reason in ``bound_reason``): beyond it a
+value means nothing the rig can run (a rate faster than any sampling, a length beyond any state),
+so a typo such as 1e308 is refused where it is set. The bounds come from the laws' structure and
+the rig's scales (the ``*_MAX`` constants below); docs/parameters.md lists each with its reason.
+Within them a law can still overflow on a given state (all four step gains at 1e6 1/s do on a
+state with centimetres of error): the controller node therefore also runs a changed law once on
+its current state before it accepts the change (controller_node, ``_trial``).
 """
 
 from __future__ import annotations
@@ -35,8 +38,7 @@ NON_NEGATIVE = "non_negative"
 # Upper bounds of the gains, from the laws' structure and the rig's scales.
 # [1/s] every rate of a law (filter rates, step gains c_i, I&I poles p_i): the rig samples at
 # rate_hz <= 1e6 Hz, and a pole faster than the fastest sampling cannot be held by a sampled
-# loop (p Ts > 1); four such rates multiplied (alpha3 holds c1 c2 c3 c4, 1e24 1/s^4) times the
-# plant's largest scale (P_s ~ 1e7 Pa) stay far inside float64 (1e308), so the law is finite.
+# loop (p Ts > 1); a faster one is no gain the rig can run
 RATE_MAX = 1.0e6
 RATE_BOUND = "a rate above the rig's fastest sample rate (rate_hz <= 1e6 Hz) cannot be sampled"
 # [m] lengths of the filter's phi: |x1|, |x3| beyond 1 m stop the run (validity monitor), so a
