@@ -167,6 +167,27 @@ def test_fault_late_commands_make_a_realtime_run_invalid(settings: FaultSettings
     v = row.values
     assert v["late_share"] > 0.5 and v["valid"] is False and v["plant_exit"] == 6
     assert not v["diverged"] and v["max_abs_travel"] <= 0.08
+    assert v["commands_after_trip"] == 0  # the cut-off controller went silent
+
+
+@ros
+def test_fault_second_commander_never_reaches_the_integrator(settings: FaultSettings) -> None:
+    row = run_fault("second_commander", settings)
+    v = row.values
+    assert v["sent"] > 0 and v["refused"] > 0  # it published mid-run, and the plant counted it
+    assert v["plant_exit"] == 5 and v["valid"] is False
+    assert v["wrong_states"] == 0 and v["first_cut_state"] is not None
+    assert "intruder" in row.pids  # the outsider was a process of its own
+
+
+@ros
+def test_fault_absurd_gain_is_refused_at_set_time(settings: FaultSettings) -> None:
+    row = run_fault("absurd_gain", settings)
+    results = row.values["results"]
+    for name in ("ii.p1", "backstepping.c1", "adaptive_backstepping.adaptation_gain"):
+        assert results[name]["successful"] is False and "must be <=" in results[name]["reason"]
+    assert results["ii.p1"]["after"] == 300.0  # rig_1khz's p1, unchanged
+    assert results["ii.c1"]["successful"] is True and results["ii.c1"]["after"] == 60.0
 
 
 @ros

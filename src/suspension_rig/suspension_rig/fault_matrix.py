@@ -1412,7 +1412,7 @@ def fault_absurd_gain(settings: FaultSettings) -> FaultRow:
                                      s.log(CONTROLLER_NODE))
         law = str(sc.effective(CONTROLLER_NODE)["controller"])
         assignments = [f"{n}={v!r}" for n, v in ABSURD_GAINS] + [
-            f"controller={ABSURD_GAINS[1][0].split('.')[0]}", f"{law}.p1=310.0"]
+            f"controller={ABSURD_GAINS[1][0].split('.')[0]}", f"{law}.c1=60.0"]
         try:
             probe_run = subprocess.run(_probe_command("set-parameters", f"/{CONTROLLER_NODE}", *assignments),
                                        capture_output=True, text=True, env=env, timeout=SUBPROCESS_TIMEOUT)
@@ -1436,9 +1436,9 @@ def fault_absurd_gain(settings: FaultSettings) -> FaultRow:
         switch = results.get("controller", {})
         s.check("a switch to a law whose stored gains are its own is accepted",
                 switch.get("successful") is True, f"{switch}")
-        valid = results.get(f"{law}.p1", {})
+        valid = results.get(f"{law}.c1", {})
         s.check("a gain within its bound is accepted", valid.get("successful") is True
-                and valid.get("after") == 310.0, f"{valid}")
+                and valid.get("after") == 60.0, f"{valid}")
         answers = ", ".join(f"{n} {'accepted' if r['successful'] else 'refused'}" for n, r in results.items())
         s.row.did = f"{len(results)} parameter changes through the controller's service: {answers}"
     return s.row
@@ -1512,7 +1512,8 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "a gain beyond its bound (1e308) is refused at set time with the reason and the value unchanged; "
           "gains within bounds and switches are accepted",
           "controller_node alone; a separate rclpy process calls set_parameters for ii.p1, backstepping.c1, "
-          "adaptive_backstepping.adaptation_gain, a switch and a valid gain", fault_absurd_gain),
+          "adaptive_backstepping.adaptation_gain, a switch and a gain within its bound (ii.c1 60)",
+          fault_absurd_gain),
 )}
 
 
