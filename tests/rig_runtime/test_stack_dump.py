@@ -122,6 +122,24 @@ def test_a_hung_teardown_ends_with_its_stacks_and_the_declared_code(
     assert declared_exit_code(text) == 0, text
 
 
+def test_a_node_without_stacks_ends_a_hung_teardown_quietly_with_the_declared_code(
+    tmp_path: Path, ros_domain_id: int
+) -> None:
+    # the live view's teardown (teardown_stacks=False): bounded the same way, no stack dump
+    quiet = HUNG_TEARDOWN.replace("NodeWhoseTeardownHangs(), 0)", "NodeWhoseTeardownHangs(), 0, False)")
+    assert quiet != HUNG_TEARDOWN
+    log = tmp_path / "view_node.log"
+    with open(log, "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(quiet)],
+                                env=ros_environment(ros_domain_id, tmp_path / "ros"),
+                                stdout=out, stderr=subprocess.STDOUT)
+    proc.wait(timeout=30)
+    text = log.read_text()
+    assert proc.returncode == 1, text  # ended by the guard, not by the 60 s sleep
+    assert "Timeout" not in text and "destroy_node" not in text and "File " not in text, text
+    assert declared_exit_code(text) == 0, text
+
+
 def test_the_launcher_reports_a_hung_teardown_as_a_warning_with_the_declared_code(
     tmp_path: Path, ros_domain_id: int
 ) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import re
 import socket
+import threading
 import time
 from pathlib import Path
 from types import ModuleType
@@ -378,3 +379,25 @@ def test_a_tap_is_dropped_only_after_a_message_came_through_it(monkeypatch: pyte
     node.poll()
     node.poll()
     assert "/plant/state/sampled" in node.tap_node.open, "keep_taps keeps it"
+
+
+def test_the_view_node_s_server_stop_is_bounded_when_a_client_never_closes(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    view_node = pytest.importorskip("suspension_view.view_node")
+    monkeypatch.setattr(view_node, "SERVER_STOP_TIMEOUT", 0.2)
+    released = threading.Event()
+
+    class StuckServer:
+        def close(self) -> None:  # the SDK's stop waiting for a client that never answers
+            released.wait(30.0)
+
+    class Stand:
+        server = StuckServer()
+
+    started = time.monotonic()
+    view_node.ViewNode._stop_server(Stand())  # type: ignore[arg-type]
+    waited = time.monotonic() - started
+    released.set()
+    assert waited < 30.0  # bounded by SERVER_STOP_TIMEOUT, not by the client
+    assert "did not stop within 0.2 s" in capsys.readouterr().err
