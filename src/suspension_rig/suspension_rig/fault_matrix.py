@@ -1411,6 +1411,11 @@ def fault_absurd_gain(settings: FaultSettings) -> FaultRow:
         controller = s.start_process(CONTROLLER_NODE, s.node_command(CONTROLLER_NODE, params_file), env,
                                      s.log(CONTROLLER_NODE))
         law = str(sc.effective(CONTROLLER_NODE)["controller"])
+        # its services answer once it spins: after its set-up, which logs the law it runs
+        ready = time.monotonic() + SUBPROCESS_TIMEOUT
+        while (_first_log(s.log(CONTROLLER_NODE), "law_kernel") is None and controller.poll() is None
+               and time.monotonic() < ready):
+            time.sleep(0.1)
         assignments = [f"{n}={v!r}" for n, v in ABSURD_GAINS] + [
             f"controller={ABSURD_GAINS[1][0].split('.')[0]}", f"{law}.c1=60.0"]
         try:

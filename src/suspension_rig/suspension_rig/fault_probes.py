@@ -27,7 +27,7 @@ import time
 from typing import Any, Sequence
 
 SERVICE_TIMEOUT = 20.0  # [s] for the node's parameter services to appear
-CALL_TIMEOUT = 10.0  # [s] for one answer
+CALL_TIMEOUT = 30.0  # [s] for one answer (a node answers once it spins, after its set-up)
 
 
 def _parse_value(text: str) -> Any:
