@@ -50,3 +50,11 @@ def test_the_verdict_is_invalid_with_the_reason_and_status_foreign_traffic() -> 
     assert not verdict.valid and verdict.status == "foreign_traffic"
     assert verdict.reasons == ("foreign traffic: a second publisher on /road from step 6",)
     assert judge(RunCounters(steps=100, expected_steps=100), VerdictCriteria()).valid
+
+
+def test_without_a_publisher_at_the_start_the_first_one_is_the_run_s_and_a_second_is_not() -> None:
+    source = SinglePublisher("/road")
+    assert source.start([]) == ""
+    assert source.admit(1, 0, ["/road_node"])
+    assert source.publishers == ("/road_node",)
+    assert not source.admit(2, 1, ["/road_node", "/player"]) and source.cut_off

@@ -35,12 +35,14 @@ class SinglePublisher:
         self._newcomers: tuple[str, ...] = ()  # their nodes, once the graph names them
 
     def start(self, publishers: Sequence[str]) -> str:
-        """Record the publishers at the start; "" if there is exactly one, else the reason."""
+        """Record the publishers at the start; "" if there is at most one, else the reason. With
+        none yet (a plant started by hand that does not wait for its peers), the first one the
+        graph shows becomes the run's."""
         self.publishers = tuple(publishers)
-        if len(self.publishers) == 1:
+        if len(self.publishers) <= 1:
             return ""
         return (f"foreign traffic: {len(self.publishers)} publishers on {self.topic} at the start "
-                f"({', '.join(self.publishers) or 'none'}); a run takes it from one node only")
+                f"({', '.join(self.publishers)}); a run takes it from one node only")
 
     def admit(self, publishers: int, step: int, names: Sequence[str] = ()) -> bool:
         """Whether a message that arrived while the graph counts ``publishers`` may be used at
@@ -53,7 +55,9 @@ class SinglePublisher:
 
     def observe_graph(self, publishers: int, step: int, names: Sequence[str] = ()) -> bool:
         """Count the topic's publishers at ``step``; True when this cut the input off."""
-        if self.cut_off or publishers <= len(self.publishers):
+        if self.cut_off or publishers <= max(1, len(self.publishers)):
+            if not self.publishers and publishers == 1:
+                self.publishers = tuple(names[:1]) or ("the first publisher",)
             return False
         self.cut_off, self.cut_off_at, self._count = True, step, publishers
         self.name_newcomers(names)
