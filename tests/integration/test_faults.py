@@ -181,6 +181,14 @@ def test_fault_second_commander_never_reaches_the_integrator(settings: FaultSett
 
 
 @ros
+def test_fault_second_road_never_reaches_the_integrator(settings: FaultSettings) -> None:
+    row = run_fault("second_road", settings)
+    v = row.values
+    assert v["sent"] > 0 and v["refused"] > 0 and v["plant_exit"] == 5 and v["valid"] is False
+    assert v["road_cut_off_at"] is not None and v["held_heights"] == 1
+
+
+@ros
 def test_fault_absurd_gain_is_refused_at_set_time(settings: FaultSettings) -> None:
     row = run_fault("absurd_gain", settings)
     results = row.values["results"]

@@ -393,6 +393,8 @@ class PlantNode(RigNode):
             "tripped_steps": self.tripped_steps,
             "foreign_commands": self.commander.refused,
             "foreign_road_samples": self.road_source.refused,
+            "commander_cut_off_at": self.commander.cut_off_at,
+            "road_cut_off_at": self.road_source.cut_off_at,
             **extra,
         }
         if kind != "progress":  # what RIG_PROCESS_TUNING achieved (refusals are in the log)

@@ -73,6 +73,7 @@ PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to
 INTRUDER_AT = 0.3  # [s] sim time at which the second commander starts publishing
 INTRUDER_RUN_DURATION = 3.0  # [s] its run: long enough in lockstep for the outsider to join mid-run
 INTRUDER_VALUES = (1e30, -1e30, 1e308, -5.0)  # [V] finite and absurd, as an outside probe sent
+INTRUDER_ROAD_VALUES = (0.5, -0.5)  # [m] road heights far off the run's bump
 ABSURD_GAINS = (("ii.p1", 1e308), ("backstepping.c1", 1e308),
                 ("adaptive_backstepping.adaptation_gain", 1e300))
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
@@ -1289,65 +1290,82 @@ def _probe_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "suspension_rig.fault_probes", *args]
 
 
+def _run_with_intruder(s: _Session, sc: Scenario, topic: str,
+                       values: Sequence[float]) -> tuple[_GraphRun, int]:
+    """Run ``sc`` recorded while an outside process publishes ``values`` on ``topic`` from
+    ``INTRUDER_AT``; the run and how many messages it sent (after checking that it did, mid-run,
+    with the run's run_id)."""
+    domain = s.concrete_domain()
+    env = _ros_environment(domain, s.dir / "logs_probe")
+    log = s.dir / "logs_probe" / "intruder.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    # an outsider: its own process, only DDS shared; it listens (passive, as the launcher's
+    # probe allows) until told to publish
+    with log.open("w") as stream:
+        intruder = subprocess.Popen(
+            _probe_command("commander", "--topic", topic, "--values", ",".join(repr(v) for v in values)),
+            stdin=subprocess.PIPE, stdout=stream, stderr=subprocess.STDOUT, env=env, text=True,
+            start_new_session=True)
+    s.track("intruder", intruder.pid)
+    go: dict[str, Any] = {}
+
+    def start_publishing(w: _Watch) -> None:
+        go["t"] = w.t
+        assert intruder.stdin is not None
+        intruder.stdin.write("go\n")
+        intruder.stdin.flush()
+        s.say(f"injected: the intruder publishes on {topic} from t = {w.t} s")
+
+    watch = _Watch(s)
+    watch.when(lambda w: w.t is not None and w.t >= INTRUDER_AT, start_publishing)
+    run = s.run_graph(sc, watch, record=True, domain_id=domain)
+    assert intruder.stdin is not None
+    intruder.stdin.close()  # the run is over: it stops and reports
+    try:
+        intruder.wait(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        _stop(intruder)
+    probe = _probe_report(log.read_text(errors="replace"))
+    sent = int(probe.get("sent") or 0)
+    s.figure("intruder", f"started at t {go.get('t')} s, sent {sent} messages for steps "
+                         f"{probe.get('first_step')}..{probe.get('last_step')} with run_id of the run "
+                         f"{probe.get('run_id') == run.summary.get('run_id')}")
+    s.check(f"fault injected: a second process published on {topic} with this run's id mid-run",
+            sent > 0 and go.get("t") is not None and probe.get("run_id") == run.summary.get("run_id"),
+            f"sent {sent}, run id {probe.get('run_id')!r} vs {run.summary.get('run_id')!r}, "
+            f"go at {go.get('t')}")
+    s.value(sent=sent)
+    return run, sent
+
+
+def _check_intrusion_verdict(s: _Session, run: _GraphRun, topic: str, counter: str) -> int:
+    """The run is invalid naming the second publisher on ``topic``, exit 5, its messages counted
+    (``counter`` in the summary), the bag's metadata says so; returns that count."""
+    summary = run.summary
+    verdict = run.result.verdict if run.result is not None else {}
+    reasons = " ".join(verdict.get("reasons") or [])
+    code = run.exit_code(PLANT_NODE)
+    refused = int(summary.get(counter) or 0)
+    s.value(refused=refused, plant_exit=code, valid=verdict.get("valid"))
+    s.figure("verdict", _verdict_text(verdict))
+    s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
+    s.figure("refused", f"{refused} messages counted and never applied")
+    s.check("the run is invalid, naming the second publisher, exit 5 (foreign traffic)",
+            bool(verdict) and not verdict.get("valid") and f"second publisher on {topic}" in reasons
+            and code == 5 and run.error is not None,
+            f"{_verdict_text(verdict)}, plant exit {code}")
+    s.check("its messages are counted", refused > 0, f"{counter} {refused}")
+    return refused
+
+
 def fault_second_commander(settings: FaultSettings) -> FaultRow:
     with _Session(FAULTS["second_commander"], settings) as s:
         sc = s.scenario({"plant_node.fallback_command": "zero",
                          "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
-        domain = s.concrete_domain()
-        env = _ros_environment(domain, s.dir / "logs_probe")
-        log = s.dir / "logs_probe" / "intruder.log"
-        log.parent.mkdir(parents=True, exist_ok=True)
-        # an outsider: its own process, only DDS shared; it listens (passive, as the launcher's
-        # probe allows) until told to publish
-        with log.open("w") as stream:
-            intruder = subprocess.Popen(
-                _probe_command("commander", "--topic", "/controller/command",
-                               "--values", ",".join(repr(v) for v in INTRUDER_VALUES)),
-                stdin=subprocess.PIPE, stdout=stream, stderr=subprocess.STDOUT, env=env, text=True,
-                start_new_session=True)
-        s.track("intruder", intruder.pid)
-        go: dict[str, Any] = {}
-
-        def start_publishing(w: _Watch) -> None:
-            go["t"] = w.t
-            assert intruder.stdin is not None
-            intruder.stdin.write("go\n")
-            intruder.stdin.flush()
-            s.say(f"injected: the intruder publishes on /controller/command from t = {w.t} s")
-
-        watch = _Watch(s)
-        watch.when(lambda w: w.t is not None and w.t >= INTRUDER_AT, start_publishing)
-        run = s.run_graph(sc, watch, record=True, domain_id=domain)
-        assert intruder.stdin is not None
-        intruder.stdin.close()  # the run is over: it stops and reports
-        try:
-            intruder.wait(timeout=20.0)
-        except subprocess.TimeoutExpired:
-            _stop(intruder)
-        probe = _probe_report(log.read_text(errors="replace"))
-        sent = int(probe.get("sent") or 0)
-        s.figure("intruder", f"started at t {go.get('t')} s, sent {sent} commands for steps "
-                             f"{probe.get('first_step')}..{probe.get('last_step')} with run_id of the run "
-                             f"{probe.get('run_id') == run.summary.get('run_id')}")
-        s.check("fault injected: a second process published commands of this run mid-run",
-                sent > 0 and go.get("t") is not None and probe.get("run_id") == run.summary.get("run_id"),
-                f"sent {sent}, run id {probe.get('run_id')!r} vs {run.summary.get('run_id')!r}, "
-                f"go at {go.get('t')}")
-        summary = run.summary
-        verdict = run.result.verdict if run.result is not None else {}
-        reasons = " ".join(verdict.get("reasons") or [])
+        run, sent = _run_with_intruder(s, sc, "/controller/command", INTRUDER_VALUES)
+        refused = _check_intrusion_verdict(s, run, "/controller/command", "foreign_commands")
         code = run.exit_code(PLANT_NODE)
-        refused = int(summary.get("foreign_commands") or 0)
-        s.value(sent=sent, refused=refused, plant_exit=code, valid=verdict.get("valid"))
-        s.figure("verdict", _verdict_text(verdict))
-        s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
-        s.figure("refused", f"{refused} commands counted and never applied")
-        s.check("the run is invalid, naming the second publisher, exit 5 (foreign traffic)",
-                bool(verdict) and not verdict.get("valid")
-                and "second publisher on /controller/command" in reasons
-                and code == 5 and run.error is not None,
-                f"{_verdict_text(verdict)}, plant exit {code}")
-        s.check("its commands are counted", refused > 0, f"foreign_commands {refused}")
+        verdict = run.result.verdict if run.result is not None else {}
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, sc.steps))
         _check_bag_verdict(s, contents, "second publisher")
@@ -1390,9 +1408,39 @@ def fault_second_commander(settings: FaultSettings) -> FaultRow:
                 if after else "none after the cut-off")
         ok, text = physical_state(list(states.values()))
         s.check("the state stays physical", ok, text)
-        s.row.did = (f"an outside process sent {sent} absurd commands with the run's run_id from t = "
-                     f"{go.get('t')} s: {refused} refused, 0 V from state {first_cut}; run "
+        s.row.did = (f"an outside process sent {sent} absurd commands with the run's run_id from t >= "
+                     f"{INTRUDER_AT:g} s: {refused} refused, 0 V from state {first_cut}; run "
                      f"{'VALID' if verdict.get('valid') else 'invalid'} (exit {code})")
+    return s.row
+
+
+def fault_second_road(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["second_road"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero",
+                         "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
+        run, sent = _run_with_intruder(s, sc, "/road", INTRUDER_ROAD_VALUES)
+        refused = _check_intrusion_verdict(s, run, "/road", "foreign_road_samples")
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, sc.steps))
+        _check_bag_verdict(s, contents, "second publisher")
+        states = _state_by_step(contents)
+        heights = [(k, m.road_height) for k, m in sorted(states.items())]
+        foreign = [(k, h) for k, h in heights if h in INTRUDER_ROAD_VALUES]
+        s.check("none of its samples reached the integrator (no state on its heights)",
+                bool(heights) and not foreign, f"{len(foreign)} states on its heights, first {foreign[:3]}")
+        cut_at = run.summary.get("road_cut_off_at")
+        held = sorted({h for k, h in heights if cut_at is not None and k > int(cut_at) + 1})
+        s.value(road_cut_off_at=cut_at, held_heights=len(held))
+        s.figure("road held", f"from step {cut_at}: {len(held)} height(s) after it {held[:3]}")
+        s.check("the plant holds the road from the cut-off to the end (one height)",
+                cut_at is not None and len(held) == 1, f"cut off at {cut_at}, heights after it {held[:5]}")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        s.row.did = (f"an outside process sent {sent} road samples of "
+                     f"{', '.join(map(str, INTRUDER_ROAD_VALUES))} m with the run's run_id: "
+                     f"{refused} refused; run "
+                     f"{'VALID' if run.summary.get('verdict', {}).get('valid') else 'invalid'} "
+                     f"(exit {run.exit_code(PLANT_NODE)})")
     return s.row
 
 
@@ -1513,6 +1561,12 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "from t >= 0.3 s publishes ValveCommand controller='evil' (1e30, -1e30, 1e308, -5 V); every "
           "applied command in the bag (rosbags) checked against the controller's own",
           fault_second_commander),
+    Fault("second_road", "a second road publishes mid-run",
+          "none of its samples reaches the integrator (the plant holds the road once a second publisher "
+          "appears), they are counted, the run is INVALID with the reason (metadata, /rig/verdict, exit 5)",
+          "lockstep 1 kHz for 3 s, recorded; a separate rclpy process publishes RoadSample heights of "
+          "+-0.5 m for the newest state from t >= 0.3 s; the bag's states read with rosbags",
+          fault_second_road),
     Fault("absurd_gain", "absurd gains through the parameter service",
           "a gain beyond its bound (1e308) is refused at set time with the reason and the value unchanged; "
           "gains within bounds and switches are accepted",
