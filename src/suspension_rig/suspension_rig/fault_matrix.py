@@ -1368,7 +1368,7 @@ def fault_second_commander(settings: FaultSettings) -> FaultRow:
         verdict = run.result.verdict if run.result is not None else {}
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, sc.steps))
-        _check_bag_verdict(s, contents, "second publisher")
+        _check_bag_verdict(s, contents, "a second publisher on /controller/command")
         states = _state_by_step(contents)
         own: dict[int, float] = {}
         for m in contents.messages.get("/controller/command", []):
@@ -1422,7 +1422,7 @@ def fault_second_road(settings: FaultSettings) -> FaultRow:
         refused = _check_intrusion_verdict(s, run, "/road", "foreign_road_samples")
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, sc.steps))
-        _check_bag_verdict(s, contents, "second publisher")
+        _check_bag_verdict(s, contents, "a second publisher on /road")
         states = _state_by_step(contents)
         heights = [(k, m.road_height) for k, m in sorted(states.items())]
         foreign = [(k, h) for k, h in heights if h in INTRUDER_ROAD_VALUES]
