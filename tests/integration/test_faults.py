@@ -10,6 +10,7 @@ it remains. Select them with ``-m ros -k fault`` or one by name (``-k road_kille
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -167,6 +168,35 @@ def test_fault_late_commands_make_a_realtime_run_invalid(settings: FaultSettings
     v = row.values
     assert v["late_share"] > 0.5 and v["valid"] is False and v["plant_exit"] == 6
     assert not v["diverged"] and v["max_abs_travel"] <= 0.08
+    assert v["commands_after_trip"] == 0  # the cut-off controller went silent
+
+
+@ros
+def test_fault_second_commander_never_reaches_the_integrator(settings: FaultSettings) -> None:
+    row = run_fault("second_commander", settings)
+    v = row.values
+    assert v["sent"] > 0 and v["refused"] > 0  # it published mid-run, and the plant counted it
+    assert v["plant_exit"] == 5 and v["valid"] is False
+    assert v["wrong_states"] == 0 and v["first_cut_state"] is not None
+    assert "intruder" in row.pids  # the outsider was a process of its own
+
+
+@ros
+def test_fault_second_road_never_reaches_the_integrator(settings: FaultSettings) -> None:
+    row = run_fault("second_road", settings)
+    v = row.values
+    assert v["sent"] > 0 and v["refused"] > 0 and v["plant_exit"] == 5 and v["valid"] is False
+    assert v["road_cut_off_at"] is not None and v["held_heights"] == 1
+
+
+@ros
+def test_fault_absurd_gain_is_refused_at_set_time(settings: FaultSettings) -> None:
+    row = run_fault("absurd_gain", settings)
+    results = row.values["results"]
+    for name in ("ii.p1", "backstepping.c1", "adaptive_backstepping.adaptation_gain"):
+        assert results[name]["successful"] is False and "must be <=" in results[name]["reason"]
+    assert results["ii.p1"]["after"] == 300.0  # rig_1khz's p1, unchanged
+    assert results["ii.c1"]["successful"] is True and results["ii.c1"]["after"] == 60.0
 
 
 @ros
@@ -223,3 +253,38 @@ def test_rig_faults_bad_input_is_one_line_and_exit_2() -> None:
                             capture_output=True, text=True, timeout=60)
     assert listed.returncode == 0
     assert [line.split()[0] for line in listed.stdout.splitlines()] == list(FAULTS)
+
+
+needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="mounts a file system of its own: needs root")
+
+
+@ros
+def test_fault_recorder_under_load_a_bag_is_complete_or_the_run_says_what_it_lacks(
+        settings: FaultSettings) -> None:
+    row = run_fault("recorder_under_load", settings)
+    v = row.values
+    sent = v["sent_and_recorded"]
+    assert sent["/plant/state"][0] >= round(DURATION * 1000)  # the plant said it sent every state
+    if v["short_topics"]:
+        assert v["valid"] is False  # and run_fault checked the reasons name each short topic
+    else:
+        assert all(held >= count for count, held in sent.values())
+
+
+@ros
+@needs_root
+def test_fault_disk_full_is_one_line_an_orderly_stop_and_repairs_elsewhere(settings: FaultSettings) -> None:
+    row = run_fault("disk_full", settings)
+    v = row.values
+    assert "No space left on device" in v["launcher_message"] and v["verdict_valid"] is False
+    assert v["repair_out_exit"] == 0 and v["repaired_contiguous"] and v["repaired_last_state"] >= 0
+
+
+@ros
+@needs_root
+def test_fault_read_only_destination_is_one_line_an_orderly_stop_and_repairs_elsewhere(
+        settings: FaultSettings) -> None:
+    row = run_fault("read_only_destination", settings)
+    v = row.values
+    assert "Read-only file system" in v["launcher_message"] and v["verdict_valid"] is False
+    assert v["repair_out_exit"] == 0 and v["repaired_contiguous"] and v["repaired_last_state"] >= 0

@@ -40,19 +40,29 @@ from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_baselines.linear_model import rest_linearisation
 from suspension_controllers.base import FilterlessController, LawEvaluation
-from suspension_controllers.gains import NON_NEGATIVE, ControllerGains, gain
+from suspension_controllers.gains import NON_NEGATIVE, POSITIVE, ControllerGains, gain
+
+# the weights count only relative to each other; 1e15 is far beyond any design here (the defaults
+# span 1..1e6) and keeps the cost's terms within the digits the Riccati solver works in
+WEIGHT_MAX = 1.0e15
+WEIGHT_BOUND = ("the weights only count relative to each other; beyond 1e15 the Riccati solution loses "
+                "its digits")
 
 
 @dataclass(frozen=True)
 class LqrGains(ControllerGains):
     """The LQR cost weights (the gain K follows from them and the nominal plant)."""
 
-    q_acc: float = gain(1.0, "s^4/m^2", "weight on the body acceleration squared")
-    q_travel: float = gain(1.0e4, "1/m^2", "weight on the suspension travel (x1 - x3) squared", NON_NEGATIVE)
+    q_acc: float = gain(1.0, "s^4/m^2", "weight on the body acceleration squared", POSITIVE,
+                        WEIGHT_MAX, WEIGHT_BOUND)
+    q_travel: float = gain(1.0e4, "1/m^2", "weight on the suspension travel (x1 - x3) squared",
+                           NON_NEGATIVE, WEIGHT_MAX, WEIGHT_BOUND)
     q_wheel: float = gain(1.0e4, "1/m^2", "weight on the wheel position x3 squared (tyre deflection "
-                          "with r unmeasured)", NON_NEGATIVE)
-    q_body: float = gain(1.0e2, "1/m^2", "weight on the body position x1 squared", NON_NEGATIVE)
-    r_u: float = gain(1.0e5, "1/V^2", "weight on the valve command squared")
+                          "with r unmeasured)", NON_NEGATIVE, WEIGHT_MAX, WEIGHT_BOUND)
+    q_body: float = gain(1.0e2, "1/m^2", "weight on the body position x1 squared", NON_NEGATIVE,
+                         WEIGHT_MAX, WEIGHT_BOUND)
+    r_u: float = gain(1.0e5, "1/V^2", "weight on the valve command squared", POSITIVE,
+                      WEIGHT_MAX, WEIGHT_BOUND)
 
 
 # rig_1khz: the continuous design does not know the 1 kHz hold and the period of delay; with the

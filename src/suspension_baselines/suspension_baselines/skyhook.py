@@ -28,7 +28,12 @@ from typing import Any, Sequence
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_controllers.base import FilterlessController, LawEvaluation
-from suspension_controllers.gains import ControllerGains, gain
+from suspension_controllers.gains import POSITIVE, ControllerGains, gain
+
+# [N s/m] at 1e6 N s/m a body velocity of 1 cm/s already asks for three times the largest force
+# the actuator makes (A P_s, about 3.5 kN): a larger damping only saturates sooner
+DAMPING_MAX = 1.0e6
+DAMPING_BOUND = "at 1e6 N s/m, 1 cm/s of body velocity asks for 3 times the actuator's largest force A P_s"
 
 
 @dataclass(frozen=True)
@@ -37,7 +42,8 @@ class SkyhookGains(ControllerGains):
     name: chosen on the paper's bump at 1 kHz with one period of delay, where c_p = 1000 or
     c_v = 1500 already oscillate, and kept at 20 kHz, where they cost 15 % of RMS acceleration)."""
 
-    c_sky: float = gain(1500.0, "N s/m", "skyhook damping: the force wanted is -c_sky x2")
+    c_sky: float = gain(1500.0, "N s/m", "skyhook damping: the force wanted is -c_sky x2", POSITIVE,
+                        DAMPING_MAX, DAMPING_BOUND)
     c_p: float = gain(300.0, "1/s", "pressure loop: x5 approaches F_d / A at rate c_p")
     c_v: float = gain(500.0, "1/s", "spool loop: x6 approaches the spool the flow wants at rate c_v")
 

@@ -121,6 +121,8 @@ def _gains_problem(cls: type[Controller]) -> str | None:
             return f"gain {f.name!r} of {gains_type.__name__} has no doc"
         if meta.get("constraint") not in (POSITIVE, NON_NEGATIVE):
             return f"gain {f.name!r} of {gains_type.__name__} has no constraint (positive or non_negative)"
+        if not isinstance(meta.get("maximum"), (int, float)) or not meta.get("bound_reason"):
+            return f"gain {f.name!r} of {gains_type.__name__} has no upper bound (maximum, bound_reason)"
     for gain_set in GAIN_SETS:
         try:
             gains_type.from_set(gain_set)

@@ -17,10 +17,12 @@ from suspension_controllers.gains import ControllerGains, gain
 
 @dataclass(frozen=True)
 class MyLawGains(ControllerGains):
-    """Every gain needs a default, a unit, a one-line doc (and optionally "non_negative")."""
+    """Every gain: default, unit, one-line doc, "positive" or "non_negative", upper bound and why."""
 
-    k_v: float = gain(2.0e-3, "V s/m", "spool command per body velocity")
-    k_p: float = gain(5.0e-3, "V", "spool command per load pressure, relative to P_s", "non_negative")
+    k_v: float = gain(2.0e-3, "V s/m", "spool command per body velocity", "positive",
+                      1.0, "at 1 V s/m, 1 cm/s of body velocity already opens the spool to its stop")
+    k_p: float = gain(5.0e-3, "V", "spool command per load pressure, relative to P_s", "non_negative",
+                      1.0, "at 1 V, P_L = P_s already asks for the amplifier's whole 1 V")
 
 
 class MyLaw(FilterlessController):
