@@ -106,6 +106,9 @@ def write_score(report: ScoreReport, out_dir: Path, command: str) -> dict[str, P
     }
     identity = report.identity()
     sources = CONTROLLERS.sources()
+    # a law with a diverged case has an infinite relative score: say why in the Markdown
+    shown = [{**r, "relative_rms_acceleration": "inf (a run diverged)"}
+             if r["relative_rms_acceleration"] == float("inf") else r for r in ranking]
     info = {
         **identity,
         "laws": {law: {"origin": sources[law].origin, "distribution": sources[law].distribution,
@@ -136,7 +139,7 @@ def write_score(report: ScoreReport, out_dir: Path, command: str) -> dict[str, P
         "",
         "## Ranking",
         "",
-        markdown_table(ranking, RANKING_COLUMNS, RANKING_HEADERS).rstrip("\n"),
+        markdown_table(shown, RANKING_COLUMNS, RANKING_HEADERS).rstrip("\n"),
         "",
         "## Per case",
         "",
