@@ -49,6 +49,8 @@ def cmd_score(args: argparse.Namespace) -> int:
         laws = list(dict.fromkeys([*BUILTIN_LAWS, *laws]))
     try:
         cases = [case_by_key(k) for k in args.case] if args.case else list(PAPER_CASES)
+        if args.draws < 1:
+            raise ValueError(f"--draws: draws must be a whole number >= 1, got {args.draws}")
         for law in laws:
             if law not in CONTROLLERS:
                 from suspension_controllers.registry import controller_class
