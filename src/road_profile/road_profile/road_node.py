@@ -11,7 +11,10 @@ is the plant's /clock); each sample is stamped with, and numbered after, the clo
 taken at, and the plant holds the latest sample until the next one.
 
 No sample goes out before /road has ``startup_subscribers`` matched readers (the plant and any
-recorder), so a bag holds the road from step 0. Every sample carries the run's ``run_id``; a
+recorder), so a bag holds the road from step 0. Then (``plant_timeline``) the node asks the plant
+for its rate_hz and duration: where this node has 0 it follows them, where it has another value
+it refuses to start (exit 2, one line naming both), so nodes started by hand need the run's
+timeline only on the plant. Every sample carries the run's ``run_id``; a
 state of another run is foreign traffic and stops the node (exit 5).
 """
 
@@ -24,6 +27,7 @@ import numpy as np
 
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError
+from rig_runtime.peer_parameters import PeerNotFound, fetch_parameters, find_plant
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -32,9 +36,16 @@ from rig_runtime.ros_runtime import (
     stamp_for_step,
 )
 from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
+from rig_runtime.shared_parameters import SharedParameter, SharedParameterMismatch, agree, plant_names
 from road_profile.registry import make_profile
 from road_profile.road_node_parameters import profile_values, road_node_specs
 from suspension_interfaces.msg import PlantState, RoadSample
+
+# the run's timeline is the plant's: a road shorter than the plant's run ends its lookahead early
+TIMELINE = (
+    SharedParameter("rate_hz", "Hz", ("rate_hz",), lambda p: float(p["rate_hz"]), follow=0.0),
+    SharedParameter("duration", "s", ("duration",), lambda p: float(p["duration"]), follow=0.0),
+)
 
 
 class RoadNode(RigNode):
@@ -49,11 +60,12 @@ class RoadNode(RigNode):
             self.profile = make_profile(self.profile_name, **settings)
         except ValueError as exc:
             raise NodeConfigError(f"road_node: {exc}") from None
-        # one vectorised evaluation, like the offline simulator: summed profiles (iso8608) give
-        # other last bits when evaluated one time at a time
-        n = round(values["duration"] * self.rate_hz) + 1
-        heights, rates = self.profile.sample(np.arange(n) / self.rate_hz)
-        self._table = (np.asarray(heights, dtype=float).tolist(), np.asarray(rates, dtype=float).tolist())
+        self.duration: float = values["duration"]
+        self.plant_timeline: bool = values["plant_timeline"]
+        if not self.plant_timeline and not (self.rate_hz and self.duration):
+            raise NodeConfigError("road_node: with plant_timeline:=false, rate_hz and duration must be set "
+                                  f"(got rate_hz {self.rate_hz:g} Hz, duration {self.duration:g} s)")
+        self._table: tuple[list[float], list[float]] = ([], [])
         self.road_pub = self.create_publisher(RoadSample, "/road", rig_qos())
         self._last_step: int | None = None  # timer mode: the last sample published
         self._sent_up_to = -1  # on_state: every sample up to this step has been sent
@@ -66,7 +78,33 @@ class RoadNode(RigNode):
         self._msg.header.frame_id = "road"
         if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
             raise NodeConfigError("road_node: timing timer needs use_sim_time:=true (road time = /clock)")
-        self.get_logger().info(f"{self.profile_name} {settings}, timing {self.timing}, {self.rate_hz:g} Hz")
+        self._settings = settings
+        if not self.plant_timeline:
+            self._build_table()
+
+    def _follow_plant(self, executor: Any) -> None:
+        """rate_hz and duration from the plant, or NodeConfigError naming the mismatch."""
+        try:
+            plant = find_plant(self, executor, self.startup_timeout)
+            plant_values = fetch_parameters(self, executor, plant, plant_names(TIMELINE),
+                                            self.startup_timeout)
+        except PeerNotFound as exc:
+            raise NodeConfigError(f"road_node: plant_timeline: {exc}") from None
+        try:
+            resolved = agree("road_node", plant, {"rate_hz": self.rate_hz, "duration": self.duration},
+                             plant_values, TIMELINE)
+        except SharedParameterMismatch as exc:
+            raise NodeConfigError(str(exc)) from None
+        self.rate_hz, self.duration = float(resolved["rate_hz"]), float(resolved["duration"])
+
+    def _build_table(self) -> None:
+        # one vectorised evaluation, like the offline simulator: summed profiles (iso8608) give
+        # other last bits when evaluated one time at a time
+        n = round(self.duration * self.rate_hz) + 1
+        heights, rates = self.profile.sample(np.arange(n) / self.rate_hz)
+        self._table = (np.asarray(heights, dtype=float).tolist(), np.asarray(rates, dtype=float).tolist())
+        self.get_logger().info(f"{self.profile_name} {self._settings}, timing {self.timing}, "
+                               f"{self.rate_hz:g} Hz for {self.duration:g} s")
 
     def run(self, executor: Any) -> int:
         wanted = [(self.road_pub, self.startup_subscribers)]
@@ -74,6 +112,9 @@ class RoadNode(RigNode):
         if missing:
             self.get_logger().error(f"/road readers not matched: {missing}")
             return 3
+        if self.plant_timeline:
+            self._follow_plant(executor)  # the plant is up: it subscribed to /road
+            self._build_table()
         # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
         # before step 0, so it cannot start while a reader of /road (a recorder) is unmatched.
         if self.timing == "on_state":

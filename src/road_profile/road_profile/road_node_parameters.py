@@ -24,18 +24,26 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
             "extrapolates the latest sample to its t_k)",
             choices=ROAD_TIMINGS, read_only=True,
         ),
-        ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate, t_k = k / rate_hz",
-                  minimum=1.0, maximum=1.0e6, read_only=True),
+        ParamSpec("rate_hz", 0.0, "Hz",
+                  "the plant's sample rate, t_k = k / rate_hz; 0: the plant's, asked at start-up "
+                  "(plant_timeline); another value than the plant's is refused (exit 2)",
+                  minimum=0.0, maximum=1.0e6, read_only=True),
         ParamSpec("lookahead_steps", 100, "samples",
                   "on_state: the road does not depend on the plant, so answering state k the node also "
                   "sends samples ahead, in blocks up to k + lookahead_steps whenever fewer than half of "
                   "that are left: the plant has its road before it asks and takes a block per wake-up; "
                   "0 sends exactly each state's sample",
                   minimum=0, maximum=500, read_only=True),
-        ParamSpec("duration", 3.0, "s",
+        ParamSpec("duration", 0.0, "s",
                   "the samples of t = 0..duration are computed at startup as one array, as the offline "
-                  "simulator does (same numbers bit for bit); later ones one at a time",
+                  "simulator does (same numbers bit for bit); later ones one at a time. 0: the plant's, "
+                  "asked at start-up (plant_timeline); another value than the plant's is refused (exit 2)",
                   minimum=0.0, maximum=3600.0, read_only=True),
+        ParamSpec("plant_timeline", True, "",
+                  "at start-up ask the plant (the node publishing /plant/state) for its rate_hz and "
+                  "duration: follow them where this node has 0, refuse to start (exit 2) where they "
+                  "differ; false: no plant to ask, rate_hz and duration must be set",
+                  read_only=True),
         ParamSpec("startup_subscribers", 1, "1",
                   "matched subscriptions of /road to wait for before the first sample (the plant; one "
                   "more per recorder): a sample sent before a reader matched is lost to it",

@@ -60,6 +60,7 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.peer_parameters import PeerNotFound, fetch_parameters, find_plant
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
@@ -72,6 +73,13 @@ from rig_runtime.ros_runtime import (
     table_validator,
 )
 from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
+from rig_runtime.shared_parameters import (
+    SharedParameter,
+    SharedParameterMismatch,
+    agree,
+    plant_names,
+    plant_pipeline_steps,
+)
 from suspension_controllers.base import Controller, state_components
 from suspension_controllers.controller_node_parameters import (
     controller_classes,
@@ -94,6 +102,19 @@ def _finite_or_none(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
+
+
+# what the plant must share with this node: its timeline, and what it accepts in a command (a
+# declared d other than its own, a profile of other than its substeps: rejected, every step)
+SHARED_WITH_PLANT = (
+    SharedParameter("rate_hz", "Hz", ("rate_hz",), lambda p: float(p["rate_hz"])),
+    SharedParameter("pipeline_steps", "samples", ("mode", "timing", "pipeline_steps"), plant_pipeline_steps,
+                    applies=lambda own: bool(own["pipeline_steps"]),
+                    hint="the plant rejects commands planned for another delay; 0 declares none"),
+    SharedParameter("substeps", "", ("substeps",), lambda p: int(p["substeps"]),
+                    applies=lambda own: own["compensation"] == "profile",
+                    hint="the plant rejects a profile of another length"),
+)
 
 
 class ControllerNode(RigNode):
@@ -172,6 +193,8 @@ class ControllerNode(RigNode):
             self.fail(STARTUP_EXIT, f"controller_node: {lacking}; are plant_node (and the recorder) running "
                                     f"on ROS_DOMAIN_ID {domain}?")
             return self.exit_code()
+        if self._values["startup_subscribers"]:
+            self._check_plant(executor)  # the plant is up: it subscribed to our commands
         # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
         # before step 0, so it cannot start while our command and status readers (a recorder)
         # are still unmatched. depth 1: a controller that fell behind answers the newest state and
@@ -181,6 +204,24 @@ class ControllerNode(RigNode):
             PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
         return super().run(executor)
+
+    def _check_plant(self, executor: Any) -> None:
+        """Refuse to start (NodeConfigError: exit 2, one line) when the plant would reject this
+        node's commands or runs another timeline; a /plant/state publisher that is not a plant_node
+        (no such parameters: a test's or a player's) is not checked."""
+        try:
+            plant = find_plant(self, executor, self._values["startup_timeout"])
+            values = fetch_parameters(self, executor, plant, plant_names(SHARED_WITH_PLANT),
+                                      self._values["startup_timeout"])
+        except PeerNotFound as exc:
+            self.get_logger().warning(f"shared parameters not checked: {exc}")
+            return
+        if set(plant_names(SHARED_WITH_PLANT)) - set(values):
+            return
+        try:
+            agree("controller_node", plant, self._values, values, SHARED_WITH_PLANT)
+        except SharedParameterMismatch as exc:
+            raise NodeConfigError(str(exc)) from None
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:

@@ -281,7 +281,8 @@ def build(
                 raise ScenarioError(f"{where}: {exc}") from None
     scenario = Scenario(name=name, path=path, rig=rig, sections=checked)
     for pname in SHARED_MUST_AGREE:
-        values = {node: scenario.effective(node)[pname] for node in NODES}
+        # 0 is "the plant's, asked at start-up" (road_node's rate_hz): it cannot disagree
+        values = {node: scenario.effective(node)[pname] for node in NODES if scenario.effective(node)[pname]}
         if len(set(values.values())) != 1:
             detail = ", ".join(f"{n} {v}" for n, v in values.items())
             raise ScenarioError(
