@@ -1,5 +1,6 @@
 # Quarter-car state at header.stamp (SI units, REP-103: z up; origin = static equilibrium).
-std_msgs/Header header
+# A controller answers each one with a ValveCommand echoing run_id, step and stamp (docs/controller_contract.md).
+std_msgs/Header header       # stamp: t_k = step / rate_hz [s, sim time]
 string run_id                # the run this state belongs to (nodes of another run reject it)
 uint64 step                  # sample index k (t_k = k / rate_hz)
 float64 body_position        # x1 [m]

@@ -1,8 +1,8 @@
-# Servovalve command answering one PlantState.
-std_msgs/Header header                 # stamp: sim time of the state it answers
-string run_id                          # the run this command belongs to (PlantState.run_id)
-uint64 state_step                      # PlantState.step this command answers
-float64 voltage                        # servovalve command u [V] (unit valve gain: 1 V -> 1 m spool)
-string controller                      # name of the law that computed it
-uint32 pipeline_steps                  # d the controller planned for: it takes effect at step state_step + d (0: same period)
-float64[] profile                      # optional intersample commands [V], one per plant substep of that period; empty: voltage held
+# Servovalve command answering one PlantState (controller contract v1: docs/controller_contract.md).
+std_msgs/Header header                 # stamp: the answered state's header.stamp (echo) [s, sim time]
+string run_id                          # the answered state's run_id (echo; another run's is foreign traffic)
+uint64 state_step                      # the answered state's step (echo)
+float64 voltage                        # servovalve command u [V], finite; clipped to +-command_limit (1 V)
+string controller                      # name of the law or product that computed it
+uint32 pipeline_steps                  # d it was planned for: the plant's d, or 0 = none declared; others are rejected
+float64[] profile                      # optional sub-commands [V], one per plant substep of the period it acts in; empty: voltage held
