@@ -233,3 +233,29 @@ def test_the_launcher_stops_in_the_same_order(tmp_path: Path) -> None:
     stages = [sorted(s) for s in launch_plan.stop_stages(names)]
     assert [sorted(order[:2]), order[2:]] == [[f"{n}:SIGINT" for n in stage] for stage in stages]
     assert result.ok
+
+
+def test_controller_external_starts_no_controller_and_stops_without_one(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, controller="external", record=str(tmp_path / "bag"))
+    assert set(launched.nodes) == {ROAD_NODE, PLANT_NODE, RECORDER}
+    assert any("an external controller (the plant waits 30 s" in m for m in _logs(launched.actions))
+    after_plant = launched.exit(PLANT_NODE, 0)
+    assert launched.stopped(after_plant) == {ROAD_NODE}
+    assert launched.stopped(launched.exit(ROAD_NODE, 0)) == {RECORDER}
+    assert len(_shutdowns(launched.exit(RECORDER, 0))) == 1
+
+
+def test_the_launcher_refuses_auto_for_an_external_controller() -> None:
+    with pytest.raises(RigError, match="an external controller runs on a domain of its own choosing"):
+        launcher.run_scenario("paper_case1_nominal", domain_id="auto", external_controller=True)
+
+
+def test_an_external_controller_on_the_domain_is_not_another_rig() -> None:
+    found = {"nodes": ["/skyhook_controller", "/controller_node"],
+             "published": ["/controller/command", "/controller/status", "/rosout"]}
+    assert launcher.domain_busy(found, external_controller=True) == ""
+    assert "controller_node" in launcher.domain_busy(found)
+    found["published"].append("/plant/state")  # a plant: that is another rig
+    assert "/plant/state" in launcher.domain_busy(found, external_controller=True)

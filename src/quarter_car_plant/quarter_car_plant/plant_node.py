@@ -16,7 +16,9 @@ that is non-finite or non-physical (``validity.ValidityMonitor``) stops the run.
 another run (``run_id``) are foreign traffic: the run stops and is invalid.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
-last, ``RIG summary {...}`` (with ``verdict``). Exit codes: 0 a valid run, 2 invalid parameters,
+last, ``RIG summary {...}`` (with ``verdict``, and who commanded the valve: ``command_publishers``,
+the nodes publishing /controller/command, and ``controllers``, the ValveCommand.controller values
+received; docs/controller_contract.md). Exit codes: 0 a valid run, 2 invalid parameters,
 3 peers not found at startup, 4 the plant diverged, 5 foreign traffic, 6 the run is invalid
 (interrupted, or a criterion of the verdict failed).
 """
@@ -65,6 +67,7 @@ VERDICT_TOPIC = "/rig/verdict"
 VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
+MAX_NAMED_CONTROLLERS = 8  # the summary names at most this many commanders (a busy domain: many)
 
 
 def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str, float]:
@@ -166,6 +169,8 @@ class PlantNode(RigNode):
         self._timing_sampling = ReaderSampling(self, self.timing_pub)
         self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id,
                                      timing=self.timing, pipeline_steps=self.pipeline_steps)
+        self._controllers: set[str] = set()  # ValveCommand.controller values seen
+        self._command_publishers: set[str] = set()  # nodes publishing /controller/command
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
         self._latencies: list[float] = []
         self.controller_lost = False
@@ -227,6 +232,8 @@ class PlantNode(RigNode):
     def _on_command(self, msg: ValveCommand) -> None:
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
+        if len(self._controllers) < MAX_NAMED_CONTROLLERS:
+            self._controllers.add(msg.controller)  # the run's summary names who commanded the valve
         step = int(msg.state_step)
         if msg.pipeline_steps and msg.pipeline_steps != self.pipeline_steps:
             # a law compensating for another delay would act on a wrong prediction
@@ -346,6 +353,7 @@ class PlantNode(RigNode):
         if not self._wait_for_peers(executor):
             return self.exit_code(3)  # 5 if what it met meanwhile was another run's traffic
         self.get_logger().info("peers matched; starting")
+        self._note_command_publishers()
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
@@ -423,11 +431,14 @@ class PlantNode(RigNode):
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
+        self._note_command_publishers()
         verdict = self._judge()
         self._publish_verdict(verdict)
         rate = self.k / wall if wall else 0.0
         self._progress("summary", status=verdict.status, wall_time=wall, steps_per_second=rate,
                        verdict=verdict.as_dict(), run_id=self.identity.run_id,
+                       command_publishers=sorted(self._command_publishers),
+                       controllers=sorted(self._controllers),
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
@@ -439,6 +450,11 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def _note_command_publishers(self) -> None:
+        for info in self.get_publishers_info_by_topic("/controller/command"):
+            if len(self._command_publishers) < MAX_NAMED_CONTROLLERS:
+                self._command_publishers.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
 
     def _judge(self) -> Verdict:
         detail = {"diverged": self.monitor.divergence_reason, "limit": self.monitor.limit_reason}

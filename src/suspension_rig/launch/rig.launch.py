@@ -4,6 +4,7 @@
     ros2 launch suspension_rig rig.launch.py scenario:=realtime_1khz_demo \
         set:="duration=60.0 controller_node.controller=backstepping" record:=/tmp/bags/demo
     ros2 launch suspension_rig rig.launch.py scenario:=realtime_1khz_demo view:=true   # Foxglove, ws://127.0.0.1:8765
+    ros2 launch suspension_rig rig.launch.py scenario:=paper_case1_nominal controller:=external
 
 ``scenario`` is a name (share/suspension_rig/scenarios, ros2_ws/scenarios, $RIG_SCENARIO_PATH)
 or a YAML file. The scenario is validated and its ROS params file written without the ``rig:``
@@ -17,6 +18,8 @@ when both have exited, the recorder; when it has exited, the launch shuts down. 
 exits before the plant is done is logged as a failure. (Ctrl-C in the terminal still reaches
 every node at once.) ``view:=true`` also starts ``view_node``, the Foxglove live view on
 ``view_port`` (8765) of 127.0.0.1 (docs/live_view.md); it is stopped with road and controller.
+``controller:=external`` starts no controller: the plant waits up to its ``startup_timeout`` for
+one on the domain (docs/controller_contract.md).
 
 Without a ROS install (the PyPI wheels have no ros2launch) use ``rig graph run``, which does the
 same through ``suspension_rig.launcher``.
@@ -73,6 +76,7 @@ def _graph(context: LaunchContext) -> list:
         record_dir=LaunchConfiguration("record").perform(context) or None,
         tuning=LaunchConfiguration("tuning").perform(context),
         view=_view(context),
+        external_controller=LaunchConfiguration("controller").perform(context) == "external",
     )
     nodes = {
         n.name: Node(package=n.package, executable=n.executable, name=n.name,
@@ -112,5 +116,9 @@ def generate_launch_description() -> LaunchDescription:
                               description="also start view_node: the Foxglove live view (docs/live_view.md)"),
         DeclareLaunchArgument("view_port", default_value="8765",
                               description="TCP port of the live view on 127.0.0.1"),
+        DeclareLaunchArgument("controller", default_value="rig", choices=["rig", "external"],
+                              description="rig: start controller_node; external: start none and run "
+                                          "against the controller on the domain "
+                                          "(docs/controller_contract.md)"),
         OpaqueFunction(function=_graph),
     ])

@@ -56,9 +56,11 @@ class GraphNode:
 
 
 def graph_nodes(record_dir: str | Path | None = None,
-                view_parameters: Mapping[str, Any] | None = None) -> tuple[GraphNode, ...]:
+                view_parameters: Mapping[str, Any] | None = None,
+                controller: bool = True) -> tuple[GraphNode, ...]:
     """The run's nodes in start order: road, controller, plant; the recorder writing ``record_dir``
-    (its bag stamped on sim time) when given; the live view with ``view_parameters`` when given."""
+    (its bag stamped on sim time) when given; the live view with ``view_parameters`` when given.
+    ``controller`` False: no controller node (an external one is the device under test)."""
     extra: dict[str, GraphNode] = {}
     if record_dir:
         extra[RECORDER_NODE] = GraphNode(RECORDER_NODE, RECORDER_MODULE,
@@ -66,6 +68,8 @@ def graph_nodes(record_dir: str | Path | None = None,
     if view_parameters is not None:
         extra[VIEW_NODE] = GraphNode(VIEW_NODE, VIEW_MODULE, dict(view_parameters))
     nodes = {**{name: GraphNode(name, module) for name, module in NODE_MODULES.items()}, **extra}
+    if not controller:
+        del nodes[CONTROLLER_NODE]
     return tuple(nodes[name] for name in START_ORDER if name in nodes)
 
 

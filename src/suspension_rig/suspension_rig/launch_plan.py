@@ -38,7 +38,7 @@ from suspension_rig.launcher import (
     with_run_id,
     with_startup_counts,  # the launcher's own rule, shared so both start the same graph
 )
-from suspension_rig.scenario import PLANT_NODE, Scenario, resolve
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, Scenario, resolve
 
 ParameterSource = str | Mapping[str, Any]  # a params file path, or a dict of parameters
 
@@ -71,7 +71,11 @@ class LaunchPlan:
 
     def summary(self) -> str:
         sc = self.scenario
-        return (f"rig scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for "
+        law = sc.controller if CONTROLLER_NODE in self.names else (
+            f"an external controller (the plant waits {sc.effective(PLANT_NODE)['startup_timeout']:g} s for "
+            "one subscribing to /plant/state and publishing /controller/command: "
+            "docs/controller_contract.md)")
+        return (f"rig scenario {sc.name}: {law}, {sc.mode} at {sc.rate_hz:g} Hz for "
                 f"{sc.duration:g} s ({sc.steps} steps), nodes {', '.join(self.names)}, "
                 f"params {self.params_file}")
 
@@ -84,6 +88,7 @@ def plan_launch(
     record_dir: str | Path | None = None,
     tuning: str | Mapping[str, str] | None = None,
     view: Mapping[str, Any] | None = None,
+    external_controller: bool = False,
 ) -> LaunchPlan:
     """The nodes to start for ``scenario``; writes its params file into ``params_dir``.
 
@@ -91,7 +96,8 @@ def plan_launch(
     ``record_dir``: also start the recorder, writing its bag there; ``tuning``: the launcher's
     process tuning (a preset ``none``/``realtime`` or node -> text, ``RIG_PROCESS_TUNING`` of
     each node); ``view``: also start the Foxglove live view with these parameters (``{}``: port
-    8765 on 127.0.0.1, see ``launcher.view_parameters``). ScenarioError or RigError if invalid.
+    8765 on 127.0.0.1, see ``launcher.view_parameters``); ``external_controller``: no controller
+    node, the plant waits for the one on the domain. ScenarioError or RigError if invalid.
     """
     per_node = resolve_tuning(tuning)
     with_recorder = bool(record_dir)
@@ -100,7 +106,8 @@ def plan_launch(
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     view_values = view_parameters(sc, view) if view is not None else None
     nodes = []
-    for node in graph_nodes(record_dir if with_recorder else None, view_values):
+    for node in graph_nodes(record_dir if with_recorder else None, view_values,
+                            controller=not external_controller):
         params: tuple[ParameterSource, ...] = (str(params_file),)
         if node.parameters:
             params += (dict(node.parameters),)

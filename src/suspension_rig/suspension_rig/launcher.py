@@ -17,6 +17,11 @@ logs that and runs without it; the plant's summary
 says what was in effect (``process_tuning``). The caller's own ``RIG_PROCESS_TUNING`` is not
 passed on.
 
+``external_controller`` starts no controller: the device under test is a controller from outside
+the project on the same domain (docs/controller_contract.md); the plant waits for it as for its
+own, the domain probe expects it, and the result and the bag's metadata name it (its node and
+the ``controller`` field it sends).
+
 A node that dies after the run started does not stop the run: the plant keeps stepping on its
 fallback command and the failure is reported when the plant is done. A node that dies before the
 plant started stepping ends the run at once (nothing can run without it).
@@ -54,6 +59,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Collection, Mapping
 
+from rig_runtime.controller_contract import CONTRACT_VERSION, CONTROLLER_TOPICS
+from rig_runtime.controller_contract import EXTERNAL_CONTROLLER as EXTERNAL
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
     STACK_DUMP_SIGNAL,
@@ -164,6 +171,9 @@ class GraphRunResult:
     failures: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)  # reported, not failures (a hung teardown)
     run_id: str = ""
+    # an external controller (docs/controller_contract.md): the node that published the commands
+    # and the ``controller`` field they carried, from the plant's summary
+    controller_node: str = ""
 
     @property
     def ok(self) -> bool:
@@ -179,6 +189,11 @@ class GraphRunResult:
                 reasons.append(reason)
         return {"valid": bool(plant.get("valid")) and not self.failures,
                 "status": plant.get("status", "unknown"), "reasons": reasons}
+
+    @property
+    def verdict_with_controller(self) -> dict[str, Any]:
+        """The verdict naming who commanded the valve (the node and its ``controller`` field)."""
+        return {**self.verdict, "controller": self.controller, "controller_node": self.controller_node}
 
     @property
     def returncodes(self) -> dict[str, int | None]:
@@ -407,16 +422,19 @@ class StartGate:
 RIG_NODE_NAMES = (*NODE_MODULES, RECORDER_NODE, PLAYER_NODE)
 
 
-def domain_busy(found: Mapping[str, Any]) -> str:
+def domain_busy(found: Mapping[str, Any], external_controller: bool = False) -> str:
     """What makes a probed domain busy: a rig node, or a publisher on a rig topic ("" if free).
 
     Passive observers (a test's subscriber, a viewer, a CLI) may be there: they send nothing a
-    rig would consume.
+    rig would consume. With ``external_controller`` the controller (its node, whatever its name,
+    and its command and status publishers) is expected: the rig runs against it.
     """
     from rig_runtime.rig_topics import RIG_TOPIC_TYPES
 
-    nodes = [n for n in found.get("nodes") or [] if n.rsplit("/", 1)[-1] in RIG_NODE_NAMES]
-    topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES]
+    names = [n for n in RIG_NODE_NAMES if not (external_controller and n == CONTROLLER_NODE)]
+    expected = CONTROLLER_TOPICS if external_controller else ()
+    nodes = [n for n in found.get("nodes") or [] if n.rsplit("/", 1)[-1] in names]
+    topics = [t for t in found.get("published") or [] if t in RIG_TOPIC_TYPES and t not in expected]
     parts = []
     if nodes:
         parts.append("nodes " + ", ".join(nodes[:8]) + (" ..." if len(nodes) > 8 else ""))
@@ -429,9 +447,9 @@ class DomainBusyError(RigError):
     """Another rig is on the domain: refused before any node joined it."""
 
 
-def check_probe(domain_id: int, found: Mapping[str, Any]) -> None:
+def check_probe(domain_id: int, found: Mapping[str, Any], external_controller: bool = False) -> None:
     """``DomainBusyError`` naming what makes the probed domain busy."""
-    busy = domain_busy(found)
+    busy = domain_busy(found, external_controller)
     if busy:
         raise DomainBusyError(
             f"ROS_DOMAIN_ID {domain_id} is in use ({busy}): a second rig there would consume "
@@ -610,6 +628,7 @@ def run_scenario(
     log_dir: Path | None = None,
     process_tuning: str | Mapping[str, str] | None = None,
     view: Mapping[str, Any] | None = None,
+    external_controller: bool = False,
 ) -> GraphRunResult:
     """Run the graph until the plant finishes; ``GraphRunError`` if any node failed.
 
@@ -620,8 +639,13 @@ def run_scenario(
     ``domain_id``: 0..232, or ``"auto"`` for the first free domain (``result.domain_id`` says which).
     ``view``: also start the Foxglove live view (``view_node``) with these parameters, e.g.
     ``{"port": 8765}`` (host 127.0.0.1 unless given); its port is checked before any node starts.
+    ``external_controller``: start no controller; the plant waits up to its ``startup_timeout``
+    for one on ``domain_id`` (docs/controller_contract.md), the result and the bag name it.
     """
     say = progress or (lambda _message: None)
+    if external_controller and domain_id == "auto":
+        raise RigError("an external controller runs on a domain of its own choosing: give its "
+                       "--domain-id (or ROS_DOMAIN_ID), not auto")
     if domain_id != "auto" and (isinstance(domain_id, bool) or not isinstance(domain_id, int)
                                 or not 0 <= domain_id <= 232):
         raise RigError(f"domain_id must be an integer in 0..232 or 'auto', got {domain_id!r}")
@@ -645,7 +669,7 @@ def run_scenario(
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{sc.name}-"))
     try:
         return _run_claimed(sc, run_id, domain_id, record_dir, log_dir, own_log_dir, tuning, say, probe,
-                            view_values)
+                            view_values, external_controller)
     except DomainBusyError:
         if own_log_dir:
             shutil.rmtree(log_dir, ignore_errors=True)  # refused before any node ran: nothing to keep
@@ -671,18 +695,19 @@ def _run_claimed(
     say: Progress,
     probe: DomainProbe | None = None,
     view_values: Mapping[str, Any] | None = None,
+    external_controller: bool = False,
 ) -> GraphRunResult:
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = sc.write_params_file(log_dir / f"{sc.name}.params.yaml")
     result = GraphRunResult(
-        scenario=sc.name, controller=sc.controller, mode=sc.mode, domain_id=domain_id,
-        params_file=params_file, log_dir=log_dir, record_dir=Path(record_dir) if record_dir else None,
-        run_id=run_id,
+        scenario=sc.name, controller=EXTERNAL if external_controller else sc.controller, mode=sc.mode,
+        domain_id=domain_id, params_file=params_file, log_dir=log_dir,
+        record_dir=Path(record_dir) if record_dir else None, run_id=run_id,
     )
     env = _child_environment(domain_id, log_dir)
     wall_timeout = sc.rig.wall_timeout or default_wall_timeout(sc)
 
-    launches = graph_nodes(record_dir, view_values)
+    launches = graph_nodes(record_dir, view_values, controller=not external_controller)
 
     say(
         f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for {sc.duration:g} s "
@@ -720,7 +745,7 @@ def _run_claimed(
                 say(f"prepared {name} (pid {proc.pid}): importing, held at the start gate off the domain")
         if probe is not None and gate is not None:
             try:
-                check_probe(domain_id, probe.result())
+                check_probe(domain_id, probe.result(), external_controller)
             except RigError:
                 for proc in processes.values():  # held at the gate: they never joined the domain
                     proc.kill()
@@ -732,7 +757,11 @@ def _run_claimed(
             say(f"ROS_DOMAIN_ID {domain_id} is free: nodes released")
             for name, proc in processes.items():
                 say(_started_line(name, proc.pid, tuning))
+        if external_controller:
+            say(external_controller_wait(sc, domain_id))
         _follow(sc, processes, result, wall_timeout, started_at, say)
+        if external_controller:
+            _name_external_controller(result, say)
     except KeyboardInterrupt:
         result.failures.append("interrupted (SIGINT/SIGTERM to the launcher): the rig was stopped")
         say("interrupted: stopping the rig")
@@ -753,6 +782,26 @@ def _run_claimed(
         shutil.rmtree(log_dir, ignore_errors=True)  # nothing to look at after a valid run
     _check_outcome(result)
     return result
+
+
+def external_controller_wait(sc: Scenario, domain_id: int) -> str:
+    """The terminal line saying what the rig waits for when the controller is not its own."""
+    timeout = sc.effective(PLANT_NODE)["startup_timeout"]
+    return (f"waiting up to {timeout:g} s for an external controller on ROS_DOMAIN_ID {domain_id}: a node "
+            f"subscribing to {PLANT_STATE_TOPIC} (PlantState) and publishing {CONTROLLER_COMMAND_TOPIC} "
+            f"(ValveCommand), contract version {CONTRACT_VERSION} (docs/controller_contract.md)")
+
+
+def _name_external_controller(result: GraphRunResult, say: Progress) -> None:
+    """The external controller's node and ``controller`` field from the plant's summary."""
+    nodes = result.summary.get("command_publishers") or []
+    names = result.summary.get("controllers") or []
+    result.controller_node = ", ".join(nodes)
+    if names:
+        result.controller = ", ".join(names)
+    if nodes or names:
+        say(f"external controller: node {result.controller_node or 'unknown'}, controller "
+            f"{', '.join(names) or 'unnamed'}")
 
 
 def _sigterm_as_interrupt() -> Any:
@@ -787,6 +836,8 @@ def _record_verdict(result: GraphRunResult) -> None:
             "rig.verdict": "valid" if verdict["valid"] else "invalid",
             "rig.verdict_reasons": json.dumps(verdict["reasons"]),
             "rig.run_id": result.run_id,
+            **({"rig.controller": result.controller, "rig.controller_node": result.controller_node}
+               if result.controller_node else {}),
         })
     except (OSError, BagFormatError) as exc:
         result.failures.append(f"could not write the verdict into {bag}/metadata.yaml: {exc}")

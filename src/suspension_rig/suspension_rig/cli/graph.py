@@ -4,6 +4,7 @@
     rig graph run paper_case1_nominal                every law the case compares, one run each
     rig graph run realtime_1khz_demo --set duration=60.0 --domain-id 42
     rig graph run paper_case2_alpha_plus5 --controller ii --record bags/
+    rig graph run paper_case1_nominal --controller external --domain-id 42   a controller of your own
     rig graph show paper_case1_nominal --set plant_node.alpha_scale=1.1   the params file it would use
     rig graph params controller_node                 parameter table (name, default, unit, meaning)
 """
@@ -94,6 +95,7 @@ def _sets_controller(overrides: list[str]) -> bool:
 def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Path | None]]:
     """Every run of `graph run` validated before the first starts: (law, scenario, bag dir,
     log dir). A bad law, parameter or destination is a RigError here, with nothing started."""
+    from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
     from suspension_rig.destinations import bag_destination_problem, output_dir_problem
     from suspension_rig.scenario import CONTROLLER_NODE, ScenarioError
 
@@ -114,7 +116,9 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
     runs = []
     for law in laws:
         try:
-            run_sc = sc.with_overrides({f"{CONTROLLER_NODE}.controller": law})
+            # external: the device under test is not the rig's node, its law is not the rig's to set
+            run_sc = (sc if law == EXTERNAL_CONTROLLER
+                      else sc.with_overrides({f"{CONTROLLER_NODE}.controller": law}))
         except ScenarioError as exc:
             raise RigError(f"--controller {law}: {exc}") from None
         record_dir = Path(args.record) / sc.name / law if args.record else None
@@ -141,6 +145,7 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
     from suspension_rig.launcher import GraphRunError, run_scenario
 
     runs = plan_runs(args)
@@ -151,7 +156,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir, process_tuning=args.tuning, view=args.view)
+                                  log_dir=log_dir, process_tuning=args.tuning, view=args.view,
+                                  external_controller=law == EXTERNAL_CONTROLLER)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
             if not args.quiet:
@@ -163,6 +169,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"{result.wall_time:.1f} s, {s.get('steps_per_second', 0.0):.0f} steps/s, "
                 f"late {s.get('late_commands')}, rejected {s.get('rejected_commands')}, "
                 f"fallback steps {s.get('fallback_steps')}")
+        if law == EXTERNAL_CONTROLLER:
+            line += f", controller {result.controller} (node {result.controller_node or 'unknown'})"
         if record_dir:
             line += f", bag {record_dir}"
         print(line, flush=True)
@@ -240,7 +248,8 @@ def register(subparsers: Any) -> None:
     run.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                      help="override a parameter (repeatable)")
     run.add_argument("--controller", action="append", default=[], metavar="LAW",
-                     help="run this law instead of the case's list (repeatable)")
+                     help="run this law instead of the case's list (repeatable); external: start no "
+                          "controller and run against the one on the domain (docs/controller_contract.md)")
     run.add_argument("--record", metavar="DIR",
                      help="record each run with the recorder node into DIR/SCENARIO/LAW (rosbag2 MCAP)")
     run.add_argument("--log-dir", metavar="DIR",
