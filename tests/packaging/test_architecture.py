@@ -98,3 +98,14 @@ def test_every_test_sits_under_the_folder_of_what_it_tests() -> None:
     assert not misplaced, f"tests outside tests/<package>/, tests/integration/, tests/packaging/: {misplaced}"
     names = [t.name for t in TESTS.rglob("test_*.py")]
     assert len(names) == len(set(names)), "test module names must be unique (pytest's rootdir import mode)"
+
+
+def test_the_example_controller_imports_only_rclpy_and_the_messages() -> None:
+    """It stands for a controller from outside the project: no rig package, no numpy."""
+    allowed = {"rclpy", "suspension_interfaces", "example_external_controller", *sys.stdlib_module_names}
+    for module in _modules("example_external_controller"):
+        tree = ast.parse(module.read_text())
+        names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module.split(".")[0] for n in ast.walk(tree)
+                  if isinstance(n, ast.ImportFrom) and n.module and n.level == 0}
+        assert names <= allowed, f"{module.relative_to(REPO)} imports {sorted(names - allowed)}"

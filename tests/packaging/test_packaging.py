@@ -26,6 +26,8 @@ INTERFACES = "suspension_interfaces"
 PYTHON_PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
 # rclpy-free packages: the pure core of the rig's offline tools (no node, no ROS dependency).
 PURE_PACKAGES = ("suspension_sim",)
+# the controller contract's example: a package from outside the rig, on rclpy and the messages only
+EXAMPLE_PACKAGES = ("example_external_controller",)
 ALL_PACKAGES = (INTERFACES, *PYTHON_PACKAGES)
 
 
@@ -87,10 +89,16 @@ def test_package_xml_is_format_3_with_its_build_type(package: str) -> None:
         assert (root.findtext(required) or "").strip(), f"{package}/package.xml lacks <{required}>"
 
 
-@pytest.mark.parametrize("package", [p for p in PYTHON_PACKAGES if p not in PURE_PACKAGES])
+@pytest.mark.parametrize("package", [p for p in PYTHON_PACKAGES
+                                     if p not in (*PURE_PACKAGES, *EXAMPLE_PACKAGES)])
 def test_python_packages_depend_on_ros_runtime_and_messages(package: str) -> None:
     dependencies = _dependencies(package)
     assert {"rclpy", INTERFACES, "std_msgs", "python3-numpy"} <= dependencies
+
+
+@pytest.mark.parametrize("package", EXAMPLE_PACKAGES)
+def test_the_example_controller_depends_on_rclpy_and_the_messages_only(package: str) -> None:
+    assert _dependencies(package) == {"rclpy", INTERFACES}
 
 
 def test_package_lists_agree() -> None:
@@ -108,12 +116,12 @@ def test_package_lists_agree() -> None:
 
 def test_dependency_direction_follows_the_architecture() -> None:
     assert "quarter_car_plant" in _dependencies("suspension_controllers")
-    for package in set(PYTHON_PACKAGES) - {"rig_runtime", *PURE_PACKAGES}:
+    for package in set(PYTHON_PACKAGES) - {"rig_runtime", *PURE_PACKAGES, *EXAMPLE_PACKAGES}:
         assert "rig_runtime" in _dependencies(package), f"{package} runs on rig_runtime"
     assert not set(PYTHON_PACKAGES) & _dependencies("rig_runtime"), "rig_runtime depends on no rig package"
     for package in PURE_PACKAGES:
         assert not {"rclpy", "rig_runtime"} & _dependencies(package), f"{package} must not depend on ROS"
-    assert set(ALL_PACKAGES) - {"suspension_rig"} <= _dependencies("suspension_rig")
+    assert set(ALL_PACKAGES) - {"suspension_rig", *EXAMPLE_PACKAGES} <= _dependencies("suspension_rig")
     for package in ALL_PACKAGES:
         assert "suspension_rig" not in _dependencies(package), f"{package} must not depend on suspension_rig"
     assert "suspension_controllers" not in _dependencies("quarter_car_plant")
