@@ -28,18 +28,30 @@ class PeerNotFound(RuntimeError):
     """The plant did not appear, or did not answer, within the time given (one line)."""
 
 
-def find_plant(node: Node, executor: Any, timeout: float) -> str:
-    """The fully qualified name of the node publishing /plant/state (waits up to ``timeout``)."""
+def plant_parameters(node: Node, executor: Any, names: Sequence[str],
+                     timeout: float) -> tuple[str, dict[str, Any]]:
+    """(the plant's name, its ``names``): the first node publishing /plant/state that has them all.
+    ``PeerNotFound`` when every publisher was asked and none has them (a checker or a player, not
+    a plant_node), or none appeared within ``timeout``."""
     give_up = time.monotonic() + timeout
+    asked: set[str] = set()
     while True:
-        infos = [i for i in node.get_publishers_info_by_topic(PLANT_STATE_TOPIC)
-                 if i.node_name != node.get_name()]
-        if infos:
-            info = infos[0]
-            return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-        if time.monotonic() > give_up:
-            raise PeerNotFound(f"no node publishes {PLANT_STATE_TOPIC} after {timeout:g} s: is plant_node "
-                               f"running on this ROS_DOMAIN_ID?")
+        publishers = set()
+        for info in node.get_publishers_info_by_topic(PLANT_STATE_TOPIC):
+            if info.node_name == node.get_name() or info.node_name.startswith("_NODE_NAME_UNKNOWN"):
+                continue  # itself, or a node whose name discovery has not brought yet
+            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            publishers.add(name)
+            if name in asked:
+                continue
+            asked.add(name)
+            values = fetch_parameters(node, executor, name, names, max(0.1, give_up - time.monotonic()))
+            if set(names) <= set(values):
+                return name, values
+        if (publishers and publishers <= asked) or time.monotonic() > give_up:
+            others = f" ({', '.join(sorted(asked))} has not)" if asked else ""
+            raise PeerNotFound(f"no node publishing {PLANT_STATE_TOPIC} has the parameters "
+                               f"{', '.join(names)}{others}: is plant_node running on this ROS_DOMAIN_ID?")
         executor.spin_once(timeout_sec=0.05)
 
 

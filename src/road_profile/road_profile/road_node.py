@@ -27,7 +27,7 @@ import numpy as np
 
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError
-from rig_runtime.peer_parameters import PeerNotFound, fetch_parameters, find_plant
+from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -85,9 +85,8 @@ class RoadNode(RigNode):
     def _follow_plant(self, executor: Any) -> None:
         """rate_hz and duration from the plant, or NodeConfigError naming the mismatch."""
         try:
-            plant = find_plant(self, executor, self.startup_timeout)
-            plant_values = fetch_parameters(self, executor, plant, plant_names(TIMELINE),
-                                            self.startup_timeout)
+            plant, plant_values = plant_parameters(self, executor, plant_names(TIMELINE),
+                                                   self.startup_timeout)
         except PeerNotFound as exc:
             raise NodeConfigError(f"road_node: plant_timeline: {exc}") from None
         try:

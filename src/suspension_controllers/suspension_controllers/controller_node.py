@@ -60,7 +60,7 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
-from rig_runtime.peer_parameters import PeerNotFound, fetch_parameters, find_plant
+from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
@@ -94,6 +94,7 @@ STARTUP_EXIT = 3  # the subscribers did not match within startup_timeout (as pla
 # [s] longest gap of missed states the law is stepped over; a longer one restarts it (stepping
 # costs 50-100 us a period here, so the catch-up stays below ~0.1 s of wall time)
 MAX_CATCH_UP = 1.0
+PLANT_CHECK_TIMEOUT = 2.0  # [s] to find the plant's parameters at start-up (else not checked)
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -210,13 +211,11 @@ class ControllerNode(RigNode):
         node's commands or runs another timeline; a /plant/state publisher that is not a plant_node
         (no such parameters: a test's or a player's) is not checked."""
         try:
-            plant = find_plant(self, executor, self._values["startup_timeout"])
-            values = fetch_parameters(self, executor, plant, plant_names(SHARED_WITH_PLANT),
-                                      self._values["startup_timeout"])
+            # a moment, not the whole start-up timeout: the plant is up (it subscribed to our commands)
+            plant, values = plant_parameters(self, executor, plant_names(SHARED_WITH_PLANT),
+                                             PLANT_CHECK_TIMEOUT)
         except PeerNotFound as exc:
             self.get_logger().warning(f"shared parameters not checked: {exc}")
-            return
-        if set(plant_names(SHARED_WITH_PLANT)) - set(values):
             return
         try:
             agree("controller_node", plant, self._values, values, SHARED_WITH_PLANT)

@@ -24,6 +24,7 @@ VERB_MODULES = (
     "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test (issue 9)
     "suspension_rig.cli.campaign",  # robustness campaigns on Dask (issue 12)
     "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag (issue 13)
+    "suspension_rig.cli.check_controller",  # the controller contract's conformance check
 )
 
 
