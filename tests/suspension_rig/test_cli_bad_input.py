@@ -166,6 +166,28 @@ def test_unknown_controller_is_refused_before_anything_starts(capsys: pytest.Cap
     assert_one_line(code, err, "rig graph run: error: --controller nosuch", "controller must be one of")
 
 
+def test_an_external_controller_is_not_looked_for_on_an_auto_domain(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, err = run_main(["graph", "run", "paper_case1_nominal", "--controller", "external",
+                          "--domain-id", "auto"], capsys)
+    assert code == 2 and "error: an external controller runs on a domain of its own choosing" in err
+    code, err = run_main(["check-controller", "--domain-id", "auto"], capsys)
+    assert_one_line(code, err, "rig check-controller: error: --domain-id auto", "give it")
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--duration", "0.1"], "--duration must be in 0.2..60 s, got 0.1"),
+    (["--max-late-share", "2"], "--max-late-share must be in 0..1, got 2"),
+    (["--reference", "nosuch"], "--reference nosuch: unknown law; known:"),
+])
+def test_check_controller_refuses_bad_options_before_it_joins_a_domain(
+    capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    code, err = run_main(["check-controller", "--domain-id", "5", *argv], capsys)
+    assert_one_line(code, err, "rig check-controller: error: ", message)
+
+
 @pytest.mark.parametrize("content", ["metadata.yaml", "run_0.mcap", "notes.txt"])
 def test_record_into_an_existing_bag_or_nonempty_dir_is_refused(
     tmp_path: Path, content: str, capsys: pytest.CaptureFixture[str]

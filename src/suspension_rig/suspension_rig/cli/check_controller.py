@@ -75,6 +75,8 @@ def cmd_check_controller(args: argparse.Namespace) -> int:
             known = ", ".join(sorted(CONTROLLERS))
             raise RigError(f"--reference {args.reference}: unknown law; known: {known}")
     domain_id = args.domain_id
+    if domain_id == "auto":
+        raise RigError("--domain-id auto: the check runs against the controller on its own domain; give it")
     if domain_id is None:
         from rig_runtime.ros_environment import environment_domain_id
 
