@@ -42,8 +42,13 @@ class RunCounters:
     tripped: bool = False  # the deadline trip cut the controller off (DeadlineTrip)
     limit_exceeded: bool = False
     diverged: bool = False
-    foreign_traffic: bool = False
+    foreign_traffic: bool = False  # another run's messages: the run stopped
+    # one reason per input cut off because a second publisher appeared on it (SinglePublisher)
+    foreign_publishers: tuple[str, ...] = ()
     max_abs_travel: float = 0.0
+    # topics whose readers (a recorder) had not acknowledged every message when the run ended:
+    # the bag of the run would lack them
+    unacknowledged: tuple[str, ...] = ()
     detail: dict[str, str] = field(default_factory=dict)  # reason texts from the monitors
 
     @property
@@ -67,6 +72,7 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
     reasons: list[str] = []
     if c.foreign_traffic:
         reasons.append(c.detail.get("foreign", "foreign traffic: another rig on this ROS_DOMAIN_ID"))
+    reasons.extend(c.foreign_publishers)
     if c.diverged:
         reasons.append(c.detail.get("diverged", "the plant diverged"))
     if c.steps < c.expected_steps:
@@ -82,6 +88,9 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
             f"late commands {c.late_commands} of {c.steps} steps ({100 * c.late_share:.2f} %) > "
             f"max_late_share {100 * criteria.max_late_share:g} %"
         )
+    if c.unacknowledged:
+        reasons.append(c.detail.get("unacknowledged", "a reader (the recorder) had not received every "
+                                    "message on " + ", ".join(c.unacknowledged) + " when the run ended"))
     # late steps are judged by max_late_share; the rest were missing or invalid commands
     unexcused = c.fallback_steps - c.late_commands
     if unexcused > criteria.max_fallback_steps:
@@ -89,7 +98,7 @@ def judge(counters: RunCounters, criteria: VerdictCriteria) -> Verdict:
             f"{unexcused} steps on the fallback command (missing or invalid commands) > "
             f"max_fallback_steps {criteria.max_fallback_steps}"
         )
-    if c.foreign_traffic:
+    if c.foreign_traffic or c.foreign_publishers:
         status = "foreign_traffic"
     elif c.diverged:
         status = "diverged"
