@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_view.py                 # about 15 minutes
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
-    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the conditions of issue 13
+    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the conditions of the target (with / without)
 
 The viewer is a process of its own (benchmarks/viewer_process.py, with the tests' protocol client
 tests/helpers/foxglove_client.py), as a Foxglove app would be: it subscribes to every topic the
@@ -17,8 +17,8 @@ repeat, so a slow phase of a shared machine hits each of them):
    view's cost goes: the view node without a viewer, the view node at the default scheduler
    (``sched_idle:=false``), and a view on a grid the publishers' sampling cannot serve (99.9 Hz
    for every topic: the view reads the loop's topics themselves and the publishers send
-   /plant/timing and /controller/status every step for it, session 5's configuration).
-2. toggle (issue 13's figure): one lockstep run of ``--toggle-seconds`` (200) with the view node
+   /plant/timing and /controller/status every step for it, as for a view that sampled nothing).
+2. toggle (the figure the target is judged on): one lockstep run of ``--toggle-seconds`` (200) with the view node
    throughout and the viewer connected for ``--toggle-period`` (2 s) and away as long, again and
    again: the plant's rate in the windows between its progress records (0.1 s of sim time, on the
    plant's own clock), each connected block against the blocks beside it, the median and its 95 %
@@ -76,7 +76,7 @@ DIAGNOSE: dict[str, Condition] = {
                                                              "status_rate_hz": UNSAMPLED_RATE_HZ}),
 }
 REALTIME: dict[str, Condition] = {"without": (False, False, {}), "with": (True, True, {})}
-# toggle runs: name -> view_node parameters (the first is issue 13's figure)
+# toggle runs: name -> view_node parameters (the first is the figure the target is judged on)
 TOGGLES: dict[str, dict[str, Any]] = {"defaults": {}, "view at the default scheduler": {"sched_idle": False}}
 
 
@@ -474,7 +474,7 @@ def markdown(report: dict[str, Any]) -> str:
               "scheduler* as *with*, view_node with `sched_idle:=false`; *with, every topic off the "
               f"sampling grid* a view at {UNSAMPLED_RATE_HZ:g} Hz for every topic, a grid the publishers' "
               "sampling cannot serve, so it reads /plant/state and /controller/command themselves and "
-              "/plant/timing and /controller/status go out every step for it (the view of session 5). CPU "
+              "/plant/timing and /controller/status go out every step for it (a view the publishers' sampling does not serve). CPU "
               "seconds are per process life (startup included)"
               + (f"; the viewer process used {viewer_cpu:.1f} s of CPU in all" if viewer_cpu is not None
                  else "")
@@ -514,7 +514,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-rate-hz", type=float, default=None,
                         help="the view's decimation (default: its own)")
     parser.add_argument("--no-diagnose", dest="diagnose", action="store_false",
-                        help="only issue 13's conditions: leave out the lockstep conditions of DIAGNOSE and "
+                        help="only the target's conditions: leave out the lockstep conditions of DIAGNOSE and "
                              "the toggle run with the view at the default scheduler")
     parser.add_argument("--toggle-seconds", type=float, default=200.0,
                         help="sim time of the one lockstep run with a viewer that comes and goes [s] "

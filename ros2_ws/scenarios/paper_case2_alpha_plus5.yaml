@@ -1,4 +1,4 @@
-# Paper case 2 (spec section 9): plant alpha +5 % (controllers keep the nominal alpha): I&I vs backstepping
+# Paper case 2 (docs/model.md section 9): plant alpha +5 % (controllers keep the nominal alpha): I&I vs backstepping
 # Lockstep at 10 kHz with the paper's gains: the paper's laws are continuous-time, and at 10 kHz
 # with an exact hold (no extra delay) the offline simulator is within 1.3 % of its 20 kHz results
 # on peak and rms body acceleration and peak travel for every case and law (docs/nodes.md, "Rate

@@ -1,4 +1,4 @@
-# Paper case 5 (spec section 9): adaptive, thetahat(0) = 0.9 theta*: adaptive I&I vs tuning-function vs known-parameter backstepping
+# Paper case 5 (docs/model.md section 9): adaptive, thetahat(0) = 0.9 theta*: adaptive I&I vs tuning-function vs known-parameter backstepping
 # Lockstep at 10 kHz with the paper's gains: the paper's laws are continuous-time, and at 10 kHz
 # with an exact hold (no extra delay) the offline simulator is within 1.3 % of its 20 kHz results
 # on peak and rms body acceleration and peak travel for every case and law (docs/nodes.md, "Rate

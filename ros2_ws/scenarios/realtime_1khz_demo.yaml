@@ -9,10 +9,12 @@
 # predecessor's profile for at most hold_timeout, then 0 V; a controller that misses most of its
 # deadlines is cut off by the deadline trip (docs/nodes.md). The late share this reaches depends on
 # the machine: benchmarks/bench_graph.py measures it (docs/results/bench_graph).
-# Run it with the launcher's process_tuning="realtime" (plant and controller on SCHED_FIFO where
-# the OS allows it); without privileges nothing changes.
+# It runs with the launcher's realtime process tuning (rig.tuning below: plant and controller on
+# SCHED_FIFO where the OS allows it, road and recorder at nice 10); without privileges nothing
+# changes. `rig graph run --tuning none` runs it untuned.
 rig:
   description: "1 kHz real-time loop, I&I with the paper's gains and profile compensation, paper bump, 10 s"
+  tuning: realtime
 /**:
   ros__parameters:
     rate_hz: 1000.0

@@ -1,7 +1,7 @@
-"""The plant's linear part against a linearisation written by hand from the spec's equations.
+"""The plant's linear part against a linearisation written by hand from docs/model.md's equations.
 
 On the x6 > 0, |x5| < P_s branch the vector field is smooth; its Jacobian there must equal
-the A, B, E matrices below (spec section 2), and small perturbations of an equilibrium must
+the A, B, E matrices below (docs/model.md section 2), and small perturbations of an equilibrium must
 follow the linear model.
 """
 
@@ -18,7 +18,7 @@ from quarter_car_plant.plant import QuarterCarPlant
 
 
 def hand_linearisation(p: PlantParameters, x5: float, x6: float):
-    """A = df/dx, B = df/du, E = df/dr at (x5, x6) with x6 > 0 and x5 < P_s (spec section 2)."""
+    """A = df/dx, B = df/du, E = df/dr at (x5, x6) with x6 > 0 and x5 < P_s (docs/model.md section 2)."""
     root = math.sqrt(p.p_s - x5)  # w3 on this branch
     theta = p.alpha * p.area
     a = np.zeros((6, 6))

@@ -1,8 +1,8 @@
-"""Each law against its promised error dynamics (spec section 11).
+"""Each law against its promised error dynamics (docs/model.md section 11).
 
 For random states inside the physical box, the error coordinates are differentiated along the
 TRUE closed-loop vector field: the quarter_car_plant model driven by the law's u (with the road
-r where the spec gives h3 r, h4 r terms) together with the controller's own internal-state ODE
+r where docs/model.md gives h3 r, h4 r terms) together with the controller's own internal-state ODE
 (xb', thetahat'). The derivative is a fourth-order central difference in time along that field;
 it is compared with the closed-loop dynamics the design promises, term by term.
 """
@@ -24,7 +24,7 @@ from suspension_controllers.filter_target import target_terms
 from suspension_controllers.registry import make_controller
 
 NOMINAL = PlantParameters()
-RTOL = 1e-6  # the spec asks for 1e-4 or better; these laws match to ~1e-9
+RTOL = 1e-6  # docs/model.md section 11 asks for 1e-4 or better; these laws match to ~1e-9
 H = 1e-7  # time step of the central difference [s]; |x5'| reaches 1e11 Pa/s
 SAMPLES = 25
 
@@ -95,7 +95,7 @@ def assert_matches(
 
 
 def backstepping_dynamics(ctrl: Controller, ev: LawEvaluation, bt, r: float) -> list[list[float]]:
-    """Promised z1'..z4' of spec section 4 as lists of terms."""
+    """Promised z1'..z4' of docs/model.md section 4 as lists of terms."""
     g, p = ctrl.gains, ctrl.params
     z1, z2, z3, z4 = ev.errors
     e = bt.target.e
@@ -188,7 +188,7 @@ def test_immersion_invariance_off_manifold_dynamics() -> None:
             return time_derivative(eta1, XX, closed_loop(ctrl, NOMINAL, XX, 0.0)[0])
 
         second = time_derivative(eta1_rate, X, F)
-        # (two nested differences carry more truncation error: the spec's 1e-4 still holds)
+        # (two nested differences carry more truncation error: the 1e-4 of docs/model.md section 11 still holds)
         assert_matches(second, [[-(p.beta + k1) * d1, -k2 * e1]], "I&I eta1'' (nested)", rtol=1e-4)
 
 

@@ -1,4 +1,4 @@
-"""phi and its derivatives, the filter update, and steps 1-2 (spec section 3)."""
+"""phi and its derivatives, the filter update, and steps 1-2 (docs/model.md section 3)."""
 
 from __future__ import annotations
 

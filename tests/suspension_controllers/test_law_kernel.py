@@ -89,7 +89,7 @@ def test_the_compiled_period_leaves_the_same_state_and_internal_state(law, compe
 @pytest.mark.parametrize("law", LAWS)
 @pytest.mark.parametrize("gain_set", ["paper", "paper_literal", "rig_1khz"])
 def test_one_step_equals_on_random_states_in_the_physical_box(law, gain_set):
-    # spec section 11's box, beyond what a bump run visits: |zeta| past m1 (phi > 0), |P_L| near
+    # docs/model.md section 11's box, beyond what a bump run visits: |zeta| past m1 (phi > 0), |P_L| near
     # P_s (small w3: the clamp), both signs of s and x6; paper_literal has b3 = b4 = 0.01
     rng = np.random.default_rng(11)
     diverged = 0

@@ -113,3 +113,43 @@ def test_keep_or_replace_keeps_an_unchanged_bag_byte_for_byte(tmp_path: Path) ->
     assert (committed / "ii_0.mcap").read_bytes() == staged_bytes and not changed.exists()
     fresh = write_run(tmp_path / "staging3" / "ii", "run-4", 1e-5)
     assert keep_or_replace(fresh, tmp_path / "bags" / "new" / "ii") == ("new", "")
+
+
+def test_the_run_table_shows_the_timings_of_the_run_just_made(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """An unchanged bag keeps the timings of the run that recorded it; the table must not show
+    those as this run's (a committed bag said 62.8 s while the run took 88.6 s)."""
+    from types import SimpleNamespace
+
+    from suspension_rig import launcher
+
+    scenario = paper_scenarios(["1"])[0]
+    params = PlantParameters()
+    runs = {law: simulate(make_controller(law, params, gain_set="rig_1khz"), duration=0.3)
+            for law in scenario.rig.controllers}
+    bags = tmp_path / "bags"
+    for law, result in runs.items():  # the "committed" bags, recorded days ago at 62.8 s
+        bag = write_simulation_bag(bags / scenario.name / law, result)
+        annotate_bag(bag, {**plant_facts(scenario), "controller": law, "run_wall_time": "62.8",
+                           "run_steps_per_second": "567.0"})
+
+    def fake_run(run_sc, *, record_dir, **kwargs):  # type: ignore[no-untyped-def]
+        law = run_sc.controller
+        write_simulation_bag(record_dir, runs[law])  # the same content: the bag stays unchanged
+        return SimpleNamespace(wall_time=88.6, summary={"steps_per_second": 377.0, "late_commands": 0,
+                                                        "rejected_commands": 0, "fallback_steps": 0})
+
+    monkeypatch.setattr(launcher, "run_scenario", fake_run)
+    report = run_report(tmp_path / "report", bags, domain_id=0, cases=["1"], offline_check=False,
+                        realtime=False)
+    assert [r.bag_outcome for r in report.runs] == ["unchanged", "unchanged"]
+    rows = [line for line in report.index.read_text().splitlines() if line.startswith("| paper_case1")]
+    assert rows and all("| 88.6 | 377 |" in row for row in rows), rows
+    assert "62.8" not in report.index.read_text()
+    assert "of this run of the job" in report.index.read_text()
+
+    # --compare-only runs nothing: the bags' own timings, and the text says so
+    again = run_report(tmp_path / "report2", bags, domain_id=0, cases=["1"], run_graph=False,
+                       offline_check=False, realtime=False)
+    text = again.index.read_text()
+    assert "| 62.8 | 567 |" in text and "as the bags recorded them" in text

@@ -1,4 +1,4 @@
-"""The paper's claims (spec section 9) checked as numbers on the five cases, offline, in the
+"""The paper's claims (docs/model.md section 9) checked as numbers on the five cases, offline, in the
 continuous stand-in (controller at 20 kHz, plant RK4 step 50 us).
 
 A claim the simulation does not reproduce is listed in FINDINGS with the reason; the test then

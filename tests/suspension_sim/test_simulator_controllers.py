@@ -42,7 +42,7 @@ def test_adaptive_estimate_starts_where_asked():
 
 
 def test_ii_with_the_papers_gains_misbehaves_at_1khz_but_not_at_20khz():
-    """Spec section 10: p = 1200 rad/s needs p Ts < 1; 1 kHz has p Ts = 1.2."""
+    """docs/model.md section 10: p = 1200 rad/s needs p Ts < 1; 1 kHz has p Ts = 1.2."""
     early = CosineBump(start=0.05)
     slow = simulate(make_controller("ii", NOMINAL), early, NOMINAL, duration=0.5, on_divergence="stop")
     fast = simulate(make_controller("ii", NOMINAL), early, NOMINAL, duration=0.5, rate_hz=20000.0,

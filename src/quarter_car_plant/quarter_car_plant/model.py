@@ -1,4 +1,4 @@
-"""The 6-state vector field of the quarter-car (paper eq. 20-21, spec section 2).
+"""The 6-state vector field of the quarter-car (paper eq. 20-21, docs/model.md section 2).
 
 States, SI: x1 body position, x2 body velocity, x3 wheel position, x4 wheel velocity [m, m/s],
 x5 load pressure P_L [Pa], x6 spool position [m]. The integrator carries y5 = mu * x5 instead

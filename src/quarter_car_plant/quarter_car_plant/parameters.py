@@ -1,4 +1,4 @@
-"""Physical parameters of the quarter-car and its servovalve (spec section 1), validated."""
+"""Physical parameters of the quarter-car and its servovalve (docs/model.md section 1), validated."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-PSI_TO_PA = 6895.0  # the spec rounds 1500 psi to 10 342 500 Pa, i.e. 6895 Pa/psi
+PSI_TO_PA = 6895.0  # 1500 psi taken as 10 342 500 Pa, i.e. 6895 Pa/psi (docs/model.md section 1)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Tuning-function adaptive backstepping (paper eq. 27; Lin & Kanellakopoulos 1996), spec section 7.
+"""Tuning-function adaptive backstepping (paper eq. 27; Lin & Kanellakopoulos 1996), docs/model.md section 7.
 
 theta = alpha A enters only x5' (regressor -s), so only steps 3-4 change:
 

@@ -1,4 +1,4 @@
-"""Adaptive I&I (paper eq. 38-39), spec section 6: theta = alpha A unknown.
+"""Adaptive I&I (paper eq. 38-39), docs/model.md section 6: theta = alpha A unknown.
 
     beta1 = k sgn(-s) x5,   theta_est = thetahat + beta1
     u = the backstepping law (section 4) evaluated with theta = theta_est

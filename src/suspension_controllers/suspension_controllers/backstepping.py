@@ -1,4 +1,4 @@
-"""Backstepping (paper eq. 25-26; Lin & Kanellakopoulos 1997), spec section 4.
+"""Backstepping (paper eq. 25-26; Lin & Kanellakopoulos 1997), docs/model.md section 4.
 
     z3 = mu (x5 - F_d/A),   h3 = -(mu/A)(K_t/M_us) dF_d/dx4            (coefficient of r in z3')
     alpha3 = [-c3 z3 - (A/(mu M_b)) z2 - b3 h3^2 z3]/(mu gamma) + (beta x5 + theta s)/gamma

@@ -1,4 +1,4 @@
-"""The nonlinear filter and steps 1-2 shared by backstepping and the I&I target (spec section 3).
+"""The nonlinear filter and steps 1-2 shared by backstepping and the I&I target (docs/model.md section 3).
 
     phi(zeta) = ((|zeta| - m1)/m2)^4 outside the dead band |zeta| <= m1, 0 inside
     e = eps0 + kappa1 phi(zeta),   e' = kappa1 phi'(zeta)  (derivative in zeta)

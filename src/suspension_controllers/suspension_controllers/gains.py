@@ -9,9 +9,9 @@ Named gain sets (``GAIN_SETS``), the same names for every law:
 
 - ``paper``: the paper's section 6 gains, with b3 = b4 = 0 (no nonlinear damping). The paper
   prints b3 = b4 = 0.01, but with h3, h4 the exact coefficients of r that makes b h^2 of order
-  1e3 to 1e15 1/s and the loop cannot be simulated (spec section 4; measured in
+  1e3 to 1e15 1/s and the loop cannot be simulated (docs/model.md section 4; measured in
   docs/controllers.md). Adaptive I&I k = 20 1/m and tuning-function Gamma = 1e10 1/m^2 are the
-  spec's choices (the paper gives none).
+  rig's choices (the paper gives none; docs/model.md section 1).
 - ``paper_literal``: ``paper`` with b3 = b4 = 0.01, as printed.
 - ``rig_1khz``: gains that stay stable in a 1 kHz loop with zero-order hold and one extra
   sample of command delay (study: tools/rig_gain_study.py, docs/controllers.md).
@@ -134,7 +134,7 @@ class ZeroForceGains(ControllerGains):
 
 @dataclass(frozen=True)
 class BacksteppingGains(TargetGains):
-    """Backstepping, paper eq. 25-26 (spec section 4)."""
+    """Backstepping, paper eq. 25-26 (docs/model.md section 4)."""
 
     c3: float = gain(200.0, "1/s", "step 3 gain c_3 (z3 = mu (x5 - F_d/A))")
     c4: float = gain(200.0, "1/s", "step 4 gain c_4 (z4 = x6 w3 - alpha3)")
@@ -144,7 +144,7 @@ class BacksteppingGains(TargetGains):
 
 @dataclass(frozen=True)
 class ImmersionInvarianceGains(TargetGains):
-    """I&I, paper eq. 28-37 (spec section 5)."""
+    """I&I, paper eq. 28-37 (docs/model.md section 5)."""
 
     p1: float = gain(1200.0, "1/s", "off-manifold pole -p_1 (eta1'' + (p1+p2) eta1' + p1 p2 eta1 = 0)")
     p2: float = gain(1200.0, "1/s", "off-manifold pole -p_2")
@@ -152,20 +152,20 @@ class ImmersionInvarianceGains(TargetGains):
 
 @dataclass(frozen=True)
 class AdaptiveImmersionInvarianceGains(BacksteppingGains):
-    """Adaptive I&I, paper eq. 38-39 (spec section 6): backstepping gains plus k."""
+    """Adaptive I&I, paper eq. 38-39 (docs/model.md section 6): backstepping gains plus k."""
 
     k: float = gain(20.0, "1/m", "I&I estimator gain k in beta1 = k sgn(-s) x5; z' = -k|s| z")
 
 
 @dataclass(frozen=True)
 class AdaptiveBacksteppingGains(BacksteppingGains):
-    """Tuning-function adaptive backstepping, paper eq. 27 (spec section 7)."""
+    """Tuning-function adaptive backstepping, paper eq. 27 (docs/model.md section 7)."""
 
     adaptation_gain: float = gain(1e10, "1/m^2", "tuning-function gain Gamma in mu thetahat' = Gamma tau4")
 
 
 GAIN_SETS: dict[str, str] = {
-    "paper": "paper section 6 gains with b3 = b4 = 0 (spec's practical variant)",
+    "paper": "paper section 6 gains with b3 = b4 = 0 (the practical variant, docs/model.md section 4)",
     "paper_literal": "paper section 6 gains as printed, b3 = b4 = 0.01 (too stiff to simulate)",
     "rig_1khz": "stable at 1 kHz with zero-order hold and one extra sample of delay",
 }

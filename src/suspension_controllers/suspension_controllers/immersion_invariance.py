@@ -1,4 +1,4 @@
-"""Immersion and invariance (paper eq. 28-37), spec section 5 with the typos fixed.
+"""Immersion and invariance (paper eq. 28-37), docs/model.md section 5 with the typos fixed.
 
 Target: the backstepping-stabilised 4-state suspension with actuator force u_a = F_d (steps
 1-2). Off-manifold coordinates and law:

@@ -1,4 +1,4 @@
-"""The passive law of the issue list: u = 0, the servovalve commanded closed.
+"""The passive law: u = 0, the servovalve commanded closed.
 
 With the spool centred the piston is locked behind the oil column (a hydraulic spring of
 A^2 alpha ~ 5e6 N/m in parallel with K_a and C_a), so this is the "actuator does nothing"

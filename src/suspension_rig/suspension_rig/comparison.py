@@ -139,16 +139,17 @@ def incomplete_run_verdict(
     return "invalid", reasons + added
 
 
-def short_reasons(reasons: Sequence[str], limit: int = 80) -> str:
-    """The reasons of an invalid run for a table cell: joined with '; ', cut at ``limit``."""
+def short_reasons(reasons: Sequence[str], limit: int | None = 80) -> str:
+    """The reasons of an invalid run on one line: joined with '; ', cut at ``limit`` (None: whole)."""
     text = "; ".join(" ".join(r.split()) for r in reasons).replace("|", "/")
-    return text if len(text) <= limit else text[: limit - 3].rstrip() + "..."
+    return text if limit is None or len(text) <= limit else text[: limit - 3].rstrip() + "..."
 
 
 def verdict_cell(run: BagRun) -> str:
-    """``valid``, ``unknown`` or ``invalid: <reasons, shortened>``."""
+    """``valid``, ``unknown`` or ``invalid: <every reason>`` (a table cell: a reason cut short
+    could hide the one that matters)."""
     if run.verdict == "invalid" and run.verdict_reasons:
-        return f"invalid: {short_reasons(run.verdict_reasons)}"
+        return f"invalid: {short_reasons(run.verdict_reasons, None)}"
     return run.verdict
 
 
@@ -261,6 +262,9 @@ def load_run(
         road=series["road_height"],
         theta_hat=panel_theta_hat,
         theta_true=theta_true,
+        command=series["applied_command"],
+        spool=series["spool_position"],
+        load_pressure=series["load_pressure"],
     )
     metrics = compute_metrics(
         t,
@@ -276,6 +280,7 @@ def load_run(
         travel_limit=travel_limit,
         settle_reference=settle_reference,
     )
+    panel.invalid = verdict == "invalid"
     return BagRun(
         Path(bag_dir),
         controller,
@@ -355,8 +360,10 @@ def metrics_rows(runs: Iterable[BagRun]) -> list[dict[str, Any]]:
 
 
 def metrics_markdown(runs: Sequence[BagRun], title: str | None = None) -> str:
-    """The metrics table as Markdown (one row per run, units in the header)."""
-    columns = [*ROW_KEYS, *TABLE_COLUMNS]
+    """The metrics table as Markdown (one row per run, units in the header). The bag column is
+    left out where each bag is named after its law (`<case>/<law>/`): it would repeat the law."""
+    keys = [k for k in ROW_KEYS if k != "bag" or any(r.bag.name != r.controller for r in runs)]
+    columns = [*keys, *TABLE_COLUMNS]
     headers = {
         name: f"{name} [{METRIC_UNITS[name]}]"
         for name in TABLE_COLUMNS
@@ -399,9 +406,11 @@ def compare_bags(
     name: str = "comparison",
     theta_true: float | None = None,
     settle_reference: float | None = None,
+    references: Sequence[PanelSeries] = (),
 ) -> ComparisonOutput:
     """Overlay the runs of ``bags`` in the paper's panels and tabulate their metrics into
-    ``out_dir/<name>.png``, ``<name>.md`` and ``<name>.csv``."""
+    ``out_dir/<name>.png``, ``<name>.md`` and ``<name>.csv``; ``references`` (runs the bags are
+    judged against, such as the 20 kHz offline run) are drawn behind them."""
     if not bags:
         raise ValueError("compare_bags needs at least one bag")
     runs = [load_run(b, theta_true=theta_true, settle_reference=settle_reference) for b in bags]
@@ -409,7 +418,7 @@ def compare_bags(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     title = title or " vs ".join(r.label for r in runs)
-    figure = plot_paper_panels([r.series for r in runs], title, out / f"{name}.png")
+    figure = plot_paper_panels([r.series for r in runs], title, out / f"{name}.png", references=references)
     markdown = out / f"{name}.md"
     markdown.write_text(metrics_markdown(runs, title), encoding="utf-8")
     table = write_metrics_csv(runs, out / f"{name}.csv")

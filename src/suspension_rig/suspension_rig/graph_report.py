@@ -11,8 +11,9 @@ Each run records into a staging directory first; the bag in ``<bags>`` is replac
 run's deterministic content differs from it (``bag_format.content_difference``: every message
 except the wall-clock topic /plant/timing, without run ids and compute times, and the custom_data
 that describes the run). An unchanged run leaves the committed bag byte for byte, so rerunning
-the main job on an unchanged tree leaves no diff. The report's run table shows the timings stored
-in the bag (the run that produced it), so report.md is a function of the bags too.
+the main job on an unchanged tree leaves no diff. The report's run table shows the wall time and
+steps/s of the runs this invocation made (an unchanged bag keeps the timings of the run that
+recorded it in its metadata); ``--compare-only`` runs nothing and shows the bags' own.
 """
 
 from __future__ import annotations
@@ -210,8 +211,7 @@ def run_report(
             record.summary = dict(result.summary)
             annotate_bag(staged, {**plant_facts(run_sc), "controller": law, **_run_info(record)})
             record.bag_outcome, record.bag_change = keep_or_replace(staged, bag)
-            # the table shows what the bag records (for an unchanged bag: the run that made it)
-            _restore_run_info(record)
+            # the table keeps this run's timings, whatever an unchanged bag recorded days earlier
             change = f": {record.bag_change}" if record.bag_change else ""
             say(
                 f"  done in {result.wall_time:.1f} s ({result.summary.get('steps_per_second', 0):.0f} "
@@ -250,7 +250,8 @@ def run_report(
         realtime_index.write_text(realtime_report.realtime_markdown(realtime_records, rt_comparisons),
                                   encoding="utf-8")
     say(f"report assembled in {time.monotonic() - started:.0f} s")
-    index_path = _write_index(out_dir, scenarios, runs, comparisons, agreement, realtime=realtime)
+    index_path = _write_index(out_dir, scenarios, runs, comparisons, agreement, realtime=realtime,
+                              timings_recorded=not run_graph)
     _write_all_metrics(out_dir / "metrics.csv", comparisons)
     return ReportResult(out_dir, runs, comparisons, index_path, realtime_records, realtime_index)
 
@@ -356,10 +357,12 @@ def _write_index(
     comparisons: dict[str, ComparisonOutput],
     agreement: Sequence[OfflineAgreement] = (),
     realtime: bool = False,
+    timings_recorded: bool = False,
 ) -> Path:
-    """report.md from the runs as their bags record them: no timing of this invocation, so the
-    same bags give the same file (a rerun with unchanged bags leaves docs/results/graph alone)."""
+    """report.md: the runs' timings are this invocation's, or with ``timings_recorded``
+    (``--compare-only``) those the bags recorded, and the text says which."""
     recorded = sum(r.wall_time for r in runs if r.ok and r.wall_time == r.wall_time)
+    whose = "as the bags recorded them" if timings_recorded else "of this run of the job"
     lines = [
         "# The paper's five cases through the ROS 2 node graph",
         "",
@@ -368,7 +371,8 @@ def _write_index(
         "metrics are computed from the bags (`rig compare`), with the same code as the offline simulator.",
         "",
         f"{len(runs)} runs, {sum(r.ok for r in runs)} succeeded"
-        + (f"; the recorded runs took {recorded:.0f} s of wall time." if recorded else "."),
+        + (f"; the runs took {recorded:.0f} s of wall time." if recorded else ".")
+        + f" Wall time and steps/s {whose}.",
         "",
     ]
     if realtime:

@@ -98,6 +98,7 @@ PLANT_EXIT_MEANINGS = {
     2: "invalid parameters", 3: "the other nodes were not found", 4: "the plant diverged",
     5: "foreign traffic: another rig on this ROS_DOMAIN_ID", 6: "the run is invalid",
 }
+PLANT_EXIT_INVALID = 6
 NODE_EXIT_MEANINGS = {2: "invalid parameters", 3: "its readers were not found",
                       5: "foreign traffic: another rig on this ROS_DOMAIN_ID"}
 # machine-wide on purpose (not TMPDIR, which differs per user session or test worker)
@@ -183,6 +184,13 @@ class GraphRunResult:
     @property
     def returncodes(self) -> dict[str, int | None]:
         return {name: n.returncode for name, n in self.nodes.items()}
+
+    @property
+    def invalid_only(self) -> bool:
+        """Every node did its work and only the verdict's rules were broken (late commands, a
+        trip, the road lost): an invalid run, which says so, rather than a failed one."""
+        marks = ("run invalid: ", f"plant_node exited with code {PLANT_EXIT_INVALID} ")
+        return bool(self.failures) and all(f.startswith(marks) for f in self.failures)
 
 
 def default_wall_timeout(scenario: Scenario) -> float:
@@ -922,9 +930,12 @@ def _check_outcome(result: GraphRunResult) -> None:
     if result.ok:
         return
     first_lines = [f.splitlines()[0] for f in result.failures]
-    detail = "\n".join(result.failures)
-    raise GraphRunError(
-        f"graph run of {result.scenario} failed: {'; '.join(first_lines)} "
-        f"(logs kept in {result.log_dir})\n{detail}",
-        result,
-    )
+    # each failure's first line is in the summary line already: the detail adds only the logs' tails
+    detail = "\n".join(f.split("\n", 1)[1] for f in result.failures if "\n" in f)
+    if result.invalid_only:
+        reasons = "; ".join((result.summary.get("verdict") or {}).get("reasons") or first_lines)
+        summary = f"graph run of {result.scenario} is invalid: {reasons}"
+    else:
+        summary = f"graph run of {result.scenario} failed: {'; '.join(first_lines)}"
+    raise GraphRunError(f"{summary} (logs kept in {result.log_dir})" + (f"\n{detail}" if detail else ""),
+                        result)

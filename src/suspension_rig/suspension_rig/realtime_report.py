@@ -147,9 +147,9 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
                  progress: Progress | None = None) -> dict[str, Any]:
     """Figures and metrics of the recorded runs (compare_bags, per case: ``realtime_<case>.png``)
     and the 20 kHz offline reference of each law; returns the comparisons by case."""
-    from suspension_rig.comparison import compare_bags, metrics_rows
-    from suspension_sim.cases import PAPER_CASES
-    from suspension_sim.studies import reference_metrics
+    from suspension_rig.comparison import ADAPTIVE_CONTROLLERS, compare_bags, metrics_rows
+    from suspension_sim.cases import PAPER_CASES, panel_series
+    from suspension_sim.studies import reference_run
 
     say = progress or (lambda _m: None)
     comparisons: dict[str, Any] = {}
@@ -157,18 +157,23 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
         mine = [r for r in records if r.case == sc.name and r.recorded]
         if not mine:
             continue
+        case = PAPER_CASES[sc.rig.paper_case - 1] if sc.rig.paper_case else None
+        # the 20 kHz offline run of each law: the figure overlays what the table judges against
+        references = {r.controller: reference_run(case, r.controller, duration=sc.duration)
+                      for r in mine} if case is not None else {}
         say(f"comparing the realtime runs of {sc.name} -> {out_dir / ('realtime_' + sc.name)}.png")
         comparison = compare_bags([r.bag for r in mine], out_dir, name=f"realtime_{sc.name}",
-                                  title=f"{sc.rig.description or sc.name} (1 kHz realtime, profile, d = 1)")
+                                  title=f"{sc.rig.description or sc.name} (1 kHz realtime, profile, d = 1)",
+                                  references=[panel_series(ref, law in ADAPTIVE_CONTROLLERS)
+                                              for law, ref in references.items()])
         comparisons[sc.name] = comparison
         rows = {row["bag"]: row for row in metrics_rows(comparison.runs)}
-        case = PAPER_CASES[sc.rig.paper_case - 1] if sc.rig.paper_case else None
         for r in mine:
             row = rows.get(r.bag.name, {})
             r.metrics = {k: float(row[k]) for k in ("rms_body_acceleration", "peak_body_acceleration",
                                                    "peak_suspension_travel") if k in row}
-            if case is not None:
-                ref = reference_metrics(case, r.controller, duration=sc.duration)
+            if r.controller in references:
+                ref = references[r.controller].metrics
                 r.reference = {"rms_body_acceleration": float(ref.rms_body_acceleration),
                                "peak_body_acceleration": float(ref.peak_body_acceleration)}
     return comparisons
@@ -176,6 +181,7 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
 
 def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, Any]) -> str:
     """realtime.md: one row per run (late share, trip, verdict, fidelity), then the figures."""
+    from suspension_rig.comparison import short_reasons
     from suspension_sim.studies import within_fidelity
 
     valid = sum(r.verdict == "valid" for r in records)
@@ -206,7 +212,8 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
         fidelity = within_fidelity(False, rms_change, peak_change, travel) if ref and m else False
         latency = (f"{1e3 * s['command_latency_p50']:.2f} / {1e3 * s['command_latency_p99']:.2f}"
                    if "command_latency_p50" in s and "command_latency_p99" in s else "-")
-        verdict = r.verdict if r.verdict != "invalid" else "invalid: " + "; ".join(r.reasons)[:160]
+        # every reason, whole: a reason cut short could hide the one that matters
+        verdict = r.verdict if r.verdict != "invalid" else "invalid: " + short_reasons(r.reasons, None)
         if not r.recorded:
             verdict = "not run: " + r.error
         cells = [r.case, r.controller, f"{100 * r.late_share:.1f} %" if s else "-",

@@ -8,8 +8,9 @@ section that only the launcher reads:
     rig:
       description: one line
       controllers: [ii, backstepping]   # the laws a case compares (`rig graph run` runs each)
-      paper_case: 1                     # spec section 9 case number, if it is one
+      paper_case: 1                     # the paper's case number, if it is one (docs/model.md)
       wall_timeout: 120.0               # [s] the launcher gives up after this long
+      tuning: realtime                  # the process tuning `rig graph run` applies by default
 
 Everything is checked against the nodes' parameter tables before any process starts: unknown
 names, wrong types and out-of-range values are errors naming the node and parameter, and an
@@ -41,7 +42,9 @@ CONTROLLER_NODE = "controller_node"
 NODES = (ROAD_NODE, PLANT_NODE, CONTROLLER_NODE)
 ALL_NODES = "/**"
 RIG_SECTION = "rig"
-RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout")
+RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout", "tuning")
+# the launcher's process-tuning presets (launcher.TUNING_PRESETS; a test keeps the two equal)
+TUNING_NAMES = ("none", "realtime")
 SHARED_MUST_AGREE = ("rate_hz",)  # the nodes' timelines must be the same one
 SCENARIO_PATH_VARIABLE = "RIG_SCENARIO_PATH"
 MAX_SCENARIO_BYTES = 1 << 20  # the shipped ones are ~1 kB; a bigger file is a wrong path
@@ -67,6 +70,7 @@ class RigSettings:
     controllers: tuple[str, ...] = ()
     paper_case: int | None = None
     wall_timeout: float | None = None
+    tuning: str | None = None  # the process tuning the scenario is meant to run with (`rig graph run`)
 
 
 @dataclass
@@ -217,11 +221,15 @@ def _rig_settings(raw: Any, where: str) -> RigSettings:
                 f"{where}: rig.wall_timeout must be a positive number of seconds, got {timeout!r}"
             )
         timeout = float(timeout)
+    tuning = raw.get("tuning")
+    if tuning is not None and tuning not in TUNING_NAMES:
+        raise ScenarioError(f"{where}: rig.tuning must be one of {', '.join(TUNING_NAMES)}, got {tuning!r}")
     return RigSettings(
         description=str(raw.get("description", "")),
         controllers=tuple(controllers),
         paper_case=paper_case,
         wall_timeout=timeout,
+        tuning=tuning,
     )
 
 

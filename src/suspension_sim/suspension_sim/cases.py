@@ -1,4 +1,4 @@
-"""The paper's five comparison cases (spec section 9, figures 2-6), run offline.
+"""The paper's five comparison cases (docs/model.md section 9, figures 2-6), run offline.
 
 The ROS scenario files ``ros2_ws/scenarios/paper_case*.yaml`` describe the same cases for the
 node graph; a test keeps them in agreement with ``PAPER_CASES``.
@@ -122,4 +122,7 @@ def panel_series(result: SimulationResult, adaptive_case: bool) -> PanelSeries:
         road=result.road,
         theta_hat=theta_hat,
         theta_true=float(result.theta_true) if adaptive_case else None,
+        command=result.u_applied,  # what the valve got (clipped, held), as a bag records it
+        spool=result.spool,
+        load_pressure=result.load_pressure,
     )

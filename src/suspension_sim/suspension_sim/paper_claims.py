@@ -1,4 +1,4 @@
-"""The paper's claims (spec section 9) as numbers with stated thresholds.
+"""The paper's claims (docs/model.md section 9) as numbers with stated thresholds.
 
 Each claim is evaluated on offline results of the five cases; the CLI writes the verdicts into
 the results document and the tests assert them. A claim that does not hold is reported as a

@@ -304,15 +304,20 @@ def compensated_run(
     )
 
 
-def reference_metrics(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> Any:
-    """The metrics of law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at
-    20 kHz without delay: the offline stand-in for the paper's continuous time."""
+def reference_run(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> SimulationResult:
+    """Law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at 20 kHz without
+    delay: the offline stand-in for the paper's continuous time."""
     nominal = PlantParameters()
     return simulate(
         make_controller(name, nominal, gain_set), CosineBump(), nominal,
         plant_alpha_scale=case.plant_alpha_scale, theta_hat0=case.theta_hat0(name, nominal),
         duration=duration, rate_hz=REFERENCE_RATE_HZ, substeps=1, on_divergence="stop",
-    ).metrics
+    )
+
+
+def reference_metrics(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> Any:
+    """The metrics of ``reference_run``."""
+    return reference_run(case, name, gain_set=gain_set, duration=duration).metrics
 
 
 def compensation_study(

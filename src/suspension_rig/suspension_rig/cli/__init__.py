@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import NoReturn, Sequence
 
@@ -18,12 +19,13 @@ __all__ = ["RigError", "main"]
 
 # Modules that add verbs; a module that is not written yet is skipped so the CLI still starts.
 VERB_MODULES = (
-    "suspension_rig.cli.offline",  # offline simulator, paper cases, studies (issue: core)
-    "suspension_rig.cli.graph",  # run the ROS node graph for a scenario (issue: node graph)
-    "suspension_rig.cli.bags",  # record / play / repair / compare / main job report (issue: bags)
-    "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test (issue 9)
-    "suspension_rig.cli.campaign",  # robustness campaigns on Dask (issue 12)
-    "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag (issue 13)
+    "suspension_rig.cli.wrapper_verbs",  # setup and test, which ./rig runs itself
+    "suspension_rig.cli.offline",  # offline simulator, paper cases, studies
+    "suspension_rig.cli.graph",  # run the ROS node graph for a scenario
+    "suspension_rig.cli.bags",  # record / play / repair / compare / main job report
+    "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test
+    "suspension_rig.cli.campaign",  # robustness campaigns on Dask
+    "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag
 )
 
 
@@ -55,14 +57,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    try:
+        args = parser.parse_args(argv)  # --help writes to stdout too
+        if not getattr(args, "func", None):
+            parser.print_help()
+            sys.stdout.flush()
+            return 2
+    except BrokenPipeError:
+        return _reader_went_away()
     # "rig graph run", not "rig graph": the line names the verb the user typed
     name = " ".join(str(v) for v in (args.verb, getattr(args, "graph_verb", None)) if v)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        return _reader_went_away()
     except RigError as exc:
         print(f"rig {name}: error: {exc}", file=sys.stderr)
         return exc.code
@@ -76,3 +86,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rig {name}: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
         return 130
 
+
+
+# what a process killed by SIGPIPE exits with in a shell (128 + 13)
+SIGPIPE_EXIT = 141
+
+
+def _reader_went_away() -> int:
+    """stdout's reader closed the pipe (``rig info BAG | head -3``): the reader has all it wanted,
+    so no traceback; stdout goes to /dev/null so the interpreter's final flush does not raise
+    again. Python ignores SIGPIPE (the launcher must outlive a closed pipe to stop its nodes), so
+    the error arrives as an exception, and the exit code is the one a shell knows for it."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout replaced by something without a descriptor
+        pass
+    finally:
+        os.close(devnull)
+    return SIGPIPE_EXIT

@@ -13,11 +13,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from suspension_rig.errors import RigError
+
+if TYPE_CHECKING:
+    from suspension_rig.scenario import Scenario
 
 EPILOG = """\
 --set takes node.parameter=value (value in YAML: 2000.0, true, [0.0, 0.0]); a name without a node
@@ -147,16 +150,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
     say = _progress(args.quiet)
     failed: list[str] = []
+    invalid: list[str] = []
     for index, (law, run_sc, record_dir, log_dir) in enumerate(runs, start=1):
         print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir, process_tuning=args.tuning, view=args.view)
+                                  log_dir=log_dir, process_tuning=run_tuning(args.tuning, run_sc),
+                                  view=args.view)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
-            if not args.quiet:
+            if not args.quiet and len(str(exc).splitlines()) > 1:
                 print("\n".join(str(exc).splitlines()[1:]), file=sys.stderr, flush=True)
-            failed.append(f"{law} (logs in {exc.result.log_dir})")
+            if exc.result.invalid_only:
+                invalid.append(f"{law} (logs in {exc.result.log_dir})")
+            else:
+                failed.append(f"{law} (logs in {exc.result.log_dir})")
             continue
         s = result.summary
         line = (f"{run_sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
@@ -166,9 +174,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         if record_dir:
             line += f", bag {record_dir}"
         print(line, flush=True)
-    if failed:
-        raise RigError(f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}", code=1)
+    # a run that ran to its end but broke the verdict's rules is invalid, not failed: the words
+    # tell the user whether to look at the machine (late commands) or at the rig (a crash)
+    problems = [f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}"] if failed else []
+    if invalid:
+        problems.append(f"{len(invalid)} of {len(runs)} runs invalid: {', '.join(invalid)}")
+    if problems:
+        raise RigError("; ".join(problems), code=1)
     return 0
+
+
+def run_tuning(option: str | None, sc: Scenario) -> str:
+    """The process tuning of a run: ``--tuning`` if given, else what the scenario file asks for
+    (``rig.tuning``), else none."""
+    return option or sc.rig.tuning or "none"
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -248,9 +267,10 @@ def register(subparsers: Any) -> None:
                           "default: /tmp/rig-SCENARIO-xxxx, removed after a valid run, kept and named "
                           "after a failed or interrupted one (docs/nodes.md, Logs)")
     run.add_argument("--quiet", action="store_true", help="only the result line of each run")
-    run.add_argument("--tuning", choices=("none", "realtime"), default="none",
+    run.add_argument("--tuning", choices=("none", "realtime"), default=None,
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
-                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning)")
+                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning); "
+                          "default: the scenario's rig.tuning, else none")
     run.add_argument("--view", nargs="?", const={}, default=None, type=_view_endpoint, metavar="[HOST:]PORT",
                      help="also serve the run live to Foxglove (view_node, ws://127.0.0.1:8765 unless given; "
                           "layout docs/foxglove/rig_layout.json, see docs/live_view.md)")

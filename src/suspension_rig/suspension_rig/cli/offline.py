@@ -65,6 +65,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from quarter_car_plant.parameters import PlantParameters
     from road_profile.registry import make_profile
     from suspension_controllers.registry import make_controller
+    from suspension_sim.rate_requirements import under_rated_warning
     from suspension_sim.simulator import simulate
 
     if args.plot:
@@ -89,6 +90,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 f"--delay {args.delay} samples is not shorter than the run ({steps:.0f} samples)"
             )
         theta0 = None if args.theta_hat_scale is None else args.theta_hat_scale * nominal.theta
+        warning = under_rated_warning(args.controller, args.gain_set, rate, args.delay, args.compensation)
+        if warning:
+            print(f"rig simulate: {warning}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         result = simulate(
             controller,
