@@ -1,6 +1,6 @@
 """Benchmark of `rig campaign`: the same runs single-process and on Dask.
 
-    .venv/bin/python benchmarks/bench_campaign.py                 # the full size: 5 laws x 2000 draws (10 000 runs)
+    .venv/bin/python benchmarks/bench_campaign.py                 # full size: 5 laws x 2000 draws
     .venv/bin/python benchmarks/bench_campaign.py --draws 80      # a reduced size (400 runs)
 
 Runs: 5 laws x DRAWS draws on random ISO 8608 roads (A-E, 5-30 m/s) and plants, 3 s at 1 kHz with

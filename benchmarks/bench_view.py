@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_view.py                 # about 15 minutes
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
-    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the conditions of the target (with / without)
+    .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the target's conditions
 
 The viewer is a process of its own (benchmarks/viewer_process.py, with the tests' protocol client
 tests/helpers/foxglove_client.py), as a Foxglove app would be: it subscribes to every topic the
@@ -18,13 +18,14 @@ repeat, so a slow phase of a shared machine hits each of them):
    (``sched_idle:=false``), and a view on a grid the publishers' sampling cannot serve (99.9 Hz
    for every topic: the view reads the loop's topics themselves and the publishers send
    /plant/timing and /controller/status every step for it, as for a view that sampled nothing).
-2. toggle (the figure the target is judged on): one lockstep run of ``--toggle-seconds`` (200) with the view node
-   throughout and the viewer connected for ``--toggle-period`` (2 s) and away as long, again and
-   again: the plant's rate in the windows between its progress records (0.1 s of sim time, on the
-   plant's own clock), each connected block against the blocks beside it, the median and its 95 %
-   bootstrap interval over the blocks. Separate runs of one condition differ by up to 2x here
-   (start-up, where the scheduler puts the processes); within one run they are gone. With
-   ``--diagnose`` a second toggle run has the view node at the default scheduler. 0 skips it.
+2. toggle (the figure the target is judged on): one lockstep run of ``--toggle-seconds`` (200)
+   with the view node throughout and the viewer connected for ``--toggle-period`` (2 s) and away
+   as long, again and again: the plant's rate in the windows between its progress records (0.1 s
+   of sim time, on the plant's own clock), each connected block against the blocks beside it,
+   the median and its 95 % bootstrap interval over the blocks. Separate runs of one condition
+   differ by up to 2x here (start-up, where the scheduler puts the processes); within one run
+   they are gone. With ``--diagnose`` a second toggle run has the view node at the default
+   scheduler. 0 skips it.
 3. realtime: realtime_1khz_demo for ``--realtime-seconds`` without and with a connected viewer:
    the late share (late commands / steps) and command latency p99 from the plant's summary
    (target: unchanged); then one run of ``--realtime-toggle-seconds`` (120) with the viewer
@@ -474,7 +475,8 @@ def markdown(report: dict[str, Any]) -> str:
               "scheduler* as *with*, view_node with `sched_idle:=false`; *with, every topic off the "
               f"sampling grid* a view at {UNSAMPLED_RATE_HZ:g} Hz for every topic, a grid the publishers' "
               "sampling cannot serve, so it reads /plant/state and /controller/command themselves and "
-              "/plant/timing and /controller/status go out every step for it (a view the publishers' sampling does not serve). CPU "
+              "/plant/timing and /controller/status go out every step for it (a view the publishers' "
+              "sampling does not serve). CPU "
               "seconds are per process life (startup included)"
               + (f"; the viewer process used {viewer_cpu:.1f} s of CPU in all" if viewer_cpu is not None
                  else "")
@@ -514,8 +516,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-rate-hz", type=float, default=None,
                         help="the view's decimation (default: its own)")
     parser.add_argument("--no-diagnose", dest="diagnose", action="store_false",
-                        help="only the target's conditions: leave out the lockstep conditions of DIAGNOSE and "
-                             "the toggle run with the view at the default scheduler")
+                        help="only the target's conditions: leave out the lockstep conditions of DIAGNOSE "
+                             "and the toggle run with the view at the default scheduler")
     parser.add_argument("--toggle-seconds", type=float, default=200.0,
                         help="sim time of the one lockstep run with a viewer that comes and goes [s] "
                              "(0: skip)")

@@ -188,7 +188,7 @@ def test_immersion_invariance_off_manifold_dynamics() -> None:
             return time_derivative(eta1, XX, closed_loop(ctrl, NOMINAL, XX, 0.0)[0])
 
         second = time_derivative(eta1_rate, X, F)
-        # (two nested differences carry more truncation error: the 1e-4 of docs/model.md section 11 still holds)
+        # (two nested differences carry more truncation error: docs/model.md section 11's 1e-4 holds)
         assert_matches(second, [[-(p.beta + k1) * d1, -k2 * e1]], "I&I eta1'' (nested)", rtol=1e-4)
 
 

@@ -45,8 +45,10 @@ def _run_into_a_closed_pipe(argv: list[str]) -> subprocess.CompletedProcess[str]
         os.close(write_end)
 
 
-@pytest.mark.parametrize("argv", [["info", str(BAG)], ["--help"]])
-def test_a_closed_pipe_ends_quietly_with_the_sigpipe_code(argv: list[str]) -> None:
+# --help: argparse swallows the write's error itself and exits 0 after printing
+@pytest.mark.parametrize(("argv", "code"), [(["info", str(BAG)], cli.SIGPIPE_EXIT), (["--help"], 0)])
+def test_a_closed_pipe_ends_quietly(argv: list[str], code: int) -> None:
     proc = _run_into_a_closed_pipe(argv)
     assert "Traceback" not in proc.stderr and "BrokenPipeError" not in proc.stderr, proc.stderr
-    assert proc.returncode == cli.SIGPIPE_EXIT, proc.stderr
+    assert proc.stderr.strip() == ""
+    assert proc.returncode == code, proc.stderr

@@ -275,3 +275,74 @@ def test_a_valid_run_repaired_with_a_lost_chunk_reads_as_invalid(runs, tmp_path:
     assert main(["info", str(bag)]) == 0
     out = capsys.readouterr().out
     assert "rig.verdict=invalid" in out and f"rig.repaired={report.lost}" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# Figures and tables that say what happened: the actuator's side, invalid runs, references
+
+
+def _drawn(monkeypatch: pytest.MonkeyPatch) -> list:  # type: ignore[type-arg]
+    """Capture the figures plot_paper_panels draws instead of only their PNGs."""
+    from suspension_sim import figures
+
+    captured: list = []  # type: ignore[type-arg]
+    original = figures._save
+
+    def keep(fig, path):  # type: ignore[no-untyped-def]
+        captured.append(fig)
+        fig.canvas.draw()
+        return original(fig, path)
+
+    monkeypatch.setattr(figures, "_save", keep)
+    return captured
+
+
+def test_the_figure_shows_the_command_the_spool_and_the_load_pressure(
+        runs, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    result, bag = runs["ii"]
+    run = load_run(bag)
+    np.testing.assert_array_equal(run.series.command, result.u_applied)
+    np.testing.assert_array_equal(run.series.spool, result.states[:, 5])
+    np.testing.assert_array_equal(run.series.load_pressure, result.states[:, 4])
+    figures = _drawn(monkeypatch)
+    compare_bags([bag], tmp_path / "out", title="case")
+    labels = [a.get_ylabel() for a in figures[0].axes if a.axison]
+    assert {"valve command u [V]", "spool x6 [mm]", "load pressure x5 [MPa]"} <= set(labels)
+    # the spool panel draws what the bag recorded, in mm
+    spool_axis = next(a for a in figures[0].axes if a.get_ylabel() == "spool x6 [mm]")
+    np.testing.assert_allclose(spool_axis.lines[0].get_ydata(), result.states[:, 5] * 1000.0)
+
+
+def test_an_invalid_run_is_marked_in_the_figure_and_a_reference_is_drawn(
+        runs, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from suspension_sim.cases import panel_series
+
+    result, _ = runs["ii"]
+    verdict = {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(["late share 3 %"])}
+    invalid = write_simulation_bag(tmp_path / "ii", result, custom_data=verdict)
+    figures = _drawn(monkeypatch)
+    reference = panel_series(runs["backstepping"][0], False)
+    output = compare_bags([invalid], tmp_path / "out", title="realtime", references=[reference])
+    assert output.runs[0].invalid
+    fig = figures[0]
+    assert "1 of 1 runs INVALID" in fig._suptitle.get_text()
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "I&I (invalid)" in legend and "backstepping, 20 kHz offline" in legend
+    assert len(fig.axes[0].lines) == 2  # the run and its reference
+
+
+def test_the_table_has_no_bag_column_when_it_repeats_the_law_and_keeps_every_reason(
+        runs, tmp_path: Path) -> None:
+    result, _ = runs["ii"]
+    reason = "late commands in 12.5 % of the steps, more than the allowed 0 % " * 3
+    verdict = {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps([reason])}
+    bag = write_simulation_bag(tmp_path / "ii", result, custom_data=verdict)
+    text = compare_bags([bag], tmp_path / "out").markdown.read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| "))
+    assert header.startswith("| controller | verdict |")
+    assert " ".join(reason.split()) in text and "..." not in text
+    # bags named otherwise keep the column: it tells the runs apart
+    other = write_simulation_bag(tmp_path / "second_try", result)
+    text = compare_bags([bag, other], tmp_path / "out2").markdown.read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| "))
+    assert header.startswith("| bag | controller |")

@@ -131,7 +131,8 @@ def test_the_run_table_shows_the_timings_of_the_run_just_made(tmp_path: Path,
     for law, result in runs.items():  # the "committed" bags, recorded days ago at 62.8 s
         bag = write_simulation_bag(bags / scenario.name / law, result)
         annotate_bag(bag, {**plant_facts(scenario), "controller": law, "run_wall_time": "62.8",
-                           "run_steps_per_second": "567.0"})
+                           "run_steps_per_second": "567.0", "run_late_commands": "0",
+                           "run_rejected_commands": "0", "run_fallback_steps": "0"})
 
     def fake_run(run_sc, *, record_dir, **kwargs):  # type: ignore[no-untyped-def]
         law = run_sc.controller

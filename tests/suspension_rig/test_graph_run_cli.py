@@ -56,8 +56,8 @@ REASON = "late share 24.9 % over the allowed 0 %"
 
 
 def test_an_invalid_run_is_called_invalid_and_its_reason_said_once() -> None:
-    result = _result([f"plant_node exited with code 6 (the run is invalid: {REASON})\nlog line 1\nlog line 2"],
-                     [REASON])
+    failure = f"plant_node exited with code 6 (the run is invalid: {REASON})\nlog line 1\nlog line 2"
+    result = _result([failure], [REASON])
     assert result.invalid_only
     with pytest.raises(launcher.GraphRunError) as caught:
         launcher._check_outcome(result)

@@ -1,5 +1,6 @@
 """The parameter docs follow the nodes' ParamSpec tables: docs/parameters.md is generated from them,
-and every parameter docs/nodes.md and the README name exists (and docs/nodes.md names them all)."""
+and every parameter docs/nodes.md names exists (and docs/nodes.md names them all); the README
+describes none by hand (it links to the generated reference)."""
 
 from __future__ import annotations
 
@@ -55,7 +56,7 @@ def test_docs_parameters_md_is_generated_from_the_tables() -> None:
         assert f"## {node}\n" in actual and all(f"| `{s.name}` |" in actual for s in specs)
 
 
-@pytest.mark.parametrize("doc", ["docs/nodes.md", "README.md"])
+@pytest.mark.parametrize("doc", ["docs/nodes.md"])
 @pytest.mark.parametrize("node", NODES)
 def test_every_parameter_a_doc_names_exists(doc: str, node: str) -> None:
     known = set(node_specs(node, "paper"))
@@ -63,6 +64,12 @@ def test_every_parameter_a_doc_names_exists(doc: str, node: str) -> None:
     assert documented, f"{doc} has no parameter table for {node}"
     unknown = sorted(n for n in documented if not _matches(n, known))
     assert not unknown, f"{doc} documents {node} parameters that do not exist: {unknown}"
+
+
+@pytest.mark.parametrize("node", NODES)
+def test_the_readme_describes_no_parameter_by_hand(node: str) -> None:
+    assert not _documented(REPO / "README.md", node)
+    assert "docs/parameters.md" in (REPO / "README.md").read_text()
 
 
 @pytest.mark.parametrize("node", NODES)

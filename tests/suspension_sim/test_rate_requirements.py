@@ -69,6 +69,7 @@ def test_rig_simulate_warns_for_ii_at_its_defaults(capsys: pytest.CaptureFixture
 
 
 def test_rig_simulate_is_quiet_where_the_gains_suffice(capsys: pytest.CaptureFixture[str]) -> None:
-    for argv in (["--controller", "ii", "--rate-hz", "2000"], ["--controller", "ii", "--gain-set", "rig_1khz"]):
+    for argv in (["--controller", "ii", "--rate-hz", "2000"],
+                 ["--controller", "ii", "--gain-set", "rig_1khz"]):
         code, err = _simulate(argv, capsys)
         assert code == 0 and "warning" not in err, (argv, err)

@@ -304,7 +304,8 @@ def compensated_run(
     )
 
 
-def reference_run(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> SimulationResult:
+def reference_run(case: Any, name: str, *, gain_set: str = "paper",
+                  duration: float = 3.0) -> SimulationResult:
     """Law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at 20 kHz without
     delay: the offline stand-in for the paper's continuous time."""
     nominal = PlantParameters()
