@@ -215,7 +215,7 @@ def test_profile_with_exact_model_is_the_fast_loop() -> None:
 # The fidelity `profile` reaches at 1 kHz, d = 1, 10 substeps on the paper's bump (0-1.2 s), each law
 # in its paper setup (ii, backstepping: case 1; the adaptive laws: case 4, thetahat(0) = 1.1 theta*),
 # against the same law at 20 kHz without delay: measured (rms_change, peak_change) and the margin,
-# with the road estimated from the wheel (the default road_estimate). The target is
+# with the road estimated from the wheel (the default road_estimate). The fidelity target is
 # |rms| <= 5 %, |peak| <= 10 %: every law here is within 1 %. With the road assumed flat (r = 0)
 # the peak misses it for three of the four (backstepping +15 %, adaptive I&I -34 %): also pinned.
 PINNED = {

@@ -59,7 +59,7 @@ def test_every_plotted_path_names_a_served_topic_and_a_field_of_its_message() ->
     layout = json.loads(LAYOUT.read_text())
     paths = _paths(layout)
     titles = [m for m in re.findall(r'"title": "([^"]+)"', LAYOUT.read_text())]
-    # the issue's panels
+    # the panels the layout promises (docs/live_view.md)
     for words in ("Body acceleration", "Suspension travel", "Wheel travel", "theta_hat", "Valve command",
                   "timing"):
         assert any(words in t for t in titles), (words, titles)

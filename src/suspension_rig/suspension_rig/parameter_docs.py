@@ -2,7 +2,7 @@
 
 ``rig graph params`` prints them; docs/parameters.md is this module's output for every node with
 every parameter (``./rig graph params --all --write docs/parameters.md``), and a test fails when
-the file, or a parameter named in docs/nodes.md or the README, drifts from the tables.
+the file, or a parameter named in docs/nodes.md, drifts from the tables (the README names none).
 """
 
 from __future__ import annotations

@@ -141,10 +141,16 @@ def plot_paper_panels(
     ax[2].set_ylabel("suspension travel x1-x3 [cm]")
     ax[3].set_ylabel("wheel travel x3 [cm]")
     if actuator:
-        for lim in (command_limit, -command_limit):
-            ax[4].axhline(lim, color="k", linestyle=":", linewidth=0.8)
-        for lim in (spool_limit, -spool_limit):
-            ax[5].axhline(lim * 1000.0, color="k", linestyle=":", linewidth=0.8)
+        # the amplifier's limit and the spool's stops, where a run comes near them (drawn always,
+        # they would flatten a command of a few mV into a line)
+        peak_u = max(float(np.nanmax(np.abs(r.command))) for r in runs if r.command is not None)
+        peak_x6 = max(float(np.nanmax(np.abs(r.spool))) for r in runs if r.spool is not None)
+        if peak_u > 0.5 * command_limit:
+            for lim in (command_limit, -command_limit):
+                ax[4].axhline(lim, color="k", linestyle=":", linewidth=0.8)
+        if peak_x6 > 0.5 * spool_limit:
+            for lim in (spool_limit, -spool_limit):
+                ax[5].axhline(lim * 1000.0, color="k", linestyle=":", linewidth=0.8)
         ax[4].set_ylabel("valve command u [V]")
         ax[5].set_ylabel("spool x6 [mm]")
         ax[6].set_ylabel("load pressure x5 [MPa]")
