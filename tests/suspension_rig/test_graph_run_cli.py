@@ -82,7 +82,9 @@ def test_rig_graph_run_counts_invalid_runs_as_invalid(monkeypatch: pytest.Monkey
 
     def fake_run(run_sc: sc.Scenario, **kwargs: Any) -> launcher.GraphRunResult:
         seen.update(kwargs)
-        result = _result([f"plant_node exited with code 6 (the run is invalid: {REASON})\ntail"], [REASON])
+        # the plant's log tail repeats the reason, as a real plant log does
+        failure = f"plant_node exited with code 6 (the run is invalid: {REASON})\n{REASON}"
+        result = _result([failure], [REASON])
         launcher._check_outcome(result)
         return result
 

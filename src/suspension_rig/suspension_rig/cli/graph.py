@@ -159,7 +159,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                                   view=args.view)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
-            if not args.quiet and len(str(exc).splitlines()) > 1:
+            # the logs' tails say where a node failed; an invalid run's reason is in the line above
+            # (and its logs are kept, and named)
+            if not args.quiet and not exc.result.invalid_only and len(str(exc).splitlines()) > 1:
                 print("\n".join(str(exc).splitlines()[1:]), file=sys.stderr, flush=True)
             if exc.result.invalid_only:
                 invalid.append(f"{law} (logs in {exc.result.log_dir})")
