@@ -90,9 +90,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 f"--delay {args.delay} samples is not shorter than the run ({steps:.0f} samples)"
             )
         theta0 = None if args.theta_hat_scale is None else args.theta_hat_scale * nominal.theta
-        warning = under_rated_warning(args.controller, args.gain_set, rate, args.delay, args.compensation)
-        if warning:
-            print(f"rig simulate: {warning}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         result = simulate(
             controller,
@@ -112,6 +109,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         wall = time.perf_counter() - t0
     except (ValueError, TypeError) as exc:  # TypeError: a --model value that is not a number
         raise RigError(str(exc)) from None
+    # after the run: bad input is one line and nothing else (the run checks it)
+    warning = under_rated_warning(args.controller, args.gain_set, rate, args.delay, args.compensation)
+    if warning:
+        print(f"rig simulate: {warning}", file=sys.stderr, flush=True)
     row = {"controller": args.controller, **result.metrics.as_dict()}
     print(
         f"{args.controller} on {args.road}: {result.settings.n_steps} steps at {rate:g} Hz, "
