@@ -154,3 +154,29 @@ def test_the_run_table_shows_the_timings_of_the_run_just_made(tmp_path: Path,
                        offline_check=False, realtime=False)
     text = again.index.read_text()
     assert "| 62.8 | 567 |" in text and "as the bags recorded them" in text
+
+
+def test_the_realtime_figures_overlay_each_laws_20khz_reference_and_mark_invalid_runs(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    from suspension_rig import realtime_report
+    from suspension_sim import figures
+
+    scenario = paper_scenarios(["1"])[0].with_overrides({"duration": 0.8})  # past the bump
+    drawn: list = []  # type: ignore[type-arg]
+    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.append(fig) or path)
+    records = []
+    for law in scenario.rig.controllers:
+        result = simulate(make_controller(law, PlantParameters(), gain_set="rig_1khz"), duration=0.8)
+        verdict = {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(["late share 5 %"])}
+        bag = write_simulation_bag(tmp_path / "realtime" / scenario.name / law, result, custom_data=verdict)
+        records.append(realtime_report.RealtimeRecord(scenario.name, law, bag, recorded=True,
+                                                      verdict="invalid", reasons=("late share 5 %",)))
+    realtime_report.add_fidelity(records, [scenario], tmp_path / "out")
+    assert all(r.reference for r in records)  # the table's reference is the drawn one
+    legend = [t.get_text() for t in drawn[0].axes[0].get_legend().get_texts()]
+    assert "I&I, 20 kHz offline" in legend and "backstepping, 20 kHz offline" in legend
+    assert "I&I (invalid)" in legend and "2 of 2 runs INVALID" in drawn[0]._suptitle.get_text()
+    text = realtime_report.realtime_markdown(records, {})
+    assert "invalid: late share 5 % |" in text
