@@ -114,6 +114,16 @@ def test_tuning_reaches_each_node_as_the_launchers_preset(rig_launch: ModuleType
         _launch(rig_launch, tmp_path, monkeypatch, tuning="fast")
 
 
+def test_a_scenario_that_asks_for_the_realtime_tuning_gets_it_by_default(
+        rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    demo = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo")
+    assert {name: node.kwargs["additional_env"] for name, node in demo.nodes.items()} == {
+        name: {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING[name]} for name in demo.nodes
+    }
+    untuned = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo", tuning="none")
+    assert all(node.kwargs["additional_env"] == {} for node in untuned.nodes.values())
+
+
 def test_discovery_range_defaults_to_localhost_and_a_given_one_is_kept(
     rig_launch: ModuleType, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -105,9 +105,10 @@ def generate_launch_description() -> LaunchDescription:
                                           "(as rig graph run --set)"),
         DeclareLaunchArgument("record", default_value="",
                               description="bag directory: also start the recorder (rosbag2 MCAP)"),
-        DeclareLaunchArgument("tuning", default_value="none", choices=["none", "realtime"],
+        DeclareLaunchArgument("tuning", default_value="", choices=["", "none", "realtime"],
                               description="process tuning: realtime = plant and controller on "
-                                          "SCHED_FIFO where allowed, road and recorder at nice 10"),
+                                          "SCHED_FIFO where allowed, road and recorder at nice 10; "
+                                          "empty: the scenario's rig.tuning, else none"),
         DeclareLaunchArgument("view", default_value="false", choices=["true", "false"],
                               description="also start view_node: the Foxglove live view (docs/live_view.md)"),
         DeclareLaunchArgument("view_port", default_value="8765",

@@ -90,12 +90,14 @@ def plan_launch(
     ``overrides`` as ``Scenario.with_overrides`` (``["plant_node.alpha_scale=1.05"]``);
     ``record_dir``: also start the recorder, writing its bag there; ``tuning``: the launcher's
     process tuning (a preset ``none``/``realtime`` or node -> text, ``RIG_PROCESS_TUNING`` of
-    each node); ``view``: also start the Foxglove live view with these parameters (``{}``: port
-    8765 on 127.0.0.1, see ``launcher.view_parameters``). ScenarioError or RigError if invalid.
+    each node; None or "": the scenario's ``rig.tuning``, else none); ``view``: also start the
+    Foxglove live view with these parameters (``{}``: port 8765 on 127.0.0.1, see
+    ``launcher.view_parameters``). ScenarioError or RigError if invalid.
     """
-    per_node = resolve_tuning(tuning)
+    base = resolve(scenario)
+    per_node = resolve_tuning(tuning or base.rig.tuning)
     with_recorder = bool(record_dir)
-    sc = with_startup_counts(resolve(scenario).with_overrides(overrides), with_recorder, view_topics(view))
+    sc = with_startup_counts(base.with_overrides(overrides), with_recorder, view_topics(view))
     sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
     params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
     view_values = view_parameters(sc, view) if view is not None else None
