@@ -35,7 +35,7 @@ below that floor is out of reach on the machine, whatever the rig does; it is pr
 targets (JSON ``wakeup_floor``).
 
 Every run also reports the hypervisor's steal time over it: when other VMs on the host take the
-CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets of issue 10
+CPUs (steal of several %), latencies grow whatever runs inside this VM. The benchmark's targets
 are printed (and written) with met true/false; they are conclusive for 60 s realtime runs only.
 """
 
@@ -60,7 +60,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 REALTIME_SCENARIO = "realtime_1khz_demo"
 PAPER_SCENARIO = "paper_case1_nominal"
-TARGET_SECONDS = 60.0  # the issue's targets are for 60 s realtime runs
+TARGET_SECONDS = 60.0  # the targets are for 60 s realtime runs
 BACKGROUND_GRACE = 120.0  # [s] the busy loop outlives its run by at most this much (if never killed)
 # the documented background load: pure Python, no imports beyond os/time (-S: no site, no ROS
 # libraries), checks every ~5 ms of spinning that its parent still lives and its time is not up
@@ -553,7 +553,7 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
     return entry
 
 
-# --- targets (issue 10) ---------------------------------------------------------------------
+# --- targets --------------------------------------------------------------------------------
 
 
 def _target(name: str, description: str, value: Any, limit: float, met: bool, run: dict[str, Any],
@@ -582,7 +582,7 @@ def wakeup_floor_run(seconds: float) -> dict[str, Any] | None:
 
 
 def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
-    """Issue 10's benchmark targets over the runs this benchmark made (a run that measured nothing
+    """The benchmark's targets over the runs this benchmark made (a run that measured nothing
     does not meet its target). ``conclusive``: realtime targets need 60 s runs."""
     targets = []
     for e in report.get("lockstep", []):
@@ -641,7 +641,7 @@ def print_summary(report: dict[str, Any]) -> None:
                   f"{fnum(e['command_latency_p99_s'], 1e6)}  {e['diverged']}  {e['verdict_valid']}  "
                   f"steal {fnum(e['steal'], 100, 1)} %")
     if report.get("targets"):
-        print("targets (issue 10):")
+        print("targets:")
         for t in report["targets"]:
             note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
             print(f"    {'MET    ' if t['met'] else 'NOT MET'} {t['description']}: {t['shown']}{note}")

@@ -1,4 +1,4 @@
-"""The fault matrix behind ``rig faults``: every fault of issue 9 injected into the real node graph.
+"""The fault matrix behind ``rig faults``: every promised fault, injected into the real node graph.
 
 Each fault is a function ``fault_<name>(settings) -> FaultRow`` that runs the real graph (the
 launcher ``run_scenario``, or ``rig graph run`` as a subprocess where the launcher itself is the
@@ -65,7 +65,7 @@ NAN_AT = 0.3  # [s] the NaN fault's step, as a time
 NAN_RUN_DURATION = 0.6  # [s] the NaN fault's two runs last at most this long
 MIN_DURATION, MAX_DURATION = 0.8, 10.0  # [s] a run must reach past the bump start and its fallback
 LATENCY_SLACK = 0.5  # [s] a fallback may come this long after command_timeout on a loaded machine
-NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (issue 9: "its nodes stop within 2 s")
+NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (docs/reliability.md: "its nodes stop within 2 s")
 # [s] after SIGTERM to the launcher, which stops the rig in order (each node flushes what its
 # readers have not acknowledged; docs/reliability.md, "Constants")
 ORDERLY_STOP_WITHIN = 10.0
