@@ -42,7 +42,7 @@ def _temp_entries() -> set[str]:
 @pytest.fixture
 def settings(ros_domain_id: int) -> Iterator[FaultSettings]:
     before = _temp_entries()
-    # orphans: the watchdog's mechanism (gone on their own, not after a minute as before issue 9),
+    # orphans: the watchdog's mechanism (gone on their own, not after a minute),
     # not the 2 s figure, which `rig faults` checks and docs/reliability.md reports
     yield FaultSettings(duration=DURATION, domain_id=ros_domain_id, orphans_gone_within=10.0)
     stray = sorted(_temp_entries() - before)
