@@ -21,6 +21,7 @@ the node runs on without it.
 from __future__ import annotations
 
 import faulthandler
+import json
 import os
 import signal
 import sys
@@ -42,11 +43,13 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
+    SENT_MARK,
     STACK_DUMP_SIGNAL,
     TEARDOWN_MARK,
     NodeConfigError,
@@ -302,6 +305,33 @@ def start_parent_watchdog() -> None:
     threading.Thread(target=_watch_parent, args=(parent,), name="rig-parent-watchdog", daemon=True).start()
 
 
+def _stamp_ns(msg: Any) -> int | None:
+    """A message's sim-time stamp in ns: its header's, a Clock's, else None (raw bytes too)."""
+    stamp = getattr(getattr(msg, "header", None), "stamp", None) or getattr(msg, "clock", None)
+    if stamp is None:
+        return None
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class CountedPublisher(Publisher):
+    """A publisher that counts what it sent (and the first and last stamps): a node says at its
+    exit what a complete bag of the run must hold (``SENT_MARK``)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.sent = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+
+    def publish(self, msg: Any) -> None:
+        super().publish(msg)
+        stamp = _stamp_ns(msg)
+        if self.sent == 0:
+            self.first_ns = stamp
+        self.sent += 1
+        self.last_ns = stamp
+
+
 class RigNode(Node):
     """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code.
 
@@ -352,10 +382,29 @@ class RigNode(Node):
             time.sleep(0.02)
         return ""
 
-    def flush_publishers(self, timeout: float = FLUSH_TIMEOUT) -> list[str]:
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
+        """rclpy's, counting what is sent (``CountedPublisher``) unless another class is asked for."""
+        kwargs.setdefault("publisher_class", CountedPublisher)
+        return super().create_publisher(*args, **kwargs)
+
+    def sent_counts(self) -> dict[str, dict[str, Any]]:
+        """topic -> {count, first_ns, last_ns} of every counted publisher but rclpy's own."""
+        out: dict[str, dict[str, Any]] = {}
+        for pub in self.publishers:
+            if pub.topic_name in _NOT_FLUSHED or not isinstance(pub, CountedPublisher):
+                continue
+            entry = out.setdefault(pub.topic_name, {"count": 0, "first_ns": None, "last_ns": None})
+            entry["count"] += pub.sent
+            for key, value, pick in (("first_ns", pub.first_ns, min), ("last_ns", pub.last_ns, max)):
+                if value is not None:
+                    entry[key] = value if entry[key] is None else pick(entry[key], value)
+        return out
+
+    def flush_publishers(self, timeout: float = FLUSH_TIMEOUT, warn: bool = True) -> list[str]:
         """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
         them together; returns the topics that were not (a reader that died without leaving keeps
-        its writer waiting until then). Needs no executor: the acknowledgements are DDS's own."""
+        its writer waiting until then), and logs them unless ``warn`` is False. Needs no executor:
+        the acknowledgements are DDS's own."""
         if not rclpy.ok():
             return []  # an invalid context: rcl refuses the call
         deadline = time.monotonic() + timeout
@@ -366,7 +415,7 @@ class RigNode(Node):
             remaining = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(Duration(seconds=remaining)):
                 late.append(pub.topic_name)
-        if late:
+        if late and warn:
             self.get_logger().warning(
                 f"exiting with messages not acknowledged within {timeout:g} s on {', '.join(late)}"
             )
@@ -443,10 +492,13 @@ def main_for(
     args: Sequence[str] | None = None,
     description: str = "",
     specs: Callable[[], Iterable[ParamSpec]] | None = None,
+    teardown_stacks: bool = True,
 ) -> int:
     """Init rclpy, build the node, run it with an EventsExecutor, shut down cleanly.
 
     ``-h``/``--help`` before ``--ros-args`` prints ``description`` and the parameter table.
+    ``teardown_stacks`` False: a teardown that hangs still exits after ``TEARDOWN_TIMEOUT``, but
+    without every thread's stack in the log (a node that owns no data: the live view).
     """
     from rclpy.experimental import EventsExecutor
 
@@ -471,6 +523,8 @@ def main_for(
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
+        # what it sent, for the launcher's check that the bag holds it all
+        print(f"{SENT_MARK} {json.dumps(node.sent_counts())}", flush=True)
         finished = True
     except (KeyboardInterrupt, ExternalShutdownException):
         code, finished = 0, True
@@ -478,11 +532,11 @@ def main_for(
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         code, finished = 2, True
     finally:
-        _tear_down(executor, node, code if finished else None)
+        _tear_down(executor, node, code if finished else None, teardown_stacks)
     return code
 
 
-def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> None:
+def _tear_down(executor: Any, node: RigNode | None, declared: int | None, stacks: bool = True) -> None:
     """Release the executor, the node and DDS, bounded by ``TEARDOWN_TIMEOUT``.
 
     Everything the node had to deliver is flushed before this; what is left is DDS teardown,
@@ -494,7 +548,11 @@ def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> Non
     """
     if declared is not None:
         print(f"{TEARDOWN_MARK} {declared}", file=sys.stderr, flush=True)
-    faulthandler.dump_traceback_later(ORPHAN_TEARDOWN_TIMEOUT if orphaned() else TEARDOWN_TIMEOUT, exit=True)
+    timeout = ORPHAN_TEARDOWN_TIMEOUT if orphaned() else TEARDOWN_TIMEOUT
+    # without stacks the guard writes them where nobody reads (it needs a file; exit=True still
+    # ends the process after the timeout, with code 1)
+    sink = sys.stderr if stacks else open(os.devnull, "w")  # noqa: SIM115 (open until the guard is cancelled)
+    faulthandler.dump_traceback_later(timeout, exit=True, file=sink)
     try:
         if executor is not None:
             executor.shutdown(timeout_sec=0.3 if orphaned() else 1.0)
@@ -505,3 +563,5 @@ def _tear_down(executor: Any, node: RigNode | None, declared: int | None) -> Non
         rclpy.try_shutdown()
     finally:
         faulthandler.cancel_dump_traceback_later()
+        if sink is not sys.stderr:
+            sink.close()

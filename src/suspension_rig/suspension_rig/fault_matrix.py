@@ -70,6 +70,12 @@ NODES_GONE_WITHIN = 2.0  # [s] after the launcher died (docs/reliability.md: "it
 # readers have not acknowledged; docs/reliability.md, "Constants")
 ORDERLY_STOP_WITHIN = 10.0
 PROCESS_EXIT_WAIT = 5.0  # [s] at a fault's end, for the processes it started to be gone
+INTRUDER_AT = 0.3  # [s] sim time at which the second commander starts publishing
+INTRUDER_RUN_DURATION = 3.0  # [s] its run: long enough in lockstep for the outsider to join mid-run
+INTRUDER_VALUES = (1e30, -1e30, 1e308, -5.0)  # [V] finite and absurd, as an outside probe sent
+INTRUDER_ROAD_VALUES = (0.5, -0.5)  # [m] road heights far off the run's bump
+ABSURD_GAINS = (("ii.p1", 1e308), ("backstepping.c1", 1e308),
+                ("adaptive_backstepping.adaptation_gain", 1e300))
 HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach their end
 SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
 RECORDER = RECORDER_NODE
@@ -528,13 +534,15 @@ class _Session:
         return domain_id
 
     def run_graph(self, sc: Scenario, watch: _Watch, record: bool, tag: str = "",
-                  domain_id: int | str | None = None) -> _GraphRun:
+                  domain_id: int | str | None = None, record_dir: Path | None = None,
+                  process_tuning: str | None = None) -> _GraphRun:
         from suspension_rig.launcher import GraphRunError, run_scenario
 
-        bag = self.dir / f"bag{tag}" if record else None
+        bag = (record_dir or self.dir / f"bag{tag}") if record else None
         try:
             result = run_scenario(sc, domain_id=self.domain() if domain_id is None else domain_id,
-                                  record_dir=bag, progress=watch, log_dir=self.dir / f"logs{tag}")
+                                  record_dir=bag, progress=watch, log_dir=self.dir / f"logs{tag}",
+                                  process_tuning=process_tuning)
             run = _GraphRun(result, None, watch)
         except GraphRunError as exc:
             run = _GraphRun(exc.result, exc, watch)
@@ -1137,7 +1145,7 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         sc = s.scenario({"plant_node.deadline_fraction": fraction, "plant_node.timing": "same_period"},
                         mode="realtime")
         watch = _Watch(s)
-        run = s.run_graph(sc, watch, record=False)
+        run = s.run_graph(sc, watch, record=True)
         summary = run.summary
         verdict = run.result.verdict if run.result is not None else {}
         late = int(summary.get("late_commands") or 0)
@@ -1158,6 +1166,17 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
                  if tripped_at is not None else "no trip")
         s.check("the deadline trip cut the controller off (safe 0 V latched)",
                 tripped_at is not None and any("cut off" in r for r in reasons), f"tripped_at {tripped_at}")
+        contents = read_bag(s.bag())
+        commands = contents.messages.get("/controller/command", [])
+        after = [m for m in commands if tripped_at is not None and int(m.state_step) > int(tripped_at)]
+        largest = max((abs(m.voltage) for m in after), default=0.0)
+        s.figure("after the trip", f"{len(after)} commands from the controller (largest {largest:.3g} V), "
+                                   f"{len(commands)} in all")
+        s.value(commands_after_trip=len(after))
+        s.check("the cut-off controller stops publishing commands",
+                contents.readable and tripped_at is not None and bool(commands) and not after,
+                contents.error or f"{len(after)} commands for states after step {tripped_at}, "
+                                  f"largest {largest:.3g} V")
         code = run.exit_code(PLANT_NODE)
         s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
         s.check("exit non-zero", run.error is not None and code not in (0, None), f"plant_node exit {code}")
@@ -1258,6 +1277,422 @@ def fault_nan_command(settings: FaultSettings) -> FaultRow:
     return s.row
 
 
+# --- the bag's faults: a recorder under load, a full disk, a destination turned read-only ---
+
+# the tuned realtime run of the probe that lost a bag's tail: every other criterion relaxed, so
+# that only the bag can make it invalid
+LOADED_REALTIME_OVERRIDES = {"plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
+                             "plant_node.verdict.max_fallback_steps": 100000, "plant_node.road_timeout": 10.0}
+BUSY_LOOP = "while True: pass"  # one CPU's worth of load beside the rig (killed by pid at the end)
+TINY_TMPFS = "2m"  # the full disk's size
+FREE_ROOM = 48 * 1024  # [bytes] left free on it before the run: less than a 1 s run's bag
+READ_ONLY_AT = 0.3  # [s] sim time at which the destination turns read-only
+EXT4_IMAGE_SIZE = 16 * 1024 * 1024  # [bytes] the read-only fault's file system
+
+
+def _sent_vs_recorded(run: _GraphRun, contents: BagContents
+                      ) -> tuple[dict[str, tuple[int, int]], list[str]]:
+    """topic -> (sent, in the bag by rosbags), and the topics the bag holds fewer of."""
+    from suspension_rig.launcher import sent_by_nodes
+
+    sent = sent_by_nodes(run.result) if run.result is not None else {}
+    pairs = {topic: (entry.count, contents.count(topic)) for topic, entry in sorted(sent.items())}
+    return pairs, [topic for topic, (n, held) in pairs.items() if held < n]
+
+
+def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["recorder_under_load"], settings) as s:
+        sc = s.scenario(LOADED_REALTIME_OVERRIDES, mode="realtime")
+        busy = s.start_process("busy_loop", [sys.executable, "-c", BUSY_LOOP], os.environ,
+                               s.dir / "busy_loop.log", watchdog=False)
+        try:
+            run = s.run_graph(sc, _Watch(s), record=True, process_tuning="realtime")
+            loaded = busy.poll() is None
+        finally:
+            busy.kill()
+            busy.wait()
+        s.check("fault injected: a busy loop ran beside the whole run", loaded,
+                f"busy loop exit {busy.returncode}")
+        contents = read_bag(s.bag())
+        pairs, short = _sent_vs_recorded(run, contents)
+        verdict = run.result.verdict if run.result is not None else {}
+        s.figure("samples", samples_figure(contents, sc.steps))
+        s.figure("sent/in bag", ", ".join(f"{TOPIC_LABELS.get(t, t)} {n}/{h}" for t, (n, h) in pairs.items()))
+        s.figure("verdict", _verdict_text(verdict))
+        s.value(sent_and_recorded=pairs, short_topics=short, valid=verdict.get("valid"))
+        reasons = " ".join(verdict.get("reasons") or [])
+        s.check("the publishers said what they sent", bool(pairs) and "/plant/state" in pairs,
+                f"{len(pairs)} topics counted")
+        if short:
+            s.check("the bag lacks messages and the run is invalid, naming each topic",
+                    bool(verdict) and not verdict["valid"] and all(t in reasons for t in short),
+                    f"short: {', '.join(short)}; {_verdict_text(verdict)}")
+        else:
+            s.check("the bag (rosbags) holds every message the publishers sent", contents.readable,
+                    contents.error or "every topic complete")
+        bag_verdict = contents.custom_data.get("rig.verdict", "")
+        said_valid = bool(verdict.get("valid"))
+        recorded = contents.messages.get(VERDICT_TOPIC, [])
+        topic_verdict = bool(recorded[-1].valid) if recorded else None
+        s.figure("exit / metadata / /rig/verdict",
+                 f"launcher {'success' if run.error is None else 'GraphRunError'}, rig.verdict "
+                 f"{bag_verdict or 'none'}, /rig/verdict "
+                 f"{'none' if topic_verdict is None else 'valid' if topic_verdict else 'invalid'}")
+        # a /rig/verdict missing from the bag is one of the messages the verdict names as missing
+        topic_agrees = topic_verdict == said_valid if topic_verdict is not None else VERDICT_TOPIC in short
+        s.check("exit code, metadata.yaml and /rig/verdict agree",
+                (run.error is None) == said_valid and bag_verdict == ("valid" if said_valid else "invalid")
+                and topic_agrees,
+                f"launcher {'ok' if run.error is None else 'failed'}, verdict valid {said_valid}, "
+                f"rig.verdict {bag_verdict or 'missing'}, /rig/verdict {topic_verdict}")
+        s.row.did = (f"tuned realtime {sc.duration:g} s beside a busy loop: "
+                     + (f"bag short on {', '.join(short)}: " if short else "bag complete; ")
+                     + _verdict_text(verdict)[:120])
+    return s.row
+
+
+def _mount(*args: str) -> str:
+    """Run mount/umount/losetup; "" when it worked, else its one line of complaint."""
+    done = subprocess.run(list(args), capture_output=True, text=True, timeout=30, check=False)
+    if done.returncode == 0:
+        return ""
+    return (done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[0]
+
+
+def _repair_cli(s: _Session, bag: Path, *extra: str) -> tuple[int, list[str]]:
+    env = _ros_environment(0, s.dir / "ros_log")
+    done = subprocess.run(_rig_cli("repair", str(bag), *extra), capture_output=True, text=True, env=env,
+                          timeout=SUBPROCESS_TIMEOUT, check=False)
+    return done.returncode, [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+
+
+def _check_write_error_run(s: _Session, run: _GraphRun, bag: Path, cause: str, steps: int) -> None:
+    """What a run whose destination failed must show: one line naming the file and the cause, an
+    orderly stop, an invalid verdict; `rig repair` on the destination one line, `--out` elsewhere
+    recovering what was written (rosbags, /plant/state from step 0)."""
+    message = str(run.error or "")
+    s.figure("launcher said", run.first_line[:160] or "success")
+    s.check(f"one line naming the file and the cause ({cause})",
+            run.error is not None and cause in run.first_line and ".mcap" in run.first_line
+            and "Traceback" not in message,
+            run.first_line or "the launcher reported success")
+    result = run.result
+    killed = [n for n, o in result.nodes.items() if o.killed] if result is not None else ["?"]
+    summary = run.summary
+    s.check("the run stopped in order (no node killed, the plant's summary written)",
+            result is not None and not killed and bool(summary),
+            f"killed: {', '.join(killed) or 'none'}; plant summary {'present' if summary else 'missing'}")
+    verdict = result.verdict if result is not None else {}
+    s.figure("verdict", _verdict_text(verdict))
+    s.figure("plant", f"step {summary.get('step')} of {steps}, exit {run.exit_code(PLANT_NODE)}")
+    s.check("the verdict is invalid and names the write error",
+            bool(verdict) and not verdict["valid"] and any(cause in r for r in verdict["reasons"]),
+            _verdict_text(verdict))
+    code, said = _repair_cli(s, bag)
+    s.figure("rig repair on the destination", f"exit {code}: {(said or [''])[-1][:120]}")
+    s.check("`rig repair` on the destination: one line with the cause, non-zero",
+            code != 0 and len(said) == 1 and cause in said[0] and "--out" in said[0],
+            f"exit {code}, {len(said)} lines: {' | '.join(said)[:300]}")
+    out = s.dir / "repaired"
+    code, said = _repair_cli(s, bag, "--out", str(out))
+    contents = read_bag(out)
+    complete, last = _contiguous_from_zero(contents.steps("/plant/state"))
+    s.figure("rig repair --out", f"exit {code}: {(said or [''])[-1][:120]}")
+    s.figure("repaired samples", samples_figure(contents, steps))
+    s.value(repair_out_exit=code, repaired_last_state=last, repaired_contiguous=complete,
+            launcher_message=run.first_line, verdict_valid=verdict.get("valid"))
+    s.check("`rig repair --out DIR` recovers what was written (rosbags, /plant/state from step 0)",
+            code == 0 and contents.readable and complete and last >= 0,
+            contents.error or f"exit {code}; /plant/state 0..{last}, contiguous {complete}")
+    s.row.did = (f"{run.first_line[:120]}; repair --out: /plant/state 0..{last}")
+
+
+def fault_disk_full(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["disk_full"], settings) as s:
+        if os.geteuid() != 0:
+            s.row.error = "needs root: it mounts a tmpfs"
+            return s.row
+        tiny = s.dir / "tiny"
+        tiny.mkdir()
+        problem = _mount("mount", "-t", "tmpfs", "-o", f"size={TINY_TMPFS}", "tmpfs", str(tiny))
+        if problem:
+            s.row.error = f"could not mount a {TINY_TMPFS} tmpfs: {problem}"
+            return s.row
+        try:
+            room = os.statvfs(tiny)
+            (tiny / "filler").write_bytes(b"\0" * max(0, room.f_bavail * room.f_frsize - FREE_ROOM))
+            sc = s.scenario()
+            run = s.run_graph(sc, _Watch(s), record=True, record_dir=tiny / "bag")
+            _check_write_error_run(s, run, tiny / "bag", "No space left on device", sc.steps)
+        finally:
+            problem = _mount("umount", str(tiny))
+            s.check("the tmpfs unmounted", not problem, problem or "unmounted")
+    return s.row
+
+
+def fault_read_only_destination(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["read_only_destination"], settings) as s:
+        if os.geteuid() != 0:
+            s.row.error = "needs root: it mounts an ext4 image"
+            return s.row
+        image, mount_point = s.dir / "ext4.img", s.dir / "ro"
+        mount_point.mkdir()
+        with image.open("wb") as stream:
+            stream.truncate(EXT4_IMAGE_SIZE)
+        problem = (_mount("mkfs.ext4", "-q", "-F", str(image))
+                   or _mount("mount", "-o", "loop,errors=remount-ro", str(image), str(mount_point)))
+        if problem:
+            s.row.error = f"could not mount an ext4 image: {problem}"
+            return s.row
+        try:
+            device = subprocess.run(["findmnt", "-n", "-o", "SOURCE", str(mount_point)], capture_output=True,
+                                    text=True, check=False).stdout.strip()
+            trigger = Path("/sys/fs/ext4") / Path(device).name / "trigger_fs_error"
+            watch = _Watch(s)
+
+            def turn_read_only(w: _Watch) -> None:
+                # an ext4 error with errors=remount-ro: the kernel turns the file system read-only
+                # under the open bag, as after a failing disk (a remount is refused while it is open)
+                trigger.write_text("rig faults: destination read-only\n")
+                w.killed["destination"] = (time.time(), w.t)
+                s.say(f"injected: {mount_point} read-only at t = {w.t} s")
+
+            watch.when(lambda w: w.t is not None and w.t >= READ_ONLY_AT, turn_read_only)
+            sc = s.scenario()
+            run = s.run_graph(sc, watch, record=True, record_dir=mount_point / "bag")
+            hit = watch.killed.get("destination")
+            when = "never: the plant's progress did not reach it" if hit is None else f"at t = {hit[1]:.3f} s"
+            s.check(f"fault injected: the destination turned read-only at t >= {READ_ONLY_AT:g} s",
+                    hit is not None, when)
+            _check_write_error_run(s, run, mount_point / "bag", "Read-only file system", sc.steps)
+        finally:
+            problem = _mount("umount", str(mount_point))
+            s.check("the image unmounted", not problem, problem or "unmounted")
+    return s.row
+
+
+def _probe_report(output: str) -> dict[str, Any]:
+    """The ``PROBE {json}`` line of a fault_probes process ({} if it printed none)."""
+    for line in reversed(output.splitlines()):
+        if line.startswith("PROBE "):
+            try:
+                return dict(json.loads(line[len("PROBE "):]))
+            except json.JSONDecodeError:
+                return {}
+    return {}
+
+
+def _probe_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "suspension_rig.fault_probes", *args]
+
+
+def _run_with_intruder(s: _Session, sc: Scenario, topic: str,
+                       values: Sequence[float]) -> tuple[_GraphRun, int]:
+    """Run ``sc`` recorded while an outside process publishes ``values`` on ``topic`` from
+    ``INTRUDER_AT``; the run and how many messages it sent (after checking that it did, mid-run,
+    with the run's run_id)."""
+    domain = s.concrete_domain()
+    env = _ros_environment(domain, s.dir / "logs_probe")
+    log = s.dir / "logs_probe" / "intruder.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    # an outsider: its own process, only DDS shared; it listens (passive, as the launcher's
+    # probe allows) until told to publish
+    with log.open("w") as stream:
+        intruder = subprocess.Popen(
+            _probe_command("commander", "--topic", topic, "--values", ",".join(repr(v) for v in values)),
+            stdin=subprocess.PIPE, stdout=stream, stderr=subprocess.STDOUT, env=env, text=True,
+            start_new_session=True)
+    s.track("intruder", intruder.pid)
+    go: dict[str, Any] = {}
+
+    def start_publishing(w: _Watch) -> None:
+        go["t"] = w.t
+        assert intruder.stdin is not None
+        intruder.stdin.write("go\n")
+        intruder.stdin.flush()
+        s.say(f"injected: the intruder publishes on {topic} from t = {w.t} s")
+
+    watch = _Watch(s)
+    watch.when(lambda w: w.t is not None and w.t >= INTRUDER_AT, start_publishing)
+    run = s.run_graph(sc, watch, record=True, domain_id=domain)
+    assert intruder.stdin is not None
+    intruder.stdin.close()  # the run is over: it stops and reports
+    try:
+        intruder.wait(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        _stop(intruder)
+    probe = _probe_report(log.read_text(errors="replace"))
+    sent = int(probe.get("sent") or 0)
+    s.figure("intruder", f"started at t {go.get('t')} s, sent {sent} messages for steps "
+                         f"{probe.get('first_step')}..{probe.get('last_step')} with run_id of the run "
+                         f"{probe.get('run_id') == run.summary.get('run_id')}")
+    s.check(f"fault injected: a second process published on {topic} with this run's id mid-run",
+            sent > 0 and go.get("t") is not None and probe.get("run_id") == run.summary.get("run_id"),
+            f"sent {sent}, run id {probe.get('run_id')!r} vs {run.summary.get('run_id')!r}, "
+            f"go at {go.get('t')}")
+    s.value(sent=sent)
+    return run, sent
+
+
+def _check_intrusion_verdict(s: _Session, run: _GraphRun, topic: str, counter: str) -> int:
+    """The run is invalid naming the second publisher on ``topic``, exit 5, its messages counted
+    (``counter`` in the summary), the bag's metadata says so; returns that count."""
+    summary = run.summary
+    verdict = run.result.verdict if run.result is not None else {}
+    reasons = " ".join(verdict.get("reasons") or [])
+    code = run.exit_code(PLANT_NODE)
+    refused = int(summary.get(counter) or 0)
+    s.value(refused=refused, plant_exit=code, valid=verdict.get("valid"))
+    s.figure("verdict", _verdict_text(verdict))
+    s.figure("exit", f"plant_node {code}, launcher " + ("GraphRunError" if run.error else "success"))
+    s.figure("refused", f"{refused} messages counted and never applied")
+    s.check("the run is invalid, naming the second publisher, exit 5 (foreign traffic)",
+            bool(verdict) and not verdict.get("valid") and f"second publisher on {topic}" in reasons
+            and code == 5 and run.error is not None,
+            f"{_verdict_text(verdict)}, plant exit {code}")
+    s.check("its messages are counted", refused > 0, f"{counter} {refused}")
+    return refused
+
+
+def fault_second_commander(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["second_commander"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero",
+                         "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
+        run, sent = _run_with_intruder(s, sc, "/controller/command", INTRUDER_VALUES)
+        refused = _check_intrusion_verdict(s, run, "/controller/command", "foreign_commands")
+        code = run.exit_code(PLANT_NODE)
+        verdict = run.result.verdict if run.result is not None else {}
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, sc.steps))
+        _check_bag_verdict(s, contents, "a second publisher on /controller/command")
+        states = _state_by_step(contents)
+        own: dict[int, float] = {}
+        for m in contents.messages.get("/controller/command", []):
+            if m.controller != "evil":
+                own.setdefault(int(m.state_step), float(m.voltage))
+        delay = int(sc.effective(PLANT_NODE)["command_delay_steps"])
+        limit = float(sc.effective(PLANT_NODE)["command_limit"])
+        cut = [k for k, m in sorted(states.items()) if m.controller_cut_off]
+        first_cut = cut[0] if cut else None
+        wrong = []
+        for k, m in sorted(states.items()):
+            if k == 0:
+                continue
+            # state k shows the decision for step j (lockstep, same period, the extra delay): the
+            # controller's command before the cut-off, 0 V from it; the cut-off came at step F - 1
+            # (a message out of sequence) or F (the graph), F the first state that says so
+            j = k - 1 - delay
+            mine = max(-limit, min(limit, own[j])) if j in own else 0.0
+            if first_cut is None or j < first_cut - 1:
+                allowed = {mine}
+            elif j == first_cut - 1:
+                allowed = {mine, 0.0}
+            else:
+                allowed = {0.0}
+            if m.applied_command not in allowed:
+                wrong.append((k, m.applied_command))
+        s.value(first_cut_state=first_cut, wrong_states=len(wrong))
+        s.figure("cut off", "never" if first_cut is None
+                 else f"safe 0 V from state {first_cut} of {sc.steps}")
+        s.check("none of its commands reached the integrator: every applied command is the controller's, "
+                "then the safe 0 V", bool(states) and first_cut is not None and not wrong,
+                f"{len(wrong)} states with another command, first {wrong[:3]}" if wrong
+                else f"first cut-off state {first_cut}")
+        after = sorted(k for k in own if first_cut is not None and k >= first_cut + 1)
+        s.check("the controller stops publishing once cut off", first_cut is not None and not after,
+                f"controller commands for states {after[:3]}..{after[-3:]} ({len(after)}) after the cut-off"
+                if after else "none after the cut-off")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        s.row.did = (f"an outside process sent {sent} absurd commands with the run's run_id from t >= "
+                     f"{INTRUDER_AT:g} s: {refused} refused, 0 V from state {first_cut}; run "
+                     f"{'VALID' if verdict.get('valid') else 'invalid'} (exit {code})")
+    return s.row
+
+
+def fault_second_road(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["second_road"], settings) as s:
+        sc = s.scenario({"plant_node.fallback_command": "zero",
+                         "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
+        run, sent = _run_with_intruder(s, sc, "/road", INTRUDER_ROAD_VALUES)
+        refused = _check_intrusion_verdict(s, run, "/road", "foreign_road_samples")
+        contents = read_bag(s.bag())
+        s.figure("samples", samples_figure(contents, sc.steps))
+        _check_bag_verdict(s, contents, "a second publisher on /road")
+        states = _state_by_step(contents)
+        heights = [(k, m.road_height) for k, m in sorted(states.items())]
+        foreign = [(k, h) for k, h in heights if h in INTRUDER_ROAD_VALUES]
+        s.check("none of its samples reached the integrator (no state on its heights)",
+                bool(heights) and not foreign, f"{len(foreign)} states on its heights, first {foreign[:3]}")
+        cut_at = run.summary.get("road_cut_off_at")
+        held = sorted({h for k, h in heights if cut_at is not None and k > int(cut_at) + 1})
+        s.value(road_cut_off_at=cut_at, held_heights=len(held))
+        s.figure("road held", f"from step {cut_at}: {len(held)} height(s) after it {held[:3]}")
+        s.check("the plant holds the road from the cut-off to the end (one height)",
+                cut_at is not None and len(held) == 1, f"cut off at {cut_at}, heights after it {held[:5]}")
+        ok, text = physical_state(list(states.values()))
+        s.check("the state stays physical", ok, text)
+        s.row.did = (f"an outside process sent {sent} road samples of "
+                     f"{', '.join(map(str, INTRUDER_ROAD_VALUES))} m with the run's run_id: "
+                     f"{refused} refused; run "
+                     f"{'VALID' if run.summary.get('verdict', {}).get('valid') else 'invalid'} "
+                     f"(exit {run.exit_code(PLANT_NODE)})")
+    return s.row
+
+
+def fault_absurd_gain(settings: FaultSettings) -> FaultRow:
+    with _Session(FAULTS["absurd_gain"], settings) as s:
+        domain = s.concrete_domain()
+        env = _ros_environment(domain, s.dir / "logs")
+        # the controller alone (no plant: it answers nothing), with the fault's gains, so the
+        # parameter service is the only thing exercised; it starts at once (no readers awaited)
+        sc = s.scenario()
+        params = {CONTROLLER_NODE: {"ros__parameters": {**sc.effective(CONTROLLER_NODE),
+                                                        "startup_subscribers": 0, "startup_observers": 0,
+                                                        "startup_sample_readers": 0}}}
+        params_file = s.dir / "controller.yaml"
+        params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+        controller = s.start_process(CONTROLLER_NODE, s.node_command(CONTROLLER_NODE, params_file), env,
+                                     s.log(CONTROLLER_NODE))
+        law = str(sc.effective(CONTROLLER_NODE)["controller"])
+        # its services answer once it spins: after its set-up, which logs the law it runs
+        ready = time.monotonic() + SUBPROCESS_TIMEOUT
+        while (_first_log(s.log(CONTROLLER_NODE), "law_kernel") is None and controller.poll() is None
+               and time.monotonic() < ready):
+            time.sleep(0.1)
+        assignments = [f"{n}={v!r}" for n, v in ABSURD_GAINS] + [
+            f"controller={ABSURD_GAINS[1][0].split('.')[0]}", f"{law}.c1=60.0"]
+        try:
+            probe_run = subprocess.run(_probe_command("set-parameters", f"/{CONTROLLER_NODE}", *assignments),
+                                       capture_output=True, text=True, env=env, timeout=SUBPROCESS_TIMEOUT)
+            probe = _probe_report(probe_run.stdout)
+        finally:
+            code = _stop(controller)
+        results = {r["name"]: r for r in probe.get("results") or []}
+        s.value(results=results, controller_exit=code)
+        s.check("the parameter client got an answer for every change",
+                len(results) == len(assignments) and not probe.get("error"),
+                probe.get("error") or f"{len(results)} of {len(assignments)} answers")
+        for name, value in ABSURD_GAINS:
+            r = results.get(name, {})
+            s.check(f"{name}={value:g} refused at set time with the reason, value unchanged",
+                    r.get("successful") is False and "must be <=" in str(r.get("reason"))
+                    and r.get("after") != value,
+                    f"successful {r.get('successful')}, reason {r.get('reason')!r}, "
+                    f"value after {r.get('after')!r}")
+        s.figure("refused", "; ".join(f"{n}: {results.get(n, {}).get('reason', 'no answer')}"
+                                      for n, _v in ABSURD_GAINS[:1]))
+        switch = results.get("controller", {})
+        s.check("a switch to a law whose stored gains are its own is accepted",
+                switch.get("successful") is True, f"{switch}")
+        valid = results.get(f"{law}.c1", {})
+        s.check("a gain within its bound is accepted", valid.get("successful") is True
+                and valid.get("after") == 60.0, f"{valid}")
+        answers = ", ".join(f"{n} {'accepted' if r['successful'] else 'refused'}" for n, r in results.items())
+        s.row.did = f"{len(results)} parameter changes through the controller's service: {answers}"
+    return s.row
+
+
 FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("road_killed", "road_node killed mid-bump",
           "the plant holds the road (never extrapolates), the state stays physical, the run is INVALID "
@@ -1314,6 +1749,42 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
           "(verdict.max_fallback_steps)",
           "controller_node test_nan_command_step 300, lockstep 1 kHz for 0.6 s, recorded; again with "
           "plant_node.verdict.max_fallback_steps 1", fault_nan_command),
+    Fault("recorder_under_load", "tuned realtime recorded run beside a busy loop",
+          "the bag holds every message the publishers sent, or the run is invalid naming the topics and "
+          "steps missing; exit code, metadata.yaml and /rig/verdict agree",
+          "realtime 1 kHz, --tuning realtime, every other criterion relaxed, recorded, with "
+          "`python3 -c 'while True: pass'` running; the publishers' counts against the bag read with rosbags",
+          fault_recorder_under_load),
+    Fault("disk_full", "recording onto a full disk",
+          "one line naming the file and the cause, the run stopped in order, the verdict invalid; `rig "
+          "repair` there says so in one line, `rig repair --out DIR` recovers what was written",
+          f"lockstep 1 kHz recorded onto a {TINY_TMPFS} tmpfs filled to {FREE_ROOM // 1024} KiB free (root); "
+          "repaired bag read with rosbags", fault_disk_full),
+    Fault("read_only_destination", "the destination turns read-only mid-run",
+          "as for a full disk: one line, an orderly stop, an invalid verdict, `rig repair --out DIR` "
+          "recovers what was written",
+          f"lockstep 1 kHz recorded onto an ext4 image (errors=remount-ro, root); at t >= {READ_ONLY_AT:g} s "
+          "an ext4 error turns it read-only under the open bag", fault_read_only_destination),
+    Fault("second_commander", "a second commander publishes mid-run",
+          "none of its commands reaches the integrator (the plant latches 0 V once a second publisher "
+          "appears), they are counted, the controller stops sending, the run is INVALID with the reason "
+          "(metadata, /rig/verdict, exit 5)",
+          "lockstep 1 kHz for 3 s, recorded; a separate rclpy process reads the run_id from /plant/state and "
+          "from t >= 0.3 s publishes ValveCommand controller='evil' (1e30, -1e30, 1e308, -5 V); every "
+          "applied command in the bag (rosbags) checked against the controller's own",
+          fault_second_commander),
+    Fault("second_road", "a second road publishes mid-run",
+          "none of its samples reaches the integrator (the plant holds the road once a second publisher "
+          "appears), they are counted, the run is INVALID with the reason (metadata, /rig/verdict, exit 5)",
+          "lockstep 1 kHz for 3 s, recorded; a separate rclpy process publishes RoadSample heights of "
+          "+-0.5 m for the newest state from t >= 0.3 s; the bag's states read with rosbags",
+          fault_second_road),
+    Fault("absurd_gain", "absurd gains through the parameter service",
+          "a gain beyond its bound (1e308) is refused at set time with the reason and the value unchanged; "
+          "gains within bounds and switches are accepted",
+          "controller_node alone; a separate rclpy process calls set_parameters for ii.p1, backstepping.c1, "
+          "adaptive_backstepping.adaptation_gain, a switch and a gain within its bound (ii.c1 60)",
+          fault_absurd_gain),
 )}
 
 
