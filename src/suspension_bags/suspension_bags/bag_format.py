@@ -39,6 +39,7 @@ from suspension_bags.definitions import (
 )
 from suspension_bags.errors import (
     BagFormatError,
+    BagWriteError,
 )
 from suspension_bags.fingerprint import (
     VOLATILE_CUSTOM_DATA,
@@ -103,6 +104,7 @@ from suspension_bags.writer import (
 
 __all__ = [
     "BagFormatError",
+    "BagWriteError",
     "BagMessage",
     "BagReader",
     "BagTopic",

@@ -12,6 +12,10 @@ from pathlib import Path
 class BagFormatError(Exception):
     """A bag that is missing, unreadable or incomplete; the message says which and what to do."""
 
+
+class BagWriteError(BagFormatError):
+    """A bag could not be written (a full disk, a read-only destination); the message names the file."""
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or "no detail"
     return f"{type(exc).__name__}: {text[:160]}"

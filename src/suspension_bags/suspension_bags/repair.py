@@ -15,7 +15,7 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Metadata, Schema, Statistics
 from mcap.stream_reader import breakup_chunk
 
-from suspension_bags.errors import BagFormatError
+from suspension_bags.errors import BagFormatError, BagWriteError
 from suspension_bags.mcap_records import _MCAP_DAMAGE, MCAP_MAGIC, _chunk_record_end, _stream_of
 from suspension_bags.metadata import (
     METADATA_FILE,
@@ -227,10 +227,6 @@ class RepairReport:
     custom_data_source: str = "metadata.yaml"  # metadata.yaml | the MCAP's rosbag2 record | none
     lost: str | None = None  # what custom_data ``rig.repaired`` now says (None: nothing lost)
     repaired_from: Path | None = None  # ``out``: the bag read (left as it was); bag_dir is the new one
-
-
-class BagWriteError(BagFormatError):
-    """The repaired bag could not be written (a full disk, a read-only destination)."""
 
 
 def _write_error(exc: OSError, fallback: Path, out: Path | None) -> BagWriteError:
