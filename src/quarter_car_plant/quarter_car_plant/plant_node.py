@@ -46,6 +46,7 @@ from quarter_car_plant.sampled_plant import SampledPlant
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
+from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
@@ -136,6 +137,10 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
+        self.hop_trace_file: str = values["hop_trace_file"]
+        # the critical path's stamps, every late step and a sample of the others (a few dict
+        # operations a step): the summary's breakdown says which hop made the late commands
+        self.hops = HopTrace()
 
         qos = rig_qos()
         self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
@@ -225,6 +230,7 @@ class PlantNode(RigNode):
         return bool(reason)
 
     def _on_command(self, msg: ValveCommand) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
@@ -246,6 +252,7 @@ class PlantNode(RigNode):
                 )
                 return
             command = tuple(msg.profile)
+        self.hops.taken(step, msg.state_taken_ns, msg.law_done_ns, msg.command_sent_ns, taken_ns)
         reason = self.gate.offer(step, command, self.k - self.pipeline_steps, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
@@ -359,7 +366,12 @@ class PlantNode(RigNode):
             k = self.k
             if realtime and k > 0:
                 self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
-            self._sent_at[k] = sent = time.perf_counter()
+            sent_ns = time.perf_counter_ns()
+            self._sent_at[k] = sent = sent_ns * 1e-9
+            due_ns = sent_ns  # lockstep and step 0: no schedule
+            if realtime and k:
+                due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
+            self.hops.sent(k, due_ns, sent_ns)
             self._publish_state(k)
             if pending_timing is not None:
                 self._publish_timing(*pending_timing)
@@ -374,6 +386,7 @@ class PlantNode(RigNode):
                 # answered (and is warm), not while it is still importing its law
                 self._await_lockstep(executor, 0, 0)
                 late = False
+                self.hops.close(needed, False)
                 schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
                 schedule_index = 0
             elif realtime:
@@ -387,14 +400,18 @@ class PlantNode(RigNode):
                     # only the road, sent ahead, may still be waited for
                     executor.spin_once(timeout_sec=0.0)
                     late = needed >= 0 and not self.gate.answered(needed)
+                    self.hops.close(needed, late, round(scheduled * 1e9))
                     self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
                     if late:
                         self.gate.forget(needed)  # arrived while waiting for the road: still late
                 else:
-                    late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
+                    deadline = scheduled + self.deadline_fraction * self.dt
+                    late = self._await_realtime(executor, k, deadline, k)
+                    self.hops.close(k, late, round(deadline * 1e9))
             else:
                 late = False
                 self._await_lockstep(executor, k, needed if needed >= 0 else None)
+                self.hops.close(needed, False)
             if not self.running():
                 break
             received = self._received_at.pop(needed, None)
@@ -423,11 +440,13 @@ class PlantNode(RigNode):
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
+        self._write_hop_trace()
         verdict = self._judge()
         self._publish_verdict(verdict)
         rate = self.k / wall if wall else 0.0
         self._progress("summary", status=verdict.status, wall_time=wall, steps_per_second=rate,
                        verdict=verdict.as_dict(), run_id=self.identity.run_id,
+                       hop_breakdown=self.hops.summary(),
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
@@ -439,6 +458,22 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def _write_hop_trace(self) -> None:
+        """The kept hop records (``hop_trace_file``), after the loop: nothing of it is on the loop's path."""
+        if not self.hop_trace_file:
+            return
+        payload = {"clock": "CLOCK_MONOTONIC", "unit": "ns", "rate_hz": self.rate_hz,
+                   "timing": self.timing, "pipeline_steps": self.pipeline_steps, "mode": self.mode,
+                   "fields": ["step", "scheduled", "state_sent", "state_taken", "law_done", "command_sent",
+                              "command_taken", "deadline", "late"],
+                   "closed": {"late": self.hops.late_closed, "on_time": self.hops.on_time_closed},
+                   "records": records_to_json(self.hops.records())}
+        try:
+            with open(self.hop_trace_file, "w", encoding="utf-8") as out:
+                json.dump(payload, out)
+        except OSError as exc:  # the run itself is not invalid for it: say so and go on
+            self.get_logger().error(f"hop_trace_file {self.hop_trace_file}: not written ({exc})")
 
     def _judge(self) -> Verdict:
         detail = {"diverged": self.monitor.divergence_reason, "limit": self.monitor.limit_reason}

@@ -120,4 +120,8 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               minimum=0.0, read_only=True),
     ParamSpec("progress_interval", 0.5, "s", "sim time between progress lines on stdout",
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec("hop_trace_file", "", "",
+              "write the kept hop stamps of the critical path (every late step, a sample of the on-time "
+              "ones; rig_runtime.hop_trace) to this JSON file at the end of the run; empty: none (the "
+              "summary line carries their breakdown either way)", read_only=True),
 ) + plant_model_specs("model", "plant model")

@@ -262,6 +262,7 @@ class ControllerNode(RigNode):
 
     # --- the answer to each state ---
     def _on_state(self, msg: PlantState) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC: the hop stamps (rig_runtime.hop_trace)
         if self.failure is not None:
             return  # failed (foreign traffic): the loop is ending, answer nothing more
         reason = self.identity.check(msg.run_id, f"/plant/state step {msg.step}")
@@ -282,7 +283,7 @@ class ControllerNode(RigNode):
                 )
         x = (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
              msg.load_pressure, msg.spool_position)
-        started = time.perf_counter()
+        started = time.perf_counter_ns()
         try:
             u = self._command(k, t, x)
         except (ValueError, ArithmeticError) as exc:  # bad state, or the law diverged/overflowed
@@ -291,7 +292,8 @@ class ControllerNode(RigNode):
             self.law_failures(f"step {k}: {self.law.name} failed: {exc}")
             u = math.nan
             self._started = False
-        compute_time = time.perf_counter() - started
+        law_done_ns = time.perf_counter_ns()
+        compute_time = (law_done_ns - started) * 1e-9
         profile: tuple[float, ...] = ()
         if isinstance(u, tuple):  # compensation profile: the sub-commands of the period it acts in
             profile, u = u, float(u[0])
@@ -307,6 +309,9 @@ class ControllerNode(RigNode):
         command.controller = self.law.name
         command.pipeline_steps = self._values["pipeline_steps"]
         command.profile = list(profile)
+        command.state_taken_ns = taken_ns
+        command.law_done_ns = law_done_ns
+        command.command_sent_ns = time.perf_counter_ns()
         self.command_pub.publish(command)
         self.command_sample.offer(command)
         self._last_step, self._last_x, self._last_command = k, x, command
