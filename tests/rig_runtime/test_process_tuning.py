@@ -68,6 +68,8 @@ def thread_report(out: str) -> tuple[str, list[tuple[int, int, int, list[int]]]]
     ("nice=-5,cpus=0-2+5", ProcessTuning(nice=-5, cpus=(0, 1, 2, 5))),
     ("sched=idle", ProcessTuning(idle=True)),
     ("sched=idle,cpus=1", ProcessTuning(idle=True, cpus=(1,))),
+    ("fifo=50,dds=52", ProcessTuning(fifo_priority=50, dds_fifo_priority=52)),
+    ("fifo=50,gc=freeze", ProcessTuning(fifo_priority=50, gc_freeze=True)),
 ])
 def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) -> None:
     tuning = ProcessTuning.parse(text)
@@ -90,6 +92,8 @@ def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) 
     ("sched=idle,nice=5", "excludes fifo and nice"),
     ("fifo=10,sched=idle", "excludes fifo and nice"),
     ("rr=10", "unknown process tuning item"),
+    ("dds=0", "1..99"),
+    ("gc=off", "must be freeze"),
 ])
 def test_tuning_text_is_rejected_with_the_reason(text: str, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):
@@ -97,6 +101,37 @@ def test_tuning_text_is_rejected_with_the_reason(text: str, reason: str) -> None
 
 
 # --- applying it ---
+
+STARTED_REPORT = """
+    import gc, os, threading
+    from rig_runtime.ros_runtime import apply_started_tuning
+    stop = threading.Event()
+    threading.Thread(target=stop.wait, daemon=True).start()  # stands for a DDS thread
+    print("IN_EFFECT", apply_started_tuning("child"))
+    print("FROZEN", gc.get_freeze_count() > 0)
+    main = threading.main_thread().native_id
+    for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
+        print("THREAD", tid == main, os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+    stop.set()
+"""
+
+
+def test_after_start_up_the_other_threads_get_the_dds_priority_and_gc_is_frozen() -> None:
+    done = run_child(STARTED_REPORT, "dds=7,gc=freeze")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert "FROZEN True" in lines
+    threads = [line.split()[1:] for line in lines if line.startswith("THREAD")]
+    main = [t for t in threads if t[0] == "True"]
+    others = [t for t in threads if t[0] == "False"]
+    assert len(main) == 1 and others
+    assert main[0][1:] == [str(os.SCHED_OTHER), "0"]  # the Python thread keeps its own
+    if fifo_permitted():
+        assert "IN_EFFECT dds=7,gc=freeze" in lines
+        assert all(t[1:] == [str(os.SCHED_FIFO), "7"] for t in others)
+    else:
+        assert "IN_EFFECT gc=freeze" in lines and "refused" in done.stderr
+
 
 def test_a_refused_request_is_reported_and_the_process_runs_without_it(
     monkeypatch: pytest.MonkeyPatch,

@@ -263,13 +263,18 @@ class ProcessTuning:
     items ``fifo=P`` (SCHED_FIFO priority 1..99), ``nice=N`` (-20..19; below the current value
     needs privileges), ``sched=idle`` (SCHED_IDLE: the process runs only on CPU time no other
     process wants, and any other process that wakes takes the CPU from it at once; no privileges
-    needed), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity).
+    needed), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity). Applied once the node is built (its
+    DDS threads exist): ``dds=P`` (the process's other threads, the middleware's, on SCHED_FIFO P,
+    the Python thread keeping ``fifo``) and ``gc=freeze`` (``gc.freeze()`` after start-up: the
+    objects made until then are never scanned again by the collector).
     """
 
     fifo_priority: int | None = None
     nice: int | None = None
     cpus: tuple[int, ...] | None = None
     idle: bool = False
+    dds_fifo_priority: int | None = None
+    gc_freeze: bool = False
 
     @property
     def empty(self) -> bool:
@@ -286,6 +291,10 @@ class ProcessTuning:
             items.append("sched=idle")
         if self.cpus is not None:
             items.append("cpus=" + "+".join(str(c) for c in self.cpus))
+        if self.dds_fifo_priority is not None:
+            items.append(f"dds={self.dds_fifo_priority}")
+        if self.gc_freeze:
+            items.append("gc=freeze")
         return ",".join(items)
 
     @classmethod
@@ -312,8 +321,16 @@ class ProcessTuning:
                 if value != "idle":
                     raise ValueError(f"process tuning sched must be idle (SCHED_IDLE), got {value!r}")
                 fields["idle"] = True
+            elif key == "dds":
+                fields["dds_fifo_priority"] = _int_in(key, value, FIFO_PRIORITY_RANGE)
+            elif key == "gc":
+                if value != "freeze":
+                    raise ValueError(f"process tuning gc must be freeze (gc.freeze() after start-up), "
+                                     f"got {value!r}")
+                fields["gc_freeze"] = True
             else:
-                raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, sched, cpus")
+                raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, sched, cpus, "
+                                 "dds, gc")
         if "fifo_priority" in fields and "nice" in fields:
             raise ValueError("process tuning: fifo and nice exclude each other (nice is for SCHED_OTHER)")
         if "idle" in fields and ("fifo_priority" in fields or "nice" in fields):

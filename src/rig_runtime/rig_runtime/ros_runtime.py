@@ -224,6 +224,36 @@ def apply_process_tuning(tuning: ProcessTuning) -> tuple[str, list[str]]:
     return ProcessTuning(**applied).text() or "default", refused
 
 
+def apply_started_tuning(name: str, tuning: ProcessTuning | None = None) -> str:
+    """The part of ``tuning`` (default ``RIG_PROCESS_TUNING``) that needs the built node: the DDS
+    threads' priority (every thread but the Python one, ``dds=P``) and ``gc=freeze``; logged on
+    stderr like ``tune_process``. Returns what is in effect ("" for nothing)."""
+    import gc
+    import threading
+
+    if tuning is None:
+        tuning = process_tuning_from_environment()
+    applied: list[str] = []
+    if tuning.dds_fifo_priority is not None:
+        main = threading.main_thread().native_id
+        try:
+            for tid in _thread_ids():
+                if tid != main:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(tuning.dds_fifo_priority))
+            applied.append(f"dds={tuning.dds_fifo_priority}")
+        except (OSError, AttributeError) as exc:
+            print(f"{name}: process tuning: DDS threads' SCHED_FIFO {tuning.dds_fifo_priority} "
+                  f"refused ({exc})",
+                  file=sys.stderr, flush=True)
+    if tuning.gc_freeze:
+        gc.collect()
+        gc.freeze()  # start-up's objects (messages, the law, numba's) are never scanned again
+        applied.append("gc=freeze")
+    if applied:
+        print(f"{name}: after start-up: {','.join(applied)}", file=sys.stderr, flush=True)
+    return ",".join(applied)
+
+
 def process_tuning_from_environment() -> ProcessTuning:
     """The tuning ``RIG_PROCESS_TUNING`` asks for; ``NodeConfigError`` if it does not parse."""
     try:
@@ -448,6 +478,7 @@ def main_for(
 
     ``-h``/``--help`` before ``--ros-args`` prints ``description`` and the parameter table.
     """
+    global PROCESS_TUNING_IN_EFFECT
     from rclpy.experimental import EventsExecutor
 
     argv = list(sys.argv if args is None else args)
@@ -468,6 +499,10 @@ def main_for(
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
+        started = apply_started_tuning(Path(argv[0]).stem if argv else "node")
+        if started:
+            PROCESS_TUNING_IN_EFFECT = ",".join(
+                t for t in (PROCESS_TUNING_IN_EFFECT, started) if t != "default")
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
