@@ -30,6 +30,13 @@ plant_node:
     timing: pipelined
     pipeline_steps: 1
     substeps: 10
+    # the late share a realtime run of this rig tolerates (the main job's realtime section runs
+    # every paper case with it): a late command continues its predecessor's profile for one period
+    # (hold_timeout bounds the hold), and the fidelity bounds judge the run as it happened. 0.1 %
+    # is ten times the benchmark's 1 kHz d = 1 target (0.01 %, or 3x the machine's wake-up floor
+    # beyond 0.5 ms): reachable where the rig meets its targets, not where it is far off them
+    verdict:
+      max_late_share: 0.001
 controller_node:
   ros__parameters:
     controller: ii

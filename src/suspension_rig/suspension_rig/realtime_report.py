@@ -12,6 +12,11 @@ Realtime bags are not deterministic (lateness is the machine's), so they are rec
 ``BAGS/realtime_1khz/<case>/<law>`` (node logs in ``<law>.logs`` beside) and not committed; their
 section is ``realtime.md`` beside report.md, so ``rig report --compare-only`` on a clean clone
 still reproduces report.md from the lockstep bags.
+
+Validity: every run tolerates the late share the realtime scenario declares
+(``realtime_1khz_demo``'s ``plant_node.verdict.max_late_share``, ``tolerated_late_share``); the
+plant judges it (a run with more late commands than that is invalid, as is a tripped one), and a
+run is *valid* when the plant's verdict is valid and its figures are within the fidelity bounds.
 A realtime run that the plant judged invalid is reported as such, never as a success.
 """
 
@@ -26,10 +31,12 @@ from typing import Any, Callable, Sequence
 
 from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_rig.comparison import VERDICT_KEY, VERDICT_REASONS_KEY
-from suspension_rig.scenario import CONTROLLER_NODE, Scenario
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, Scenario, resolve
 
 Progress = Callable[[str], None]
 REALTIME_DIR = "realtime_1khz"
+REALTIME_SCENARIO = "realtime_1khz_demo"  # declares the late share a realtime run tolerates
+TOLERANCE_PARAMETER = "verdict.max_late_share"
 REALTIME_RATE_HZ = 1000.0
 # the scenario of every realtime run: the case's road, plant and laws, the rig's realtime loop
 REALTIME_OVERRIDES: dict[str, Any] = {
@@ -58,15 +65,42 @@ class RealtimeRecord:
     error: str = ""
     metrics: dict[str, float] = field(default_factory=dict)
     reference: dict[str, float] = field(default_factory=dict)
+    tolerance: float = float("nan")  # the late share the run tolerated (its plant's max_late_share)
 
     @property
     def late_share(self) -> float:
         steps = float(self.summary.get("step") or 0)
         return float(self.summary.get("late_commands", 0)) / steps if steps else float("nan")
 
+    @property
+    def fidelity(self) -> bool:
+        """Within the fidelity bounds against the 20 kHz offline reference (False when unknown)."""
+        from suspension_sim.studies import within_fidelity
 
-def realtime_scenario(sc: Scenario, law: str) -> Scenario:
-    return sc.with_overrides({**REALTIME_OVERRIDES, f"{CONTROLLER_NODE}.controller": law})
+        m, ref = self.metrics, self.reference
+        if not (m and ref):
+            return False
+        return within_fidelity(False, m["rms_body_acceleration"] / ref["rms_body_acceleration"] - 1.0,
+                               m["peak_body_acceleration"] / ref["peak_body_acceleration"] - 1.0,
+                               m["peak_suspension_travel"])
+
+    @property
+    def valid(self) -> bool:
+        """The plant's verdict (late share within the tolerance, not tripped, ...) and fidelity."""
+        return self.recorded and self.verdict == "valid" and self.fidelity
+
+
+def tolerated_late_share(scenario: Scenario | str = REALTIME_SCENARIO) -> float:
+    """The late share the realtime scenario declares it tolerates (``plant_node.verdict.max_late_share``)."""
+    return float(resolve(scenario).effective(PLANT_NODE)[TOLERANCE_PARAMETER])
+
+
+def realtime_scenario(sc: Scenario, law: str, tolerance: float | None = None) -> Scenario:
+    """The case ``sc`` as a realtime run of ``law``, tolerating ``tolerance`` late commands
+    (default: what the realtime scenario declares)."""
+    share = tolerated_late_share() if tolerance is None else tolerance
+    return sc.with_overrides({**REALTIME_OVERRIDES, f"{PLANT_NODE}.{TOLERANCE_PARAMETER}": share,
+                              f"{CONTROLLER_NODE}.controller": law})
 
 
 def run_realtime_section(
@@ -112,8 +146,10 @@ def run_realtime_section(
                 record.error = str(exc).splitlines()[0]
             if result is not None and bag.exists():
                 summary = {k: result.summary[k] for k in RUN_KEYS if k in result.summary}
+                tolerance = run_sc.effective(PLANT_NODE)[TOLERANCE_PARAMETER]
                 annotate_bag(bag, {**plant_facts(run_sc), "controller": law,
-                                   **{f"run_{k}": repr(v) for k, v in summary.items()}})
+                                   **{f"run_{k}": repr(v) for k, v in summary.items()},
+                                   "run_late_share_tolerance": repr(float(tolerance))})
             say(f"  {time.monotonic() - started:.1f} s: " + (record.error or "valid"))
         _read_back(record)
     return records
@@ -134,6 +170,10 @@ def _read_back(record: RealtimeRecord) -> None:
     except ValueError:
         reasons = []
     record.reasons = tuple(str(r) for r in reasons) if isinstance(reasons, list) else ()
+    try:
+        record.tolerance = float(custom.get("run_late_share_tolerance", "nan"))
+    except ValueError:
+        record.tolerance = float("nan")
     for key in RUN_KEYS:
         text = custom.get(f"run_{key}")
         if text is not None:
@@ -175,27 +215,30 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
 
 
 def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, Any]) -> str:
-    """realtime.md: one row per run (late share, trip, verdict, fidelity), then the figures."""
-    from suspension_sim.studies import within_fidelity
-
-    valid = sum(r.verdict == "valid" for r in records)
+    """realtime.md: one row per run (late share beside its tolerance, trip, verdict, fidelity,
+    valid), then the figures."""
+    valid = sum(r.valid for r in records)
+    tolerances = sorted({r.tolerance for r in records if r.tolerance == r.tolerance})
+    tolerated = ", ".join(f"{100 * t:g} %" for t in tolerances) or "unknown"
     lines = [
         "# The paper's cases through the 1 kHz realtime rig",
         "",
         "Generated by `rig report` (realtime section): every law of every paper case ran as separate "
         "road, plant, controller and recorder processes with the plant paced by the wall clock at 1 kHz, "
         "the paper's gains, pipelined timing with one period of declared delay and `profile` delay "
-        "compensation (docs/controllers.md), the realtime process tuning. Lateness is this machine's: "
-        "a run with any late command is invalid (`verdict.max_late_share` 0), one with more than half "
-        "of its commands late in 0.1 s is cut off to 0 V (the deadline trip, docs/nodes.md). *rms/peak "
-        "change*: against the same law and case at 20 kHz offline; *fidelity*: RMS within 5 %, peak "
-        "within 10 %, travel under 8 cm, for the run as it happened.",
+        "compensation (docs/controllers.md), the realtime process tuning. Lateness is this machine's. "
+        f"Each run tolerates the late share the realtime scenario declares (`{REALTIME_SCENARIO}`'s "
+        f"`plant_node.{TOLERANCE_PARAMETER}`: {tolerated}): more late commands than that make the "
+        "plant's verdict invalid, as does the deadline trip (more than half of the commands late in "
+        "0.1 s: cut off to 0 V, docs/nodes.md). *rms/peak change*: against the same law and case at "
+        "20 kHz offline; *fidelity*: RMS within 5 %, peak within 10 %, travel under 8 cm, for the run "
+        "as it happened. A run is *valid* when its verdict is valid and it is within the fidelity bounds.",
         "",
-        f"{len(records)} runs, {valid} valid.",
+        f"{len(records)} runs, {valid} valid (late share within {tolerated} and within the fidelity bounds).",
         "",
-        "| case | controller | late share | tripped at step | command latency p50 / p99 [ms] | verdict "
-        "| rms [m/s^2] | rms change | peak [m/s^2] | peak change | travel [m] | fidelity |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | controller | late share / tolerated | tripped at step | command latency p50 / p99 [ms] "
+        "| verdict | rms [m/s^2] | rms change | peak [m/s^2] | peak change | travel [m] | fidelity | valid |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in records:
         s, m, ref = r.summary, r.metrics, r.reference
@@ -203,16 +246,17 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
             "rms_body_acceleration", "peak_body_acceleration", "peak_suspension_travel"))
         rms_change = rms / ref["rms_body_acceleration"] - 1.0 if ref else float("nan")
         peak_change = peak / ref["peak_body_acceleration"] - 1.0 if ref else float("nan")
-        fidelity = within_fidelity(False, rms_change, peak_change, travel) if ref and m else False
         latency = (f"{1e3 * s['command_latency_p50']:.2f} / {1e3 * s['command_latency_p99']:.2f}"
                    if "command_latency_p50" in s and "command_latency_p99" in s else "-")
         verdict = r.verdict if r.verdict != "invalid" else "invalid: " + "; ".join(r.reasons)[:160]
         if not r.recorded:
             verdict = "not run: " + r.error
-        cells = [r.case, r.controller, f"{100 * r.late_share:.1f} %" if s else "-",
+        share = f"{100 * r.late_share:.3f} %" if s else "-"
+        tolerance = f"{100 * r.tolerance:g} %" if r.tolerance == r.tolerance else "?"
+        cells = [r.case, r.controller, f"{share} / {tolerance}",
                  s.get("tripped_at") if s.get("tripped_at") is not None else "-", latency, verdict,
                  f"{rms:.3g}", f"{100 * rms_change:+.1f} %", f"{peak:.3g}", f"{100 * peak_change:+.1f} %",
-                 f"{travel:.4f}", "yes" if fidelity else "no"]
+                 f"{travel:.4f}", "yes" if r.fidelity else "no", "yes" if r.valid else "no"]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     for case, comparison in comparisons.items():
         lines += ["", f"![realtime {case}]({comparison.figure.name})"]
