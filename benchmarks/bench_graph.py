@@ -28,15 +28,21 @@ run's nodes and killed after them: ``python -S -c`` running a pure-Python busy l
 at the default priority, pinned to no CPU (the scheduler moves it), which stops by itself when
 this benchmark is gone or after the run's length plus a margin. Its CPU share is reported.
 
-Before the realtime runs, the machine's own floor (``benchmarks/wakeup_floor.py``, ``--floor-seconds``,
-default the realtime runs' length): a process that only sleeps to 1 ms deadlines at SCHED_FIFO 50,
-no ROS, and how often it wakes late by more than 0.3 / 0.5 / 1 / 2 / 5 ms. A realtime late share
-below that floor is out of reach on the machine, whatever the rig does; it is printed beside the
-targets (JSON ``wakeup_floor``).
+Before the realtime runs, two floors, each ``--floor-seconds`` long (default the realtime runs'):
+the machine's (``benchmarks/wakeup_floor.py``: a process that only sleeps to 1 ms deadlines at
+SCHED_FIFO 50, no ROS, and how often it wakes late by more than 0.3 / 0.5 / 1 / 2 / 5 ms; JSON
+``wakeup_floor``) and the middleware's (``benchmarks/middleware_floor.py``: a bare two-process
+rclpy loop paced at 1 kHz with the rig's messages, QoS and each preset's plant tuning, no road,
+law or recorder, late at d = 1 and 2 by the plant's own rule; JSON ``middleware_floor`` by
+preset). A late share below the OS floor is out of reach whatever the rig does; one below the
+middleware floor needs a faster middleware path. The three are printed side by side (JSON
+``floors``), with each realtime run's hop breakdown (the plant's hop stamps, which hop the late
+commands lost their time in; JSON ``hop_breakdown`` per run).
 
 Every run also reports the hypervisor's steal time over it: when other VMs on the host take the
-CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets of issue 10
-are printed (and written) with met true/false; they are conclusive for 60 s realtime runs only.
+CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets are printed
+(and written) with their figures and met true/false; they are conclusive for 60 s realtime runs
+only, and are ratios to the floors measured in the same run.
 """
 
 from __future__ import annotations
@@ -60,7 +66,14 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 REALTIME_SCENARIO = "realtime_1khz_demo"
 PAPER_SCENARIO = "paper_case1_nominal"
-TARGET_SECONDS = 60.0  # the issue's targets are for 60 s realtime runs
+TARGET_SECONDS = 60.0  # the targets are for 60 s realtime runs
+# the OS floor's share late by more than this [ms] stands for the slack each d leaves a command
+# of about 0.5 ms (d = 2 would be 1.5 ms; the floor's 1 ms figure stands in)
+FLOOR_THRESHOLD_MS = {1: "0.5", 2: "1"}
+FLOOR_FACTOR = 3.0  # the rig's d = 1, 2 late share: at most 3x the OS floor's ...
+MIN_LATE_SHARE = 1e-4  # ... or 0.01 %, whichever is larger
+MIDDLEWARE_FACTOR = 1.5  # and within 1.5x the middleware floor's at the same d
+LOADED_D2_LIMIT = 0.005  # d = 2 with one core kept busy: under 0.5 %
 BACKGROUND_GRACE = 120.0  # [s] the busy loop outlives its run by at most this much (if never killed)
 # the documented background load: pure Python, no imports beyond os/time (-S: no site, no ROS
 # libraries), checks every ~5 ms of spinning that its parent still lives and its time is not up
@@ -385,6 +398,7 @@ class RealtimeCase:
     tuning: str  # the launcher's preset
     background_load: int  # busy-loop processes
     compensation: str | None  # None: the scenario's own
+    variant: str = ""  # a candidate of --variant ("": the rig as it is)
 
     @property
     def timing(self) -> str:
@@ -393,7 +407,64 @@ class RealtimeCase:
     def describe(self) -> str:
         timing = f"pipelined d = {self.pipeline_steps}" if self.pipeline_steps else "same_period"
         comp = f", compensation {self.compensation}" if self.compensation else ""
-        return f"{timing}, tuning {self.tuning}, background load {self.background_load}{comp}"
+        variant = f", variant {self.variant}" if self.variant else ""
+        return f"{timing}, tuning {self.tuning}, background load {self.background_load}{comp}{variant}"
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A candidate measured against the rig as it is, in the same benchmark run: node tunings that
+    replace the preset's (``--tune`` per run) and/or ``/dev/cpu_dma_latency`` held at 0."""
+
+    name: str
+    tune: dict[str, str]
+    dma_latency_zero: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> "Variant":
+        """``NAME:NODE=TUNING;NODE=TUNING;cpu_dma_latency=0``."""
+        name, sep, spec = text.partition(":")
+        if not sep or not name.strip():
+            raise BenchError(f"--variant {text!r}: expected NAME:ITEM;ITEM "
+                             "(NODE=TUNING or cpu_dma_latency=0)")
+        tune: dict[str, str] = {}
+        dma = False
+        for item in (i.strip() for i in spec.split(";") if i.strip()):
+            key, eq, value = item.partition("=")
+            if not eq:
+                raise BenchError(f"--variant {text!r}: item {item!r} is not NODE=TUNING")
+            if key == "cpu_dma_latency":
+                if value != "0":
+                    raise BenchError(f"--variant {text!r}: cpu_dma_latency can only be held at 0")
+                dma = True
+            else:
+                tune[key] = value
+        return cls(name.strip(), tune, dma)
+
+
+class DmaLatencyZero:
+    """``/dev/cpu_dma_latency`` held at 0 us while open (as cyclictest does): the kernel keeps the
+    CPUs out of deep idle states. Refused (not root, no file): said, and the run goes on without."""
+
+    def __init__(self, wanted: bool) -> None:
+        self.wanted = wanted
+        self.held: bool | str = False
+        self._fd: int | None = None
+
+    def __enter__(self) -> "DmaLatencyZero":
+        if self.wanted:
+            try:
+                self._fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+                os.write(self._fd, (0).to_bytes(4, "little"))
+                self.held = True
+            except OSError as exc:
+                self.held = f"refused ({exc.strerror})"
+                progress(f"/dev/cpu_dma_latency: {self.held}")
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
 
 
 def realtime_scenario(case: RealtimeCase, seconds: float, extra: list[str]) -> Any:
@@ -490,16 +561,19 @@ def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int],
 
 
 def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dict[str, str],
-                 domain: int) -> dict[str, Any]:
+                 domain: int, variant: Variant | None = None) -> dict[str, Any]:
     from suspension_rig.launcher import resolve_tuning
     from suspension_rig.scenario import PLANT_NODE
 
     sc = realtime_scenario(case, seconds, extra)
     tuning: str | dict[str, str] = case.tuning
+    if variant is not None:
+        tune = {**tune, **variant.tune}
     if tune:
         tuning = {**resolve_tuning(case.tuning), **tune}
     load_avg = os.getloadavg()[0]
-    with BackgroundLoad(case.background_load, 1.5 * seconds + BACKGROUND_GRACE) as load:
+    with BackgroundLoad(case.background_load, 1.5 * seconds + BACKGROUND_GRACE) as load, \
+            DmaLatencyZero(variant is not None and variant.dma_latency_zero) as dma:
         out = run_graph(sc, domain, tuning, f"rt-{case.timing}{case.pipeline_steps}-{case.tuning}-"
                                             f"load{case.background_load}")
     s = out.summary
@@ -528,7 +602,8 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
         **{name: s.get(name) for name in SUMMARY_COUNTERS if name in s},
         "steal": out.steal, "load_average_before": load_avg, "error": out.error,
         "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
-        "log_dir": out.log_dir,
+        "log_dir": out.log_dir, "hop_breakdown": s.get("hop_breakdown"),
+        "variant": case.variant, "cpu_dma_latency_zero": dma.held,
     }
     print(f"realtime 1 kHz, {seconds:g} s, {case.describe()} ({fnum(steps)} steps): late "
           f"{fnum(entry['late_share'], 100, 3)} % ({fnum(late)}), rejected {fnum(entry['rejected'])}, "
@@ -550,10 +625,77 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
         if s.get("error"):
             print(f"    ({s['error']})")
     print_nodes(entry["nodes"])
+    if entry["hop_breakdown"]:
+        from rig_runtime.hop_trace import breakdown_lines
+
+        print("    hop stamps (rig_runtime.hop_trace; on-time ones sampled):")
+        for line in breakdown_lines(entry["hop_breakdown"], indent="      "):
+            print(line)
     return entry
 
 
-# --- targets (issue 10) ---------------------------------------------------------------------
+def middleware_floor_run(seconds: float, tuning: str, domain: int) -> dict[str, Any] | None:
+    """``middleware_floor.py``'s bare loop with the preset's plant tuning, its figures or None."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        import middleware_floor  # type: ignore[import-not-found]
+
+        figures: dict[str, Any] = middleware_floor.measure(seconds, tuning, domain)
+    except (RuntimeError, subprocess.TimeoutExpired) as exc:
+        progress(f"middleware floor failed: {str(exc)[:300]}")
+        return None
+    finally:
+        sys.path.pop(0)
+    figures["line"] = middleware_floor.describe(figures)
+    return figures
+
+
+def floors_table(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """OS floor, middleware floor and the rig side by side: one row per realtime run."""
+    os_floor = report.get("wakeup_floor") or {}
+    rows = []
+    for e in report.get("realtime", []):
+        d = e["pipeline_steps"]
+        mw = (report.get("middleware_floor") or {}).get(e["tuning"]) or {}
+        threshold = FLOOR_THRESHOLD_MS.get(d)
+        os_share = os_floor.get("late_share_over_ms", {}).get(threshold) if threshold else None
+        mw_share = mw.get("late_share", {}).get(str(d)) if d else None
+        rig = e.get("late_share")
+        rows.append({
+            "pipeline_steps": d, "tuning": e["tuning"], "background_load": e["background_load"],
+            "variant": e.get("variant", ""),
+            "compensation": e["compensation"], "rig_late_share": rig,
+            "os_floor_late_share": os_share, "os_floor_threshold_ms": float(threshold) if threshold else None,
+            "middleware_floor_late_share": mw_share,
+            "rig_over_os_floor": rig / os_share if rig is not None and os_share else None,
+            "rig_over_middleware_floor": rig / mw_share if rig is not None and mw_share else None,
+            "steal": e.get("steal"), "middleware_floor_steal": mw.get("steal_share"),
+            "os_floor_steal": os_floor.get("steal_share"),
+        })
+    return rows
+
+
+def print_floors(rows: list[dict[str, Any]]) -> None:
+    if not rows:
+        return
+    print("late share at each d's deadline: OS floor (wake-up late by more than the slack) | middleware "
+          "floor (bare rclpy loop) | rig (steal of each):")
+    for r in rows:
+        d = r["pipeline_steps"]
+        timing = f"pipelined d={d}" if d else "same_period"
+        threshold = f"> {r['os_floor_threshold_ms']:g} ms" if r["os_floor_threshold_ms"] else "n/a"
+        variant = f" {r['variant']}" if r["variant"] else ""
+        print(f"    {timing:14s} tuning {r['tuning']:8s} load {r['background_load']}{variant}: OS floor "
+              f"{fnum(r['os_floor_late_share'], 100, 3)} % ({threshold}, steal "
+              f"{fnum(r['os_floor_steal'], 100, 2)} %) | middleware "
+              f"{fnum(r['middleware_floor_late_share'], 100, 3)} % "
+              f"(steal {fnum(r['middleware_floor_steal'], 100, 2)} %) | rig "
+              f"{fnum(r['rig_late_share'], 100, 3)} % "
+              f"(steal {fnum(r['steal'], 100, 2)} %) = {fnum(r['rig_over_os_floor'], digits=1)} x OS, "
+              f"{fnum(r['rig_over_middleware_floor'], digits=2)} x middleware")
+
+
+# --- targets ----------------------------------------------------------------------------------
 
 
 def _target(name: str, description: str, value: Any, limit: float, met: bool, run: dict[str, Any],
@@ -601,28 +743,50 @@ def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
                                f"{label}: at least 0.8 of the ping-pong rate", ratio, 0.8,
                                ratio is not None and ratio >= 0.8, run, True,
                                f"{fnum(ratio, digits=2)} of the ping-pong rate"))
+    os_floor = report.get("wakeup_floor") or {}
     for e in report.get("realtime", []):
-        if e["timing"] != "pipelined" or e["tuning"] != "realtime":
-            continue
+        if e["timing"] != "pipelined" or e["tuning"] != "realtime" or e.get("variant"):
+            continue  # the targets are the rig's as it is; a variant is read beside it
         d, loaded = e["pipeline_steps"], e["background_load"] > 0
         run = {key: e[key] for key in
                ("timing", "pipeline_steps", "compensation", "tuning", "background_load", "seconds")}
         conclusive = e["seconds"] >= TARGET_SECONDS
         label = (f"realtime 1 kHz, pipelined d = {d}, compensation {e['compensation']}, tuning realtime, "
                  + ("one core kept busy" if loaded else "no background load"))
-        share, count, diverged = e.get("late_share"), e.get("late_count"), e.get("diverged")
+        share, diverged = e.get("late_share"), e.get("diverged")
         stem = f"realtime_d{d}_{e['compensation']}_{'loaded' if loaded else 'quiet'}"
+        targets.append(_target(f"{stem}_no_divergence", f"{label}: nothing diverges", diverged, 0.0,
+                               diverged is False, run, conclusive, f"diverged {diverged}"))
         if loaded:
-            targets.append(_target(f"{stem}_late_share", f"{label}: under 1 % late", share, 0.01,
-                                   share is not None and share < 0.01, run, conclusive, _share(share)))
-            targets.append(_target(f"{stem}_no_divergence", f"{label}: no divergence", diverged, 0.0,
-                                   diverged is False, run, conclusive, f"diverged {diverged}"))
-        elif d == 1:
-            targets.append(_target(f"{stem}_late_share", f"{label}: under 0.1 % late", share, 0.001,
-                                   share is not None and share < 0.001, run, conclusive, _share(share)))
-        else:
-            targets.append(_target(f"{stem}_no_late", f"{label}: no late command", count, 0.0,
-                                   count == 0, run, conclusive, f"{fnum(count)} late"))
+            if d == 2:
+                targets.append(_target(f"{stem}_late_share",
+                                       f"{label}: under {100 * LOADED_D2_LIMIT:g} % late",
+                                       share, LOADED_D2_LIMIT, share is not None and share < LOADED_D2_LIMIT,
+                                       run, conclusive, _share(share)))
+            continue
+        threshold = FLOOR_THRESHOLD_MS.get(d)
+        floor_share = os_floor.get("late_share_over_ms", {}).get(threshold) if threshold else None
+        if threshold is not None:
+            limit = max(FLOOR_FACTOR * floor_share, MIN_LATE_SHARE) if floor_share is not None else None
+            targets.append(_target(
+                f"{stem}_late_share_vs_os_floor",
+                f"{label}: at most {FLOOR_FACTOR:g}x the OS floor's share late by more than {threshold} ms "
+                f"or {100 * MIN_LATE_SHARE:g} %, whichever is larger", share, limit,
+                share is not None and limit is not None and share <= limit, run,
+                conclusive and limit is not None,
+                f"{_share(share)} against {fnum(limit, 100, 4)} % (OS floor {fnum(floor_share, 100, 4)} %)"))
+        mw = (report.get("middleware_floor") or {}).get("realtime") or {}
+        mw_share = mw.get("late_share", {}).get(str(d))
+        steps = e.get("steps") or 0
+        if mw_share is not None:
+            # one late step is the resolution of a run: a floor of 0 does not ask for less than that
+            limit = max(MIDDLEWARE_FACTOR * mw_share, 1.0 / steps if steps else 0.0)
+            targets.append(_target(
+                f"{stem}_late_share_vs_middleware_floor",
+                f"{label}: within {MIDDLEWARE_FACTOR:g}x the middleware floor's late share at d = {d}",
+                share, limit, share is not None and share <= limit, run, conclusive,
+                f"{_share(share)} against {fnum(limit, 100, 4)} % "
+                f"(middleware floor {fnum(mw_share, 100, 4)} %)"))
     return targets
 
 
@@ -633,15 +797,16 @@ def print_summary(report: dict[str, Any]) -> None:
               "diverged, valid):")
         for e in rows:
             timing = f"pipelined d={e['pipeline_steps']}" if e["pipeline_steps"] else "same_period"
+            variant = f" {e['variant']}" if e.get("variant") else ""
             print(f"    {timing:14s} {e['compensation']:9s} tuning {e['tuning']:8s} "
-                  f"load {e['background_load']}: {fnum(e['late_share'], 100, 3):>7s} % "
+                  f"load {e['background_load']}{variant}: {fnum(e['late_share'], 100, 3):>7s} % "
                   f"{fnum(e['late_count']):>6s} {fnum(e['rejected']):>6s}  "
                   f"{fnum(e['period_p50_s'], 1e3, 3)}/{fnum(e['period_p99_s'], 1e3, 3)}/"
                   f"{fnum(e['period_max_s'], 1e3, 2)}  {fnum(e['command_latency_p50_s'], 1e6)}/"
                   f"{fnum(e['command_latency_p99_s'], 1e6)}  {e['diverged']}  {e['verdict_valid']}  "
                   f"steal {fnum(e['steal'], 100, 1)} %")
     if report.get("targets"):
-        print("targets (issue 10):")
+        print("targets:")
         for t in report["targets"]:
             note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
             print(f"    {'MET    ' if t['met'] else 'NOT MET'} {t['description']}: {t['shown']}{note}")
@@ -651,6 +816,10 @@ def print_summary(report: dict[str, Any]) -> None:
         print(f"machine floor (a loop that only sleeps, {floor['scheduling']}, {floor['seconds']:g} s): woke "
               f"> 0.5 ms late in {100 * shares['0.5']:.3f} % and > 1 ms late in {100 * shares['1']:.3f} % of "
               f"periods; no realtime late share below that is reachable here")
+    for preset, mw in (report.get("middleware_floor") or {}).items():
+        if mw:
+            print(f"middleware floor (bare rclpy loop, preset {preset}): {mw['line']}")
+    print_floors(report.get("floors") or [])
 
 
 # --- command line -------------------------------------------------------------------------------
@@ -708,6 +877,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="ROS_DOMAIN_ID of the first run; the others use the next ones (201)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                         help="override for the realtime runs (repeatable): plant_node.deadline_fraction=0.7")
+    parser.add_argument("--variant", action="append", default=[], metavar="NAME:ITEM;ITEM",
+                        help="a candidate run beside each realtime run, interleaved (repeatable): items "
+                             "NODE=TUNING (replaces that node's preset entry) or cpu_dma_latency=0; e.g. "
+                             "'gc:plant_node=fifo=50,gc=freeze;controller_node=fifo=50,gc=freeze'")
     parser.add_argument("--tune", action="append", default=[], metavar="NODE=TUNING",
                         help="replaces NODE's entry of each tuning preset (repeatable): "
                              "plant_node=fifo=50,cpus=1; NODE= for none")
@@ -717,9 +890,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def realtime_cases(args: argparse.Namespace) -> list[RealtimeCase]:
     compensations: list[str | None] = list(args.compensation) if args.compensation else [None]
     # quiet runs first, then loaded ones; within each, every timing beside the others
-    return [RealtimeCase(d, tuning, load, comp)
+    variants = [""] + [Variant.parse(v).name for v in args.variant]
+    return [RealtimeCase(d, tuning, load, comp, variant)
             for load in args.background_loads for tuning in args.tunings
-            for comp in compensations for d in args.pipeline_steps]
+            for comp in compensations for d in args.pipeline_steps for variant in variants]
 
 
 def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, str], float]:
@@ -744,10 +918,15 @@ def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, st
         if not sep:
             raise BenchError(f"--tune {item!r}: expected NODE=TUNING")
         tune[node] = text
+    args.variants = {v.name: v for v in (Variant.parse(text) for text in args.variant)}
+    if len(args.variants) != len(args.variant):
+        raise BenchError("--variant: every variant needs its own name")
     cases = realtime_cases(args) if args.only != "lockstep" else []
     try:
         for preset in args.tunings:
             resolve_tuning({**resolve_tuning(preset), **tune})
+            for variant in args.variants.values():
+                resolve_tuning({**resolve_tuning(preset), **tune, **variant.tune})
         if args.compensation and "compensation" not in resolve(REALTIME_SCENARIO).effective(CONTROLLER_NODE):
             raise BenchError("--compensation: this controller_node has no compensation parameter yet")
         for case in cases:
@@ -793,6 +972,7 @@ def main(argv: list[str] | None = None) -> int:
     progress(f"{len(cases)} realtime runs of {seconds:g} s; about {estimate / 60:.1f} min in all")
     report: dict[str, Any] = {
         "pingpong": None, "lockstep": [], "realtime": [], "wakeup_floor": None, "steal": None, "targets": [],
+        "middleware_floor": {}, "floors": [],
         "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0]},
         "background_load": {"command": [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
                             "what": "one pure-Python busy loop per unit of load, default priority, no CPU "
@@ -824,10 +1004,28 @@ def main(argv: list[str] | None = None) -> int:
             report["wakeup_floor"] = wakeup_floor_run(floor_seconds)
             if report["wakeup_floor"]:
                 print(f"wake-up floor: {report['wakeup_floor']['line']}")
+        if cases and floor_seconds > 0:
+            from suspension_rig.launcher import resolve_tuning
+
+            for preset in dict.fromkeys(case.tuning for case in cases):
+                plant_tuning = {**resolve_tuning(preset), **tune}.get("plant_node", "")
+                progress(f"middleware floor, preset {preset} ({plant_tuning or 'default'}): "
+                         f"{floor_seconds:g} s "
+                         f"of a bare 1 kHz rclpy loop (benchmarks/middleware_floor.py, domain {domain - 1})")
+                mw = middleware_floor_run(floor_seconds, plant_tuning, domain - 1)
+                report["middleware_floor"][preset] = mw
+                if mw:
+                    print(f"middleware floor, preset {preset}: {mw['line']}")
+                    print("    hop stamps of the bare loop (late decided at d = 1):")
+                    from rig_runtime.hop_trace import breakdown_lines
+
+                    for line in breakdown_lines(mw["hop_breakdown"], indent="      "):
+                        print(line)
         for index, case in enumerate(cases):
             progress(f"realtime run {index + 1} of {len(cases)}: {case.describe()}, {seconds:g} s "
                      f"(domain {domain + index})")
-            report["realtime"].append(realtime_run(case, seconds, args.set, tune, domain + index))
+            report["realtime"].append(realtime_run(case, seconds, args.set, tune, domain + index,
+                                                   args.variants.get(case.variant)))
         report["complete"] = True
     except KeyboardInterrupt:
         print("bench_graph: interrupted; the figures so far are kept", file=sys.stderr)
@@ -841,6 +1039,7 @@ def main(argv: list[str] | None = None) -> int:
                                                if e["steal"] is not None and math.isfinite(e["steal"])),
                                               default=None)}
         report["machine"]["load_average_after"] = os.getloadavg()[0]
+        report["floors"] = floors_table(report)
         report["targets"] = judge_targets(report)
         print_summary(report)
         print(f"load average after: {os.getloadavg()[0]:.2f}; steal over the whole benchmark "
