@@ -51,6 +51,7 @@ from rig_runtime.node_parameters import NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
+    LoopLogger,
     RigNode,
     declare_from_specs,
     main_for,
@@ -182,10 +183,12 @@ class PlantNode(RigNode):
         self._last_fallback = False
         self._last_clipped = False
         self._held_road = 0.0  # r(t_k) as the plant holds it: end of the last road segment
-        self._rejected_command_log = IncidentLog(self.get_logger(), "rejected command")
-        self._rejected_road_log = IncidentLog(self.get_logger(), "rejected road sample")
-        self._fallback_log = IncidentLog(self.get_logger(), "command fallback")
-        self._clipped_log = IncidentLog(self.get_logger(), "command clipped")
+        # on the loop's path: rclpy's logger costs 0.6-5 ms a line, LoopLogger 10 us
+        loop_logger = LoopLogger(self.get_logger(), "plant_node loop")
+        self._rejected_command_log = IncidentLog(loop_logger, "rejected command")
+        self._rejected_road_log = IncidentLog(loop_logger, "rejected road sample")
+        self._fallback_log = IncidentLog(loop_logger, "command fallback")
+        self._clipped_log = IncidentLog(loop_logger, "command clipped")
         self.get_logger().info(
             f"run {self.identity.run_id}: {self.mode} at {self.rate_hz:g} Hz, {self.n_steps} steps "
             f"({values['duration']:g} s), substeps {values['substeps']}, "
@@ -356,6 +359,11 @@ class PlantNode(RigNode):
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
+        # realtime: the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING),
+        # the executor serving the rest once a step; lockstep keeps the executor
+        waiter = executor
+        if realtime:
+            waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         wall_start = time.perf_counter()
         schedule_start = wall_start
@@ -365,7 +373,7 @@ class PlantNode(RigNode):
         while self.running():
             k = self.k
             if realtime and k > 0:
-                self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
+                self._sleep_until(waiter, schedule_start + (k - schedule_index) * self.dt)
             sent_ns = time.perf_counter_ns()
             self._sent_at[k] = sent = sent_ns * 1e-9
             due_ns = sent_ns  # lockstep and step 0: no schedule
@@ -398,15 +406,15 @@ class PlantNode(RigNode):
                 if self.pipeline_steps:
                     # pipelined: the answer was due when this step started (it had d periods);
                     # only the road, sent ahead, may still be waited for
-                    executor.spin_once(timeout_sec=0.0)
+                    waiter.spin_once(timeout_sec=0.0)
                     late = needed >= 0 and not self.gate.answered(needed)
                     self.hops.close(needed, late, round(scheduled * 1e9))
-                    self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
+                    self._await_realtime(waiter, k, scheduled + self.deadline_fraction * self.dt, None)
                     if late:
                         self.gate.forget(needed)  # arrived while waiting for the road: still late
                 else:
                     deadline = scheduled + self.deadline_fraction * self.dt
-                    late = self._await_realtime(executor, k, deadline, k)
+                    late = self._await_realtime(waiter, k, deadline, k)
                     self.hops.close(k, late, round(deadline * 1e9))
             else:
                 late = False
@@ -429,6 +437,8 @@ class PlantNode(RigNode):
                 self.monitor._diverge(k + 1, str(exc))
             if not self.monitor.diverged:
                 self.monitor.check(k + 1, self.plant.state_tuple())
+            if waiter is not executor:
+                executor.spin_once(timeout_sec=0.0)  # parameter services, between the loop's messages
             self.k = k + 1
             if self.monitor.diverged:
                 # the rig's emergency stop: the last (non-physical) state is published for the

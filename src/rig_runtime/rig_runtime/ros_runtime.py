@@ -86,6 +86,79 @@ def rig_qos(depth: int = RIG_QOS_DEPTH) -> QoSProfile:
     )
 
 
+class LoopLogger:
+    """A node's logger for lines written on the loop's path (incident logs): the same output
+    (console, /rosout, the log file: rcutils' handlers), without rclpy's per-call caller lookup.
+    rclpy's ``Logger.log`` identifies its caller through ``inspect``, which reads the source file:
+    0.6 ms a line at the median here, 5 ms at p90, against 9 us for the rcutils call itself, and a
+    1 kHz loop that logs its first late commands made more of them late that way."""
+
+    def __init__(self, logger: Any, where: str = "loop") -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.logging import LoggingSeverity
+
+        self._log_call = rclpy_implementation.rclpy_logging_rcutils_log
+        self._logger = logger
+        self._name = logger.name
+        self._where = where
+        self._severity = {"debug": LoggingSeverity.DEBUG, "info": LoggingSeverity.INFO,
+                          "warning": LoggingSeverity.WARN, "error": LoggingSeverity.ERROR}
+
+    def _log(self, level: str, message: str) -> None:
+        severity = self._severity[level]
+        if self._logger.is_enabled_for(severity):
+            self._log_call(severity, self._name, message, self._where, __file__, 0)
+
+    def info(self, message: str) -> None:
+        self._log("info", message)
+
+    def warning(self, message: str) -> None:
+        self._log("warning", message)
+
+    def error(self, message: str) -> None:
+        self._log("error", message)
+
+
+class LoopWaiter:
+    """The loop's subscriptions taken from one reused rcl wait set: ``spin_once(timeout)`` waits
+    for any of them and runs their callbacks for every message taken, as the executor would, but
+    without the executor on the path. Measured on the bare two-process 1 kHz loop
+    (benchmarks/middleware_floor.py, interleaved, load 12-15): late at d = 1 in 0.5-0.9 % of the
+    steps against 3.8-9.9 % with the EventsExecutor's ``spin_once``. Everything else of the node
+    (parameter services, other subscriptions) stays with the executor: ``serve(executor)``."""
+
+    def __init__(self, subscriptions: Sequence[Any], context: Any = None) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        self._subs = list(subscriptions)
+        handle = (context or rclpy.get_default_context()).handle
+        self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, handle)
+
+    def spin_once(self, timeout_sec: float = 0.0) -> None:
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(max(0, round(timeout_sec * 1e9)))
+        ready = ws.get_ready_entities("subscription")
+        if not ready:
+            return
+        for sub in self._subs:
+            if sub.handle.pointer in ready:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    sub.callback(taken[0])
+
+
+def loop_waiter(executor: Any, subscriptions: Sequence[Any]) -> Any:
+    """What a node's loop waits in: a ``LoopWaiter`` over ``subscriptions`` with ``wait=set`` in
+    ``RIG_PROCESS_TUNING``, else the executor itself."""
+    try:
+        wanted = process_tuning_from_environment().wait_set
+    except NodeConfigError:
+        wanted = False  # already refused at start-up
+    return LoopWaiter(subscriptions) if wanted else executor
+
+
 def stamp_for_step(step: int, rate_hz: float) -> Time:
     """Sim time of sample k, t_k = k / rate_hz, rounded to the nanosecond."""
     ns = round(step * 1_000_000_000 / rate_hz)
@@ -245,6 +318,8 @@ def apply_started_tuning(name: str, tuning: ProcessTuning | None = None) -> str:
             print(f"{name}: process tuning: DDS threads' SCHED_FIFO {tuning.dds_fifo_priority} "
                   f"refused ({exc})",
                   file=sys.stderr, flush=True)
+    if tuning.wait_set:
+        applied.append("wait=set")  # the nodes' loops read it back (loop_waiter)
     if tuning.gc_freeze:
         gc.collect()
         gc.freeze()  # start-up's objects (messages, the law, numba's) are never scanned again

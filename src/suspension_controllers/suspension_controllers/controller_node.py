@@ -64,8 +64,11 @@ from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
+    SPIN_TIMEOUT,
+    LoopLogger,
     RigNode,
     declare_from_specs,
+    loop_waiter,
     main_for,
     rig_qos,
     seconds,
@@ -131,8 +134,9 @@ class ControllerNode(RigNode):
         self._status_msg = ControllerStatus()
         self.identity = RunIdentity(self._values["run_id"])
         logger = self.get_logger()
-        self.law_failures = IncidentLog(logger, "law failure", level="error")
-        self.gaps = IncidentLog(logger, "states skipped", level="info")
+        loop_logger = LoopLogger(logger, "controller_node loop")  # 10 us a line, rclpy's 0.6-5 ms
+        self.law_failures = IncidentLog(loop_logger, "law failure", level="error")
+        self.gaps = IncidentLog(loop_logger, "states skipped", level="info")
         self.skipped_states = 0
 
         qos = rig_qos()
@@ -180,7 +184,14 @@ class ControllerNode(RigNode):
         self.state_sub = self.create_subscription(
             PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
-        return super().run(executor)
+        waiter = loop_waiter(executor, [self.state_sub])
+        if waiter is executor:
+            return super().run(executor)
+        # wait=set: states from the wait set; the executor serves parameter changes between them
+        while self.running():
+            waiter.spin_once(timeout_sec=SPIN_TIMEOUT)
+            executor.spin_once(timeout_sec=0.0)
+        return self.exit_code()
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
