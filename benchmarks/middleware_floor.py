@@ -39,6 +39,7 @@ PERIOD = 1e-3  # [s] the rig's 1 kHz
 DEADLINE_FRACTION = 0.7  # plant_node's default, for the same_period figure
 DELAYS = (1, 2)  # the pipelined d the plant decides lateness for at each step
 STARTUP_TIMEOUT = 30.0  # [s]
+TAKES = ("executor", "waitset")  # how both processes take their messages
 STATE_TOPIC = "/floor/state"
 COMMAND_TOPIC = "/floor/command"
 
@@ -56,7 +57,28 @@ def _start(name: str) -> Any:
     return in_effect
 
 
-def run_controller() -> int:
+class WaitSetTaker:
+    """Messages of one subscription taken from a reused rcl wait set instead of an executor's
+    ``spin_once``: the candidate for the critical path without the executor's bookkeeping."""
+
+    def __init__(self, sub: Any, msg_type: Any, handle: Any) -> None:
+        import rclpy
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._sub, self._type, self._handle = sub, msg_type, handle
+        self._ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, rclpy.get_default_context().handle)
+
+    def spin_once(self, timeout_sec: float) -> None:
+        ws = self._ws
+        ws.clear_entities()
+        ws.add_subscription(self._sub.handle)
+        ws.wait(max(0, round(timeout_sec * 1e9)))
+        if ws.get_ready_entities("subscription"):
+            while (taken := self._sub.handle.take_message(self._type, False)) is not None:
+                self._handle(taken[0])
+
+
+def run_controller(take: str = "executor") -> int:
     """Answer every state with a stamped ValveCommand until SIGINT/SIGTERM."""
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -85,20 +107,21 @@ def run_controller() -> int:
         command.command_sent_ns = time.perf_counter_ns()
         pub.publish(command)
 
-    node.create_subscription(PlantState, STATE_TOPIC, answer, rig_qos(depth=3))
-    executor = EventsExecutor()
+    sub = node.create_subscription(PlantState, STATE_TOPIC, answer, rig_qos(depth=3))
+    executor: Any = EventsExecutor()
     executor.add_node(node)
+    if take == "waitset":
+        executor = WaitSetTaker(sub, PlantState, answer)
     apply_started_tuning("floor_controller")
     parent = os.getppid()
     while not stop and os.getppid() == parent:
         executor.spin_once(timeout_sec=0.1)
-    executor.shutdown(timeout_sec=1.0)
     node.destroy_node()
     rclpy.shutdown()
     return 0
 
 
-def run_plant(seconds: float) -> dict[str, Any]:
+def run_plant(seconds: float, take: str = "executor") -> dict[str, Any]:
     """The paced loop; its figures."""
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -120,7 +143,7 @@ def run_plant(seconds: float) -> dict[str, Any]:
         trace.taken(step, msg.state_taken_ns, msg.law_done_ns, msg.command_sent_ns, taken)
 
     sub = node.create_subscription(ValveCommand, COMMAND_TOPIC, on_command, rig_qos())
-    executor = EventsExecutor()
+    executor: Any = EventsExecutor()
     executor.add_node(node)
     in_effect = ",".join(t for t in (in_effect, apply_started_tuning("floor_plant")) if t and t != "default")
     give_up = time.monotonic() + STARTUP_TIMEOUT
@@ -128,6 +151,8 @@ def run_plant(seconds: float) -> dict[str, Any]:
         if time.monotonic() > give_up:
             raise RuntimeError("the floor's controller process did not match within 30 s")
         executor.spin_once(timeout_sec=0.05)
+    if take == "waitset":  # matched through the executor; the loop takes from the wait set
+        executor = WaitSetTaker(sub, ValveCommand, on_command)
     state = PlantState()
     state.header.frame_id = "quarter_car"
     state.run_id = "floor"
@@ -180,11 +205,10 @@ def run_plant(seconds: float) -> dict[str, Any]:
                         or r.command_taken - r.scheduled > DEADLINE_FRACTION * period_ns]
     round_trips = sorted((r.command_taken - r.state_sent) / 1e3 for r in records
                          if r.command_taken and r.state_sent and not r.late)
-    executor.shutdown(timeout_sec=1.0)
     node.destroy_node()
     rclpy.shutdown()
     return {
-        "seconds": n * PERIOD, "steps": n, "process_tuning": in_effect or "default",
+        "seconds": n * PERIOD, "steps": n, "take": take, "process_tuning": in_effect or "default",
         "late_share": {str(d): late[d] / decided[d] for d in DELAYS},
         "late_count": {str(d): late[d] for d in DELAYS},
         # from the kept records (all late ones at d = 1, a sample of the rest): indicative
@@ -200,7 +224,8 @@ def _cpu_ticks() -> list[int]:
         return [int(v) for v in stat.readline().split()[1:9]]
 
 
-def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None = None) -> dict[str, Any]:
+def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None = None,
+            take: str = "executor") -> dict[str, Any]:
     """Run both processes on ``domain_id`` with ``RIG_PROCESS_TUNING=tuning`` (one for each
     process: ``plant=...;controller=...`` is not needed, the preset gives both the same); figures."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), RIG_PROCESS_TUNING=tuning)
@@ -208,10 +233,12 @@ def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None =
     me = [sys.executable, str(Path(__file__).resolve())]
     ticks = _cpu_ticks()
     load = os.getloadavg()[0]
-    controller = subprocess.Popen([*me, "--role", "controller"], env=env, stdin=subprocess.DEVNULL,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    controller = subprocess.Popen([*me, "--role", "controller", "--take", take], env=env,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        plant = subprocess.run([*me, "--role", "plant", "--seconds", f"{seconds:g}"], env=env,
+        plant = subprocess.run([*me, "--role", "plant", "--seconds", f"{seconds:g}", "--take", take],
+                               env=env,
                                capture_output=True, text=True, check=False,
                                timeout=timeout or seconds + STARTUP_TIMEOUT + 30)
     finally:
@@ -237,7 +264,8 @@ def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None =
 def describe(floor: dict[str, Any]) -> str:
     shares = ", ".join(f"d = {d}: {100 * s:.3f} % ({floor['late_count'][d]})"
                        for d, s in floor["late_share"].items())
-    return (f"{floor['steps']} steps in {floor['seconds']:g} s at {floor['process_tuning']}: late {shares}; "
+    return (f"{floor['steps']} steps in {floor['seconds']:g} s at {floor['process_tuning']} "
+            f"(taking by {floor['take']}): late {shares}; "
             f"round trip p50 {floor['round_trip_p50_us']:.0f} us, p99 {floor['round_trip_p99_us']:.0f} us; "
             f"steal {100 * floor['steal_share']:.2f} %, "
             f"load average before {floor['load_average_before']:.2f}")
@@ -250,20 +278,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the run [s] (default 60)")
     parser.add_argument("--tuning", default="fifo=50",
                         help="RIG_PROCESS_TUNING of both processes (default fifo=50, the realtime preset's)")
+    parser.add_argument("--take", choices=TAKES, default="executor",
+                        help="how both processes take their messages: an EventsExecutor's spin_once, as the "
+                             "rig's nodes (default), or a reused wait set")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID (default: a random one in 100-230)")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="also write the figures as JSON")
     args = parser.parse_args(argv)
     if args.role == "controller":
-        return run_controller()
+        return run_controller(args.take)
     if not 1 <= args.seconds <= 3600:
         parser.error("--seconds must be in [1, 3600]")
     if args.role == "plant":
-        print("FLOOR " + json.dumps(run_plant(args.seconds)), flush=True)
+        print("FLOOR " + json.dumps(run_plant(args.seconds, args.take)), flush=True)
         return 0
     domain = args.domain_id if args.domain_id is not None else random.randint(100, 230)
-    floor = measure(args.seconds, args.tuning, domain)
+    floor = measure(args.seconds, args.tuning, domain, take=args.take)
     print(describe(floor))
     if args.json:
         args.json.write_text(json.dumps(floor, indent=2) + "\n")

@@ -22,8 +22,8 @@ pytestmark = pytest.mark.ros
 STEPS = 300
 
 
-def run(ros_domain_id: int, tmp_path: Path,
-        overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+def run(ros_domain_id: int, tmp_path: Path, overrides: dict[str, Any],
+        tuning: dict[str, str] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     from suspension_rig.launcher import run_scenario
 
     trace = tmp_path / "hops.json"
@@ -32,7 +32,7 @@ def run(ros_domain_id: int, tmp_path: Path,
             "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
             "plant_node.road_timeout": 1.0, "plant_node.hop_trace_file": str(trace)}
     result = run_scenario("realtime_1khz_demo", domain_id=ros_domain_id, log_dir=tmp_path / "logs",
-                          overrides={**base, **overrides})
+                          overrides={**base, **overrides}, process_tuning=tuning)
     assert result.summary["status"] == "done" and result.summary["step"] == STEPS
     return result.summary, json.loads(trace.read_text())
 
@@ -44,10 +44,14 @@ def assert_ordered(records: list[Any]) -> None:
         assert list(stamps) == sorted(stamps), r  # scheduled <= sent <= taken <= done <= sent <= taken
 
 
-def test_realtime_pipelined_stamps_every_hop_in_order(ros_domain_id: int, tmp_path: Path) -> None:
+# the loop waiting in the executor (the default) and in a reused wait set (wait=set)
+@pytest.mark.parametrize("wait", ["executor", "wait=set"])
+def test_realtime_pipelined_stamps_every_hop_in_order(ros_domain_id: int, tmp_path: Path, wait: str) -> None:
+    tuning = None if wait == "executor" else {"plant_node": wait, "controller_node": wait}
     summary, trace = run(ros_domain_id, tmp_path, {"plant_node.mode": "realtime",
                                                     "plant_node.timing": "pipelined",
-                                                    "plant_node.pipeline_steps": 1})
+                                                    "plant_node.pipeline_steps": 1}, tuning)
+    assert summary["process_tuning"] == ("default" if tuning is None else "wait=set")
     assert trace["clock"] == "CLOCK_MONOTONIC" and trace["pipeline_steps"] == 1
     records = records_from_json(trace["records"])
     closed = trace["closed"]

@@ -70,6 +70,7 @@ def thread_report(out: str) -> tuple[str, list[tuple[int, int, int, list[int]]]]
     ("sched=idle,cpus=1", ProcessTuning(idle=True, cpus=(1,))),
     ("fifo=50,dds=52", ProcessTuning(fifo_priority=50, dds_fifo_priority=52)),
     ("fifo=50,gc=freeze", ProcessTuning(fifo_priority=50, gc_freeze=True)),
+    ("fifo=50,wait=set", ProcessTuning(fifo_priority=50, wait_set=True)),
 ])
 def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) -> None:
     tuning = ProcessTuning.parse(text)
@@ -94,6 +95,7 @@ def test_tuning_text_parses_and_prints_back(text: str, expected: ProcessTuning) 
     ("rr=10", "unknown process tuning item"),
     ("dds=0", "1..99"),
     ("gc=off", "must be freeze"),
+    ("wait=poll", "must be set"),
 ])
 def test_tuning_text_is_rejected_with_the_reason(text: str, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):

@@ -266,7 +266,9 @@ class ProcessTuning:
     needed), ``cpus=0+1`` or ``cpus=0-1`` (CPU affinity). Applied once the node is built (its
     DDS threads exist): ``dds=P`` (the process's other threads, the middleware's, on SCHED_FIFO P,
     the Python thread keeping ``fifo``) and ``gc=freeze`` (``gc.freeze()`` after start-up: the
-    objects made until then are never scanned again by the collector).
+    objects made until then are never scanned again by the collector). ``wait=set``: the plant and
+    the controller take the loop's messages from a reused wait set instead of the executor's
+    ``spin_once`` (``ros_runtime.LoopWaiter``; the executor still serves the rest, between steps).
     """
 
     fifo_priority: int | None = None
@@ -275,6 +277,7 @@ class ProcessTuning:
     idle: bool = False
     dds_fifo_priority: int | None = None
     gc_freeze: bool = False
+    wait_set: bool = False
 
     @property
     def empty(self) -> bool:
@@ -295,6 +298,8 @@ class ProcessTuning:
             items.append(f"dds={self.dds_fifo_priority}")
         if self.gc_freeze:
             items.append("gc=freeze")
+        if self.wait_set:
+            items.append("wait=set")
         return ",".join(items)
 
     @classmethod
@@ -323,6 +328,10 @@ class ProcessTuning:
                 fields["idle"] = True
             elif key == "dds":
                 fields["dds_fifo_priority"] = _int_in(key, value, FIFO_PRIORITY_RANGE)
+            elif key == "wait":
+                if value != "set":
+                    raise ValueError(f"process tuning wait must be set (a reused wait set), got {value!r}")
+                fields["wait_set"] = True
             elif key == "gc":
                 if value != "freeze":
                     raise ValueError(f"process tuning gc must be freeze (gc.freeze() after start-up), "
@@ -330,7 +339,7 @@ class ProcessTuning:
                 fields["gc_freeze"] = True
             else:
                 raise ValueError(f"unknown process tuning item {key!r}; known: fifo, nice, sched, cpus, "
-                                 "dds, gc")
+                                 "dds, gc, wait")
         if "fifo_priority" in fields and "nice" in fields:
             raise ValueError("process tuning: fifo and nice exclude each other (nice is for SCHED_OTHER)")
         if "idle" in fields and ("fifo_priority" in fields or "nice" in fields):
