@@ -634,13 +634,14 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
     return entry
 
 
-def middleware_floor_run(seconds: float, tuning: str, domain: int) -> dict[str, Any] | None:
+def middleware_floor_run(seconds: float, tuning: str, domain: int,
+                         take: str = "executor") -> dict[str, Any] | None:
     """``middleware_floor.py``'s bare loop with the preset's plant tuning, its figures or None."""
     sys.path.insert(0, str(Path(__file__).parent))
     try:
         import middleware_floor  # type: ignore[import-not-found]
 
-        figures: dict[str, Any] = middleware_floor.measure(seconds, tuning, domain)
+        figures: dict[str, Any] = middleware_floor.measure(seconds, tuning, domain, take=take)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         progress(f"middleware floor failed: {str(exc)[:300]}")
         return None
@@ -1012,7 +1013,11 @@ def main(argv: list[str] | None = None) -> int:
                 progress(f"middleware floor, preset {preset} ({plant_tuning or 'default'}): "
                          f"{floor_seconds:g} s "
                          f"of a bare 1 kHz rclpy loop (benchmarks/middleware_floor.py, domain {domain - 1})")
-                mw = middleware_floor_run(floor_seconds, plant_tuning, domain - 1)
+                from rig_runtime.node_parameters import ProcessTuning
+
+                # the floor takes its messages as the preset's plant does (wait=set: a reused wait set)
+                take = "waitset" if ProcessTuning.parse(plant_tuning).wait_set else "executor"
+                mw = middleware_floor_run(floor_seconds, plant_tuning, domain - 1, take)
                 report["middleware_floor"][preset] = mw
                 if mw:
                     print(f"middleware floor, preset {preset}: {mw['line']}")
