@@ -241,7 +241,7 @@ def test_realtime_graph_with_the_realtime_preset(ros_domain_id: int, tmp_path: P
                           overrides=realtime_overrides(steps), process_tuning="realtime")
     summary = result.summary
     assert summary["status"] == "done" and summary["step"] == steps
-    assert summary["process_tuning"] == ("fifo=50" if fifo_permitted() else "default")
+    assert summary["process_tuning"] == ("fifo=50,wait=set" if fifo_permitted() else "wait=set")
     road_log = result.nodes["road_node"].log.read_text()
     road = "fifo=40" if fifo_permitted() else "default"
     assert f"process tuning fifo=40 requested, in effect: {road}" in road_log

@@ -10,7 +10,9 @@ before it is asked to, exits non-zero, or has to be killed is a failure: ``Graph
 
 ``process_tuning`` (default: none) sets ``RIG_PROCESS_TUNING`` per node (``ProcessTuning``): the
 preset ``"realtime"`` (``REALTIME_TUNING``) runs the plant and controller, the realtime loop's
-critical pair, with SCHED_FIFO 50, the road at SCHED_FIFO 40 (a starved road loses the run: its
+critical pair, with SCHED_FIFO 50 and their messages taken from a reused wait set (``wait=set``:
+late steps 1.3-3.5 % against 3.8-4.9 % with the executor, interleaved, and on the bare loop 0.5-0.9 %
+against 3.8-9.9 %; docs/nodes.md), the road at SCHED_FIFO 40 (a starved road loses the run: its
 samples come from the lookahead, but a road 100 states behind sends only stale ones) and the
 recorder, which is not on the loop's path, at nice 10. A node that may not raise its priority
 logs that and runs without it; the plant's summary
@@ -120,8 +122,8 @@ STARTUP_ALLOWANCE = 60.0  # [s] process start, imports and discovery, in the def
 # changes and what did not help: other priorities, pinning to CPUs); nice 10 for road and recorder
 # is what an unprivileged user can still do.
 REALTIME_TUNING = {
-    PLANT_NODE: "fifo=50",
-    CONTROLLER_NODE: "fifo=50",
+    PLANT_NODE: "fifo=50,wait=set",
+    CONTROLLER_NODE: "fifo=50,wait=set",
     ROAD_NODE: "fifo=40",  # a starved road loses the run (road_timeout): just below the critical pair
     RECORDER_NODE: "nice=10",
 }
