@@ -725,8 +725,9 @@ def wakeup_floor_run(seconds: float) -> dict[str, Any] | None:
 
 
 def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
-    """Issue 10's benchmark targets over the runs this benchmark made (a run that measured nothing
-    does not meet its target). ``conclusive``: realtime targets need 60 s runs."""
+    """The benchmark's targets over the runs it made, the realtime ones as ratios to the floors
+    measured in the same run (a run that measured nothing does not meet its target).
+    ``conclusive``: realtime targets need 60 s runs."""
     targets = []
     for e in report.get("lockstep", []):
         if e["rate_hz"] != 1000.0:

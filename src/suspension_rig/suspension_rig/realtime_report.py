@@ -6,7 +6,7 @@ paced by the wall clock at 1 kHz, the paper's own gains, one period of declared 
 (pipelined timing, d = 1) and the controller's ``profile`` delay compensation (10 sub-commands a
 period, the law run along its predicted trajectory). Each run's late share, trip and verdict come
 from the plant; its figures from its bag; its fidelity from the same law and case at 20 kHz
-offline (studies.reference_metrics), with the issue's acceptance bounds (studies.within_fidelity).
+offline (studies.reference_metrics), with the fidelity bounds (studies.within_fidelity).
 
 Realtime bags are not deterministic (lateness is the machine's), so they are recorded under
 ``BAGS/realtime_1khz/<case>/<law>`` (node logs in ``<law>.logs`` beside) and not committed; their
