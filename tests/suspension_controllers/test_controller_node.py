@@ -316,3 +316,23 @@ def test_startup_timeout_exits_3_with_one_line(ros_processes: Any) -> None:
     assert "after 1 s: /controller/command has 0 of 1 subscribers" in lines[0]
     assert "Traceback" not in ros_processes.output("controller")
     assert process.returncode == 3
+
+
+def test_taking_states_from_a_wait_set_still_answers_stamps_and_serves_parameters(
+    ros_processes: Any, plant: Any
+) -> None:
+    # wait=set (the realtime preset): states come from the wait set, parameters from the executor
+    settings = {"rate_hz": RATE_HZ, "startup_subscribers": 0, "startup_observers": 1, "controller": "ii"}
+    ros_processes.start("controller", python_module(NODE, *ros_args(settings)),
+                        env={"RIG_PROCESS_TUNING": "wait=set"})
+    plant.wait_for_controller()
+    for k in (0, 1, 2):
+        command, _ = plant.answer(k)
+        assert command.controller == "ii"
+        assert 0 < command.state_taken_ns <= command.law_done_ns <= command.command_sent_ns
+    results = plant.set_parameters({"controller": "backstepping"})
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert plant.get_parameters(["controller"]) == ["backstepping"]
+    command, status = plant.answer(3)
+    assert command.controller == status.controller == "backstepping"
+    assert "wait=set" in ros_processes.output("controller")

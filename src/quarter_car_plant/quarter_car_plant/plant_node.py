@@ -510,7 +510,7 @@ class PlantNode(RigNode):
             if not self.monitor.diverged:
                 self.monitor.check(k + 1, self.plant.state_tuple())
             if waiter is not executor:
-                executor.spin_once(timeout_sec=0.0)  # parameter services, between the loop's messages
+                waiter.serve(executor)  # parameter services, between the loop's messages
             self.k = k + 1
             if self.monitor.diverged:
                 # the rig's emergency stop: the last (non-physical) state is published for the

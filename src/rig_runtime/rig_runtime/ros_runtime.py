@@ -130,12 +130,17 @@ class LoopWaiter:
     steps against 3.8-9.9 % with the EventsExecutor's ``spin_once``. Everything else of the node
     (parameter services, other subscriptions) stays with the executor: ``serve(executor)``."""
 
+    # the executor still queues an event for each message the wait set took (its take then finds
+    # nothing); ``serve`` runs one executor turn per message taken since, so that queue cannot grow
+    # and a parameter request never waits behind it
+
     def __init__(self, subscriptions: Sequence[Any], context: Any = None) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation
 
         self._subs = list(subscriptions)
         handle = (context or rclpy.get_default_context()).handle
         self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, handle)
+        self._taken = 0
 
     def spin_once(self, timeout_sec: float = 0.0) -> None:
         ws = self._wait_set
@@ -149,7 +154,14 @@ class LoopWaiter:
         for sub in self._subs:
             if sub.handle.pointer in ready:
                 while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    self._taken += 1
                     sub.callback(taken[0])
+
+    def serve(self, executor: Any) -> None:
+        """The executor's turn: what else the node serves, and the events of the messages taken here."""
+        turns, self._taken = self._taken + 1, 0
+        for _ in range(turns):
+            executor.spin_once(timeout_sec=0.0)
 
 
 def loop_waiter(executor: Any, subscriptions: Sequence[Any]) -> Any:

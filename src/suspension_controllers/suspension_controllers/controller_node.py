@@ -199,7 +199,7 @@ class ControllerNode(RigNode):
         # wait=set: states from the wait set; the executor serves parameter changes between them
         while self.running():
             waiter.spin_once(timeout_sec=SPIN_TIMEOUT)
-            executor.spin_once(timeout_sec=0.0)
+            waiter.serve(executor)
         return self.exit_code()
 
     # --- laws from parameter values (pure: used by validation too) ---
