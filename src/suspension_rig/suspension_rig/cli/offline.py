@@ -65,6 +65,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from quarter_car_plant.parameters import PlantParameters
     from road_profile.registry import make_profile
     from suspension_controllers.registry import make_controller
+    from suspension_sim.rate_requirements import under_rated_warning
     from suspension_sim.simulator import simulate
 
     if args.plot:
@@ -108,6 +109,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         wall = time.perf_counter() - t0
     except (ValueError, TypeError) as exc:  # TypeError: a --model value that is not a number
         raise RigError(str(exc)) from None
+    # after the run: bad input is one line and nothing else (the run checks it)
+    warning = under_rated_warning(args.controller, args.gain_set, rate, args.delay, args.compensation)
+    if warning:
+        print(f"rig simulate: {warning}", file=sys.stderr, flush=True)
     row = {"controller": args.controller, **result.metrics.as_dict()}
     print(
         f"{args.controller} on {args.road}: {result.settings.n_steps} steps at {rate:g} Hz, "
