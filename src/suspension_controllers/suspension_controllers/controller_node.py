@@ -73,8 +73,11 @@ from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
+    SPIN_TIMEOUT,
+    LoopLogger,
     RigNode,
     declare_from_specs,
+    loop_waiter,
     main_for,
     rig_qos,
     seconds,
@@ -162,8 +165,9 @@ class ControllerNode(RigNode):
         self._status_msg = ControllerStatus()
         self.identity = RunIdentity(self._values["run_id"])
         logger = self.get_logger()
-        self.law_failures = IncidentLog(logger, "law failure", level="error")
-        self.gaps = IncidentLog(logger, "states skipped", level="info")
+        loop_logger = LoopLogger(logger, "controller_node loop")  # 10 us a line, rclpy's 0.6-5 ms
+        self.law_failures = IncidentLog(loop_logger, "law failure", level="error")
+        self.gaps = IncidentLog(loop_logger, "states skipped", level="info")
         self.skipped_states = 0
 
         qos = rig_qos()
@@ -213,7 +217,14 @@ class ControllerNode(RigNode):
         self.state_sub = self.create_subscription(
             PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
-        return super().run(executor)
+        waiter = loop_waiter(executor, [self.state_sub])
+        if waiter is executor:
+            return super().run(executor)
+        # wait=set: states from the wait set; the executor serves parameter changes between them
+        while self.running():
+            waiter.spin_once(timeout_sec=SPIN_TIMEOUT)
+            waiter.serve(executor)
+        return self.exit_code()
 
     def _check_plant(self, executor: Any) -> None:
         """Refuse to start (NodeConfigError: exit 2, one line) when the plant would reject this
@@ -339,6 +350,7 @@ class ControllerNode(RigNode):
 
     # --- the answer to each state ---
     def _on_state(self, msg: PlantState) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC: the hop stamps (rig_runtime.hop_trace)
         if self.failure is not None:
             return  # failed (foreign traffic): the loop is ending, answer nothing more
         reason = self.identity.check(msg.run_id, f"/plant/state step {msg.step}")
@@ -366,7 +378,7 @@ class ControllerNode(RigNode):
                 )
         x = (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
              msg.load_pressure, msg.spool_position)
-        started = time.perf_counter()
+        started = time.perf_counter_ns()
         try:
             u = self._command(k, t, x)
         except (ValueError, ArithmeticError) as exc:  # bad state, or the law diverged/overflowed
@@ -375,7 +387,8 @@ class ControllerNode(RigNode):
             self.law_failures(f"step {k}: {self.law.name} failed: {exc}")
             u = math.nan
             self._started = False
-        compute_time = time.perf_counter() - started
+        law_done_ns = time.perf_counter_ns()
+        compute_time = (law_done_ns - started) * 1e-9
         profile: tuple[float, ...] = ()
         if isinstance(u, tuple):  # compensation profile: the sub-commands of the period it acts in
             profile, u = u, float(u[0])
@@ -391,6 +404,9 @@ class ControllerNode(RigNode):
         command.controller = self.law.name
         command.pipeline_steps = self._values["pipeline_steps"]
         command.profile = list(profile)
+        command.state_taken_ns = taken_ns
+        command.law_done_ns = law_done_ns
+        command.command_sent_ns = time.perf_counter_ns()
         self.command_pub.publish(command)
         self.command_sample.offer(command)
         self._last_step, self._last_x, self._last_command = k, x, command
