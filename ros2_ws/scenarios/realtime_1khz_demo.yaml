@@ -9,10 +9,12 @@
 # predecessor's profile for at most hold_timeout, then 0 V; a controller that misses most of its
 # deadlines is cut off by the deadline trip (docs/nodes.md). The late share this reaches depends on
 # the machine: benchmarks/bench_graph.py measures it (docs/results/bench_graph).
-# Run it with the launcher's process_tuning="realtime" (plant and controller on SCHED_FIFO where
-# the OS allows it); without privileges nothing changes.
+# It runs with the launcher's realtime process tuning (rig.tuning below: plant and controller on
+# SCHED_FIFO where the OS allows it, road and recorder at nice 10); without privileges nothing
+# changes. `rig graph run --tuning none` runs it untuned.
 rig:
   description: "1 kHz real-time loop, I&I with the paper's gains and profile compensation, paper bump, 10 s"
+  tuning: realtime
 /**:
   ros__parameters:
     rate_hz: 1000.0
@@ -30,6 +32,13 @@ plant_node:
     timing: pipelined
     pipeline_steps: 1
     substeps: 10
+    # the late share a realtime run of this rig tolerates (the main job's realtime section runs
+    # every paper case with it): a late command continues its predecessor's profile for one period
+    # (hold_timeout bounds the hold), and the fidelity bounds judge the run as it happened. 0.1 %
+    # is ten times the benchmark's 1 kHz d = 1 target (0.01 %, or 3x the machine's wake-up floor
+    # beyond 0.5 ms): reachable where the rig meets its targets, not where it is far off them
+    verdict:
+      max_late_share: 0.001
 controller_node:
   ros__parameters:
     controller: ii

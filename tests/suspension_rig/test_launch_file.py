@@ -114,6 +114,16 @@ def test_tuning_reaches_each_node_as_the_launchers_preset(rig_launch: ModuleType
         _launch(rig_launch, tmp_path, monkeypatch, tuning="fast")
 
 
+def test_a_scenario_that_asks_for_the_realtime_tuning_gets_it_by_default(
+        rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    demo = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo")
+    assert {name: node.kwargs["additional_env"] for name, node in demo.nodes.items()} == {
+        name: {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING[name]} for name in demo.nodes
+    }
+    untuned = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo", tuning="none")
+    assert all(node.kwargs["additional_env"] == {} for node in untuned.nodes.values())
+
+
 def test_discovery_range_defaults_to_localhost_and_a_given_one_is_kept(
     rig_launch: ModuleType, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -233,3 +243,29 @@ def test_the_launcher_stops_in_the_same_order(tmp_path: Path) -> None:
     stages = [sorted(s) for s in launch_plan.stop_stages(names)]
     assert [sorted(order[:2]), order[2:]] == [[f"{n}:SIGINT" for n in stage] for stage in stages]
     assert result.ok
+
+
+def test_controller_external_starts_no_controller_and_stops_without_one(
+    rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    launched = _launch(rig_launch, tmp_path, monkeypatch, controller="external", record=str(tmp_path / "bag"))
+    assert set(launched.nodes) == {ROAD_NODE, PLANT_NODE, RECORDER}
+    assert any("an external controller (the plant waits 30 s" in m for m in _logs(launched.actions))
+    after_plant = launched.exit(PLANT_NODE, 0)
+    assert launched.stopped(after_plant) == {ROAD_NODE}
+    assert launched.stopped(launched.exit(ROAD_NODE, 0)) == {RECORDER}
+    assert len(_shutdowns(launched.exit(RECORDER, 0))) == 1
+
+
+def test_the_launcher_refuses_auto_for_an_external_controller() -> None:
+    with pytest.raises(RigError, match="an external controller runs on a domain of its own choosing"):
+        launcher.run_scenario("paper_case1_nominal", domain_id="auto", external_controller=True)
+
+
+def test_an_external_controller_on_the_domain_is_not_another_rig() -> None:
+    found = {"nodes": ["/skyhook_controller", "/controller_node"],
+             "published": ["/controller/command", "/controller/status", "/rosout"]}
+    assert launcher.domain_busy(found, external_controller=True) == ""
+    assert "controller_node" in launcher.domain_busy(found)
+    found["published"].append("/plant/state")  # a plant: that is another rig
+    assert "/plant/state" in launcher.domain_busy(found, external_controller=True)

@@ -22,7 +22,9 @@ traffic). States then carry ``controller_cut_off``, as after the deadline trip, 
 stops sending.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
-last, ``RIG summary {...}`` (with ``verdict``). Exit codes: 0 a valid run, 2 invalid parameters,
+last, ``RIG summary {...}`` (with ``verdict``, and who commanded the valve: ``command_publishers``,
+the nodes publishing /controller/command, and ``controllers``, the ValveCommand.controller values
+received; docs/controller_contract.md). Exit codes: 0 a valid run, 2 invalid parameters,
 3 peers not found at startup, 4 the plant diverged, 5 foreign traffic, 6 the run is invalid
 (interrupted, or a criterion of the verdict failed).
 """
@@ -53,10 +55,12 @@ from quarter_car_plant.single_publisher import SinglePublisher
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
+from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
+    LoopLogger,
     RigNode,
     declare_from_specs,
     main_for,
@@ -73,6 +77,7 @@ VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at th
 RECORDER_FLUSH_SLICE = 0.5  # [s] between looks at a lagging recorder (RECORDER_FLUSH_LIMIT in all)
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
+MAX_NAMED_CONTROLLERS = 8  # the summary names at most this many commanders (a busy domain: many)
 GRAPH_CHECK_PERIOD = 0.01  # [s] of sim time between counts of the inputs' publishers (the ROS graph)
 COMMAND_TOPIC = "/controller/command"
 ROAD_TOPIC = "/road"
@@ -147,6 +152,10 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
+        self.hop_trace_file: str = values["hop_trace_file"]
+        # the critical path's stamps, every late step and a sample of the others (a few dict
+        # operations a step): the summary's breakdown says which hop made the late commands
+        self.hops = HopTrace()
 
         qos = rig_qos()
         self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
@@ -178,6 +187,8 @@ class PlantNode(RigNode):
         self._timing_sampling = ReaderSampling(self, self.timing_pub)
         self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id,
                                      timing=self.timing, pipeline_steps=self.pipeline_steps)
+        self._controllers: set[str] = set()  # ValveCommand.controller values seen
+        self._command_publishers: set[str] = set()  # nodes publishing /controller/command
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
         self._latencies: list[float] = []
         self.controller_lost = False
@@ -190,10 +201,12 @@ class PlantNode(RigNode):
         self._last_fallback = False
         self._last_clipped = False
         self._held_road = 0.0  # r(t_k) as the plant holds it: end of the last road segment
-        self._rejected_command_log = IncidentLog(self.get_logger(), "rejected command")
-        self._rejected_road_log = IncidentLog(self.get_logger(), "rejected road sample")
-        self._fallback_log = IncidentLog(self.get_logger(), "command fallback")
-        self._clipped_log = IncidentLog(self.get_logger(), "command clipped")
+        # on the loop's path: rclpy's logger costs 0.6-5 ms a line, LoopLogger 10 us
+        loop_logger = LoopLogger(self.get_logger(), "plant_node loop")
+        self._rejected_command_log = IncidentLog(loop_logger, "rejected command")
+        self._rejected_road_log = IncidentLog(loop_logger, "rejected road sample")
+        self._fallback_log = IncidentLog(loop_logger, "command fallback")
+        self._clipped_log = IncidentLog(loop_logger, "command clipped")
         self.get_logger().info(
             f"run {self.identity.run_id}: {self.mode} at {self.rate_hz:g} Hz, {self.n_steps} steps "
             f"({values['duration']:g} s), substeps {values['substeps']}, "
@@ -238,11 +251,14 @@ class PlantNode(RigNode):
         return bool(reason)
 
     def _on_command(self, msg: ValveCommand) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
         if not self._admitted(self.commander, self.command_sub):
             return
+        if len(self._controllers) < MAX_NAMED_CONTROLLERS:
+            self._controllers.add(msg.controller)  # the run's summary names who commanded the valve
         if msg.controller != self._commanding_law:
             # the one commander may switch its law (a parameter change): its field follows
             if self._commanding_law:
@@ -267,6 +283,7 @@ class PlantNode(RigNode):
                 )
                 return
             command = tuple(msg.profile)
+        self.hops.taken(step, msg.state_taken_ns, msg.law_done_ns, msg.command_sent_ns, taken_ns)
         reason = self.gate.offer(step, command, self.k - self.pipeline_steps, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
@@ -415,9 +432,15 @@ class PlantNode(RigNode):
                                verdict={"valid": False, "status": "foreign_traffic", "reasons": [refused]})
                 return self.exit_code()
         self.get_logger().info("peers matched; starting")
+        self._note_command_publishers()
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
+        # realtime: the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING),
+        # the executor serving the rest once a step; lockstep keeps the executor
+        waiter = executor
+        if realtime:
+            waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()
@@ -428,8 +451,13 @@ class PlantNode(RigNode):
         while self.running():
             k = self.k
             if realtime and k > 0:
-                self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
-            self._sent_at[k] = sent = time.perf_counter()
+                self._sleep_until(waiter, schedule_start + (k - schedule_index) * self.dt)
+            sent_ns = time.perf_counter_ns()
+            self._sent_at[k] = sent = sent_ns * 1e-9
+            due_ns = sent_ns  # lockstep and step 0: no schedule
+            if realtime and k:
+                due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
+            self.hops.sent(k, due_ns, sent_ns)
             self._publish_state(k)
             if pending_timing is not None:
                 self._publish_timing(*pending_timing)
@@ -444,6 +472,7 @@ class PlantNode(RigNode):
                 # answered (and is warm), not while it is still importing its law
                 self._await_lockstep(executor, 0, 0)
                 late = False
+                self.hops.close(needed, False)
                 schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
                 schedule_index = 0
             elif realtime:
@@ -455,18 +484,22 @@ class PlantNode(RigNode):
                 if self.pipeline_steps:
                     # pipelined: the answer was due when this step started (it had d periods);
                     # only the road, sent ahead, may still be waited for
-                    executor.spin_once(timeout_sec=0.0)
+                    waiter.spin_once(timeout_sec=0.0)
                     late = needed >= 0 and not self.gate.answered(needed)
-                    self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
+                    self.hops.close(needed, late, round(scheduled * 1e9))
+                    self._await_realtime(waiter, k, scheduled + self.deadline_fraction * self.dt, None)
                     if late:
                         self.gate.forget(needed)  # arrived while waiting for the road: still late
                 else:
-                    late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
+                    deadline = scheduled + self.deadline_fraction * self.dt
+                    late = self._await_realtime(waiter, k, deadline, k)
+                    self.hops.close(k, late, round(deadline * 1e9))
             else:
                 late = False
                 # a controller cut off sends nothing more: the plant does not wait for it
                 waited = needed if needed >= 0 and not self.controller_cut_off else None
                 self._await_lockstep(executor, k, waited)
+                self.hops.close(needed, False)
             if not self.running():
                 break
             received = self._received_at.pop(needed, None)
@@ -484,6 +517,8 @@ class PlantNode(RigNode):
                 self.monitor._diverge(k + 1, str(exc))
             if not self.monitor.diverged:
                 self.monitor.check(k + 1, self.plant.state_tuple())
+            if waiter is not executor:
+                waiter.serve(executor)  # parameter services, between the loop's messages
             self.k = k + 1
             if self.monitor.diverged:
                 # the rig's emergency stop: the last (non-physical) state is published for the
@@ -497,6 +532,8 @@ class PlantNode(RigNode):
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
+        self._note_command_publishers()
+        self._write_hop_trace()
         # before the verdict: a recorder that has not acknowledged every state would hold a bag
         # without them, and the verdict it records must say so
         self._unacknowledged = self._flush_for_the_record() if self.startup_observers else ()
@@ -505,6 +542,9 @@ class PlantNode(RigNode):
         rate = self.k / wall if wall else 0.0
         self._progress("summary", status=verdict.status, wall_time=wall, steps_per_second=rate,
                        verdict=verdict.as_dict(), run_id=self.identity.run_id,
+                       command_publishers=sorted(self._command_publishers),
+                       controllers=sorted(self._controllers),
+                       hop_breakdown=self.hops.summary(),
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
@@ -516,6 +556,27 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def _note_command_publishers(self) -> None:
+        for info in self.get_publishers_info_by_topic(COMMAND_TOPIC):
+            if len(self._command_publishers) < MAX_NAMED_CONTROLLERS:
+                self._command_publishers.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+
+    def _write_hop_trace(self) -> None:
+        """The kept hop records (``hop_trace_file``), after the loop: nothing of it is on the loop's path."""
+        if not self.hop_trace_file:
+            return
+        payload = {"clock": "CLOCK_MONOTONIC", "unit": "ns", "rate_hz": self.rate_hz,
+                   "timing": self.timing, "pipeline_steps": self.pipeline_steps, "mode": self.mode,
+                   "fields": ["step", "scheduled", "state_sent", "state_taken", "law_done", "command_sent",
+                              "command_taken", "deadline", "late"],
+                   "closed": {"late": self.hops.late_closed, "on_time": self.hops.on_time_closed},
+                   "records": records_to_json(self.hops.records())}
+        try:
+            with open(self.hop_trace_file, "w", encoding="utf-8") as out:
+                json.dump(payload, out)
+        except OSError as exc:  # the run itself is not invalid for it: say so and go on
+            self.get_logger().error(f"hop_trace_file {self.hop_trace_file}: not written ({exc})")
 
     def _flush_for_the_record(self) -> tuple[str, ...]:
         """Wait until the readers acknowledged every message, the usual ``FLUSH_TIMEOUT``, and on

@@ -68,18 +68,29 @@ from quarter_car_plant.model_parameter_specs import model_values
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
+from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
+    SPIN_TIMEOUT,
+    LoopLogger,
     RigNode,
     declare_from_specs,
+    loop_waiter,
     main_for,
     rig_qos,
     seconds,
     table_validator,
 )
 from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
+from rig_runtime.shared_parameters import (
+    SharedParameter,
+    SharedParameterMismatch,
+    agree,
+    plant_names,
+    plant_pipeline_steps,
+)
 from suspension_controllers.base import Controller, state_components
 from suspension_controllers.controller_node_parameters import (
     controller_classes,
@@ -94,6 +105,7 @@ STARTUP_EXIT = 3  # the subscribers did not match within startup_timeout (as pla
 # [s] longest gap of missed states the law is stepped over; a longer one restarts it (stepping
 # costs 50-100 us a period here, so the catch-up stays below ~0.1 s of wall time)
 MAX_CATCH_UP = 1.0
+PLANT_CHECK_TIMEOUT = 2.0  # [s] to find the plant's parameters at start-up (else not checked)
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -102,6 +114,19 @@ def _finite_or_none(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
+
+
+# what the plant must share with this node: its timeline, and what it accepts in a command (a
+# declared d other than its own, a profile of other than its substeps: rejected, every step)
+SHARED_WITH_PLANT = (
+    SharedParameter("rate_hz", "Hz", ("rate_hz",), lambda p: float(p["rate_hz"])),
+    SharedParameter("pipeline_steps", "samples", ("mode", "timing", "pipeline_steps"), plant_pipeline_steps,
+                    applies=lambda own: bool(own["pipeline_steps"]),
+                    hint="the plant rejects commands planned for another delay; 0 declares none"),
+    SharedParameter("substeps", "", ("substeps",), lambda p: int(p["substeps"]),
+                    applies=lambda own: own["compensation"] == "profile",
+                    hint="the plant rejects a profile of another length"),
+)
 
 
 class ControllerNode(RigNode):
@@ -140,8 +165,9 @@ class ControllerNode(RigNode):
         self._status_msg = ControllerStatus()
         self.identity = RunIdentity(self._values["run_id"])
         logger = self.get_logger()
-        self.law_failures = IncidentLog(logger, "law failure", level="error")
-        self.gaps = IncidentLog(logger, "states skipped", level="info")
+        loop_logger = LoopLogger(logger, "controller_node loop")  # 10 us a line, rclpy's 0.6-5 ms
+        self.law_failures = IncidentLog(loop_logger, "law failure", level="error")
+        self.gaps = IncidentLog(loop_logger, "states skipped", level="info")
         self.skipped_states = 0
 
         qos = rig_qos()
@@ -181,6 +207,8 @@ class ControllerNode(RigNode):
             self.fail(STARTUP_EXIT, f"controller_node: {lacking}; are plant_node (and the recorder) running "
                                     f"on ROS_DOMAIN_ID {domain}?")
             return self.exit_code()
+        if self._values["startup_subscribers"]:
+            self._check_plant(executor)  # the plant is up: it subscribed to our commands
         # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
         # before step 0, so it cannot start while our command and status readers (a recorder)
         # are still unmatched. depth 1: a controller that fell behind answers the newest state and
@@ -189,7 +217,30 @@ class ControllerNode(RigNode):
         self.state_sub = self.create_subscription(
             PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
-        return super().run(executor)
+        waiter = loop_waiter(executor, [self.state_sub])
+        if waiter is executor:
+            return super().run(executor)
+        # wait=set: states from the wait set; the executor serves parameter changes between them
+        while self.running():
+            waiter.spin_once(timeout_sec=SPIN_TIMEOUT)
+            waiter.serve(executor)
+        return self.exit_code()
+
+    def _check_plant(self, executor: Any) -> None:
+        """Refuse to start (NodeConfigError: exit 2, one line) when the plant would reject this
+        node's commands or runs another timeline; a /plant/state publisher that is not a plant_node
+        (no such parameters: a test's or a player's) is not checked."""
+        try:
+            # a moment, not the whole start-up timeout: the plant is up (it subscribed to our commands)
+            plant, values = plant_parameters(self, executor, plant_names(SHARED_WITH_PLANT),
+                                             PLANT_CHECK_TIMEOUT)
+        except PeerNotFound as exc:
+            self.get_logger().warning(f"shared parameters not checked: {exc}")
+            return
+        try:
+            agree("controller_node", plant, self._values, values, SHARED_WITH_PLANT)
+        except SharedParameterMismatch as exc:
+            raise NodeConfigError(str(exc)) from None
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
@@ -299,6 +350,7 @@ class ControllerNode(RigNode):
 
     # --- the answer to each state ---
     def _on_state(self, msg: PlantState) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC: the hop stamps (rig_runtime.hop_trace)
         if self.failure is not None:
             return  # failed (foreign traffic): the loop is ending, answer nothing more
         reason = self.identity.check(msg.run_id, f"/plant/state step {msg.step}")
@@ -326,7 +378,7 @@ class ControllerNode(RigNode):
                 )
         x = (msg.body_position, msg.body_velocity, msg.wheel_position, msg.wheel_velocity,
              msg.load_pressure, msg.spool_position)
-        started = time.perf_counter()
+        started = time.perf_counter_ns()
         try:
             u = self._command(k, t, x)
         except (ValueError, ArithmeticError) as exc:  # bad state, or the law diverged/overflowed
@@ -335,7 +387,8 @@ class ControllerNode(RigNode):
             self.law_failures(f"step {k}: {self.law.name} failed: {exc}")
             u = math.nan
             self._started = False
-        compute_time = time.perf_counter() - started
+        law_done_ns = time.perf_counter_ns()
+        compute_time = (law_done_ns - started) * 1e-9
         profile: tuple[float, ...] = ()
         if isinstance(u, tuple):  # compensation profile: the sub-commands of the period it acts in
             profile, u = u, float(u[0])
@@ -351,6 +404,9 @@ class ControllerNode(RigNode):
         command.controller = self.law.name
         command.pipeline_steps = self._values["pipeline_steps"]
         command.profile = list(profile)
+        command.state_taken_ns = taken_ns
+        command.law_done_ns = law_done_ns
+        command.command_sent_ns = time.perf_counter_ns()
         self.command_pub.publish(command)
         self.command_sample.offer(command)
         self._last_step, self._last_x, self._last_command = k, x, command

@@ -4,6 +4,7 @@
     rig graph run paper_case1_nominal                every law the case compares, one run each
     rig graph run realtime_1khz_demo --set duration=60.0 --domain-id 42
     rig graph run paper_case2_alpha_plus5 --controller ii --record bags/
+    rig graph run paper_case1_nominal --controller external --domain-id 42   a controller of your own
     rig graph show paper_case1_nominal --set plant_node.alpha_scale=1.1   the params file it would use
     rig graph params controller_node                 parameter table (name, default, unit, meaning)
 """
@@ -13,11 +14,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from suspension_rig.errors import RigError
+
+if TYPE_CHECKING:
+    from suspension_rig.scenario import Scenario
 
 EPILOG = """\
 --set takes node.parameter=value (value in YAML: 2000.0, true, [0.0, 0.0]); a name without a node
@@ -94,6 +98,7 @@ def _sets_controller(overrides: list[str]) -> bool:
 def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Path | None]]:
     """Every run of `graph run` validated before the first starts: (law, scenario, bag dir,
     log dir). A bad law, parameter or destination is a RigError here, with nothing started."""
+    from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
     from suspension_rig.destinations import bag_destination_problem, output_dir_problem
     from suspension_rig.scenario import CONTROLLER_NODE, ScenarioError
 
@@ -114,7 +119,9 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
     runs = []
     for law in laws:
         try:
-            run_sc = sc.with_overrides({f"{CONTROLLER_NODE}.controller": law})
+            # external: the device under test is not the rig's node, its law is not the rig's to set
+            run_sc = (sc if law == EXTERNAL_CONTROLLER
+                      else sc.with_overrides({f"{CONTROLLER_NODE}.controller": law}))
         except ScenarioError as exc:
             raise RigError(f"--controller {law}: {exc}") from None
         record_dir = Path(args.record) / sc.name / law if args.record else None
@@ -141,34 +148,55 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
     from suspension_rig.launcher import GraphRunError, run_scenario
 
     runs = plan_runs(args)
     domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
     say = _progress(args.quiet)
     failed: list[str] = []
+    invalid: list[str] = []
     for index, (law, run_sc, record_dir, log_dir) in enumerate(runs, start=1):
         print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
             result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir, process_tuning=args.tuning, view=args.view)
+                                  log_dir=log_dir, process_tuning=run_tuning(args.tuning, run_sc),
+                                  view=args.view, external_controller=law == EXTERNAL_CONTROLLER)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
-            if not args.quiet:
+            # the logs' tails say where a node failed; an invalid run's reason is in the line above
+            # (and its logs are kept, and named)
+            if not args.quiet and not exc.result.invalid_only and len(str(exc).splitlines()) > 1:
                 print("\n".join(str(exc).splitlines()[1:]), file=sys.stderr, flush=True)
-            failed.append(f"{law} (logs in {exc.result.log_dir})")
+            if exc.result.invalid_only:
+                invalid.append(f"{law} (logs in {exc.result.log_dir})")
+            else:
+                failed.append(f"{law} (logs in {exc.result.log_dir})")
             continue
         s = result.summary
         line = (f"{run_sc.name} {law}: {s.get('step')} steps ({run_sc.mode} at {run_sc.rate_hz:g} Hz) in "
                 f"{result.wall_time:.1f} s, {s.get('steps_per_second', 0.0):.0f} steps/s, "
                 f"late {s.get('late_commands')}, rejected {s.get('rejected_commands')}, "
                 f"fallback steps {s.get('fallback_steps')}")
+        if law == EXTERNAL_CONTROLLER:
+            line += f", controller {result.controller} (node {result.controller_node or 'unknown'})"
         if record_dir:
             line += f", bag {record_dir}"
         print(line, flush=True)
-    if failed:
-        raise RigError(f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}", code=1)
+    # a run that ran to its end but broke the verdict's rules is invalid, not failed: the words
+    # tell the user whether to look at the machine (late commands) or at the rig (a crash)
+    problems = [f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}"] if failed else []
+    if invalid:
+        problems.append(f"{len(invalid)} of {len(runs)} runs invalid: {', '.join(invalid)}")
+    if problems:
+        raise RigError("; ".join(problems), code=1)
     return 0
+
+
+def run_tuning(option: str | None, sc: Scenario) -> str:
+    """The process tuning of a run: ``--tuning`` if given, else what the scenario file asks for
+    (``rig.tuning``), else none."""
+    return option or sc.rig.tuning or "none"
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -240,7 +268,8 @@ def register(subparsers: Any) -> None:
     run.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                      help="override a parameter (repeatable)")
     run.add_argument("--controller", action="append", default=[], metavar="LAW",
-                     help="run this law instead of the case's list (repeatable)")
+                     help="run this law instead of the case's list (repeatable); external: start no "
+                          "controller and run against the one on the domain (docs/controller_contract.md)")
     run.add_argument("--record", metavar="DIR",
                      help="record each run with the recorder node into DIR/SCENARIO/LAW (rosbag2 MCAP)")
     run.add_argument("--log-dir", metavar="DIR",
@@ -248,9 +277,10 @@ def register(subparsers: Any) -> None:
                           "default: /tmp/rig-SCENARIO-xxxx, removed after a valid run, kept and named "
                           "after a failed or interrupted one (docs/nodes.md, Logs)")
     run.add_argument("--quiet", action="store_true", help="only the result line of each run")
-    run.add_argument("--tuning", choices=("none", "realtime"), default="none",
+    run.add_argument("--tuning", choices=("none", "realtime"), default=None,
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
-                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning)")
+                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning); "
+                          "default: the scenario's rig.tuning, else none")
     run.add_argument("--view", nargs="?", const={}, default=None, type=_view_endpoint, metavar="[HOST:]PORT",
                      help="also serve the run live to Foxglove (view_node, ws://127.0.0.1:8765 unless given; "
                           "layout docs/foxglove/rig_layout.json, see docs/live_view.md)")
