@@ -187,7 +187,8 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
                  progress: Progress | None = None) -> dict[str, Any]:
     """Figures and metrics of the recorded runs (compare_bags, per case: ``realtime_<case>.png``)
     and the 20 kHz offline reference of each law; returns the comparisons by case."""
-    from suspension_rig.comparison import ADAPTIVE_CONTROLLERS, compare_bags, metrics_rows
+    from suspension_controllers.registry import adaptive_laws
+    from suspension_rig.comparison import compare_bags, metrics_rows
     from suspension_sim.cases import PAPER_CASES, panel_series
     from suspension_sim.studies import reference_run
 
@@ -204,7 +205,7 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
         say(f"comparing the realtime runs of {sc.name} -> {out_dir / ('realtime_' + sc.name)}.png")
         comparison = compare_bags([r.bag for r in mine], out_dir, name=f"realtime_{sc.name}",
                                   title=f"{sc.rig.description or sc.name} (1 kHz realtime, profile, d = 1)",
-                                  references=[panel_series(ref, law in ADAPTIVE_CONTROLLERS)
+                                  references=[panel_series(ref, law in adaptive_laws())
                                               for law, ref in references.items()])
         comparisons[sc.name] = comparison
         rows = {row["bag"]: row for row in metrics_rows(comparison.runs)}
