@@ -225,7 +225,8 @@ def test_rig_laws_and_simulate_with_a_broken_plugin_installed(tmp_path: Path) ->
     assert len(lines) == len(BROKEN_ENTRY_POINTS) - 1
     assert "| skyhook | plugin | suspension_baselines" in listing.stdout  # the baselines still load
     assert "| zero_policy | plugin | broken-laws 0.1" in listing.stdout
-    run = _rig(["simulate", "--controller", "ii", "--duration", "0.2"], tmp_path / "site", tmp_path)
+    run = _rig(["simulate", "--controller", "ii", "--gain-set", "rig_1khz", "--duration", "0.2"],
+               tmp_path / "site", tmp_path)
     assert run.returncode == 0, run.stderr
     assert run.stderr.count("law plugin ") == len(BROKEN_ENTRY_POINTS) - 1  # one line per broken plugin
     assert all(line.startswith("law plugin ") for line in run.stderr.splitlines())
