@@ -19,16 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from suspension_rig.fault_matrix import (
-    FAULTS,
-    ORDERLY_STOP_WITHIN,
-    Check,
-    FaultRow,
-    FaultSettings,
-    _alive,
-    _contiguous_from_zero,
-    markdown,
-)
+from suspension_rig.faults import FAULTS, ORDERLY_STOP_WITHIN, Check, FaultRow, FaultSettings, markdown
+from suspension_rig.faults.bag_reading import contiguous_from_zero
+from suspension_rig.faults.processes import alive
 
 ros = pytest.mark.ros  # the fault tests start real graphs; the checks of the helpers below do not
 
@@ -58,7 +51,7 @@ def run_fault(name: str, settings: FaultSettings) -> FaultRow:
     assert not failed, "promise not kept:\n" + "\n".join(failed) + "\n" + report
     assert row.passed and row.checks
     assert row.pids, "the fault started no process"
-    left = [f"{name} {pid}" for name, pid in row.pids.items() if _alive(pid, None)]
+    left = [f"{name} {pid}" for name, pid in row.pids.items() if alive(pid, None)]
     assert not left, f"rig processes left running: {left}"
     return row
 
@@ -227,10 +220,10 @@ def test_settings_reject_durations_the_faults_cannot_use() -> None:
 
 
 def test_repeated_steps_are_no_gap_but_a_missing_one_is() -> None:
-    assert _contiguous_from_zero([0, 1, 1, 2, 3]) == (True, 3)  # a re-sent state
-    assert _contiguous_from_zero([0, 1, 3]) == (False, 3)
-    assert _contiguous_from_zero([1, 2]) == (False, 2)  # step 0 lost
-    assert _contiguous_from_zero([]) == (True, -1)
+    assert contiguous_from_zero([0, 1, 1, 2, 3]) == (True, 3)  # a re-sent state
+    assert contiguous_from_zero([0, 1, 3]) == (False, 3)
+    assert contiguous_from_zero([1, 2]) == (False, 2)  # step 0 lost
+    assert contiguous_from_zero([]) == (True, -1)
 
 
 def test_a_row_passes_only_if_every_check_does_and_the_table_names_the_failures() -> None:

@@ -44,7 +44,7 @@ def _duration(text: str) -> float:
 
 
 def cmd_faults(args: argparse.Namespace) -> int:
-    from suspension_rig.fault_matrix import FAULTS, FaultSettings, markdown, run_matrix
+    from suspension_rig.faults import FAULTS, FaultSettings, markdown, run_matrix
 
     if args.list:
         for fault in FAULTS.values():
