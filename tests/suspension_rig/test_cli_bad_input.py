@@ -460,13 +460,13 @@ def test_a_supported_plot_format_still_works(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_report_override_uses_the_one_parser() -> None:
-    from suspension_rig.cli import bags as cli_bags
+    from suspension_rig.cli import report as cli_report
 
-    assert cli_bags._report_overrides(["plant_node.rate_hz=1e9"]) == {"plant_node.rate_hz": 1e9}
+    assert cli_report._report_overrides(["plant_node.rate_hz=1e9"]) == {"plant_node.rate_hz": 1e9}
     with pytest.raises(cli.RigError, match="not a list"):
-        cli_bags._report_overrides(["plant_node.initial_state=[1, 2"])
+        cli_report._report_overrides(["plant_node.initial_state=[1, 2"])
     with pytest.raises(cli.RigError, match="given twice"):
-        cli_bags._report_overrides(["duration=1.0", "duration=2.0"])
+        cli_report._report_overrides(["duration=1.0", "duration=2.0"])
 
 
 @pytest.mark.parametrize(

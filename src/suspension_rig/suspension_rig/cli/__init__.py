@@ -22,7 +22,8 @@ VERB_MODULES = (
     "suspension_rig.cli.wrapper_verbs",  # setup and test, which ./rig runs itself
     "suspension_rig.cli.offline",  # offline simulator, paper cases, studies
     "suspension_rig.cli.graph",  # run the ROS node graph for a scenario
-    "suspension_rig.cli.bags",  # record / play / repair / compare / main job report
+    "suspension_rig.cli.bags",  # record / play / info / repair / compare
+    "suspension_rig.cli.report",  # the main job: paper cases through the graph, compared
     "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test
     "suspension_rig.cli.campaign",  # robustness campaigns on Dask
     "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag
