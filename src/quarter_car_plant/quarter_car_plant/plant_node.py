@@ -22,7 +22,9 @@ traffic). States then carry ``controller_cut_off``, as after the deadline trip, 
 stops sending.
 
 stdout carries JSON lines for the launcher: ``RIG started {...}``, ``RIG progress {...}`` and,
-last, ``RIG summary {...}`` (with ``verdict``). Exit codes: 0 a valid run, 2 invalid parameters,
+last, ``RIG summary {...}`` (with ``verdict``, and who commanded the valve: ``command_publishers``,
+the nodes publishing /controller/command, and ``controllers``, the ValveCommand.controller values
+received; docs/controller_contract.md). Exit codes: 0 a valid run, 2 invalid parameters,
 3 peers not found at startup, 4 the plant diverged, 5 foreign traffic, 6 the run is invalid
 (interrupted, or a criterion of the verdict failed).
 """
@@ -73,6 +75,7 @@ VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at th
 RECORDER_FLUSH_SLICE = 0.5  # [s] between looks at a lagging recorder (RECORDER_FLUSH_LIMIT in all)
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
+MAX_NAMED_CONTROLLERS = 8  # the summary names at most this many commanders (a busy domain: many)
 GRAPH_CHECK_PERIOD = 0.01  # [s] of sim time between counts of the inputs' publishers (the ROS graph)
 COMMAND_TOPIC = "/controller/command"
 ROAD_TOPIC = "/road"
@@ -178,6 +181,8 @@ class PlantNode(RigNode):
         self._timing_sampling = ReaderSampling(self, self.timing_pub)
         self._timing_msg = RigTiming(mode=self.mode, nominal_period=self.dt, run_id=self.identity.run_id,
                                      timing=self.timing, pipeline_steps=self.pipeline_steps)
+        self._controllers: set[str] = set()  # ValveCommand.controller values seen
+        self._command_publishers: set[str] = set()  # nodes publishing /controller/command
         self._periods: list[float] = []  # [s] per step, for the summary's statistics
         self._latencies: list[float] = []
         self.controller_lost = False
@@ -243,6 +248,8 @@ class PlantNode(RigNode):
         step = int(msg.state_step)
         if not self._admitted(self.commander, self.command_sub):
             return
+        if len(self._controllers) < MAX_NAMED_CONTROLLERS:
+            self._controllers.add(msg.controller)  # the run's summary names who commanded the valve
         if msg.controller != self._commanding_law:
             # the one commander may switch its law (a parameter change): its field follows
             if self._commanding_law:
@@ -415,6 +422,7 @@ class PlantNode(RigNode):
                                verdict={"valid": False, "status": "foreign_traffic", "reasons": [refused]})
                 return self.exit_code()
         self.get_logger().info("peers matched; starting")
+        self._note_command_publishers()
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
@@ -497,6 +505,7 @@ class PlantNode(RigNode):
             if self.k % progress_every == 0:
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
+        self._note_command_publishers()
         # before the verdict: a recorder that has not acknowledged every state would hold a bag
         # without them, and the verdict it records must say so
         self._unacknowledged = self._flush_for_the_record() if self.startup_observers else ()
@@ -505,6 +514,8 @@ class PlantNode(RigNode):
         rate = self.k / wall if wall else 0.0
         self._progress("summary", status=verdict.status, wall_time=wall, steps_per_second=rate,
                        verdict=verdict.as_dict(), run_id=self.identity.run_id,
+                       command_publishers=sorted(self._command_publishers),
+                       controllers=sorted(self._controllers),
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
@@ -516,6 +527,11 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def _note_command_publishers(self) -> None:
+        for info in self.get_publishers_info_by_topic(COMMAND_TOPIC):
+            if len(self._command_publishers) < MAX_NAMED_CONTROLLERS:
+                self._command_publishers.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
 
     def _flush_for_the_record(self) -> tuple[str, ...]:
         """Wait until the readers acknowledged every message, the usual ``FLUSH_TIMEOUT``, and on

@@ -27,6 +27,7 @@ VERB_MODULES = (
     "suspension_rig.cli.faults",  # the fault matrix, the installation's self-test
     "suspension_rig.cli.campaign",  # robustness campaigns on Dask
     "suspension_rig.cli.view",  # the Foxglove live view of a running graph or a bag
+    "suspension_rig.cli.check_controller",  # the controller contract's conformance check
 )
 
 
