@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from rig_runtime.run_identity import new_run_id
-from suspension_rig.faults.processes import PREPARED_LINE, ros_environment, stop_process
+from suspension_rig.faults.processes import PREPARED_LINE, alive, ros_environment, stop_process
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.faults.session import Session, Watch
 from suspension_rig.faults.settings import Fault, FaultSettings
@@ -30,7 +30,7 @@ def fault_busy_domain(settings: FaultSettings) -> FaultRow:
         while time.monotonic() < ready and hand.poll() is None and f"run {run_id}" not in \
                 hand_log.read_text(errors="replace"):
             time.sleep(0.05)
-        alive = hand.poll() is None
+        waiting = hand.poll() is None
         time.sleep(0.3)  # its publishers exist; discovery on loopback is the probe's business
         watch = Watch(s)
         started = time.monotonic()
@@ -38,7 +38,7 @@ def fault_busy_domain(settings: FaultSettings) -> FaultRow:
                              domain_id=domain_id)
         took = time.monotonic() - started
         hand_code = stop_process(hand)
-        s.check("fault injected: a plant_node started by hand waits on the domain", alive,
+        s.check("fault injected: a plant_node started by hand waits on the domain", waiting,
                 f"the hand-started plant_node exited early ({hand.returncode})")
         refused = probed.error is not None and probed.result is None and "in use" in str(probed.error)
         line = str(probed.error).splitlines()[0] if probed.error else "not refused: it ran"
