@@ -55,10 +55,12 @@ from quarter_car_plant.single_publisher import SinglePublisher
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
+from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
 from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
+    LoopLogger,
     RigNode,
     declare_from_specs,
     main_for,
@@ -150,6 +152,10 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
+        self.hop_trace_file: str = values["hop_trace_file"]
+        # the critical path's stamps, every late step and a sample of the others (a few dict
+        # operations a step): the summary's breakdown says which hop made the late commands
+        self.hops = HopTrace()
 
         qos = rig_qos()
         self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
@@ -195,10 +201,12 @@ class PlantNode(RigNode):
         self._last_fallback = False
         self._last_clipped = False
         self._held_road = 0.0  # r(t_k) as the plant holds it: end of the last road segment
-        self._rejected_command_log = IncidentLog(self.get_logger(), "rejected command")
-        self._rejected_road_log = IncidentLog(self.get_logger(), "rejected road sample")
-        self._fallback_log = IncidentLog(self.get_logger(), "command fallback")
-        self._clipped_log = IncidentLog(self.get_logger(), "command clipped")
+        # on the loop's path: rclpy's logger costs 0.6-5 ms a line, LoopLogger 10 us
+        loop_logger = LoopLogger(self.get_logger(), "plant_node loop")
+        self._rejected_command_log = IncidentLog(loop_logger, "rejected command")
+        self._rejected_road_log = IncidentLog(loop_logger, "rejected road sample")
+        self._fallback_log = IncidentLog(loop_logger, "command fallback")
+        self._clipped_log = IncidentLog(loop_logger, "command clipped")
         self.get_logger().info(
             f"run {self.identity.run_id}: {self.mode} at {self.rate_hz:g} Hz, {self.n_steps} steps "
             f"({values['duration']:g} s), substeps {values['substeps']}, "
@@ -243,6 +251,7 @@ class PlantNode(RigNode):
         return bool(reason)
 
     def _on_command(self, msg: ValveCommand) -> None:
+        taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
@@ -274,6 +283,7 @@ class PlantNode(RigNode):
                 )
                 return
             command = tuple(msg.profile)
+        self.hops.taken(step, msg.state_taken_ns, msg.law_done_ns, msg.command_sent_ns, taken_ns)
         reason = self.gate.offer(step, command, self.k - self.pipeline_steps, self.k)
         if reason:
             self._rejected_command_log(f"{reason} (from {msg.controller or 'unknown'})")
@@ -426,6 +436,11 @@ class PlantNode(RigNode):
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
+        # realtime: the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING),
+        # the executor serving the rest once a step; lockstep keeps the executor
+        waiter = executor
+        if realtime:
+            waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()
@@ -436,8 +451,13 @@ class PlantNode(RigNode):
         while self.running():
             k = self.k
             if realtime and k > 0:
-                self._sleep_until(executor, schedule_start + (k - schedule_index) * self.dt)
-            self._sent_at[k] = sent = time.perf_counter()
+                self._sleep_until(waiter, schedule_start + (k - schedule_index) * self.dt)
+            sent_ns = time.perf_counter_ns()
+            self._sent_at[k] = sent = sent_ns * 1e-9
+            due_ns = sent_ns  # lockstep and step 0: no schedule
+            if realtime and k:
+                due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
+            self.hops.sent(k, due_ns, sent_ns)
             self._publish_state(k)
             if pending_timing is not None:
                 self._publish_timing(*pending_timing)
@@ -452,6 +472,7 @@ class PlantNode(RigNode):
                 # answered (and is warm), not while it is still importing its law
                 self._await_lockstep(executor, 0, 0)
                 late = False
+                self.hops.close(needed, False)
                 schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
                 schedule_index = 0
             elif realtime:
@@ -463,18 +484,22 @@ class PlantNode(RigNode):
                 if self.pipeline_steps:
                     # pipelined: the answer was due when this step started (it had d periods);
                     # only the road, sent ahead, may still be waited for
-                    executor.spin_once(timeout_sec=0.0)
+                    waiter.spin_once(timeout_sec=0.0)
                     late = needed >= 0 and not self.gate.answered(needed)
-                    self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, None)
+                    self.hops.close(needed, late, round(scheduled * 1e9))
+                    self._await_realtime(waiter, k, scheduled + self.deadline_fraction * self.dt, None)
                     if late:
                         self.gate.forget(needed)  # arrived while waiting for the road: still late
                 else:
-                    late = self._await_realtime(executor, k, scheduled + self.deadline_fraction * self.dt, k)
+                    deadline = scheduled + self.deadline_fraction * self.dt
+                    late = self._await_realtime(waiter, k, deadline, k)
+                    self.hops.close(k, late, round(deadline * 1e9))
             else:
                 late = False
                 # a controller cut off sends nothing more: the plant does not wait for it
                 waited = needed if needed >= 0 and not self.controller_cut_off else None
                 self._await_lockstep(executor, k, waited)
+                self.hops.close(needed, False)
             if not self.running():
                 break
             received = self._received_at.pop(needed, None)
@@ -492,6 +517,8 @@ class PlantNode(RigNode):
                 self.monitor._diverge(k + 1, str(exc))
             if not self.monitor.diverged:
                 self.monitor.check(k + 1, self.plant.state_tuple())
+            if waiter is not executor:
+                waiter.serve(executor)  # parameter services, between the loop's messages
             self.k = k + 1
             if self.monitor.diverged:
                 # the rig's emergency stop: the last (non-physical) state is published for the
@@ -506,6 +533,7 @@ class PlantNode(RigNode):
                 self._progress("progress", wall_time=time.perf_counter() - wall_start)
         wall = time.perf_counter() - wall_start
         self._note_command_publishers()
+        self._write_hop_trace()
         # before the verdict: a recorder that has not acknowledged every state would hold a bag
         # without them, and the verdict it records must say so
         self._unacknowledged = self._flush_for_the_record() if self.startup_observers else ()
@@ -516,6 +544,7 @@ class PlantNode(RigNode):
                        verdict=verdict.as_dict(), run_id=self.identity.run_id,
                        command_publishers=sorted(self._command_publishers),
                        controllers=sorted(self._controllers),
+                       hop_breakdown=self.hops.summary(),
                        **timing_statistics(self._periods, self._latencies))
         self.get_logger().info(
             f"{verdict.status}: {self.k} steps in {wall:.2f} s wall ({rate:.0f} steps/s), "
@@ -532,6 +561,22 @@ class PlantNode(RigNode):
         for info in self.get_publishers_info_by_topic(COMMAND_TOPIC):
             if len(self._command_publishers) < MAX_NAMED_CONTROLLERS:
                 self._command_publishers.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+
+    def _write_hop_trace(self) -> None:
+        """The kept hop records (``hop_trace_file``), after the loop: nothing of it is on the loop's path."""
+        if not self.hop_trace_file:
+            return
+        payload = {"clock": "CLOCK_MONOTONIC", "unit": "ns", "rate_hz": self.rate_hz,
+                   "timing": self.timing, "pipeline_steps": self.pipeline_steps, "mode": self.mode,
+                   "fields": ["step", "scheduled", "state_sent", "state_taken", "law_done", "command_sent",
+                              "command_taken", "deadline", "late"],
+                   "closed": {"late": self.hops.late_closed, "on_time": self.hops.on_time_closed},
+                   "records": records_to_json(self.hops.records())}
+        try:
+            with open(self.hop_trace_file, "w", encoding="utf-8") as out:
+                json.dump(payload, out)
+        except OSError as exc:  # the run itself is not invalid for it: say so and go on
+            self.get_logger().error(f"hop_trace_file {self.hop_trace_file}: not written ({exc})")
 
     def _flush_for_the_record(self) -> tuple[str, ...]:
         """Wait until the readers acknowledged every message, the usual ``FLUSH_TIMEOUT``, and on

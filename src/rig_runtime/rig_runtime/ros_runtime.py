@@ -89,6 +89,91 @@ def rig_qos(depth: int = RIG_QOS_DEPTH) -> QoSProfile:
     )
 
 
+class LoopLogger:
+    """A node's logger for lines written on the loop's path (incident logs): the same output
+    (console, /rosout, the log file: rcutils' handlers), without rclpy's per-call caller lookup.
+    rclpy's ``Logger.log`` identifies its caller through ``inspect``, which reads the source file:
+    0.6 ms a line at the median here, 5 ms at p90, against 9 us for the rcutils call itself, and a
+    1 kHz loop that logs its first late commands made more of them late that way."""
+
+    def __init__(self, logger: Any, where: str = "loop") -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.logging import LoggingSeverity
+
+        self._log_call = rclpy_implementation.rclpy_logging_rcutils_log
+        self._logger = logger
+        self._name = logger.name
+        self._where = where
+        self._severity = {"debug": LoggingSeverity.DEBUG, "info": LoggingSeverity.INFO,
+                          "warning": LoggingSeverity.WARN, "error": LoggingSeverity.ERROR}
+
+    def _log(self, level: str, message: str) -> None:
+        severity = self._severity[level]
+        if self._logger.is_enabled_for(severity):
+            self._log_call(severity, self._name, message, self._where, __file__, 0)
+
+    def info(self, message: str) -> None:
+        self._log("info", message)
+
+    def warning(self, message: str) -> None:
+        self._log("warning", message)
+
+    def error(self, message: str) -> None:
+        self._log("error", message)
+
+
+class LoopWaiter:
+    """The loop's subscriptions taken from one reused rcl wait set: ``spin_once(timeout)`` waits
+    for any of them and runs their callbacks for every message taken, as the executor would, but
+    without the executor on the path. Measured on the bare two-process 1 kHz loop
+    (benchmarks/middleware_floor.py, interleaved, load 12-15): late at d = 1 in 0.5-0.9 % of the
+    steps against 3.8-9.9 % with the EventsExecutor's ``spin_once``. Everything else of the node
+    (parameter services, other subscriptions) stays with the executor: ``serve(executor)``."""
+
+    # the executor still queues an event for each message the wait set took (its take then finds
+    # nothing); ``serve`` runs one executor turn per message taken since, so that queue cannot grow
+    # and a parameter request never waits behind it
+
+    def __init__(self, subscriptions: Sequence[Any], context: Any = None) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        self._subs = list(subscriptions)
+        handle = (context or rclpy.get_default_context()).handle
+        self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, handle)
+        self._taken = 0
+
+    def spin_once(self, timeout_sec: float = 0.0) -> None:
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(max(0, round(timeout_sec * 1e9)))
+        ready = ws.get_ready_entities("subscription")
+        if not ready:
+            return
+        for sub in self._subs:
+            if sub.handle.pointer in ready:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    self._taken += 1
+                    sub.callback(taken[0])
+
+    def serve(self, executor: Any) -> None:
+        """The executor's turn: what else the node serves, and the events of the messages taken here."""
+        turns, self._taken = self._taken + 1, 0
+        for _ in range(turns):
+            executor.spin_once(timeout_sec=0.0)
+
+
+def loop_waiter(executor: Any, subscriptions: Sequence[Any]) -> Any:
+    """What a node's loop waits in: a ``LoopWaiter`` over ``subscriptions`` with ``wait=set`` in
+    ``RIG_PROCESS_TUNING``, else the executor itself."""
+    try:
+        wanted = process_tuning_from_environment().wait_set
+    except NodeConfigError:
+        wanted = False  # already refused at start-up
+    return LoopWaiter(subscriptions) if wanted else executor
+
+
 def stamp_for_step(step: int, rate_hz: float) -> Time:
     """Sim time of sample k, t_k = k / rate_hz, rounded to the nanosecond."""
     ns = round(step * 1_000_000_000 / rate_hz)
@@ -225,6 +310,38 @@ def apply_process_tuning(tuning: ProcessTuning) -> tuple[str, list[str]]:
         except (OSError, AttributeError) as exc:
             refused.append(f"SCHED_IDLE refused ({exc}); running with the default scheduler")
     return ProcessTuning(**applied).text() or "default", refused
+
+
+def apply_started_tuning(name: str, tuning: ProcessTuning | None = None) -> str:
+    """The part of ``tuning`` (default ``RIG_PROCESS_TUNING``) that needs the built node: the DDS
+    threads' priority (every thread but the Python one, ``dds=P``) and ``gc=freeze``; logged on
+    stderr like ``tune_process``. Returns what is in effect ("" for nothing)."""
+    import gc
+    import threading
+
+    if tuning is None:
+        tuning = process_tuning_from_environment()
+    applied: list[str] = []
+    if tuning.dds_fifo_priority is not None:
+        main = threading.main_thread().native_id
+        try:
+            for tid in _thread_ids():
+                if tid != main:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(tuning.dds_fifo_priority))
+            applied.append(f"dds={tuning.dds_fifo_priority}")
+        except (OSError, AttributeError) as exc:
+            print(f"{name}: process tuning: DDS threads' SCHED_FIFO {tuning.dds_fifo_priority} "
+                  f"refused ({exc})",
+                  file=sys.stderr, flush=True)
+    if tuning.wait_set:
+        applied.append("wait=set")  # the nodes' loops read it back (loop_waiter)
+    if tuning.gc_freeze:
+        gc.collect()
+        gc.freeze()  # start-up's objects (messages, the law, numba's) are never scanned again
+        applied.append("gc=freeze")
+    if applied:
+        print(f"{name}: after start-up: {','.join(applied)}", file=sys.stderr, flush=True)
+    return ",".join(applied)
 
 
 def process_tuning_from_environment() -> ProcessTuning:
@@ -500,6 +617,7 @@ def main_for(
     ``teardown_stacks`` False: a teardown that hangs still exits after ``TEARDOWN_TIMEOUT``, but
     without every thread's stack in the log (a node that owns no data: the live view).
     """
+    global PROCESS_TUNING_IN_EFFECT
     from rclpy.experimental import EventsExecutor
 
     argv = list(sys.argv if args is None else args)
@@ -520,6 +638,10 @@ def main_for(
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
+        started = apply_started_tuning(Path(argv[0]).stem if argv else "node")
+        if started:
+            PROCESS_TUNING_IN_EFFECT = ",".join(
+                t for t in (PROCESS_TUNING_IN_EFFECT, started) if t != "default")
         code = node.run(executor)
         # orphaned (the launcher died): the promise is to be gone within 2 s, so a short flush
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
