@@ -25,6 +25,8 @@ VOLATILE_TOPICS = frozenset({"/plant/timing"})
 VOLATILE_FIELDS: Mapping[str, frozenset[str]] = {
     "*": frozenset({"run_id"}),  # a fresh random id per run (every rig message)
     "suspension_interfaces/msg/ControllerStatus": frozenset({"compute_time"}),  # wall time in the law
+    # the hop stamps: CLOCK_MONOTONIC of the controller's machine, different in every run
+    "suspension_interfaces/msg/ValveCommand": frozenset({"state_taken_ns", "law_done_ns", "command_sent_ns"}),
 }
 VOLATILE_CUSTOM_DATA = frozenset({"run_wall_time", "run_steps_per_second", "rig.run_id"})
 
