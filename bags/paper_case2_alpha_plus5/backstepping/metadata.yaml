@@ -27,29 +27,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
-      message_count: 30001
-    - topic_metadata:
-        name: /clock
-        type: rosgraph_msgs/msg/Clock
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+        type_description_hash: RIHS01_f6802a9176232e2cbdab5f5de2ab8e0c3e53a5d4819acea6085363607f32e7be
       message_count: 30001
     - topic_metadata:
         name: /road
@@ -93,7 +71,29 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
+        type_description_hash: RIHS01_0c0e8077e858a2c122e8460eb03b6666319512fc7a1b02c7fe4fc1bf983c23ef
+      message_count: 30001
+    - topic_metadata:
+        name: /clock
+        type: rosgraph_msgs/msg/Clock
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
       message_count: 30001
     - topic_metadata:
         name: /controller/status
@@ -175,15 +175,15 @@ rosbag2_bagfile_information:
   custom_data:
     rig.verdict: valid
     rig.verdict_reasons: "[]"
-    rig.run_id: run-6f77b55c6647
+    rig.run_id: run-1dd830a9f988
     scenario: paper_case2_alpha_plus5
     theta_true: "15881512500.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: backstepping
-    run_wall_time: "69.21968155000013"
-    run_steps_per_second: "518.1151140868503"
+    run_wall_time: "126.79257428999972"
+    run_steps_per_second: "277.51462412688744"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"

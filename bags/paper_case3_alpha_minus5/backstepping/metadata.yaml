@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 3000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 180007
+  message_count: 180013
   topics_with_message_count:
     - topic_metadata:
         name: /plant/state
@@ -27,11 +27,11 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
-      message_count: 30001
+        type_description_hash: RIHS01_f6802a9176232e2cbdab5f5de2ab8e0c3e53a5d4819acea6085363607f32e7be
+      message_count: 30003
     - topic_metadata:
-        name: /clock
-        type: rosgraph_msgs/msg/Clock
+        name: /road
+        type: suspension_interfaces/msg/RoadSample
         serialization_format: cdr
         offered_qos_profiles:
           - history: unknown
@@ -49,8 +49,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-      message_count: 30001
+        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
+      message_count: 30003
     - topic_metadata:
         name: /controller/command
         type: suspension_interfaces/msg/ValveCommand
@@ -71,8 +71,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
-      message_count: 30001
+        type_description_hash: RIHS01_0c0e8077e858a2c122e8460eb03b6666319512fc7a1b02c7fe4fc1bf983c23ef
+      message_count: 30003
     - topic_metadata:
         name: /controller/status
         type: suspension_interfaces/msg/ControllerStatus
@@ -96,8 +96,8 @@ rosbag2_bagfile_information:
         type_description_hash: RIHS01_c94e36864e4a905428c74dd6dde4770070709870e257e3c761d69efb96e77248
       message_count: 30001
     - topic_metadata:
-        name: /road
-        type: suspension_interfaces/msg/RoadSample
+        name: /clock
+        type: rosgraph_msgs/msg/Clock
         serialization_format: cdr
         offered_qos_profiles:
           - history: unknown
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
+        type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
       message_count: 30001
     - topic_metadata:
         name: /plant/timing
@@ -171,19 +171,19 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 3000000000
-      message_count: 180007
+      message_count: 180013
   custom_data:
     rig.verdict: valid
     rig.verdict_reasons: "[]"
-    rig.run_id: run-5ce9543ea988
+    rig.run_id: run-2b71f8ab27b9
     scenario: paper_case3_alpha_minus5
     theta_true: "14368987500.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: backstepping
-    run_wall_time: "59.318353757000295"
-    run_steps_per_second: "612.0460998525556"
+    run_wall_time: "141.87680599600026"
+    run_steps_per_second: "247.0503214571047"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 3000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 180007
+  message_count: 180013
   topics_with_message_count:
     - topic_metadata:
         name: /plant/state
@@ -27,8 +27,30 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
-      message_count: 30001
+        type_description_hash: RIHS01_f6802a9176232e2cbdab5f5de2ab8e0c3e53a5d4819acea6085363607f32e7be
+      message_count: 30003
+    - topic_metadata:
+        name: /road
+        type: suspension_interfaces/msg/RoadSample
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
+      message_count: 30003
     - topic_metadata:
         name: /clock
         type: rosgraph_msgs/msg/Clock
@@ -71,30 +93,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
-      message_count: 30001
-    - topic_metadata:
-        name: /road
-        type: suspension_interfaces/msg/RoadSample
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
-      message_count: 30001
+        type_description_hash: RIHS01_0c0e8077e858a2c122e8460eb03b6666319512fc7a1b02c7fe4fc1bf983c23ef
+      message_count: 30003
     - topic_metadata:
         name: /controller/status
         type: suspension_interfaces/msg/ControllerStatus
@@ -171,19 +171,19 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 3000000000
-      message_count: 180007
+      message_count: 180013
   custom_data:
     rig.verdict: valid
     rig.verdict_reasons: "[]"
-    rig.run_id: run-a6785e74b067
+    rig.run_id: run-4f6fd4750022
     scenario: paper_case3_alpha_minus5
     theta_true: "14368987500.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: ii
-    run_wall_time: "64.97308873200018"
-    run_steps_per_second: "565.6151360305967"
+    run_wall_time: "144.0667089460003"
+    run_steps_per_second: "237.3514539411598"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"

@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
+        type_description_hash: RIHS01_f6802a9176232e2cbdab5f5de2ab8e0c3e53a5d4819acea6085363607f32e7be
       message_count: 30001
     - topic_metadata:
         name: /clock
@@ -93,7 +93,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
+        type_description_hash: RIHS01_0c0e8077e858a2c122e8460eb03b6666319512fc7a1b02c7fe4fc1bf983c23ef
       message_count: 30001
     - topic_metadata:
         name: /controller/status
@@ -175,15 +175,15 @@ rosbag2_bagfile_information:
   custom_data:
     rig.verdict: valid
     rig.verdict_reasons: "[]"
-    rig.run_id: run-9ae3f1d40d4b
+    rig.run_id: run-6a7ea0be80ab
     scenario: paper_case4_adaptive_high
     theta_true: "15125250000.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: backstepping
-    run_wall_time: "65.04537482600063"
-    run_steps_per_second: "556.783596920758"
+    run_wall_time: "100.8380084649998"
+    run_steps_per_second: "344.1957875721723"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"

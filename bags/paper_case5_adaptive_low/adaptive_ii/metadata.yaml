@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_bfe5a04d1e6dbbcb8a191956928eaeda14337c9956716473d22fad10750a7e3f
+        type_description_hash: RIHS01_f6802a9176232e2cbdab5f5de2ab8e0c3e53a5d4819acea6085363607f32e7be
       message_count: 30001
     - topic_metadata:
         name: /clock
@@ -52,6 +52,28 @@ rosbag2_bagfile_information:
         type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
       message_count: 30001
     - topic_metadata:
+        name: /road
+        type: suspension_interfaces/msg/RoadSample
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
+      message_count: 30001
+    - topic_metadata:
         name: /controller/command
         type: suspension_interfaces/msg/ValveCommand
         serialization_format: cdr
@@ -71,7 +93,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e5038017e8c05d9884189bfcc6d6f0b5956b9d1fd3b08489057dc3a29c27eef4
+        type_description_hash: RIHS01_0c0e8077e858a2c122e8460eb03b6666319512fc7a1b02c7fe4fc1bf983c23ef
       message_count: 30001
     - topic_metadata:
         name: /controller/status
@@ -94,28 +116,6 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_c94e36864e4a905428c74dd6dde4770070709870e257e3c761d69efb96e77248
-      message_count: 30001
-    - topic_metadata:
-        name: /road
-        type: suspension_interfaces/msg/RoadSample
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e032ff007be063b1a6c1ed9304c23942f769081da80fd727ca2e6a747c61d42e
       message_count: 30001
     - topic_metadata:
         name: /plant/timing
@@ -175,15 +175,15 @@ rosbag2_bagfile_information:
   custom_data:
     rig.verdict: valid
     rig.verdict_reasons: "[]"
-    rig.run_id: run-c8190c1f9437
+    rig.run_id: run-44474cd10f4e
     scenario: paper_case5_adaptive_low
     theta_true: "15125250000.0"
     settle_reference: "0.75"
     travel_limit: "0.08"
     spool_limit: "0.01"
     controller: adaptive_ii
-    run_wall_time: "65.4260664960002"
-    run_steps_per_second: "549.0971082731992"
+    run_wall_time: "117.57395299000018"
+    run_steps_per_second: "291.38965740331054"
     run_late_commands: "0"
     run_rejected_commands: "0"
     run_fallback_steps: "0"
