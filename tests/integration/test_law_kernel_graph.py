@@ -63,7 +63,7 @@ def test_lockstep_with_the_compiled_law_equals_the_offline_compiled_law(
     result = run_scenario("paper_case1_nominal", domain_id=ros_domain_id, record_dir=tmp_path / "bag",
                           overrides=overrides, log_dir=tmp_path / "logs")
     assert result.verdict["valid"], result.verdict
-    assert "(law_kernel compiled)" in (tmp_path / "logs" / "controller_node.log").read_text()
+    assert "(law_kernel compiled: compiled)" in (tmp_path / "logs" / "controller_node.log").read_text()
     states, status = read_bag(tmp_path / "bag")
     reference = simulate(make_controller(law, PlantParameters(), "paper"), make_profile("bump", **BUMP),
                          rate_hz=RATE_HZ, duration=STEPS / RATE_HZ, substeps=10, delay_steps=1,

@@ -80,8 +80,9 @@ def stop_ros() -> None:
         rclpy.shutdown()
 
 
-def controller_identity(timeout: float = 2.0) -> list[tuple[str, str]]:
-    """(node, declared contract version or "") of every node publishing /controller/command."""
+def controller_identity(timeout: float = 10.0) -> list[tuple[str, str]]:
+    """(node, declared contract version or "") of every node publishing /controller/command; waits up to
+    ``timeout`` for a new participant to learn their names (seconds on a loaded machine)."""
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
