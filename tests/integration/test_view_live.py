@@ -252,7 +252,7 @@ def test_a_topic_no_viewer_wants_is_no_longer_read_until_one_subscribes(tmp_path
                  "road_node.profile": "flat", "controller_node.gain_set": "rig_1khz",
                  "controller_node.compensation": "none",
                  "plant_node.verdict.max_late_share": 1.0, "plant_node.trip.late_share": 1.0,
-                 "plant_node.road_timeout": 1.0}
+                 "plant_node.road_timeout": 10.0}  # the taps are the subject: a starved road is not
     results: list[Any] = []
     errors: list[BaseException] = []
 
