@@ -7,6 +7,8 @@
   <maintainer email="rig@example.org">Active suspension rig maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the profiles' parameter specs (registry); pure, no ROS -->
+  <exec_depend>parameter_schema</exec_depend>
   <!-- road_node uses quarter_car_plant's node helpers (ros_runtime, node_parameters, sampled_plant) -->
   <exec_depend>rig_runtime</exec_depend>
   <exec_depend>quarter_car_plant</exec_depend>

@@ -7,6 +7,7 @@
   <maintainer email="rig@example.org">Active suspension rig maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>parameter_schema</exec_depend>
   <exec_depend>rig_runtime</exec_depend>
   <exec_depend>quarter_car_plant</exec_depend>
   <exec_depend>rclpy</exec_depend>

@@ -10,7 +10,8 @@ import math
 
 import pytest
 
-from rig_runtime.node_parameters import ParamSpec, check_values, ros_arguments, ros_value, spec_table
+from parameter_schema.spec import ParamSpec
+from rig_runtime.node_parameters import check_values, ros_arguments, ros_value, spec_table
 
 
 @pytest.mark.parametrize(

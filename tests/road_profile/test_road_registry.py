@@ -71,4 +71,4 @@ def test_ranges_are_declared_for_nodes():
     assert iso["road_class"].choices == tuple("ABCDEFGH")
     assert iso["speed"].minimum == 0.0 and iso["speed"].exclusive_minimum
     with pytest.raises(ValueError, match="speed"):
-        iso["speed"].check("iso8608", 0.0)
+        iso["speed"].check(0.0)

@@ -104,14 +104,16 @@ def test_gain_overrides_apply_on_top_of_the_set() -> None:
 def test_gain_parameters_for_the_node() -> None:
     params = gain_parameters("rig_1khz")
     by_name = {p.name: p for p in params}
-    assert by_name["ii.p1"].value == make_gains("ii", "rig_1khz").p1
+    assert by_name["ii.p1"].default == make_gains("ii", "rig_1khz").p1
     assert by_name["ii.p1"].unit == "1/s"
     assert by_name["adaptive_ii.k"].unit == "1/m"
-    assert by_name["backstepping.b3"].constraint == "non_negative"
+    assert by_name["backstepping.b3"].minimum == 0.0 and not by_name["backstepping.b3"].exclusive_minimum
+    assert by_name["ii.p1"].minimum == 0.0 and by_name["ii.p1"].exclusive_minimum
     # every law with gains, plugins too; u = 0 has none
-    assert {p.controller for p in params} == {n for n, c in CONTROLLERS.items() if c.gains_type.fields()}
-    assert set(NAMES) - {"passive"} <= {p.controller for p in params}
-    assert all(p.doc and p.unit for p in params)
+    laws = {p.name.split(".", 1)[0] for p in params}
+    assert laws == {n for n, c in CONTROLLERS.items() if c.gains_type.fields()}
+    assert set(NAMES) - {"passive"} <= laws
+    assert all(p.description and p.unit for p in params)
     assert set(gain_sets()) == {"paper", "paper_literal", "rig_1khz"}
     assert describe()["controllers"]["ii"]["error_names"] == ("eta1", "eta2")
 
@@ -315,7 +317,7 @@ def test_every_gain_has_an_upper_bound_with_a_reason_and_the_sets_keep_within_it
     for gain_set in ("paper", "paper_literal", "rig_1khz"):
         values = gains_type.from_set(gain_set).as_dict()
         for f in gains_type.fields():
-            assert math.isfinite(f.maximum) and f.bound_reason, f.name
+            assert f.maximum is not None and math.isfinite(f.maximum) and f.maximum_reason, f.name
             assert values[f.name] <= f.maximum, (gain_set, f.name)
     for f in gains_type.fields():
         assert gains_type().replace(**{f.name: f.maximum}).as_dict()[f.name] == f.maximum  # inclusive

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from parameter_schema.spec import ParamSpec
 from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
-from rig_runtime.node_parameters import ParamSpec
 from suspension_controllers.controller_node_parameters import controller_node_specs
 from suspension_controllers.registry import CONTROLLERS, make_gains
 from suspension_rig import scenario as sc

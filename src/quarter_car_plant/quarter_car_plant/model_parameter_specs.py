@@ -6,30 +6,21 @@ The plant node declares them as ``model.*`` (the plant it simulates), the contro
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
+from parameter_schema.spec import ParamSpec, field_specs
 from quarter_car_plant.parameters import PlantParameters
-from rig_runtime.node_parameters import ParamSpec
 
 
 def plant_model_specs(prefix: str, doc_prefix: str, read_only: bool = True) -> tuple[ParamSpec, ...]:
-    """One float parameter per ``PlantParameters`` field, e.g. ``model.m_b``."""
-    nominal = PlantParameters()
-    non_negative = set(PlantParameters._NON_NEGATIVE)
-    specs = []
-    for name, (unit, doc) in PlantParameters.field_docs().items():
-        specs.append(
-            ParamSpec(
-                f"{prefix}.{name}",
-                float(getattr(nominal, name)),
-                unit,
-                f"{doc_prefix}: {doc}",
-                minimum=0.0,
-                exclusive_minimum=name not in non_negative,
-                read_only=read_only,
-            )
-        )
-    return tuple(specs)
+    """One float parameter per ``PlantParameters`` field, e.g. ``model.m_b``: the field's own spec
+    (unit, bound), renamed into the namespace."""
+    return tuple(
+        dataclasses.replace(spec, name=f"{prefix}.{spec.name}",
+                            description=f"{doc_prefix}: {spec.description}", read_only=read_only)
+        for spec in field_specs(PlantParameters)
+    )
 
 
 def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:

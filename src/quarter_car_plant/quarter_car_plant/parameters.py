@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from parameter_schema.spec import field_specs, spec_field
+
 PSI_TO_PA = 6895.0  # 1500 psi taken as 10 342 500 Pa, i.e. 6895 Pa/psi (docs/model.md section 1)
+# the lower bound of a field's spec: a physical quantity that must be > 0, or one that may be zero
+POSITIVE = {"minimum": 0.0, "exclusive_minimum": True}
+NON_NEGATIVE = {"minimum": 0.0}
 
 
 @dataclass(frozen=True)
@@ -20,41 +24,32 @@ class PlantParameters:
     area, mu and the limits must be positive; damping and leakage may be zero.
     """
 
-    m_b: float = field(default=290.0, metadata={"unit": "kg", "doc": "quarter body mass"})
-    m_us: float = field(default=59.0, metadata={"unit": "kg", "doc": "wheel and axle mass"})
-    k_a: float = field(default=16812.0, metadata={"unit": "N/m", "doc": "suspension spring"})
-    c_a: float = field(default=1000.0, metadata={"unit": "N s/m", "doc": "suspension damper"})
-    k_t: float = field(default=190000.0, metadata={"unit": "N/m", "doc": "tyre stiffness"})
-    alpha: float = field(default=4.515e13, metadata={"unit": "N/m^5", "doc": "4 beta_e / V_t"})
-    beta: float = field(default=1.0, metadata={"unit": "1/s", "doc": "alpha C_tp (leakage)"})
-    gamma: float = field(
-        default=1.545e9, metadata={"unit": "N/(m^2.5 kg^0.5)", "doc": "alpha C_d w sqrt(1/rho)"}
-    )
-    tau: float = field(default=1.0 / 30.0, metadata={"unit": "s", "doc": "servovalve time constant"})
-    p_s: float = field(default=1500.0 * PSI_TO_PA, metadata={"unit": "Pa", "doc": "supply pressure"})
-    area: float = field(default=3.35e-4, metadata={"unit": "m^2", "doc": "piston area A"})
-    mu: float = field(default=1e-7, metadata={"unit": "1", "doc": "pressure scaling in the integrator"})
-    spool_limit: float = field(default=0.01, metadata={"unit": "m", "doc": "spool hard stop |x6|"})
-    travel_limit: float = field(
-        default=0.08, metadata={"unit": "m", "doc": "suspension travel limit (reported, not a stop)"}
-    )
-
-    _NON_NEGATIVE = ("c_a", "beta")
+    m_b: float = spec_field(290.0, "kg", "quarter body mass", **POSITIVE)
+    m_us: float = spec_field(59.0, "kg", "wheel and axle mass", **POSITIVE)
+    k_a: float = spec_field(16812.0, "N/m", "suspension spring", **POSITIVE)
+    c_a: float = spec_field(1000.0, "N s/m", "suspension damper", **NON_NEGATIVE)
+    k_t: float = spec_field(190000.0, "N/m", "tyre stiffness", **POSITIVE)
+    alpha: float = spec_field(4.515e13, "N/m^5", "4 beta_e / V_t", **POSITIVE)
+    beta: float = spec_field(1.0, "1/s", "alpha C_tp (leakage)", **NON_NEGATIVE)
+    gamma: float = spec_field(1.545e9, "N/(m^2.5 kg^0.5)", "alpha C_d w sqrt(1/rho)", **POSITIVE)
+    tau: float = spec_field(1.0 / 30.0, "s", "servovalve time constant", **POSITIVE)
+    p_s: float = spec_field(1500.0 * PSI_TO_PA, "Pa", "supply pressure", **POSITIVE)
+    area: float = spec_field(3.35e-4, "m^2", "piston area A", **POSITIVE)
+    mu: float = spec_field(1e-7, "1", "pressure scaling in the integrator", **POSITIVE)
+    spool_limit: float = spec_field(0.01, "m", "spool hard stop |x6|", **POSITIVE)
+    travel_limit: float = spec_field(0.08, "m", "suspension travel limit (reported, not a stop)", **POSITIVE)
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
+        for spec in field_specs(type(self)):
+            value = getattr(self, spec.name)
+            label = f"PlantParameters.{spec.name}"
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"PlantParameters.{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"PlantParameters.{f.name} must be finite, got {value!r}")
-            if f.name in self._NON_NEGATIVE:
-                if value < 0.0:
-                    raise ValueError(f"PlantParameters.{f.name} must be >= 0, got {value!r}")
-            elif value <= 0.0:
-                raise ValueError(f"PlantParameters.{f.name} must be > 0, got {value!r}")
+                raise TypeError(f"{label} must be a number, got {value!r}")
+            reason = spec.validate(value, label)  # finite, then > 0 (or >= 0 where zero is physical)
+            if reason:
+                raise ValueError(reason)
             # ints are accepted but stored as floats, so batch stacking and equality behave
-            object.__setattr__(self, f.name, float(value))
+            object.__setattr__(self, spec.name, float(value))
 
     @property
     def theta(self) -> float:
@@ -85,9 +80,7 @@ class PlantParameters:
     @staticmethod
     def field_docs() -> dict[str, tuple[str, str]]:
         """name -> (unit, description), for parameter descriptors and docs."""
-        return {
-            f.name: (f.metadata["unit"], f.metadata["doc"]) for f in dataclasses.fields(PlantParameters)
-        }
+        return {spec.name: (spec.unit, spec.description) for spec in field_specs(PlantParameters)}
 
 
 class StackedParameters:

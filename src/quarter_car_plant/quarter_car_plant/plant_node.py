@@ -58,7 +58,15 @@ from rig_runtime import ros_runtime
 from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
-from rig_runtime.rig_topics import PLANT_STATE_SAMPLED
+from rig_runtime.rig_topics import (
+    CLOCK,
+    CONTROLLER_COMMAND,
+    PLANT_STATE,
+    PLANT_STATE_SAMPLED,
+    PLANT_TIMING,
+    ROAD,
+    RUN_VERDICT,
+)
 from rig_runtime.ros_runtime import (
     LoopLogger,
     RigNode,
@@ -72,15 +80,12 @@ from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity, new_run_
 from suspension_interfaces.msg import PlantState, RigTiming, RoadSample, RunVerdict, ValveCommand
 
 REANCHOR_PERIODS = 3  # realtime: a loop this many periods behind restarts its schedule
-VERDICT_TOPIC = "/rig/verdict"
-VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match /rig/verdict at the end of a run
+VERDICT_MATCH_TIMEOUT = 2.0  # [s] for the observers to match the verdict topic at the end of a run
 RECORDER_FLUSH_SLICE = 0.5  # [s] between looks at a lagging recorder (RECORDER_FLUSH_LIMIT in all)
 EXIT_DIVERGED = 4
 EXIT_INVALID = 6
 MAX_NAMED_CONTROLLERS = 8  # the summary names at most this many commanders (a busy domain: many)
 GRAPH_CHECK_PERIOD = 0.01  # [s] of sim time between counts of the inputs' publishers (the ROS graph)
-COMMAND_TOPIC = "/controller/command"
-ROAD_TOPIC = "/road"
 
 
 def timing_statistics(periods: list[float], latencies: list[float]) -> dict[str, float]:
@@ -158,16 +163,16 @@ class PlantNode(RigNode):
         self.hops = HopTrace()
 
         qos = rig_qos()
-        self.state_pub = self.create_publisher(PlantState, "/plant/state", qos)
+        self.state_pub = self.create_publisher(PlantState, PLANT_STATE, qos)
         # its 100 Hz sample for a live view (rig_topics.SAMPLED_COPIES): nothing goes out unread
         self.state_sample = SampledCopy(self.create_publisher(PlantState, PLANT_STATE_SAMPLED, qos))
-        self.timing_pub = self.create_publisher(RigTiming, "/plant/timing", qos)
-        self.clock_pub = self.create_publisher(Clock, "/clock", qos)
-        self.verdict_pub = self.create_publisher(RunVerdict, VERDICT_TOPIC, verdict_qos())
-        self.road_sub = self.create_subscription(RoadSample, ROAD_TOPIC, self._on_road, qos)
-        self.command_sub = self.create_subscription(ValveCommand, COMMAND_TOPIC, self._on_command, qos)
-        self.commander = SinglePublisher(COMMAND_TOPIC)
-        self.road_source = SinglePublisher(ROAD_TOPIC)
+        self.timing_pub = self.create_publisher(RigTiming, PLANT_TIMING, qos)
+        self.clock_pub = self.create_publisher(Clock, CLOCK, qos)
+        self.verdict_pub = self.create_publisher(RunVerdict, RUN_VERDICT, verdict_qos())
+        self.road_sub = self.create_subscription(RoadSample, ROAD, self._on_road, qos)
+        self.command_sub = self.create_subscription(ValveCommand, CONTROLLER_COMMAND, self._on_command, qos)
+        self.commander = SinglePublisher(CONTROLLER_COMMAND)
+        self.road_source = SinglePublisher(ROAD)
         self._commanding_law = ""  # the controller field of the commander's last command
 
         self.k = 0  # the step whose answers are awaited
@@ -558,7 +563,7 @@ class PlantNode(RigNode):
         return codes.get(verdict.status, EXIT_INVALID)
 
     def _note_command_publishers(self) -> None:
-        for info in self.get_publishers_info_by_topic(COMMAND_TOPIC):
+        for info in self.get_publishers_info_by_topic(CONTROLLER_COMMAND):
             if len(self._command_publishers) < MAX_NAMED_CONTROLLERS:
                 self._command_publishers.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
 
@@ -660,10 +665,10 @@ class PlantNode(RigNode):
         while self.running() and not ready():
             if time.monotonic() > give_up:
                 self.get_logger().error(
-                    f"after {self.startup_timeout:g} s: /plant/state has "
+                    f"after {self.startup_timeout:g} s: {PLANT_STATE} has "
                     f"{self.state_pub.get_subscription_count()} of {self.startup_subscribers} subscribers, "
-                    f"/road {self.road_sub.get_publisher_count()} publishers, /controller/command "
-                    f"{self.command_sub.get_publisher_count()} publishers, /plant/timing "
+                    f"{ROAD} {self.road_sub.get_publisher_count()} publishers, {CONTROLLER_COMMAND} "
+                    f"{self.command_sub.get_publisher_count()} publishers, {PLANT_TIMING} "
                     f"{self.timing_pub.get_subscription_count()} of {observers} observers, "
                     f"{PLANT_STATE_SAMPLED} {self.state_sample.publisher.get_subscription_count()} of "
                     f"{self.startup_sample_readers} readers; are road_node and controller_node running on "

@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+from parameter_schema.spec import ParamSpec
 from quarter_car_plant.command_gate import FALLBACK_POLICIES
 from quarter_car_plant.deadline_trip import DEFAULT_TRIP_LATE_SHARE, DEFAULT_TRIP_WINDOW
 from quarter_car_plant.model_parameter_specs import plant_model_specs
 from quarter_car_plant.plant import PLANT_KERNELS
 from quarter_car_plant.servovalve import COMMAND_LIMIT
-from rig_runtime.node_parameters import ParamSpec
+from rig_runtime.common_parameters import (
+    pipeline_steps,
+    rate_hz,
+    run_id,
+    startup_observers,
+    startup_sample_readers,
+    startup_subscribers,
+    startup_timeout,
+    substeps,
+)
+from rig_runtime.rig_topics import CLOCK, PLANT_STATE, PLANT_STATE_SAMPLED, PLANT_TIMING, RUN_VERDICT
 
 PLANT_MODES = ("lockstep", "realtime")
 TIMINGS = ("auto", "same_period", "pipelined")
@@ -27,12 +38,10 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "then equals the offline simulator with delay_steps = d); auto: pipelined in realtime, "
               "same_period in lockstep",
               choices=TIMINGS, read_only=True),
-    ParamSpec("pipeline_steps", 1, "samples",
-              "pipelined: d, the periods between a state and the step its answer takes effect in",
-              minimum=1, maximum=100, read_only=True),
-    ParamSpec("rate_hz", 1000.0, "Hz", "sample rate of the rig timeline, t_k = k / rate_hz",
-              minimum=1.0, maximum=1.0e6, read_only=True),
-    ParamSpec("substeps", 10, "1", "RK4 substeps per sample", minimum=1, maximum=10000, read_only=True),
+    pipeline_steps("pipelined: d, the periods between a state and the step its answer takes effect in",
+                   default=1, minimum=1),
+    rate_hz("sample rate of the rig timeline, t_k = k / rate_hz"),
+    substeps("RK4 substeps per sample"),
     ParamSpec("plant_kernel", "auto", "",
               "who integrates a sample's substeps: python = the pure-Python reference plant; compiled = "
               "one numba call per sample, the same floating-point operations in the same order (the same "
@@ -71,10 +80,8 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "sim time without road samples after which the road counts as lost and the run is invalid "
               "(the plant holds the last height with zero rate meanwhile); rounded down to whole samples",
               minimum=0.0, read_only=True),
-    ParamSpec("run_id", "", "",
-              "this run's id, stamped on every message; road and command messages of another run are "
-              "foreign traffic (exit 5). Empty: a new random id",
-              read_only=True),
+    run_id("this run's id, stamped on every message; road and command messages of another run are "
+           "foreign traffic (exit 5). Empty: a new random id"),
     ParamSpec("trip.window", DEFAULT_TRIP_WINDOW, "s",
               "realtime: the sliding window of the deadline trip (rounded down to whole samples, at "
               "least one)",
@@ -99,21 +106,14 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "lockstep: re-publish the current state after this wall time without an answer (answers "
               "are matched by step, repeats are harmless)",
               minimum=0.0, exclusive_minimum=True),
-    ParamSpec("startup_subscribers", 2, "1",
-              "matched subscriptions of /plant/state to wait for before step 0 (controller and road = 2, "
-              "1 with a timer-driven road; one more per recorder or observer); 0 starts at once",
-              minimum=0, maximum=100, read_only=True),
-    ParamSpec("startup_observers", 0, "1",
-              "recorders or observers that must also have subscribed to /plant/timing and /clock before "
-              "step 0 (those topics are not published while nobody subscribes); at the end the plant waits "
-              "up to 2 s for as many readers of /rig/verdict",
-              minimum=0, maximum=100, read_only=True),
-    ParamSpec("startup_sample_readers", 0, "1",
-              "readers of /plant/state/sampled (its 100 Hz sample: a live view) to wait for before step 0 "
-              "(the launcher: 1 with --view)",
-              minimum=0, maximum=100, read_only=True),
-    ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for the other nodes before giving up (exit 3)",
-              minimum=0.0, exclusive_minimum=True, read_only=True),
+    startup_subscribers(2, f"matched subscriptions of {PLANT_STATE} to wait for before step 0 (controller "
+                           "and road = 2, 1 with a timer-driven road; one more per recorder or observer); 0 "
+                           "starts at once"),
+    startup_observers(f"recorders or observers that must also have subscribed to {PLANT_TIMING} and "
+                      f"{CLOCK} before step 0 (those topics are not published while nobody subscribes); at "
+                      f"the end the plant waits up to 2 s for as many readers of {RUN_VERDICT}"),
+    startup_sample_readers(PLANT_STATE_SAMPLED, "step 0"),
+    startup_timeout("the other nodes"),
     ParamSpec("startup_settle", 1.0, "s",
               "with startup_observers or startup_sample_readers: wall time to wait after they matched, so "
               "they also match the road's and controller's topics (a recorder rediscovers every 0.5 s)",

@@ -1,8 +1,10 @@
 """Declarative ROS-parameter tables for the rig's nodes (pure Python, no rclpy).
 
-A node declares its parameters from a tuple of ``ParamSpec``; the scenario loader validates
-and type-coerces scenario files against the same tables, and docs/nodes.md lists them. Keeping
-one table per node means a parameter's name, default, unit and range live in one place.
+A node declares its parameters from a tuple of ``ParamSpec`` (``parameter_schema.spec``, the one
+parameter schema); the scenario loader validates and type-coerces scenario files against the same
+tables (``spec_table``, ``check_values``), and docs/parameters.md is generated from them. Keeping
+one table per node means a parameter's name, default, unit and range live in one place; the rows
+several nodes share are declared once in ``common_parameters``.
 
 It lives in ``rig_runtime``, the package every node package depends on; the plant's model table
 (one parameter per ``PlantParameters`` field) is ``quarter_car_plant.model_parameter_specs``.
@@ -17,131 +19,11 @@ import signal
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
-ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...]
-ARRAY_ITEMS = ("float", "str")  # what a ParamSpec's array holds (its ``array_of``)
+from parameter_schema.spec import ParamSpec, ParamValue
 
 
 class NodeConfigError(ValueError):
     """A node's parameters are invalid: the node prints this one line and exits 2."""
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: the type is the type of ``default``; ranges are inclusive.
-
-    ``exclusive_minimum`` makes ``minimum`` strict (ROS ranges are inclusive, so the strict
-    bound is checked by ``validate``). ``length`` fixes the size of an array parameter. A tuple
-    default is an array of ``array_of`` items: "float" or "str" (said, not inferred, because an
-    empty default has no items to tell by).
-    """
-
-    name: str
-    default: ParamValue
-    unit: str
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
-    exclusive_minimum: bool = False
-    choices: tuple[str, ...] = ()
-    read_only: bool = False
-    length: int | None = None
-    array_of: str = "float"
-
-    def __post_init__(self) -> None:
-        if self.array_of not in ARRAY_ITEMS:
-            raise ValueError(f"parameter {self.name}: array_of must be one of {', '.join(ARRAY_ITEMS)}, "
-                             f"got {self.array_of!r}")
-        if isinstance(self.default, tuple):
-            self.coerce(self.default)  # a default that breaks its own type is a programming error
-
-    @property
-    def kind(self) -> str:
-        """bool | int | float | str | float_array | str_array."""
-        if isinstance(self.default, bool):
-            return "bool"
-        if isinstance(self.default, int):
-            return "int"
-        if isinstance(self.default, float):
-            return "float"
-        if isinstance(self.default, str):
-            return "str"
-        return f"{self.array_of}_array"
-
-    def describe(self, with_unit: bool = True) -> str:
-        """Description with unit and allowed values, as shown by `ros2 param describe`."""
-        parts = [self.description]
-        if self.unit and with_unit:
-            parts.append(f"[{self.unit}]")
-        if self.choices:
-            parts.append(f"one of: {', '.join(self.choices)}")
-        if self.minimum is not None or self.maximum is not None:
-            low = "-inf" if self.minimum is None else f"{self.minimum:g}"
-            high = "inf" if self.maximum is None else f"{self.maximum:g}"
-            left = "(" if self.exclusive_minimum else "["
-            parts.append(f"range {left}{low}, {high}]")
-        return " ".join(parts)
-
-    def coerce(self, value: Any) -> ParamValue:
-        """The value in this parameter's type (an int for a float is widened: `2` means 2.0).
-
-        Raises ``ValueError`` naming the parameter if the value cannot be that type; this is
-        the int-vs-double trap of ROS params files turned into a clear message.
-        """
-        kind = self.kind
-        if kind == "bool":
-            if isinstance(value, bool):
-                return value
-        elif kind == "int":
-            if isinstance(value, int) and not isinstance(value, bool):
-                return value
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-        elif kind == "float":
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                return float(value)
-        elif kind == "str":
-            if isinstance(value, str):
-                return value
-        elif kind == "str_array":
-            if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
-                return tuple(value)
-        elif isinstance(value, (list, tuple)) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-        ):
-            return tuple(float(v) for v in value)
-        raise ValueError(f"parameter {self.name} must be {kind}, got {value!r}")
-
-    def validate(self, value: Any) -> str | None:
-        """None if ``value`` (already of the right type) is allowed, else the reason."""
-        if self.choices and value not in self.choices:
-            return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
-        if self.kind.endswith("_array") and self.length is not None and len(value) != self.length:
-            return f"{self.name} needs {self.length} values, got {len(value)}"
-        if self.kind == "float_array":
-            values = list(value)
-        elif self.kind in ("int", "float"):
-            values = [value]
-        else:
-            return None
-        for v in values:
-            if not math.isfinite(v):
-                return f"{self.name} must be finite, got {v!r}"
-            if self.minimum is not None:
-                if self.exclusive_minimum and not v > self.minimum:
-                    return f"{self.name} must be > {self.minimum:g}, got {v!r}"
-                if not self.exclusive_minimum and v < self.minimum:
-                    return f"{self.name} must be >= {self.minimum:g}, got {v!r}"
-            if self.maximum is not None and v > self.maximum:
-                return f"{self.name} must be <= {self.maximum:g}, got {v!r}"
-        return None
-
-    def check(self, value: Any) -> ParamValue:
-        """Coerce and validate; ``ValueError`` with the reason if not allowed."""
-        coerced = self.coerce(value)
-        reason = self.validate(coerced)
-        if reason:
-            raise ValueError(reason)
-        return coerced
 
 
 def spec_table(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:

@@ -14,7 +14,7 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 
-from rig_runtime.shared_parameters import PLANT_STATE_TOPIC
+from rig_runtime.rig_topics import PLANT_STATE  # the plant is the node publishing it
 
 _VALUE_FIELDS = {
     ParameterType.PARAMETER_BOOL: "bool_value",
@@ -37,7 +37,7 @@ def plant_parameters(node: Node, executor: Any, names: Sequence[str],
     asked: set[str] = set()
     while True:
         publishers = set()
-        for info in node.get_publishers_info_by_topic(PLANT_STATE_TOPIC):
+        for info in node.get_publishers_info_by_topic(PLANT_STATE):
             if info.node_name == node.get_name() or info.node_name.startswith("_NODE_NAME_UNKNOWN"):
                 continue  # itself, or a node whose name discovery has not brought yet
             name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
@@ -50,7 +50,7 @@ def plant_parameters(node: Node, executor: Any, names: Sequence[str],
                 return name, values
         if (publishers and publishers <= asked) or time.monotonic() > give_up:
             others = f" ({', '.join(sorted(asked))} has not)" if asked else ""
-            raise PeerNotFound(f"no node publishing {PLANT_STATE_TOPIC} has the parameters "
+            raise PeerNotFound(f"no node publishing {PLANT_STATE} has the parameters "
                                f"{', '.join(names)}{others}: is plant_node running on this ROS_DOMAIN_ID?")
         executor.spin_once(timeout_sec=0.05)
 

@@ -8,7 +8,7 @@ PLANT_TIMING = "/plant/timing"
 CLOCK = "/clock"
 CONTROLLER_COMMAND = "/controller/command"
 CONTROLLER_STATUS = "/controller/status"
-RUN_VERDICT = "/rig/verdict"  # once per run, transient local (plant_node.VERDICT_TOPIC)
+RUN_VERDICT = "/rig/verdict"  # once per run, transient local (the plant publishes it)
 
 RIG_TOPIC_TYPES: dict[str, str] = {
     ROAD: "suspension_interfaces/msg/RoadSample",

@@ -47,13 +47,13 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from parameter_schema.spec import ParamSpec
 from rig_runtime.node_parameters import (
     PROCESS_TUNING_VARIABLE,
     SENT_MARK,
     STACK_DUMP_SIGNAL,
     TEARDOWN_MARK,
     NodeConfigError,
-    ParamSpec,
     ProcessTuning,
 )
 from rig_runtime.ros_environment import default_rig_dds

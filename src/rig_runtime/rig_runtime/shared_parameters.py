@@ -14,8 +14,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
-PLANT_STATE_TOPIC = "/plant/state"  # the plant is the node publishing it
-
 
 @dataclass(frozen=True)
 class SharedParameter:

@@ -18,11 +18,12 @@ starts at rest on its equilibrium. The same parameters and seed give the same ro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from parameter_schema.spec import spec_field
 from road_profile.profiles import as_times, finite, require, shaped_like_input
 
 REFERENCE_SPATIAL_FREQUENCY = 0.1  # n0 [cycles/m]
@@ -30,25 +31,26 @@ CLASS_PSD_AT_REFERENCE = {  # Gd(n0) [m^3], geometric mean of each class
     name: 16e-6 * 4.0**index for index, name in enumerate("ABCDEFGH")
 }
 _CHUNK = 4096  # time samples per block, so (samples x harmonics) temporaries stay small
+SPEED_MAX = 100.0  # [m/s] 360 km/h: a road vehicle's speed, not a typo's
 
 
 @dataclass(frozen=True)
 class ISO8608Road:
     """Reproducible random road of an ISO 8608 class at a constant vehicle speed."""
 
-    road_class: str = field(default="C", metadata={"unit": "", "doc": "ISO 8608 class, A (smooth) to H"})
-    speed: float = field(default=20.0, metadata={"unit": "m/s", "doc": "vehicle speed"})
-    seed: int = field(default=0, metadata={"unit": "", "doc": "random seed of the phases"})
-    harmonics: int = field(default=200, metadata={"unit": "", "doc": "number of harmonics"})
-    min_spatial_frequency: float = field(
-        default=0.011, metadata={"unit": "cycles/m", "doc": "lowest spatial frequency"}
-    )
-    max_spatial_frequency: float = field(
-        default=2.83, metadata={"unit": "cycles/m", "doc": "highest spatial frequency"}
-    )
-    waviness: float = field(default=2.0, metadata={"unit": "", "doc": "PSD exponent w"})
-    fade_in: float = field(default=0.5, metadata={"unit": "s", "doc": "raised-cosine fade-in time; 0 = none"})
-    start: float = field(default=0.0, metadata={"unit": "s", "doc": "time the road (and its fade-in) begins"})
+    road_class: str = spec_field("C", "", "ISO 8608 class, A (smooth) to H",
+                                 choices=tuple(CLASS_PSD_AT_REFERENCE))
+    speed: float = spec_field(20.0, "m/s", "vehicle speed", minimum=0.0, exclusive_minimum=True,
+                              maximum=SPEED_MAX)
+    seed: int = spec_field(0, "", "random seed of the phases", minimum=0)
+    harmonics: int = spec_field(200, "", "number of harmonics", minimum=1)
+    min_spatial_frequency: float = spec_field(0.011, "cycles/m", "lowest spatial frequency",
+                                              minimum=0.0, exclusive_minimum=True)
+    max_spatial_frequency: float = spec_field(2.83, "cycles/m", "highest spatial frequency",
+                                              minimum=0.0, exclusive_minimum=True)
+    waviness: float = spec_field(2.0, "", "PSD exponent w", minimum=0.0, exclusive_minimum=True)
+    fade_in: float = spec_field(0.5, "s", "raised-cosine fade-in time; 0 = none", minimum=0.0)
+    start: float = spec_field(0.0, "s", "time the road (and its fade-in) begins")
 
     def __post_init__(self) -> None:
         require(

@@ -4,17 +4,27 @@ Every profile gives the height r(t) [m] and its rate r'(t) [m/s] at any time, ve
 numpy arrays of t. The rig holds the road first-order between samples,
 r(t_k + s) = r_k + r'_k s, so the rate must be the exact derivative, not a finite difference.
 
-Parameters are dataclass fields with ``unit`` and ``doc`` metadata; ``registry`` builds the
-parameter table (and the ROS road node its parameter declarations) from them.
+Parameters are dataclass fields declared with ``parameter_schema.spec.spec_field``: unit, doc
+and the range a ROS parameter descriptor can show sit beside the field; ``registry`` lists them
+per profile (and the ROS road node declares its parameters from them). Ranges beyond these
+(``duration`` > 0 ...) are checked again by each class's ``__post_init__``, for direct use.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from parameter_schema.spec import spec_field
+
+# Upper bounds of the parameters: a quarter-car road, not a cliff. 0.5 m of bump, step or sine is
+# past any kerb a suspension meets (the travel limit is 8 cm); 1 kHz of road content is far above
+# the wheel hop mode (~10 Hz) and at the rig's own sample rate.
+HEIGHT_LIMIT = 0.5  # [m] |amplitude|, |height|
+FREQUENCY_MAX = 1000.0  # [Hz]
 
 
 @runtime_checkable
@@ -73,9 +83,11 @@ class CosineBump:
     the peak height is 2a = 8 cm at the middle of the bump. r and r' are continuous.
     """
 
-    amplitude: float = field(default=0.04, metadata={"unit": "m", "doc": "a; the bump's peak height is 2a"})
-    start: float = field(default=0.5, metadata={"unit": "s", "doc": "time the tyre reaches the bump"})
-    duration: float = field(default=0.25, metadata={"unit": "s", "doc": "time the tyre spends on the bump"})
+    amplitude: float = spec_field(0.04, "m", "a; the bump's peak height is 2a",
+                                  minimum=-HEIGHT_LIMIT, maximum=HEIGHT_LIMIT)
+    start: float = spec_field(0.5, "s", "time the tyre reaches the bump")
+    duration: float = spec_field(0.25, "s", "time the tyre spends on the bump",
+                                 minimum=0.0, exclusive_minimum=True)
 
     def __post_init__(self) -> None:
         finite("bump amplitude", self.amplitude)
@@ -107,11 +119,9 @@ class StepRoad:
     height (1 - cos(pi (t - start) / rise_time)) / 2, so r is C^1.
     """
 
-    height: float = field(default=0.05, metadata={"unit": "m", "doc": "step height"})
-    start: float = field(default=0.5, metadata={"unit": "s", "doc": "time the step begins"})
-    rise_time: float = field(
-        default=0.0, metadata={"unit": "s", "doc": "half-cosine rise time; 0 = ideal step"}
-    )
+    height: float = spec_field(0.05, "m", "step height", minimum=-HEIGHT_LIMIT, maximum=HEIGHT_LIMIT)
+    start: float = spec_field(0.5, "s", "time the step begins")
+    rise_time: float = spec_field(0.0, "s", "half-cosine rise time; 0 = ideal step", minimum=0.0)
 
     def __post_init__(self) -> None:
         finite("step height", self.height)
@@ -145,10 +155,11 @@ class StepRoad:
 class SineRoad:
     """r = amplitude sin(2 pi f (t - start) + phase) for t >= start, 0 before."""
 
-    amplitude: float = field(default=0.01, metadata={"unit": "m", "doc": "sine amplitude"})
-    frequency: float = field(default=1.0, metadata={"unit": "Hz", "doc": "temporal frequency"})
-    phase: float = field(default=0.0, metadata={"unit": "rad", "doc": "phase at start"})
-    start: float = field(default=0.0, metadata={"unit": "s", "doc": "time the sine begins"})
+    amplitude: float = spec_field(0.01, "m", "sine amplitude", minimum=-HEIGHT_LIMIT, maximum=HEIGHT_LIMIT)
+    frequency: float = spec_field(1.0, "Hz", "temporal frequency", minimum=0.0, exclusive_minimum=True,
+                                  maximum=FREQUENCY_MAX)
+    phase: float = spec_field(0.0, "rad", "phase at start")
+    start: float = spec_field(0.0, "s", "time the sine begins")
 
     def __post_init__(self) -> None:
         finite("sine amplitude", self.amplitude)

@@ -28,6 +28,7 @@ import numpy as np
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError
 from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
+from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD
 from rig_runtime.ros_runtime import (
     RigNode,
     declare_from_specs,
@@ -66,7 +67,7 @@ class RoadNode(RigNode):
             raise NodeConfigError("road_node: with plant_timeline:=false, rate_hz and duration must be set "
                                   f"(got rate_hz {self.rate_hz:g} Hz, duration {self.duration:g} s)")
         self._table: tuple[list[float], list[float]] = ([], [])
-        self.road_pub = self.create_publisher(RoadSample, "/road", rig_qos())
+        self.road_pub = self.create_publisher(RoadSample, ROAD, rig_qos())
         self._last_step: int | None = None  # timer mode: the last sample published
         self._sent_up_to = -1  # on_state: every sample up to this step has been sent
         self._last_state = -1
@@ -77,7 +78,7 @@ class RoadNode(RigNode):
         self._msg = RoadSample()
         self._msg.header.frame_id = "road"
         if self.timing == "timer" and not self.get_parameter("use_sim_time").value:
-            raise NodeConfigError("road_node: timing timer needs use_sim_time:=true (road time = /clock)")
+            raise NodeConfigError(f"road_node: timing timer needs use_sim_time:=true (road time = {CLOCK})")
         self._settings = settings
         if not self.plant_timeline:
             self._build_table()
@@ -109,7 +110,7 @@ class RoadNode(RigNode):
         wanted = [(self.road_pub, self.startup_subscribers)]
         missing = self.wait_for_matches(executor, wanted, self.startup_timeout)
         if missing:
-            self.get_logger().error(f"/road readers not matched: {missing}")
+            self.get_logger().error(f"{ROAD} readers not matched: {missing}")
             return 3
         if self.plant_timeline:
             self._follow_plant(executor)  # the plant is up: it subscribed to /road
@@ -119,7 +120,7 @@ class RoadNode(RigNode):
         if self.timing == "on_state":
             # depth 1: a road that fell behind answers the newest state (and sends ahead from there)
             # instead of working through old states whose samples the plant no longer wants
-            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos(depth=1))
+            self.create_subscription(PlantState, PLANT_STATE, self._on_state, rig_qos(depth=1))
         else:
             self.create_timer(1.0 / self.rate_hz, self._on_timer)
         return super().run(executor)

@@ -6,9 +6,12 @@ Every profile's parameters are declared, namespaced by the profile (``bump.ampli
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
-from rig_runtime.node_parameters import ParamSpec
+from parameter_schema.spec import ParamSpec
+from rig_runtime.common_parameters import rate_hz, run_id, startup_subscribers, startup_timeout
+from rig_runtime.rig_topics import PLANT_STATE, ROAD
 from road_profile.registry import PROFILES
 
 ROAD_TIMINGS = ("on_state", "timer")
@@ -19,15 +22,14 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("profile", "bump", "", "road profile to publish", choices=tuple(PROFILES), read_only=True),
         ParamSpec(
             "timing", "on_state", "",
-            "on_state: answer each /plant/state with the sample for its step (lockstep and realtime); "
+            f"on_state: answer each {PLANT_STATE} with the sample for its step (lockstep and realtime); "
             "timer: free-running timer at rate_hz on the sim clock (needs use_sim_time:=true; the plant "
             "extrapolates the latest sample to its t_k)",
             choices=ROAD_TIMINGS, read_only=True,
         ),
-        ParamSpec("rate_hz", 0.0, "Hz",
-                  "the plant's sample rate, t_k = k / rate_hz; 0: the plant's, asked at start-up "
-                  "(plant_timeline); another value than the plant's is refused (exit 2)",
-                  minimum=0.0, maximum=1.0e6, read_only=True),
+        rate_hz("the plant's sample rate, t_k = k / rate_hz; 0: the plant's, asked at start-up "
+                "(plant_timeline); another value than the plant's is refused (exit 2)",
+                default=0.0, minimum=0.0),
         ParamSpec("lookahead_steps", 100, "samples",
                   "on_state: the road does not depend on the plant, so answering state k the node also "
                   "sends samples ahead, in blocks up to k + lookahead_steps whenever fewer than half of "
@@ -40,36 +42,22 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
                   "asked at start-up (plant_timeline); another value than the plant's is refused (exit 2)",
                   minimum=0.0, maximum=3600.0, read_only=True),
         ParamSpec("plant_timeline", True, "",
-                  "at start-up ask the plant (the node publishing /plant/state) for its rate_hz and "
+                  f"at start-up ask the plant (the node publishing {PLANT_STATE}) for its rate_hz and "
                   "duration: follow them where this node has 0, refuse to start (exit 2) where they "
                   "differ; false: no plant to ask, rate_hz and duration must be set",
                   read_only=True),
-        ParamSpec("startup_subscribers", 1, "1",
-                  "matched subscriptions of /road to wait for before the first sample (the plant; one "
-                  "more per recorder): a sample sent before a reader matched is lost to it",
-                  minimum=0, maximum=100, read_only=True),
-        ParamSpec("startup_timeout", 30.0, "s", "wall time to wait for them before giving up (exit 3)",
-                  minimum=0.0, exclusive_minimum=True, read_only=True),
-        ParamSpec("run_id", "", "",
-                  "the run this node belongs to: states of another run are foreign traffic (exit 5); "
-                  "empty: follow the first run heard from",
-                  read_only=True),
+        startup_subscribers(1, f"matched subscriptions of {ROAD} to wait for before the first sample (the "
+                               "plant; one more per recorder): a sample sent before a reader matched is lost "
+                               "to it"),
+        startup_timeout("them"),
+        run_id("the run this node belongs to: states of another run are foreign traffic (exit 5); "
+               "empty: follow the first run heard from"),
     ]
+    # each profile's own specs (registry), renamed into the node's namespace: nothing copied by hand
     for profile, spec in PROFILES.items():
-        for p in spec.parameters:
-            specs.append(
-                ParamSpec(
-                    f"{profile}.{p.name}",
-                    p.default,
-                    p.unit,
-                    f"{profile}: {p.description}",
-                    minimum=p.minimum,
-                    maximum=p.maximum,
-                    exclusive_minimum=p.exclusive_minimum,
-                    choices=p.choices,
-                    read_only=True,
-                )
-            )
+        specs += [dataclasses.replace(p, name=f"{profile}.{p.name}",
+                                      description=f"{profile}: {p.description}", read_only=True)
+                  for p in spec.parameters]
     return tuple(specs)
 
 

@@ -14,6 +14,7 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk
 from mcap.stream_reader import get_chunk_data_stream
 
+from rig_runtime.rig_topics import PLANT_TIMING
 from suspension_bags.definitions import DEFINITION_SEPARATOR
 from suspension_bags.errors import BagFormatError, _one_line
 from suspension_bags.mcap_records import _MCAP_OR_OS_DAMAGE, _chunk_record_end, _stream_of
@@ -21,7 +22,7 @@ from suspension_bags.reader import BagReader
 
 # Topics and fields that measure the wall clock or name the run, not the simulation: a rerun of an
 # unchanged scenario differs in them and nothing else (docs/bags.md lists them).
-VOLATILE_TOPICS = frozenset({"/plant/timing"})
+VOLATILE_TOPICS = frozenset({PLANT_TIMING})
 VOLATILE_FIELDS: Mapping[str, frozenset[str]] = {
     "*": frozenset({"run_id"}),  # a fresh random id per run (every rig message)
     "suspension_interfaces/msg/ControllerStatus": frozenset({"compute_time"}),  # wall time in the law

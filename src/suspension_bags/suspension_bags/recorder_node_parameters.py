@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from rig_runtime.node_parameters import ParamSpec
-from rig_runtime.rig_topics import INTERNAL_TOPICS, SAMPLED_COPIES
+from parameter_schema.spec import ParamSpec
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, INTERNAL_TOPICS, PLANT_STATE, SAMPLED_COPIES
 from suspension_bags.writer import DEFAULT_CHUNK_SIZE
 
 RECORDER_NODE = "recorder"  # the node's ROS name
@@ -26,7 +26,7 @@ RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               array_of="str", read_only=True),
     ParamSpec("exclude", INTERNAL_TOPICS + tuple(SAMPLED_COPIES.values()), "",
               "left out of every-discovered-topic (ROS-internal topics, and the live view's sampled copies "
-              "of /plant/state and /controller/command); a topic named in topics is recorded",
+              f"of {PLANT_STATE} and {CONTROLLER_COMMAND}); a topic named in topics is recorded",
               array_of="str", read_only=True),
     ParamSpec("discovery_period", 0.5, "s", "wall time between looks for new topics",
               minimum=0.0, exclusive_minimum=True, maximum=3600.0, read_only=True),

@@ -70,7 +70,12 @@ from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError, spec_table
 from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
-from rig_runtime.rig_topics import CONTROLLER_COMMAND_SAMPLED
+from rig_runtime.rig_topics import (
+    CONTROLLER_COMMAND,
+    CONTROLLER_COMMAND_SAMPLED,
+    CONTROLLER_STATUS,
+    PLANT_STATE,
+)
 from rig_runtime.ros_environment import environment_domain_id
 from rig_runtime.ros_runtime import (
     SPIN_TIMEOUT,
@@ -171,8 +176,8 @@ class ControllerNode(RigNode):
         self.skipped_states = 0
 
         qos = rig_qos()
-        self.command_pub = self.create_publisher(ValveCommand, "/controller/command", qos)
-        self.status_pub = self.create_publisher(ControllerStatus, "/controller/status", qos)
+        self.command_pub = self.create_publisher(ValveCommand, CONTROLLER_COMMAND, qos)
+        self.status_pub = self.create_publisher(ControllerStatus, CONTROLLER_STATUS, qos)
         # its 100 Hz sample for a live view (rig_topics.SAMPLED_COPIES): nothing goes out unread
         self.command_sample = SampledCopy(
             self.create_publisher(ValveCommand, CONTROLLER_COMMAND_SAMPLED, qos))
@@ -215,7 +220,7 @@ class ControllerNode(RigNode):
         # skips the backlog (the plant has moved on; in lockstep there is never more than one state
         # in flight); the law is stepped over the skipped periods (_catch_up)
         self.state_sub = self.create_subscription(
-            PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
+            PlantState, PLANT_STATE, self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
         waiter = loop_waiter(executor, [self.state_sub])
         if waiter is executor:
@@ -353,7 +358,7 @@ class ControllerNode(RigNode):
         taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC: the hop stamps (rig_runtime.hop_trace)
         if self.failure is not None:
             return  # failed (foreign traffic): the loop is ending, answer nothing more
-        reason = self.identity.check(msg.run_id, f"/plant/state step {msg.step}")
+        reason = self.identity.check(msg.run_id, f"{PLANT_STATE} step {msg.step}")
         if reason:
             self.fail(FOREIGN_TRAFFIC_EXIT, f"controller_node: {reason}")
             return

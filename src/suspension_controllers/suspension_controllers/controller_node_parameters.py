@@ -7,13 +7,25 @@ named by ``gain_set``, so the table depends on it.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
+from parameter_schema.spec import ParamSpec
 from quarter_car_plant.model_parameter_specs import plant_model_specs
-from rig_runtime.node_parameters import ParamSpec
+from rig_runtime.common_parameters import (
+    pipeline_steps,
+    rate_hz,
+    run_id,
+    startup_observers,
+    startup_sample_readers,
+    startup_subscribers,
+    startup_timeout,
+    substeps,
+)
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, CONTROLLER_COMMAND_SAMPLED, CONTROLLER_STATUS
 from suspension_controllers.base import Controller
 from suspension_controllers.delay_compensation import COMPENSATIONS
-from suspension_controllers.gains import NON_NEGATIVE, gain_set_names
+from suspension_controllers.gains import gain_set_names
 from suspension_controllers.law_kernel import DEFAULT_LAW_KERNEL, LAW_KERNELS
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, ROAD_ESTIMATES
 
@@ -31,35 +43,23 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   choices=names),
         ParamSpec("gain_set", "paper", "", "named gain set the <law>.<gain> parameters start from",
                   choices=gain_set_names(), read_only=True),
-        ParamSpec("rate_hz", 1000.0, "Hz", "the plant's sample rate; the law advances 1 / rate_hz per state",
-                  minimum=1.0, maximum=1.0e6, read_only=True),
+        rate_hz("the plant's sample rate; the law advances 1 / rate_hz per state"),
         ParamSpec("theta_hat_scale", 1.0, "1",
                   "initial estimate of adaptive laws: thetahat(0) = theta_hat_scale * nominal alpha A",
                   minimum=0.0, exclusive_minimum=True, read_only=True),
-        ParamSpec("run_id", "", "",
-                  "the run this node belongs to (the launcher sets it); states of another run are foreign "
-                  "traffic and stop the node (exit 5); empty: follow the first run heard from",
-                  read_only=True),
-        ParamSpec("startup_subscribers", 1, "1",
-                  "matched subscriptions of /controller/command to wait for before answering the first "
-                  "state (the plant = 1); 0 answers at once",
-                  minimum=0, maximum=100, read_only=True),
-        ParamSpec("startup_observers", 0, "1",
-                  "recorders or observers that must also have subscribed to /controller/command and "
-                  "/controller/status before the first state is answered (the launcher: 1 when recording)",
-                  minimum=0, maximum=100, read_only=True),
-        ParamSpec("startup_sample_readers", 0, "1",
-                  "readers of /controller/command/sampled (its 100 Hz sample: a live view) to wait for "
-                  "before the first state is answered (the launcher: 1 with --view)",
-                  minimum=0, maximum=100, read_only=True),
-        ParamSpec("startup_timeout", 30.0, "s",
-                  "wall time to wait for those subscribers before giving up (exit 3)",
-                  minimum=0.0, exclusive_minimum=True, read_only=True),
-        ParamSpec("pipeline_steps", 0, "samples",
-                  "d: the plant's pipelined timing applies each command d periods after its state (the "
-                  "launcher sets the plant's d); commands say it, a plant with another d rejects them; the "
-                  "state queue holds d + 1 states so none is lost while one is computed. 0: same period",
-                  minimum=0, maximum=100, read_only=True),
+        run_id("the run this node belongs to (the launcher sets it); states of another run are foreign "
+               "traffic and stop the node (exit 5); empty: follow the first run heard from"),
+        startup_subscribers(1, f"matched subscriptions of {CONTROLLER_COMMAND} to wait for before answering "
+                               "the first state (the plant = 1); 0 answers at once"),
+        startup_observers(f"recorders or observers that must also have subscribed to {CONTROLLER_COMMAND} "
+                          f"and {CONTROLLER_STATUS} before the first state is answered (the launcher: 1 "
+                          "when recording)"),
+        startup_sample_readers(CONTROLLER_COMMAND_SAMPLED, "the first state is answered"),
+        startup_timeout("those subscribers"),
+        pipeline_steps("d: the plant's pipelined timing applies each command d periods after its state (the "
+                       "launcher sets the plant's d); commands say it, a plant with another d rejects them; "
+                       "the state queue holds d + 1 states so none is lost while one is computed. 0: same "
+                       "period"),
         ParamSpec("compensation", "none", "",
                   "delay compensation (suspension_controllers.delay_compensation): none = the law on the "
                   "measured state; predictor = the law on the state predicted pipeline_steps periods ahead "
@@ -73,8 +73,7 @@ def base_specs() -> tuple[ParamSpec, ...]:
                   "wheel velocity's one-period prediction error and extrapolated over the horizon "
                   "(suspension_controllers.road_estimate); none = r = r' = 0",
                   choices=ROAD_ESTIMATES, read_only=True),
-        ParamSpec("substeps", 10, "1", "the plant's RK4 substeps per sample (for the predictor and profiles)",
-                  minimum=1, maximum=10000, read_only=True),
+        substeps("the plant's RK4 substeps per sample (for the predictor and profiles)"),
         ParamSpec("law_kernel", DEFAULT_LAW_KERNEL, "",
                   "how the law runs (suspension_controllers.law_kernel): python = its Python code (the "
                   "reference); compiled = numba, the law's step and with predictor/profile the whole period "
@@ -90,23 +89,18 @@ def base_specs() -> tuple[ParamSpec, ...]:
 
 def gain_specs(gain_set: str) -> tuple[ParamSpec, ...]:
     """``<law>.<gain>`` for every law, defaults from ``gain_set``."""
-    specs = []
+    specs: list[ParamSpec] = []
     for law, cls in controller_classes().items():
         gains_type = cls.gains_type
         start = gains_type.from_set(gain_set).as_dict()
-        for f in gains_type.fields():
-            specs.append(
-                ParamSpec(
-                    f"{law}.{f.name}",
-                    float(start[f.name]),
-                    f.unit,
-                    f"{law}: {f.doc}; at most {f.maximum:g}: {f.bound_reason}",
-                    # the upper bound is checked by the gains (controller_node's on-set check), whose
-                    # refusal gives its reason; a ROS range would answer first, without it
-                    minimum=0.0,
-                    exclusive_minimum=f.constraint != NON_NEGATIVE,
-                )
-            )
+        # each gain's own spec (gains.gain), renamed into the node's namespace with the set's value.
+        # The upper bound is checked by the gains (controller_node's on-set check), whose refusal
+        # gives its reason; a ROS range would answer first, without it: the bound moves into the text
+        specs += [dataclasses.replace(f, name=f"{law}.{f.name}", default=float(start[f.name]),
+                                      description=f"{law}: {f.description}; at most {f.maximum:g}: "
+                                                  f"{f.maximum_reason}",
+                                      maximum=None, maximum_reason="")
+                  for f in gains_type.fields()]
     return tuple(specs)
 
 

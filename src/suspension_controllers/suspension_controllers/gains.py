@@ -1,9 +1,11 @@
 """Typed, validated gains of the control laws and the named gain sets.
 
-Each law has a frozen dataclass of gains. Every field carries its unit, a one-line doc and a
-constraint (``positive`` or ``non_negative``) in its metadata, so the ROS node can declare one
-parameter per field (``<controller>.<field>``, e.g. ``ii.p1``) with range and description, and
-invalid values are rejected with a message that names the gain.
+Each law has a frozen dataclass of gains. Every field is declared with ``gain(...)``, which puts
+its ``parameter_schema.spec.ParamSpec`` (unit, one-line doc, lower bound from the constraint
+``positive`` or ``non_negative``, upper bound and its reason) beside the field, so the ROS node
+can declare one parameter per field (``<controller>.<field>``, e.g. ``ii.p1``) with range and
+description by renaming the spec, and invalid values are rejected with a message that names the
+gain.
 
 Named gain sets (``GAIN_SETS``), the same names for every law:
 
@@ -28,12 +30,14 @@ its current state before it accepts the change (controller_node, ``_trial``).
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
+
+from parameter_schema.spec import ParamSpec, field_specs, spec_field
 
 POSITIVE = "positive"
 NON_NEGATIVE = "non_negative"
+CONSTRAINTS = (POSITIVE, NON_NEGATIVE)
 
 # Upper bounds of the gains, from the laws' structure and the rig's scales.
 # [1/s] every rate of a law (filter rates, step gains c_i, I&I poles p_i): the rig samples at
@@ -61,21 +65,18 @@ ADAPTATION_BOUND = "four decades above the spec's Gamma = 1e10 (thetahat's rate 
 
 def gain(default: float, unit: str, doc: str, constraint: str = POSITIVE, maximum: float = RATE_MAX,
          bound_reason: str = RATE_BOUND) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc, "constraint": constraint,
-                                            "maximum": maximum, "bound_reason": bound_reason})
+    """A gains dataclass field: its ``ParamSpec`` has the lower bound 0 (strict for ``POSITIVE``)
+    and the inclusive upper bound ``maximum`` with its reason. Typed ``Any`` like ``dataclasses.field``.
+    """
+    if constraint not in CONSTRAINTS:
+        raise ValueError(f"gain constraint must be one of {', '.join(CONSTRAINTS)}, got {constraint!r}")
+    return spec_field(float(default), unit, doc, minimum=0.0, exclusive_minimum=constraint == POSITIVE,
+                      maximum=maximum, maximum_reason=bound_reason)
 
 
-@dataclass(frozen=True)
-class GainField:
-    """Description of one gain, for parameter declarations and docs."""
-
-    name: str
-    unit: str
-    doc: str
-    constraint: str  # POSITIVE (> 0) or NON_NEGATIVE (>= 0)
-    default: float
-    maximum: float  # the largest value the law runs with (inclusive)
-    bound_reason: str  # why ``maximum``
+def constraint_of(spec: ParamSpec) -> str:
+    """``POSITIVE`` (> 0) or ``NON_NEGATIVE`` (>= 0): the lower bound of a gain's spec in words."""
+    return POSITIVE if spec.exclusive_minimum else NON_NEGATIVE
 
 
 @dataclass(frozen=True)
@@ -86,30 +87,20 @@ class ControllerGains:
     SETS: ClassVar[Mapping[str, Mapping[str, float]]] = {}
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            label = f"{type(self).__name__}.{f.name}"
+        for spec in self.fields():
+            value = getattr(self, spec.name)
+            label = f"gain {type(self).__name__}.{spec.name}"
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"gain {label} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"gain {label} must be finite, got {value!r}")
-            if f.metadata["constraint"] == POSITIVE and not value > 0.0:
-                raise ValueError(f"gain {label} must be > 0, got {value!r}")
-            if f.metadata["constraint"] == NON_NEGATIVE and not value >= 0.0:
-                raise ValueError(f"gain {label} must be >= 0, got {value!r}")
-            if value > f.metadata["maximum"]:
-                raise ValueError(f"gain {label} must be <= {f.metadata['maximum']:g} "
-                                 f"({f.metadata['bound_reason']}), got {value!r}")
-            object.__setattr__(self, f.name, float(value))
+                raise ValueError(f"{label} must be a number, got {value!r}")
+            reason = spec.validate(value, label)  # finite, then the bounds of gain(...)
+            if reason:
+                raise ValueError(reason)
+            object.__setattr__(self, spec.name, float(value))
 
     @classmethod
-    def fields(cls) -> tuple[GainField, ...]:
-        return tuple(
-            # every gain has a default (a gains dataclass is constructible empty)
-            GainField(f.name, f.metadata["unit"], f.metadata["doc"], f.metadata["constraint"],
-                      f.default, f.metadata["maximum"], f.metadata["bound_reason"])  # type: ignore[arg-type]
-            for f in dataclasses.fields(cls)
-        )
+    def fields(cls) -> tuple[ParamSpec, ...]:
+        """One spec per gain, named after its field (unit, description, bounds, default)."""
+        return field_specs(cls)
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

@@ -28,9 +28,10 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from parameter_schema.spec import field_spec
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.base import Controller, ControllerDivergedError
-from suspension_controllers.gains import GAIN_SETS, NON_NEGATIVE, POSITIVE, ControllerGains
+from suspension_controllers.gains import GAIN_SETS, ControllerGains
 from suspension_controllers.law_kernel import LAW_IDS
 
 ENTRY_POINT_GROUP = "suspension_controllers.laws"
@@ -113,15 +114,14 @@ def _gains_problem(cls: type[Controller]) -> str | None:
     import dataclasses
 
     for f in dataclasses.fields(gains_type):
-        meta = f.metadata
-        unit = meta.get("unit")
-        if not (isinstance(unit, str) and unit.strip()):
+        spec = field_spec(f)  # declared by gains.gain(...): unit, doc, bounds
+        if spec is None or not spec.unit.strip():
             return f"gain {f.name!r} of {gains_type.__name__} has no unit (declare it with gains.gain(...))"
-        if not isinstance(meta.get("doc"), str) or not meta["doc"].strip():
+        if not spec.description.strip():
             return f"gain {f.name!r} of {gains_type.__name__} has no doc"
-        if meta.get("constraint") not in (POSITIVE, NON_NEGATIVE):
+        if spec.minimum != 0.0 or spec.kind != "float":
             return f"gain {f.name!r} of {gains_type.__name__} has no constraint (positive or non_negative)"
-        if not isinstance(meta.get("maximum"), (int, float)) or not meta.get("bound_reason"):
+        if spec.maximum is None or not math.isfinite(spec.maximum) or not spec.maximum_reason:
             return f"gain {f.name!r} of {gains_type.__name__} has no upper bound (maximum, bound_reason)"
     for gain_set in GAIN_SETS:
         try:

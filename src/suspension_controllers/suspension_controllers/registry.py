@@ -8,15 +8,16 @@ parameters, the CLI, campaigns, studies, ``rig score``, the generated parameter 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 from typing import Any, Iterator, Mapping
 
+from parameter_schema.spec import ParamSpec
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.adaptive_backstepping import AdaptiveBackstepping
 from suspension_controllers.adaptive_immersion_invariance import AdaptiveImmersionInvariance
 from suspension_controllers.backstepping import Backstepping
 from suspension_controllers.base import Controller
-from suspension_controllers.gains import GAIN_SETS, ControllerGains
+from suspension_controllers.gains import GAIN_SETS, ControllerGains, constraint_of
 from suspension_controllers.immersion_invariance import ImmersionInvariance
 from suspension_controllers.law_plugins import LawSource, PluginProblem, builtin_source, load_plugins
 from suspension_controllers.passive import Passive
@@ -114,29 +115,16 @@ def make_controller(
     return cls(plant_params, make_gains(name, gain_set, **gain_overrides))
 
 
-@dataclass(frozen=True)
-class GainParameter:
-    """One gain as a ROS parameter: ``name`` is namespaced, e.g. ``ii.p1``."""
-
-    name: str
-    controller: str
-    gain: str
-    value: float
-    unit: str
-    doc: str
-    constraint: str  # "positive" (> 0) or "non_negative" (>= 0)
-
-
 def gain_parameters(
     gain_set: str = "paper", controllers: tuple[str, ...] | None = None
-) -> list[GainParameter]:
-    """Every gain of every controller (or of ``controllers``) with its value in ``gain_set``."""
+) -> list[ParamSpec]:
+    """Every gain of every controller (or of ``controllers``) as its spec named ``<law>.<gain>``
+    (e.g. ``ii.p1``), its default the value in ``gain_set``."""
     out = []
     for name in controllers if controllers is not None else tuple(CONTROLLERS):
         gains = make_gains(name, gain_set)
-        for f in gains.fields():
-            value = getattr(gains, f.name)
-            out.append(GainParameter(f"{name}.{f.name}", name, f.name, value, f.unit, f.doc, f.constraint))
+        out += [dataclasses.replace(f, name=f"{name}.{f.name}", default=getattr(gains, f.name))
+                for f in gains.fields()]
     return out
 
 
@@ -156,7 +144,8 @@ def describe() -> dict[str, Any]:
                 "origin": CONTROLLERS.sources()[name].origin,
                 "distribution": CONTROLLERS.sources()[name].distribution,
                 "compiled_step": CONTROLLERS.sources()[name].compiled_step,
-                "gains": {f.name: (f.unit, f.doc, f.constraint) for f in cls.gains_type.fields()},
+                "gains": {f.name: (f.unit, f.description, constraint_of(f))
+                          for f in cls.gains_type.fields()},
             }
             for name, cls in CONTROLLERS.items()
         },

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, PLANT_STATE
 from suspension_rig.controller_rules import CommandSeen, Phase, StateSeen
 
 LOCKSTEP_RATE_HZ = 500.0  # not the rig's 1 kHz default: a controller must not need to be told
@@ -102,7 +103,7 @@ def controller_identity(timeout: float = 10.0) -> list[tuple[str, str]]:
 
         while not named() and time.monotonic() < give_up:
             executor.spin_once(timeout_sec=0.05)
-            infos = list(node.get_publishers_info_by_topic("/controller/command"))
+            infos = list(node.get_publishers_info_by_topic(CONTROLLER_COMMAND))
         for info in infos:
             name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
             try:
@@ -150,18 +151,18 @@ def run_lockstep(duration: float, startup_timeout: float, say: Progress) -> Phas
     def on_command(msg: Any) -> None:
         commands.append(_command_seen(msg, time.perf_counter()))
 
-    publisher = node.create_publisher(PlantState, "/plant/state", rig_qos())
-    subscription = node.create_subscription(ValveCommand, "/controller/command", on_command, rig_qos())
+    publisher = node.create_publisher(PlantState, PLANT_STATE, rig_qos())
+    subscription = node.create_subscription(ValveCommand, CONTROLLER_COMMAND, on_command, rig_qos())
     note = ""
     try:
-        say(f"lockstep: waiting up to {startup_timeout:g} s for a controller (a /plant/state reader and a "
-            "/controller/command writer)")
+        say(f"lockstep: waiting up to {startup_timeout:g} s for a controller (a {PLANT_STATE} reader and a "
+            f"{CONTROLLER_COMMAND} writer)")
         give_up = time.monotonic() + startup_timeout
         while publisher.get_subscription_count() < 1 or subscription.get_publisher_count() < 1:
             if time.monotonic() > give_up:
                 raise CheckError(f"no controller on this domain after {startup_timeout:g} s: "
-                                 f"/plant/state has "
-                                 f"{publisher.get_subscription_count()} readers, /controller/command "
+                                 f"{PLANT_STATE} has "
+                                 f"{publisher.get_subscription_count()} readers, {CONTROLLER_COMMAND} "
                                  f"{subscription.get_publisher_count()} writers")
             executor.spin_once(timeout_sec=0.05)
         say(f"lockstep: run {run_id}, paper bump at {rate:g} Hz for {duration:g} s, state {SKIPPED_STEP} "
@@ -236,8 +237,8 @@ class Observer:
         self.accel: list[float] = []
         self.commands: list[CommandSeen] = []
         self.node = Node("rig_check_observer")
-        self.node.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos())
-        self.node.create_subscription(ValveCommand, "/controller/command", self._on_command, rig_qos())
+        self.node.create_subscription(PlantState, PLANT_STATE, self._on_state, rig_qos())
+        self.node.create_subscription(ValveCommand, CONTROLLER_COMMAND, self._on_command, rig_qos())
         self._executor = EventsExecutor()
         self._executor.add_node(self.node)
         self._stop = threading.Event()

@@ -26,6 +26,8 @@ import sys
 import time
 from typing import Any, Sequence
 
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, PLANT_STATE, ROAD
+
 SERVICE_TIMEOUT = 20.0  # [s] for the node's parameter services to appear
 CALL_TIMEOUT = 30.0  # [s] for one answer (a node answers once it spins, after its set-up)
 
@@ -63,7 +65,7 @@ def run_commander(topic: str, values: Sequence[float], period: float, max_second
         seen["run_id"] = msg.run_id
         seen["step"] = max(seen["step"], int(msg.step))
 
-    node.create_subscription(PlantState, "/plant/state", on_state,
+    node.create_subscription(PlantState, PLANT_STATE, on_state,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_a: stop.update(now=True))
@@ -78,13 +80,13 @@ def run_commander(topic: str, values: Sequence[float], period: float, max_second
             if line is None:
                 break
             if line == "go" and publisher is None:
-                msg_type = ValveCommand if topic == "/controller/command" else RoadSample
+                msg_type = ValveCommand if topic == CONTROLLER_COMMAND else RoadSample
                 publisher = node.create_publisher(msg_type, topic, rig_qos())
             if publisher is None or not seen["run_id"] or time.monotonic() < next_send:
                 continue
             next_send = time.monotonic() + period
             value = float(values[report["sent"] % len(values)])
-            if topic == "/controller/command":
+            if topic == CONTROLLER_COMMAND:
                 msg = ValveCommand(run_id=seen["run_id"], state_step=max(0, seen["step"]), voltage=value,
                                    controller="evil")
             else:
@@ -150,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fault_probes", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="probe", required=True)
     commander = sub.add_parser("commander", help="a second publisher on a rig input, on 'go'")
-    commander.add_argument("--topic", default="/controller/command", choices=("/controller/command", "/road"))
+    commander.add_argument("--topic", default=CONTROLLER_COMMAND, choices=(CONTROLLER_COMMAND, ROAD))
     commander.add_argument("--values", default="1e30,-1e30,1e308,-5",
                            help="comma-separated values sent in turn [V] or [m]")
     commander.add_argument("--period", type=float, default=0.0005, help="[s] between messages")

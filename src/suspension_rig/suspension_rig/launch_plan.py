@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, PLANT_STATE
 from rig_runtime.run_identity import new_run_id
 from suspension_rig.graph_nodes import SIGINT_TIMEOUT, SIGTERM_TIMEOUT, graph_nodes
 from suspension_rig.graph_nodes import stop_stages as _stop_stages
@@ -73,7 +74,7 @@ class LaunchPlan:
         sc = self.scenario
         law = sc.controller if CONTROLLER_NODE in self.names else (
             f"an external controller (the plant waits {sc.effective(PLANT_NODE)['startup_timeout']:g} s for "
-            "one subscribing to /plant/state and publishing /controller/command: "
+            f"one subscribing to {PLANT_STATE} and publishing {CONTROLLER_COMMAND}: "
             "docs/controller_contract.md)")
         return (f"rig scenario {sc.name}: {law}, {sc.mode} at {sc.rate_hz:g} Hz for "
                 f"{sc.duration:g} s ({sc.steps} steps), nodes {', '.join(self.names)}, "

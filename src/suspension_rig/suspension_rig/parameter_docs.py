@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Iterable
 
-from rig_runtime.node_parameters import ParamSpec, spec_table
+from parameter_schema.spec import ParamSpec
+from rig_runtime.node_parameters import spec_table
 from suspension_bags.player_node_parameters import PLAYER_NODE, PLAYER_NODE_PARAMETERS
 from suspension_bags.recorder_node_parameters import RECORDER_NODE, RECORDER_NODE_PARAMETERS
 

@@ -29,8 +29,9 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from parameter_schema.spec import ParamSpec
 from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
-from rig_runtime.node_parameters import ParamSpec, check_values, spec_table
+from rig_runtime.node_parameters import check_values, spec_table
 from road_profile.road_node_parameters import road_node_specs
 from suspension_controllers.controller_node_parameters import controller_node_specs
 from suspension_rig.assignments import AssignmentError, parse_assignment

@@ -75,7 +75,7 @@ def view_subscriptions(topics: Sequence[str], max_rate_hz: float) -> dict[str, s
 
 def view_node_specs() -> tuple[Any, ...]:
     """view_node's ROS parameters (``ParamSpec`` table; ``rig graph run --view`` sets them)."""
-    from rig_runtime.node_parameters import ParamSpec
+    from parameter_schema.spec import ParamSpec
 
     nominal = Reference.nominal()
     return (
@@ -90,7 +90,7 @@ def view_node_specs() -> tuple[Any, ...]:
                   "per topic, on one grid (a state and its command go together); 0: every message",
                   minimum=0.0, read_only=True),
         ParamSpec("status_rate_hz", DEFAULT_STATUS_RATE_HZ, "Hz",
-                  "decimation of /plant/timing and /controller/status (slow signals: counters, latency, "
+                  f"decimation of {PLANT_TIMING} and {CONTROLLER_STATUS} (slow signals: counters, latency, "
                   "theta_hat), on a grid of their own; 0: every message", minimum=0.0, read_only=True),
         ParamSpec("sched_idle", True, "",
                   "run every thread of the view at SCHED_IDLE: it takes only CPU time the rig's processes "

@@ -12,7 +12,9 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from rig_runtime.node_parameters import ParamSpec, check_values, ros_arguments, spec_table
+from parameter_schema.spec import ParamSpec
+from rig_runtime.node_parameters import check_values, ros_arguments, spec_table
+from rig_runtime.rig_topics import CLOCK, PLANT_STATE, ROAD
 from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import REPAIRED_KEY, parse_custom_data
 from suspension_bags.reader import BagReader
@@ -72,11 +74,12 @@ def _register_record(subparsers: Any) -> None:
         "record",
         help="record ROS topics into a rosbag2 MCAP bag",
         description="Record topics (all discovered ones by default) into a rosbag2 MCAP bag until Ctrl-C. "
-        "With --sim-time the bag's timeline is the simulation's (/clock, header stamps).",
+        f"With --sim-time the bag's timeline is the simulation's ({CLOCK}, header stamps).",
     )
     p.add_argument("-o", "--output", help="bag directory to create (default rosbag2_<date>-<time>)")
     p.add_argument("topics", nargs="*", help="topics to record (default: every discovered topic)")
-    p.add_argument("--sim-time", action="store_true", help="use /clock (use_sim_time) for the bag's timeline")
+    p.add_argument("--sim-time", action="store_true",
+                   help=f"use {CLOCK} (use_sim_time) for the bag's timeline")
     p.add_argument(
         "--stamp-source",
         choices=("auto", "header", "receipt"),
@@ -161,12 +164,12 @@ def _register_play(subparsers: Any) -> None:
     p.add_argument(
         "--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name"
     )
-    p.add_argument("--clock", action="store_true", help="publish /clock with the bag's time")
+    p.add_argument("--clock", action="store_true", help=f"publish {CLOCK} with the bag's time")
     p.add_argument(
         "--clock-rate",
         type=float,
         default=0.0,
-        help="/clock ticks per wall second; 0 = one before every message with a new time",
+        help=f"{CLOCK} ticks per wall second; 0 = one before every message with a new time",
     )
     p.add_argument(
         "--wait-for-subscribers",
@@ -178,7 +181,7 @@ def _register_play(subparsers: Any) -> None:
     p.add_argument(
         "--road-from-bag",
         action="store_true",
-        help="act as the road node: answer /plant/state with the bag's /road, step by step",
+        help=f"act as the road node: answer {PLANT_STATE} with the bag's {ROAD}, step by step",
     )
     p.set_defaults(func=_run_play)
 
@@ -189,7 +192,7 @@ def _run_play(args: argparse.Namespace) -> int:
     with _open(args.bag, verify=True) as reader:
         try:
             if args.road_from_bag:
-                reader.require_topics(["/road"])
+                reader.require_topics([ROAD])
             else:
                 PlaybackPlan.create(
                     reader,

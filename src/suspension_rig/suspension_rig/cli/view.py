@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rig_runtime.rig_topics import CONTROLLER_STATUS, PLANT_TIMING
 from suspension_rig.cli.value_types import non_negative, positive
 from suspension_rig.errors import RigError
 
@@ -150,7 +151,7 @@ def register(subparsers: Any) -> None:
                    help=f"decimation: at most this many messages per topic and second of the bag's time "
                         f"(default {DEFAULT_MAX_RATE_HZ:g}; 0: every message)")
     p.add_argument("--status-rate-hz", type=non_negative, default=DEFAULT_STATUS_RATE_HZ, metavar="HZ",
-                   help="the same for /plant/timing and /controller/status "
+                   help=f"the same for {PLANT_TIMING} and {CONTROLLER_STATUS} "
                         f"(default {DEFAULT_STATUS_RATE_HZ:g})")
     p.add_argument("--no-wait", action="store_true", help="start at once, not when a viewer subscribes")
     p.add_argument("--loop", action="store_true", help="play the bag again and again until Ctrl-C")

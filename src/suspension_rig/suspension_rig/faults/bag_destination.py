@@ -7,6 +7,7 @@ import subprocess
 import time
 from pathlib import Path
 
+from rig_runtime.rig_topics import PLANT_STATE
 from suspension_rig.faults.bag_reading import contiguous_from_zero, read_bag, samples_figure
 from suspension_rig.faults.processes import rig_cli, ros_environment
 from suspension_rig.faults.rows import FaultRow
@@ -66,15 +67,15 @@ def _check_write_error_run(s: Session, run: GraphRun, bag: Path, cause: str, ste
     out = s.dir / "repaired"
     code, said = _repair_cli(s, bag, "--out", str(out))
     contents = read_bag(out)
-    complete, last = contiguous_from_zero(contents.steps("/plant/state"))
+    complete, last = contiguous_from_zero(contents.steps(PLANT_STATE))
     s.figure("rig repair --out", f"exit {code}: {(said or [''])[-1][:120]}")
     s.figure("repaired samples", samples_figure(contents, steps))
     s.value(repair_out_exit=code, repaired_last_state=last, repaired_contiguous=complete,
             launcher_message=run.first_line, verdict_valid=verdict.get("valid"))
-    s.check("`rig repair --out DIR` recovers what was written (rosbags, /plant/state from step 0)",
+    s.check(f"`rig repair --out DIR` recovers what was written (rosbags, {PLANT_STATE} from step 0)",
             code == 0 and contents.readable and complete and last >= 0,
-            contents.error or f"exit {code}; /plant/state 0..{last}, contiguous {complete}")
-    s.row.did = (f"{run.first_line[:120]}; repair --out: /plant/state 0..{last}")
+            contents.error or f"exit {code}; {PLANT_STATE} 0..{last}, contiguous {complete}")
+    s.row.did = (f"{run.first_line[:120]}; repair --out: {PLANT_STATE} 0..{last}")
 
 
 def fault_disk_full(settings: FaultSettings) -> FaultRow:

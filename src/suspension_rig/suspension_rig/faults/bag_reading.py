@@ -9,6 +9,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
+from rig_runtime.rig_topics import CLOCK
 from suspension_rig.faults.settings import STEPPED_TOPICS, TOPIC_LABELS, VERDICT_TOPIC
 
 
@@ -75,8 +76,8 @@ def samples_figure(contents: BagContents, expected_steps: int) -> str:
         expected = 1 if topic == VERDICT_TOPIC else expected_steps + 1
         count = contents.count(topic)
         distinct = len(set(contents.steps(topic))) if topic != VERDICT_TOPIC else count
-        repeats = f" (+{count - distinct} repeated)" if count > distinct and topic != "/clock" else ""
-        parts.append(f"{TOPIC_LABELS[topic]} {distinct if topic != '/clock' else count}/{expected}{repeats}")
+        repeats = f" (+{count - distinct} repeated)" if count > distinct and topic != CLOCK else ""
+        parts.append(f"{TOPIC_LABELS[topic]} {distinct if topic != CLOCK else count}/{expected}{repeats}")
     return ", ".join(parts)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from rig_runtime.rig_topics import CONTROLLER_COMMAND
 from suspension_rig.faults.bag_reading import physical_state, read_bag, samples_figure
 from suspension_rig.faults.processes import first_log
 from suspension_rig.faults.rows import FaultRow
@@ -34,7 +35,7 @@ def fault_controller_killed(settings: FaultSettings) -> FaultRow:
         states = state_by_step(contents)
         flagged = sorted(k - 1 for k, m in states.items() if m.command_fallback)  # state k+1: step k
         first = flagged[0] if flagged else None
-        commands = contents.steps("/controller/command")
+        commands = contents.steps(CONTROLLER_COMMAND)
         last_command = max(commands) if commands else -1
         tail_ok = first is not None and flagged == list(range(first, steps)) and all(
             states[k + 1].applied_command == 0.0 for k in flagged)

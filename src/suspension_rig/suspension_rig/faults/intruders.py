@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 from typing import Any, Sequence
 
+from rig_runtime.rig_topics import CONTROLLER_COMMAND, PLANT_STATE, ROAD, RUN_VERDICT
 from suspension_rig.faults.bag_reading import physical_state, read_bag, samples_figure
 from suspension_rig.faults.processes import probe_command, probe_report, ros_environment, stop_process
 from suspension_rig.faults.rows import FaultRow
@@ -93,16 +94,16 @@ def fault_second_commander(settings: FaultSettings) -> FaultRow:
     with Session(SECOND_COMMANDER, settings) as s:
         sc = s.scenario({"plant_node.fallback_command": "zero",
                          "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
-        run, sent = _run_with_intruder(s, sc, "/controller/command", INTRUDER_VALUES)
-        refused = _check_intrusion_verdict(s, run, "/controller/command", "foreign_commands")
+        run, sent = _run_with_intruder(s, sc, CONTROLLER_COMMAND, INTRUDER_VALUES)
+        refused = _check_intrusion_verdict(s, run, CONTROLLER_COMMAND, "foreign_commands")
         code = run.exit_code(PLANT_NODE)
         verdict = run.result.verdict if run.result is not None else {}
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, sc.steps))
-        check_bag_verdict(s, contents, "a second publisher on /controller/command")
+        check_bag_verdict(s, contents, f"a second publisher on {CONTROLLER_COMMAND}")
         states = state_by_step(contents)
         own: dict[int, float] = {}
-        for m in contents.messages.get("/controller/command", []):
+        for m in contents.messages.get(CONTROLLER_COMMAND, []):
             if m.controller != "evil":
                 own.setdefault(int(m.state_step), float(m.voltage))
         delay = int(sc.effective(PLANT_NODE)["command_delay_steps"])
@@ -149,11 +150,11 @@ def fault_second_road(settings: FaultSettings) -> FaultRow:
     with Session(SECOND_ROAD, settings) as s:
         sc = s.scenario({"plant_node.fallback_command": "zero",
                          "duration": max(float(settings.duration), INTRUDER_RUN_DURATION)})
-        run, sent = _run_with_intruder(s, sc, "/road", INTRUDER_ROAD_VALUES)
-        refused = _check_intrusion_verdict(s, run, "/road", "foreign_road_samples")
+        run, sent = _run_with_intruder(s, sc, ROAD, INTRUDER_ROAD_VALUES)
+        refused = _check_intrusion_verdict(s, run, ROAD, "foreign_road_samples")
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, sc.steps))
-        check_bag_verdict(s, contents, "a second publisher on /road")
+        check_bag_verdict(s, contents, f"a second publisher on {ROAD}")
         states = state_by_step(contents)
         heights = [(k, m.road_height) for k, m in sorted(states.items())]
         foreign = [(k, h) for k, h in heights if h in INTRUDER_ROAD_VALUES]
@@ -179,8 +180,8 @@ SECOND_COMMANDER = Fault(
     "second_commander", "a second commander publishes mid-run",
     "none of its commands reaches the integrator (the plant latches 0 V once a second publisher "
     "appears), they are counted, the controller stops sending, the run is INVALID with the reason "
-    "(metadata, /rig/verdict, exit 5)",
-    "lockstep 1 kHz for 3 s, recorded; a separate rclpy process reads the run_id from /plant/state and "
+    f"(metadata, {RUN_VERDICT}, exit 5)",
+    f"lockstep 1 kHz for 3 s, recorded; a separate rclpy process reads the run_id from {PLANT_STATE} and "
     "from t >= 0.3 s publishes ValveCommand controller='evil' (1e30, -1e30, 1e308, -5 V); every "
     "applied command in the bag (rosbags) checked against the controller's own",
     fault_second_commander)
@@ -189,7 +190,7 @@ SECOND_COMMANDER = Fault(
 SECOND_ROAD = Fault(
     "second_road", "a second road publishes mid-run",
     "none of its samples reaches the integrator (the plant holds the road once a second publisher "
-    "appears), they are counted, the run is INVALID with the reason (metadata, /rig/verdict, exit 5)",
+    f"appears), they are counted, the run is INVALID with the reason (metadata, {RUN_VERDICT}, exit 5)",
     "lockstep 1 kHz for 3 s, recorded; a separate rclpy process publishes RoadSample heights of "
     "+-0.5 m for the newest state from t >= 0.3 s; the bag's states read with rosbags",
     fault_second_road)

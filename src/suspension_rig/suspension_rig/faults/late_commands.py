@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from rig_runtime.rig_topics import CONTROLLER_COMMAND
 from suspension_rig.faults.bag_reading import read_bag, summary_physical
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.faults.session import Session, Watch
@@ -42,7 +43,7 @@ def fault_late_commands(settings: FaultSettings) -> FaultRow:
         s.check("the deadline trip cut the controller off (safe 0 V latched)",
                 tripped_at is not None and any("cut off" in r for r in reasons), f"tripped_at {tripped_at}")
         contents = read_bag(s.bag())
-        commands = contents.messages.get("/controller/command", [])
+        commands = contents.messages.get(CONTROLLER_COMMAND, [])
         after = [m for m in commands if tripped_at is not None and int(m.state_step) > int(tripped_at)]
         largest = max((abs(m.voltage) for m in after), default=0.0)
         s.figure("after the trip", f"{len(after)} commands from the controller (largest {largest:.3g} V), "

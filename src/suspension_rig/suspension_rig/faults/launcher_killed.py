@@ -8,6 +8,7 @@ import signal
 import subprocess
 import time
 
+from rig_runtime.rig_topics import PLANT_STATE
 from suspension_rig.faults.bag_reading import contiguous_from_zero, read_bag, samples_figure
 from suspension_rig.faults.processes import rig_cli, ros_environment, stop_process
 from suspension_rig.faults.rows import FaultRow
@@ -89,14 +90,14 @@ def _launcher_killed(settings: FaultSettings, fault: Fault, sig: int) -> FaultRo
         bag = bags[0] if bags else record
         contents = read_bag(bag)
         s.figure("samples", samples_figure(contents, steps))
-        complete, last = contiguous_from_zero(contents.steps("/plant/state"))
+        complete, last = contiguous_from_zero(contents.steps(PLANT_STATE))
         s.value(metadata_present=contents.metadata_present, bag_readable=contents.readable,
                 bag_last_state=last, bag_states_contiguous=complete)
         s.check("the recorder finalised the bag: metadata.yaml present, rosbags reads it",
                 contents.metadata_present and contents.readable and complete and last >= 0,
                 (contents.error or "")
                 + f" metadata.yaml {'present' if contents.metadata_present else 'missing'}"
-                f", /plant/state 0..{last}, contiguous {complete}")
+                f", {PLANT_STATE} 0..{last}, contiguous {complete}")
         if sig != signal.SIGKILL:
             check_bag_verdict(s, contents, "interrupted")
         else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from rig_runtime.rig_topics import PLANT_STATE
 from suspension_rig.faults.bag_reading import contiguous_from_zero, read_bag, samples_figure
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.faults.session import Session, Watch
@@ -44,11 +45,11 @@ def fault_plant_killed(settings: FaultSettings) -> FaultRow:
         s.figure("samples", samples_figure(contents, steps))
         s.figure("bag", "readable as recorded" if not repaired else repaired)
         s.value(repaired=bool(repaired))
-        complete, last = contiguous_from_zero(contents.steps("/plant/state"))
+        complete, last = contiguous_from_zero(contents.steps(PLANT_STATE))
         s.value(bag_readable=contents.readable, bag_last_state=last, bag_states_contiguous=complete)
-        s.check("the bag is readable (rosbags), /plant/state contiguous from step 0",
+        s.check(f"the bag is readable (rosbags), {PLANT_STATE} contiguous from step 0",
                 contents.readable and complete and last >= 0,
-                contents.error or f"/plant/state 0..{last}, contiguous {complete}")
+                contents.error or f"{PLANT_STATE} 0..{last}, contiguous {complete}")
         if contents.metadata_present:
             check_bag_verdict(s, contents, "plant_node")
         s.row.did = (f"plant_node SIGKILLed at t = {watch.killed[PLANT_NODE][1]:.3f} s; launcher stopped the "

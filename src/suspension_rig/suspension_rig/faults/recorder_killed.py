@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 
+from rig_runtime.rig_topics import PLANT_STATE
 from suspension_rig.faults.bag_reading import contiguous_from_zero, read_bag, samples_figure, summary_physical
 from suspension_rig.faults.processes import rig_cli, ros_environment
 from suspension_rig.faults.rows import FaultRow
@@ -38,12 +39,12 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
                 f"exit {done.returncode}: {' '.join(said)[:300]}")
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, steps))
-        complete, last = contiguous_from_zero(contents.steps("/plant/state"))
+        complete, last = contiguous_from_zero(contents.steps(PLANT_STATE))
         s.value(repair_exit=done.returncode, bag_readable=contents.readable, bag_last_state=last,
                 bag_states_contiguous=complete, plant_steps=run.summary.get("step"))
-        s.check("rosbags reads the repaired bag, /plant/state contiguous from step 0",
+        s.check(f"rosbags reads the repaired bag, {PLANT_STATE} contiguous from step 0",
                 contents.readable and complete and last >= 0,
-                contents.error or f"/plant/state 0..{last}, contiguous {complete}")
+                contents.error or f"{PLANT_STATE} 0..{last}, contiguous {complete}")
         summary = run.summary
         s.figure("exit", f"plant_node {run.exit_code(PLANT_NODE)}, recorder {run.exit_code(RECORDER)}, "
                          + ("launcher GraphRunError" if run.error else "launcher success"))
@@ -51,7 +52,7 @@ def fault_recorder_killed(settings: FaultSettings) -> FaultRow:
         s.check("the plant ran on to the end, physical", ok and summary.get("step") == steps,
                 f"step {summary.get('step')} of {steps}; {text}")
         s.row.did = (f"recorder SIGKILLed at t = {watch.killed[RECORDER][1]:.3f} s; plant ran on; "
-                     f"`rig repair` recovered /plant/state 0..{last}; launcher: {run.first_line[:110]}")
+                     f"`rig repair` recovered {PLANT_STATE} 0..{last}; launcher: {run.first_line[:110]}")
     return s.row
 
 

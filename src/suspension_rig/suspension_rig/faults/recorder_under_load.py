@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
+from rig_runtime.rig_topics import PLANT_STATE, RUN_VERDICT
 from suspension_rig.faults.bag_reading import BagContents, read_bag, samples_figure
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.faults.session import GraphRun, Session, Watch
@@ -49,7 +50,7 @@ def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
         s.figure("verdict", verdict_text(verdict))
         s.value(sent_and_recorded=pairs, short_topics=short, valid=verdict.get("valid"))
         reasons = " ".join(verdict.get("reasons") or [])
-        s.check("the publishers said what they sent", bool(pairs) and "/plant/state" in pairs,
+        s.check("the publishers said what they sent", bool(pairs) and PLANT_STATE in pairs,
                 f"{len(pairs)} topics counted")
         if short:
             s.check("the bag lacks messages and the run is invalid, naming each topic",
@@ -62,17 +63,17 @@ def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
         said_valid = bool(verdict.get("valid"))
         recorded = contents.messages.get(VERDICT_TOPIC, [])
         topic_verdict = bool(recorded[-1].valid) if recorded else None
-        s.figure("exit / metadata / /rig/verdict",
+        s.figure(f"exit / metadata / {RUN_VERDICT}",
                  f"launcher {'success' if run.error is None else 'GraphRunError'}, rig.verdict "
-                 f"{bag_verdict or 'none'}, /rig/verdict "
+                 f"{bag_verdict or 'none'}, {RUN_VERDICT} "
                  f"{'none' if topic_verdict is None else 'valid' if topic_verdict else 'invalid'}")
         # a /rig/verdict missing from the bag is one of the messages the verdict names as missing
         topic_agrees = topic_verdict == said_valid if topic_verdict is not None else VERDICT_TOPIC in short
-        s.check("exit code, metadata.yaml and /rig/verdict agree",
+        s.check(f"exit code, metadata.yaml and {RUN_VERDICT} agree",
                 (run.error is None) == said_valid and bag_verdict == ("valid" if said_valid else "invalid")
                 and topic_agrees,
                 f"launcher {'ok' if run.error is None else 'failed'}, verdict valid {said_valid}, "
-                f"rig.verdict {bag_verdict or 'missing'}, /rig/verdict {topic_verdict}")
+                f"rig.verdict {bag_verdict or 'missing'}, {RUN_VERDICT} {topic_verdict}")
         s.row.did = (f"tuned realtime {sc.duration:g} s beside a busy loop: "
                      + (f"bag short on {', '.join(short)}: " if short else "bag complete; ")
                      + verdict_text(verdict)[:120])
@@ -82,7 +83,7 @@ def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
 RECORDER_UNDER_LOAD = Fault(
     "recorder_under_load", "tuned realtime recorded run beside a busy loop",
     "the bag holds every message the publishers sent, or the run is invalid naming the topics and "
-    "steps missing; exit code, metadata.yaml and /rig/verdict agree",
+    f"steps missing; exit code, metadata.yaml and {RUN_VERDICT} agree",
     "realtime 1 kHz, --tuning realtime, every other criterion relaxed, recorded, with "
     "`python3 -c 'while True: pass'` running; the publishers' counts against the bag read with rosbags",
     fault_recorder_under_load)

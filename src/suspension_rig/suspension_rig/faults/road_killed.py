@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 
+from rig_runtime.rig_topics import ROAD
 from suspension_rig.faults.bag_reading import physical_state, read_bag, samples_figure
 from suspension_rig.faults.processes import first_log
 from suspension_rig.faults.rows import FaultRow
@@ -31,7 +32,7 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
             return s.row
         contents = read_bag(s.bag())
         s.figure("samples", samples_figure(contents, steps))
-        road_steps = contents.steps("/road")
+        road_steps = contents.steps(ROAD)
         last_road = max(road_steps) if road_steps else -1
         states = state_by_step(contents)
         lost = first_log(s.log(PLANT_NODE), "road lost")
@@ -44,7 +45,7 @@ def fault_road_killed(settings: FaultSettings) -> FaultRow:
         # state k carries the road height the plant held over step k-1: from state j + 1 on, past the
         # last sample j, every state must show the same height r_j + r'_j dt (held, rate 0), never a ramp
         held = [states[k].road_height for k in sorted(states) if k >= last_had + 1]
-        by_step = {int(m.step): m for m in contents.messages.get("/road", [])}
+        by_step = {int(m.step): m for m in contents.messages.get(ROAD, [])}
         last_sample = by_step.get(last_had)
         expected = (last_sample.height + last_sample.height_rate / sc.rate_hz) if last_sample else math.nan
         spread = (max(held) - min(held)) if held else math.nan

@@ -8,7 +8,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from rig_runtime.rig_topics import RUN_VERDICT
+from rig_runtime.rig_topics import (
+    CLOCK,
+    CONTROLLER_COMMAND,
+    CONTROLLER_STATUS,
+    PLANT_STATE,
+    PLANT_TIMING,
+    ROAD,
+    RUN_VERDICT,
+)
 from suspension_rig.errors import RigError
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.graph_nodes import RECORDER_NODE
@@ -45,11 +53,11 @@ HAND_RIG_TIMEOUT = 45.0  # [s] for two hand-started rigs on one domain to reach 
 SUBPROCESS_TIMEOUT = 120.0  # [s] any rig command line run by a fault
 RECORDER = RECORDER_NODE
 GRAPH_NODES = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
-STEPPED_TOPICS = ("/plant/state", "/road", "/controller/command", "/controller/status", "/plant/timing",
-                  "/clock")
+STEPPED_TOPICS = (PLANT_STATE, ROAD, CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_TIMING,
+                  CLOCK)
 VERDICT_TOPIC = RUN_VERDICT  # one per run
-TOPIC_LABELS = {"/plant/state": "state", "/road": "road", "/controller/command": "command",
-                "/controller/status": "status", "/plant/timing": "timing", "/clock": "clock",
+TOPIC_LABELS = {PLANT_STATE: "state", ROAD: "road", CONTROLLER_COMMAND: "command",
+                CONTROLLER_STATUS: "status", PLANT_TIMING: "timing", CLOCK: "clock",
                 VERDICT_TOPIC: "verdict"}
 
 

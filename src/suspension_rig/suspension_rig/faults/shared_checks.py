@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping
 
+from rig_runtime.rig_topics import PLANT_STATE
 from suspension_rig.faults.bag_reading import BagContents, contiguous_from_zero
 from suspension_rig.faults.session import GraphRun, Session, Watch
 
@@ -37,12 +38,12 @@ def check_injected(s: Session, watch: Watch, victim: str, start: float, end: flo
 
 
 def check_bag_complete(s: Session, contents: BagContents, steps: int, what: str = "complete bag") -> None:
-    complete, last = contiguous_from_zero(contents.steps("/plant/state"))
+    complete, last = contiguous_from_zero(contents.steps(PLANT_STATE))
     s.value(bag_readable=contents.readable, bag_last_state=last, bag_states_contiguous=complete)
-    s.check(f"{what}: rosbags reads every message, /plant/state steps 0..{steps}",
+    s.check(f"{what}: rosbags reads every message, {PLANT_STATE} steps 0..{steps}",
             contents.readable and complete and last == steps,
             contents.error if not contents.readable else
-            f"/plant/state steps 0..{last}, contiguous {complete}")
+            f"{PLANT_STATE} steps 0..{last}, contiguous {complete}")
 
 
 def check_bag_verdict(s: Session, contents: BagContents, needle: str = "") -> None:
@@ -60,6 +61,6 @@ def check_bag_verdict(s: Session, contents: BagContents, needle: str = "") -> No
 
 
 def state_by_step(contents: BagContents) -> dict[int, Any]:
-    return {int(m.step): m for m in contents.messages.get("/plant/state", [])}
+    return {int(m.step): m for m in contents.messages.get(PLANT_STATE, [])}
 
 
