@@ -26,7 +26,7 @@ for arg in "$@"; do
     esac
 done
 
-PACKAGES=(example_external_controller rig_runtime suspension_bags road_profile quarter_car_plant suspension_controllers suspension_baselines suspension_sim suspension_view suspension_rig)
+PACKAGES=(example_external_controller parameter_schema rig_runtime suspension_bags road_profile quarter_car_plant suspension_controllers suspension_baselines suspension_sim suspension_view suspension_rig)
 INTERFACES="$REPO/src/suspension_interfaces"
 STEP="start"
 LOG=""

@@ -24,8 +24,9 @@ INTERFACES = "suspension_interfaces"
 # Every package directory with a setup.py is an ament_python package; the lists in setup.sh and
 # pyproject.toml must name the same set (test_package_lists_agree).
 PYTHON_PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
-# rclpy-free packages: the pure core of the rig's offline tools (no node, no ROS dependency).
-PURE_PACKAGES = ("suspension_sim", "suspension_baselines")
+# rclpy-free packages: the pure core of the rig's offline tools and the parameter schema every
+# package uses (no node, no ROS dependency).
+PURE_PACKAGES = ("parameter_schema", "suspension_sim", "suspension_baselines")
 # the controller contract's example: a package from outside the rig, on rclpy and the messages only
 EXAMPLE_PACKAGES = ("example_external_controller",)
 ALL_PACKAGES = (INTERFACES, *PYTHON_PACKAGES)
@@ -118,7 +119,9 @@ def test_dependency_direction_follows_the_architecture() -> None:
     assert "quarter_car_plant" in _dependencies("suspension_controllers")
     for package in set(PYTHON_PACKAGES) - {"rig_runtime", *PURE_PACKAGES, *EXAMPLE_PACKAGES}:
         assert "rig_runtime" in _dependencies(package), f"{package} runs on rig_runtime"
-    assert not set(PYTHON_PACKAGES) & _dependencies("rig_runtime"), "rig_runtime depends on no rig package"
+    assert set(PYTHON_PACKAGES) & _dependencies("rig_runtime") == {"parameter_schema"}, \
+        "rig_runtime depends on no rig package but the parameter schema"
+    assert not set(ALL_PACKAGES) & _dependencies("parameter_schema"), "the schema depends on no rig package"
     for package in PURE_PACKAGES:
         assert not {"rclpy", "rig_runtime"} & _dependencies(package), f"{package} must not depend on ROS"
     assert set(ALL_PACKAGES) - {"suspension_rig", *EXAMPLE_PACKAGES} <= _dependencies("suspension_rig")

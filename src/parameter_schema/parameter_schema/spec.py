@@ -13,7 +13,6 @@ can depend on it without depending on the node runtime.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -167,17 +166,24 @@ def field_spec(field: dataclasses.Field[Any]) -> ParamSpec | None:
     return dataclasses.replace(spec, name=field.name) if isinstance(spec, ParamSpec) else None
 
 
-@functools.cache
+_FIELD_SPECS: dict[type, tuple[ParamSpec, ...]] = {}  # per class: a gains or plant object checks its
+# fields against them at every construction
+
+
 def field_specs(cls: type) -> tuple[ParamSpec, ...]:
     """One ``ParamSpec`` per field of the dataclass ``cls``, in field order.
 
     ``TypeError`` naming the field when one was not declared with ``spec_field`` (a programming
     error: every parameter field says its unit and meaning).
     """
+    cached = _FIELD_SPECS.get(cls)
+    if cached is not None:
+        return cached
     specs = []
     for f in dataclasses.fields(cls):
         spec = field_spec(f)
         if spec is None:
             raise TypeError(f"{cls.__name__}.{f.name} has no parameter spec (declare it with spec_field)")
         specs.append(spec)
-    return tuple(specs)
+    _FIELD_SPECS[cls] = tuple(specs)
+    return _FIELD_SPECS[cls]
