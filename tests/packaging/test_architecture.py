@@ -18,7 +18,8 @@ PACKAGES = sorted(p.parent.name for p in SRC.glob("*/setup.py"))
 # Modules that may import rclpy: the nodes and the runtime they share; everything else in these
 # packages is the pure core (docs/architecture.md, "Pure core, thin nodes").
 NODE_MODULES = {"plant_node", "road_node", "controller_node", "ros_runtime", "peer_parameters"}
-PURE_PACKAGES = ("parameter_schema", "quarter_car_plant", "road_profile", "suspension_controllers", "suspension_sim")
+PURE_PACKAGES = ("parameter_schema", "quarter_car_plant", "road_profile", "suspension_controllers",
+                 "suspension_sim")
 TEST_FOLDERS = {*PACKAGES, "integration", "packaging", "helpers"}
 
 

@@ -59,7 +59,8 @@ def test_there_is_one_parameter_schema_type() -> None:
                     if keyword.arg == "metadata" and isinstance(keyword.value, ast.Dict):
                         keys = {k.value for k in keyword.value.keys if isinstance(k, ast.Constant)}
                         if keys & {"unit", "doc"}:
-                            found.append(f"{path.relative_to(REPO)}:{node.lineno} field(metadata={sorted(keys)})")
+                            where = f"{path.relative_to(REPO)}:{node.lineno}"
+                            found.append(f"{where} field(metadata={sorted(keys)})")
     expected = f"{SCHEMA_MODULE.relative_to(REPO)}:{_class_line(SCHEMA_MODULE, 'ParamSpec')} class ParamSpec"
     assert found == [expected], f"a parameter schema besides parameter_schema.spec.ParamSpec: {found}"
 
@@ -101,7 +102,8 @@ def test_every_node_takes_the_shared_rows_as_declared() -> None:
             users[spec.name].append(node)
             # what a node may say for itself: its default, its minimum (0 = follow the plant), its text
             same = ("unit", "kind", "maximum", "exclusive_minimum", "read_only", "choices")
-            assert {a: getattr(spec, a) for a in same} == {a: getattr(row, a) for a in same}, (node, spec.name)
+            assert {a: getattr(spec, a) for a in same} == {a: getattr(row, a) for a in same}, \
+                (node, spec.name)
             assert spec.description, (node, spec.name)
     # shared: each row serves more than one node (else it belongs in that node's table)
     assert all(len(nodes) >= 2 for nodes in users.values()), users
@@ -146,3 +148,18 @@ def test_the_topic_check_sees_a_topic_in_a_string(text: str, found: bool) -> Non
     topic = re.compile(r"(?<![\w/.:-])(" + "|".join(map(re.escape, _topic_names())) + r")(?![\w/])")
     strings = [n.value for n in ast.walk(ast.parse(text)) if isinstance(n, ast.Constant)]
     assert any(topic.search(s) for s in strings) is found
+
+
+def test_no_module_gives_a_rig_topic_a_second_name() -> None:
+    # ``VERDICT_TOPIC = RUN_VERDICT``: two names for one topic, which then drift apart
+    constants = {name for name, value in vars(rig_topics).items()
+                 if isinstance(value, str) and value.startswith("/")}
+    aliases = []
+    for path in _modules():
+        if path == TOPICS_MODULE:
+            continue
+        for node in _tree(path).body:
+            value = node.value if isinstance(node, ast.Assign) else None
+            if isinstance(value, ast.Name) and value.id in constants:
+                aliases.append(f"{path.relative_to(REPO)}:{node.lineno} = {value.id}")
+    assert not aliases, f"module-level second names of rig topics: {aliases}"

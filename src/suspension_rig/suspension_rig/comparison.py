@@ -47,7 +47,6 @@ from suspension_sim.figures import PanelSeries, plot_paper_panels
 from suspension_sim.metrics import METRIC_UNITS, Metrics, compute_metrics
 from suspension_sim.tables import markdown_table, write_csv
 
-VERDICT_TOPIC = RUN_VERDICT  # suspension_interfaces/msg/RunVerdict, once at the end of a run
 RUN_ID_KEY = "rig.run_id"
 VERDICTS = ("valid", "invalid", "unknown")
 _STATE_FIELDS = (
@@ -178,7 +177,7 @@ def load_run(
         stored_verdict = verdict_from_custom_data(custom, bag_dir)
         optional: tuple[str, ...] = (CONTROLLER_STATUS, CONTROLLER_COMMAND, ROAD)
         if stored_verdict is None:
-            optional += (VERDICT_TOPIC,)
+            optional += (RUN_VERDICT,)
         wanted = [PLANT_STATE] + [t for t in optional if t in reader.topics]
         verdict_messages: list[tuple[bool, list[str]]] = []
         states: dict[int, tuple[float, list[float], bool]] = {}
@@ -200,7 +199,7 @@ def load_run(
                     gain_sets.append(str(decoded.gain_set))
                 elif message.topic == ROAD:
                     road_rate_by_step[int(decoded.step)] = float(decoded.height_rate)
-                elif message.topic == VERDICT_TOPIC:
+                elif message.topic == RUN_VERDICT:
                     verdict_messages.append((bool(decoded.valid), [str(r) for r in decoded.reasons]))
                 elif CONTROLLER_STATUS not in wanted:  # the command names its law too
                     names.append(str(decoded.controller))
@@ -216,7 +215,7 @@ def load_run(
         (verdict, reasons), source = stored_verdict, "custom_data"
     elif verdict_messages:  # the last one: a plant publishes once, at the end
         valid, reasons = verdict_messages[-1]
-        verdict, source = ("valid" if valid else "invalid"), VERDICT_TOPIC
+        verdict, source = ("valid" if valid else "invalid"), RUN_VERDICT
     steps = np.array(sorted(states))
     verdict, reasons = incomplete_run_verdict(verdict, list(reasons), custom.get(REPAIRED_KEY, ""),
                                               int(steps[-1] - steps[0] + 1 - steps.size))

@@ -9,8 +9,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.validity import POSITION_LIMIT, PRESSURE_LIMIT_FACTOR
-from rig_runtime.rig_topics import CLOCK
-from suspension_rig.faults.settings import STEPPED_TOPICS, TOPIC_LABELS, VERDICT_TOPIC
+from rig_runtime.rig_topics import CLOCK, RUN_VERDICT
+from suspension_rig.faults.settings import STEPPED_TOPICS, TOPIC_LABELS
 
 
 @dataclass
@@ -72,10 +72,10 @@ def samples_figure(contents: BagContents, expected_steps: int) -> str:
     """``state 1001/1001, road 560/1001, ...``: distinct steps recorded vs expected per topic (steps
     0..N); repeats (a state re-sent while the plant waited, and its answer) are counted apart."""
     parts = []
-    for topic in (*STEPPED_TOPICS, VERDICT_TOPIC):
-        expected = 1 if topic == VERDICT_TOPIC else expected_steps + 1
+    for topic in (*STEPPED_TOPICS, RUN_VERDICT):
+        expected = 1 if topic == RUN_VERDICT else expected_steps + 1
         count = contents.count(topic)
-        distinct = len(set(contents.steps(topic))) if topic != VERDICT_TOPIC else count
+        distinct = len(set(contents.steps(topic))) if topic != RUN_VERDICT else count
         repeats = f" (+{count - distinct} repeated)" if count > distinct and topic != CLOCK else ""
         parts.append(f"{TOPIC_LABELS[topic]} {distinct if topic != CLOCK else count}/{expected}{repeats}")
     return ", ".join(parts)

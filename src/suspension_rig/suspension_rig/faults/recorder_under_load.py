@@ -9,7 +9,7 @@ from rig_runtime.rig_topics import PLANT_STATE, RUN_VERDICT
 from suspension_rig.faults.bag_reading import BagContents, read_bag, samples_figure
 from suspension_rig.faults.rows import FaultRow
 from suspension_rig.faults.session import GraphRun, Session, Watch
-from suspension_rig.faults.settings import TOPIC_LABELS, VERDICT_TOPIC, Fault, FaultSettings
+from suspension_rig.faults.settings import TOPIC_LABELS, Fault, FaultSettings
 from suspension_rig.faults.shared_checks import verdict_text
 
 # the tuned realtime run of the probe that lost a bag's tail: every other criterion relaxed, so
@@ -61,14 +61,14 @@ def fault_recorder_under_load(settings: FaultSettings) -> FaultRow:
                     contents.error or "every topic complete")
         bag_verdict = contents.custom_data.get("rig.verdict", "")
         said_valid = bool(verdict.get("valid"))
-        recorded = contents.messages.get(VERDICT_TOPIC, [])
+        recorded = contents.messages.get(RUN_VERDICT, [])
         topic_verdict = bool(recorded[-1].valid) if recorded else None
         s.figure(f"exit / metadata / {RUN_VERDICT}",
                  f"launcher {'success' if run.error is None else 'GraphRunError'}, rig.verdict "
                  f"{bag_verdict or 'none'}, {RUN_VERDICT} "
                  f"{'none' if topic_verdict is None else 'valid' if topic_verdict else 'invalid'}")
         # a /rig/verdict missing from the bag is one of the messages the verdict names as missing
-        topic_agrees = topic_verdict == said_valid if topic_verdict is not None else VERDICT_TOPIC in short
+        topic_agrees = topic_verdict == said_valid if topic_verdict is not None else RUN_VERDICT in short
         s.check(f"exit code, metadata.yaml and {RUN_VERDICT} agree",
                 (run.error is None) == said_valid and bag_verdict == ("valid" if said_valid else "invalid")
                 and topic_agrees,

@@ -55,10 +55,9 @@ RECORDER = RECORDER_NODE
 GRAPH_NODES = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
 STEPPED_TOPICS = (PLANT_STATE, ROAD, CONTROLLER_COMMAND, CONTROLLER_STATUS, PLANT_TIMING,
                   CLOCK)
-VERDICT_TOPIC = RUN_VERDICT  # one per run
 TOPIC_LABELS = {PLANT_STATE: "state", ROAD: "road", CONTROLLER_COMMAND: "command",
                 CONTROLLER_STATUS: "status", PLANT_TIMING: "timing", CLOCK: "clock",
-                VERDICT_TOPIC: "verdict"}
+                RUN_VERDICT: "verdict"}  # the verdict: one per run
 
 
 @dataclass(frozen=True)
