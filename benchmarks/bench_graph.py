@@ -64,12 +64,14 @@ from typing import Any, NoReturn
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
+from rig_runtime.wakeup_floor import SLACK_MS  # noqa: E402  (pure: no rclpy)
+
 REALTIME_SCENARIO = "realtime_1khz_demo"
 PAPER_SCENARIO = "paper_case1_nominal"
 TARGET_SECONDS = 60.0  # the targets are for 60 s realtime runs
 # the OS floor's share late by more than this [ms] stands for the slack each d leaves a command
 # of about 0.5 ms (d = 2 would be 1.5 ms; the floor's 1 ms figure stands in)
-FLOOR_THRESHOLD_MS = {1: "0.5", 2: "1"}
+FLOOR_THRESHOLD_MS = {d: f"{ms:g}" for d, ms in SLACK_MS.items()}  # {1: "0.5", 2: "1"}
 FLOOR_FACTOR = 3.0  # the rig's d = 1, 2 late share: at most 3x the OS floor's ...
 MIN_LATE_SHARE = 1e-4  # ... or 0.01 %, whichever is larger
 MIDDLEWARE_FACTOR = 1.5  # and within 1.5x the middleware floor's at the same d
@@ -308,6 +310,24 @@ def steal_share(before: list[int], after: list[int]) -> float:
         return math.nan
     total = sum(after) - sum(before)
     return (after[7] - before[7]) / total if total > 0 else math.nan
+
+
+def before_cut_off(summary: dict[str, Any]) -> dict[str, Any]:
+    """The rig's late share over the steps before its deadline trip (the whole run when it never
+    tripped): after the trip the controller sends nothing, so every later step counts late and the
+    share over the run reads the trip, not the loop (84 % over a run that was about 2 % late until
+    a stall tripped it at step 9670). From the plant's summary: ``late_before_cut_off`` /
+    ``steps_before_cut_off`` (its DeadlineTrip's count); a summary without them (an older plant)
+    gives the exact figure only when it never tripped, else None."""
+    tripped_at = summary.get("tripped_at")
+    late, steps = summary.get("late_before_cut_off"), summary.get("steps_before_cut_off")
+    if late is None or steps is None:
+        if tripped_at is not None:
+            late = steps = None
+        else:
+            late, steps = summary.get("late_commands"), summary.get("step")
+    share = late / steps if late is not None and steps else None
+    return {"tripped_at": tripped_at, "late": late, "steps": steps, "share": share}
 
 
 @dataclass
@@ -583,6 +603,7 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
     if out.verdict.get("status") == "diverged":
         diverged = True
     plant = sc.effective(PLANT_NODE)
+    cut = before_cut_off(s)
     entry: dict[str, Any] = {
         "timing": case.timing, "pipeline_steps": case.pipeline_steps,
         **controller_settings(sc),
@@ -590,6 +611,8 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
         "background_load": case.background_load, "background_cpu_share": load.cpu_share,
         "seconds": seconds, "rate_hz": sc.rate_hz, "steps": steps,
         "late_share": late / steps if steps else None, "late_count": late,
+        "tripped_at": cut["tripped_at"], "late_share_before_cut_off": cut["share"],
+        "late_before_cut_off": cut["late"], "steps_before_cut_off": cut["steps"],
         "rejected": s.get("rejected_commands"),
         "period_p50_s": s.get("period_p50"), "period_p99_s": s.get("period_p99"),
         "period_max_s": s.get("period_max"),
@@ -606,8 +629,8 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
         "variant": case.variant, "cpu_dma_latency_zero": dma.held,
     }
     print(f"realtime 1 kHz, {seconds:g} s, {case.describe()} ({fnum(steps)} steps): late "
-          f"{fnum(entry['late_share'], 100, 3)} % ({fnum(late)}), rejected {fnum(entry['rejected'])}, "
-          f"diverged {diverged}, verdict valid {entry['verdict_valid']}")
+          f"{fnum(entry['late_share'], 100, 3)} % ({fnum(late)}){cut_off_text(entry)}, "
+          f"rejected {fnum(entry['rejected'])}, diverged {diverged}, verdict valid {entry['verdict_valid']}")
     print(f"    period p50 {fnum(entry['period_p50_s'], 1e3, 3)} ms, "
           f"p99 {fnum(entry['period_p99_s'], 1e3, 3)} ms, max {fnum(entry['period_max_s'], 1e3, 3)} ms; "
           f"command latency p50 {fnum(entry['command_latency_p50_s'], 1e6)} us, "
@@ -632,6 +655,21 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
         for line in breakdown_lines(entry["hop_breakdown"], indent="      "):
             print(line)
     return entry
+
+
+def cut_off_text(entry: dict[str, Any]) -> str:
+    """``; before the cut-off at step N: x % (a of b)`` for a tripped run, "" otherwise."""
+    if entry.get("tripped_at") is None:
+        return ""
+    return (f"; before the cut-off at step {entry['tripped_at']}: "
+            f"{fnum(entry.get('late_share_before_cut_off'), 100, 3)} % "
+            f"({fnum(entry.get('late_before_cut_off'))} of {fnum(entry.get('steps_before_cut_off'))})")
+
+
+def late_causes_text(b: dict[str, Any] | None) -> str:
+    """``state 284, wake 230, ...``: the late steps by cause, largest first ("" without any)."""
+    causes = (b or {}).get("late_cause") or {}
+    return ", ".join(f"{k} {v}" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]) if v)
 
 
 def middleware_floor_run(seconds: float, tuning: str, domain: int,
@@ -662,6 +700,7 @@ def floors_table(report: dict[str, Any]) -> list[dict[str, Any]]:
         os_share = os_floor.get("late_share_over_ms", {}).get(threshold) if threshold else None
         mw_share = mw.get("late_share", {}).get(str(d)) if d else None
         rig = e.get("late_share")
+        before = e.get("late_share_before_cut_off")
         rows.append({
             "pipeline_steps": d, "tuning": e["tuning"], "background_load": e["background_load"],
             "variant": e.get("variant", ""),
@@ -670,6 +709,10 @@ def floors_table(report: dict[str, Any]) -> list[dict[str, Any]]:
             "middleware_floor_late_share": mw_share,
             "rig_over_os_floor": rig / os_share if rig is not None and os_share else None,
             "rig_over_middleware_floor": rig / mw_share if rig is not None and mw_share else None,
+            "tripped_at": e.get("tripped_at"), "rig_late_share_before_cut_off": before,
+            "rig_before_cut_off_over_os_floor": before / os_share if before is not None and os_share else None,
+            "rig_before_cut_off_over_middleware_floor":
+                before / mw_share if before is not None and mw_share else None,
             "steal": e.get("steal"), "middleware_floor_steal": mw.get("steal_share"),
             "os_floor_steal": os_floor.get("steal_share"),
         })
@@ -694,15 +737,26 @@ def print_floors(rows: list[dict[str, Any]]) -> None:
               f"{fnum(r['rig_late_share'], 100, 3)} % "
               f"(steal {fnum(r['steal'], 100, 2)} %) = {fnum(r['rig_over_os_floor'], digits=1)} x OS, "
               f"{fnum(r['rig_over_middleware_floor'], digits=2)} x middleware")
+        if r.get("tripped_at") is not None:
+            print(f"    {'':14s} before the rig's cut-off at step {r['tripped_at']}: "
+                  f"{fnum(r['rig_late_share_before_cut_off'], 100, 3)} % = "
+                  f"{fnum(r['rig_before_cut_off_over_os_floor'], digits=1)} x OS, "
+                  f"{fnum(r['rig_before_cut_off_over_middleware_floor'], digits=2)} x middleware")
 
 
 # --- targets ----------------------------------------------------------------------------------
 
 
-def _target(name: str, description: str, value: Any, limit: float, met: bool, run: dict[str, Any],
-            conclusive: bool, shown: str) -> dict[str, Any]:
+def _target(name: str, description: str, value: Any, limit: float | None, met: bool, run: dict[str, Any],
+            conclusive: bool, shown: str, **extra: Any) -> dict[str, Any]:
     return {"name": name, "description": description, "value": value, "limit": limit, "met": bool(met),
-            "conclusive": conclusive, "run": run, "shown": shown}
+            "conclusive": conclusive, "run": run, "shown": shown, "measured": True, **extra}
+
+
+def _not_measured(name: str, description: str, how: str) -> dict[str, Any]:
+    """A target this run did not measure: printed with what would measure it, never met."""
+    return {"name": name, "description": description, "value": None, "limit": None, "met": False,
+            "conclusive": False, "run": {}, "shown": f"not measured in this run ({how})", "measured": False}
 
 
 def _share(value: Any) -> str:
@@ -724,9 +778,25 @@ def wakeup_floor_run(seconds: float) -> dict[str, Any] | None:
         return floor
 
 
+def _late_share_target(name: str, description: str, e: dict[str, Any], limit: float | None,
+                       floor_text: str, run: dict[str, Any], conclusive: bool) -> dict[str, Any]:
+    """A late-share target judged over the run (what the target means), with the share before the
+    deadline trip beside it (what the loop did until the trip)."""
+    share, before = e.get("late_share"), e.get("late_share_before_cut_off")
+    met = share is not None and limit is not None and share <= limit
+    shown = f"{_share(share)} against {fnum(limit, 100, 4)} % ({floor_text})"
+    if e.get("tripped_at") is not None:
+        shown += (f"; before the cut-off at step {e['tripped_at']}: {_share(before)} "
+                  f"({'within' if before is not None and limit is not None and before <= limit else 'over'})")
+    return _target(name, description, share, limit, met, run, conclusive and limit is not None, shown,
+                   value_before_cut_off=before, tripped_at=e.get("tripped_at"),
+                   met_before_cut_off=before is not None and limit is not None and before <= limit)
+
+
 def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
     """The benchmark's targets over the runs it made, the realtime ones as ratios to the floors
-    measured in the same run (a run that measured nothing does not meet its target).
+    measured in the same run (a run that measured nothing does not meet its target), then every
+    target this run did not measure (``measured`` false, with the options that would).
     ``conclusive``: realtime targets need 60 s runs."""
     targets = []
     for e in report.get("lockstep", []):
@@ -753,43 +823,82 @@ def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         run = {key: e[key] for key in
                ("timing", "pipeline_steps", "compensation", "tuning", "background_load", "seconds")}
         conclusive = e["seconds"] >= TARGET_SECONDS
-        label = (f"realtime 1 kHz, pipelined d = {d}, compensation {e['compensation']}, tuning realtime, "
-                 + ("one core kept busy" if loaded else "no background load"))
+        label = _realtime_label(d, e["compensation"], loaded)
         share, diverged = e.get("late_share"), e.get("diverged")
         stem = f"realtime_d{d}_{e['compensation']}_{'loaded' if loaded else 'quiet'}"
         targets.append(_target(f"{stem}_no_divergence", f"{label}: nothing diverges", diverged, 0.0,
                                diverged is False, run, conclusive, f"diverged {diverged}"))
         if loaded:
             if d == 2:
-                targets.append(_target(f"{stem}_late_share",
-                                       f"{label}: under {100 * LOADED_D2_LIMIT:g} % late",
-                                       share, LOADED_D2_LIMIT, share is not None and share < LOADED_D2_LIMIT,
-                                       run, conclusive, _share(share)))
+                targets.append(_late_share_target(
+                    f"{stem}_late_share", f"{label}: under {100 * LOADED_D2_LIMIT:g} % late", e,
+                    LOADED_D2_LIMIT, "a fixed limit", run, conclusive))
             continue
         threshold = FLOOR_THRESHOLD_MS.get(d)
         floor_share = os_floor.get("late_share_over_ms", {}).get(threshold) if threshold else None
         if threshold is not None:
             limit = max(FLOOR_FACTOR * floor_share, MIN_LATE_SHARE) if floor_share is not None else None
-            targets.append(_target(
+            targets.append(_late_share_target(
                 f"{stem}_late_share_vs_os_floor",
                 f"{label}: at most {FLOOR_FACTOR:g}x the OS floor's share late by more than {threshold} ms "
-                f"or {100 * MIN_LATE_SHARE:g} %, whichever is larger", share, limit,
-                share is not None and limit is not None and share <= limit, run,
-                conclusive and limit is not None,
-                f"{_share(share)} against {fnum(limit, 100, 4)} % (OS floor {fnum(floor_share, 100, 4)} %)"))
+                f"or {100 * MIN_LATE_SHARE:g} %, whichever is larger", e, limit,
+                f"OS floor {fnum(floor_share, 100, 4)} %", run, conclusive))
         mw = (report.get("middleware_floor") or {}).get("realtime") or {}
         mw_share = mw.get("late_share", {}).get(str(d))
         steps = e.get("steps") or 0
         if mw_share is not None:
             # one late step is the resolution of a run: a floor of 0 does not ask for less than that
             limit = max(MIDDLEWARE_FACTOR * mw_share, 1.0 / steps if steps else 0.0)
-            targets.append(_target(
+            targets.append(_late_share_target(
                 f"{stem}_late_share_vs_middleware_floor",
-                f"{label}: within {MIDDLEWARE_FACTOR:g}x the middleware floor's late share at d = {d}",
-                share, limit, share is not None and share <= limit, run, conclusive,
-                f"{_share(share)} against {fnum(limit, 100, 4)} % "
-                f"(middleware floor {fnum(mw_share, 100, 4)} %)"))
-    return targets
+                f"{label}: within {MIDDLEWARE_FACTOR:g}x the middleware floor's late share at d = {d}", e,
+                limit, f"middleware floor {fnum(mw_share, 100, 4)} %", run, conclusive))
+    return targets + _unmeasured_targets(report, {t["name"] for t in targets})
+
+
+def _realtime_label(d: int, compensation: str, loaded: bool) -> str:
+    return (f"realtime 1 kHz, pipelined d = {d}, compensation {compensation}, tuning realtime, "
+            + ("one core kept busy" if loaded else "no background load"))
+
+
+def _unmeasured_targets(report: dict[str, Any], measured: set[str]) -> list[dict[str, Any]]:
+    """Every target of the benchmark that ``measured`` (names) lacks, with what would measure it."""
+    out = []
+    for timing in ("same_period", "pipelined"):
+        label = f"lockstep 1 kHz, {timing}" + (" d = 1" if timing == "pipelined" else "")
+        for key, text in (("real_time_factor", "at least 3 x real time"),
+                          ("pingpong_ratio", "at least 0.8 of the ping-pong rate")):
+            name = f"lockstep_1khz_{timing}_{key}"
+            if name not in measured:
+                out.append(_not_measured(name, f"{label}: {text}", "--only all or lockstep"))
+    compensations = sorted({e["compensation"] for e in report.get("realtime", [])
+                            if e["tuning"] == "realtime" and not e.get("variant")}) or [
+        (report.get("settings") or {}).get("scenario_compensation") or "profile"]
+    has_mw = bool((report.get("middleware_floor") or {}).get("realtime"))
+    has_os = bool(report.get("wakeup_floor"))
+    for comp in compensations:
+        for d, loaded in ((1, False), (2, False), (2, True)):
+            stem = f"realtime_d{d}_{comp}_{'loaded' if loaded else 'quiet'}"
+            label = _realtime_label(d, comp, loaded)
+            how = (f"--tunings realtime --pipeline-steps {d} --background-loads {1 if loaded else 0}")
+            wanted = [(f"{stem}_no_divergence", "nothing diverges", how)]
+            if loaded:
+                wanted.append((f"{stem}_late_share", f"under {100 * LOADED_D2_LIMIT:g} % late", how))
+            else:
+                wanted.append((f"{stem}_late_share_vs_os_floor",
+                               f"at most {FLOOR_FACTOR:g}x the OS floor's share late by more than "
+                               f"{FLOOR_THRESHOLD_MS[d]} ms or {100 * MIN_LATE_SHARE:g} %, whichever is larger",
+                               how if has_os else f"{how}, --floor-seconds > 0"))
+                wanted.append((f"{stem}_late_share_vs_middleware_floor",
+                               f"within {MIDDLEWARE_FACTOR:g}x the middleware floor's late share at d = {d}",
+                               how if has_mw else f"{how}, --floor-seconds > 0 (the middleware floor failed "
+                                                  "or was skipped)"))
+            out += [_not_measured(name, f"{label}: {text}", why) for name, text, why in wanted
+                    if name not in measured]
+    out.append(_not_measured("main_job_realtime_valid",
+                             "the main job's realtime section: 12 of 12 runs valid on a quiet machine",
+                             "`./rig report` measures it: realtime.md, its tolerance beside each run"))
+    return out
 
 
 def print_summary(report: dict[str, Any]) -> None:
@@ -806,12 +915,18 @@ def print_summary(report: dict[str, Any]) -> None:
                   f"{fnum(e['period_p50_s'], 1e3, 3)}/{fnum(e['period_p99_s'], 1e3, 3)}/"
                   f"{fnum(e['period_max_s'], 1e3, 2)}  {fnum(e['command_latency_p50_s'], 1e6)}/"
                   f"{fnum(e['command_latency_p99_s'], 1e6)}  {e['diverged']}  {e['verdict_valid']}  "
-                  f"steal {fnum(e['steal'], 100, 1)} %")
+                  f"steal {fnum(e['steal'], 100, 1)} %{cut_off_text(e)}")
+            causes = late_causes_text(e.get("hop_breakdown"))
+            if causes:
+                print(f"    {'':14s} late steps by the hop that took their time: {causes}")
     if report.get("targets"):
         print("targets:")
         for t in report["targets"]:
+            if not t.get("measured", True):
+                print(f"    NOT MEASURED {t['description']}: {t['shown']}")
+                continue
             note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
-            print(f"    {'MET    ' if t['met'] else 'NOT MET'} {t['description']}: {t['shown']}{note}")
+            print(f"    {'MET         ' if t['met'] else 'NOT MET     '} {t['description']}: {t['shown']}{note}")
     floor = report.get("wakeup_floor")
     if floor:
         shares = floor["late_share_over_ms"]
@@ -821,6 +936,9 @@ def print_summary(report: dict[str, Any]) -> None:
     for preset, mw in (report.get("middleware_floor") or {}).items():
         if mw:
             print(f"middleware floor (bare rclpy loop, preset {preset}): {mw['line']}")
+            causes = late_causes_text(mw.get("hop_breakdown"))
+            if causes:
+                print(f"    late steps by the hop that took their time: {causes}")
     print_floors(report.get("floors") or [])
 
 
@@ -949,6 +1067,30 @@ def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, st
     return cases, tune, seconds
 
 
+def machine_facts() -> dict[str, str]:
+    """What a figure in the docs names: the CPU model, the kernel, the commit measured."""
+    import platform
+
+    model = ""
+    try:
+        model = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.startswith("model name")), "")
+    except OSError:
+        pass
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
+                                capture_output=True, text=True, timeout=5, check=False).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        commit = ""
+    return {"cpu_model": model, "kernel": platform.release(), "commit": commit}
+
+
+def scenario_compensation() -> str:
+    from suspension_rig.scenario import resolve
+
+    return str(controller_settings(resolve(REALTIME_SCENARIO))["compensation"])
+
+
 def write_json(path: Path, report: dict[str, Any]) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(clean_json(report), indent=2, allow_nan=False) + "\n")
@@ -975,16 +1117,19 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {
         "pingpong": None, "lockstep": [], "realtime": [], "wakeup_floor": None, "steal": None, "targets": [],
         "middleware_floor": {}, "floors": [],
-        "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0]},
+        "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0], **machine_facts()},
         "background_load": {"command": [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
                             "what": "one pure-Python busy loop per unit of load, default priority, no CPU "
                                     "affinity, started before the run's nodes and killed after them"},
         "settings": {"quick": args.quick, "seconds": seconds, "overrides": args.set, "tune": tune,
-                     "scenario": REALTIME_SCENARIO, "domain_base": args.domain_base},
+                     "scenario": REALTIME_SCENARIO, "domain_base": args.domain_base,
+                     "scenario_compensation": scenario_compensation()},
         "complete": False,
     }
+    machine = report["machine"]
     print(f"load average before: {os.getloadavg()[0]:.2f} "
-          f"({os.cpu_count()} cores, shared: figures vary with load)")
+          f"({os.cpu_count()} cores, shared: figures vary with load); {machine['cpu_model'] or 'CPU ?'}, "
+          f"kernel {machine['kernel']}, commit {machine['commit'] or '?'}")
     ticks = cpu_ticks()
     domain = args.domain_base
     code = 0

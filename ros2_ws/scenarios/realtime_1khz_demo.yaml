@@ -15,6 +15,13 @@
 rig:
   description: "1 kHz real-time loop, I&I with the paper's gains and profile compensation, paper bump, 10 s"
   tuning: realtime
+  # realtime runs tolerate at least this times the machine's OS floor: the share of 1 ms wake-ups
+  # of a process that only sleeps at the plant's priority (rig_runtime.wakeup_floor) later than
+  # the 0.5 ms a command has at d = 1, measured before the main job's realtime section. No rig is
+  # less late than its machine wakes it; 3 is the benchmark's d = 1 target (at most 3x that floor).
+  # The tolerance is max(verdict.max_late_share, factor x floor), at most 2 %
+  # (suspension_rig.realtime_tolerance), stated beside every run; never set per run.
+  late_share_floor_factor: 3.0
 /**:
   ros__parameters:
     rate_hz: 1000.0
@@ -32,11 +39,12 @@ plant_node:
     timing: pipelined
     pipeline_steps: 1
     substeps: 10
-    # the late share a realtime run of this rig tolerates (the main job's realtime section runs
-    # every paper case with it): a late command continues its predecessor's profile for one period
-    # (hold_timeout bounds the hold), and the fidelity bounds judge the run as it happened. 0.1 %
-    # is ten times the benchmark's 1 kHz d = 1 target (0.01 %, or 3x the machine's wake-up floor
-    # beyond 0.5 ms): reachable where the rig meets its targets, not where it is far off them
+    # the late share a realtime run of this rig tolerates on a machine whose floor allows it (the
+    # main job's realtime section runs every paper case with it, or with rig.late_share_floor_factor
+    # times the machine's floor where that is larger): a late command continues its predecessor's
+    # profile for one period (hold_timeout bounds the hold), and the fidelity bounds judge the run
+    # as it happened. 0.1 % is ten times the benchmark's 1 kHz d = 1 target (0.01 %, or 3x the
+    # machine's wake-up floor beyond 0.5 ms): reachable where the rig meets its targets
     verdict:
       max_late_share: 0.001
 controller_node:

@@ -75,3 +75,91 @@ def test_a_run_is_valid_when_its_verdict_is_valid_and_it_is_within_the_fidelity_
     shown = f"{100 * tolerance:g} %"
     assert text.count(f"/ {shown} |") == 3  # beside each run
     assert f"{realtime_report.REALTIME_SCENARIO}" in text
+
+
+# --- the tolerance stated against the machine's floor (suspension_rig.realtime_tolerance) ---------
+
+
+def declared_floor_factor() -> float:
+    """The scenario file's rig.late_share_floor_factor, read without the code under test."""
+    doc = yaml.safe_load(Path(available()["realtime_1khz_demo"]).read_text())
+    return float(doc["rig"]["late_share_floor_factor"])
+
+
+def test_the_realtime_scenario_declares_its_floor_factor() -> None:
+    factor = declared_floor_factor()
+    assert factor >= 1.0  # below 1 would ask a run to be less late than the machine wakes it
+    assert resolve("realtime_1khz_demo").rig.late_share_floor_factor == factor
+    assert resolve("paper_case1_nominal").rig.late_share_floor_factor is None
+
+
+@pytest.mark.parametrize("floor, expected, from_floor", [
+    (None, "declared", False),  # not measured: the declared share alone, never wider
+    (float("nan"), "declared", False),
+    (0.0, "declared", False),  # a silent machine: the declared share
+    (1e-5, "declared", False),  # 3 x 0.001 % is below the declared 0.1 %
+    (0.00415, "factor", True),  # this VM's floor: 3 x 0.415 % = 1.245 %
+    (0.05, "ceiling", True),  # a floor that makes every realtime run meaningless: capped
+])
+def test_the_tolerance_is_the_larger_of_the_declared_share_and_the_factor_times_the_floor(
+        floor: float | None, expected: str, from_floor: bool) -> None:
+    from suspension_rig.realtime_tolerance import CEILING, tolerance
+
+    declared, factor = declared_tolerance(), declared_floor_factor()
+    t = tolerance(declared, factor, floor)
+    wanted = {"declared": declared, "factor": factor * (floor or 0.0), "ceiling": CEILING}[expected]
+    assert t.late_share == pytest.approx(wanted)
+    assert t.late_share >= declared  # never below what the scenario declares
+    assert t.from_floor is from_floor
+    assert t.capped is (expected == "ceiling")
+    assert (f"{100 * declared:g} % declared" in t.describe()) is (expected != "ceiling")
+    if expected == "ceiling":
+        assert "the floor, not the rig, stops valid realtime runs" in t.describe()
+
+
+def test_without_a_factor_the_floor_changes_nothing() -> None:
+    from suspension_rig.realtime_tolerance import tolerance
+
+    assert tolerance(0.001, None, 0.5).late_share == 0.001
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5])
+def test_a_declared_share_outside_zero_one_is_refused(bad: float) -> None:
+    from suspension_rig.realtime_tolerance import tolerance
+
+    with pytest.raises(ValueError, match="declared late share"):
+        tolerance(bad, 3.0, 0.001)
+
+
+@pytest.mark.parametrize("late, valid", [("allowed", True), ("one more", False)])
+def test_the_plant_judges_a_run_against_the_floor_derived_tolerance_at_most(late: str, valid: bool) -> None:
+    from suspension_rig.realtime_tolerance import tolerance
+
+    t = tolerance(declared_tolerance(), declared_floor_factor(), 0.00415)
+    allowed = math.floor(t.late_share * STEPS + 1e-9)
+    count = allowed if late == "allowed" else allowed + 1
+    verdict = judge(RunCounters(steps=STEPS, expected_steps=STEPS, late_commands=count, fallback_steps=0),
+                    VerdictCriteria(max_late_share=t.late_share))
+    assert verdict.valid is valid
+
+
+@pytest.mark.parametrize("factor", [0.5, 0, True, "3", 101])
+def test_a_bad_floor_factor_is_refused_with_its_name(factor: object) -> None:
+    from suspension_rig.scenario import ScenarioError
+
+    doc = yaml.safe_load(Path(available()["realtime_1khz_demo"]).read_text())
+    doc["rig"]["late_share_floor_factor"] = factor
+    with pytest.raises(ScenarioError, match="late_share_floor_factor"):
+        resolve(doc)
+
+
+def test_the_report_states_how_the_tolerance_was_derived_beside_the_runs() -> None:
+    from suspension_rig.realtime_tolerance import tolerance
+
+    t = tolerance(declared_tolerance(), declared_floor_factor(), 0.00415)
+    good = record("valid", 1.01, 30, t.late_share)
+    good.tolerance_source = t.describe()
+    text = realtime_markdown([good], {})
+    assert f"Tolerance: {t.describe()}." in text
+    assert f"/ {100 * t.late_share:.3g} % |" in text
+    assert "1 runs, 1 valid" in text

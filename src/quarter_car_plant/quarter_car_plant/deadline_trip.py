@@ -36,6 +36,11 @@ class DeadlineTrip:
         self.reason = ""
         self._window: deque[bool] = deque(maxlen=self.window_steps)
         self._late_in_window = 0
+        # what the controller did while it still drove the valve: after the trip it sends nothing,
+        # so every later step counts late and the run's late share says more about the trip than
+        # about the loop (a run 2 % late for 9670 steps, then cut off, reads 84 % over 60 s)
+        self.steps_before = 0  # steps observed before the one the trip latched on
+        self.late_before = 0  # late ones among them
 
     def observe(self, step: int, late: bool) -> bool:
         """Count step ``step`` (late or not); True from the step the trip latched on."""
@@ -53,4 +58,12 @@ class DeadlineTrip:
                 f"controller cut off at step {step}: {self._late_in_window} of the last {self.window_steps} "
                 f"commands late (> trip.late_share {self.max_late_share:g}); safe 0 V latched to the end"
             )
+        else:
+            self.steps_before += 1
+            self.late_before += late
         return self.tripped
+
+    def late_share_before(self) -> float:
+        """Late steps / steps observed before the trip latched (the whole run when it never did);
+        NaN before the first step."""
+        return self.late_before / self.steps_before if self.steps_before else float("nan")

@@ -410,6 +410,9 @@ class PlantNode(RigNode):
             "overruns": self.overruns,
             "tripped_at": self.trip.tripped_at,
             "tripped_steps": self.tripped_steps,
+            # the loop's own late share: the steps before the deadline trip (all, untripped)
+            "late_before_cut_off": self.trip.late_before,
+            "steps_before_cut_off": self.trip.steps_before,
             "foreign_commands": self.commander.refused,
             "foreign_road_samples": self.road_source.refused,
             "commander_cut_off_at": self.commander.cut_off_at,
@@ -457,7 +460,8 @@ class PlantNode(RigNode):
             due_ns = sent_ns  # lockstep and step 0: no schedule
             if realtime and k:
                 due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
-            self.hops.sent(k, due_ns, sent_ns)
+            if not self.trip.tripped:  # cut off, the controller answers nothing: no loop to trace
+                self.hops.sent(k, due_ns, sent_ns)
             self._publish_state(k)
             if pending_timing is not None:
                 self._publish_timing(*pending_timing)

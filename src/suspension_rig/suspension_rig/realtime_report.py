@@ -14,7 +14,9 @@ section is ``realtime.md`` beside report.md, so ``rig report --compare-only`` on
 still reproduces report.md from the lockstep bags.
 
 Validity: every run tolerates the late share the realtime scenario declares
-(``realtime_1khz_demo``'s ``plant_node.verdict.max_late_share``, ``tolerated_late_share``); the
+(``realtime_1khz_demo``'s ``plant_node.verdict.max_late_share``, ``tolerated_late_share``), or its
+``rig.late_share_floor_factor`` times the machine's OS floor measured before the section, whichever
+is larger (``suspension_rig.realtime_tolerance``: the same for every run, stated beside each); the
 plant judges it (a run with more late commands than that is invalid, as is a tripped one), and a
 run is *valid* when the plant's verdict is valid and its figures are within the fidelity bounds.
 A realtime run that the plant judged invalid is reported as such, never as a success.
@@ -66,6 +68,7 @@ class RealtimeRecord:
     metrics: dict[str, float] = field(default_factory=dict)
     reference: dict[str, float] = field(default_factory=dict)
     tolerance: float = float("nan")  # the late share the run tolerated (its plant's max_late_share)
+    tolerance_source: str = ""  # how that tolerance was derived (realtime_tolerance.Tolerance.describe)
 
     @property
     def late_share(self) -> float:
@@ -111,8 +114,11 @@ def run_realtime_section(
     run_graph: bool = True,
     progress: Progress | None = None,
     process_tuning: str | None = "realtime",
+    floor_seconds: float | None = None,
 ) -> list[RealtimeRecord]:
-    """Run (or with ``run_graph`` False, read back) every law of every case in the realtime rig."""
+    """Run (or with ``run_graph`` False, read back) every law of every case in the realtime rig,
+    each tolerating the section's tolerance (the OS floor measured first, ``floor_seconds``: default
+    ``realtime_tolerance.FLOOR_SECONDS``, 0 = not measured: the declared share alone)."""
     from suspension_rig.errors import RigError
     from suspension_rig.graph_report import plant_facts
     from suspension_rig.launcher import GraphRunError, run_scenario
@@ -120,12 +126,13 @@ def run_realtime_section(
     say = progress or (lambda _m: None)
     plan = [(sc, law) for sc in scenarios for law in (sc.rig.controllers or (sc.controller,))]
     records: list[RealtimeRecord] = []
+    allowed = section_tolerance(say, floor_seconds) if run_graph and plan else None
     for index, (sc, law) in enumerate(plan, start=1):
         bag = bags_dir / REALTIME_DIR / sc.name / law
         record = RealtimeRecord(sc.name, law, bag)
         records.append(record)
         if run_graph:
-            run_sc = realtime_scenario(sc, law)
+            run_sc = realtime_scenario(sc, law, allowed.late_share if allowed else None)
             say(f"[realtime {index}/{len(plan)}] {sc.name}: {law}, 1 kHz realtime, paper gains, profile, "
                 f"d = 1 ({run_sc.steps} steps), recording to {bag}")
             # the node logs beside the bag: a late or tripped run is the one whose logs are wanted
@@ -149,10 +156,30 @@ def run_realtime_section(
                 tolerance = run_sc.effective(PLANT_NODE)[TOLERANCE_PARAMETER]
                 annotate_bag(bag, {**plant_facts(run_sc), "controller": law,
                                    **{f"run_{k}": repr(v) for k, v in summary.items()},
-                                   "run_late_share_tolerance": repr(float(tolerance))})
+                                   "run_late_share_tolerance": repr(float(tolerance)),
+                                   "run_late_share_tolerance_source": allowed.describe() if allowed else ""})
             say(f"  {time.monotonic() - started:.1f} s: " + (record.error or "valid"))
         _read_back(record)
     return records
+
+
+def section_tolerance(say: Progress, floor_seconds: float | None = None) -> Any:
+    """The realtime scenario's tolerance on this machine (``realtime_tolerance.Tolerance``): its
+    declared share, or its floor factor times the OS floor measured now, whichever is larger."""
+    from suspension_rig import realtime_tolerance as rt
+
+    declared = resolve(REALTIME_SCENARIO)
+    factor = declared.rig.late_share_floor_factor
+    floor = None
+    seconds = rt.FLOOR_SECONDS if floor_seconds is None else floor_seconds
+    if factor is not None and seconds > 0:
+        say(f"[realtime] the machine's OS floor first: {seconds:g} s of 1 ms sleeps at SCHED_FIFO 50 "
+            "(rig_runtime.wakeup_floor)")
+        floor = rt.measure_os_floor(seconds)
+        say(f"  {floor['line'] if floor else 'not measured (the floor run failed): the declared share alone'}")
+    allowed = rt.tolerance(tolerated_late_share(declared), factor, rt.floor_share(floor))
+    say(f"[realtime] every run tolerates {allowed.describe()}")
+    return allowed
 
 
 def _read_back(record: RealtimeRecord) -> None:
@@ -174,6 +201,7 @@ def _read_back(record: RealtimeRecord) -> None:
         record.tolerance = float(custom.get("run_late_share_tolerance", "nan"))
     except ValueError:
         record.tolerance = float("nan")
+    record.tolerance_source = custom.get("run_late_share_tolerance_source", "")
     for key in RUN_KEYS:
         text = custom.get(f"run_{key}")
         if text is not None:
@@ -227,7 +255,8 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
 
     valid = sum(r.valid for r in records)
     tolerances = sorted({r.tolerance for r in records if r.tolerance == r.tolerance})
-    tolerated = ", ".join(f"{100 * t:g} %" for t in tolerances) or "unknown"
+    tolerated = ", ".join(f"{100 * t:.3g} %" for t in tolerances) or "unknown"
+    sources = sorted({r.tolerance_source for r in records if r.tolerance_source})
     lines = [
         "# The paper's cases through the 1 kHz realtime rig",
         "",
@@ -236,7 +265,10 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
         "the paper's gains, pipelined timing with one period of declared delay and `profile` delay "
         "compensation (docs/controllers.md), the realtime process tuning. Lateness is this machine's. "
         f"Each run tolerates the late share the realtime scenario declares (`{REALTIME_SCENARIO}`'s "
-        f"`plant_node.{TOLERANCE_PARAMETER}`: {tolerated}): more late commands than that make the "
+        f"`plant_node.{TOLERANCE_PARAMETER}`) or its `rig.late_share_floor_factor` times the machine's "
+        "OS floor measured before the runs (the share of 1 ms wake-ups of a process that only sleeps, "
+        "at the plant's priority, later than the 0.5 ms a command has at d = 1), whichever is larger: "
+        f"{tolerated}. More late commands than that make the "
         "plant's verdict invalid, as does the deadline trip (more than half of the commands late in "
         "0.1 s: cut off to 0 V, docs/nodes.md). *rms/peak change*: against the same law and case at "
         "20 kHz offline; *fidelity*: RMS within 5 %, peak within 10 %, travel under 8 cm, for the run "
@@ -244,6 +276,8 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
         "",
         f"{len(records)} runs, {valid} valid (late share within {tolerated} and within the fidelity bounds).",
         "",
+        *[f"Tolerance: {source}." for source in sources],
+        *([""] if sources else []),
         "| case | controller | late share / tolerated | tripped at step | command latency p50 / p99 [ms] "
         "| verdict | rms [m/s^2] | rms change | peak [m/s^2] | peak change | travel [m] | fidelity | valid |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -261,7 +295,7 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
         if not r.recorded:
             verdict = "not run: " + r.error
         share = f"{100 * r.late_share:.3f} %" if s else "-"
-        tolerance = f"{100 * r.tolerance:g} %" if r.tolerance == r.tolerance else "?"
+        tolerance = f"{100 * r.tolerance:.3g} %" if r.tolerance == r.tolerance else "?"
         cells = [r.case, r.controller, f"{share} / {tolerance}",
                  s.get("tripped_at") if s.get("tripped_at") is not None else "-", latency, verdict,
                  f"{rms:.3g}", f"{100 * rms_change:+.1f} %", f"{peak:.3g}", f"{100 * peak_change:+.1f} %",

@@ -11,6 +11,7 @@ section that only the launcher reads:
       paper_case: 1                     # the paper's case number, if it is one (docs/model.md)
       wall_timeout: 120.0               # [s] the launcher gives up after this long
       tuning: realtime                  # the process tuning `rig graph run` applies by default
+      late_share_floor_factor: 3.0      # realtime: tolerate this times the OS floor's late share too
 
 Everything is checked against the nodes' parameter tables before any process starts: unknown
 names, wrong types and out-of-range values are errors naming the node and parameter, and an
@@ -42,7 +43,7 @@ CONTROLLER_NODE = "controller_node"
 NODES = (ROAD_NODE, PLANT_NODE, CONTROLLER_NODE)
 ALL_NODES = "/**"
 RIG_SECTION = "rig"
-RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout", "tuning")
+RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout", "tuning", "late_share_floor_factor")
 # the launcher's process-tuning presets (launcher.TUNING_PRESETS; a test keeps the two equal)
 TUNING_NAMES = ("none", "realtime")
 SHARED_MUST_AGREE = ("rate_hz",)  # the nodes' timelines must be the same one
@@ -71,6 +72,9 @@ class RigSettings:
     paper_case: int | None = None
     wall_timeout: float | None = None
     tuning: str | None = None  # the process tuning the scenario is meant to run with (`rig graph run`)
+    # realtime: the late share tolerated is at least this times the machine's OS floor's share
+    # (suspension_rig.realtime_tolerance); None: plant_node.verdict.max_late_share alone
+    late_share_floor_factor: float | None = None
 
 
 @dataclass
@@ -224,12 +228,21 @@ def _rig_settings(raw: Any, where: str) -> RigSettings:
     tuning = raw.get("tuning")
     if tuning is not None and tuning not in TUNING_NAMES:
         raise ScenarioError(f"{where}: rig.tuning must be one of {', '.join(TUNING_NAMES)}, got {tuning!r}")
+    factor = raw.get("late_share_floor_factor")
+    if factor is not None:
+        # below 1 would ask a run for less lateness than the machine's own wake-ups allow
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not 1.0 <= factor <= 100.0:
+            raise ScenarioError(
+                f"{where}: rig.late_share_floor_factor must be a number in [1, 100], got {factor!r}"
+            )
+        factor = float(factor)
     return RigSettings(
         description=str(raw.get("description", "")),
         controllers=tuple(controllers),
         paper_case=paper_case,
         wall_timeout=timeout,
         tuning=tuning,
+        late_share_floor_factor=factor,
     )
 
 
