@@ -710,7 +710,8 @@ def floors_table(report: dict[str, Any]) -> list[dict[str, Any]]:
             "rig_over_os_floor": rig / os_share if rig is not None and os_share else None,
             "rig_over_middleware_floor": rig / mw_share if rig is not None and mw_share else None,
             "tripped_at": e.get("tripped_at"), "rig_late_share_before_cut_off": before,
-            "rig_before_cut_off_over_os_floor": before / os_share if before is not None and os_share else None,
+            "rig_before_cut_off_over_os_floor":
+                before / os_share if before is not None and os_share else None,
             "rig_before_cut_off_over_middleware_floor":
                 before / mw_share if before is not None and mw_share else None,
             "steal": e.get("steal"), "middleware_floor_steal": mw.get("steal_share"),
@@ -824,7 +825,7 @@ def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
                ("timing", "pipeline_steps", "compensation", "tuning", "background_load", "seconds")}
         conclusive = e["seconds"] >= TARGET_SECONDS
         label = _realtime_label(d, e["compensation"], loaded)
-        share, diverged = e.get("late_share"), e.get("diverged")
+        diverged = e.get("diverged")
         stem = f"realtime_d{d}_{e['compensation']}_{'loaded' if loaded else 'quiet'}"
         targets.append(_target(f"{stem}_no_divergence", f"{label}: nothing diverges", diverged, 0.0,
                                diverged is False, run, conclusive, f"diverged {diverged}"))
@@ -887,7 +888,8 @@ def _unmeasured_targets(report: dict[str, Any], measured: set[str]) -> list[dict
             else:
                 wanted.append((f"{stem}_late_share_vs_os_floor",
                                f"at most {FLOOR_FACTOR:g}x the OS floor's share late by more than "
-                               f"{FLOOR_THRESHOLD_MS[d]} ms or {100 * MIN_LATE_SHARE:g} %, whichever is larger",
+                               f"{FLOOR_THRESHOLD_MS[d]} ms or {100 * MIN_LATE_SHARE:g} %, "
+                               "whichever is larger",
                                how if has_os else f"{how}, --floor-seconds > 0"))
                 wanted.append((f"{stem}_late_share_vs_middleware_floor",
                                f"within {MIDDLEWARE_FACTOR:g}x the middleware floor's late share at d = {d}",
@@ -926,7 +928,8 @@ def print_summary(report: dict[str, Any]) -> None:
                 print(f"    NOT MEASURED {t['description']}: {t['shown']}")
                 continue
             note = "" if t["conclusive"] else f" (indicative: the target is for {TARGET_SECONDS:g} s runs)"
-            print(f"    {'MET         ' if t['met'] else 'NOT MET     '} {t['description']}: {t['shown']}{note}")
+            status = "MET         " if t["met"] else "NOT MET     "
+            print(f"    {status} {t['description']}: {t['shown']}{note}")
     floor = report.get("wakeup_floor")
     if floor:
         shares = floor["late_share_over_ms"]

@@ -25,9 +25,11 @@ fixed-size stand-ins of the same content, ``geometry_msgs/AccelWithCovariance`` 
 that Fast DDS may move them by data sharing; ``small``: a 7-number state and a 6-number command,
 fixed-size too, the full PlantState published after it on a second topic), ``tuning=`` both
 processes' ``RIG_PROCESS_TUNING`` (``fifo=50,dds=51``: the middleware's threads too),
-``take=``, and ``cpu_dma_latency=0`` (``/dev/cpu_dma_latency`` held at 0 for the run). Each run
-says whether data sharing was in use: the ``fast_datasharing_*`` segments Fast DDS creates in
-/dev/shm for a data-sharing writer, counted while the loop runs.
+``take=``, ``datasharing=1`` (``RMW_FASTRTPS_USE_QOS_FROM_XML=1`` and a profile asking for data
+sharing: rmw_fastrtps_cpp switches it off otherwise, bounded types or not) and
+``cpu_dma_latency=0`` (``/dev/cpu_dma_latency`` held at 0 for the run). Each run says whether data
+sharing was in use: the ``fast_datasharing_*`` segments Fast DDS creates in /dev/shm for a
+data-sharing writer, counted while the loop runs.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -57,6 +60,25 @@ FULL_STATE_TOPIC = "/floor/state_full"  # message=small: the full PlantState bes
 MESSAGES = ("rig", "bounded", "small")
 DATASHARING_GLOB = "fast_datasharing_*"  # Fast DDS's data-sharing pools in /dev/shm
 SHM_DIR = Path("/dev/shm")
+# rmw_fastrtps_cpp (Jazzy, 8.4) switches data sharing off on every writer and reader unless
+# RMW_FASTRTPS_USE_QOS_FROM_XML=1; then the profile's defaults apply, and this one asks for it
+# (AUTOMATIC: used where the type is bounded and both ends are on this machine) on top of the
+# rig's 0.1 s heartbeat, with the memory policy rmw would have set
+DATASHARING_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <data_writer profile_name="floor_writer" is_default_profile="true">
+      <qos><data_sharing><kind>AUTOMATIC</kind></data_sharing></qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod></times>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="floor_reader" is_default_profile="true">
+      <qos><data_sharing><kind>AUTOMATIC</kind></data_sharing></qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+  </profiles>
+</dds>
+"""
 
 
 def datasharing_segments() -> set[str]:
@@ -369,12 +391,18 @@ class DmaLatencyZero:
 
 
 def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None = None,
-            take: str = "executor", message: str = "rig", dma_latency_zero: bool = False) -> dict[str, Any]:
+            take: str = "executor", message: str = "rig", dma_latency_zero: bool = False,
+            datasharing: bool = False) -> dict[str, Any]:
     """Run both processes on ``domain_id`` with ``RIG_PROCESS_TUNING=tuning`` (one for each
     process: ``plant=...;controller=...`` is not needed, the preset gives both the same); figures."""
     LoopMessages(message)  # a wrong kind or a missing message package fails here, not in a child
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), RIG_PROCESS_TUNING=tuning)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    profile_dir = tempfile.TemporaryDirectory(prefix="floor-dds-")
+    if datasharing:
+        profile = Path(profile_dir.name) / "datasharing.xml"
+        profile.write_text(DATASHARING_PROFILE)
+        env.update(FASTRTPS_DEFAULT_PROFILES_FILE=str(profile), RMW_FASTRTPS_USE_QOS_FROM_XML="1")
     me = [sys.executable, str(Path(__file__).resolve())]
     ticks = _cpu_ticks()
     load = os.getloadavg()[0]
@@ -394,6 +422,7 @@ def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None =
             except subprocess.TimeoutExpired:
                 controller.kill()
                 controller.wait()
+            profile_dir.cleanup()
     lines = [line for line in plant.stdout.splitlines() if line.startswith("FLOOR ")]
     if plant.returncode != 0 or not lines:
         raise RuntimeError(f"middleware floor failed (exit {plant.returncode}): "
@@ -405,6 +434,7 @@ def measure(seconds: float, tuning: str, domain_id: int, timeout: float | None =
     figures["load_average_before"] = load
     figures["tuning_requested"] = tuning
     figures["cpu_dma_latency_zero"] = dma.held
+    figures["datasharing_requested"] = datasharing
     return figures
 
 
@@ -446,12 +476,17 @@ def parse_candidate(text: str, defaults: dict[str, Any]) -> tuple[str, dict[str,
             if value not in TAKES:
                 raise ValueError(f"--compare {text!r}: take must be one of {', '.join(TAKES)}")
             out["take"] = value
+        elif key == "datasharing":
+            if value not in ("0", "1"):
+                raise ValueError(f"--compare {text!r}: datasharing is 0 or 1")
+            out["datasharing"] = value == "1"
         elif key == "cpu_dma_latency":
             if value != "0":
                 raise ValueError(f"--compare {text!r}: cpu_dma_latency can only be held at 0")
             out["dma_latency_zero"] = True
         else:
-            raise ValueError(f"--compare {text!r}: unknown key {key!r} (message, tuning, take, cpu_dma_latency)")
+            raise ValueError(f"--compare {text!r}: unknown key {key!r} "
+                             "(message, tuning, take, datasharing, cpu_dma_latency)")
     return name.strip(), out
 
 
@@ -471,7 +506,8 @@ def compare(candidates: list[tuple[str, dict[str, Any]]], seconds: float, rounds
                 figures = {"error": str(exc)[:300]}
             figures["round"] = r + 1
             runs[name].append(figures)
-            print(f"  {name}: {describe(figures) if 'error' not in figures else figures['error']}", flush=True)
+            line = describe(figures) if "error" not in figures else figures["error"]
+            print(f"  {name}: {line}", flush=True)
     summary: dict[str, Any] = {}
     for name, kwargs in candidates:
         done = [f for f in runs[name] if "error" not in f]
@@ -509,6 +545,9 @@ def main(argv: list[str] | None = None) -> int:
                              "state on a second topic)")
     parser.add_argument("--cpu-dma-latency-zero", action="store_true",
                         help="hold /dev/cpu_dma_latency at 0 for the run (as cyclictest does)")
+    parser.add_argument("--datasharing", action="store_true",
+                        help="let Fast DDS use data sharing (RMW_FASTRTPS_USE_QOS_FROM_XML=1 and a profile "
+                             "asking for it; only bounded message types can use it)")
     parser.add_argument("--compare", action="append", default=[], metavar="NAME:KEY=VALUE;...",
                         help="a candidate measured interleaved with the others (repeatable; keys message, "
                              "tuning, take, cpu_dma_latency=0; the others from the options above), e.g. "
@@ -529,7 +568,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     domain = args.domain_id if args.domain_id is not None else random.randint(100, 230)
     defaults = {"tuning": args.tuning, "take": args.take, "message": args.message,
-                "dma_latency_zero": args.cpu_dma_latency_zero}
+                "dma_latency_zero": args.cpu_dma_latency_zero, "datasharing": args.datasharing}
     if args.compare:
         if not 1 <= args.rounds <= 50:
             parser.error("--rounds must be in 1..50")
@@ -552,7 +591,7 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(result, indent=2) + "\n")
         return 0
     floor = measure(args.seconds, args.tuning, domain, take=args.take, message=args.message,
-                    dma_latency_zero=args.cpu_dma_latency_zero)
+                    dma_latency_zero=args.cpu_dma_latency_zero, datasharing=args.datasharing)
     print(describe(floor))
     if args.json:
         args.json.write_text(json.dumps(floor, indent=2) + "\n")

@@ -81,7 +81,8 @@ def test_targets_are_judged_over_the_run_with_the_share_before_the_cut_off_besid
     assert not mw_d1["met"] and mw_d1["met_before_cut_off"]  # within 1.5x until the trip
     os_d2 = t["realtime_d2_profile_quiet_late_share_vs_os_floor"]
     assert os_d2["met"] and os_d2["tripped_at"] is None and "cut-off" not in os_d2["shown"]
-    assert all(x["measured"] for x in t.values() if x["name"].startswith(("realtime_d1", "realtime_d2_profile_q")))
+    assert all(x["measured"] for x in t.values()
+               if x["name"].startswith(("realtime_d1", "realtime_d2_profile_quiet")))
 
 
 def test_every_target_is_listed_and_those_not_measured_say_what_would_measure_them() -> None:
@@ -135,7 +136,8 @@ def test_the_stand_ins_are_fixed_size_and_the_rigs_messages_are_not() -> None:
     # Fast DDS shares data only for bounded types: no string, no unbounded sequence
     def unbounded(msg_type: Any) -> bool:
         types = msg_type.get_fields_and_field_types().values()
-        return any(t == "string" or t.startswith("sequence<") or "/" in t and unbounded_nested(t) for t in types)
+        return any(t == "string" or t.startswith("sequence<") or ("/" in t and unbounded_nested(t))
+                   for t in types)
 
     def unbounded_nested(name: str) -> bool:
         import importlib
@@ -150,12 +152,14 @@ def test_the_stand_ins_are_fixed_size_and_the_rigs_messages_are_not() -> None:
 
 
 def test_a_candidate_is_parsed_or_refused_with_the_reason() -> None:
-    defaults = {"tuning": "fifo=50", "take": "waitset", "message": "rig", "dma_latency_zero": False}
-    name, kw = middleware_floor.parse_candidate("ds:message=bounded;tuning=fifo=50,dds=51;cpu_dma_latency=0",
-                                                defaults)
+    defaults = {"tuning": "fifo=50", "take": "waitset", "message": "rig", "dma_latency_zero": False,
+                "datasharing": False}
+    name, kw = middleware_floor.parse_candidate(
+        "ds:message=bounded;tuning=fifo=50,dds=51;cpu_dma_latency=0;datasharing=1", defaults)
     assert name == "ds" and kw == {"tuning": "fifo=50,dds=51", "take": "waitset", "message": "bounded",
-                                   "dma_latency_zero": True}
+                                   "dma_latency_zero": True, "datasharing": True}
     for bad, why in (("nameless", "expected NAME"), ("x:message=huge", "message must be"),
-                     ("x:speed=1", "unknown key"), ("x:cpu_dma_latency=5", "held at 0")):
+                     ("x:speed=1", "unknown key"), ("x:cpu_dma_latency=5", "held at 0"),
+                     ("x:datasharing=yes", "0 or 1")):
         with pytest.raises(ValueError, match=why):
             middleware_floor.parse_candidate(bad, defaults)

@@ -45,7 +45,7 @@ def test_bad_settings_say_why(window: object, share: float) -> None:
 def test_the_late_share_before_the_trip_counts_only_the_steps_the_controller_drove() -> None:
     trip = DeadlineTrip(window_steps=10, max_late_share=0.5)
     # 200 steps, every 20th late (5 %), then a stall: 6 late in a row trips on the 6th
-    flags = [k % 20 == 5 for k in range(200)] + [True] * 6 + [True] * 50
+    flags = [k % 20 == 5 for k in range(200)] + [True] * 6 + [True] * 500
     for k, late in enumerate(flags):
         trip.observe(k, late)
     assert trip.tripped_at == 205
@@ -53,7 +53,7 @@ def test_the_late_share_before_the_trip_counts_only_the_steps_the_controller_dro
     assert trip.late_before == 10 + 5  # the sparse ones and the stall's first five
     assert trip.late_share_before() == 15 / 205
     # over the run, every step after the trip counts late too: the share the benchmark must not read
-    assert sum(flags) / len(flags) > 5 * trip.late_share_before()
+    assert sum(flags) / len(flags) > 9 * trip.late_share_before()
 
 
 def test_untripped_the_late_share_before_is_the_whole_run() -> None:

@@ -176,7 +176,8 @@ def section_tolerance(say: Progress, floor_seconds: float | None = None) -> Any:
         say(f"[realtime] the machine's OS floor first: {seconds:g} s of 1 ms sleeps at SCHED_FIFO 50 "
             "(rig_runtime.wakeup_floor)")
         floor = rt.measure_os_floor(seconds)
-        say(f"  {floor['line'] if floor else 'not measured (the floor run failed): the declared share alone'}")
+        failed = "not measured (the floor run failed): the declared share alone"
+        say("  " + (floor["line"] if floor else failed))
     allowed = rt.tolerance(tolerated_late_share(declared), factor, rt.floor_share(floor))
     say(f"[realtime] every run tolerates {allowed.describe()}")
     return allowed

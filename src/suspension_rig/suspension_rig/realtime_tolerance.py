@@ -92,9 +92,9 @@ def measure_os_floor(seconds: float = FLOOR_SECONDS) -> dict[str, Any] | None:
     with tempfile.TemporaryDirectory(prefix="rig-floor-") as tmp:
         out = Path(tmp) / "floor.json"
         try:
-            done = subprocess.run([sys.executable, "-m", "rig_runtime.wakeup_floor", "--seconds", f"{seconds:g}",
-                                   "--json", str(out)], capture_output=True, text=True,
-                                  timeout=seconds + 60, check=False)
+            done = subprocess.run([sys.executable, "-m", "rig_runtime.wakeup_floor",
+                                   "--seconds", f"{seconds:g}", "--json", str(out)],
+                                  capture_output=True, text=True, timeout=seconds + 60, check=False)
         except (OSError, subprocess.TimeoutExpired):
             return None
         if done.returncode != 0 or not out.exists():
