@@ -114,7 +114,7 @@ def test_the_tolerance_is_the_larger_of_the_declared_share_and_the_factor_times_
     assert t.capped is (expected == "ceiling")
     assert (f"{100 * declared:g} % declared" in t.describe()) is (expected != "ceiling")
     if expected == "ceiling":
-        assert "the floor, not the rig, stops valid realtime runs" in t.describe()
+        assert "floor alone puts valid realtime runs out of reach" in t.describe()
 
 
 def test_without_a_factor_the_floor_changes_nothing() -> None:
@@ -163,3 +163,27 @@ def test_the_report_states_how_the_tolerance_was_derived_beside_the_runs() -> No
     assert f"Tolerance: {t.describe()}." in text
     assert f"/ {100 * t.late_share:.3g} % |" in text
     assert "1 runs, 1 valid" in text
+
+
+@pytest.mark.parametrize("floor, expected", [({"late_share_over_ms": {"0.5": 0.00415, "1": 0.002}}, "factor"),
+                                             (None, "declared")])
+def test_the_section_measures_the_floor_once_and_derives_its_tolerance_from_the_scenario(
+        monkeypatch: pytest.MonkeyPatch, floor: dict | None, expected: str) -> None:
+    from suspension_rig import realtime_tolerance
+
+    asked: list[float] = []
+
+    def fake_floor(seconds: float) -> dict | None:
+        asked.append(seconds)
+        return None if floor is None else {**floor, "line": "fake floor"}
+
+    monkeypatch.setattr(realtime_tolerance, "measure_os_floor", fake_floor)
+    said: list[str] = []
+    t = realtime_report.section_tolerance(said.append, 7.0)
+    assert asked == [7.0]
+    wanted = declared_floor_factor() * 0.00415 if expected == "factor" else declared_tolerance()
+    assert t.late_share == pytest.approx(wanted)
+    assert any(t.describe() in line for line in said)  # the progress says it before the runs
+    # the runs of the section get it as their plant's tolerance
+    run = realtime_scenario(resolve("paper_case1_nominal"), "ii", t.late_share)
+    assert run.effective(PLANT_NODE)["verdict.max_late_share"] == pytest.approx(wanted)

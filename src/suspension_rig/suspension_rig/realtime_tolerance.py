@@ -19,7 +19,8 @@ run, and handed to each run's plant as its ``verdict.max_late_share``: the plant
 judges the run against it. It never depends on the run it judges, and never falls below the
 declared share; without a floor measurement (or without a factor) it is the declared share
 alone. A machine whose floor makes the tolerance above ``CEILING`` cannot host valid realtime
-runs at all: the tolerance is capped there and the report says that the floor stops them.
+runs at all: the tolerance is capped there and the report says that the floor alone puts valid
+runs out of reach (whatever the rig does: it does not say the rig would be within the factor).
 Pure: no rclpy.
 """
 
@@ -49,7 +50,7 @@ class Tolerance:
     floor_factor: float | None  # the scenario's rig.late_share_floor_factor
     floor_share: float | None  # the OS floor's share late by more than the slack (None: not measured)
     slack_ms: float  # the slack the floor's share is counted beyond
-    capped: bool = False  # factor x floor was above CEILING: the floor, not the rig, stops valid runs
+    capped: bool = False  # factor x floor was above CEILING: the floor alone rules valid runs out
 
     @property
     def from_floor(self) -> bool:
@@ -67,7 +68,7 @@ class Tolerance:
                  f"late by more than {self.slack_ms:g} ms")
         if self.capped:
             return (f"{100 * self.late_share:.3g} % (capped: {floor} is above {100 * CEILING:g} %; "
-                    "on this machine the floor, not the rig, stops valid realtime runs)")
+                    "this machine's floor alone puts valid realtime runs out of reach)")
         return f"{100 * self.late_share:.3g} % (the larger of {declared} and {floor})"
 
 
