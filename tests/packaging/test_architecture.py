@@ -19,7 +19,8 @@ PACKAGES = sorted(p.parent.name for p in SRC.glob("*/setup.py"))
 # packages is the pure core (docs/architecture.md, "Pure core, thin nodes").
 NODE_MODULES = {"plant_node", "road_node", "controller_node", "ros_runtime", "peer_parameters"}
 PURE_PACKAGES = ("quarter_car_plant", "road_profile", "suspension_controllers", "suspension_sim")
-TEST_FOLDERS = {*PACKAGES, "integration", "packaging", "helpers"}
+# benchmarks: the reporting functions of the scripts in benchmarks/ (not a package)
+TEST_FOLDERS = {*PACKAGES, "integration", "packaging", "helpers", "benchmarks"}
 
 
 def _modules(package: str) -> list[Path]:
@@ -95,7 +96,8 @@ def test_the_pure_core_and_the_offline_side_import_no_rclpy() -> None:
 def test_every_test_sits_under_the_folder_of_what_it_tests() -> None:
     misplaced = [str(t.relative_to(REPO)) for t in TESTS.rglob("test_*.py")
                  if t.parent == TESTS or t.relative_to(TESTS).parts[0] not in TEST_FOLDERS]
-    assert not misplaced, f"tests outside tests/<package>/, tests/integration/, tests/packaging/: {misplaced}"
+    assert not misplaced, (f"tests outside tests/<package>/, tests/integration/, tests/packaging/, "
+                           f"tests/benchmarks/: {misplaced}")
     names = [t.name for t in TESTS.rglob("test_*.py")]
     assert len(names) == len(set(names)), "test module names must be unique (pytest's rootdir import mode)"
 
