@@ -1,6 +1,6 @@
 """The parameter docs follow the nodes' ParamSpec tables: docs/parameters.md is generated from them,
-and every parameter docs/nodes.md names exists (and docs/nodes.md names them all); the README
-describes none by hand (it links to the generated reference)."""
+neither the README nor docs/nodes.md describes one by hand (they link to the generated reference),
+and every `node.parameter` the docs' prose names exists."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from suspension_rig.parameter_docs import BAG_NODES, _hidden_namespaces, parameter_reference, reference_nodes
+from suspension_rig.parameter_docs import BAG_NODES, parameter_reference, reference_nodes
 from suspension_rig.scenario import NODES, node_specs
 
 REPO = Path(__file__).resolve().parents[2]
@@ -56,16 +56,6 @@ def test_docs_parameters_md_is_generated_from_the_tables() -> None:
         assert f"## {node}\n" in actual and all(f"| `{s.name}` |" in actual for s in specs)
 
 
-@pytest.mark.parametrize("doc", ["docs/nodes.md"])
-@pytest.mark.parametrize("node", NODES)
-def test_every_parameter_a_doc_names_exists(doc: str, node: str) -> None:
-    known = set(node_specs(node, "paper"))
-    documented = _documented(REPO / doc, node)
-    assert documented, f"{doc} has no parameter table for {node}"
-    unknown = sorted(n for n in documented if not _matches(n, known))
-    assert not unknown, f"{doc} documents {node} parameters that do not exist: {unknown}"
-
-
 @pytest.mark.parametrize("node", NODES)
 def test_the_readme_describes_no_parameter_by_hand(node: str) -> None:
     assert not _documented(REPO / "README.md", node)
@@ -73,9 +63,20 @@ def test_the_readme_describes_no_parameter_by_hand(node: str) -> None:
 
 
 @pytest.mark.parametrize("node", NODES)
-def test_docs_nodes_md_names_every_parameter(node: str) -> None:
-    documented = _documented(REPO / "docs" / "nodes.md", node)
-    hidden = _hidden_namespaces(node)
-    missing = sorted(n for n in node_specs(node, "paper")
-                     if n.split(".", 1)[0] not in hidden and n not in documented)
-    assert not missing, f"docs/nodes.md does not document {node}'s {missing}"
+def test_docs_nodes_md_describes_no_parameter_by_hand_and_links_the_reference(node: str) -> None:
+    # one description per parameter: the generated reference; docs/nodes.md explains behaviour
+    assert not _documented(REPO / "docs" / "nodes.md", node)
+    assert f"(parameters.md#{node})" in (REPO / "docs" / "nodes.md").read_text()
+
+
+@pytest.mark.parametrize("doc", ["docs/nodes.md", "docs/controllers.md", "docs/reliability.md"])
+def test_every_parameter_a_doc_names_in_backticks_exists(doc: str) -> None:
+    # prose may name parameters as `node.param` (e.g. `plant_node.deadline_fraction`); each must exist
+    text = (REPO / doc).read_text()
+    unknown = []
+    for node in NODES:
+        known = set(node_specs(node, "paper"))
+        for name in re.findall(rf"`{node}\.(?!py`)([\w.]+)`", text):
+            if not _matches(name, known):
+                unknown.append(f"{node}.{name}")
+    assert not unknown, f"{doc} names parameters that do not exist: {sorted(set(unknown))}"
