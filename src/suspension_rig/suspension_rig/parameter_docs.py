@@ -2,7 +2,8 @@
 
 ``rig graph params`` prints them; docs/parameters.md is this module's output for every node with
 every parameter (``./rig graph params --all --write docs/parameters.md``), and a test fails when
-the file, or a parameter named in docs/nodes.md, drifts from the tables (the README names none).
+the file drifts from the tables or a `node.parameter` named in the docs does not exist (the README
+and docs/nodes.md describe none by hand: they link here).
 """
 
 from __future__ import annotations
