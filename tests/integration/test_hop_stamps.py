@@ -99,3 +99,29 @@ def test_lockstep_records_are_on_time_and_ordered(ros_domain_id: int, tmp_path: 
     assert records and not any(r.late for r in records)
     assert_ordered(records)
     assert all(r.scheduled == r.state_sent and r.deadline == 0 for r in records)
+
+
+def test_a_tripped_run_counts_its_late_share_before_the_cut_off_and_stamps_nothing_after(
+        ros_domain_id: int, tmp_path: Path) -> None:
+    # every command late (a 10 us deadline) and the trip on: it cuts the controller off once its
+    # window of 20 steps is full; from then on nothing is answered and nothing is stamped
+    from suspension_rig.launcher import GraphRunError, run_scenario
+
+    trace = tmp_path / "hops.json"
+    overrides = {"rate_hz": 1000.0, "duration": STEPS / 1000.0, "road_node.profile": "flat",
+                 "controller_node.gain_set": "rig_1khz", "controller_node.compensation": "none",
+                 "plant_node.mode": "realtime", "plant_node.timing": "same_period",
+                 "plant_node.deadline_fraction": 0.01, "plant_node.trip.window": 0.02,
+                 "plant_node.road_timeout": 1.0, "plant_node.hop_trace_file": str(trace)}
+    with pytest.raises(GraphRunError) as failed:
+        run_scenario("realtime_1khz_demo", domain_id=ros_domain_id, log_dir=tmp_path / "logs",
+                     overrides=overrides)
+    summary = failed.value.result.summary
+    tripped_at = summary["tripped_at"]
+    assert tripped_at is not None and 19 <= tripped_at < STEPS  # steps 0..19 fill the window
+    assert summary["steps_before_cut_off"] == tripped_at  # steps 0 .. tripped_at - 1
+    assert 0 < summary["late_before_cut_off"] <= tripped_at
+    # over the run the steps after the trip count late too
+    assert summary["late_commands"] >= summary["late_before_cut_off"] + (STEPS - tripped_at) - 2
+    records = records_from_json(json.loads(trace.read_text())["records"])
+    assert records and max(r.step for r in records) <= tripped_at
