@@ -98,11 +98,14 @@ def _run_report(args: argparse.Namespace) -> int:
         counts = ", ".join(f"{outcomes.count(o)} {o}" for o in kinds)
         print(f"bags in {args.bags}: {counts} (replaced only when the deterministic content changed)")
     if result.realtime_index is not None:
-        valid = sum(r.verdict == "valid" for r in result.realtime)
+        judged = sum(r.verdict == "valid" for r in result.realtime)
+        valid = sum(r.valid for r in result.realtime)
+        sources = sorted({r.tolerance_source for r in result.realtime if r.tolerance_source})
         # measurements of this machine's realtime loop: each verdict is reported, and the exit
         # status stays the paper comparison's (lockstep), which an invalid realtime run cannot spoil
-        print(f"realtime 1 kHz section: {valid} of {len(result.realtime)} runs valid by the plant's verdict "
-              f"(late commands make a run invalid; see {result.realtime_index})")
+        print(f"realtime 1 kHz section: {valid} of {len(result.realtime)} runs valid ({judged} valid by the "
+              f"plant's verdict, {valid} of those also within the fidelity bounds; tolerated late share "
+              f"{'; '.join(sources) or 'as each bag records it'}; see {result.realtime_index})")
     if result.failures:
         failed = ", ".join(f"{r.case}/{r.controller}" for r in result.failures)
         raise RigError(f"{len(result.failures)} run(s) failed: {failed} (see {result.index})")
