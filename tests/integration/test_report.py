@@ -64,6 +64,8 @@ def test_report_runs_case_1_through_the_graph(ros_env, ros_domain_id: int, tmp_p
     assert "realtime 1 kHz section:" in done.stdout and "of 2 runs valid" in done.stdout
     realtime = (out / "realtime.md").read_text()
     assert "[realtime.md](realtime.md)" in text
+    # one tolerance for the section, derived before its runs (from the OS floor where it measured one)
+    assert realtime.count("Tolerance: ") == 1 and ("declared" in realtime or "capped" in realtime), realtime
     for law in ("ii", "backstepping"):
         bag = bags / "realtime_1khz" / "paper_case1_nominal" / law
         with BagReader(bag) as reader:
