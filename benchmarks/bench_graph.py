@@ -40,9 +40,13 @@ middleware floor needs a faster middleware path. The three are printed side by s
 commands lost their time in; JSON ``hop_breakdown`` per run).
 
 Every run also reports the hypervisor's steal time over it: when other VMs on the host take the
-CPUs (steal of several %), latencies grow whatever runs inside this VM. The targets are printed
-(and written) with their figures and met true/false; they are conclusive for 60 s realtime runs
-only, and are ratios to the floors measured in the same run.
+CPUs (steal of several %), latencies grow whatever runs inside this VM. Every target is printed
+(and written) with its figures and met true/false, those this run did not measure as NOT MEASURED
+with the options that would; they are conclusive for 60 s realtime runs only, and are ratios to the
+floors measured in the same run. A run the deadline trip cut off is also read up to its cut-off
+(after it the silent controller makes every step late): its line, the floors table and its targets
+show the late share before the cut-off beside the one over the run (JSON
+``late_share_before_cut_off``, ``tripped_at``; the targets are judged over the run).
 """
 
 from __future__ import annotations

@@ -37,7 +37,9 @@ from typing import Any
 
 from rig_runtime.wakeup_floor import SLACK_MS
 
-CEILING = 0.02  # [1] 2 %: beyond this a run holds its commands too often to be the law's loop
+# [1] 2 %: a choice, not a measurement: a run held once in 50 steps or more is no longer the loop the
+# law was designed for, whatever the fidelity bounds say of one case
+CEILING = 0.02
 FLOOR_SECONDS = 20.0  # [s] the floor measured before a section (60 s in the benchmark)
 
 
