@@ -19,9 +19,15 @@ tests/quarter_car_plant/test_integrator.py).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Callable
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray, Real
+from quarter_car_plant.parameters import StackedParameters
+
+StageField = Callable[[FloatArray, bool], None]
+"""field(r, check_stop): one RK4 stage's dy/dt into its buffer, the road heights r [m] of the stage."""
 
 # Stage values are computed in floating point, so bounds on them hold up to a few ulps: the
 # stop test is skipped only with this margin.
@@ -34,7 +40,7 @@ class StackedHoldIntegrator:
     ``params`` is a ``StackedParameters`` (arrays of shape (N,), shared mu, p_s, spool_limit).
     """
 
-    def __init__(self, params: Any, substeps: int) -> None:
+    def __init__(self, params: StackedParameters, substeps: int) -> None:
         n = params.size
         self.size = n
         self.substeps = int(substeps)
@@ -72,7 +78,7 @@ class StackedHoldIntegrator:
             (y_views, stage_views, stage_views, stage_views), self._k
         )]
 
-    def _make_field(self, iv: tuple[np.ndarray, ...], kv: tuple[np.ndarray, ...]) -> Any:
+    def _make_field(self, iv: tuple[FloatArray, ...], kv: tuple[FloatArray, ...]) -> StageField:
         """field(r, check_stop): kv = dy/dt at iv, the operations of ``model.scaled_vector_field``
         in its order. A closure: its buffers and constants are cell variables, quicker to load
         than attributes (a third of the field's own time at N = 256 was lookups)."""
@@ -93,7 +99,7 @@ class StackedHoldIntegrator:
             self._m_b, self._m_us, self._k_t, self._tau, self._u, self._zero, self._threshold
         )
 
-        def field(r: np.ndarray, check_stop: bool) -> None:
+        def field(r: FloatArray, check_stop: bool) -> None:
             div(y5, mu, x5)
             sub(x12, x34, zs)
             mul(k_c, zs, spring)
@@ -136,7 +142,7 @@ class StackedHoldIntegrator:
 
         return field
 
-    def _spool_plan(self, x6: np.ndarray, u: np.ndarray, dt: float, h: float) -> bool:
+    def _spool_plan(self, x6: FloatArray, u: FloatArray, dt: float, h: float) -> bool:
         """Set the command the spool sees and who tests the stop; return whether any stage must.
 
         The spool obeys x6' = (u - x6)/tau alone, no other state enters. For h <= tau:
@@ -164,7 +170,7 @@ class StackedHoldIntegrator:
         self._threshold[risky] = lim
         return True
 
-    def integrate(self, y: np.ndarray, u: np.ndarray, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
+    def integrate(self, y: FloatArray, u: FloatArray, r0: Real, r_rate: Real, dt: float) -> FloatArray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
         add, mul = np.add, np.multiply
         substeps = self.substeps

@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+
+from quarter_car_plant.servovalve import HeldCommand
 
 FALLBACK_POLICIES = ("zero", "hold")
 DEFAULT_HOLD_STEPS = 5  # samples an earlier command may be held before the safe 0 V
@@ -25,7 +26,7 @@ DEFAULT_HOLD_STEPS = 5  # samples an earlier command may be held before the safe
 class CommandDecision:
     """The command held over one step, and why."""
 
-    voltage: Any  # [V] u_k, finite: a float, or a profile (a tuple of one sub-command per substep)
+    voltage: HeldCommand  # [V] u_k, finite: a float, or a profile (a tuple of one sub-command per substep)
     fallback: bool  # the step's own command was replaced (missing, invalid or late)
     reason: str  # "" for a valid command, else why it was replaced
     held: bool = False  # replaced by an earlier command (late, or the hold policy)
@@ -55,14 +56,14 @@ class CommandGate:
         self.continued_steps = 0  # ... of which continued a profile (its last sub-command)
         self._consecutive_held = 0
         # step -> valid voltage (a float, or a tuple of sub-commands: a profile), or None if invalid
-        self._answers: dict[int, Any] = {}
-        self._last_valid = 0.0
-        self._previous = 0.0
+        self._answers: dict[int, HeldCommand | None] = {}
+        self._last_valid: HeldCommand = 0.0
+        self._previous: HeldCommand = 0.0
         # steps already stepped with their own answer: a repeat of such an answer (the state was
         # re-sent while the answer was on its way) is not a rejected command
         self._recently_answered: deque[int] = deque(maxlen=64)
 
-    def offer(self, step: int, voltage: Any, current_step: int, newest_step: int | None = None) -> str:
+    def offer(self, step: int, voltage: HeldCommand, current_step: int, newest_step: int | None = None) -> str:
         """Take one command message; returns "" if accepted, else the reason it was rejected.
 
         ``current_step`` is the state whose answer the plant needs next; with pipelined timing
@@ -120,10 +121,10 @@ class CommandGate:
             self._consecutive_held = 0
         else:
             fallback = True
-            previous: Any = self._previous if late else (0.0 if self.fallback == "zero" else self._last_valid)
+            previous: HeldCommand = self._previous if late else (0.0 if self.fallback == "zero" else self._last_valid)
             continued = isinstance(previous, tuple)
             # a profile is continued where the plant left off: its last sub-command, held
-            candidate: float = previous[-1] if continued else previous
+            candidate: float = previous[-1] if isinstance(previous, tuple) else previous
             if late:
                 reason = ("late command: continuing the previous profile's last sub-command" if continued
                           else "late command: holding the previous one")
@@ -166,6 +167,7 @@ class RoadInput:
         self._latest: tuple[int, float, float] | None = None  # step, height, rate
 
     def offer(self, step: int, height: float, rate: float, current_step: int) -> str:
+        """Take one road sample (height [m], rate [m/s]); "" if kept, else why it was rejected."""
         if not (math.isfinite(height) and math.isfinite(rate)):
             self.rejected += 1
             return f"non-finite road sample for step {step}: r={height!r}, r'={rate!r}"
@@ -175,9 +177,11 @@ class RoadInput:
         return ""
 
     def has(self, step: int) -> bool:
+        """A sample for ``step`` has arrived and not been taken yet."""
         return step in self._samples
 
     def latest_step(self) -> int | None:
+        """The step of the newest sample taken, None before the first."""
         return None if self._latest is None else self._latest[0]
 
     def take(self, step: int, dt: float) -> tuple[float, float, bool]:

@@ -26,9 +26,15 @@ from __future__ import annotations
 
 import functools
 import importlib.util
-from typing import Any
+from typing import Callable
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray, Real
+from quarter_car_plant.parameters import PlantParameters, StackedParameters
+
+CompiledKernel = Callable[..., tuple[float, ...]]
+"""A numba kernel of one plant (floats, an int and float64 vectors in, the six state floats out)."""
 
 # Rows of the per-member parameter block, in the order the kernel unpacks them.
 PARAMETER_ROWS = ("m_b", "m_us", "k_a", "c_a", "k_t", "area", "gamma", "beta", "theta", "tau")
@@ -42,7 +48,7 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def member_column(value: Any, size: int) -> np.ndarray:
+def member_column(value: Real, size: int) -> FloatArray:
     """``value`` (a scalar or N values) as the C-contiguous float64 (size,) array compiled code
     takes; no copy when it already is one (np.broadcast_to costs ~2 us, a third of a law call)."""
     if isinstance(value, np.ndarray) and value.shape == (size,) and value.dtype == np.float64 \
@@ -54,7 +60,7 @@ def member_column(value: Any, size: int) -> np.ndarray:
 class CompiledHoldIntegrator:
     """The interface of ``StackedHoldIntegrator`` on the compiled kernel."""
 
-    def __init__(self, params: Any, substeps: int) -> None:
+    def __init__(self, params: StackedParameters, substeps: int) -> None:
         self.size = params.size
         self.substeps = int(substeps)
         if not available():
@@ -72,7 +78,7 @@ class CompiledHoldIntegrator:
 
         self._hold_interval = hold_interval
 
-    def integrate(self, y: np.ndarray, u: Any, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
+    def integrate(self, y: FloatArray, u: Real, r0: Real, r_rate: Real, dt: float) -> FloatArray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
         n = self.size
         out = np.array(y, dtype=np.float64, order="C")
@@ -83,7 +89,7 @@ class CompiledHoldIntegrator:
         return out
 
 
-def single_plant_parameters(params: Any) -> np.ndarray:
+def single_plant_parameters(params: PlantParameters) -> FloatArray:
     """The float64 vector ``numba_rk4_kernel.single_hold_interval`` takes (``SINGLE_PARAMETER_ENTRIES``).
 
     theta is computed as ``model.scaled_vector_field`` does, p.alpha * p.area, in Python floats.
@@ -93,7 +99,7 @@ def single_plant_parameters(params: Any) -> np.ndarray:
     return np.array(values, dtype=np.float64)
 
 
-def single_plant_hold() -> Any:
+def single_plant_hold() -> CompiledKernel:
     """``numba_rk4_kernel.single_hold_interval`` (importing numba); ``ValueError`` if numba is missing.
 
     A ValueError, not the batch kernel's RuntimeError: asking for the compiled single plant
@@ -107,7 +113,7 @@ def single_plant_hold() -> Any:
     return single_hold_interval
 
 
-def single_plant_profile() -> Any:
+def single_plant_profile() -> CompiledKernel:
     """``numba_rk4_kernel.single_profile_interval``, the compiled ``plant.integrate_profile``
     (a command profile as a float64 vector); ``ValueError`` if numba is missing."""
     single_plant_hold()  # the same check and message
@@ -116,7 +122,7 @@ def single_plant_profile() -> Any:
     return single_profile_interval
 
 
-def single_plant_substep() -> Any:
+def single_plant_substep() -> CompiledKernel:
     """``numba_rk4_kernel.single_free_substep``: one RK4 substep of the single plant without the
     spool stop, ``integrator.rk4_hold_scalar6(..., h, 1)`` operation for operation (the delay
     compensator's profile runs the law between such substeps); ``ValueError`` without numba."""

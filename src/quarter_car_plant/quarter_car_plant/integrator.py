@@ -14,14 +14,20 @@ The field is ``f(t, y) -> sequence of components``.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
-Field = Callable[[float, Sequence[Any]], Sequence[Any]]
-# f(y, u, r, params, ops): a vector field with a held input u and the road height r
-HoldField = Callable[[Sequence[Any], Any, Any, Any, Any], Sequence[Any]]
+from quarter_car_plant.elementwise import ElementOps
+from quarter_car_plant.numeric_types import FloatOrArray
+from quarter_car_plant.parameters import PlantParameters
+
+Field = Callable[[float, Sequence[FloatOrArray]], Sequence[FloatOrArray]]
+"""f(t, y) -> dy/dt, component by component (floats or arrays)."""
+
+HoldField = Callable[[Sequence[float], float, float, PlantParameters, ElementOps[float]], Sequence[float]]
+"""f(y, u, r, params, ops): one plant's vector field with a held input u and the road height r."""
 
 
-def rk4_step(f: Field, t: float, y: Sequence[Any], h: float) -> tuple[Any, ...]:
+def rk4_step(f: Field[FloatOrArray], t: float, y: Sequence[FloatOrArray], h: float) -> tuple[FloatOrArray, ...]:
     """One RK4 step of dy/dt = f(t, y) from t to t + h."""
     hh = 0.5 * h
     h6 = h / 6.0
@@ -41,7 +47,8 @@ def _check_step(dt: float, substeps: int) -> None:
         raise ValueError(f"dt must be > 0, got {dt}")
 
 
-def rk4_integrate(f: Field, t: float, y: Sequence[Any], dt: float, substeps: int) -> tuple[Any, ...]:
+def rk4_integrate(f: Field[FloatOrArray], t: float, y: Sequence[FloatOrArray], dt: float,
+                  substeps: int) -> tuple[FloatOrArray, ...]:
     """Integrate from t to t + dt in ``substeps`` equal RK4 steps."""
     _check_step(dt, substeps)
     h = dt / substeps
@@ -52,7 +59,8 @@ def rk4_integrate(f: Field, t: float, y: Sequence[Any], dt: float, substeps: int
 
 
 def rk4_hold_scalar6(
-    f: HoldField, y: Sequence[float], u: float, r0: float, r_rate: float, p: Any, ops: Any,
+    f: HoldField, y: Sequence[float], u: float, r0: float, r_rate: float, p: PlantParameters,
+    ops: ElementOps[float],
     dt: float, substeps: int,
 ) -> tuple[float, float, float, float, float, float]:
     """``rk4_integrate`` of f(y, u, r0 + r_rate s, p, ops) over [0, dt] for six float components.

@@ -5,9 +5,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Protocol, Sequence, TypeVar
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray
 
 PSI_TO_PA = 6895.0  # 1500 psi taken as 10 342 500 Pa, i.e. 6895 Pa/psi (docs/model.md section 1)
 
@@ -65,7 +67,7 @@ class PlantParameters:
         """A copy with alpha multiplied by ``scale`` (the paper's +-5 % cases)."""
         return dataclasses.replace(self, alpha=self.alpha * float(scale))
 
-    def replace(self, **changes: Any) -> "PlantParameters":
+    def replace(self, **changes: float) -> "PlantParameters":
         """A validated copy with some fields changed; unknown names are an error."""
         names = {f.name for f in dataclasses.fields(self)}
         unknown = set(changes) - names
@@ -76,10 +78,12 @@ class PlantParameters:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "PlantParameters":
+    def from_mapping(cls, values: Mapping[str, float]) -> "PlantParameters":
+        """The nominal parameters with the fields named in ``values`` changed (validated)."""
         return cls().replace(**dict(values))
 
     def as_dict(self) -> dict[str, float]:
+        """Every field by name [SI]."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     @staticmethod
@@ -94,22 +98,22 @@ class StackedParameters:
     """Plant parameters with one value per batch member (arrays of shape (N,)); ``mu``, ``p_s``
     and the limits are shared by the batch (floats)."""
 
-    m_b: np.ndarray
-    m_us: np.ndarray
-    k_a: np.ndarray
-    c_a: np.ndarray
-    k_t: np.ndarray
-    alpha: np.ndarray
-    beta: np.ndarray
-    gamma: np.ndarray
-    tau: np.ndarray
-    area: np.ndarray
+    m_b: FloatArray
+    m_us: FloatArray
+    k_a: FloatArray
+    c_a: FloatArray
+    k_t: FloatArray
+    alpha: FloatArray
+    beta: FloatArray
+    gamma: FloatArray
+    tau: FloatArray
+    area: FloatArray
     p_s: float
     mu: float
     spool_limit: float
     travel_limit: float
 
-    def __init__(self, members: Sequence[PlantParameters]):
+    def __init__(self, members: Sequence[PlantParameters]) -> None:
         if not members:
             raise ValueError("a batch needs at least one parameter set")
         self.size = len(members)
@@ -123,10 +127,46 @@ class StackedParameters:
             setattr(self, name, float(values[0]))
 
     @property
-    def theta(self) -> np.ndarray:
-        theta: np.ndarray = self.alpha * self.area
+    def theta(self) -> FloatArray:
+        """theta = alpha A of every member [N/m^3]."""
+        theta: FloatArray = self.alpha * self.area
         return theta
 
 
-# What the model's equations take: one plant (floats) or a batch (arrays, shared mu/p_s/limits).
-ModelParameters = PlantParameters | StackedParameters
+_Value_co = TypeVar("_Value_co", float, FloatArray, covariant=True)
+
+
+class ModelParameters(Protocol[_Value_co]):
+    """What the model's equations read: one plant's floats (``PlantParameters``, a
+    ``ModelParameters[float]``, usable with arrays too) or a batch's arrays
+    (``StackedParameters``, a ``ModelParameters[FloatArray]``); ``mu``, ``p_s`` and the limits are
+    floats shared by a batch."""
+
+    @property
+    def m_b(self) -> _Value_co | float: ...
+    @property
+    def m_us(self) -> _Value_co | float: ...
+    @property
+    def k_a(self) -> _Value_co | float: ...
+    @property
+    def c_a(self) -> _Value_co | float: ...
+    @property
+    def k_t(self) -> _Value_co | float: ...
+    @property
+    def alpha(self) -> _Value_co | float: ...
+    @property
+    def beta(self) -> _Value_co | float: ...
+    @property
+    def gamma(self) -> _Value_co | float: ...
+    @property
+    def tau(self) -> _Value_co | float: ...
+    @property
+    def area(self) -> _Value_co | float: ...
+    @property
+    def p_s(self) -> float: ...
+    @property
+    def mu(self) -> float: ...
+    @property
+    def spool_limit(self) -> float: ...
+    @property
+    def travel_limit(self) -> float: ...

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from quarter_car_plant import compiled_integrator
 from quarter_car_plant.batch_integrator import StackedHoldIntegrator
-from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator
-from quarter_car_plant.elementwise import SCALAR
+from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator, CompiledKernel
+from quarter_car_plant.elementwise import SCALAR, ElementOps
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.integrator import rk4_hold_scalar6
 from quarter_car_plant.model import (
@@ -21,6 +21,7 @@ from quarter_car_plant.model import (
     scaled_vector_field,
     to_scaled,
 )
+from quarter_car_plant.numeric_types import FloatArray, Real
 from quarter_car_plant.parameters import PlantParameters, StackedParameters
 
 
@@ -66,7 +67,8 @@ def integrate_profile(
         raise ValueError("a command profile needs at least one sub-command")
     per_stage = iter([c for c in commands for _ in range(4)])
 
-    def field(yy: Sequence[float], _u: float, r: float, p: PlantParameters, ops: Any) -> tuple[Any, ...]:
+    def field(yy: Sequence[float], _u: float, r: float, p: PlantParameters,
+              ops: ElementOps[float]) -> tuple[float, ...]:
         return scaled_vector_field(yy, next(per_stage), r, p, ops)
 
     lim = params.spool_limit
@@ -74,7 +76,8 @@ def integrate_profile(
     return (y1[0], y1[1], y1[2], y1[3], y1[4], min(max(y1[5], -lim), lim))
 
 
-def check_finite_command(u: Any) -> None:
+def check_finite_command(u: Real) -> None:
+    """``ValueError`` naming the batch members whose command is not finite (NaN or inf)."""
     if isinstance(u, float):
         if not math.isfinite(u):
             raise ValueError(f"valve command must be finite, got {u!r}")
@@ -85,7 +88,7 @@ def check_finite_command(u: Any) -> None:
         )
 
 
-def _check_substeps(substeps: Any) -> int:
+def _check_substeps(substeps: float) -> int:
     if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     return int(substeps)
@@ -137,21 +140,21 @@ class QuarterCarPlant:
         self.kernel = resolve_plant_kernel(kernel)
         self.t = 0.0
         self._y: tuple[float, ...] = (0.0,) * 6
-        self._hold: Any = None
-        self._profile: Any = None
+        self._hold: CompiledKernel | None = None
+        self._profile: CompiledKernel | None = None
         self._hold_params: PlantParameters | None = None
         self._hold_vector = np.zeros(0)
         if self.kernel == "compiled":
             self._hold = compiled_integrator.single_plant_hold()
             self._profile = compiled_integrator.single_plant_profile()
         self.reset(x0)
-        if self._hold is not None:
+        if self._hold is not None and self._profile is not None:
             # the first call compiles or loads the cache (0.5-3 s): pay it now, with the argument
             # types of every later call (floats, an int, float64 vectors), and discard the results
             self._compiled_hold(self._y, 0.0, 0.0, 0.0, 1e-3)
             self._profile(*self._y, np.zeros(self.substeps), 0.0, 0.0, 1e-3, self._parameter_vector())
 
-    def _parameter_vector(self) -> np.ndarray:
+    def _parameter_vector(self) -> FloatArray:
         """The compiled kernels' parameter vector, rebuilt if ``params`` was replaced."""
         if self.params is not self._hold_params:
             self._hold_vector = compiled_integrator.single_plant_parameters(self.params)
@@ -161,11 +164,13 @@ class QuarterCarPlant:
     def _compiled_hold(self, y: tuple[float, ...], u: float, r0: float, r_rate: float,
                        dt: float) -> tuple[float, ...]:
         y1, y2, y3, y4, y5, y6 = y
+        assert self._hold is not None  # only called with the compiled kernel
         out: tuple[float, ...] = self._hold(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, self.substeps,
                                             self._parameter_vector())
         return out
 
     def reset(self, x0: Sequence[float] | None = None, t: float = 0.0) -> None:
+        """Put the plant at physical state ``x0`` (default: rest, all zero) and time ``t`` [s]."""
         x = [0.0] * 6 if x0 is None else [float(v) for v in x0]
         if len(x) != 6 or not all(math.isfinite(v) for v in x):
             raise ValueError(f"initial state must be 6 finite numbers, got {x0!r}")
@@ -173,7 +178,7 @@ class QuarterCarPlant:
         self.t = float(t)
 
     @property
-    def state(self) -> np.ndarray:
+    def state(self) -> FloatArray:
         """Physical state x1..x6 (SI)."""
         return np.array(from_scaled(self._y, self.params))
 
@@ -181,10 +186,11 @@ class QuarterCarPlant:
         """Physical state x1..x6 as floats (cheaper than ``state`` in a loop)."""
         return from_scaled(self._y, self.params)
 
-    def outputs(self) -> PlantOutputs:
+    def outputs(self) -> PlantOutputs[float]:
+        """The sensor outputs at the current state."""
         return outputs(from_scaled(self._y, self.params), self.params)
 
-    def step(self, u: float, dt: float, r0: float = 0.0, r_rate: float = 0.0) -> np.ndarray:
+    def step(self, u: float, dt: float, r0: float = 0.0, r_rate: float = 0.0) -> FloatArray:
         """Hold ``u`` for ``dt`` with the road r0 + r_rate s; return the new physical state."""
         u = float(u)
         check_finite_command(u)
@@ -210,7 +216,7 @@ class QuarterCarPlant:
 
     def step_profile(
         self, commands: Sequence[float], dt: float, r0: float = 0.0, r_rate: float = 0.0
-    ) -> np.ndarray:
+    ) -> FloatArray:
         """Apply a command profile over dt: one sub-command per RK4 substep (``integrate_profile``).
 
         ``len(commands)`` must equal ``substeps``. The plant's kernel integrates it
@@ -288,7 +294,7 @@ class BatchQuarterCarPlant:
         self.diverged_at = np.full(self.size, np.nan)
         self._any_diverged = False
 
-    def reset(self, x0: np.ndarray | None = None, t: float = 0.0) -> None:
+    def reset(self, x0: FloatArray | None = None, t: float = 0.0) -> None:
         """x0: one state (6,) for all members or one per member (N, 6)."""
         try:
             x = np.broadcast_to(np.asarray(0.0 if x0 is None else x0, float), (self.size, 6))
@@ -303,24 +309,25 @@ class BatchQuarterCarPlant:
         self._any_diverged = False
 
     @property
-    def state(self) -> np.ndarray:
+    def state(self) -> FloatArray:
         """Physical states, shape (N, 6)."""
         return self.physical_block().T
 
-    def physical_block(self) -> np.ndarray:
+    def physical_block(self) -> FloatArray:
         """Physical states as a new (6, N) array: row i is x_{i+1} of every member."""
         x = self._y.copy()
         np.divide(x[4], self.params.mu, x[4])  # as from_scaled
         return x
 
-    def state_tuple(self) -> tuple[np.ndarray, ...]:
+    def state_tuple(self) -> tuple[FloatArray, ...]:
         """Physical state components x1..x6, each of shape (N,)."""
         return tuple(self.physical_block())
 
-    def outputs(self) -> PlantOutputs:
+    def outputs(self) -> PlantOutputs[FloatArray]:
+        """The sensor outputs of every member, arrays of shape (N,)."""
         return outputs(self.state_tuple(), self.params)
 
-    def step(self, u: np.ndarray, dt: float, r0: Any = 0.0, r_rate: Any = 0.0) -> np.ndarray:
+    def step(self, u: Real, dt: float, r0: Real = 0.0, r_rate: Real = 0.0) -> FloatArray:
         """Advance every member over dt; u, r0, r_rate are scalars or arrays of shape (N,)."""
         dt = _check_dt(dt)
         u = np.asarray(u, dtype=float)

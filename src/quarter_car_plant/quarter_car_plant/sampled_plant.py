@@ -24,18 +24,31 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any, Protocol
+from typing import Generic, Protocol, Sequence, TypeVar, overload
 
 import numpy as np
 
+from quarter_car_plant.numeric_types import Flag, FloatArray, FloatOrArray, IntArray, Real
 from quarter_car_plant.plant import check_finite_command
-from quarter_car_plant.servovalve import COMMAND_LIMIT
+from quarter_car_plant.servovalve import COMMAND_LIMIT, CommandProfile
+
+_Command_contra = TypeVar("_Command_contra", float, FloatArray, contravariant=True)
 
 
-class SteppablePlant(Protocol):
+class SteppablePlant(Protocol[_Command_contra]):
+    """A plant ``SampledPlant`` can drive: one (``QuarterCarPlant``, float commands) or a batch
+    (``BatchQuarterCarPlant``, one command per member)."""
+
     t: float
 
-    def step(self, u: Any, dt: float, r0: Any = 0.0, r_rate: Any = 0.0) -> np.ndarray: ...
+    def step(self, u: _Command_contra | float, dt: float, r0: _Command_contra | float = ...,
+             r_rate: _Command_contra | float = ...) -> FloatArray:
+        """Hold ``u`` [V] for ``dt`` [s] with the road r0 + r_rate s; return the new physical state."""
+        ...
+
+
+ProfileLike = CommandProfile | list[float]
+"""A command profile as a controller may give it: a tuple or a list of sub-commands [V]."""
 
 
 def sample_time(k: int, rate_hz: float) -> float:
@@ -44,20 +57,26 @@ def sample_time(k: int, rate_hz: float) -> float:
 
 
 def check_rate(rate_hz: float) -> float:
+    """``rate_hz`` as a float; ``ValueError`` unless it is a finite positive rate [Hz]."""
     rate_hz = float(rate_hz)
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise ValueError(f"rate_hz must be a finite positive rate [Hz], got {rate_hz!r}")
     return rate_hz
 
 
-def check_command_limit(limit: Any) -> float:
+def check_command_limit(limit: float) -> float:
+    """``limit`` as a float; ``ValueError`` unless it is a finite positive voltage [V]."""
     value = float(limit)
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"command_limit must be a finite positive voltage [V], got {value!r}")
     return value
 
 
-def clip_command(command: Any, limit: float) -> tuple[Any, Any]:
+@overload
+def clip_command(command: float, limit: float) -> tuple[float, bool]: ...
+@overload
+def clip_command(command: FloatArray, limit: float) -> tuple[FloatArray, Flag]: ...
+def clip_command(command: Real, limit: float) -> tuple[Real, Flag]:
     """(command clipped to [-limit, limit], where it was clipped); floats stay floats, bit for bit."""
     if isinstance(command, float):
         if command > limit:
@@ -69,18 +88,18 @@ def clip_command(command: Any, limit: float) -> tuple[Any, Any]:
     return clipped, clipped != command
 
 
-def is_profile(command: Any) -> bool:
+def is_profile(command: object) -> bool:
     """A command profile is a tuple or list of sub-commands (a batch command is an array)."""
     return isinstance(command, (tuple, list))
 
 
-def command_sample(command: Any) -> Any:
+def command_sample(command: FloatOrArray | float | ProfileLike) -> FloatOrArray | float:
     """The value a record keeps for a command: a profile's first sub-command (the command at the
     start of its period, as a held command is), any other command as it is."""
-    return command[0] if is_profile(command) else command
+    return command[0] if isinstance(command, (tuple, list)) else command
 
 
-def clip_profile(profile: Any, limit: float) -> tuple[tuple[float, ...], bool]:
+def clip_profile(profile: Sequence[float], limit: float) -> tuple[CommandProfile, bool]:
     """(every sub-command finite-checked and clipped to [-limit, limit], whether any was clipped)."""
     subs = tuple(float(c) for c in profile)
     if not subs:
@@ -91,36 +110,43 @@ def clip_profile(profile: Any, limit: float) -> tuple[tuple[float, ...], bool]:
     return clipped, clipped != subs
 
 
-def check_delay(delay_steps: Any) -> int:
+def check_delay(delay_steps: float) -> int:
+    """``delay_steps`` as an int; ``ValueError`` unless it is a whole number >= 0 [samples]."""
     if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
         raise ValueError(f"delay_steps must be an integer >= 0 [samples], got {delay_steps!r}")
     return int(delay_steps)
 
 
-class SampledPlant:
-    """A plant (``QuarterCarPlant`` or ``BatchQuarterCarPlant``) driven at a fixed sample rate."""
+class SampledPlant(Generic[FloatOrArray]):
+    """A plant (``QuarterCarPlant`` or ``BatchQuarterCarPlant``) driven at a fixed sample rate.
+
+    ``SampledPlant[float]`` drives one plant, ``SampledPlant[FloatArray]`` a batch (its counts
+    and flags then per member).
+    """
 
     def __init__(
         self,
-        plant: SteppablePlant,
+        plant: SteppablePlant[FloatOrArray],
         rate_hz: float,
         delay_steps: int = 0,
-        initial_command: Any = 0.0,
+        initial_command: FloatOrArray | float = 0.0,
         command_limit: float = COMMAND_LIMIT,
     ) -> None:
-        self.plant = plant
+        self.plant: SteppablePlant[FloatOrArray] = plant
         self.rate_hz = check_rate(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.delay_steps = check_delay(delay_steps)
         self.command_limit = check_command_limit(command_limit)
         check_finite_command(initial_command)
-        self.initial_command = clip_command(initial_command, self.command_limit)[0]
-        self.clipped_steps: Any = 0  # per batch member for array commands
-        self.last_clipped: Any = False
+        self.initial_command: FloatOrArray | float = clip_command(initial_command, self.command_limit)[0]
+        self.clipped_steps: int | IntArray = 0  # per batch member for array commands
+        self.last_clipped: Flag = False
         self.k = 0
-        self.applied_command: Any = initial_command
-        self.applied_profile: Any = initial_command  # the whole applied command (a profile's tuple)
-        self._pending: deque[Any] = deque([initial_command] * self.delay_steps)
+        self.applied_command: FloatOrArray | float = initial_command
+        # the whole applied command (a profile's tuple)
+        self.applied_profile: FloatOrArray | float | CommandProfile = initial_command
+        self._pending: deque[FloatOrArray | float | CommandProfile] = deque(
+            [initial_command] * self.delay_steps)
         self._validate_commands = not getattr(plant, "allow_divergence", False)
 
     @property
@@ -136,34 +162,37 @@ class SampledPlant:
         self._pending = deque([self.initial_command] * self.delay_steps)
         self.plant.t = self.t
 
-    def next_applied_command(self, command: Any) -> Any:
+    def next_applied_command(self, command: FloatOrArray | ProfileLike) -> FloatOrArray | float:
         """The command ``advance(command, ...)`` would hold over [t_k, t_{k+1}) (clipped; a profile's
         first sub-command, ``command_sample``)."""
         if self.delay_steps:
             return command_sample(self._pending[0])
-        if is_profile(command):
+        if isinstance(command, (tuple, list)):
             return clip_command(float(command[0]), self.command_limit)[0]
         return clip_command(command, self.command_limit)[0]
 
-    def advance(self, command: Any, road_height: Any, road_rate: Any) -> np.ndarray:
+    def advance(self, command: FloatOrArray | ProfileLike, road_height: FloatOrArray | float,
+                road_rate: FloatOrArray | float) -> FloatArray:
         """Take u_k and (r_k, r'_k), integrate to t_{k+1} with u_{k-d} held; return x_{k+1}."""
-        if is_profile(command):
+        clipped: FloatOrArray | CommandProfile
+        if isinstance(command, (tuple, list)):
             if not hasattr(self.plant, "step_profile"):
                 raise ValueError("this plant takes one command per period, not a command profile")
-            command, self.last_clipped = clip_profile(command, self.command_limit)
+            clipped, self.last_clipped = clip_profile(command, self.command_limit)
         else:
             if self._validate_commands:
                 # reject here, not d samples later when the command would reach the plant
                 check_finite_command(command)
-            command, self.last_clipped = clip_command(command, self.command_limit)
+            clipped, self.last_clipped = clip_command(command, self.command_limit)
         self.clipped_steps = self.clipped_steps + self.last_clipped
+        applied: FloatOrArray | float | CommandProfile
         if self.delay_steps:
-            self._pending.append(command)
+            self._pending.append(clipped)
             applied = self._pending.popleft()
         else:
-            applied = command
-        if is_profile(applied):
-            state: np.ndarray = self.plant.step_profile(  # type: ignore[attr-defined]
+            applied = clipped
+        if isinstance(applied, tuple):
+            state: FloatArray = self.plant.step_profile(  # type: ignore[attr-defined]
                 applied, self.dt, road_height, road_rate)
         else:
             state = self.plant.step(applied, self.dt, road_height, road_rate)

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from quarter_car_plant.elementwise import Ops, ops_for
+from quarter_car_plant.elementwise import ElementOps, ops_for
+from quarter_car_plant.numeric_types import Flag, FloatOrArray
 
 W3_CLAMP = 0.5  # paper section 6: |w3| <= 0.5 is replaced by +-0.5 in every denominator
 
@@ -16,8 +15,15 @@ W3_CLAMP = 0.5  # paper section 6: |w3| <= 0.5 is replaced by +-0.5 in every den
 # (finite) command, e.g. from a law that diverged, out of the integrator.
 COMMAND_LIMIT = 1.0
 
+CommandProfile = tuple[float, ...]
+"""One valve sub-command [V] per RK4 substep of a period (``QuarterCarPlant.step_profile``)."""
 
-def flow_factor(x5: Any, x6: Any, p_s: float, ops: Ops | None = None) -> Any:
+HeldCommand = float | CommandProfile
+"""What one plant holds over a period: one voltage [V], or a profile of sub-commands."""
+
+
+def flow_factor(x5: FloatOrArray, x6: FloatOrArray, p_s: float,
+                ops: ElementOps[FloatOrArray] | None = None) -> FloatOrArray:
     """w3 = sgn(P_s - sgn(x6) x5) sqrt(|P_s - sgn(x6) x5|)  [Pa^0.5] (paper eq. 21).
 
     When |x5| > P_s the sign flips and flow reverses; sgn(0) = 0 so at x6 = 0 the
@@ -29,15 +35,16 @@ def flow_factor(x5: Any, x6: Any, p_s: float, ops: Ops | None = None) -> Any:
     return ops.copysign(ops.sqrt(ops.fabs(d)), d)
 
 
-def clamped_flow_factor(w3: Any, ops: Ops | None = None) -> Any:
+def clamped_flow_factor(w3: FloatOrArray, ops: ElementOps[FloatOrArray] | None = None) -> FloatOrArray:
     """The paper's w3 for denominators: [0, 0.5] -> 0.5, [-0.5, 0) -> -0.5, else w3."""
     ops = ops or ops_for(w3)
     small = ops.fabs(w3) <= W3_CLAMP
     return ops.where(small, ops.where(w3 >= 0.0, W3_CLAMP, -W3_CLAMP), w3)
 
 
-def spool_rate(x6: Any, u: Any, tau: Any, limit: float, ops: Ops | None = None) -> Any:
-    """x6' = (u - x6)/tau, zero while on the hard stop and pushed outward."""
+def spool_rate(x6: FloatOrArray, u: FloatOrArray, tau: FloatOrArray | float, limit: float,
+               ops: ElementOps[FloatOrArray] | None = None) -> FloatOrArray:
+    """x6' = (u - x6)/tau [m/s], zero while on the hard stop and pushed outward."""
     ops = ops or ops_for(x6)
     rate = (u - x6) / tau
     at_stop = ops.fabs(x6) >= limit
@@ -47,6 +54,6 @@ def spool_rate(x6: Any, u: Any, tau: Any, limit: float, ops: Ops | None = None) 
     return ops.where(at_stop & (x6 * rate > 0.0), 0.0, rate)
 
 
-def on_stop(x6: Any, limit: float) -> Any:
+def on_stop(x6: FloatOrArray, limit: float) -> Flag:
     """True where the spool sits on its hard stop (within 1e-12 m)."""
     return abs(x6) >= limit - 1e-12

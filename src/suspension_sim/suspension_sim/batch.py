@@ -21,6 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from quarter_car_plant.model import outputs
+from quarter_car_plant.numeric_types import FloatArray
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant
 from quarter_car_plant.sampled_plant import SampledPlant
@@ -114,7 +115,7 @@ def _per_member(value: Any, size: int, name: str) -> Any:
 
 def _run_loop(
     controller: Controller,
-    sampled: SampledPlant,
+    sampled: SampledPlant[FloatArray],
     plant: BatchQuarterCarPlant,
     t_list: list[float],
     r_cols: np.ndarray,
@@ -196,7 +197,7 @@ def simulate_batch(
     plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True, kernel=kernel)
     x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
     plant.reset(x_init)
-    sampled = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
+    sampled: SampledPlant[FloatArray] = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
     reset_kwargs = {}
     if xb0 is not None:
