@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
-
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray, FloatOrArray, Real
 
 from road_profile.profiles import as_times, finite, require, shaped_like_input
 
@@ -84,17 +84,19 @@ class ISO8608Road:
         object.__setattr__(self, "_amplitudes", amplitudes)
         object.__setattr__(self, "_phases", phases)
 
-    def psd(self, n: Any) -> np.ndarray:
+    def psd(self, n: Real) -> FloatArray:
         """Gd(n) [m^3] of this class at spatial frequency n [cycles/m]."""
         g0 = CLASS_PSD_AT_REFERENCE[self.road_class]
         return g0 * (np.asarray(n, dtype=float) / REFERENCE_SPATIAL_FREQUENCY) ** (-self.waviness)
 
     @property
-    def spatial_frequencies(self) -> np.ndarray:
+    def spatial_frequencies(self) -> FloatArray:
+        """The harmonics' spatial frequencies n_i [cycles/m] (a copy)."""
         return np.array(self._spatial_frequencies)  # type: ignore[attr-defined]  # set in __post_init__
 
     @property
-    def amplitudes(self) -> np.ndarray:
+    def amplitudes(self) -> FloatArray:
+        """The harmonics' amplitudes A_i [m] (a copy)."""
         return np.array(self._amplitudes)  # type: ignore[attr-defined]
 
     @property
@@ -102,7 +104,8 @@ class ISO8608Road:
         """Height variance of the harmonic sum without fade-in [m^2]."""
         return float(0.5 * np.sum(self._amplitudes**2))  # type: ignore[attr-defined]
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
+        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a float t, else arrays."""
         times = as_times(t)
         flat = times.reshape(-1)
         height = np.empty_like(flat)
@@ -121,7 +124,7 @@ class ISO8608Road:
             rate[lo:lo + _CHUNK] = wd * h + w * hd
         return shaped_like_input(t, height.reshape(times.shape), rate.reshape(times.shape))
 
-    def _fade(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _fade(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Fade-in weight and its time derivative at time since start tau."""
         if self.fade_in == 0.0:
             return (tau >= 0.0).astype(float), np.zeros_like(tau)

@@ -12,16 +12,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, overload, runtime_checkable
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray, FloatOrArray, Real
 
 
 @runtime_checkable
 class RoadProfile(Protocol):
     """A road height under the tyre as a function of time."""
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
         """(height [m], height rate [m/s]) at time(s) t [s].
 
         Floats for a scalar t, else arrays of t's shape.
@@ -29,7 +31,7 @@ class RoadProfile(Protocol):
         ...
 
 
-def as_times(t: Any) -> np.ndarray:
+def as_times(t: Real) -> FloatArray:
     """t as a float array; non-finite times are an error (they would poison the plant)."""
     times = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(times)):
@@ -37,19 +39,25 @@ def as_times(t: Any) -> np.ndarray:
     return times
 
 
-def shaped_like_input(t: Any, height: np.ndarray, rate: np.ndarray) -> tuple[Any, Any]:
+@overload
+def shaped_like_input(t: float, height: FloatArray, rate: FloatArray) -> tuple[float, float]: ...
+@overload
+def shaped_like_input(t: FloatArray, height: FloatArray, rate: FloatArray) -> tuple[FloatArray, FloatArray]: ...
+def shaped_like_input(t: Real, height: FloatArray, rate: FloatArray) -> tuple[Real, Real]:
     """Floats for a scalar time (what a node publishes), arrays otherwise."""
-    if np.ndim(t) == 0:
+    if np.ndim(t) == 0:  # a 0-d array of times gets floats too, as a float time does
         return float(height), float(rate)
     return height, rate
 
 
 def require(condition: bool, message: str) -> None:
+    """``ValueError(message)`` unless ``condition`` holds."""
     if not condition:
         raise ValueError(message)
 
 
 def finite(name: str, value: float) -> None:
+    """``ValueError`` unless ``value`` is a finite real number (not a bool)."""
     require(
         isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
         f"{name} must be a finite number, got {value!r}",
@@ -60,7 +68,8 @@ def finite(name: str, value: float) -> None:
 class FlatRoad:
     """r = 0: the response to initial conditions alone."""
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
+        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a float t, else arrays."""
         times = as_times(t)
         return shaped_like_input(t, np.zeros_like(times), np.zeros_like(times))
 
@@ -88,7 +97,8 @@ class CosineBump:
         """Time the tyre leaves the bump [s]."""
         return self.start + self.duration
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
+        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a float t, else arrays."""
         times = as_times(t)
         on_bump = (times >= self.start) & (times <= self.end)
         omega = 2.0 * math.pi / self.duration
@@ -124,7 +134,8 @@ class StepRoad:
         """Time the road reaches its final height [s]."""
         return self.start + self.rise_time
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
+        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a float t, else arrays."""
         times = as_times(t)
         if self.rise_time == 0.0:
             height = np.where(times >= self.start, self.height, 0.0)
@@ -157,7 +168,8 @@ class SineRoad:
         finite("sine start", self.start)
         require(self.frequency > 0.0, f"sine frequency must be > 0 Hz, got {self.frequency!r}")
 
-    def sample(self, t: Any) -> tuple[Any, Any]:
+    def sample(self, t: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:
+        """(height [m], height rate [m/s]) at time(s) t [s]: floats for a float t, else arrays."""
         times = as_times(t)
         started = times >= self.start
         omega = 2.0 * math.pi * self.frequency

@@ -125,7 +125,7 @@ PROFILES: dict[str, ProfileSpec] = {
 }
 
 
-def make_profile(name: str, **params: Any) -> RoadProfile:
+def make_profile(name: str, **params: object) -> RoadProfile:
     """The profile ``name`` with ``params`` (defaults for the rest).
 
     Unknown profile or parameter, a value of the wrong type or out of range: ``ValueError``
