@@ -16,12 +16,14 @@ member's own settling reference (its road's end).
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Sequence, cast
 
 import numpy as np
 
 from quarter_car_plant.model import outputs
-from quarter_car_plant.numeric_types import FloatArray
+from numpy.typing import ArrayLike
+
+from quarter_car_plant.numeric_types import FloatArray, Real
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant
 from quarter_car_plant.sampled_plant import SampledPlant
@@ -49,7 +51,7 @@ def sample_roads(
     heights = np.empty((len(roads), times.size))
     rates = np.empty((len(roads), times.size))
     references = np.empty(len(roads))
-    first: dict[Any, int] = {}
+    first: dict[RoadProfile, int] = {}
     for i, r in enumerate(roads):
         try:
             j = first.setdefault(r, i)
@@ -67,11 +69,12 @@ def sample_roads(
     return heights, rates, references
 
 
-def _road_samples(road: Any, times: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _road_samples(road: RoadProfile | Sequence[RoadProfile], times: FloatArray,
+                  size: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Road heights and rates of shape (N, K) and the settling references (N,): one profile for
     all, or one per member."""
-    roads = list(road) if isinstance(road, (list, tuple)) else None
-    if roads is None:
+    if not isinstance(road, (list, tuple)):
+        road = cast(RoadProfile, road)  # not a list or tuple of profiles: one profile for all
         h, hd = road.sample(times)
         heights = np.broadcast_to(np.asarray(h, float), (size, times.size))
         rates = np.broadcast_to(np.asarray(hd, float), (size, times.size))
@@ -79,14 +82,15 @@ def _road_samples(road: Any, times: np.ndarray, size: int) -> tuple[np.ndarray, 
         if not (np.all(np.isfinite(heights)) and np.all(np.isfinite(rates))):
             raise ValueError("a road profile returned non-finite samples")
         return heights, rates, references
+    roads = list(road)
     if len(roads) != size:
         raise ValueError(f"got {len(roads)} road profiles for {size} batch members")
     return sample_roads(roads, times)
 
 
 def _given_samples(
-    road_samples: Any, times: np.ndarray, size: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    road_samples: Sequence[ArrayLike], times: FloatArray, size: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Precomputed (heights, rates[, references]) of shape (N, K), checked."""
     if not isinstance(road_samples, (tuple, list)) or len(road_samples) not in (2, 3):
         raise ValueError("road_samples must be (heights, rates) or (heights, rates, settle_references)")
@@ -103,9 +107,8 @@ def _given_samples(
     return heights, rates, references
 
 
-def _per_member(value: Any, size: int, name: str) -> Any:
-    if value is None:
-        return None
+def _per_member(value: ArrayLike, size: int, name: str) -> FloatArray:
+    """``value`` (a scalar or one per member) as a new (size,) float array."""
     a = np.asarray(value, dtype=float)
     try:
         return np.broadcast_to(a, (size,)).copy()
@@ -124,7 +127,7 @@ def _run_loop(
     states: np.ndarray,
     u_rec: np.ndarray,
     applied_rec: np.ndarray,
-    internal: dict[str, list[Any]],
+    internal: dict[str, list[object]],
 ) -> None:
     """The rig timeline on the batch (the same order as ``simulator.simulate``)."""
     size = plant.size
@@ -153,12 +156,12 @@ def simulate_batch(
     plant_params: Sequence[PlantParameters] = (),
     *,
     settings: SimulationSettings | None = None,
-    x0: Any = None,
-    xb0: Any = None,
-    theta_hat0: Any = None,
+    x0: ArrayLike | None = None,
+    xb0: ArrayLike | None = None,
+    theta_hat0: ArrayLike | None = None,
     settle_reference: float | None = None,
     kernel: str = "auto",
-    road_samples: Any = None,
+    road_samples: Sequence[ArrayLike] | None = None,
     **setting_overrides: Any,
 ) -> SimulationResult:
     """Simulate N = len(plant_params) true plants with one (array-capable) controller.
@@ -199,7 +202,7 @@ def simulate_batch(
     plant.reset(x_init)
     sampled: SampledPlant[FloatArray] = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
                            settings.command_limit)
-    reset_kwargs = {}
+    reset_kwargs: dict[str, Real] = {}
     if xb0 is not None:
         reset_kwargs["xb"] = _per_member(xb0, size, "xb0")
     if theta_hat0 is not None:
@@ -214,7 +217,7 @@ def simulate_batch(
     states = np.empty((n, 6, size))
     u_rec = np.empty((n, size))
     applied_rec = np.empty((n, size))
-    internal: dict[str, list[Any]] = {}
+    internal: dict[str, list[object]] = {}
     # for the run: a member whose law blows up gets a NaN command (the plant then freezes it)
     # instead of the controller raising for the whole batch; the law's terms run on `kernel`
     run_settings = {"mask_divergence": True, "batch_kernel": kernel}

@@ -176,7 +176,7 @@ def run_members(
             values = _metric_rows(res, refs[sel], params, metrics)
             for k, (p, m) in enumerate(zip(positions, group)):
                 row = _input_row(m, roads[indices[p]], chunk, "batch")
-                row["diverged_at"] = float(res.diverged_at[k])
+                row["diverged_at"] = float(np.asarray(res.diverged_at)[k])
                 row.update(values[k])
                 rows[indices[p]] = row
     return {

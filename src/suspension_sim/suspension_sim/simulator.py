@@ -17,11 +17,12 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
 from quarter_car_plant.model import outputs
+from quarter_car_plant.numeric_types import Flag, FloatArray, Real
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import PLANT_KERNELS, QuarterCarPlant
 from quarter_car_plant.sampled_plant import (
@@ -31,7 +32,7 @@ from quarter_car_plant.sampled_plant import (
     check_rate,
     command_sample,
 )
-from quarter_car_plant.servovalve import COMMAND_LIMIT
+from quarter_car_plant.servovalve import COMMAND_LIMIT, CommandProfile
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
 from suspension_controllers.law_kernel import check_law_kernel
@@ -112,11 +113,18 @@ def check_run_memory(
 class Controller(Protocol):
     """What the simulator needs of a control law (docs/architecture.md "Controllers")."""
 
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None: ...
+    def reset(self, x: Sequence[Real] | FloatArray, t: float = 0.0, xb: Real | None = None,
+              theta_hat: Real | None = None) -> None:
+        """Start from physical state x (one plant's (6,), a batch's (N, 6)) at time t [s]."""
+        ...
 
-    def step(self, t: float, x: Any, dt: float) -> Any: ...
+    def step(self, t: float, x: Sequence[Real] | FloatArray, dt: float) -> Real | CommandProfile:
+        """The command u_k [V] (one per member for a batch, or a profile) for state x at t [s]."""
+        ...
 
-    def internal_state(self) -> dict[str, Any]: ...
+    def internal_state(self) -> Mapping[str, Real]:
+        """The law's internal values to record by name (those that convert to floats become series)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -207,14 +215,14 @@ class SimulationResult:
     spool_on_stop: np.ndarray
     travel_exceeded: np.ndarray
     controller_state: dict[str, np.ndarray]
-    plant_params: Any  # PlantParameters, or a list of them for a batch
+    plant_params: PlantParameters | Sequence[PlantParameters]  # a sequence for a batch
     settings: SimulationSettings
     controller_name: str
     settle_reference: float
-    diverged: Any  # bool, or (B,) bool
-    diverged_at: Any  # [s] first non-finite sample time, NaN if none; (B,) for a batch
+    diverged: Flag  # bool, or (B,) bool
+    diverged_at: Real  # [s] first non-finite sample time, NaN if none; (B,) for a batch
     settle_fraction: float = DEFAULT_SETTLE_FRACTION
-    extra: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, object] = field(default_factory=dict)
 
     @property
     def body_position(self) -> np.ndarray:
@@ -233,7 +241,7 @@ class SimulationResult:
         return self.states[..., 5]
 
     @property
-    def theta_true(self) -> Any:
+    def theta_true(self) -> Real:
         if isinstance(self.plant_params, PlantParameters):
             return self.plant_params.theta
         return np.array([p.theta for p in self.plant_params])
@@ -244,16 +252,16 @@ class SimulationResult:
 
     def member(self, index: int) -> "SimulationResult":
         """Batch member ``index`` as a single run."""
-        if not self.is_batch:
+        if isinstance(self.plant_params, PlantParameters):
             raise ValueError("member() needs a batch result")
-        changes: dict[str, Any] = {"states": self.states[index]}
+        changes: dict[str, Any] = {"states": self.states[index]}  # dataclasses.replace by field name
         for name in _SERIES:
             if name != "t":
                 changes[name] = getattr(self, name)[index]
         changes["controller_state"] = {k: v[index] for k, v in self.controller_state.items()}
         changes["plant_params"] = self.plant_params[index]
-        changes["diverged"] = bool(self.diverged[index])
-        changes["diverged_at"] = float(self.diverged_at[index])
+        changes["diverged"] = bool(np.asarray(self.diverged)[index])
+        changes["diverged_at"] = float(np.asarray(self.diverged_at)[index])
         return dataclasses.replace(self, **changes)
 
     @cached_property
@@ -280,7 +288,7 @@ class SimulationResult:
         if isinstance(stride, bool) or int(stride) != stride or stride < 1:
             raise ValueError(f"stride must be a positive integer, got {stride!r}")
         every = slice(None, None, int(stride))
-        changes: dict[str, Any] = {"states": self.states[..., every, :]}
+        changes: dict[str, Any] = {"states": self.states[..., every, :]}  # as in member()
         for name in _SERIES:
             changes[name] = getattr(self, name)[..., every]
         changes["controller_state"] = {k: v[..., every] for k, v in self.controller_state.items()}
@@ -300,7 +308,7 @@ def disturbance_end(road: RoadProfile) -> float:
     return float(end) if end is not None else 0.0
 
 
-def with_overrides(settings: SimulationSettings | None, overrides: dict[str, Any]) -> SimulationSettings:
+def with_overrides(settings: SimulationSettings | None, overrides: Mapping[str, Any]) -> SimulationSettings:
     """``settings`` (default ones) with keyword overrides; an unknown name is a ValueError."""
     names = {f.name for f in dataclasses.fields(SimulationSettings)}
     unknown = sorted(set(overrides) - names)
@@ -311,8 +319,9 @@ def with_overrides(settings: SimulationSettings | None, overrides: dict[str, Any
     return dataclasses.replace(settings or SimulationSettings(), **overrides)
 
 
-def _reset_controller(controller: Controller, x0: Any, xb0: Any, theta_hat0: Any) -> None:
-    kwargs = {}
+def _reset_controller(controller: Controller, x0: FloatArray, xb0: Real | None,
+                      theta_hat0: Real | None) -> None:
+    kwargs: dict[str, Real] = {}
     if xb0 is not None:
         kwargs["xb"] = xb0
     if theta_hat0 is not None:
@@ -320,7 +329,8 @@ def _reset_controller(controller: Controller, x0: Any, xb0: Any, theta_hat0: Any
     controller.reset(x0, 0.0, **kwargs)
 
 
-def controller_name(controller: Any) -> str:
+def controller_name(controller: object) -> str:
+    """The law's ``name`` (its class name if it has none)."""
     return str(getattr(controller, "name", type(controller).__name__))
 
 
@@ -329,12 +339,13 @@ class _Recorder:
 
     def __init__(self, n: int) -> None:
         self.n = n
-        self.u: list[Any] = []
-        self.u_applied: list[Any] = []
-        self.states: list[Any] = []
-        self.internal: dict[str, list[Any]] = {}
+        self.u: list[Real] = []
+        self.u_applied: list[Real] = []
+        self.states: list[Sequence[float] | FloatArray] = []
+        self.internal: dict[str, list[object]] = {}
 
-    def add(self, x: Any, u: Any, u_applied: Any, internal: dict[str, Any]) -> None:
+    def add(self, x: Sequence[float] | FloatArray, u: Real, u_applied: Real,
+            internal: Mapping[str, object]) -> None:
         self.states.append(x)
         self.u.append(u)
         self.u_applied.append(u_applied)
@@ -349,7 +360,7 @@ class _Recorder:
             values.pop()
 
     @staticmethod
-    def padded(values: list[Any], n: int, tail: tuple[int, ...] = ()) -> np.ndarray:
+    def padded(values: Sequence[object], n: int, tail: tuple[int, ...] = ()) -> FloatArray:
         a = np.full((n, *tail), np.nan)
         if values:
             a[: len(values)] = np.asarray(values, dtype=float)
@@ -368,7 +379,7 @@ def simulate(
     theta_hat0: float | None = None,
     settle_reference: float | None = None,
     on_divergence: str = "raise",
-    **setting_overrides: Any,
+    **setting_overrides: object,
 ) -> SimulationResult:
     """Run one plant with ``controller`` (which keeps the parameters it was built with).
 
@@ -430,7 +441,7 @@ def simulate(
         for k in range(n):
             x = state_tuple()
             u = step(t_list[k], x, dt)
-            u = u if type(u) is tuple else float(u)  # a profile goes to the plant as it is
+            u = u if isinstance(u, tuple) else float(u)  # a profile goes to the plant as it is
             applied = sampled.next_applied_command(u)
             rec.add(x, command_sample(u), applied, internal_state())
             if k < n - 1:
@@ -449,7 +460,8 @@ def simulate(
     )
 
 
-def numeric_series(values: dict[str, list[Any]], n: int, pad: Any) -> dict[str, np.ndarray]:
+def numeric_series(values: Mapping[str, list[object]], n: int,
+                   pad: Callable[[list[object], int], FloatArray]) -> dict[str, FloatArray]:
     """The numeric entries of the recorded internal states as padded arrays (others dropped)."""
     out = {}
     for key, series in values.items():
