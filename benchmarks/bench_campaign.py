@@ -19,7 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from suspension_sim.campaign_file import parse_campaign, plan_chunks
+from suspension_sim.campaign_chunks import plan_chunks
+from suspension_sim.campaign_file import parse_campaign
 from suspension_sim.campaign_runner import local_cluster, run_campaign, run_local
 
 
@@ -102,7 +103,7 @@ def main() -> None:
                 f"LocalCluster {workers} worker(s): {wall:.1f} s ({campaign.runs / wall:.1f} runs/s), "
                 f"cluster start {start:.1f} s; peak memory per worker {peak:.0f} MiB"
             )
-    from suspension_sim.campaign_file import chunk_memory_bytes
+    from suspension_sim.campaign_chunks import chunk_memory_bytes
 
     estimate = max(chunk_memory_bytes(campaign, c) for c in chunks) / 2**20
     print(f"chunk memory estimate {estimate:.0f} MiB (budget {campaign.memory_per_chunk_mb:g} MiB per chunk)")

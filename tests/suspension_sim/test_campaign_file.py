@@ -16,7 +16,8 @@ from road_profile.registry import make_profile
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
 from suspension_sim.batch import simulate_batch
-from suspension_sim.campaign_file import CampaignError, load_campaign, parse_campaign, plan_chunks
+from suspension_sim.campaign_chunks import plan_chunks
+from suspension_sim.campaign_file import CampaignError, load_campaign, parse_campaign
 from suspension_sim.campaign_runner import prepare_out_dir, run_members
 from suspension_sim.simulator import simulate
 

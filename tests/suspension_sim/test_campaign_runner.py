@@ -19,7 +19,8 @@ from road_profile.registry import make_profile
 from suspension_controllers.registry import make_controller
 from suspension_rig import cli
 from suspension_sim.batch import simulate_batch
-from suspension_sim.campaign_file import load_campaign, parse_campaign, plan_chunks
+from suspension_sim.campaign_chunks import plan_chunks
+from suspension_sim.campaign_file import load_campaign, parse_campaign
 from suspension_sim.campaign_runner import (
     QUIET_WORKER_CONFIG,
     chunk_path,

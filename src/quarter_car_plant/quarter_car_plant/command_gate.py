@@ -63,7 +63,8 @@ class CommandGate:
         # re-sent while the answer was on its way) is not a rejected command
         self._recently_answered: deque[int] = deque(maxlen=64)
 
-    def offer(self, step: int, voltage: HeldCommand, current_step: int, newest_step: int | None = None) -> str:
+    def offer(self, step: int, voltage: HeldCommand, current_step: int,
+              newest_step: int | None = None) -> str:
         """Take one command message; returns "" if accepted, else the reason it was rejected.
 
         ``current_step`` is the state whose answer the plant needs next; with pipelined timing
@@ -121,7 +122,8 @@ class CommandGate:
             self._consecutive_held = 0
         else:
             fallback = True
-            previous: HeldCommand = self._previous if late else (0.0 if self.fallback == "zero" else self._last_valid)
+            previous: HeldCommand = (self._previous if late
+                                     else 0.0 if self.fallback == "zero" else self._last_valid)
             continued = isinstance(previous, tuple)
             # a profile is continued where the plant left off: its last sub-command, held
             candidate: float = previous[-1] if isinstance(previous, tuple) else previous

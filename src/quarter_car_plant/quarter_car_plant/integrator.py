@@ -27,7 +27,8 @@ HoldField = Callable[[Sequence[float], float, float, PlantParameters, ElementOps
 """f(y, u, r, params, ops): one plant's vector field with a held input u and the road height r."""
 
 
-def rk4_step(f: Field[FloatOrArray], t: float, y: Sequence[FloatOrArray], h: float) -> tuple[FloatOrArray, ...]:
+def rk4_step(f: Field[FloatOrArray], t: float, y: Sequence[FloatOrArray],
+             h: float) -> tuple[FloatOrArray, ...]:
     """One RK4 step of dy/dt = f(t, y) from t to t + h."""
     hh = 0.5 * h
     h6 = h / 6.0

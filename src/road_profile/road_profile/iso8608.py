@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from quarter_car_plant.numeric_types import FloatArray, FloatOrArray, Real
-
 from road_profile.profiles import as_times, finite, require, shaped_like_input
 
 REFERENCE_SPATIAL_FREQUENCY = 0.1  # n0 [cycles/m]

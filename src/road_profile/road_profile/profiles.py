@@ -42,7 +42,8 @@ def as_times(t: Real) -> FloatArray:
 @overload
 def shaped_like_input(t: float, height: FloatArray, rate: FloatArray) -> tuple[float, float]: ...
 @overload
-def shaped_like_input(t: FloatArray, height: FloatArray, rate: FloatArray) -> tuple[FloatArray, FloatArray]: ...
+def shaped_like_input(t: FloatArray, height: FloatArray,
+                      rate: FloatArray) -> tuple[FloatArray, FloatArray]: ...
 def shaped_like_input(t: Real, height: FloatArray, rate: FloatArray) -> tuple[Real, Real]:
     """Floats for a scalar time (what a node publishes), arrays otherwise."""
     if np.ndim(t) == 0:  # a 0-d array of times gets floats too, as a float time does

@@ -19,10 +19,9 @@ import math
 from typing import Any, Sequence, cast
 
 import numpy as np
-
-from quarter_car_plant.model import outputs
 from numpy.typing import ArrayLike
 
+from quarter_car_plant.model import outputs
 from quarter_car_plant.numeric_types import FloatArray, Real
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import BatchQuarterCarPlant
@@ -200,8 +199,8 @@ def simulate_batch(
     plant = BatchQuarterCarPlant(params, settings.substeps, allow_divergence=True, kernel=kernel)
     x_init = np.zeros((size, 6)) if x0 is None else np.asarray(x0, dtype=float)
     plant.reset(x_init)
-    sampled: SampledPlant[FloatArray] = SampledPlant(plant, settings.rate_hz, settings.delay_steps, settings.initial_command,
-                           settings.command_limit)
+    sampled: SampledPlant[FloatArray] = SampledPlant(
+        plant, settings.rate_hz, settings.delay_steps, settings.initial_command, settings.command_limit)
     reset_kwargs: dict[str, Real] = {}
     if xb0 is not None:
         reset_kwargs["xb"] = _per_member(xb0, size, "xb0")

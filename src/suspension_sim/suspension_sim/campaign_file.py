@@ -27,7 +27,7 @@ import math
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Hashable, Iterable, Mapping, cast
 
 import numpy as np
 
@@ -52,7 +52,10 @@ TOP_KEYS = (
     "chunk_draws",
     "memory_per_chunk_mb",
 )
-TIMING_DEFAULTS: dict[str, Any] = {
+PlainValue = str | int | float | bool | None
+"""A leaf value of a campaign file as YAML gives it (a number, a name, a flag, null)."""
+
+TIMING_DEFAULTS: dict[str, PlainValue] = {
     "duration": 3.0,
     "rate_hz": 1000.0,
     "substeps": 10,
@@ -85,14 +88,16 @@ class Spec:
 
     path: str  # e.g. "plant.m_b"
     kind: str  # "fixed", "grid", one of DRAW_KINDS, or "seed"
-    values: tuple[Any, ...]
+    values: tuple[PlainValue, ...]
 
     @property
     def is_grid(self) -> bool:
+        """An axis of the grid."""
         return self.kind == "grid"
 
     @property
     def is_draw(self) -> bool:
+        """Drawn per run (a distribution or a seed)."""
         return self.kind in DRAW_KINDS or self.kind == "seed"
 
 
@@ -108,19 +113,21 @@ class Member:
     gains: tuple[tuple[str, float], ...]
     theta_hat_scale: float
     road: str
-    road_params: tuple[tuple[str, Any], ...]
+    road_params: tuple[tuple[str, PlainValue], ...]
     plant: tuple[tuple[str, float], ...]  # alpha_scale, payload and PlantParameters overrides
-    timing: tuple[tuple[str, Any], ...]
+    timing: tuple[tuple[str, PlainValue], ...]
 
     @property
-    def timing_dict(self) -> dict[str, Any]:
+    def timing_dict(self) -> dict[str, PlainValue]:
+        """The timing by name (duration, rate_hz, ...)."""
         return dict(self.timing)
 
-    def batch_key(self) -> tuple[Any, ...]:
+    def batch_key(self) -> tuple[Hashable, ...]:
         """Members with equal keys run in one batch call (one controller, one timeline)."""
         return (self.law, self.gain_set, self.gains, self.timing)
 
     def plant_parameters(self, nominal: PlantParameters | None = None) -> PlantParameters:
+        """The true plant of this run: ``nominal`` (default ones) with the run's changes."""
         values = dict(self.plant)
         base = nominal or PlantParameters()
         scale = float(values.pop("alpha_scale", 1.0))
@@ -130,17 +137,10 @@ class Member:
         return base.replace(**values).with_alpha_scale(scale)
 
 
-@dataclass(frozen=True)
-class Chunk:
-    """A unit of work: members of one timing, a block of draws, every cell of that timing."""
-
-    index: int
-    run_ids: tuple[int, ...]
-    draws: tuple[int, int]  # [first, last + 1)
-
-
 @dataclass
 class Campaign:
+    """A validated campaign file: its settings, its leaves and every run (``members``)."""
+
     path: Path
     name: str
     description: str
@@ -150,23 +150,27 @@ class Campaign:
     metrics: tuple[str, ...]
     chunk_draws: int | None
     memory_per_chunk_mb: float
-    raw: dict[str, Any] = field(repr=False)
+    raw: dict[str, object] = field(repr=False)
     members: list[Member] = field(default_factory=list, repr=False)
 
     @property
     def grid_axes(self) -> list[Spec]:
+        """The leaves that are grid axes, in file order."""
         return [s for s in self.specs if s.is_grid]
 
     @property
     def drawn(self) -> list[Spec]:
+        """The leaves drawn per run, in file order."""
         return [s for s in self.specs if s.is_draw]
 
     @property
     def cells(self) -> int:
+        """Cells of the grid (1 without axes)."""
         return math.prod(len(s.values) for s in self.grid_axes)
 
     @property
     def runs(self) -> int:
+        """Runs: cells x draws."""
         return self.cells * self.draws
 
     def digest(self) -> str:
@@ -175,10 +179,12 @@ class Campaign:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def road_profiles(self) -> tuple[str, ...]:
+        """The road profiles the campaign uses, each once, in file order."""
         spec = self._spec("road.profile")
         return tuple(dict.fromkeys(str(v) for v in spec.values))
 
     def laws(self) -> tuple[str, ...]:
+        """The control laws the campaign runs, each once, in file order."""
         return tuple(dict.fromkeys(str(v) for v in self._spec("controller.law").values))
 
     def _spec(self, path: str) -> Spec:
@@ -226,19 +232,19 @@ def _fail(where: str, message: str) -> CampaignError:
     return CampaignError(f"{where}: {message}")
 
 
-def _check_number(where: str, value: Any) -> float:
+def _check_number(where: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _fail(where, f"must be a finite number, got {value!r}")
     return float(value)
 
 
-def _parse_spec(where: str, path: str, value: Any) -> Spec:
+def _parse_spec(where: str, path: str, value: object) -> Spec:
     if isinstance(value, list):
         raise _fail(where, f"a list is ambiguous here: write {{grid: {value}}} or {{choice: {value}}}")
     if value == SEED_WORD:
         return Spec(path, "seed", ())
     if not isinstance(value, dict):
-        return Spec(path, "fixed", (value,))
+        return Spec(path, "fixed", (_plain(where, value),))
     if len(value) != 1 or next(iter(value)) not in SPEC_KINDS:
         raise _fail(
             where,
@@ -250,7 +256,7 @@ def _parse_spec(where: str, path: str, value: Any) -> Spec:
     if kind in ("grid", "choice"):
         if any(isinstance(v, (dict, list)) for v in args):
             raise _fail(where, f"{kind} values must be plain values, got {args!r}")
-        return Spec(path, kind, tuple(args))
+        return Spec(path, kind, tuple(_plain(where, v) for v in args))
     if len(args) != 2:
         raise _fail(
             where, f"{kind} needs two numbers [{'lo, hi' if kind != 'normal' else 'mean, sd'}], got {args!r}"
@@ -267,7 +273,21 @@ def _parse_spec(where: str, path: str, value: Any) -> Spec:
     return Spec(path, kind, (a, b))
 
 
-def _mapping(where: str, value: Any, allowed: Iterable[str] | None = None) -> dict[str, Any]:
+def _plain(where: str, value: object) -> PlainValue:
+    """``value`` if it is a plain YAML value; anything else (a date, a set, ...) is an error."""
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return value
+    raise _fail(where, f"must be a plain value (a number, a name, true/false), got {value!r}")
+
+
+def plain_float(value: PlainValue) -> float:
+    """``float(value)``, typed: a YAML null is float(None)'s TypeError."""
+    if value is None:
+        raise TypeError("float() argument must be a string or a real number, not 'NoneType'")
+    return float(value)
+
+
+def _mapping(where: str, value: object, allowed: Iterable[str] | None = None) -> dict[str, object]:
     if value is None:
         return {}
     if not isinstance(value, dict):
@@ -280,14 +300,14 @@ def _mapping(where: str, value: Any, allowed: Iterable[str] | None = None) -> di
     return {str(k): v for k, v in value.items()}
 
 
-def _parse_specs(source: str, doc: dict[str, Any]) -> list[Spec]:
+def _parse_specs(source: str, doc: Mapping[str, object]) -> list[Spec]:
     from road_profile.registry import PROFILES
     from suspension_controllers.gains import GAIN_SETS
     from suspension_controllers.registry import CONTROLLERS
 
     specs: list[Spec] = []
 
-    def add(path: str, value: Any) -> Spec:
+    def add(path: str, value: object) -> Spec:
         spec = _parse_spec(f"{source}: {path}", path, value)
         specs.append(spec)
         return spec
@@ -302,10 +322,11 @@ def _parse_specs(source: str, doc: dict[str, Any]) -> list[Spec]:
     profile_spec = add("road.profile", road.get("profile", "bump"))
     if profile_spec.kind not in ("fixed", "grid", "choice"):
         raise _fail(f"{source}: road.profile", "must be a name, {grid: [...]} or {choice: [...]}")
-    for name in profile_spec.values:
-        if name not in PROFILES:
+    for profile_name in profile_spec.values:
+        if profile_name not in PROFILES:
             raise _fail(
-                f"{source}: road.profile", f"unknown road profile {name!r}; known: {', '.join(PROFILES)}"
+                f"{source}: road.profile",
+                f"unknown road profile {profile_name!r}; known: {', '.join(PROFILES)}",
             )
     for name in PROFILES:
         if name in road and name not in profile_spec.values:
@@ -314,7 +335,7 @@ def _parse_specs(source: str, doc: dict[str, Any]) -> list[Spec]:
                 f"parameters for a profile the campaign never uses "
                 f"(road.profile is {list(profile_spec.values)})",
             )
-    for name in dict.fromkeys(profile_spec.values):
+    for name in dict.fromkeys(str(v) for v in profile_spec.values):  # names, checked above
         params = _mapping(
             f"{source}: road.{name}", road.get(name), [p.name for p in PROFILES[name].parameters]
         )
@@ -339,17 +360,19 @@ def _parse_specs(source: str, doc: dict[str, Any]) -> list[Spec]:
     law_spec = add("controller.law", ctrl["law"])
     if law_spec.kind not in ("fixed", "grid", "choice"):
         raise _fail(f"{source}: controller.law", "must be a name, {grid: [...]} or {choice: [...]}")
-    for name in law_spec.values:
-        if name not in CONTROLLERS:
-            raise _fail(f"{source}: controller.law", f"unknown law {name!r}; known: {', '.join(CONTROLLERS)}")
+    for law_name in law_spec.values:
+        if law_name not in CONTROLLERS:
+            raise _fail(f"{source}: controller.law",
+                        f"unknown law {law_name!r}; known: {', '.join(CONTROLLERS)}")
     gain_set = add("controller.gain_set", ctrl.get("gain_set", "paper"))
-    for name in gain_set.values if gain_set.kind in ("fixed", "grid", "choice") else ("?",):
-        if name not in GAIN_SETS:
+    for set_name in gain_set.values if gain_set.kind in ("fixed", "grid", "choice") else ("?",):
+        if set_name not in GAIN_SETS:
             raise _fail(
-                f"{source}: controller.gain_set", f"unknown gain set {name!r}; known: {', '.join(GAIN_SETS)}"
+                f"{source}: controller.gain_set",
+                f"unknown gain set {set_name!r}; known: {', '.join(GAIN_SETS)}",
             )
     add("controller.theta_hat_scale", ctrl.get("theta_hat_scale", 1.0))
-    gains = _mapping(f"{source}: controller.gains", ctrl.get("gains"), law_spec.values)
+    gains = _mapping(f"{source}: controller.gains", ctrl.get("gains"), (str(v) for v in law_spec.values))
     for law, values in gains.items():
         names = CONTROLLERS[law].gains_type.field_names()
         for key, value in _mapping(f"{source}: controller.gains.{law}", values, names).items():
@@ -357,24 +380,25 @@ def _parse_specs(source: str, doc: dict[str, Any]) -> list[Spec]:
     return specs
 
 
-def _draw_values(spec: Spec, seed: int, draws: int) -> list[Any]:
+def _draw_values(spec: Spec, seed: int, draws: int) -> list[PlainValue]:
     rng = np.random.default_rng([seed, zlib.crc32(spec.path.encode())])
     a = spec.values
     if spec.kind == "seed":
         return [int(v) for v in rng.integers(0, SEED_RANGE, draws)]
-    if spec.kind == "uniform":
-        return [float(v) for v in rng.uniform(a[0], a[1], draws)]
-    if spec.kind == "loguniform":
-        return [float(v) for v in np.exp(rng.uniform(math.log(a[0]), math.log(a[1]), draws))]
-    if spec.kind == "normal":
-        return [float(v) for v in rng.normal(a[0], a[1], draws)]
-    if spec.kind == "integers":
-        return [int(v) for v in rng.integers(int(a[0]), int(a[1]) + 1, draws)]
+    if spec.kind in ("uniform", "loguniform", "normal", "integers"):
+        lo, hi = plain_float(a[0]), plain_float(a[1])  # floats already: _parse_spec checked them
+        if spec.kind == "uniform":
+            return [float(v) for v in rng.uniform(lo, hi, draws)]
+        if spec.kind == "loguniform":
+            return [float(v) for v in np.exp(rng.uniform(math.log(lo), math.log(hi), draws))]
+        if spec.kind == "normal":
+            return [float(v) for v in rng.normal(lo, hi, draws)]
+        return [int(v) for v in rng.integers(int(lo), int(hi) + 1, draws)]
     picks = rng.integers(0, len(a), draws)
     return [a[int(i)] for i in picks]
 
 
-def _integer(where: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+def _integer(where: str, value: object, minimum: int, maximum: int | None = None) -> int:
     if (
         isinstance(value, bool)
         or not isinstance(value, int)
@@ -386,40 +410,40 @@ def _integer(where: str, value: Any, minimum: int, maximum: int | None = None) -
     return value
 
 
-def parse_campaign(doc: Any, source: str = "campaign") -> Campaign:
+def parse_campaign(doc: object, source: str = "campaign") -> Campaign:
     """The campaign of a parsed YAML document, validated (``CampaignError`` on the first problem)."""
     if not isinstance(doc, dict):
         raise CampaignError(f"{source}: a campaign file is a YAML mapping, got {type(doc).__name__}")
-    doc = _mapping(source, doc, TOP_KEYS)
-    seed = _integer(f"{source}: seed", doc.get("seed", 0), 0)
-    draws = _integer(f"{source}: draws", doc.get("draws", 1), 1, MAX_RUNS)
-    chunk_draws = doc.get("chunk_draws")
+    top = _mapping(source, doc, TOP_KEYS)
+    seed = _integer(f"{source}: seed", top.get("seed", 0), 0)
+    draws = _integer(f"{source}: draws", top.get("draws", 1), 1, MAX_RUNS)
+    chunk_draws = top.get("chunk_draws")
     if chunk_draws is not None:
         chunk_draws = _integer(f"{source}: chunk_draws", chunk_draws, 1, 100_000)
-    memory = doc.get("memory_per_chunk_mb", DEFAULT_MEMORY_PER_CHUNK_MB)
+    memory = top.get("memory_per_chunk_mb", DEFAULT_MEMORY_PER_CHUNK_MB)
     memory = _check_number(f"{source}: memory_per_chunk_mb", memory)
     if memory < 16.0:
         raise _fail(f"{source}: memory_per_chunk_mb", f"must be >= 16 MB, got {memory!r}")
-    metrics = doc.get("metrics", list(METRIC_UNITS))
+    metrics = top.get("metrics", list(METRIC_UNITS))
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise _fail(f"{source}: metrics", f"must be a list of metric names, got {metrics!r}")
     for m in metrics:
         if m not in METRIC_UNITS:
             raise _fail(f"{source}: metrics", f"unknown metric {m!r}; known: {', '.join(METRIC_UNITS)}")
     kept = tuple(dict.fromkeys([*metrics, *REQUIRED_METRICS]))
-    name = doc.get("name", Path(source).stem)
-    specs = _parse_specs(source, doc)
+    name = top.get("name", Path(source).stem)
+    specs = _parse_specs(source, top)
     campaign = Campaign(
         path=Path(source),
         name=str(name),
-        description=str(doc.get("description", "")),
+        description=str(top.get("description", "")),
         seed=seed,
         draws=draws,
         specs=specs,
         metrics=kept,
         chunk_draws=chunk_draws,
         memory_per_chunk_mb=memory,
-        raw=doc,
+        raw=top,
     )
     if campaign.runs > MAX_RUNS:
         raise _fail(
@@ -462,9 +486,10 @@ def _members(campaign: Campaign, source: str) -> list[Member]:
     drawn = {s.path: _draw_values(s, campaign.seed, draws) for s in campaign.drawn}
     fixed = {s.path: s.values[0] for s in campaign.specs if s.kind == "fixed"}
     axes = campaign.grid_axes
-    checked: dict[tuple[Any, ...], str | None] = {}
+    checked: dict[tuple[Hashable, ...], str | None] = {}
 
-    def check(key: tuple[Any, ...], where: str, build: Any, *args: Any, **kwargs: Any) -> None:
+    def check(key: tuple[Hashable, ...], where: str, build: Callable[..., object], *args: object,
+              **kwargs: object) -> None:
         if key not in checked:
             try:
                 build(*args, **kwargs)
@@ -505,7 +530,8 @@ def _members(campaign: Campaign, source: str) -> list[Member]:
             gain_set = str(values["controller.gain_set"])
             gprefix = f"controller.gains.{law}."
             gains = tuple(
-                sorted((k[len(gprefix) :], float(v)) for k, v in values.items() if k.startswith(gprefix))
+                sorted((k[len(gprefix) :], plain_float(v))
+                       for k, v in values.items() if k.startswith(gprefix))
             )
             theta = values["controller.theta_hat_scale"]
             member = Member(
@@ -515,7 +541,8 @@ def _members(campaign: Campaign, source: str) -> list[Member]:
                 law=law,
                 gain_set=gain_set,
                 gains=gains,
-                theta_hat_scale=math.nan if not CONTROLLERS[law].adaptive else theta,
+                # a number: checked below (_positive) with the message that names the key
+                theta_hat_scale=math.nan if not CONTROLLERS[law].adaptive else cast(float, theta),
                 road=profile,
                 road_params=road_params,
                 plant=plant,
@@ -536,13 +563,13 @@ def _members(campaign: Campaign, source: str) -> list[Member]:
     return members
 
 
-def _plant_value(key: str, value: Any) -> float:
+def _plant_value(key: str, value: PlainValue) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise CampaignError(f"{key}: must be a number, got {value!r}")
     return float(value)
 
 
-def _positive(value: Any) -> None:
+def _positive(value: PlainValue) -> None:
     if (
         isinstance(value, bool)
         or not isinstance(value, (int, float))
@@ -551,7 +578,7 @@ def _positive(value: Any) -> None:
         raise ValueError(f"must be a finite number > 0, got {value!r}")
 
 
-def _check_timing(timing: Mapping[str, Any]) -> None:
+def _check_timing(timing: Mapping[str, Any]) -> None:  # SimulationSettings(**timing) by field name
     from suspension_sim.simulator import SimulationSettings, check_run_memory
 
     for name in ("substeps", "delay_steps"):
@@ -564,83 +591,3 @@ def _check_timing(timing: Mapping[str, Any]) -> None:
             f"delay_steps {settings.delay_steps} is not shorter than the run ({settings.n_steps} samples)"
         )
     check_run_memory(settings.duration, settings.rate_hz, 1, what="one run")
-
-
-def samples_per_run(timing: Mapping[str, Any]) -> int:
-    return int(round(float(timing["duration"]) * float(timing["rate_hz"]))) + 1
-
-
-def draws_per_chunk(campaign: Campaign, timing: Mapping[str, Any], cells_in_group: int) -> int:
-    """Draws per chunk: the file's ``chunk_draws``, else as many as the memory budget allows
-    (a batch call of the draws of one cell at a time, ``simulator.run_memory_bytes``), at most
-    ``MAX_DRAWS_PER_CHUNK``. The layout depends on the file only, never on the workers, so a
-    campaign resumes on any cluster."""
-    from suspension_sim.simulator import run_memory_bytes
-
-    if campaign.chunk_draws is not None:
-        return campaign.chunk_draws
-    n = samples_per_run(timing)
-    budget = campaign.memory_per_chunk_mb * 2**20
-    road_bytes = 2 * 8 * n  # each distinct road's heights and rates, kept for the chunk
-    best = 1
-    for m in range(1, MAX_DRAWS_PER_CHUNK + 1):
-        if run_memory_bytes(n, m) + road_bytes * m * cells_in_group <= budget:
-            best = m
-        else:
-            break
-    return best
-
-
-def chunk_memory_bytes(campaign: Campaign, chunk: Chunk) -> float:
-    """Estimated peak memory of one chunk on a worker (its largest batch call and its roads)."""
-    from suspension_sim.simulator import run_memory_bytes
-
-    members = [campaign.members[i] for i in chunk.run_ids]
-    n = samples_per_run(members[0].timing_dict)
-    groups: dict[tuple[Any, ...], int] = {}
-    for m in members:
-        groups[m.batch_key()] = groups.get(m.batch_key(), 0) + 1
-    return run_memory_bytes(n, max(groups.values())) + 2 * 8 * n * len(members)
-
-
-def plan_chunks(campaign: Campaign) -> list[Chunk]:
-    """Chunks in a fixed order: per timing (in order of first appearance), blocks of draws x
-    every cell of that timing. One chunk holds several batch calls (one per law and gain set)
-    that share the sampled roads of its draws."""
-    by_timing: dict[tuple[Any, ...], list[int]] = {}
-    for m in campaign.members:
-        if m.draw == 0:
-            by_timing.setdefault(m.timing, []).append(m.cell)
-    chunks: list[Chunk] = []
-    for timing, cells in by_timing.items():
-        step = draws_per_chunk(campaign, dict(timing), len(cells))
-        for lo in range(0, campaign.draws, step):
-            hi = min(lo + step, campaign.draws)
-            ids = tuple(c * campaign.draws + j for c in cells for j in range(lo, hi))
-            chunks.append(Chunk(len(chunks), ids, (lo, hi)))
-    return chunks
-
-
-def describe(campaign: Campaign, chunks: Sequence[Chunk]) -> list[str]:
-    """The dry run's lines: what would run, without running it."""
-    lines = [f"campaign: {campaign.name} ({campaign.path})", f"seed: {campaign.seed}"]
-    for s in campaign.grid_axes:
-        lines.append(f"grid: {s.path} = {', '.join(map(str, s.values))}")
-    for s in campaign.drawn:
-        what = "seed per draw" if s.kind == "seed" else f"{s.kind} {list(s.values)}"
-        lines.append(f"draw: {s.path} ~ {what}")
-    lines.append(f"cells: {campaign.cells}")
-    lines.append(f"draws: {campaign.draws}")
-    lines.append(f"runs: {campaign.runs}")
-    lines.append(f"chunks: {len(chunks)}")
-    if chunks:
-        peak = max(chunk_memory_bytes(campaign, c) for c in chunks)
-        sizes = sorted({len(c.run_ids) for c in chunks})
-        lines.append(f"runs per chunk: {', '.join(map(str, sizes))}")
-        lines.append(
-            f"memory per chunk: about {peak / 2**20:.0f} MiB (budget {campaign.memory_per_chunk_mb:g} MiB)"
-        )
-    scalar = sum(1 for m in campaign.members if m.timing_dict["compensation"] != "none")
-    lines.append(f"batch runs: {campaign.runs - scalar}, scalar runs (delay compensation): {scalar}")
-    lines.append(f"metrics: {', '.join(campaign.metrics)}")
-    return lines

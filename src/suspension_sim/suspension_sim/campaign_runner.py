@@ -26,14 +26,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from suspension_sim.campaign_file import (
-    Campaign,
-    CampaignError,
-    Chunk,
-    Member,
-    chunk_memory_bytes,
-    plan_chunks,
-)
+from suspension_sim.campaign_chunks import Chunk, chunk_memory_bytes, plan_chunks
+from suspension_sim.campaign_file import Campaign, CampaignError, Member
 
 MANIFEST = "campaign.json"
 CHUNK_DIR = "chunks"

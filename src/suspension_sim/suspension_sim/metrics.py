@@ -29,6 +29,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from quarter_car_plant.numeric_types import BoolArray, Flag, FloatArray, Real
 
 DEFAULT_SETTLE_FRACTION = 0.02
 SPOOL_STOP_TOLERANCE = 1e-12  # [m], the same tolerance as quarter_car_plant.servovalve.on_stop
@@ -52,21 +55,21 @@ METRIC_UNITS = {
 class Metrics:
     """One value per run: floats for one run, arrays of the batch shape for a batch."""
 
-    peak_body_acceleration: Any  # max |x2'| [m/s^2]
-    rms_body_acceleration: Any  # RMS x2' over the record [m/s^2]
-    peak_suspension_travel: Any  # max |x1 - x3| [m]
-    peak_spool: Any  # max |x6| [m]
-    peak_command: Any  # max |u| [V] (unit valve gain: m)
-    peak_load_pressure: Any  # max |P_L| [Pa]
-    settling_time: Any  # [s] after settle_reference, inf if not settled (see module doc)
-    spool_saturation_time: Any  # time on the spool hard stop [s]
-    final_theta_hat_error: Any  # (theta_hat_end - theta)/theta [1]
-    travel_exceeded: Any  # peak |x1 - x3| beyond the travel limit [bool]
-    diverged: Any  # any non-finite sample [bool]
+    peak_body_acceleration: Real  # max |x2'| [m/s^2]
+    rms_body_acceleration: Real  # RMS x2' over the record [m/s^2]
+    peak_suspension_travel: Real  # max |x1 - x3| [m]
+    peak_spool: Real  # max |x6| [m]
+    peak_command: Real  # max |u| [V] (unit valve gain: m)
+    peak_load_pressure: Real  # max |P_L| [Pa]
+    settling_time: Real  # [s] after settle_reference, inf if not settled (see module doc)
+    spool_saturation_time: Real  # time on the spool hard stop [s]
+    final_theta_hat_error: Real  # (theta_hat_end - theta)/theta [1]
+    travel_exceeded: Flag  # peak |x1 - x3| beyond the travel limit [bool]
+    diverged: Flag  # any non-finite sample [bool]
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, Real | Flag]:
         """name -> value, with numpy scalars turned into Python floats/bools (JSON friendly)."""
-        out: dict[str, Any] = {}
+        out: dict[str, Real | Flag] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if np.ndim(value) == 0:
@@ -76,14 +79,14 @@ class Metrics:
 
     def member(self, index: int) -> "Metrics":
         """The metrics of one batch member."""
-        values = {}
+        values: dict[str, Any] = {}  # Metrics(**values): one value per field, by name
         for f in dataclasses.fields(self):
             v = np.asarray(getattr(self, f.name))[index]
             values[f.name] = bool(v) if v.dtype == bool else float(v)
         return Metrics(**values)
 
 
-def _peak_abs(x: np.ndarray) -> Any:
+def _peak_abs(x: FloatArray) -> Real:
     """max |x| over the last axis ignoring non-finite samples (NaN if none is finite)."""
     a = np.abs(x)
     finite = np.isfinite(a)
@@ -91,14 +94,21 @@ def _peak_abs(x: np.ndarray) -> Any:
     return _scalar(np.where(np.any(finite, axis=-1), peak, np.nan))
 
 
-def _scalar(v: Any) -> Any:
-    """Python scalars for one run (0-d arrays and numpy scalars), arrays for a batch."""
-    if isinstance(v, np.generic) or (isinstance(v, np.ndarray) and v.ndim == 0):
-        return v.item()
-    return v
+def _scalar(v: FloatArray | np.float64) -> Real:
+    """A Python float for one run (a 0-d array or a numpy scalar), the array for a batch."""
+    if isinstance(v, np.ndarray) and v.ndim > 0:
+        return v
+    return float(v)
 
 
-def _interval_weights(t: np.ndarray) -> np.ndarray:
+def _flag(v: BoolArray | np.bool_) -> Flag:
+    """A Python bool for one run (a 0-d array or a numpy scalar), the array for a batch."""
+    if isinstance(v, np.ndarray) and v.ndim > 0:
+        return v
+    return bool(v)
+
+
+def _interval_weights(t: FloatArray) -> FloatArray:
     """dt of each sample to the next; the last sample gets the previous interval."""
     if t.shape[-1] < 2:
         return np.zeros_like(t)
@@ -106,7 +116,7 @@ def _interval_weights(t: np.ndarray) -> np.ndarray:
     return np.concatenate([dt, dt[..., -1:]], axis=-1)
 
 
-def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
+def _trapezoid_weights(t: FloatArray) -> FloatArray:
     if t.shape[-1] < 2:
         return np.ones_like(t)
     dt = np.diff(t, axis=-1)
@@ -117,12 +127,12 @@ def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
 
 
 def settling_time(
-    t: np.ndarray,
-    signal: np.ndarray,
+    t: ArrayLike,
+    signal: ArrayLike,
     reference_time: float = 0.0,
     fraction: float = DEFAULT_SETTLE_FRACTION,
     floor: float = 0.0,
-) -> Any:
+) -> Real:
     """Time from ``reference_time`` until |signal| stays within max(fraction * peak, floor).
 
     0 if |signal| never exceeds the band at or after the reference; inf if it still exceeds
@@ -142,16 +152,16 @@ def settling_time(
 
 
 def compute_metrics(
-    t: Any,
-    body_acceleration: Any,
-    suspension_travel: Any,
-    spool: Any,
-    command: Any,
-    load_pressure: Any,
+    t: ArrayLike,
+    body_acceleration: ArrayLike,
+    suspension_travel: ArrayLike,
+    spool: ArrayLike,
+    command: ArrayLike,
+    load_pressure: ArrayLike,
     *,
-    theta_hat: Any = None,
-    theta_true: Any = None,
-    spool_on_stop: Any = None,
+    theta_hat: ArrayLike | None = None,
+    theta_true: ArrayLike | None = None,
+    spool_on_stop: ArrayLike | None = None,
     spool_limit: float = 0.01,
     travel_limit: float = 0.08,
     settle_reference: float = 0.0,
@@ -207,7 +217,7 @@ def compute_metrics(
     saturation = np.sum(on_stop * _interval_weights(t), axis=-1)
 
     if theta_hat is None or theta_true is None:
-        theta_error: Any = math.nan if accel.ndim == 1 else np.full(accel.shape[:-1], np.nan)
+        theta_error: Real = math.nan if accel.ndim == 1 else np.full(accel.shape[:-1], np.nan)
     else:
         th = np.asarray(theta_hat, dtype=float)
         if th.shape[-1:] != t.shape:
@@ -229,6 +239,6 @@ def compute_metrics(
         settling_time=_scalar(settle),
         spool_saturation_time=_scalar(np.asarray(saturation, dtype=float)),
         final_theta_hat_error=_scalar(np.asarray(theta_error, dtype=float)),
-        travel_exceeded=_scalar(np.asarray(peak_travel) > travel_limit),
-        diverged=_scalar(~finite_all),
+        travel_exceeded=_flag(np.asarray(peak_travel) > travel_limit),
+        diverged=_flag(~finite_all),
     )

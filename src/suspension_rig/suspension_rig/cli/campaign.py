@@ -39,7 +39,8 @@ def _say(message: str) -> None:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from suspension_sim.campaign_file import CampaignError, describe, load_campaign, plan_chunks
+    from suspension_sim.campaign_chunks import describe, plan_chunks
+    from suspension_sim.campaign_file import CampaignError, load_campaign
 
     if args.summary:
         if args.file:
