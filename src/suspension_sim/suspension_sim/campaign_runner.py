@@ -22,12 +22,33 @@ import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Hashable, Sequence, TypedDict
 
 import numpy as np
 
 from suspension_sim.campaign_chunks import Chunk, chunk_memory_bytes, plan_chunks
-from suspension_sim.campaign_file import Campaign, CampaignError, Member
+from suspension_sim.campaign_file import Campaign, CampaignError, Member, PlainValue
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    from distributed import Client, LocalCluster
+
+    from quarter_car_plant.numeric_types import Flag, FloatArray, Real
+    from quarter_car_plant.parameters import PlantParameters
+    from road_profile.profiles import RoadProfile
+    from suspension_sim.simulator import SimulationResult
+
+Row = dict[str, PlainValue]
+"""One run's row: every input (road, plant, law, timing) and the kept metrics, plain values."""
+
+
+class ChunkResult(TypedDict):
+    """What ``run_members`` returns from a worker: the rows and what the chunk cost there."""
+
+    rows: list[Row]
+    peak_rss_mb: float  # the worker process's peak resident memory [MB]
+    wall_s: float  # the chunk's wall time on the worker [s]
+    pid: int  # the worker process
 
 MANIFEST = "campaign.json"
 CHUNK_DIR = "chunks"
@@ -40,13 +61,13 @@ def _peak_rss_mb() -> float:
     return peak / 1024.0 if sys.platform != "darwin" else peak / 2**20
 
 
-def _metric_rows(result: Any, refs: np.ndarray, params: Sequence[Any],
-                 metrics: Sequence[str]) -> list[dict[str, Any]]:
+def _metric_rows(result: SimulationResult, refs: FloatArray, params: Sequence[PlantParameters],
+                 metrics: Sequence[str]) -> list[Row]:
     """Each member's metrics with its own settling reference and limits (the batch's own
     ``metrics`` take one reference and the first plant's limits for all)."""
     from suspension_sim.metrics import compute_metrics
 
-    out: list[dict[str, Any]] = [{} for _ in params]
+    out: list[Row] = [{} for _ in params]
     keys = [(float(refs[i]), p.spool_limit, p.travel_limit) for i, p in enumerate(params)]
     theta_true = np.array([p.theta for p in params])
     for key in dict.fromkeys(keys):
@@ -71,16 +92,17 @@ def _metric_rows(result: Any, refs: np.ndarray, params: Sequence[Any],
     return out
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: Real | Flag) -> float | bool:
+    """A metric value as a plain Python float or bool (numpy scalars included)."""
     if isinstance(value, (np.bool_, bool)):
         return bool(value)
     return float(value)
 
 
-def _input_row(member: Member, road: Any, chunk: int, path: str) -> dict[str, Any]:
+def _input_row(member: Member, road: RoadProfile, chunk: int, path: str) -> Row:
     import dataclasses
 
-    row: dict[str, Any] = {
+    row: Row = {
         "run_id": member.run_id,
         "cell": member.cell,
         "draw": member.draw,
@@ -92,7 +114,7 @@ def _input_row(member: Member, road: Any, chunk: int, path: str) -> dict[str, An
         "road": member.road,
         "path": path,
     }
-    for f in dataclasses.fields(road):  # every road parameter, defaults included: the run can be rebuilt
+    for f in dataclasses.fields(road):  # type: ignore[arg-type]  # every profile is a dataclass  # every road parameter, defaults included: the run can be rebuilt
         row[f"road.{member.road}.{f.name}"] = getattr(road, f.name)
     for key, value in member.plant:
         row[f"plant.{key}"] = value
@@ -102,30 +124,30 @@ def _input_row(member: Member, road: Any, chunk: int, path: str) -> dict[str, An
 
 def run_members(
     members: Sequence[Member], metrics: Sequence[str], chunk: int = -1, kernel: str = "auto"
-) -> dict[str, Any]:
+) -> ChunkResult:
     """Simulate ``members`` in this process: ``{"rows": [...], "peak_rss_mb", "wall_s", "pid"}``,
     rows in the order of ``members``, each with every input and ``metrics``."""
     from quarter_car_plant.parameters import PlantParameters
     from road_profile.registry import make_profile
     from suspension_controllers.registry import CONTROLLERS, make_controller
     from suspension_sim.batch import sample_roads, simulate_batch
-    from suspension_sim.simulator import SimulationSettings, simulate
+    from suspension_sim.simulator import simulate, with_overrides
 
     t0 = time.perf_counter()
     nominal = PlantParameters()
-    roads_by_spec: dict[tuple[Any, ...], Any] = {}
+    roads_by_spec: dict[tuple[Hashable, ...], RoadProfile] = {}
     roads = []
     for m in members:
         spec = (m.road, m.road_params)
         if spec not in roads_by_spec:
             roads_by_spec[spec] = make_profile(m.road, **dict(m.road_params))
         roads.append(roads_by_spec[spec])
-    rows: list[dict[str, Any] | None] = [None] * len(members)
-    by_timing: dict[tuple[Any, ...], list[int]] = {}
+    rows: list[Row | None] = [None] * len(members)
+    by_timing: dict[tuple[tuple[str, PlainValue], ...], list[int]] = {}
     for i, m in enumerate(members):
         by_timing.setdefault(m.timing, []).append(i)
     for timing, indices in by_timing.items():
-        settings = SimulationSettings(**dict(timing))
+        settings = with_overrides(None, dict(timing))
         if settings.compensation != "none":
             for i in indices:
                 m = members[i]
@@ -146,7 +168,7 @@ def run_members(
             continue
         times = settings.sample_times()
         heights, rates, refs = sample_roads([roads[i] for i in indices], times)
-        groups: dict[tuple[Any, ...], list[int]] = {}
+        groups: dict[tuple[Hashable, ...], list[int]] = {}
         for pos, i in enumerate(indices):
             groups.setdefault(members[i].batch_key(), []).append(pos)
         for positions in groups.values():
@@ -173,8 +195,10 @@ def run_members(
                 row["diverged_at"] = float(np.asarray(res.diverged_at)[k])
                 row.update(values[k])
                 rows[indices[p]] = row
+    done = [row for row in rows if row is not None]
+    assert len(done) == len(rows), "every member has its row"
     return {
-        "rows": rows,
+        "rows": done,
         "peak_rss_mb": _peak_rss_mb(),
         "wall_s": time.perf_counter() - t0,
         "pid": os.getpid(),
@@ -188,14 +212,14 @@ def chunk_path(out_dir: Path, index: int) -> Path:
     return Path(out_dir) / CHUNK_DIR / f"chunk-{index:05d}.parquet"
 
 
-def _schema(campaign: Campaign) -> Any:
+def _schema(campaign: Campaign) -> pa.Schema:
     import pyarrow as pa
 
     types = {"int": pa.int64(), "float": pa.float64(), "str": pa.string(), "bool": pa.bool_()}
     return pa.schema([(name, types[kind]) for name, kind in campaign.column_names().items()])
 
 
-def write_chunk(campaign: Campaign, out_dir: Path, chunk: Chunk, rows: Sequence[dict[str, Any]]) -> Path:
+def write_chunk(campaign: Campaign, out_dir: Path, chunk: Chunk, rows: Sequence[Row]) -> Path:
     """The chunk's rows as one Parquet file, written whole (temporary file, then rename)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -233,7 +257,7 @@ def chunk_done(campaign: Campaign, out_dir: Path, chunk: Chunk) -> bool:
     return meta.schema.to_arrow_schema().equals(_schema(campaign)) and tuple(ids) == chunk.run_ids
 
 
-def read_rows(out_dir: Path) -> Any:
+def read_rows(out_dir: Path) -> pa.Table:
     """Every finished chunk as one pyarrow Table, ordered by run_id."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -317,7 +341,7 @@ def _dashboard_available() -> bool:
 # loop's ticks and its memory monitor. What that cost and what these settings gave back:
 # docs/campaigns.md, "Benchmark". The price: the dashboard's profile page stays empty, and a
 # worker over its memory limit is noticed within 0.5 s instead of 0.1 s.
-QUIET_WORKER_CONFIG = {
+QUIET_WORKER_CONFIG: dict[str, str | bool] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
@@ -327,14 +351,14 @@ QUIET_WORKER_CONFIG = {
 
 def local_cluster(
     workers: int, memory_limit: str | float | None = "auto", local_directory: str | Path | None = None
-) -> Any:
+) -> LocalCluster:
     """A LocalCluster of ``workers`` processes, one thread each, on 127.0.0.1 only;
     ``local_directory``: the workers' scratch space (default: dask's, under the temp dir)."""
     import dask
     from distributed import LocalCluster
 
     # the scheduler's scratch space follows dask's temporary-directory, the workers' this argument
-    settings: dict[str, Any] = dict(QUIET_WORKER_CONFIG)
+    settings: dict[str, str | bool] = dict(QUIET_WORKER_CONFIG)
     if local_directory is not None:
         settings["temporary-directory"] = str(local_directory)
     with dask.config.set(settings):
@@ -357,9 +381,9 @@ def run_campaign(
     *,
     scheduler: str | None = None,
     workers: int | None = None,
-    client: Any = None,
+    client: Client | None = None,
     progress: Callable[[str], None] | None = None,
-    on_chunk: Callable[[Chunk, dict[str, Any]], None] | None = None,
+    on_chunk: Callable[[Chunk, ChunkResult], None] | None = None,
     kernel: str = "auto",
 ) -> CampaignRun:
     """Run the chunks of ``campaign`` not yet in ``out_dir``: on ``client`` if given, else on the
@@ -400,7 +424,7 @@ def run_campaign(
         stats.workers = len(info.get("workers", {}))
         stats.dashboard = client.dashboard_link if _dashboard_available() or scheduler else None
         say(
-            f"scheduler: {client.scheduler.address}, {stats.workers} worker(s); dashboard: "
+            f"scheduler: {getattr(client.scheduler, 'address', None)}, {stats.workers} worker(s); dashboard: "
             f"{stats.dashboard or 'not served (pip install bokeh for the Dask dashboard)'}"
         )
         _submit_and_write(campaign, out_dir, todo, client, stats, say, on_chunk, kernel, t0)
@@ -419,10 +443,10 @@ def _submit_and_write(
     campaign: Campaign,
     out_dir: Path,
     todo: Sequence[Chunk],
-    client: Any,
+    client: Client,
     stats: CampaignRun,
     say: Callable[[str], None],
-    on_chunk: Callable[[Chunk, dict[str, Any]], None] | None,
+    on_chunk: Callable[[Chunk, ChunkResult], None] | None,
     kernel: str,
     t0: float,
 ) -> None:
@@ -476,10 +500,16 @@ def _submit_and_write(
                 future.cancel()
 
 
-def run_local(campaign: Campaign, kernel: str = "auto") -> list[dict[str, Any]]:
+def run_local(campaign: Campaign, kernel: str = "auto") -> list[Row]:
     """Every chunk in this process, one after the other (no Dask): the reference rows."""
-    rows: list[dict[str, Any]] = []
+    rows: list[Row] = []
     for chunk in plan_chunks(campaign):
         members = [campaign.members[i] for i in chunk.run_ids]
         rows.extend(run_members(members, campaign.metrics, chunk.index, kernel)["rows"])
-    return sorted(rows, key=lambda r: r["run_id"])
+    return sorted(rows, key=_run_id)
+
+
+def _run_id(row: Row) -> int:
+    run_id = row["run_id"]
+    assert isinstance(run_id, int), "run_id is an int (Member.run_id)"
+    return run_id
