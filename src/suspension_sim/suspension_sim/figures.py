@@ -8,9 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 # The paper draws I&I thick and backstepping thin (figs 2-4); in figs 5-6 the known-parameter
 # case is thick, adaptive I&I thin and tuning-function dashed.
@@ -28,7 +32,7 @@ LINE_STYLES: dict[str, dict[str, object]] = {
 }
 
 
-def _pyplot() -> Any:
+def _pyplot() -> ModuleType:
     """pyplot on the Agg backend (files only: the rig runs headless)."""
     import matplotlib
 
@@ -38,7 +42,8 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (PNG at 110 dpi) and close it."""
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

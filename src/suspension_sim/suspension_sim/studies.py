@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -15,7 +15,11 @@ from suspension_controllers.delay_compensation import check_compensation
 from suspension_controllers.registry import make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_sim.batch import alpha_variations, simulate_batch
+from suspension_sim.metrics import Metrics
 from suspension_sim.simulator import SimulationResult, check_run_memory, simulate
+
+if TYPE_CHECKING:
+    from suspension_sim.cases import PaperCase  # cases imports this module's neighbours, not it
 
 REFERENCE_RATE_HZ = 20000.0
 PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this RK4 step
@@ -304,7 +308,7 @@ def compensated_run(
     )
 
 
-def reference_run(case: Any, name: str, *, gain_set: str = "paper",
+def reference_run(case: PaperCase, name: str, *, gain_set: str = "paper",
                   duration: float = 3.0) -> SimulationResult:
     """Law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at 20 kHz without
     delay: the offline stand-in for the paper's continuous time."""
@@ -316,7 +320,8 @@ def reference_run(case: Any, name: str, *, gain_set: str = "paper",
     )
 
 
-def reference_metrics(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> Any:
+def reference_metrics(case: PaperCase, name: str, *, gain_set: str = "paper",
+                      duration: float = 3.0) -> Metrics:
     """The metrics of ``reference_run``."""
     return reference_run(case, name, gain_set=gain_set, duration=duration).metrics
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 
-def format_cell(value: Any) -> str:
+def format_cell(value: object) -> str:
     """Human-readable cell: 4 significant digits, yes/no, '-' for NaN, 'not settled' for inf."""
     if isinstance(value, (bool,)) or type(value).__name__ == "bool_":
         return "yes" if value else "no"
     if isinstance(value, float) or type(value).__name__.startswith("float"):
-        v = float(value)
+        v = float(value)  # type: ignore[arg-type]  # a float or a numpy floating scalar
         if math.isnan(v):
             return "-"
         if math.isinf(v):
@@ -23,8 +23,9 @@ def format_cell(value: Any) -> str:
 
 
 def markdown_table(
-    rows: Sequence[Mapping[str, Any]], columns: Sequence[str], headers: Mapping[str, str] | None = None
+    rows: Sequence[Mapping[str, object]], columns: Sequence[str], headers: Mapping[str, str] | None = None
 ) -> str:
+    """A Markdown table of ``rows`` with ``columns`` (``headers`` renames them), cells by ``format_cell``."""
     headers = headers or {}
     head = [headers.get(c, c) for c in columns]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
@@ -33,7 +34,7 @@ def markdown_table(
     return "\n".join(lines) + "\n"
 
 
-def write_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], path: Path) -> Path:
+def write_csv(rows: Sequence[Mapping[str, object]], columns: Sequence[str], path: Path) -> Path:
     """Full-precision CSV (floats by repr, so values read back exactly)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
