@@ -26,15 +26,40 @@ from __future__ import annotations
 
 import functools
 import importlib.util
-from typing import Callable
+from typing import Protocol
 
 import numpy as np
 
 from quarter_car_plant.numeric_types import FloatArray, Real
 from quarter_car_plant.parameters import PlantParameters, StackedParameters
 
-CompiledKernel = Callable[..., tuple[float, ...]]
-"""A numba kernel of one plant (floats, an int and float64 vectors in, the six state floats out)."""
+
+class HoldKernel(Protocol):
+    """``numba_rk4_kernel.single_hold_interval``: the scaled state after one held interval."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float, u: float,
+                 r0: float, r_rate: float, dt: float, substeps: int, p: FloatArray, /) -> tuple[float, ...]:
+        """y1..y6 scaled state, u [V], road r0 [m] and r_rate [m/s], dt [s], p the parameter vector."""
+        ...
+
+
+class ProfileKernel(Protocol):
+    """``numba_rk4_kernel.single_profile_interval``: the scaled state after a command profile."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float,
+                 commands: FloatArray, r0: float, r_rate: float, dt: float, p: FloatArray,
+                 /) -> tuple[float, ...]:
+        """As ``HoldKernel`` with one sub-command [V] per substep in ``commands``."""
+        ...
+
+
+class SubstepKernel(Protocol):
+    """``numba_rk4_kernel.single_free_substep``: one RK4 substep without the spool stop."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float, u: float,
+                 r0: float, r_rate: float, h: float, p: FloatArray, /) -> tuple[float, ...]:
+        """As ``HoldKernel`` over one substep of h [s]."""
+        ...
 
 # Rows of the per-member parameter block, in the order the kernel unpacks them.
 PARAMETER_ROWS = ("m_b", "m_us", "k_a", "c_a", "k_t", "area", "gamma", "beta", "theta", "tau")
@@ -99,7 +124,7 @@ def single_plant_parameters(params: PlantParameters) -> FloatArray:
     return np.array(values, dtype=np.float64)
 
 
-def single_plant_hold() -> CompiledKernel:
+def single_plant_hold() -> HoldKernel:
     """``numba_rk4_kernel.single_hold_interval`` (importing numba); ``ValueError`` if numba is missing.
 
     A ValueError, not the batch kernel's RuntimeError: asking for the compiled single plant
@@ -113,7 +138,7 @@ def single_plant_hold() -> CompiledKernel:
     return single_hold_interval
 
 
-def single_plant_profile() -> CompiledKernel:
+def single_plant_profile() -> ProfileKernel:
     """``numba_rk4_kernel.single_profile_interval``, the compiled ``plant.integrate_profile``
     (a command profile as a float64 vector); ``ValueError`` if numba is missing."""
     single_plant_hold()  # the same check and message
@@ -122,7 +147,7 @@ def single_plant_profile() -> CompiledKernel:
     return single_profile_interval
 
 
-def single_plant_substep() -> CompiledKernel:
+def single_plant_substep() -> SubstepKernel:
     """``numba_rk4_kernel.single_free_substep``: one RK4 substep of the single plant without the
     spool stop, ``integrator.rk4_hold_scalar6(..., h, 1)`` operation for operation (the delay
     compensator's profile runs the law between such substeps); ``ValueError`` without numba."""

@@ -6,7 +6,7 @@ The plant node declares them as ``model.*`` (the plant it simulates), the contro
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 from quarter_car_plant.parameters import PlantParameters
 from rig_runtime.node_parameters import ParamSpec
@@ -32,7 +32,7 @@ def plant_model_specs(prefix: str, doc_prefix: str, read_only: bool = True) -> t
     return tuple(specs)
 
 
-def model_values(values: Mapping[str, Any], prefix: str) -> dict[str, float]:
+def model_values(values: Mapping[str, float | int | str | bool], prefix: str) -> dict[str, float]:
     """The ``prefix.field`` entries of a parameter mapping, as PlantParameters keyword args."""
     start = prefix + "."
     return {k[len(start):]: float(v) for k, v in values.items() if k.startswith(start)}

@@ -9,7 +9,7 @@ import numpy as np
 
 from quarter_car_plant import compiled_integrator
 from quarter_car_plant.batch_integrator import StackedHoldIntegrator
-from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator, CompiledKernel
+from quarter_car_plant.compiled_integrator import CompiledHoldIntegrator, HoldKernel, ProfileKernel
 from quarter_car_plant.elementwise import SCALAR, ElementOps
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.integrator import rk4_hold_scalar6
@@ -140,8 +140,8 @@ class QuarterCarPlant:
         self.kernel = resolve_plant_kernel(kernel)
         self.t = 0.0
         self._y: tuple[float, ...] = (0.0,) * 6
-        self._hold: CompiledKernel | None = None
-        self._profile: CompiledKernel | None = None
+        self._hold: HoldKernel | None = None
+        self._profile: ProfileKernel | None = None
         self._hold_params: PlantParameters | None = None
         self._hold_vector = np.zeros(0)
         if self.kernel == "compiled":
@@ -236,7 +236,8 @@ class QuarterCarPlant:
             raise ValueError(f"road sample must be finite, got r={r0!r}, r'={r_rate!r}")
         dt = _check_dt(dt)
         if self._profile is not None:
-            y = self._profile(*self._y, np.array(u), r0, r_rate, dt, self._parameter_vector())
+            y1, y2, y3, y4, y5, y6 = self._y
+            y = self._profile(y1, y2, y3, y4, y5, y6, np.array(u), r0, r_rate, dt, self._parameter_vector())
         else:
             y = integrate_profile(self._y, u, r0, r_rate, dt, self.params)
         for name, v in zip(STATE_NAMES, y):

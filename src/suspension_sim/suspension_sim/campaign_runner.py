@@ -176,7 +176,7 @@ def run_members(
             ctrl = make_controller(first.law, nominal, first.gain_set, **dict(first.gains))
             group = [members[indices[p]] for p in positions]
             params = [m.plant_parameters(nominal) for m in group]
-            thetas: np.ndarray | None = None
+            thetas: FloatArray | None = None
             if CONTROLLERS[first.law].adaptive:
                 thetas = np.array([m.theta_hat_scale * nominal.theta for m in group])
             sel = np.asarray(positions)

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from quarter_car_plant.numeric_types import FloatArray
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -57,21 +59,21 @@ class PanelSeries:
     """One run's time series for the paper's panels, SI units."""
 
     controller: str
-    t: np.ndarray  # [s]
-    body_acceleration: np.ndarray  # x2' [m/s^2]
-    body_travel: np.ndarray  # x1 [m]
-    suspension_travel: np.ndarray  # x1 - x3 [m]
-    wheel_travel: np.ndarray  # x3 [m]
-    road: np.ndarray  # r [m]
-    theta_hat: np.ndarray | None = None  # [N/m^3], adaptive runs
+    t: FloatArray  # [s]
+    body_acceleration: FloatArray  # x2' [m/s^2]
+    body_travel: FloatArray  # x1 [m]
+    suspension_travel: FloatArray  # x1 - x3 [m]
+    wheel_travel: FloatArray  # x3 [m]
+    road: FloatArray  # r [m]
+    theta_hat: FloatArray | None = None  # [N/m^3], adaptive runs
     theta_true: float | None = None
     label: str | None = None
     style: dict[str, object] = field(default_factory=dict)
     # the actuator's side, drawn when a run carries all three: what the valve was told, where the
     # spool went and the pressure it made (a saturated command or a spool on its stop shows here)
-    command: np.ndarray | None = None  # u applied [V]
-    spool: np.ndarray | None = None  # x6 [m]
-    load_pressure: np.ndarray | None = None  # x5 [Pa]
+    command: FloatArray | None = None  # u applied [V]
+    spool: FloatArray | None = None  # x6 [m]
+    load_pressure: FloatArray | None = None  # x5 [Pa]
     invalid: bool = False  # a run whose verdict is invalid: drawn faded, "(invalid)" in its label
 
     @property
@@ -181,8 +183,8 @@ def plot_paper_panels(
 
 
 def plot_xy_table(
-    x: np.ndarray,
-    series: dict[str, np.ndarray],
+    x: FloatArray,
+    series: dict[str, FloatArray],
     xlabel: str,
     ylabel: str,
     title: str,

@@ -9,7 +9,6 @@ import os
 import platform
 import subprocess
 from pathlib import Path
-from typing import Any
 
 from suspension_controllers.registry import CONTROLLERS
 from suspension_sim.score import PAPER_TIMINGS, ScoreReport, rows_as_dicts
@@ -40,7 +39,7 @@ ROW_HEADERS = {
 }
 
 
-def machine() -> dict[str, Any]:
+def machine() -> dict[str, object]:
     """CPU model, cores and load: what the wall time of a score depends on."""
     model = platform.processor() or "unknown"
     try:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
+from quarter_car_plant.numeric_types import BoolArray, FloatArray
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.delay_compensation import check_compensation
@@ -170,16 +171,16 @@ def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int, str], float]
 @dataclass(frozen=True)
 class SweepResult:
     controller: str
-    alpha_scales: np.ndarray
-    rms_body_acceleration: np.ndarray
-    peak_body_acceleration: np.ndarray
-    peak_suspension_travel: np.ndarray
-    diverged: np.ndarray
+    alpha_scales: FloatArray
+    rms_body_acceleration: FloatArray
+    peak_body_acceleration: FloatArray
+    peak_suspension_travel: FloatArray
+    diverged: BoolArray
 
-    def relative_rms_change(self) -> np.ndarray:
+    def relative_rms_change(self) -> FloatArray:
         """RMS body acceleration relative to the nominal plant's (alpha scale 1)."""
         i = int(np.argmin(np.abs(self.alpha_scales - 1.0)))
-        change: np.ndarray = self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
+        change: FloatArray = self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
         return change
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -63,9 +63,9 @@ def _write_markdown(path: Path, lines: Sequence[str]) -> Path:
 # --- the paper's five cases ----------------------------------------------------------------------
 
 
-def case_rows(results: CaseRuns) -> list[dict[str, Any]]:
+def case_rows(results: CaseRuns) -> list[dict[str, object]]:
     """One row per case and law: divergence and every metric."""
-    rows = []
+    rows: list[dict[str, object]] = []
     for case_key, runs in results.items():
         for name, result in runs.items():
             rows.append(
