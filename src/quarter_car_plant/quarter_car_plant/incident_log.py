@@ -11,9 +11,14 @@ LOG_EVERY = 1000
 class IncidentLogger(Protocol):
     """A logger with the levels an ``IncidentLog`` may use (an rclpy node's logger, ``logging``'s)."""
 
-    def info(self, message: str, /) -> object: ...
-    def warning(self, message: str, /) -> object: ...
-    def error(self, message: str, /) -> object: ...
+    def info(self, message: str, /) -> object:
+        """Log ``message`` at info level."""
+
+    def warning(self, message: str, /) -> object:
+        """Log ``message`` at warning level."""
+
+    def error(self, message: str, /) -> object:
+        """Log ``message`` at error level."""
 
 
 class IncidentLog:

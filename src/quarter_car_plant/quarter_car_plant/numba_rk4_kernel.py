@@ -37,6 +37,7 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 @_jit
 def vector_field(y1, y2, y3, y4, y5, y6, u, r, m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau,
                  mu, p_s, limit):
+    """dy/dt of the scaled state, ``model.scaled_vector_field`` on floats (spool stop included)."""
     # model.scaled_vector_field with servovalve.flow_factor and spool_rate, on floats
     x5 = y5 / mu
     zeta = y1 - y3
@@ -62,6 +63,7 @@ def vector_field(y1, y2, y3, y4, y5, y6, u, r, m_b, m_us, k_a, c_a, k_t, area, g
 
 @_jit
 def rk4_stage(x, c, k, p, u, r0, r_rate, s, mu, p_s, limit, y, out):
+    """One RK4 stage of every batch member: ``out`` = dy/dt at ``x`` + ``c`` * ``k`` (into buffers)."""
     # k = f(x) at stage time s for every member, then out = y + c k (the next stage's input).
     # Members are the inner loop: their stages are independent, so the CPU overlaps them (and
     # may use SIMD), where one member's chain of divisions and a square root runs alone.
@@ -82,6 +84,7 @@ def rk4_stage(x, c, k, p, u, r0, r_rate, s, mu, p_s, limit, y, out):
 
 @_jit
 def hold_interval(y, u, r0, r_rate, p, mu, p_s, limit, dt, substeps, ka, kb, kc, kd, stage):
+    """The batch plant's hold interval: ``y`` (6, N) advanced in place over dt, u held, road first-order."""
     # integrator.rk4_hold_scalar6 for each member (column) of y, in place; ka..kd, stage: buffers
     h = dt / substeps
     hh = 0.5 * h
@@ -100,6 +103,7 @@ def hold_interval(y, u, r0, r_rate, p, mu, p_s, limit, dt, substeps, ka, kb, kc,
 @_jit
 def single_substep(y1, y2, y3, y4, y5, y6, u, r0, r_rate, ti, h, hh, h6,
                    m_b, m_us, k_a, c_a, k_t, area, gamma, beta, theta, tau, mu, p_s, lim):
+    """One RK4 substep of one plant on floats, ``integrator.rk4_hold_scalar6``'s operations."""
     # one RK4 substep of integrator.rk4_hold_scalar6 from stage time ti, operation for operation
     r_start = r0 + r_rate * ti
     r_mid = r0 + r_rate * (ti + hh)
@@ -128,6 +132,7 @@ def single_substep(y1, y2, y3, y4, y5, y6, u, r0, r_rate, ti, h, hh, h6,
 
 @_jit
 def clamp_spool(y6, lim):
+    """The spool put back on its stop, ``min(max(y6, -lim), lim)``."""
     # min(max(y6, -lim), lim) as Python evaluates it: max(a, b) is b only if b > a, min(a, b) is
     # b only if b < a, so a NaN spool stays NaN (and is reported as a divergence) as in plant.py
     low = -lim
@@ -140,6 +145,7 @@ def clamp_spool(y6, lim):
 
 @_jit
 def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p):
+    """``plant.integrate_hold`` on floats: every substep of one sample, then the spool on its stop."""
     # plant.integrate_hold: u held over every substep; p: compiled_integrator.SINGLE_PARAMETER_ENTRIES
     h = dt / substeps
     hh = 0.5 * h
@@ -153,6 +159,7 @@ def single_hold_interval(y1, y2, y3, y4, y5, y6, u, r0, r_rate, dt, substeps, p)
 
 @_jit
 def single_profile_interval(y1, y2, y3, y4, y5, y6, commands, r0, r_rate, dt, p):
+    """``plant.integrate_profile`` on floats: sub-command m of ``commands`` held over substep m."""
     # plant.integrate_profile: commands[i] held over substep i of M = len(commands), the road
     # first-order over the whole period, the spool clamped once at the end
     substeps = commands.shape[0]
@@ -168,6 +175,7 @@ def single_profile_interval(y1, y2, y3, y4, y5, y6, commands, r0, r_rate, dt, p)
 
 @_jit
 def single_free_substep(y1, y2, y3, y4, y5, y6, u, r0, r_rate, h, p):
+    """One RK4 substep over h [s] without the spool stop (the delay compensator's profile)."""
     # integrator.rk4_hold_scalar6(..., dt=h, substeps=1): one RK4 substep from stage time 0, the
     # spool not clamped (a profile's prediction clamps once, at the period's end, as the plant does)
     return single_substep(

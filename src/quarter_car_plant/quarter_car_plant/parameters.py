@@ -143,30 +143,57 @@ class ModelParameters(Protocol[_Value_co]):
     floats shared by a batch."""
 
     @property
-    def m_b(self) -> _Value_co | float: ...
+    def m_b(self) -> _Value_co | float:
+        """Quarter body mass [kg]."""
+
     @property
-    def m_us(self) -> _Value_co | float: ...
+    def m_us(self) -> _Value_co | float:
+        """Wheel and axle mass [kg]."""
+
     @property
-    def k_a(self) -> _Value_co | float: ...
+    def k_a(self) -> _Value_co | float:
+        """Suspension spring [N/m]."""
+
     @property
-    def c_a(self) -> _Value_co | float: ...
+    def c_a(self) -> _Value_co | float:
+        """Suspension damper [N s/m]."""
+
     @property
-    def k_t(self) -> _Value_co | float: ...
+    def k_t(self) -> _Value_co | float:
+        """Tyre stiffness [N/m]."""
+
     @property
-    def alpha(self) -> _Value_co | float: ...
+    def alpha(self) -> _Value_co | float:
+        """4 beta_e / V_t [N/m^5]."""
+
     @property
-    def beta(self) -> _Value_co | float: ...
+    def beta(self) -> _Value_co | float:
+        """alpha C_tp, the leakage [1/s]."""
+
     @property
-    def gamma(self) -> _Value_co | float: ...
+    def gamma(self) -> _Value_co | float:
+        """alpha C_d w sqrt(1/rho) [N/(m^2.5 kg^0.5)]."""
+
     @property
-    def tau(self) -> _Value_co | float: ...
+    def tau(self) -> _Value_co | float:
+        """Servovalve time constant [s]."""
+
     @property
-    def area(self) -> _Value_co | float: ...
+    def area(self) -> _Value_co | float:
+        """Piston area A [m^2]."""
+
     @property
-    def p_s(self) -> float: ...
+    def p_s(self) -> float:
+        """Supply pressure [Pa], shared by a batch."""
+
     @property
-    def mu(self) -> float: ...
+    def mu(self) -> float:
+        """Pressure scaling of the integrator [1], shared by a batch."""
+
     @property
-    def spool_limit(self) -> float: ...
+    def spool_limit(self) -> float:
+        """Spool hard stop |x6| [m], shared by a batch."""
+
     @property
-    def travel_limit(self) -> float: ...
+    def travel_limit(self) -> float:
+        """Suspension travel limit [m] (reported, not a stop), shared by a batch."""

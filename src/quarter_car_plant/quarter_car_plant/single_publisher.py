@@ -72,6 +72,7 @@ class SinglePublisher:
 
     @property
     def reason(self) -> str:
+        """Why the input was cut off (which topic, which nodes, from which step); "" while it is not."""
         if not self.cut_off:
             return ""
         new = ", ".join(self._newcomers) or "a node not yet named in the ROS graph"

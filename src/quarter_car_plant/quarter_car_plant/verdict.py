@@ -53,16 +53,20 @@ class RunCounters:
 
     @property
     def late_share(self) -> float:
+        """Late commands per step [1] (0 for a run without steps)."""
         return self.late_commands / self.steps if self.steps else 0.0
 
 
 @dataclass(frozen=True)
 class Verdict:
+    """A run's verdict: valid or not, how it ended (``status``) and every reason it is not valid."""
+
     valid: bool
     status: str  # done | diverged | interrupted | foreign_traffic
     reasons: tuple[str, ...]
 
     def as_dict(self) -> dict[str, object]:
+        """The verdict as plain values (JSON, the bag's metadata)."""
         return {"valid": self.valid, "status": self.status, "reasons": list(self.reasons)}
 
 

@@ -209,6 +209,7 @@ def run_members(
 
 
 def chunk_path(out_dir: Path, index: int) -> Path:
+    """The Parquet file of chunk ``index`` under ``out_dir``."""
     return Path(out_dir) / CHUNK_DIR / f"chunk-{index:05d}.parquet"
 
 

@@ -21,6 +21,8 @@ CONTINUOUS_RATE_HZ = 20000.0  # the offline stand-in for the paper's continuous 
 
 @dataclass(frozen=True)
 class PaperCase:
+    """One of the paper's five simulation cases: the true plant, the laws compared, the figure."""
+
     key: str
     figure: int
     title: str
@@ -30,6 +32,7 @@ class PaperCase:
     theta_hat0_scale: float | None = None  # thetahat(0) / theta* for the adaptive laws
 
     def theta_hat0(self, controller: str, nominal: PlantParameters) -> float | None:
+        """theta_hat(0) [N/m^3] of ``controller`` in this case (None for a law without an estimate)."""
         if self.theta_hat0_scale is None or not controller_class(controller).adaptive:
             return None
         return self.theta_hat0_scale * nominal.theta
@@ -61,6 +64,7 @@ PAPER_CASES: tuple[PaperCase, ...] = (
 
 
 def case_by_key(key: str) -> PaperCase:
+    """The case with ``key``, or the case numbered ``key`` ("1" to "5"); ``KeyError`` otherwise."""
     for case in PAPER_CASES:
         if key in (case.key, str(PAPER_CASES.index(case) + 1)):
             return case

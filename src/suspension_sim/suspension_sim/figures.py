@@ -78,9 +78,11 @@ class PanelSeries:
 
     @property
     def has_actuator(self) -> bool:
+        """The run carries the actuator's series (command, spool, load pressure): they get panels."""
         return self.command is not None and self.spool is not None and self.load_pressure is not None
 
     def line_style(self, emphasis: bool = False) -> dict[str, object]:
+        """Matplotlib line properties of this run (the law's style, thicker when ``emphasis``)."""
         style = dict(LINE_STYLES.get(self.controller, {"linewidth": 1.0, "label": self.controller}))
         if emphasis:
             style["linewidth"] = 2.6

@@ -93,6 +93,7 @@ class SuspensionEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw a new road and plant, put the plant at rest at t = 0; (observation x1..x6, info)."""
         super().reset(seed=seed)
         s = self.settings
         self.road, self.params = self._draw()
@@ -112,6 +113,8 @@ class SuspensionEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return np.array(self._plant.state_tuple(), dtype=np.float64)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply the valve command ``action`` [V] for one period; (observation, reward, terminated,
+        truncated, info) as Gymnasium defines them."""
         if self._plant is None:
             raise RuntimeError("step() before reset()")
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])

@@ -22,6 +22,8 @@ TRAVEL_LIMIT = 0.08  # [m]
 
 @dataclass(frozen=True)
 class Claim:
+    """One claim of the paper checked on the simulated cases: whether it holds and what was measured."""
+
     key: str
     statement: str
     holds: bool
@@ -48,6 +50,7 @@ def _rms(r: SimulationResult) -> float:
 
 
 def evaluate(results: CaseResults) -> list[Claim]:
+    """Every claim checked on the five cases' results, in the paper's order."""
     nom, plus, minus = results["case1_nominal"], results["case2_alpha_plus5"], results["case3_alpha_minus5"]
     claims: list[Claim] = []
 

@@ -282,6 +282,8 @@ def _dask_client(scheduler: str | None, workers: int | None,
 
 @dataclass
 class ScoreReport:
+    """A ``rig score`` result: the rows per law and part, the ranking and what was run."""
+
     laws: list[str]
     rows: list[ScoreRow]
     ranking: list[Ranking]
@@ -292,6 +294,7 @@ class ScoreReport:
     standard: bool  # the full benchmark (every case, the standard draws)
 
     def identity(self) -> dict[str, Any]:
+        """What the score was computed with (version, seed, draws, cases): equal identities compare."""
         return {
             "benchmark_version": BENCHMARK_VERSION,
             "robustness_seed": ROBUSTNESS_SEED,
@@ -339,4 +342,5 @@ def run_score(
 
 
 def rows_as_dicts(rows: Sequence[Any]) -> list[dict[str, Any]]:
+    """The rows as plain dictionaries (the JSON report)."""
     return [dataclasses.asdict(r) for r in rows]

@@ -185,6 +185,7 @@ class SimulationSettings:
 
     @property
     def dt(self) -> float:
+        """Control period 1 / rate_hz [s]."""
         return 1.0 / self.rate_hz
 
     def sample_times(self) -> np.ndarray:
@@ -226,28 +227,34 @@ class SimulationResult:
 
     @property
     def body_position(self) -> np.ndarray:
+        """x1, the body position [m] (time on the last axis)."""
         return self.states[..., 0]
 
     @property
     def wheel_position(self) -> np.ndarray:
+        """x3, the wheel position [m]."""
         return self.states[..., 2]
 
     @property
     def load_pressure(self) -> np.ndarray:
+        """x5, the load pressure P_L [Pa]."""
         return self.states[..., 4]
 
     @property
     def spool(self) -> np.ndarray:
+        """x6, the spool position [m]."""
         return self.states[..., 5]
 
     @property
     def theta_true(self) -> Real:
+        """The true plant's theta = alpha A [N/m^3] (one per member for a batch)."""
         if isinstance(self.plant_params, PlantParameters):
             return self.plant_params.theta
         return np.array([p.theta for p in self.plant_params])
 
     @property
     def is_batch(self) -> bool:
+        """A batch result (one plant per member) rather than one run."""
         return not isinstance(self.plant_params, PlantParameters)
 
     def member(self, index: int) -> "SimulationResult":
@@ -266,6 +273,7 @@ class SimulationResult:
 
     @cached_property
     def metrics(self) -> Metrics:
+        """The run's metrics (``compute_metrics``), with the plant's limits and settling reference."""
         p = self.plant_params if isinstance(self.plant_params, PlantParameters) else self.plant_params[0]
         return compute_metrics(
             self.t,

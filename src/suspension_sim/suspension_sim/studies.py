@@ -67,6 +67,8 @@ def within_fidelity(diverged: bool, rms_change: float, peak_change: float, peak_
 
 @dataclass(frozen=True)
 class RateRow:
+    """One law at one control rate and delay, against the 20 kHz reference run."""
+
     controller: str
     rate_hz: float
     delay_steps: int
@@ -82,6 +84,7 @@ class RateRow:
 
     @property
     def acceptable(self) -> bool:
+        """Within the fidelity bounds of the reference (``within_fidelity``)."""
         return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
@@ -170,6 +173,8 @@ def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int, str], float]
 
 @dataclass(frozen=True)
 class SweepResult:
+    """One law over the alpha sweep: the metrics per alpha scale (the paper's +-5 % and beyond)."""
+
     controller: str
     alpha_scales: FloatArray
     rms_body_acceleration: FloatArray
@@ -240,6 +245,8 @@ COMPENSATION_VARIANTS = ("none", "predictor, r = 0", "predictor", "profile, r = 
 
 @dataclass(frozen=True)
 class CompensationRow:
+    """One law in one paper case with one delay compensation, against the 20 kHz run."""
+
     case: str
     controller: str
     compensation: str  # a COMPENSATION_VARIANTS entry; "known road" is the study's oracle
@@ -254,6 +261,7 @@ class CompensationRow:
 
     @property
     def acceptable(self) -> bool:
+        """Within the fidelity bounds of the 20 kHz run (``within_fidelity``)."""
         return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
