@@ -1,5 +1,8 @@
 """What every rig node shares: discovery default, QoS, parameters from tables, the main loop.
 
+Longer than 600 lines on purpose: it is the rig's one rclpy module outside the nodes (the pure
+core's import check allows it by name), so all of rclpy's surface the nodes share stays in one file.
+
 This is the one helper module that imports rclpy outside a ``*_node.py``; it lives here so the
 plant, road and controller nodes can all use it (see ``node_parameters`` for why this package).
 
