@@ -32,7 +32,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence, TypedDict
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.registry import CONTROLLERS, controller_class, make_controller
 from suspension_sim.cases import PAPER_CASES, PaperCase
 from suspension_sim.simulator import SimulationSettings
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 BENCHMARK_VERSION = 1
 ROBUSTNESS_SEED = 8608
@@ -129,6 +132,17 @@ def _row(part: str, case: str, law: str, metrics: dict[str, np.ndarray]) -> Scor
     )
 
 
+class ScoreIdentity(TypedDict):
+    """What a score was computed with; two scores with equal identities compare."""
+
+    benchmark_version: int
+    robustness_seed: int
+    robustness_draws: int
+    paper_cases: list[str]
+    parts: list[str]
+    standard: bool  # the full benchmark (every case, the standard draws)
+
+
 def paper_case_row(law: str, case_key: str, part: str) -> ScoreRow:
     """One law on one paper case with the timing of ``part`` (``PAPER_TIMINGS``): one plant, the
     law's compiled step where it has one (the same commands as its Python code, bit for bit)."""
@@ -152,7 +166,7 @@ def paper_case_row(law: str, case_key: str, part: str) -> ScoreRow:
 def score_paper_cases(
     laws: Sequence[str],
     parts: Sequence[str],
-    client: Any,
+    client: Client,
     cases: Sequence[PaperCase] = PAPER_CASES,
     progress: Callable[[str], None] | None = None,
 ) -> list[ScoreRow]:
@@ -175,7 +189,7 @@ def score_paper_cases(
 def score_robustness(
     laws: Sequence[str],
     out_dir: Path,
-    client: Any,
+    client: Client,
     *,
     draws: int = ROBUSTNESS_DRAWS,
     progress: Callable[[str], None] | None = None,
@@ -245,7 +259,7 @@ def rank(rows: Sequence[ScoreRow]) -> list[Ranking]:
 
 @contextlib.contextmanager
 def _dask_client(scheduler: str | None, workers: int | None,
-                 progress: Callable[[str], None] | None) -> Iterator[Any]:
+                 progress: Callable[[str], None] | None) -> Iterator[Client]:
     """A client of the scheduler at ``scheduler``, else of a new LocalCluster of ``workers``
     processes (default: the cores), closed afterwards."""
     import os
@@ -293,7 +307,7 @@ class ScoreReport:
     wall_s: float
     standard: bool  # the full benchmark (every case, the standard draws)
 
-    def identity(self) -> dict[str, Any]:
+    def identity(self) -> ScoreIdentity:
         """What the score was computed with (version, seed, draws, cases): equal identities compare."""
         return {
             "benchmark_version": BENCHMARK_VERSION,
@@ -341,6 +355,6 @@ def run_score(
                        [p for p in PARTS if p in parts], time.perf_counter() - t0, standard)
 
 
-def rows_as_dicts(rows: Sequence[Any]) -> list[dict[str, Any]]:
+def rows_as_dicts(rows: Sequence[ScoreRow] | Sequence[Ranking]) -> list[dict[str, object]]:
     """The rows as plain dictionaries (the JSON report)."""
     return [dataclasses.asdict(r) for r in rows]

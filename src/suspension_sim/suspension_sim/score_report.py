@@ -9,6 +9,7 @@ import os
 import platform
 import subprocess
 from pathlib import Path
+from typing import TypedDict
 
 from suspension_controllers.registry import CONTROLLERS
 from suspension_sim.score import PAPER_TIMINGS, ScoreReport, rows_as_dicts
@@ -39,7 +40,16 @@ ROW_HEADERS = {
 }
 
 
-def machine() -> dict[str, object]:
+class MachineInfo(TypedDict):
+    """The machine a score ran on: what its wall time depends on."""
+
+    cpu: str  # the CPU model
+    cores: int | None  # os.cpu_count()
+    load_average_1_5_15: list[float]  # at the end of the run
+    python: str  # the interpreter's version
+
+
+def machine() -> MachineInfo:
     """CPU model, cores and load: what the wall time of a score depends on."""
     model = platform.processor() or "unknown"
     try:
@@ -104,6 +114,7 @@ def write_score(report: ScoreReport, out_dir: Path, command: str) -> dict[str, P
         "figure": _figure(report, out_dir / "score.png"),
     }
     identity = report.identity()
+    machine_info = machine()
     sources = CONTROLLERS.sources()
     # a law with a diverged case has an infinite relative score: say why in the Markdown
     shown = [{**r, "relative_rms_acceleration": "inf (a run diverged)"}
@@ -114,14 +125,14 @@ def write_score(report: ScoreReport, out_dir: Path, command: str) -> dict[str, P
                        "compiled_step": sources[law].compiled_step} for law in report.laws},
         "paper_timings": PAPER_TIMINGS,
         "command": command,
-        "machine": machine(),
+        "machine": machine_info,
         "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "commit": _commit(),
         "wall_s": round(report.wall_s, 1),
     }
     paths["json"] = out_dir / "score.json"
     paths["json"].write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
-    m = info["machine"]
+    m = machine_info
     standard = "" if identity["standard"] else (
         " **Partial run** (not every case or not the standard draws): not comparable with a full score.")
     text = [
