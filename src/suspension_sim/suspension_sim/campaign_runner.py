@@ -114,7 +114,9 @@ def _input_row(member: Member, road: RoadProfile, chunk: int, path: str) -> Row:
         "road": member.road,
         "path": path,
     }
-    for f in dataclasses.fields(road):  # type: ignore[arg-type]  # every profile is a dataclass  # every road parameter, defaults included: the run can be rebuilt
+    if not dataclasses.is_dataclass(road):  # fields() would raise the same TypeError
+        raise TypeError(f"road profile {road!r} is not a dataclass: its parameters cannot be recorded")
+    for f in dataclasses.fields(road):  # every road parameter, defaults included: the run can be rebuilt
         row[f"road.{member.road}.{f.name}"] = getattr(road, f.name)
     for key, value in member.plant:
         row[f"plant.{key}"] = value

@@ -5,15 +5,17 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, Sequence, SupportsFloat
 
 
 def format_cell(value: object) -> str:
     """Human-readable cell: 4 significant digits, yes/no, '-' for NaN, 'not settled' for inf."""
     if isinstance(value, (bool,)) or type(value).__name__ == "bool_":
         return "yes" if value else "no"
-    if isinstance(value, float) or type(value).__name__.startswith("float"):
-        v = float(value)  # type: ignore[arg-type]  # a float or a numpy floating scalar
+    if isinstance(value, float) or (
+        type(value).__name__.startswith("float") and isinstance(value, SupportsFloat)  # numpy's
+    ):
+        v = float(value)
         if math.isnan(v):
             return "-"
         if math.isinf(v):
