@@ -9,7 +9,6 @@ its ``<profile>.<parameter>`` ROS parameters by renaming them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from parameter_schema.spec import ParamSpec, field_specs
 from road_profile.iso8608 import ISO8608Road
@@ -18,6 +17,8 @@ from road_profile.profiles import CosineBump, FlatRoad, RoadProfile, SineRoad, S
 
 @dataclass(frozen=True)
 class ProfileSpec:
+    """A road profile by name: its class, its one-line description and its parameters' specs."""
+
     name: str
     cls: type
     description: str
@@ -48,7 +49,7 @@ PROFILES: dict[str, ProfileSpec] = {
 }
 
 
-def make_profile(name: str, **params: Any) -> RoadProfile:
+def make_profile(name: str, **params: object) -> RoadProfile:
     """The profile ``name`` with ``params`` (defaults for the rest).
 
     Unknown profile or parameter, a value of the wrong type or out of range: ``ValueError``

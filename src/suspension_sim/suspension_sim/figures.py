@@ -8,9 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 # The paper draws I&I thick and backstepping thin (figs 2-4); in figs 5-6 the known-parameter
 # case is thick, adaptive I&I thin and tuning-function dashed.
@@ -28,7 +34,7 @@ LINE_STYLES: dict[str, dict[str, object]] = {
 }
 
 
-def _pyplot() -> Any:
+def _pyplot() -> ModuleType:
     """pyplot on the Agg backend (files only: the rig runs headless)."""
     import matplotlib
 
@@ -38,7 +44,8 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (PNG at 110 dpi) and close it."""
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -52,28 +59,30 @@ class PanelSeries:
     """One run's time series for the paper's panels, SI units."""
 
     controller: str
-    t: np.ndarray  # [s]
-    body_acceleration: np.ndarray  # x2' [m/s^2]
-    body_travel: np.ndarray  # x1 [m]
-    suspension_travel: np.ndarray  # x1 - x3 [m]
-    wheel_travel: np.ndarray  # x3 [m]
-    road: np.ndarray  # r [m]
-    theta_hat: np.ndarray | None = None  # [N/m^3], adaptive runs
+    t: FloatArray  # [s]
+    body_acceleration: FloatArray  # x2' [m/s^2]
+    body_travel: FloatArray  # x1 [m]
+    suspension_travel: FloatArray  # x1 - x3 [m]
+    wheel_travel: FloatArray  # x3 [m]
+    road: FloatArray  # r [m]
+    theta_hat: FloatArray | None = None  # [N/m^3], adaptive runs
     theta_true: float | None = None
     label: str | None = None
     style: dict[str, object] = field(default_factory=dict)
     # the actuator's side, drawn when a run carries all three: what the valve was told, where the
     # spool went and the pressure it made (a saturated command or a spool on its stop shows here)
-    command: np.ndarray | None = None  # u applied [V]
-    spool: np.ndarray | None = None  # x6 [m]
-    load_pressure: np.ndarray | None = None  # x5 [Pa]
+    command: FloatArray | None = None  # u applied [V]
+    spool: FloatArray | None = None  # x6 [m]
+    load_pressure: FloatArray | None = None  # x5 [Pa]
     invalid: bool = False  # a run whose verdict is invalid: drawn faded, "(invalid)" in its label
 
     @property
     def has_actuator(self) -> bool:
+        """The run carries the actuator's series (command, spool, load pressure): they get panels."""
         return self.command is not None and self.spool is not None and self.load_pressure is not None
 
     def line_style(self, emphasis: bool = False) -> dict[str, object]:
+        """Matplotlib line properties of this run (the law's style, thicker when ``emphasis``)."""
         style = dict(LINE_STYLES.get(self.controller, {"linewidth": 1.0, "label": self.controller}))
         if emphasis:
             style["linewidth"] = 2.6
@@ -176,8 +185,8 @@ def plot_paper_panels(
 
 
 def plot_xy_table(
-    x: np.ndarray,
-    series: dict[str, np.ndarray],
+    x: FloatArray,
+    series: dict[str, FloatArray],
     xlabel: str,
     ylabel: str,
     title: str,

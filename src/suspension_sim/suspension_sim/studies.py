@@ -5,17 +5,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
+from quarter_car_plant.numeric_types import BoolArray, FloatArray
 from quarter_car_plant.parameters import PlantParameters
 from road_profile.profiles import CosineBump
 from suspension_controllers.delay_compensation import check_compensation
 from suspension_controllers.registry import make_controller
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE
 from suspension_sim.batch import alpha_variations, simulate_batch
+from suspension_sim.metrics import Metrics
 from suspension_sim.simulator import SimulationResult, check_run_memory, simulate
+
+if TYPE_CHECKING:
+    from suspension_sim.cases import PaperCase  # cases imports this module's neighbours, not it
 
 REFERENCE_RATE_HZ = 20000.0
 PLANT_STEP = 1.0 / REFERENCE_RATE_HZ  # every run integrates the plant with this RK4 step
@@ -62,6 +67,8 @@ def within_fidelity(diverged: bool, rms_change: float, peak_change: float, peak_
 
 @dataclass(frozen=True)
 class RateRow:
+    """One law at one control rate and delay, against the 20 kHz reference run."""
+
     controller: str
     rate_hz: float
     delay_steps: int
@@ -77,6 +84,7 @@ class RateRow:
 
     @property
     def acceptable(self) -> bool:
+        """Within the fidelity bounds of the reference (``within_fidelity``)."""
         return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
@@ -165,17 +173,19 @@ def required_rates(rows: Sequence[RateRow]) -> dict[tuple[str, int, str], float]
 
 @dataclass(frozen=True)
 class SweepResult:
-    controller: str
-    alpha_scales: np.ndarray
-    rms_body_acceleration: np.ndarray
-    peak_body_acceleration: np.ndarray
-    peak_suspension_travel: np.ndarray
-    diverged: np.ndarray
+    """One law over the alpha sweep: the metrics per alpha scale (the paper's +-5 % and beyond)."""
 
-    def relative_rms_change(self) -> np.ndarray:
+    controller: str
+    alpha_scales: FloatArray
+    rms_body_acceleration: FloatArray
+    peak_body_acceleration: FloatArray
+    peak_suspension_travel: FloatArray
+    diverged: BoolArray
+
+    def relative_rms_change(self) -> FloatArray:
         """RMS body acceleration relative to the nominal plant's (alpha scale 1)."""
         i = int(np.argmin(np.abs(self.alpha_scales - 1.0)))
-        change: np.ndarray = self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
+        change: FloatArray = self.rms_body_acceleration / self.rms_body_acceleration[i] - 1.0
         return change
 
 
@@ -235,6 +245,8 @@ COMPENSATION_VARIANTS = ("none", "predictor, r = 0", "predictor", "profile, r = 
 
 @dataclass(frozen=True)
 class CompensationRow:
+    """One law in one paper case with one delay compensation, against the 20 kHz run."""
+
     case: str
     controller: str
     compensation: str  # a COMPENSATION_VARIANTS entry; "known road" is the study's oracle
@@ -249,6 +261,7 @@ class CompensationRow:
 
     @property
     def acceptable(self) -> bool:
+        """Within the fidelity bounds of the 20 kHz run (``within_fidelity``)."""
         return within_fidelity(self.diverged, self.rms_change, self.peak_change, self.peak_suspension_travel)
 
 
@@ -304,7 +317,7 @@ def compensated_run(
     )
 
 
-def reference_run(case: Any, name: str, *, gain_set: str = "paper",
+def reference_run(case: PaperCase, name: str, *, gain_set: str = "paper",
                   duration: float = 3.0) -> SimulationResult:
     """Law ``name`` in paper case ``case`` (``cases.PaperCase``) on the bump at 20 kHz without
     delay: the offline stand-in for the paper's continuous time."""
@@ -316,7 +329,8 @@ def reference_run(case: Any, name: str, *, gain_set: str = "paper",
     )
 
 
-def reference_metrics(case: Any, name: str, *, gain_set: str = "paper", duration: float = 3.0) -> Any:
+def reference_metrics(case: PaperCase, name: str, *, gain_set: str = "paper",
+                      duration: float = 3.0) -> Metrics:
     """The metrics of ``reference_run``."""
     return reference_run(case, name, gain_set=gain_set, duration=duration).metrics
 
