@@ -7,7 +7,7 @@ Every profile's parameters are declared, namespaced by the profile (``bump.ampli
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from typing import Mapping
 
 from parameter_schema.spec import ParamSpec
 from rig_runtime.common_parameters import rate_hz, run_id, startup_subscribers, startup_timeout
@@ -61,7 +61,7 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
     return tuple(specs)
 
 
-def profile_values(values: Mapping[str, Any], profile: str) -> dict[str, Any]:
+def profile_values(values: Mapping[str, object], profile: str) -> dict[str, object]:
     """The ``profile.*`` entries of a parameter mapping, as ``make_profile`` keyword arguments."""
     prefix = profile + "."
     return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
