@@ -203,7 +203,7 @@ def test_a_node_with_an_invalid_tuning_exits_2_before_starting_ros(ros_env: dict
 
 def test_launcher_presets_and_mappings() -> None:
     from suspension_rig.cli import RigError
-    from suspension_rig.launcher import REALTIME_TUNING, resolve_tuning
+    from suspension_rig.run_plan import REALTIME_TUNING, resolve_tuning
 
     assert resolve_tuning(None) == {} and resolve_tuning("none") == {}
     realtime = resolve_tuning("realtime")

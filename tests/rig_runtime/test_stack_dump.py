@@ -12,8 +12,8 @@ import pytest
 
 from rig_runtime.node_parameters import STACK_DUMP_SIGNAL, declared_exit_code
 from ros_env import ros_environment
-from suspension_rig import launcher
-from suspension_rig.launcher import GraphRunResult, NodeOutcome
+from suspension_rig import node_supervision
+from suspension_rig.run_result import GraphRunResult, NodeOutcome
 
 # A rig process (start_rclpy) that never looks at stop_requested(): it hangs in a named function.
 HANGING = """
@@ -67,14 +67,14 @@ def test_sigusr1_prints_every_threads_stack_and_goes_on(tmp_path: Path, ros_doma
 def test_the_launcher_gets_the_stacks_of_a_node_that_does_not_stop(
     tmp_path: Path, ros_domain_id: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(launcher, "SIGINT_TIMEOUT", 1.0)
-    monkeypatch.setattr(launcher, "SIGTERM_TIMEOUT", 0.5)
+    monkeypatch.setattr(node_supervision, "SIGINT_TIMEOUT", 1.0)
+    monkeypatch.setattr(node_supervision, "SIGTERM_TIMEOUT", 0.5)
     proc, log = start_hanging(tmp_path, ros_domain_id)
     result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
     result.nodes["road_node"] = NodeOutcome("road_node", "m", proc.pid, log)
     said: list[str] = []
     try:
-        launcher._stop_all({"road_node": proc}, result, said.append)
+        node_supervision.stop_all({"road_node": proc}, result, said.append)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -147,7 +147,7 @@ def test_the_launcher_reports_a_hung_teardown_as_a_warning_with_the_declared_cod
     result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
     result.nodes["controller_node"] = NodeOutcome("controller_node", "m", proc.pid, log)
     said: list[str] = []
-    launcher._stop_all({"controller_node": proc}, result, said.append)
+    node_supervision.stop_all({"controller_node": proc}, result, said.append)
     assert result.failures == []
     assert result.nodes["controller_node"].returncode == 0
     (warning,) = result.warnings
@@ -162,7 +162,7 @@ def test_a_failing_exit_without_a_declared_code_stays_a_failure(tmp_path: Path, 
     proc.wait(timeout=30)
     result = GraphRunResult("s", "c", "lockstep", ros_domain_id, tmp_path / "p.yaml", tmp_path, None)
     result.nodes["road_node"] = NodeOutcome("road_node", "m", proc.pid, log)
-    launcher._stop_all({"road_node": proc}, result, lambda _line: None)
+    node_supervision.stop_all({"road_node": proc}, result, lambda _line: None)
     assert result.warnings == []
     (failure,) = result.failures
     assert failure.startswith("road_node exited with code 1 when stopped")

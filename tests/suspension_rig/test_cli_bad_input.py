@@ -215,7 +215,7 @@ def test_record_into_a_directory_inside_a_bag_is_refused_before_any_node_starts(
     def no_start(*_args: object, **_kwargs: object) -> None:
         raise AssertionError("a node was started")
 
-    monkeypatch.setattr(launcher, "run_scenario", no_start)
+    monkeypatch.setattr(launcher, "run", no_start)
     old_bag = tmp_path / "old_bag"
     old_bag.mkdir()
     (old_bag / content).write_text("x")
@@ -278,19 +278,20 @@ def test_record_verb_checks_its_destination_and_options(
 def test_a_failed_or_interrupted_run_names_its_kept_log_directory(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from suspension_rig import launcher
+    from suspension_rig import launcher, run_result
 
     kept = tmp_path / "rig-paper_case1_nominal-abcd"
-    result = launcher.GraphRunResult("paper_case1_nominal", "ii", "lockstep", 1, kept / "p.yaml", kept, None)
+    result = run_result.GraphRunResult("paper_case1_nominal", "ii", "lockstep", 1, kept / "p.yaml", kept,
+                                       None)
     result.failures.append("controller_node exited with code 1\nTraceback ...")
-    with pytest.raises(launcher.GraphRunError) as failed:
-        launcher._check_outcome(result)
+    with pytest.raises(run_result.GraphRunError) as failed:
+        run_result.raise_for_outcome(result)
     assert str(failed.value).splitlines()[0].endswith(f"(logs kept in {kept})")
 
     def fail(*_args: object, **_kwargs: object) -> None:
         raise failed.value
 
-    monkeypatch.setattr(launcher, "run_scenario", fail)
+    monkeypatch.setattr(launcher, "run", fail)
     code, err = run_main(["graph", "run", "paper_case1_nominal", "--controller", "ii", "--quiet"], capsys)
     lines = err.strip().splitlines()
     assert code == 1 and lines[-1] == f"rig graph run: error: 1 of 1 runs failed: ii (logs in {kept})"
@@ -298,7 +299,7 @@ def test_a_failed_or_interrupted_run_names_its_kept_log_directory(
     def interrupt(*_args: object, **_kwargs: object) -> None:
         raise KeyboardInterrupt(f"logs kept in {kept}")  # as the launcher says
 
-    monkeypatch.setattr(launcher, "run_scenario", interrupt)
+    monkeypatch.setattr(launcher, "run", interrupt)
     code, err = run_main(["graph", "run", "paper_case1_nominal", "--controller", "ii", "--quiet"], capsys)
     assert code == 130
     last = err.strip().splitlines()[-1]

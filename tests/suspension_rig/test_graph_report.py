@@ -134,13 +134,13 @@ def test_the_run_table_shows_the_timings_of_the_run_just_made(tmp_path: Path,
                            "run_steps_per_second": "567.0", "run_late_commands": "0",
                            "run_rejected_commands": "0", "run_fallback_steps": "0"})
 
-    def fake_run(run_sc, *, record_dir, **kwargs):  # type: ignore[no-untyped-def]
-        law = run_sc.controller
-        write_simulation_bag(record_dir, runs[law])  # the same content: the bag stays unchanged
+    def fake_run(plan, **kwargs):  # type: ignore[no-untyped-def]
+        # the same content: the bag stays unchanged
+        write_simulation_bag(plan.bag.directory, runs[plan.controller])
         return SimpleNamespace(wall_time=88.6, summary={"steps_per_second": 377.0, "late_commands": 0,
                                                         "rejected_commands": 0, "fallback_steps": 0})
 
-    monkeypatch.setattr(launcher, "run_scenario", fake_run)
+    monkeypatch.setattr(launcher, "run", fake_run)
     report = run_report(tmp_path / "report", bags, domain_id=0, cases=["1"], offline_check=False,
                         realtime=False)
     assert [r.bag_outcome for r in report.runs] == ["unchanged", "unchanged"]

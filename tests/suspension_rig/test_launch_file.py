@@ -10,7 +10,7 @@ the real launch system then behaves as assumed (ShutdownProcess = SIGINT, then S
 sigterm_timeout, ...) is not tested.
 
 Also pinned: ``suspension_rig.launch_plan`` (the pure logic the launch file uses) and that the
-launcher's ``_stop_all`` stops the recorder last, the same order.
+launcher's ``node_supervision.stop_all`` stops the recorder last, the same order.
 """
 
 from __future__ import annotations
@@ -32,7 +32,15 @@ from launch_stubs import (
     _logs,
     _shutdowns,
 )
-from suspension_rig import graph_nodes, launch_plan, launcher
+from suspension_rig import (
+    domain_claim,
+    graph_nodes,
+    launch_plan,
+    launcher,
+    node_supervision,
+    run_plan,
+    run_result,
+)
 from suspension_rig.cli import RigError
 from suspension_rig.launch_plan import Finish, Log, Stop, StopSequence
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, available, load
@@ -59,8 +67,8 @@ def test_node_set_per_scenario_each_with_the_scenarios_params_file(
         assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), section
     run_ids = {doc[node]["ros__parameters"].get("run_id") for node in THREE}
     assert len(run_ids) == 1 and next(iter(run_ids)), f"one run id for every node: {run_ids}"
-    counted = launcher.with_startup_counts(load(available()[scenario]), record)
-    expected = launcher.with_run_id(launcher.with_pipeline(counted), run_ids.pop())
+    counted = run_plan.with_startup_counts(load(available()[scenario]), record)
+    expected = run_plan.with_run_id(run_plan.with_pipeline(counted), run_ids.pop())
     assert doc == expected.params_document(), "the scenario's parameters, and the launcher's startup counts"
     for name, node in launched.nodes.items():
         assert node.name == name and node.kwargs["output"] == "screen"
@@ -108,7 +116,7 @@ def test_tuning_reaches_each_node_as_the_launchers_preset(rig_launch: ModuleType
     assert all(node.kwargs["additional_env"] == {} for node in untuned.nodes.values())
     tuned = _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag"), tuning="realtime")
     assert {name: node.kwargs["additional_env"] for name, node in tuned.nodes.items()} == {
-        name: {"RIG_PROCESS_TUNING": text} for name, text in launcher.REALTIME_TUNING.items()
+        name: {"RIG_PROCESS_TUNING": text} for name, text in run_plan.REALTIME_TUNING.items()
     }
     with pytest.raises(RigError, match="preset"):
         _launch(rig_launch, tmp_path, monkeypatch, tuning="fast")
@@ -118,7 +126,7 @@ def test_a_scenario_that_asks_for_the_realtime_tuning_gets_it_by_default(
         rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     demo = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo")
     assert {name: node.kwargs["additional_env"] for name, node in demo.nodes.items()} == {
-        name: {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING[name]} for name in demo.nodes
+        name: {"RIG_PROCESS_TUNING": run_plan.REALTIME_TUNING[name]} for name in demo.nodes
     }
     untuned = _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo", tuning="none")
     assert all(node.kwargs["additional_env"] == {} for node in untuned.nodes.values())
@@ -214,7 +222,7 @@ def test_stop_stages_are_others_then_the_recorder() -> None:
 
 
 class _FakeProcess:
-    """Enough of subprocess.Popen for launcher._stop_all: exits at once on SIGINT."""
+    """Enough of subprocess.Popen for node_supervision.stop_all: exits at once on SIGINT."""
 
     def __init__(self, name: str, order: list[str], returncode: int | None = None) -> None:
         self.name, self.order, self.returncode, self.pid = name, order, returncode, 0
@@ -237,9 +245,9 @@ def test_the_launcher_stops_in_the_same_order(tmp_path: Path) -> None:
     order: list[str] = []
     names = (ROAD_NODE, CONTROLLER_NODE, RECORDER, PLANT_NODE)
     processes = {n: _FakeProcess(n, order, 0 if n == PLANT_NODE else None) for n in names}
-    result = launcher.GraphRunResult("s", "ii", "lockstep", 170, tmp_path / "p.yaml", tmp_path, None)
-    result.nodes = {n: launcher.NodeOutcome(n, "m", 0, tmp_path / f"{n}.log") for n in names}
-    launcher._stop_all(processes, result, lambda _m: None)  # type: ignore[arg-type]
+    result = run_result.GraphRunResult("s", "ii", "lockstep", 170, tmp_path / "p.yaml", tmp_path, None)
+    result.nodes = {n: run_result.NodeOutcome(n, "m", 0, tmp_path / f"{n}.log") for n in names}
+    node_supervision.stop_all(processes, result, lambda _m: None)  # type: ignore[arg-type]
     stages = [sorted(s) for s in launch_plan.stop_stages(names)]
     assert [sorted(order[:2]), order[2:]] == [[f"{n}:SIGINT" for n in stage] for stage in stages]
     assert result.ok
@@ -265,7 +273,7 @@ def test_the_launcher_refuses_auto_for_an_external_controller() -> None:
 def test_an_external_controller_on_the_domain_is_not_another_rig() -> None:
     found = {"nodes": ["/skyhook_controller", "/controller_node"],
              "published": ["/controller/command", "/controller/status", "/rosout"]}
-    assert launcher.domain_busy(found, external_controller=True) == ""
-    assert "controller_node" in launcher.domain_busy(found)
+    assert domain_claim.domain_busy(found, external_controller=True) == ""
+    assert "controller_node" in domain_claim.domain_busy(found)
     found["published"].append("/plant/state")  # a plant: that is another rig
-    assert "/plant/state" in launcher.domain_busy(found, external_controller=True)
+    assert "/plant/state" in domain_claim.domain_busy(found, external_controller=True)

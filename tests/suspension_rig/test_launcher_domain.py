@@ -1,10 +1,10 @@
-"""suspension_rig.launcher.domain_busy: which probed participants make a domain busy."""
+"""suspension_rig.domain_claim.domain_busy: which probed participants make a domain busy."""
 
 from __future__ import annotations
 
 import pytest
 
-from suspension_rig.launcher import DomainBusyError, check_probe, domain_busy
+from suspension_rig.domain_claim import DomainBusyError, check_probe, domain_busy
 
 
 @pytest.mark.parametrize("node", ["/plant_node", "/road_node", "/controller_node", "/recorder", "/player",

@@ -12,7 +12,7 @@ from rig_runtime.node_parameters import ParamSpec
 from suspension_controllers.controller_node_parameters import controller_node_specs
 from suspension_controllers.registry import CONTROLLERS, make_gains
 from suspension_rig import scenario as sc
-from suspension_rig.launcher import default_wall_timeout
+from suspension_rig.run_plan import default_wall_timeout
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "ros2_ws" / "scenarios"
 

@@ -16,7 +16,7 @@ import pytest
 
 from launch_stubs import _launch
 from rig_runtime.rig_topics import RIG_TOPIC_TYPES
-from suspension_rig import graph_nodes, launch_plan, launcher
+from suspension_rig import graph_nodes, launch_plan, run_plan
 from suspension_rig.cli import RigError
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, resolve
 from suspension_view import live_view
@@ -196,13 +196,13 @@ def test_port_problem_names_a_busy_port_and_an_unknown_host() -> None:
 
 def test_reference_comes_from_the_scenarios_true_plant() -> None:
     sc = resolve("paper_case2_alpha_plus5")
-    values = launcher.view_parameters(sc, {"port": 0})
+    values = run_plan.view_parameters(sc, {"port": 0})
     nominal = Reference.nominal()
     assert values["theta_true"] == pytest.approx(1.05 * nominal.theta_true)
     assert (values["travel_limit"], values["spool_limit"]) == (0.08, 0.01)
     with pytest.raises(RigError, match="no parameter"):
-        launcher.view_parameters(sc, {"prot": 1})
-    args = graph_nodes.ros_arguments(launcher.view_parameters(sc, {"port": 0, "host": "::1"}))
+        run_plan.view_parameters(sc, {"prot": 1})
+    args = graph_nodes.ros_arguments(run_plan.view_parameters(sc, {"port": 0, "host": "::1"}))
     assert ["-p", 'host:="::1"'] == args[args.index('host:="::1"') - 1:args.index('host:="::1"') + 1]
 
 
@@ -211,8 +211,8 @@ def test_the_view_node_is_counted_where_it_subscribes() -> None:
     /controller/command: counted as their readers, not as readers of the loop's topics."""
     sc = resolve("paper_case1_nominal")
     for recorder in (False, True):
-        base = launcher.with_startup_counts(sc, recorder)
-        viewed = launcher.with_startup_counts(sc, recorder, True)
+        base = run_plan.with_startup_counts(sc, recorder)
+        viewed = run_plan.with_startup_counts(sc, recorder, True)
         for node in (PLANT_NODE, CONTROLLER_NODE):
             for name in ("startup_subscribers", "startup_observers"):
                 assert viewed.effective(node)[name] == base.effective(node)[name], (node, name)
@@ -237,8 +237,8 @@ COUNTS = ("plant subscribers", "plant sample readers", "controller observers", "
 def test_a_view_of_some_topics_is_counted_only_where_it_reads(topics: str, max_rate_hz: float,
                                                               extra: tuple[int, ...]) -> None:
     sc = resolve("paper_case1_nominal")
-    base = launcher.with_startup_counts(sc, True)
-    viewed = launcher.with_startup_counts(sc, True, launcher.view_topics({"topics": topics,
+    base = run_plan.with_startup_counts(sc, True)
+    viewed = run_plan.with_startup_counts(sc, True, run_plan.view_topics({"topics": topics,
                                                                           "max_rate_hz": max_rate_hz}))
 
     def counts(s: Any) -> tuple[int, ...]:
@@ -249,7 +249,7 @@ def test_a_view_of_some_topics_is_counted_only_where_it_reads(topics: str, max_r
 
     got = tuple(v - b for v, b in zip(counts(viewed), counts(base)))
     assert got == extra, dict(zip(COUNTS, got))
-    assert launcher.view_topics({}) == launcher.view_topics({"topics": " ".join(VIEW_TOPICS)})
+    assert run_plan.view_topics({}) == run_plan.view_topics({"topics": " ".join(VIEW_TOPICS)})
 
 
 def test_the_view_reads_the_sampled_copies_on_the_publishers_grid_only() -> None:
@@ -262,7 +262,7 @@ def test_the_view_reads_the_sampled_copies_on_the_publishers_grid_only() -> None
         own = live_view.view_subscriptions(VIEW_TOPICS, every_message_or_off_grid)
         assert own == {t: t for t in VIEW_TOPICS}
     # a bad rate never breaks the counting; view_parameters refuses it with the reason
-    assert launcher.view_topics({"max_rate_hz": -1}) == launcher.view_topics({})
+    assert run_plan.view_topics({"max_rate_hz": -1}) == run_plan.view_topics({})
 
 
 def test_a_recorder_of_everything_leaves_the_sampled_copies_out() -> None:
@@ -284,7 +284,7 @@ def test_launch_file_view_true_starts_the_view_node_before_the_plant_and_stops_i
     node = launched.nodes[graph_nodes.VIEW_NODE]
     assert (node.package, node.executable) == ("suspension_view", "view_node")
     assert node.parameters[1]["port"] == 0 and node.parameters[1]["theta_true"] > 0
-    assert node.kwargs["additional_env"] == {"RIG_PROCESS_TUNING": launcher.REALTIME_TUNING["recorder"]}
+    assert node.kwargs["additional_env"] == {"RIG_PROCESS_TUNING": run_plan.REALTIME_TUNING["recorder"]}
     assert launch_plan.stop_stages(names)[0] == tuple(n for n in names if n not in (PLANT_NODE, "recorder"))
     with pytest.raises(ValueError, match="view_port"):
         _launch(rig_launch, tmp_path, monkeypatch, record=str(tmp_path / "bag3"), view="true", view_port="x")

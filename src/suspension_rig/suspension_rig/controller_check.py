@@ -286,7 +286,8 @@ def _first_line(exc: Exception) -> str:
 def run_realtime(domain_id: int, duration: float, startup_timeout: float, say: Progress,
                  log_dir: Path) -> PhaseRecord:
     """Phase 2: the rig's road and plant in realtime at 1 kHz against the external controller."""
-    from suspension_rig.launcher import GraphRunError, plant_pipeline_steps, run_scenario
+    from suspension_rig.launcher import GraphRunError, run_scenario
+    from suspension_rig.run_plan import plant_pipeline_steps
 
     sc = realtime_scenario(duration).with_overrides({"plant_node.startup_timeout": float(startup_timeout)})
     time.sleep(OBSERVER_SETTLE)

@@ -1,11 +1,12 @@
 """The main job: the paper's five cases through the ROS node graph, recorded, then compared.
 
 For every paper case scenario (``ros2_ws/scenarios/paper_case*.yaml``) and every law of its
-``rig.controllers``: ``launcher.run_scenario`` runs road, plant, controller and recorder in
-lockstep, recording into ``<bags>/<case>/<controller>/``; the bag's ``custom_data`` is annotated
-with what the comparison needs and a bag does not carry (scenario, true theta, settling
-reference, limits). Then ``comparison.compare_bags`` writes one figure and metrics table per case
-into the report folder, and ``report.md`` / ``metrics.csv`` collect them.
+``rig.controllers``: ``run_plan.plan_run`` plans the run and ``launcher.run`` runs road, plant,
+controller and recorder in lockstep, recording into ``<bags>/<case>/<controller>/``; the bag's
+``custom_data`` is annotated with what the comparison needs and a bag does not carry
+(``plant_facts``: scenario, true theta, settling reference, limits). Then
+``comparison.compare_bags`` writes one figure and metrics table per case into the report
+folder, and ``report.md`` / ``metrics.csv`` collect them.
 
 Each run records into a staging directory first; the bag in ``<bags>`` is replaced only when the
 run's deterministic content differs from it (``bag_format.content_difference``: every message
@@ -31,6 +32,7 @@ from suspension_bags.errors import BagFormatError
 from suspension_bags.fingerprint import content_difference
 from suspension_bags.metadata import annotate_bag, read_custom_data
 from suspension_rig.comparison import ComparisonOutput, compare_bags, metrics_rows, verdict_cell
+from suspension_rig.plant_facts import plant_facts
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, available, resolve
 
 Progress = Callable[[str], None]
@@ -80,26 +82,6 @@ def paper_scenarios(selection: Sequence[str] = ()) -> list[Scenario]:
             chosen += [m for m in match if m not in chosen]
         names = chosen
     return [resolve(n) for n in names]
-
-
-def plant_facts(scenario: Scenario) -> dict[str, str]:
-    """What the comparison needs about a run that its bag does not carry (bag custom_data)."""
-    from road_profile.registry import make_profile
-    from road_profile.road_node_parameters import profile_values
-    from suspension_sim.simulator import disturbance_end
-
-    plant = scenario.effective(PLANT_NODE)
-    model = {k.split(".", 1)[1]: v for k, v in plant.items() if k.startswith("model.")}
-    params = PlantParameters(**model).with_alpha_scale(float(plant["alpha_scale"]))
-    road_values = scenario.effective(ROAD_NODE)
-    road = make_profile(road_values["profile"], **profile_values(road_values, road_values["profile"]))
-    return {
-        "scenario": scenario.name,
-        "theta_true": repr(float(params.theta)),
-        "settle_reference": repr(disturbance_end(road)),
-        "travel_limit": repr(float(params.travel_limit)),
-        "spool_limit": repr(float(params.spool_limit)),
-    }
 
 
 RUN_INFO_KEYS = ("steps_per_second", "late_commands", "rejected_commands", "fallback_steps")
@@ -170,7 +152,8 @@ def run_report(
     """Run (unless ``run_graph`` is False: compare existing bags) and write the report; with
     ``realtime`` also the realtime section (realtime_report: 1 kHz realtime runs, realtime.md)."""
     from suspension_rig.errors import RigError
-    from suspension_rig.launcher import run_scenario
+    from suspension_rig.launcher import run
+    from suspension_rig.run_plan import plan_run
 
     say = progress or (lambda _m: None)
     scenarios = paper_scenarios(cases)
@@ -181,7 +164,6 @@ def run_report(
     try:
         for index, (sc, law) in enumerate(plan, start=1):
             case_overrides = {f"{CONTROLLER_NODE}.controller": law, **(overrides or {})}
-            run_sc = sc.with_overrides(case_overrides)
             bag = bags_dir / sc.name / law
             record = RunRecord(sc.name, law, bag, ok=False)
             runs.append(record)
@@ -191,17 +173,17 @@ def run_report(
                 if record.ok:
                     _restore_run_info(record)
                 continue
+            staged = staging / sc.name / law  # the same directory name: the same .mcap file name
+            run_plan = plan_run(sc, domain_id=domain_id, overrides=case_overrides, record_dir=staged)
+            run_sc = run_plan.scenario
             say(
                 f"[{index}/{len(plan)}] {sc.name}: {law} ({run_sc.steps} steps at {run_sc.rate_hz:g} Hz), "
                 f"recording to {bag}"
             )
             _check_bag_dir(bag)
-            staged = staging / sc.name / law  # the same directory name: the same .mcap file name
             staged.parent.mkdir(parents=True, exist_ok=True)
             try:
-                result = run_scenario(
-                    run_sc, domain_id=domain_id, record_dir=staged, progress=lambda m: say(f"  {m}")
-                )
+                result = run(run_plan, progress=lambda m: say(f"  {m}"))
             except RigError as exc:
                 record.error = str(exc).splitlines()[0]
                 say(f"  FAILED: {record.error} (the bag in {bag.parent} is left as it was)")

@@ -1,10 +1,12 @@
 """What ``rig.launch.py`` starts, with which parameters, and in which order it stops it.
 
-Pure Python (no ``launch`` import) so the launch file stays a thin translation into launch
-actions and this logic is unit-tested without a ROS install
-(tests/suspension_rig/test_launch_file.py). The node
-set, the startup counts and the stop order are the launcher's (``suspension_rig.launcher``), so
-``ros2 launch`` and ``rig graph run`` start the same graph and stop it the same way:
+The launch file's side of a run plan (``run_plan.plan_run``, the one plan ``rig graph run``
+carries out too): ``plan_launch`` turns the plan into ``ros2 run`` rows and writes its params
+file; ``StopSequence`` decides at each node's exit what the launch does next. Pure Python (no
+``launch`` import) so the launch file stays a thin translation into launch actions and this
+logic is unit-tested without a ROS install (tests/suspension_rig/test_launch_file.py). The stop
+order is the launcher's (``graph_nodes.stop_stages``), so ``ros2 launch`` and ``rig graph run``
+start the same graph and stop it the same way:
 
 1. the plant exits when it has published the state at t = ``duration`` (or fails);
 2. then the road and controller nodes are asked to stop (SIGINT, SIGTERM after
@@ -24,21 +26,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE
-from rig_runtime.run_identity import new_run_id
-from suspension_rig.graph_nodes import SIGINT_TIMEOUT, SIGTERM_TIMEOUT, graph_nodes
+from suspension_rig.graph_nodes import SIGINT_TIMEOUT, SIGTERM_TIMEOUT
 from suspension_rig.graph_nodes import stop_stages as _stop_stages
-from suspension_rig.launcher import (
-    PLANT_EXIT_MEANINGS,
-    node_tuning,
-    resolve_tuning,
-    view_parameters,
-    view_topics,
-    with_pipeline,
-    with_run_id,
-    with_startup_counts,  # the launcher's own rule, shared so both start the same graph
-)
-from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, Scenario, resolve
+from suspension_rig.run_plan import SCENARIO_TUNING, RunPlan, plan_run
+from suspension_rig.run_result import PLANT_EXIT_MEANINGS
+from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, Scenario
+from suspension_rig.start_checks import check_view_port
 
 ParameterSource = str | Mapping[str, Any]  # a params file path, or a dict of parameters
 
@@ -58,9 +51,14 @@ class NodeLaunch:
 
 @dataclass(frozen=True)
 class LaunchPlan:
-    scenario: Scenario  # with the overrides and the startup counts applied
+    run: RunPlan
     params_file: Path
     nodes: tuple[NodeLaunch, ...]  # in start order
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario as the nodes read it (``RunPlan.scenario``)."""
+        return self.run.scenario
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -90,33 +88,28 @@ def plan_launch(
     view: Mapping[str, Any] | None = None,
     external_controller: bool = False,
 ) -> LaunchPlan:
-    """The nodes to start for ``scenario``; writes its params file into ``params_dir``.
+    """The nodes to start for ``scenario`` (``run_plan.plan_run``); writes its params file into
+    ``params_dir``.
 
     ``overrides`` as ``Scenario.with_overrides`` (``["plant_node.alpha_scale=1.05"]``);
-    ``record_dir``: also start the recorder, writing its bag there; ``tuning``: the launcher's
-    process tuning (a preset ``none``/``realtime`` or node -> text, ``RIG_PROCESS_TUNING`` of
-    each node; None or "": the scenario's ``rig.tuning``, else none); ``view``: also start the
-    Foxglove live view with these parameters (``{}``: port 8765 on 127.0.0.1, see
-    ``launcher.view_parameters``); ``external_controller``: no controller node, the plant waits
-    for the one on the domain. ScenarioError or RigError if invalid.
+    ``record_dir``: also start the recorder, writing its bag there; ``tuning``: a preset
+    ``none``/``realtime`` or node -> text (None or "": the scenario's ``rig.tuning``, else none);
+    ``view``: also start the Foxglove live view with these parameters (``{}``: port 8765 on
+    127.0.0.1; its port is checked now); ``external_controller``: no controller node, the plant
+    waits for the one on the domain. RigError if invalid.
     """
-    base = resolve(scenario)
-    per_node = resolve_tuning(tuning or base.rig.tuning)
-    with_recorder = bool(record_dir)
-    sc = with_startup_counts(base.with_overrides(overrides), with_recorder, view_topics(view))
-    sc = with_run_id(with_pipeline(sc), new_run_id())  # one run id and one d for every node
-    params_file = sc.write_params_file(Path(params_dir) / f"{sc.name}.params.yaml")
-    view_values = view_parameters(sc, view) if view is not None else None
+    plan = plan_run(scenario, overrides=overrides, record_dir=record_dir or None,
+                    tuning=tuning or SCENARIO_TUNING, view=view, external_controller=external_controller)
+    check_view_port(plan)
+    params_file = plan.scenario.write_params_file(Path(params_dir) / f"{plan.scenario.name}.params.yaml")
     nodes = []
-    for node in graph_nodes(record_dir if with_recorder else None, view_values,
-                            controller=not external_controller):
+    for node in plan.nodes:
         params: tuple[ParameterSource, ...] = (str(params_file),)
         if node.parameters:
             params += (dict(node.parameters),)
-        text = node_tuning(per_node, node.name)
-        environment = ((PROCESS_TUNING_VARIABLE, text),) if text else ()
-        nodes.append(NodeLaunch(node.name, node.package, node.executable, params, environment=environment))
-    return LaunchPlan(sc, params_file, tuple(nodes))
+        nodes.append(NodeLaunch(node.name, node.package, node.executable, params,
+                                environment=node.environment))
+    return LaunchPlan(plan, params_file, tuple(nodes))
 
 
 def stop_stages(names: Sequence[str]) -> list[tuple[str, ...]]:

@@ -114,8 +114,9 @@ def run_realtime_section(
 ) -> list[RealtimeRecord]:
     """Run (or with ``run_graph`` False, read back) every law of every case in the realtime rig."""
     from suspension_rig.errors import RigError
-    from suspension_rig.graph_report import plant_facts
-    from suspension_rig.launcher import GraphRunError, run_scenario
+    from suspension_rig.launcher import GraphRunError, run
+    from suspension_rig.plant_facts import plant_facts
+    from suspension_rig.run_plan import plan_run
 
     say = progress or (lambda _m: None)
     plan = [(sc, law) for sc in scenarios for law in (sc.rig.controllers or (sc.controller,))]
@@ -137,8 +138,8 @@ def run_realtime_section(
             started = time.monotonic()
             result = None
             try:
-                result = run_scenario(run_sc, domain_id=domain_id, record_dir=bag, log_dir=logs,
-                                      process_tuning=process_tuning, progress=lambda m: say(f"  {m}"))
+                run_plan = plan_run(run_sc, domain_id=domain_id, record_dir=bag, tuning=process_tuning)
+                result = run(run_plan, log_dir=logs, progress=lambda m: say(f"  {m}"))
             except GraphRunError as exc:
                 result = exc.result
                 record.error = str(exc).splitlines()[0]

@@ -43,7 +43,7 @@ NODES = (ROAD_NODE, PLANT_NODE, CONTROLLER_NODE)
 ALL_NODES = "/**"
 RIG_SECTION = "rig"
 RIG_KEYS = ("description", "controllers", "paper_case", "wall_timeout", "tuning")
-# the launcher's process-tuning presets (launcher.TUNING_PRESETS; a test keeps the two equal)
+# the launcher's process-tuning presets (run_plan.TUNING_PRESETS; a test keeps the two equal)
 TUNING_NAMES = ("none", "realtime")
 SHARED_MUST_AGREE = ("rate_hz",)  # the nodes' timelines must be the same one
 SCENARIO_PATH_VARIABLE = "RIG_SCENARIO_PATH"

@@ -5,6 +5,7 @@
     rig graph run realtime_1khz_demo --set duration=60.0 --domain-id 42
     rig graph run paper_case2_alpha_plus5 --controller ii --record bags/
     rig graph run paper_case1_nominal --controller external --domain-id 42   a controller of your own
+    rig graph run realtime_1khz_demo --dry-run       the run plan: nodes, parameters, counts, tuning
     rig graph show paper_case1_nominal --set plant_node.alpha_scale=1.1   the params file it would use
     rig graph params controller_node                 parameter table (name, default, unit, meaning)
 """
@@ -21,7 +22,7 @@ import yaml
 from suspension_rig.errors import RigError
 
 if TYPE_CHECKING:
-    from suspension_rig.scenario import Scenario
+    from suspension_rig.run_plan import RunPlan
 
 EPILOG = """\
 --set takes node.parameter=value (value in YAML: 2000.0, true, [0.0, 0.0]); a name without a node
@@ -95,12 +96,13 @@ def _sets_controller(overrides: list[str]) -> bool:
                         "all.controller"})
 
 
-def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Path | None]]:
-    """Every run of `graph run` validated before the first starts: (law, scenario, bag dir,
+def plan_runs(args: argparse.Namespace) -> list[tuple[RunPlan, Path | None]]:
+    """Every run of `graph run` planned before the first starts (``run_plan.plan_run``): (plan,
     log dir). A bad law, parameter or destination is a RigError here, with nothing started."""
     from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
     from suspension_rig.destinations import bag_destination_problem, output_dir_problem
-    from suspension_rig.scenario import CONTROLLER_NODE, ScenarioError
+    from suspension_rig.run_plan import SCENARIO_TUNING, InvalidScenarioError, plan_run
+    from suspension_rig.scenario import CONTROLLER_NODE
 
     sc = _scenario(args.scenario, args.set)
     compared = list(sc.rig.controllers or (sc.controller,))
@@ -116,14 +118,9 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
         problem = output_dir_problem(args.log_dir, "--log-dir")
         if problem:
             raise RigError(problem)
+    domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
     runs = []
     for law in laws:
-        try:
-            # external: the device under test is not the rig's node, its law is not the rig's to set
-            run_sc = (sc if law == EXTERNAL_CONTROLLER
-                      else sc.with_overrides({f"{CONTROLLER_NODE}.controller": law}))
-        except ScenarioError as exc:
-            raise RigError(f"--controller {law}: {exc}") from None
         record_dir = Path(args.record) / sc.name / law if args.record else None
         log_dir = Path(args.log_dir) / sc.name / law if args.log_dir else None
         if record_dir is not None:
@@ -134,7 +131,17 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
             problem = output_dir_problem(log_dir, "log directory")
             if problem:
                 raise RigError(problem)
-        runs.append((law, run_sc, record_dir, log_dir))
+        external = law == EXTERNAL_CONTROLLER
+        try:
+            # external: the device under test is not the rig's node, its law is not the rig's to set
+            plan = plan_run(sc, domain_id=domain_id, record_dir=record_dir, view=args.view,
+                            overrides=None if external else {f"{CONTROLLER_NODE}.controller": law},
+                            tuning=args.tuning or SCENARIO_TUNING, external_controller=external)
+        except InvalidScenarioError as exc:  # --set was valid alone: the law is not
+            raise RigError(f"--controller {law}: {exc}") from None
+        runs.append((plan, log_dir))
+    if args.dry_run:
+        return runs  # nothing is created
     # the checks above look at permissions; making the parent folders (which the runs would make
     # anyway) proves them, before any node starts (/proc, a read-only or full disk)
     for folder, option in ((args.record, "--record"), (args.log_dir, "--log-dir")):
@@ -149,19 +156,21 @@ def plan_runs(args: argparse.Namespace) -> list[tuple[str, Any, Path | None, Pat
 
 def cmd_run(args: argparse.Namespace) -> int:
     from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
-    from suspension_rig.launcher import GraphRunError, run_scenario
+    from suspension_rig.launcher import GraphRunError, run
 
     runs = plan_runs(args)
-    domain_id = args.domain_id if args.domain_id is not None else _default_domain_id()
+    if args.dry_run:
+        for index, (plan, _log_dir) in enumerate(runs, start=1):
+            print(f"[{index}/{len(runs)}] " + plan.describe())
+        return 0
     say = _progress(args.quiet)
     failed: list[str] = []
     invalid: list[str] = []
-    for index, (law, run_sc, record_dir, log_dir) in enumerate(runs, start=1):
+    for index, (plan, log_dir) in enumerate(runs, start=1):
+        run_sc, law, record_dir = plan.scenario, plan.controller, plan.bag.directory if plan.bag else None
         print(f"[{index}/{len(runs)}] {run_sc.name}: {law}", file=sys.stderr, flush=True)
         try:
-            result = run_scenario(run_sc, domain_id=domain_id, record_dir=record_dir, progress=say,
-                                  log_dir=log_dir, process_tuning=run_tuning(args.tuning, run_sc),
-                                  view=args.view, external_controller=law == EXTERNAL_CONTROLLER)
+            result = run(plan, progress=say, log_dir=log_dir)
         except GraphRunError as exc:
             print(f"rig graph run: {law}: {str(exc).splitlines()[0]}", file=sys.stderr, flush=True)
             # the logs' tails say where a node failed; an invalid run's reason is in the line above
@@ -191,12 +200,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     if problems:
         raise RigError("; ".join(problems), code=1)
     return 0
-
-
-def run_tuning(option: str | None, sc: Scenario) -> str:
-    """The process tuning of a run: ``--tuning`` if given, else what the scenario file asks for
-    (``rig.tuning``), else none."""
-    return option or sc.rig.tuning or "none"
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -277,6 +280,9 @@ def register(subparsers: Any) -> None:
                           "default: /tmp/rig-SCENARIO-xxxx, removed after a valid run, kept and named "
                           "after a failed or interrupted one (docs/nodes.md, Logs)")
     run.add_argument("--quiet", action="store_true", help="only the result line of each run")
+    run.add_argument("--dry-run", action="store_true",
+                     help="print each run's plan (nodes, their parameters and tuning, startup counts, "
+                          "pipeline, domain, bag, the params file) and start nothing")
     run.add_argument("--tuning", choices=("none", "realtime"), default=None,
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
                           "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning); "

@@ -13,7 +13,7 @@ from suspension_rig.scenario import PLANT_NODE
 
 
 def fault_busy_domain(settings: FaultSettings) -> FaultRow:
-    from suspension_rig.launcher import with_run_id
+    from suspension_rig.run_plan import with_run_id
 
     with Session(BUSY_DOMAIN, settings) as s:
         # a rig node on the domain that no launcher of this machine holds (started by hand):

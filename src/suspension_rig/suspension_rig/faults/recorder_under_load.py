@@ -21,7 +21,7 @@ BUSY_LOOP = "while True: pass"  # one CPU's worth of load beside the rig (killed
 def _sent_vs_recorded(run: GraphRun, contents: BagContents
                       ) -> tuple[dict[str, tuple[int, int]], list[str]]:
     """topic -> (sent, in the bag by rosbags), and the topics the bag holds fewer of."""
-    from suspension_rig.launcher import sent_by_nodes
+    from suspension_rig.recorder_stop import sent_by_nodes
 
     sent = sent_by_nodes(run.result) if run.result is not None else {}
     pairs = {topic: (entry.count, contents.count(topic)) for topic, entry in sorted(sent.items())}

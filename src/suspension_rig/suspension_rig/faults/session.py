@@ -209,7 +209,7 @@ class Session:
         """A domain id for a process that needs a number: the given one, or a free one (probed)."""
         if self.settings.domain_id != "auto":
             return int(self.settings.domain_id)
-        from suspension_rig.launcher import claim_domain
+        from suspension_rig.domain_claim import claim_domain
 
         domain_id, lock = claim_domain("auto", lambda _m: None)
         lock.release()  # the launcher in the subprocess takes it

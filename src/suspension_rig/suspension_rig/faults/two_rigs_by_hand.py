@@ -17,7 +17,8 @@ from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE
 
 
 def fault_two_rigs_by_hand(settings: FaultSettings) -> FaultRow:
-    from suspension_rig.launcher import DomainLock, claim_domain, with_run_id
+    from suspension_rig.domain_claim import DomainLock, claim_domain
+    from suspension_rig.run_plan import with_run_id
 
     with Session(TWO_RIGS_BY_HAND, settings) as s:
         # the launcher's lock is held by this fault while its hand-started rigs run, so that no
