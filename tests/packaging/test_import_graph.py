@@ -8,6 +8,7 @@ under ``if TYPE_CHECKING:`` are left out (they never run).
 from __future__ import annotations
 
 import ast
+from functools import lru_cache
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -25,6 +26,7 @@ RESHAPING = {"with_overrides", "with_startup_counts", "with_pipeline", "with_run
 LINE_LIMIT = 600
 
 
+@lru_cache(maxsize=1)
 def _module_files() -> dict[str, Path]:
     files = {}
     for package in PACKAGES:
@@ -69,6 +71,7 @@ def _imports(name: str, path: Path, known: set[str]) -> set[str]:
     return found
 
 
+@lru_cache(maxsize=1)
 def _graph() -> dict[str, set[str]]:
     files = _module_files()
     return {name: _imports(name, path, set(files)) for name, path in files.items()}

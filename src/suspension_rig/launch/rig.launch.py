@@ -10,9 +10,10 @@
 or a YAML file. The scenario is validated and its ROS params file written without the ``rig:``
 section (rcl refuses a section without ros__parameters) into the launch's log directory
 (``launch.logging.launch_config.log_dir``, under ``ROS_LOG_DIR``); every node gets it with
-``--params-file``, with one ``run_id`` for all. Which nodes, their parameters and the stop order
-come from ``suspension_rig.launch_plan`` (shared with ``rig graph run``); this file only turns
-them into launch actions. The stop order: the plant exits when it has finished ``duration``;
+``--params-file``, with one ``run_id`` for all. Which nodes, their parameters and tuning come
+from the run plan (``suspension_rig.run_plan.plan_run``, the plan ``rig graph run`` carries out
+too; ``rig graph run SCENARIO --dry-run`` prints it), the stop order from
+``suspension_rig.launch_plan``; this file only turns them into launch actions. The stop order: the plant exits when it has finished ``duration``;
 then the road and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later);
 when both have exited, the recorder; when it has exited, the launch shuts down. A node that
 exits before the plant is done is logged as a failure. (Ctrl-C in the terminal still reaches

@@ -1,8 +1,9 @@
 """The rig graph's nodes: which processes a run starts, in what order, with which extra parameters,
 and in what stages they are stopped.
 
-The one definition both ways of starting the graph use: the launcher (``run_scenario``, processes
-of its own) and the launch file (``launch_plan`` -> ``rig.launch.py``, processes of ``ros2 launch``).
+The one definition the run plan (``run_plan.plan_run``) takes its nodes from, and so both ways of
+starting the graph: the launcher (``launcher.run``, processes of its own) and the launch file
+(``launch_plan`` -> ``rig.launch.py``, processes of ``ros2 launch``).
 """
 
 from __future__ import annotations
