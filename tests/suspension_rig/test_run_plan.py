@@ -5,7 +5,7 @@ The plan is checked against the rules it applies, each written out here the long
 startup counts, the pipeline and the run id applied one after the other, as the launcher did
 before the plan existed); the launcher is run on a plan with its process start faked, with
 ``Scenario.with_overrides`` made to fail: what it starts and the params file it writes must be
-the plan's, and it must not reshape the scenario on the way.
+the plan's, and no code of the scenario or of the planning may run on the way (a call trace).
 """
 
 from __future__ import annotations
@@ -173,8 +173,21 @@ def test_the_launcher_starts_the_plan_as_planned_and_never_reshapes_the_scenario
     monkeypatch.setattr(launcher, "DomainProbe", _FakeProbe)
     monkeypatch.setattr(launcher, "clean_fastdds_shm", lambda: None)
     monkeypatch.setattr(launcher.subprocess, "Popen", _FakeProcess)
-    with pytest.raises(GraphRunError) as failed:  # fake nodes that exit at once: a failed run
-        launcher.run(plan, log_dir=tmp_path / "logs")
+    entered: set[str] = set()
+
+    def trace(frame: Any, event: str, _arg: Any) -> None:
+        if event == "call":
+            entered.add(frame.f_globals.get("__name__", ""))
+
+    sys.setprofile(trace)
+    try:
+        with pytest.raises(GraphRunError) as failed:  # fake nodes that exit at once: a failed run
+            launcher.run(plan, log_dir=tmp_path / "logs")
+    finally:
+        sys.setprofile(None)
+    # the plan is plain data by now: the launcher runs no code of the scenario or of the planning
+    assert "suspension_rig.launcher" in entered and "suspension_rig.node_supervision" in entered
+    assert not entered & {"suspension_rig.scenario", "suspension_rig.run_plan"}, sorted(entered)
     result = failed.value.result
     assert result.run_id == plan.run_id and result.domain_id == 171
     params_file = yaml.safe_load(result.params_file.read_text())

@@ -13,10 +13,11 @@ section (rcl refuses a section without ros__parameters) into the launch's log di
 ``--params-file``, with one ``run_id`` for all. Which nodes, their parameters and tuning come
 from the run plan (``suspension_rig.run_plan.plan_run``, the plan ``rig graph run`` carries out
 too; ``rig graph run SCENARIO --dry-run`` prints it), the stop order from
-``suspension_rig.launch_plan``; this file only turns them into launch actions. The stop order: the plant exits when it has finished ``duration``;
-then the road and controller nodes are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later);
-when both have exited, the recorder; when it has exited, the launch shuts down. A node that
-exits before the plant is done is logged as a failure. (Ctrl-C in the terminal still reaches
+``suspension_rig.launch_plan``; this file only turns them into launch actions. The stop
+order: the plant exits when it has finished ``duration``; then the road and controller nodes
+are stopped (SIGINT, SIGTERM after 8 s, SIGKILL 3 s later); when both have exited, the
+recorder; when it has exited, the launch shuts down. A node that exits before the plant is
+done is logged as a failure. (Ctrl-C in the terminal still reaches
 every node at once.) ``view:=true`` also starts ``view_node``, the Foxglove live view on
 ``view_port`` (8765) of 127.0.0.1 (docs/live_view.md); it is stopped with road and controller.
 ``controller:=external`` starts no controller: the plant waits up to its ``startup_timeout`` for

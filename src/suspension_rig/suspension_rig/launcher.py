@@ -75,8 +75,8 @@ from suspension_rig.recorder_stop import check_bag_complete, record_verdict
 from suspension_rig.run_plan import AUTO_DOMAIN, RunPlan, plan_run
 from suspension_rig.run_plan import resolve_tuning as resolve_tuning  # the benchmarks' import
 from suspension_rig.run_result import GraphRunError as GraphRunError
-from suspension_rig.run_result import GraphRunResult, NodeOutcome, raise_for_outcome
-from suspension_rig.scenario import PLANT_NODE, Scenario
+from suspension_rig.run_result import GraphRunResult, NodeOutcome, quiet, raise_for_outcome
+from suspension_rig.scenario import Scenario
 from suspension_rig.start_checks import check_can_start
 
 Progress = Callable[[str], None]
@@ -115,7 +115,7 @@ def run(plan: RunPlan, *, progress: Progress | None = None, log_dir: Path | None
 
     ``log_dir``: where the params file and one log per node go (a new temporary directory if
     None, removed after a valid run)."""
-    say = progress or (lambda _message: None)
+    say = progress or quiet
     if plan.domain_id is None:
         raise RigError("the launcher needs a ROS_DOMAIN_ID (0..232 or auto) in the run plan")
     check_can_start(plan)
@@ -123,7 +123,7 @@ def run(plan: RunPlan, *, progress: Progress | None = None, log_dir: Path | None
     domain_id, lock = claim_domain(plan.domain_id, say, probe=auto)  # "auto" probed while choosing
     probe = None if auto else DomainProbe(domain_id)
     own_log_dir = not log_dir
-    log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{plan.scenario.name}-"))
+    log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix=f"rig-{plan.name}-"))
     try:
         return _run_claimed(plan, domain_id, log_dir, own_log_dir, say, probe)
     except DomainBusyError:
@@ -142,10 +142,10 @@ def run(plan: RunPlan, *, progress: Progress | None = None, log_dir: Path | None
 
 def external_controller_wait(plan: RunPlan, domain_id: int) -> str:
     """The terminal line saying what the rig waits for when the controller is not its own."""
-    timeout = plan.scenario.effective(PLANT_NODE)["startup_timeout"]
-    return (f"waiting up to {timeout:g} s for an external controller on ROS_DOMAIN_ID {domain_id}: a node "
-            f"subscribing to {PLANT_STATE_TOPIC} (PlantState) and publishing {CONTROLLER_COMMAND_TOPIC} "
-            f"(ValveCommand), contract version {CONTRACT_VERSION} (docs/controller_contract.md)")
+    return (f"waiting up to {plan.startup_timeout:g} s for an external controller on ROS_DOMAIN_ID "
+            f"{domain_id}: a node subscribing to {PLANT_STATE_TOPIC} (PlantState) and publishing "
+            f"{CONTROLLER_COMMAND_TOPIC} (ValveCommand), contract version {CONTRACT_VERSION} "
+            "(docs/controller_contract.md)")
 
 
 def _started_line(name: str, pid: int, tuning: str) -> str:
@@ -184,20 +184,17 @@ def _start_nodes(plan: RunPlan, params_file: Path, log_dir: Path, env: Mapping[s
 
 def _run_claimed(plan: RunPlan, domain_id: int, log_dir: Path, own_log_dir: bool, say: Progress,
                  probe: DomainProbe | None) -> GraphRunResult:
-    sc = plan.scenario
     log_dir.mkdir(parents=True, exist_ok=True)
-    params_file = sc.write_params_file(log_dir / f"{sc.name}.params.yaml")
+    params_file = log_dir / f"{plan.name}.params.yaml"
+    params_file.write_text(plan.params_text)
     result = GraphRunResult(
-        scenario=sc.name, controller=plan.controller, mode=sc.mode, domain_id=domain_id,
+        scenario=plan.name, controller=plan.controller, mode=plan.mode, domain_id=domain_id,
         params_file=params_file, log_dir=log_dir,
         record_dir=plan.bag.directory if plan.bag else None, run_id=plan.run_id,
     )
     env = ros_process_environment(domain_id, log_dir / "ros")
     env[PARENT_PID_VARIABLE] = str(os.getpid())
-    say(
-        f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for {sc.duration:g} s "
-        f"({sc.steps} steps), ROS_DOMAIN_ID {domain_id}, run {plan.run_id}, logs in {log_dir}"
-    )
+    say(f"{plan.headline}, ROS_DOMAIN_ID {domain_id}, run {plan.run_id}, logs in {log_dir}")
     processes: dict[str, subprocess.Popen] = {}
     started_at = time.monotonic()
     previous_sigterm = sigterm_as_interrupt()

@@ -31,8 +31,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Collection, Iterable, Mapping
 
-import yaml
-
 from rig_runtime.controller_contract import EXTERNAL_CONTROLLER
 from rig_runtime.node_parameters import PROCESS_TUNING_VARIABLE, RECORDER_FLUSH_LIMIT, ProcessTuning
 from rig_runtime.rig_topics import CONTROLLER_COMMAND as CONTROLLER_COMMAND_TOPIC
@@ -252,26 +250,23 @@ def check_domain_id(domain_id: int | str | None) -> None:
 
 @dataclass(frozen=True)
 class NodePlan:
-    """One node process: its ROS name, its module (``python -m``; package and executable for
-    ``ros2 run``), the parameters it gets beyond the params file, and its process tuning."""
+    """One node process: its ROS name, its module (``python -m``; ``package`` and ``executable``
+    for ``ros2 run``), the parameters it gets beyond the params file, its process tuning and
+    what its environment gets on top of the run's (``RIG_PROCESS_TUNING``)."""
 
     name: str
     module: str
+    package: str
+    executable: str
     parameters: Mapping[str, Any]  # read-only
-    tuning: str = ""  # RIG_PROCESS_TUNING text ("": none)
+    tuning: str  # RIG_PROCESS_TUNING text ("": none)
+    environment: tuple[tuple[str, str], ...]
 
-    @property
-    def package(self) -> str:
-        return GraphNode(self.name, self.module).package
-
-    @property
-    def executable(self) -> str:
-        return GraphNode(self.name, self.module).executable
-
-    @property
-    def environment(self) -> tuple[tuple[str, str], ...]:
-        """What the node's environment gets on top of the run's."""
-        return ((PROCESS_TUNING_VARIABLE, self.tuning),) if self.tuning else ()
+    @classmethod
+    def of(cls, node: GraphNode, tuning: str) -> "NodePlan":
+        environment = ((PROCESS_TUNING_VARIABLE, tuning),) if tuning else ()
+        return cls(node.name, node.module, node.package, node.executable,
+                   MappingProxyType(dict(node.parameters)), tuning, environment)
 
 
 @dataclass(frozen=True)
@@ -298,6 +293,14 @@ class RunPlan:
     bag: BagPlan | None
     wall_timeout: float  # [s]
     external_controller: bool
+    # what the launcher reads, as plain values: it never asks the scenario
+    name: str  # the scenario's
+    mode: str  # lockstep | realtime
+    controller: str  # the law the run's controller runs (``external`` when it is not the rig's)
+    pipeline_steps: int  # d
+    startup_timeout: float  # [s] the plant's wait for the other nodes (an external controller)
+    params_text: str  # the ROS params file every node gets
+    headline: str  # one line: scenario, law, mode, rate, duration, steps
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -305,15 +308,6 @@ class RunPlan:
 
     def node(self, name: str) -> NodePlan:
         return next(n for n in self.nodes if n.name == name)
-
-    @property
-    def controller(self) -> str:
-        """The law the run's controller runs (``external`` when it is not the rig's)."""
-        return EXTERNAL_CONTROLLER if self.external_controller else self.scenario.controller
-
-    @property
-    def pipeline_steps(self) -> int:
-        return plant_pipeline_steps(self.scenario)
 
     def startup_counts(self) -> dict[str, dict[str, int]]:
         """node -> its ``startup_*`` parameters, as planned."""
@@ -353,8 +347,7 @@ class RunPlan:
             lines.append(f"  bag: {self.bag.directory}, checked against what the nodes sent on every "
                          f"topic but {', '.join(sorted(self.bag.left_out))}")
         lines.append("  params file:")
-        text = yaml.safe_dump(self.params_document(), sort_keys=False)
-        lines.extend("    " + line for line in text.splitlines())
+        lines.extend("    " + line for line in self.params_text.splitlines())
         return "\n".join(lines)
 
 
@@ -398,8 +391,7 @@ def plan_run(
     except ScenarioError as exc:
         raise InvalidScenarioError(str(exc)) from None
     nodes = tuple(
-        NodePlan(node.name, node.module, MappingProxyType(dict(node.parameters)),
-                 node_tuning(per_node, node.name))
+        NodePlan.of(node, node_tuning(per_node, node.name))
         for node in graph_nodes(record_dir if with_recorder else None, view_values,
                                 controller=not external_controller))
     # a recorded run: the plant may wait at its end for a recorder that lags (RECORDER_FLUSH_LIMIT)
@@ -411,4 +403,10 @@ def plan_run(
         tuning=MappingProxyType(per_node),
         view=MappingProxyType(view_values) if view_values is not None else None,
         bag=bag, wall_timeout=timeout, external_controller=external_controller,
+        name=sc.name, mode=sc.mode,
+        controller=EXTERNAL_CONTROLLER if external_controller else sc.controller,
+        pipeline_steps=plant_pipeline_steps(sc),
+        startup_timeout=float(sc.effective(PLANT_NODE)["startup_timeout"]), params_text=sc.params_text(),
+        headline=(f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for "
+                  f"{sc.duration:g} s ({sc.steps} steps)"),
     )

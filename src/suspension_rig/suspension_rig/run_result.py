@@ -100,6 +100,10 @@ class GraphRunResult:
         return bool(self.failures) and all(f.startswith(marks) for f in self.failures)
 
 
+def quiet(_message: str) -> None:
+    """The progress callback of a caller who asked for none."""
+
+
 def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
     """The end of a node's log, indented, without its progress lines ("" if unreadable)."""
     try:

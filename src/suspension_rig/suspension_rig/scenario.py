@@ -134,12 +134,16 @@ class Scenario:
                 doc[section] = {"ros__parameters": {k: _yaml_value(v) for k, v in sorted(values.items())}}
         return doc
 
+    def params_text(self) -> str:
+        """The ROS params file's text: a header naming the scenario, then ``params_document``."""
+        source = self.path or "a dict"
+        header = f"# rig scenario {self.name} (generated from {source}; the rig: section is left out)\n"
+        return header + yaml.safe_dump(self.params_document(), sort_keys=False)
+
     def write_params_file(self, path: Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        source = self.path or "a dict"
-        header = f"# rig scenario {self.name} (generated from {source}; the rig: section is left out)\n"
-        path.write_text(header + yaml.safe_dump(self.params_document(), sort_keys=False))
+        path.write_text(self.params_text())
         return path
 
 
