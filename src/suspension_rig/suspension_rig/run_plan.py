@@ -59,6 +59,8 @@ TUNING_PRESETS = {"none": {}, "realtime": REALTIME_TUNING}
 # not a preset: the tuning the scenario file asks for (rig.tuning), else none
 SCENARIO_TUNING = "scenario"
 
+# the parameters by which a node waits for its readers before its first message
+STARTUP_COUNTS = ("startup_subscribers", "startup_observers", "startup_sample_readers")
 DOMAIN_IDS = range(0, 233)
 AUTO_DOMAIN = "auto"
 # lockstep rate assumed for the default wall timeout: a hung run is caught late, a slow one is never
@@ -315,8 +317,7 @@ class RunPlan:
         for name in (ROAD_NODE, CONTROLLER_NODE, PLANT_NODE):
             if name in self.names:
                 values = self.scenario.effective(name)
-                counts[name] = {k: int(v) for k, v in sorted(values.items())
-                                if k.startswith("startup_") and k != "startup_timeout"}
+                counts[name] = {k: int(values[k]) for k in STARTUP_COUNTS if k in values}
         return counts
 
     def params_document(self) -> dict[str, Any]:
