@@ -75,7 +75,8 @@ from suspension_rig.recorder_stop import check_bag_complete, record_verdict
 from suspension_rig.run_plan import AUTO_DOMAIN, RunPlan, plan_run
 from suspension_rig.run_plan import resolve_tuning as resolve_tuning  # the benchmarks' import
 from suspension_rig.run_result import GraphRunError as GraphRunError
-from suspension_rig.run_result import GraphRunResult, NodeOutcome, quiet, raise_for_outcome
+from suspension_rig.run_result import GraphRunResult as GraphRunResult
+from suspension_rig.run_result import NodeOutcome, quiet, raise_for_outcome
 from suspension_rig.scenario import Scenario
 from suspension_rig.start_checks import check_can_start
 
