@@ -72,7 +72,8 @@ def test_external_controller_run_records_a_valid_bag_naming_it(
             message = typestore.deserialize_cdr(raw, connection.msgtype)
             messages.setdefault(connection.topic, []).append(message)
     states, commands = messages["/plant/state"], messages["/controller/command"]
-    assert len(states) == 801
+    # every step's state once at least (a lockstep plant re-sends a state whose answer is slow)
+    assert sorted({s.step for s in states}) == list(range(801))
     answered = {c.state_step for c in commands}
     assert answered >= {s.step for s in states[:-1]}  # every state the plant integrated with
     assert {c.controller for c in commands} == {"skyhook"}
