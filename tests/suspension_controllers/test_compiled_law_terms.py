@@ -51,12 +51,12 @@ def assert_close_to_scale(got, expected, rtol: float, what: str) -> None:
 def test_compiled_terms_equal_the_generated_ones_on_arrays(name, gains):
     args = random_arguments(np.random.default_rng(2), 400)
     expected = getattr(generated_laws, name)(*args, NOMINAL, gains)
-    got = law_terms(name, VECTOR, "compiled")(*args, NOMINAL, gains)
+    got = getattr(law_terms(VECTOR, "compiled"), name)(*args, NOMINAL, gains)
     assert len(got) == len(expected)
     assert_close_to_scale(got, expected, 1e-12, name)
     # a scalar theta (the nominal laws pass one) is broadcast to the members
     theta_scalar = [*args[:7], NOMINAL.theta, *args[8:]]
-    assert_close_to_scale(law_terms(name, VECTOR, "compiled")(*theta_scalar, NOMINAL, gains),
+    assert_close_to_scale(getattr(law_terms(VECTOR, "compiled"), name)(*theta_scalar, NOMINAL, gains),
                           getattr(generated_laws, name)(*theta_scalar, NOMINAL, gains), 1e-12, name)
 
 
@@ -75,13 +75,13 @@ def test_a_batch_run_is_the_same_with_compiled_or_numpy_law_terms(law):
 
 def test_the_path_is_chosen_by_ops_and_kernel():
     name = "backstepping_terms"
-    assert law_terms(name, SCALAR) is generated_laws.backstepping_terms  # floats: always Python
-    assert law_terms(name, SCALAR, "compiled") is generated_laws.backstepping_terms
-    assert law_terms(name, VECTOR, "numpy") is generated_laws.backstepping_terms
-    assert law_terms(name, VECTOR) is law_terms(name, VECTOR, "compiled")
-    assert law_terms(name, VECTOR) is not generated_laws.backstepping_terms
+    assert getattr(law_terms(SCALAR), name) is generated_laws.backstepping_terms  # floats: always Python
+    assert getattr(law_terms(SCALAR, "compiled"), name) is generated_laws.backstepping_terms
+    assert getattr(law_terms(VECTOR, "numpy"), name) is generated_laws.backstepping_terms
+    assert getattr(law_terms(VECTOR), name) is getattr(law_terms(VECTOR, "compiled"), name)
+    assert getattr(law_terms(VECTOR), name) is not generated_laws.backstepping_terms
     with pytest.raises(ValueError, match="batch kernel must be one of auto, numpy, compiled"):
-        law_terms(name, VECTOR, "gpu")
+        getattr(law_terms(VECTOR, "gpu"), name)
 
 
 def test_a_batch_restores_the_controllers_kernel_and_mask():
@@ -100,9 +100,11 @@ def test_gains_a_law_lacks_are_nan_in_the_compiled_tuple():
 def test_without_numba_the_batch_law_runs_on_numpy(monkeypatch):
     monkeypatch.setattr(compiled_integrator, "available", lambda: False)
     compiled_law_terms._compiled_terms.cache_clear()
+    compiled_law_terms._compiled_term_sets.cache_clear()
     try:
-        assert law_terms("immersion_invariance_terms", VECTOR) is generated_laws.immersion_invariance_terms
+        assert law_terms(VECTOR).immersion_invariance_terms is generated_laws.immersion_invariance_terms
         with pytest.raises(RuntimeError, match=r"need numba \(pip install numba\)"):
-            law_terms("immersion_invariance_terms", VECTOR, "compiled")
+            law_terms(VECTOR, "compiled")
     finally:
         compiled_law_terms._compiled_terms.cache_clear()
+        compiled_law_terms._compiled_term_sets.cache_clear()

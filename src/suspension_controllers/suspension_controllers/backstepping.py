@@ -12,44 +12,47 @@ z3' = -(c3 + b3 h3^2) z3 - (A/(mu M_b)) z2 + mu gamma z4 + h3 r,
 z4' = -(c4 + b4 h4^2) z4 - mu gamma z3 + h4 r.
 The L(.) terms come from generated_laws (sympy). ``backstepping_terms`` is shared with the
 adaptive laws, which evaluate it with their estimate in place of theta.
+
+The law is these module functions, on floats or arrays; ``Backstepping`` runs them, and the
+compiled step (``numba_law_step``) compiles these same functions for floats.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Sequence
+from typing import ClassVar, NamedTuple, Sequence
 
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
-from suspension_controllers.base import Controller, LawEvaluation
-from suspension_controllers.compiled_law_terms import law_terms
+from suspension_controllers.base import LawEvaluation, LawFunctions, SourcedLaw
 from suspension_controllers.filter_target import TargetTerms, advance_filter, filter_rate, target_terms
-from suspension_controllers.gains import BacksteppingGains
+from suspension_controllers.gains import BacksteppingGains, ControllerGains
+from suspension_controllers.values import TermSets, Value
 
 
 class BacksteppingTerms(NamedTuple):
     target: TargetTerms
-    w3: Any  # flow factor [Pa^0.5]
-    w3c: Any  # clamped flow factor for denominators
-    q: Any  # x6 w3
-    w2: Any  # x5' the law assumes, -beta x5 - theta s + gamma q [Pa/s]
-    z3: Any
-    z4: Any
-    h3: Any
-    h4: Any
-    alpha4: Any
-    dz3_dxb: Any  # for the tuning-function update (affine in xb)
-    dalpha3_dx5: Any
-    dalpha3_dxb: Any
+    w3: Value  # flow factor [Pa^0.5]
+    w3c: Value  # clamped flow factor for denominators
+    q: Value  # x6 w3
+    w2: Value  # x5' the law assumes, -beta x5 - theta s + gamma q [Pa/s]
+    z3: Value
+    z4: Value
+    h3: Value
+    h4: Value
+    alpha4: Value
+    dz3_dxb: Value  # for the tuning-function update (affine in xb)
+    dalpha3_dx5: Value
+    dalpha3_dxb: Value
 
 
 def backstepping_terms(
-    x: Sequence[Any], xb: Any, theta: Any, g: BacksteppingGains, p: PlantParameters, ops: Ops,
-    kernel: str = "auto",
+    x: Sequence[Value], xb: Value, theta: Value, g: BacksteppingGains, p: PlantParameters, ops: Ops,
+    terms: TermSets,
 ) -> BacksteppingTerms:
     """Steps 1-4 of the backstepping design with the given theta (nominal or an estimate).
 
-    kernel: ``Controller.batch_kernel``, how the generated terms run on a batch."""
+    terms: ``generated_laws`` or its stand-in (``compiled_law_terms.law_terms``)."""
     x1, x2, x3, x4, x5, x6 = x
     tt = target_terms(x, xb, g, p, ops)
     w3 = flow_factor(x5, x6, p.p_s, ops)
@@ -58,8 +61,7 @@ def backstepping_terms(
     mu, gamma, area = p.mu, p.gamma, p.area
     w2 = -p.beta * x5 - theta * tt.s + gamma * q
     phi0, phi1, phi2, phi3 = tt.phi
-    generated_terms = law_terms("backstepping_terms", ops, kernel)
-    lie_fd, dfd_dx4, dfd_dxb, lie_alpha3, dalpha3_dx4, dalpha3_dx5, dalpha3_dxb = generated_terms(
+    lie_fd, dfd_dx4, dfd_dxb, lie_alpha3, dalpha3_dx4, dalpha3_dx5, dalpha3_dxb = terms.backstepping_terms(
         x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g
     )
     mu_gamma = mu * gamma
@@ -86,16 +88,28 @@ def backstepping_terms(
     )
 
 
-class FilteredLaw(Controller):
+def evaluate_backstepping(x: Sequence[Value], xb: Value, estimator: Value, p: PlantParameters,
+                          g: BacksteppingGains, ops: Ops, terms: TermSets) -> LawEvaluation:
+    """u = tau alpha4 / w3c with theta = the estimator state; errors z1..z4."""
+    bt = backstepping_terms(x, xb, estimator, g, p, ops, terms)
+    u = p.tau * bt.alpha4 / bt.w3c
+    return LawEvaluation(u, (bt.target.z1, bt.target.z2, bt.z3, bt.z4), estimator, bt)
+
+
+def filter_rates(x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, p: PlantParameters,
+                 g: ControllerGains, ops: Ops) -> tuple[Value, Value]:
+    """(xb', 0): the filter moves, the estimator state does not (``ev.aux.target``: steps 1-2)."""
+    return filter_rate(xb, x[2], ev.aux.target.e), estimator * 0.0
+
+
+def advance_filtered(x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, dt: float,
+                     p: PlantParameters, g: ControllerGains, ops: Ops) -> tuple[Value, Value]:
+    """xb after dt (exact), the estimator state as it is."""
+    return advance_filter(xb, x[2], ev.aux.target.e, dt, ops), estimator
+
+
+class FilteredLaw(SourcedLaw):
     """A law whose only continuous internal state is the nonlinear filter xb."""
-
-    def internal_rates(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation,
-                       ops: Ops) -> tuple[Any, Any]:
-        return filter_rate(xb, x[2], ev.aux.target.e), estimator * 0.0
-
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
-                ops: Ops) -> tuple[Any, Any]:
-        return advance_filter(xb, x[2], ev.aux.target.e, dt, ops), estimator
 
 
 class Backstepping(FilteredLaw):
@@ -105,8 +119,6 @@ class Backstepping(FilteredLaw):
     error_names = ("z1", "z2", "z3", "z4")
     gains_type = BacksteppingGains
     gains: BacksteppingGains
+    law: ClassVar[LawFunctions] = LawFunctions(
+        evaluate_backstepping, advance_filtered, filter_rates)
 
-    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
-        bt = backstepping_terms(x, xb, estimator, self.gains, self.params, ops, self.batch_kernel)
-        u = self.params.tau * bt.alpha4 / bt.w3c
-        return LawEvaluation(u, (bt.target.z1, bt.target.z2, bt.z3, bt.z4), estimator, bt)

@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, NamedTuple, Sequence
+from typing import Any, Callable, ClassVar, NamedTuple, Sequence
 
 import numpy as np
 
 from quarter_car_plant.elementwise import SCALAR, VECTOR, Ops
 from quarter_car_plant.model import STATE_NAMES
 from quarter_car_plant.parameters import PlantParameters
+from suspension_controllers.compiled_law_terms import law_terms
 from suspension_controllers.gains import ControllerGains
 from suspension_controllers.law_kernel import (
     DEFAULT_LAW_KERNEL,
@@ -34,6 +35,7 @@ from suspension_controllers.law_kernel import (
     compiled_step_module,
     resolve_law_kernel,
 )
+from suspension_controllers.values import Value
 
 
 class ControllerDivergedError(FloatingPointError):
@@ -43,20 +45,27 @@ class ControllerDivergedError(FloatingPointError):
 class LawEvaluation(NamedTuple):
     """What a law computes at one sample (floats or arrays)."""
 
-    u: Any  # valve command [m] (unit valve gain: 1 m per V)
-    errors: tuple[Any, ...]  # error coordinates, in the order of ``error_names``
-    theta: Any  # the theta the law used [Pa/m]
-    aux: Any = None  # law-specific terms the internal-state update needs
+    u: Value  # valve command [m] (unit valve gain: 1 m per V)
+    errors: tuple[Value, ...]  # error coordinates, in the order of ``error_names``
+    theta: Value  # the theta the law used [Pa/m]
+    # law-specific terms the internal-state update needs (each law's own named tuple)
+    aux: Any = None
 
 
-def state_components(x: Any) -> tuple[tuple[Any, ...], Ops]:
+#: what ``reset`` and ``step`` take as a state (module doc): 6 components, or an (N, 6) array
+StateInput = Sequence[Value] | np.ndarray
+#: the state split into its 6 components (``state_components``)
+Components = tuple[Value, ...]
+
+
+def state_components(x: StateInput) -> tuple[Components, Ops]:
     """Split a state into its 6 components (see module doc) and pick the matching ops.
 
     Non-finite or malformed states raise ValueError naming the bad component.
     """
     if isinstance(x, np.ndarray):
         if x.shape == (6,):
-            comps: tuple[Any, ...] = tuple(x.tolist())
+            comps: Components = tuple(x.tolist())
         elif x.ndim == 2 and x.shape[1] == 6:
             comps = tuple(np.asarray(x[:, i], dtype=float) for i in range(6))
         else:
@@ -95,13 +104,13 @@ def state_components(x: Any) -> tuple[tuple[Any, ...], Ops]:
     return comps, SCALAR
 
 
-def _finite_float_tuple(x: Any) -> bool:
+def _finite_float_tuple(x: object) -> bool:
     """x is a tuple of 6 finite Python floats (what ``state_components`` returns unchanged)."""
     return (type(x) is tuple and len(x) == 6 and all(type(c) is float for c in x)
             and math.isfinite(x[0] + x[1] + x[2] + x[3] + x[4] + x[5]))
 
 
-def _like(value: Any, template: Any, what: str) -> Any:
+def _like(value: object, template: Value, what: str) -> Value:
     """value as a float (scalar path) or as an array shaped like template (batch path)."""
     if isinstance(template, np.ndarray):
         out = np.array(np.broadcast_to(np.asarray(value, dtype=float), template.shape))
@@ -145,11 +154,11 @@ class Controller(ABC):
             )
         self.gains = gains
         self.t = 0.0
-        self._xb: Any = None
-        self._estimator: Any = None
+        self._xb: Value | None = None
+        self._estimator: Value | None = None
         self._last: LawEvaluation | None = None
-        self._last_x: tuple[Any, ...] | None = None
-        self._last_xb: Any = None
+        self._last_x: Components | None = None
+        self._last_xb: Value | None = None
         self.law_kernel = law_kernel
 
     # --- how the law runs on floats (law_kernel) ----------------------------------------------
@@ -166,8 +175,9 @@ class Controller(ABC):
         self._law_kernel_setting = str(value)
         # the compiled step's law id, or None: the Python code runs
         self._law_id: int | None = LAW_IDS.get(self.name) if kernel == "compiled" else None
-        self._law_step: Any = compiled_step_module().law_step if self._law_id is not None else None
-        self._law_vector: tuple[Any, Any, np.ndarray] | None = None
+        self._law_step: Callable[..., tuple[float, ...]] | None = (
+            compiled_step_module().law_step if self._law_id is not None else None)
+        self._law_vector: tuple[PlantParameters, ControllerGains, np.ndarray] | None = None
 
     def kernel_note(self) -> str:
         """How the law runs on floats, in words: "python", "compiled", or "python (no compiled
@@ -187,35 +197,36 @@ class Controller(ABC):
         if cached is None or cached[0] is not self.params or cached[1] is not self.gains:
             from suspension_controllers.compiled_law_terms import law_vector
 
-            cached = (self.params, self.gains, law_vector(self.params, self.gains))
+            cached = (self.params, self.gains, law_vector(self.params, self.gains, self.gains_type))
             self._law_vector = cached
         return self._law_id, cached[2]
 
     # --- the law (pure functions of the measured and internal state) ------------------------
 
     @abstractmethod
-    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
+    def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
         """u and the error coordinates at measured state x (6 components) and internal state."""
 
     def internal_rates(
-        self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, ops: Ops
-    ) -> tuple[Any, Any]:
+        self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, ops: Ops
+    ) -> tuple[Value, Value]:
         """(xb', estimator') of the continuous-time internal-state ODE (non-adaptive: 0)."""
         return xb * 0.0, estimator * 0.0
 
     def advance(
-        self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float, ops: Ops
-    ) -> tuple[Any, Any]:
+        self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, dt: float, ops: Ops
+    ) -> tuple[Value, Value]:
         """Internal state after dt with x held (exact where the ODE is linear in it)."""
         return xb, estimator
 
-    def estimator_from_estimate(self, x: Sequence[Any], theta_hat: Any, ops: Ops) -> Any:
+    def estimator_from_estimate(self, x: Sequence[Value], theta_hat: Value, ops: Ops) -> Value:
         """Estimator state that makes the law use theta_hat at x (adaptive I&I: minus beta1)."""
         return theta_hat
 
     # --- the running controller ---------------------------------------------------------------
 
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+    def reset(self, x: StateInput, t: float = 0.0, xb: Value | None = None,
+              theta_hat: Value | None = None) -> None:
         """Start from measured state x: xb defaults to x3, theta_hat to the nominal theta.
 
         ``theta_hat`` is the estimate the law uses (what ``internal_state()['theta_hat']``
@@ -231,7 +242,7 @@ class Controller(ABC):
         self._last = self.evaluate(comps, self._xb, self._estimator, ops)
         self._last_x, self._last_xb = comps, self._xb
 
-    def step(self, t: float, x: Any, dt: float) -> Any:
+    def step(self, t: float, x: StateInput, dt: float) -> Value:
         """u at (t, x); then the internal state advances over dt. Resets from x on first use.
 
         Raises ValueError for a malformed or non-finite x or dt, ControllerDivergedError when u or
@@ -245,7 +256,7 @@ class Controller(ABC):
         comps, ops = state_components(x)
         return self.step_components(t, comps, ops, dt)
 
-    def step_components(self, t: float, comps: tuple[Any, ...], ops: Ops, dt: float) -> Any:
+    def step_components(self, t: float, comps: Components, ops: Ops, dt: float) -> Value:
         """``step`` for a state already split and checked by ``state_components`` (six finite
         floats with SCALAR, or arrays with VECTOR) and a valid dt: the delay compensator's
         profile runs the law ten times a period on states it has checked itself."""
@@ -296,6 +307,12 @@ class Controller(ABC):
         self.t = float(t) + dt
         return float(u)
 
+    def float_internal_state(self) -> tuple[float, float]:
+        """(xb, estimator state) the next step starts from, on one plant, after ``reset``."""
+        if self._xb is None or self._estimator is None:
+            raise RuntimeError(f"{self.name}: float_internal_state() before reset()")
+        return float(self._xb), float(self._estimator)
+
     def record_compiled_step(self, x: tuple[float, ...], xb: float, xb_next: float,
                              estimator_next: float, ev: LawEvaluation) -> None:
         """Take the state a compiled step left (the delay compensator's period kernel too): ev at x
@@ -303,7 +320,7 @@ class Controller(ABC):
         self._xb, self._estimator = xb_next, estimator_next
         self._last, self._last_x, self._last_xb = ev, x, xb
 
-    def internal_state(self) -> dict[str, Any]:
+    def internal_state(self) -> dict[str, Value]:
         """The internal state at the last command, and what the next step starts from.
 
         Keys: ``u`` (last command), ``xb`` and ``theta_hat`` used for it, the error coordinates
@@ -320,7 +337,7 @@ class Controller(ABC):
         state["theta_hat_next"] = self.estimate(self._last_x, self._estimator, ops)
         return state
 
-    def estimate(self, x: Sequence[Any], estimator: Any, ops: Ops) -> Any:
+    def estimate(self, x: Sequence[Value], estimator: Value, ops: Ops) -> Value:
         """The theta the law would use at x with this estimator state."""
         return estimator
 
@@ -331,14 +348,62 @@ class Controller(ABC):
 class FilterlessController(Controller):
     """A law without the nonlinear filter: it reports xb = x3 and keeps its estimator state."""
 
-    def advance(self, x: Sequence[Any], xb: Any, estimator: Any, ev: LawEvaluation, dt: float,
-                ops: Ops) -> tuple[Any, Any]:
+    def advance(self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Value, Value]:
         return x[2], estimator
 
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+    def reset(self, x: StateInput, t: float = 0.0, xb: Value | None = None,
+              theta_hat: Value | None = None) -> None:
         super().reset(x, t, xb=None, theta_hat=theta_hat)
 
-    def internal_state(self) -> dict[str, Any]:
+    def internal_state(self) -> dict[str, Value]:
         state = super().internal_state()
         state["xb"] = self._last_x[2] if self._last_x is not None else state["xb"]
         return state
+
+
+def same_estimate(x: Sequence[Value], estimator: Value, g: ControllerGains, ops: Ops) -> Value:
+    """The theta a law uses is its estimator state (every law but adaptive I&I)."""
+    return estimator
+
+
+class LawFunctions(NamedTuple):
+    """A law as pure functions of floats or arrays, written once: ``SourcedLaw`` runs them, and the
+    compiled step (``numba_law_step``) compiles these same functions for floats. ``p``: the plant
+    parameters the law believes; ``g``: its gains (read by attribute); ``terms``: the generated
+    term sets (``values.TermSets``, from ``compiled_law_terms.law_terms``)."""
+
+    #: (x, xb, estimator, p, g, ops, terms) -> LawEvaluation
+    evaluate: Callable[..., LawEvaluation]
+    #: (x, xb, estimator, ev, dt, p, g, ops) -> (xb, estimator) after dt with x held
+    advance: Callable[..., tuple[Value, Value]]
+    #: (x, xb, estimator, ev, p, g, ops) -> (xb', estimator') of the continuous-time ODE
+    rates: Callable[..., tuple[Value, Value]]
+    #: (x, estimator, g, ops) -> the theta the law uses
+    estimate: Callable[..., Value] = same_estimate
+    #: (x, theta_hat, g, ops) -> the estimator state that makes the law use theta_hat
+    estimator_from_estimate: Callable[..., Value] = same_estimate
+
+
+class SourcedLaw(Controller):
+    """A law defined by its ``LawFunctions`` (the four model-based laws): the methods call them."""
+
+    law: ClassVar[LawFunctions]
+
+    def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
+        terms = law_terms(ops, self.batch_kernel)
+        return self.law.evaluate(x, xb, estimator, self.params, self.gains, ops, terms)
+
+    def internal_rates(self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation,
+                       ops: Ops) -> tuple[Value, Value]:
+        return self.law.rates(x, xb, estimator, ev, self.params, self.gains, ops)
+
+    def advance(self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, dt: float,
+                ops: Ops) -> tuple[Value, Value]:
+        return self.law.advance(x, xb, estimator, ev, dt, self.params, self.gains, ops)
+
+    def estimate(self, x: Sequence[Value], estimator: Value, ops: Ops) -> Value:
+        return self.law.estimate(x, estimator, self.gains, ops)
+
+    def estimator_from_estimate(self, x: Sequence[Value], theta_hat: Value, ops: Ops) -> Value:
+        return self.law.estimator_from_estimate(x, theta_hat, self.gains, ops)

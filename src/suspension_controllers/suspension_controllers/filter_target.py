@@ -13,16 +13,17 @@ Everything runs on floats or on numpy arrays (``ops`` from quarter_car_plant.ele
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.gains import TargetGains
+from suspension_controllers.values import V, Value
 
 
-def phi_derivatives(zeta: Any, m1: float, m2: float, ops: Ops) -> tuple[Any, Any, Any, Any]:
+def phi_derivatives(zeta: V, m1: float, m2: float, ops: Ops) -> tuple[V, V, V, V]:
     """phi, phi', phi'', phi''' at zeta (all derivatives in zeta).
 
     With d = zeta - clip(zeta, -m1, m1) (0 in the dead band, zeta -+ m1 outside), every branch
@@ -41,12 +42,12 @@ def phi_derivatives(zeta: Any, m1: float, m2: float, ops: Ops) -> tuple[Any, Any
     )
 
 
-def filter_rate(xb: Any, x3: Any, e: Any) -> Any:
+def filter_rate(xb: V, x3: V, e: V) -> V:
     """xb' = -e (xb - x3) [m/s]."""
     return -e * (xb - x3)
 
 
-def advance_filter(xb: Any, x3: Any, e: Any, dt: float, ops: Ops) -> Any:
+def advance_filter(xb: V, x3: V, e: V, dt: float, ops: Ops) -> V:
     """xb after dt with x3 and e held: the exact solution of the linear filter ODE."""
     return x3 + (xb - x3) * ops.exp(-e * dt)
 
@@ -54,16 +55,16 @@ def advance_filter(xb: Any, x3: Any, e: Any, dt: float, ops: Ops) -> Any:
 class TargetTerms(NamedTuple):
     """Steps 1-2 at one state (floats or arrays)."""
 
-    zeta: Any  # suspension travel x1 - x3 [m]
-    s: Any  # suspension velocity x2 - x4 [m/s]
-    phi: tuple[Any, Any, Any, Any]  # phi, phi', phi'', phi''' at zeta
-    e: Any  # filter rate eps0 + kappa1 phi [1/s]
-    z1: Any  # x1 - xb [m]
-    z2: Any  # x2 - alpha1 [m/s]
-    f_d: Any  # desired actuator force F_d [N]
+    zeta: Value  # suspension travel x1 - x3 [m]
+    s: Value  # suspension velocity x2 - x4 [m/s]
+    phi: tuple[Value, Value, Value, Value]  # phi, phi', phi'', phi''' at zeta
+    e: Value  # filter rate eps0 + kappa1 phi [1/s]
+    z1: Value  # x1 - xb [m]
+    z2: Value  # x2 - alpha1 [m/s]
+    f_d: Value  # desired actuator force F_d [N]
 
 
-def target_terms(x: Any, xb: Any, g: TargetGains, p: PlantParameters, ops: Ops) -> TargetTerms:
+def target_terms(x: Sequence[Value], xb: Value, g: TargetGains, p: PlantParameters, ops: Ops) -> TargetTerms:
     """z1, z2 and F_d of steps 1-2 for the physical state x (x1..x4 used) and filter state xb."""
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     zeta = x1 - x3
@@ -81,16 +82,28 @@ def target_terms(x: Any, xb: Any, g: TargetGains, p: PlantParameters, ops: Ops) 
     return TargetTerms(zeta, s, phi, e, z1, z2, f_d)
 
 
-def relaxation_factor(a: Any, dt: float) -> Any:
+def relaxation_factor(a: V, dt: float) -> V:
     """(1 - exp(-a dt)) / a, the weight of a constant forcing over dt in y' = -a y + c.
 
     Equals dt at a = 0 and stays accurate for |a dt| << 1 (series) and for a < 0 (growth).
     """
-    x = a * dt
-    if isinstance(x, np.ndarray):
+    if isinstance(a, np.ndarray):
+        x = a * dt
         small = np.abs(x) < 1e-6
         safe = np.where(small, 1.0, x)
-        return dt * np.where(small, 1.0 - 0.5 * x, -np.expm1(-safe) / safe)
+        weight: np.ndarray = dt * np.where(small, 1.0 - 0.5 * x, -np.expm1(-safe) / safe)
+        return weight
+    return scalar_relaxation_factor(a, dt)
+
+
+def scalar_relaxation_factor(a: float, dt: float) -> float:
+    """``relaxation_factor`` on a float: what the compiled step compiles in its place."""
+    x = a * dt
     if abs(x) < 1e-6:
         return dt * (1.0 - 0.5 * x)
     return dt * (-math.expm1(-x) / x)
+
+
+#: for the compiled step (floats only): the float form that stands in for an elementwise function
+#: whose array branch numba cannot compile
+FLOAT_FORMS = {relaxation_factor: scalar_relaxation_factor}

@@ -51,12 +51,10 @@ def resolve_law_kernel(value: Any) -> str:
 
 
 def _dependency_files() -> list[Path]:
-    # the files numba_law_step's kernels call into (their code is compiled into its cache)
-    from quarter_car_plant import numba_rk4_kernel
-    from suspension_controllers import compiled_law_terms, generated_laws_compiled, libm_pow
+    # the files numba_law_step's kernels run code from (compiled into its cache)
+    from suspension_controllers import numba_law_step
 
-    modules = (numba_rk4_kernel, generated_laws_compiled, libm_pow, compiled_law_terms)
-    return [Path(str(m.__file__)) for m in modules]
+    return numba_law_step.source_files()
 
 
 def dependency_digest() -> str:
@@ -76,10 +74,11 @@ def compiled_step_module() -> ModuleType:
     from suspension_controllers import numba_law_step
 
     digest = dependency_digest()
-    # every kernel defined there (a callee's own cache is loaded when a caller compiles)
+    # every cached kernel defined there (what they call is compiled into them, with no cache of its own)
     dispatchers = [value for value in vars(numba_law_step).values()
                    if hasattr(value, "_cache") and hasattr(value, "py_func")
-                   and value.py_func.__module__ == numba_law_step.__name__]
+                   and value.py_func.__module__ == numba_law_step.__name__
+                   and getattr(value._cache, "cache_path", None)]
     drop_stale_cache(dispatchers, Path(dispatchers[0]._cache.cache_path) / "numba_law_step.dependencies",
                      digest)
     return numba_law_step

@@ -1,244 +1,233 @@
-"""numba kernels for one controller's law step and for the delay compensator's period (``law_kernel``).
+"""numba kernels for one controller's law step, for the delay compensator's period and for a whole
+offline run, compiled from the laws' own Python source (``law_kernel``).
 
-Imported only by the compiled law path (numba takes ~0.4 s to import). Everything is floats:
+Imported only by the compiled law path (numba takes ~0.4 s to import). Nothing here restates a
+law: ``compile_shared`` compiles the functions a law is made of (its ``LawFunctions``: evaluate,
+advance, estimate, and what they call, down to filter_target and the servovalve's flow factor)
+from their code objects, with each global name that is a Python function bound to its compiled
+form, ``ops`` the float functions of ``elementwise.SCALAR`` (``numba_scalar_ops``) and ``terms``
+the generated L(.) terms compiled (``numba_law_terms``: ``generated_laws_compiled``, the
+generator's numba twin of generated_laws, emitted from the same sympy expressions). A changed
+law, a new gain or a new law function is therefore compiled as it is written; only the names a
+law reads its parameters by come from the dataclasses (``PlantParameters``, the law's
+``gains_type``).
 
-- ``law_step``: one law's ``evaluate`` + ``advance`` (``Controller.step_components``) for the four
-  model-based laws, ``LAW_IDS`` in ``law_kernel``: steps 1-2 (filter_target), the generated terms
-  (generated_laws_compiled), the law's algebra and the exact filter / estimator update, each
-  written with the operations of its Python source in the same order;
+- ``law_step``: one law's ``evaluate`` + ``advance`` (``Controller.step_components``);
 - ``period_step``: ``DelayCompensator.step`` for ``predictor`` and ``profile`` after the road
   estimate: the prediction over the d commands in flight (the plant's compiled
   ``single_profile_interval``, a held command being a constant profile, bit for bit the held
   interval) and the law once (``predictor``) or M times along the predicted substeps
-  (``profile``, the plant's ``single_free_substep`` between them): one call per period.
+  (``profile``, the plant's ``single_free_substep`` between them): one call per period;
+- ``run_loop``: ``suspension_sim.simulate``'s sample loop for one plant on the compiled RK4
+  kernel and a law without compensation, the whole run in one call (``offline_run``).
 
 Bit for bit the Python path: no fast-math (no reassociation, no fused multiply-add), the
 libm's exp, expm1 and pow (``libm_pow`` for the generated terms' powers, which numba would
-multiply out), and min/max/where written as Python evaluates them. What differs is only how a
-diverging loop is reported: Python raises OverflowError from ``**`` and ``math.exp`` where these
-kernels produce inf, so a loop that overflows is reported as diverged by the finiteness checks
-(possibly a step later, if an intermediate inf cancels).
+multiply out), and min/max/where as Python evaluates them (``numba_scalar_ops``). What differs is
+only how a diverging loop is reported: Python raises OverflowError from ``**`` and ``math.exp``
+where these kernels produce inf, so a loop that overflows is reported as diverged by the
+finiteness checks (possibly a step later, if an intermediate inf cancels).
 
-The plant parameters and gains come as one float64 vector (``law_vector``: the fields of
-``compiled_law_terms.LawPlant`` then ``LawGains``), which the kernels turn into those named tuples
-(the generated terms read ``p.m_b``, ``g.c1``): numba types a vector argument in well under a
-microsecond, where typing two named tuples of 14 floats costs ~10 us a call. numba's cache checks only
-the timestamp of the file defining a function, so an edit of a file these kernels call into would
-go unnoticed by their cache; ``law_kernel`` drops this module's cache when any of those files
-changes (``DEPENDENCIES``).
+The plant parameters and gains come as one float64 vector (``compiled_law_terms.law_vector``:
+the fields of ``PlantParameters`` then of the law's gains type), which each law's step turns into
+named tuples by field name (its ``unpack``, generated from the dataclass fields below): numba
+types a vector argument in well under a microsecond, where typing two named tuples of 14 floats
+costs ~10 us a call. numba's cache checks only the timestamp of the file defining a function, so
+an edit of a file these kernels compile code from would go unnoticed by their cache;
+``law_kernel`` drops this module's cache when any of ``source_files()`` changes.
 """
 
+from __future__ import annotations
+
+import dataclasses
 import math
+import types
+from collections import namedtuple
+from pathlib import Path
+from typing import Callable
 
 import numba
+import numpy as np
 
-from quarter_car_plant.numba_rk4_kernel import single_free_substep, single_profile_interval
-from suspension_controllers import generated_laws_compiled
-from suspension_controllers.compiled_law_terms import LawGains, LawPlant
+from quarter_car_plant import numba_rk4_kernel, servovalve
+from quarter_car_plant.elementwise import Ops, ops_for
+from quarter_car_plant.numba_rk4_kernel import (
+    single_free_substep,
+    single_hold_interval,
+    single_profile_interval,
+)
+from quarter_car_plant.parameters import PlantParameters
+from suspension_controllers import (
+    compiled_law_terms,
+    filter_target,
+    generated_laws_compiled,
+    libm_pow,
+    numba_law_terms,
+    numba_scalar_ops,
+)
+from suspension_controllers.adaptive_backstepping import AdaptiveBackstepping
+from suspension_controllers.adaptive_immersion_invariance import AdaptiveImmersionInvariance
+from suspension_controllers.backstepping import Backstepping
+from suspension_controllers.base import SourcedLaw
+from suspension_controllers.immersion_invariance import ImmersionInvariance
+from suspension_controllers.law_kernel import LAW_IDS
 
-# cache=True: compiled once per source version (~10 s here), then loaded from __pycache__
+# cache=True: the entry points, compiled once per source version (~10 s here), then loaded from
+# __pycache__; what they call is compiled into them (``_inner``: no cache of its own)
 _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+_inner = numba.njit(fastmath=False, error_model="numpy")
 
-_backstepping_generated = _jit(generated_laws_compiled.backstepping_terms)
-_immersion_invariance_generated = _jit(generated_laws_compiled.immersion_invariance_terms)
-
-# the law ids (law_kernel.LAW_IDS)
-BACKSTEPPING, IMMERSION_INVARIANCE, ADAPTIVE_BACKSTEPPING, ADAPTIVE_IMMERSION_INVARIANCE = 0, 1, 2, 3
 # period_step's modes (DelayCompensator.compensation)
 PREDICTOR, PROFILE = 0, 1
 # period_step's status: what went wrong, for the Python wrapper to raise as the Python path does
 OK, PREDICTION_NOT_FINITE, SUBSTEP_NOT_FINITE, LAW_NOT_FINITE = 0, 1, 2, 3
-W3_CLAMP = 0.5  # servovalve.W3_CLAMP
 # period_step's output vector: the predicted state, then the first and the last law evaluation of
 # the period (u, four errors, theta, the xb it used), the internal state after it, the last state
 OUT_PREDICTED, OUT_FIRST, OUT_LAST, OUT_NEXT, OUT_LAST_X, OUT_SIZE = 0, 6, 13, 20, 22, 28
 
 
-# _tuples below spells the fields out by position: it must be rewritten if they change
-assert len(LawPlant._fields) == 14 and len(LawGains._fields) == 14, "numba_law_step._tuples is stale"
+# --- elementwise.SCALAR as numba functions (numba_scalar_ops) -----------------------------------
+
+_missing = [f.name for f in dataclasses.fields(Ops) if not hasattr(numba_scalar_ops, f.name)]
+if _missing:
+    raise ImportError(f"numba_scalar_ops lacks elementwise.Ops's {', '.join(_missing)}")
 
 
-@_jit
-def _tuples(v):
-    # law_vector -> (LawPlant, LawGains)
-    p = LawPlant(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12], v[13])
-    g = LawGains(v[14], v[15], v[16], v[17], v[18], v[19], v[20], v[21], v[22], v[23], v[24], v[25],
-                 v[26], v[27])
-    return p, g
+def _generated(source: str, namespace: dict[str, object], name: str) -> Callable[..., object]:
+    # a function from source text built here from field lists (no input reaches it)
+    exec(compile(source, f"<numba_law_step {name}>", "exec"), namespace)  # noqa: S102
+    function = namespace[name]
+    assert callable(function)
+    return function
 
 
-@_jit
-def _sign(v):
-    # elementwise._sign
-    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+@_inner
+def _ops_for(value):
+    # elementwise.ops_for on a float
+    return numba_scalar_ops
 
 
-@_jit
-def _flow(x5, x6, p_s):
-    # servovalve.flow_factor and clamped_flow_factor
-    d = p_s - _sign(x6) * x5
-    w3 = math.copysign(math.sqrt(math.fabs(d)), d)
-    if math.fabs(w3) <= W3_CLAMP:
-        w3c = W3_CLAMP if w3 >= 0.0 else -W3_CLAMP
-    else:
-        w3c = w3
-    return w3, w3c
+# --- the laws' Python functions, compiled -----------------------------------------------------
+
+#: Python function -> what numba compiles in its place (floats only; everything else is compiled
+#: as written)
+SUBSTITUTES: dict[object, object] = {ops_for: _ops_for, **{
+    function: float_form for function, float_form in filter_target.FLOAT_FORMS.items()}}
+_compiled: dict[object, object] = {}
+_source_files: set[Path] = set()
 
 
-@_jit
-def _target(x1, x2, x3, x4, xb, p, g):
-    # filter_target.target_terms with phi_derivatives; max(a, b) is b only if b > a and min(a, b)
-    # b only if b < a, as Python's min and max
-    zeta = x1 - x3
-    s = x2 - x4
-    low = -g.m1
-    clipped = low if low > zeta else zeta
-    clipped = g.m1 if g.m1 < clipped else clipped
-    d = zeta - clipped
-    d_over_m2 = d / g.m2
-    d2 = d_over_m2 * d_over_m2
-    inv_m2 = 1.0 / g.m2
-    phi0 = d2 * d2
-    phi1 = 4.0 * d2 * d_over_m2 * inv_m2
-    phi2 = 12.0 * d2 * inv_m2 * inv_m2
-    phi3 = 24.0 * d_over_m2 * inv_m2 * inv_m2 * inv_m2
-    e = g.eps0 + g.kappa1 * phi0
-    e_prime = g.kappa1 * phi1
-    c1 = g.c1
-    z1 = x1 - xb
-    alpha1 = -c1 * z1 - e * zeta
-    z2 = x2 - alpha1
-    f_d = p.k_a * zeta + p.c_a * s + p.m_b * (
-        -(c1 + g.c2) * z2 + (c1 * c1 - 1.0 + c1 * e) * z1 - e * s - e_prime * s * zeta
-    )
-    return zeta, s, phi0, phi1, phi2, phi3, e, z1, z2, f_d
+def compile_shared(function: types.FunctionType) -> object:
+    """numba's form of a Python function of the laws: the same code object, with each global name
+    that is a Python function bound to its compiled form (recursively) and the ``SUBSTITUTES``
+    in place of what numba cannot compile. Its file joins ``source_files()``."""
+    done = _compiled.get(function)
+    if done is not None:
+        return done
+    substitute = SUBSTITUTES.get(function)
+    if isinstance(substitute, numba.core.registry.CPUDispatcher):
+        _compiled[function] = substitute
+        return substitute
+    target = substitute if isinstance(substitute, types.FunctionType) else function
+    namespace = dict(target.__globals__)
+    clone = types.FunctionType(target.__code__, namespace, target.__name__, target.__defaults__,
+                               target.__closure__)
+    clone.__qualname__ = target.__qualname__
+    compiled = _inner(clone)  # compiled on first call: the names are bound below, before that
+    _compiled[function] = compiled
+    _source_files.add(Path(target.__code__.co_filename))
+    for name in target.__code__.co_names:
+        value = namespace.get(name)
+        if isinstance(value, types.FunctionType):
+            namespace[name] = compile_shared(value)
+    return compiled
 
 
-@_jit
-def _relaxation_factor(a, dt):
-    # filter_target.relaxation_factor on floats
-    x = a * dt
-    if abs(x) < 1e-6:
-        return dt * (1.0 - 0.5 * x)
-    return dt * (-math.expm1(-x) / x)
+def source_files() -> list[Path]:
+    """The files whose code the kernels of this module run (``law_kernel``'s cache digest)."""
+    modules = (numba_rk4_kernel, generated_laws_compiled, libm_pow, compiled_law_terms, servovalve,
+               numba_scalar_ops, numba_law_terms)
+    return sorted(_source_files | {Path(str(m.__file__)) for m in modules})
 
 
-@_jit
-def _advance_filter(xb, x3, e, dt):
-    return x3 + (xb - x3) * math.exp(-e * dt)
+@_inner
+def _errors2(errors):
+    return errors[0], errors[1], math.nan, math.nan
 
 
-@_jit
-def _backstepping(x1, x2, x3, x4, x5, x6, xb, theta, p, g):
-    # backstepping.backstepping_terms: (e, s, z1, z2, w3c, w2, z3, z4, alpha4, dz3_dxb,
-    # dalpha3_dx5, dalpha3_dxb)
-    zeta, s, phi0, phi1, phi2, phi3, e, z1, z2, f_d = _target(x1, x2, x3, x4, xb, p, g)
-    w3, w3c = _flow(x5, x6, p.p_s)
-    q = x6 * w3
-    mu, gamma, area = p.mu, p.gamma, p.area
-    w2 = -p.beta * x5 - theta * s + gamma * q
-    lie_fd, dfd_dx4, dfd_dxb, lie_alpha3, dalpha3_dx4, dalpha3_dx5, dalpha3_dxb = _backstepping_generated(
-        x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g
-    )
-    mu_gamma = mu * gamma
-    kt_mus = p.k_t / p.m_us
-    z3 = mu * (x5 - f_d / area)
-    h3 = -(mu / area) * kt_mus * dfd_dx4
-    alpha3 = (
-        (-g.c3 * z3 - (area / (mu * p.m_b)) * z2 - g.b3 * h3 * h3 * z3) / mu_gamma
-        + (p.beta * x5 + theta * s) / gamma
-        + lie_fd / (area * gamma)
-    )
-    z4 = q - alpha3
-    h4 = -kt_mus * dalpha3_dx4
-    alpha4 = (
-        -g.c4 * z4
-        - mu_gamma * z3
-        - g.b4 * h4 * h4 * z4
-        + q / p.tau
-        + math.fabs(x6) * w2 / (2.0 * math.fabs(w3c))
-        + lie_alpha3
-    )
-    return e, s, z1, z2, w3c, w2, z3, z4, alpha4, -(mu / area) * dfd_dxb, dalpha3_dx5, dalpha3_dxb
+@_inner
+def _errors4(errors):
+    return errors[0], errors[1], errors[2], errors[3]
 
 
-@_jit
-def _immersion_invariance(x1, x2, x3, x4, x5, x6, xb, theta, dt, p, g):
-    # immersion_invariance.ImmersionInvariance.evaluate, then FilteredLaw.advance
-    zeta, s, phi0, phi1, phi2, phi3, e, z1, z2, f_d = _target(x1, x2, x3, x4, xb, p, g)
-    w3, w3c = _flow(x5, x6, p.p_s)
-    q = x6 * w3
-    gamma, area = p.gamma, p.area
-    w2 = -p.beta * x5 - theta * s + gamma * q
-    lie_ua, lie_ub = _immersion_invariance_generated(
-        x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g
-    )
-    u_a = f_d
-    eta1 = area * x5 - u_a
-    u_b = (theta / gamma) * s + (p.beta * u_a + lie_ua) / (gamma * area)
-    eta2 = q - u_b
-    eta1_dot = area * w2 - lie_ua
-    k1 = g.p1 + g.p2 - p.beta
-    k2 = g.p1 * g.p2
-    bracket = (
-        q / p.tau
-        + math.fabs(x6) * w2 / (2.0 * math.fabs(w3c))
-        - (k1 * eta1_dot + k2 * eta1) / (gamma * area)
-        + lie_ub
-    )
-    u = (p.tau / w3c) * bracket
-    return u, eta1, eta2, math.nan, math.nan, theta, _advance_filter(xb, x3, e, dt), theta
+_ERRORS = {2: _errors2, 4: _errors4}  # the error coordinates, NaN-padded to four
+
+_STEP = """
+def step(x, xb, estimator, dt, pg):
+    p = LawPlant({plant})
+    g = LawGains({gains})
+    ops = scalar_ops
+    ev = evaluate(x, xb, estimator, p, g, ops, terms)
+    xb_next, estimator_next = advance(x, xb, estimator, ev, dt, p, g, ops)
+    e1, e2, e3, e4 = errors(ev.errors)
+    return ev.u, e1, e2, e3, e4, ev.theta, xb_next, estimator_next, estimate(x, estimator_next, g, ops)
+"""
+
+
+def _law_step_function(cls: type[SourcedLaw]) -> object:
+    """One law's compiled step: (x, xb, estimator, dt, pg) -> (u, e1..e4, theta, xb and estimator
+    after dt, the theta the next step starts from): ``SourcedLaw.evaluate``, ``advance`` and
+    ``estimate`` on floats, the parameters read by name from the vector ``pg``."""
+    plant_fields = [f.name for f in dataclasses.fields(PlantParameters)]
+    gains_fields = [f.name for f in dataclasses.fields(cls.gains_type)]
+    gains_tuple = namedtuple(f"{cls.__name__}GainsTuple", gains_fields)  # type: ignore[misc]
+    gains_tuple.__module__ = __name__
+    globals()[gains_tuple.__name__] = gains_tuple  # where pickle looks for it (numba's cache)
+    plant = ", ".join(f"{name}=pg[{i}]" for i, name in enumerate(plant_fields))
+    gains = ", ".join(f"{name}=pg[{i + len(plant_fields)}]" for i, name in enumerate(gains_fields))
+    law = cls.law
+    namespace: dict[str, object] = {
+        "LawPlant": compiled_law_terms.LawPlant, "LawGains": gains_tuple, "scalar_ops": numba_scalar_ops,
+        "evaluate": compile_shared(law.evaluate), "advance": compile_shared(law.advance),  # type: ignore[arg-type]
+        "estimate": compile_shared(law.estimate),  # type: ignore[arg-type]
+        "terms": numba_law_terms,
+        "errors": _ERRORS[len(cls.error_names)]}
+    return _inner(_generated(_STEP.format(plant=plant, gains=gains), namespace, "step"))
+
+
+#: the laws with a compiled step, by ``law_kernel.LAW_IDS``
+LAWS: dict[int, type[SourcedLaw]] = {
+    LAW_IDS[cls.name]: cls
+    for cls in (Backstepping, ImmersionInvariance, AdaptiveBackstepping, AdaptiveImmersionInvariance)}
+if sorted(LAWS) != list(range(len(LAW_IDS))):
+    raise ImportError(f"numba_law_step.LAWS has ids {sorted(LAWS)}, law_kernel.LAW_IDS {LAW_IDS}")
+
+_DISPATCH = "def dispatch(law, x, xb, estimator, dt, pg):\n" + "".join(
+    f"    if law == {law_id}:\n        return step{law_id}(x, xb, estimator, dt, pg)\n"
+    for law_id in sorted(LAWS)[:-1]
+) + f"    return step{max(LAWS)}(x, xb, estimator, dt, pg)\n"
+_law_step = _inner(_generated(
+    _DISPATCH, {f"step{law_id}": _law_step_function(cls) for law_id, cls in LAWS.items()}, "dispatch"))
 
 
 @_jit
 def law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, pg):
     """(u, four error coordinates (I&I: eta1, eta2, NaN, NaN), the theta used, xb and estimator
     after dt): ``evaluate`` then ``advance`` of the law with id ``law``; pg: ``law_vector``."""
-    p, g = _tuples(pg)
-    return _law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g)
+    u, e1, e2, e3, e4, theta, xb_next, est_next, _ = _law_step(
+        law, (x1, x2, x3, x4, x5, x6), xb, estimator, dt, pg)
+    return u, e1, e2, e3, e4, theta, xb_next, est_next
 
 
-@_jit
-def _law_step(law, x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g):
-    if law == IMMERSION_INVARIANCE:
-        return _immersion_invariance(x1, x2, x3, x4, x5, x6, xb, estimator, dt, p, g)
-    if law == ADAPTIVE_IMMERSION_INVARIANCE:
-        # AdaptiveImmersionInvariance: theta_est = thetahat + k sgn(-s) x5
-        theta = estimator + g.k * _sign(x4 - x2) * x5
-    else:
-        theta = estimator
-    e, s, z1, z2, w3c, w2, z3, z4, alpha4, dz3_dxb, dalpha3_dx5, dalpha3_dxb = _backstepping(
-        x1, x2, x3, x4, x5, x6, xb, theta, p, g
-    )
-    xb_next = _advance_filter(xb, x3, e, dt)
-    if law == BACKSTEPPING:
-        return p.tau * alpha4 / w3c, z1, z2, z3, z4, theta, xb_next, estimator
-    if law == ADAPTIVE_IMMERSION_INVARIANCE:
-        thetahat_dot = -g.k * _sign(x4 - x2) * w2
-        decay = g.k * math.fabs(s)
-        return (p.tau * alpha4 / w3c, z1, z2, z3, z4, theta, xb_next,
-                estimator + thetahat_dot * _relaxation_factor(decay, dt))
-    # ADAPTIVE_BACKSTEPPING (adaptive_backstepping.AdaptiveBackstepping evaluate and advance)
-    omega4 = s * (math.fabs(x6) / (2.0 * math.fabs(w3c)) + dalpha3_dx5)
-    tau4 = -p.mu * s * z3 + omega4 * z4
-    thetahat_dot = (g.adaptation_gain / p.mu) * tau4
-    alpha4_tf = alpha4 + (s / p.gamma) * thetahat_dot
-    gain = g.adaptation_gain / p.mu
-    a = -gain * omega4 * s / p.gamma
-    b = gain * (-p.mu * s * dz3_dxb - omega4 * dalpha3_dxb)
-    held = _relaxation_factor(-a, dt)
-    filtered = math.exp(a * dt) * _relaxation_factor(a + e, dt) - held
-    return (p.tau * alpha4_tf / w3c, z1, z2, z3, z4, theta, xb_next,
-            estimator + thetahat_dot * held + b * (xb - x3) * filtered)
+# --- the delay compensator's period -------------------------------------------------------------
 
-
-@_jit
+@_inner
 def _finite6(a, b, c, d, e, f):
     return (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)
             and math.isfinite(e) and math.isfinite(f))
 
 
-@_jit
+@_inner
 def _record(out, at, u, e1, e2, e3, e4, theta, xb):
     out[at] = u
     out[at + 1] = e1
@@ -261,7 +250,6 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
     and ``out`` (OUT_*); returns
     (status, the sub-step it concerns). On OK the rows of ``in_flight`` move on by one period, as
     the compensator's queue does: the oldest leaves, the command just computed joins at the end."""
-    p, g = _tuples(pg)
     mu = pv[10]  # compiled_integrator.SINGLE_PARAMETER_ENTRIES: the nominal mu
     # _predict: model.to_scaled, the held intervals, model.from_scaled
     y1, y2, y3, y4, y5, y6 = x1, x2, x3, x4, x5 * mu, x6
@@ -284,8 +272,8 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
     r0, r_rate = roads[d, 0], roads[d, 1]
     for m in range(m_sub):
         xb_used = xb
-        u, e1, e2, e3, e4, theta, xb_next, est_next = _law_step(
-            law, z1, z2, z3, z4, z5, z6, xb, estimator, h, p, g)
+        u, e1, e2, e3, e4, theta, xb_next, est_next, _ = _law_step(
+            law, (z1, z2, z3, z4, z5, z6), xb, estimator, h, pg)
         if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(est_next)):
             return LAW_NOT_FINITE, m
         if m == 0:
@@ -312,3 +300,82 @@ def period_step(mode, law, x1, x2, x3, x4, x5, x6, in_flight, roads, xb, estimat
         for i in range(in_flight.shape[1]):
             in_flight[d - 1, i] = applied[i] if mode == PROFILE else applied[0]
     return OK, m_sub
+
+
+# --- a whole offline run ----------------------------------------------------------------------
+
+# run_loop's status
+PLANT_NOT_FINITE = 4
+# run_loop's record columns: the command, the command applied over the sample, the filter state
+# the law used, its theta, four error coordinates, then the internal state after the sample
+# (xb, the theta the next sample starts from)
+REC_U, REC_APPLIED, REC_XB, REC_THETA, REC_ERRORS, REC_XB_NEXT, REC_THETA_NEXT, REC_SIZE = (
+    0, 1, 2, 3, 4, 8, 9, 10)
+
+
+@_jit
+def run_loop(law, y0, xb, estimator, law_dt, plant_dt, substeps, roads, pv, pg, limit, pending,
+             states, records, info):
+    """``suspension_sim.simulate``'s sample loop for one plant (``QuarterCarPlant`` on the compiled
+    kernel, ``SampledPlant`` with d = ``pending.shape[0]`` samples of delay) and a law without
+    compensation: per sample k, x_k from the plant's scaled state, the law step (``law_step``),
+    the command clipped to +-``limit`` and, but after the last sample, the plant's hold interval
+    (``single_hold_interval``) with the command d samples old and the road ``roads[k]``.
+
+    ``y0``: the plant's scaled state; ``pending``: the commands in the delay line, oldest first
+    (moved on in place); ``states`` (n, 6) and ``records`` (n, REC_SIZE): what the simulator
+    records, written for the samples done. Returns (status, k): OK and n, LAW_NOT_FINITE at
+    sample k (nothing recorded for it; ``info``: u, xb and estimator after it) or
+    PLANT_NOT_FINITE after recording sample k (``info``: the command applied, then the scaled
+    state the interval gave); ``info`` ends with the plant's scaled state, xb and the estimator
+    state after the last sample done (``info[7:15]``)."""
+    n = states.shape[0]
+    mu = pv[10]  # compiled_integrator.SINGLE_PARAMETER_ENTRIES: the plant's mu
+    y1, y2, y3, y4, y5, y6 = y0[0], y0[1], y0[2], y0[3], y0[4], y0[5]
+    d = pending.shape[0]
+    head = 0
+    status, done = OK, n
+    for k in range(n):
+        x = (y1, y2, y3, y4, y5 / mu, y6)  # model.from_scaled
+        u, e1, e2, e3, e4, theta, xb_next, est_next, theta_next = _law_step(
+            law, x, xb, estimator, law_dt, pg)
+        if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(est_next)):
+            info[0], info[1], info[2] = u, xb_next, est_next
+            status, done = LAW_NOT_FINITE, k
+            break
+        # sampled_plant.clip_command on a float
+        clipped = limit if u > limit else -limit if u < -limit else u
+        states[k, 0], states[k, 1], states[k, 2] = x[0], x[1], x[2]
+        states[k, 3], states[k, 4], states[k, 5] = x[3], x[4], x[5]
+        records[k, REC_U] = u
+        records[k, REC_APPLIED] = pending[head] if d else clipped
+        records[k, REC_XB] = xb
+        records[k, REC_THETA] = theta
+        records[k, REC_ERRORS], records[k, REC_ERRORS + 1] = e1, e2
+        records[k, REC_ERRORS + 2], records[k, REC_ERRORS + 3] = e3, e4
+        records[k, REC_XB_NEXT] = xb_next
+        records[k, REC_THETA_NEXT] = theta_next
+        xb, estimator = xb_next, est_next
+        if k < n - 1:
+            applied = clipped
+            if d:
+                applied = pending[head]
+                pending[head] = clipped
+                head = (head + 1) % d
+            v1, v2, v3, v4, v5, v6 = single_hold_interval(
+                y1, y2, y3, y4, y5, y6, applied, roads[k, 0], roads[k, 1], plant_dt, substeps, pv)
+            if not _finite6(v1, v2, v3, v4, v5, v6):
+                info[0], info[1], info[2], info[3], info[4], info[5], info[6] = (
+                    applied, v1, v2, v3, v4, v5, v6)
+                status, done = PLANT_NOT_FINITE, k
+                break
+            y1, y2, y3, y4, y5, y6 = v1, v2, v3, v4, v5, v6
+    info[7], info[8], info[9], info[10], info[11], info[12] = y1, y2, y3, y4, y5, y6
+    info[13], info[14] = xb, estimator
+    # the delay line oldest first again, as the Python deque holds it
+    if d and head:
+        rotated = np.empty(d)
+        for j in range(d):
+            rotated[j] = pending[(head + j) % d]
+        pending[:] = rotated
+    return status, done

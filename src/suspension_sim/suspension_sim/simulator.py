@@ -35,6 +35,7 @@ from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
 from suspension_controllers.law_kernel import check_law_kernel
+from suspension_sim.compiled_run import compiled_loop_law, run_compiled
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, check_road_estimate
 from suspension_sim.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
@@ -142,7 +143,9 @@ class SimulationSettings:
     plant_kernel: str = "auto"
     # how the law runs on floats (controller_node's law_kernel): "python", "compiled" (numba, the same
     # commands bit for bit) or "auto"; None (the default): the controller's own (``Controller.law_kernel``,
-    # "python" unless it was built otherwise)
+    # "python" unless it was built otherwise), except that with the compiled plant and no compensation
+    # a law with a compiled step runs the whole loop compiled (``compiled_run``, the same values bit
+    # for bit); "python" keeps every step in Python
     law_kernel: str | None = None
 
     def __post_init__(self) -> None:
@@ -423,6 +426,19 @@ def simulate(
     dt = settings.dt
     rec = _Recorder(n)
     diverged_at = math.nan
+    law_id = compiled_loop_law(controller, plant, settings.law_kernel)
+    if law_id is not None:
+        # the same loop in one numba call (compiled_run), the same values bit for bit
+        run = run_compiled(controller, law_id, plant, sampled, t_list, r_list, rd_list, dt)
+        rec.states, rec.u, rec.u_applied = list(run.states), list(run.u), list(run.u_applied)
+        rec.internal = {key: list(values) for key, values in run.internal.items()}
+        if run.error is not None:
+            if on_divergence == "raise":
+                raise run.error
+            diverged_at = t_list[len(rec.states)]
+        return _assemble(
+            rec, times, heights, rates, params, settings, controller, road, settle_reference, diverged_at
+        )
     step = controller.step
     internal_state = controller.internal_state
     state_tuple = plant.state_tuple
