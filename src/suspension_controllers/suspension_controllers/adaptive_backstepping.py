@@ -31,7 +31,8 @@ from suspension_controllers.values import TermSets, Value
 
 def omega4(bt: BacksteppingTerms, x6: Value, ops: Ops) -> Value:
     """s (|x6|/(2|w3c|) + dalpha3/dx5), the regressor of step 4."""
-    return bt.target.s * (ops.fabs(x6) / (2.0 * ops.fabs(bt.w3c)) + bt.dalpha3_dx5)
+    value: Value = bt.target.s * (ops.fabs(x6) / (2.0 * ops.fabs(bt.w3c)) + bt.dalpha3_dx5)
+    return value
 
 
 def evaluate_adaptive_backstepping(

@@ -25,7 +25,8 @@ from suspension_controllers.values import TermSets, Value
 
 def beta1(x: Sequence[Value], g: AdaptiveImmersionInvarianceGains, ops: Ops) -> Value:
     """k sgn(-s) x5 [Pa/m]."""
-    return g.k * ops.sign(x[3] - x[1]) * x[4]
+    value: Value = g.k * ops.sign(x[3] - x[1]) * x[4]
+    return value
 
 
 def theta_estimate(x: Sequence[Value], estimator: Value, g: AdaptiveImmersionInvarianceGains,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import Any, Callable, ClassVar, NamedTuple, Sequence
+from typing import Any, Callable, ClassVar, NamedTuple, Sequence, TypeGuard, cast
 
 import numpy as np
 
@@ -79,8 +79,10 @@ def state_components(x: StateInput) -> tuple[Components, Ops]:
             raise ValueError(f"state must have 6 components x1..x6, got {len(comps)}")
     if any(isinstance(c, np.ndarray) and c.ndim > 0 for c in comps):
         first = comps[0]
-        if all(isinstance(c, np.ndarray) and c.dtype == np.float64 and c.shape == first.shape for c in comps):
-            arrays = comps  # the batch loop's rows: nothing to convert (this runs every sample)
+        arrays: tuple[np.ndarray, ...]
+        if isinstance(first, np.ndarray) and all(isinstance(c, np.ndarray) and c.dtype == np.float64
+                                                 and c.shape == first.shape for c in comps):
+            arrays = cast("tuple[np.ndarray, ...]", comps)  # the batch loop's rows: nothing to convert
         else:
             arrays = tuple(np.broadcast_arrays(*(np.asarray(c, dtype=float) for c in comps)))
         if arrays[0].ndim != 1:
@@ -104,13 +106,13 @@ def state_components(x: StateInput) -> tuple[Components, Ops]:
     return comps, SCALAR
 
 
-def _finite_float_tuple(x: object) -> bool:
+def _finite_float_tuple(x: object) -> TypeGuard[tuple[float, ...]]:
     """x is a tuple of 6 finite Python floats (what ``state_components`` returns unchanged)."""
     return (type(x) is tuple and len(x) == 6 and all(type(c) is float for c in x)
             and math.isfinite(x[0] + x[1] + x[2] + x[3] + x[4] + x[5]))
 
 
-def _like(value: object, template: Value, what: str) -> Value:
+def _like(value: Value, template: Value, what: str) -> Value:
     """value as a float (scalar path) or as an array shaped like template (batch path)."""
     if isinstance(template, np.ndarray):
         out = np.array(np.broadcast_to(np.asarray(value, dtype=float), template.shape))
@@ -264,7 +266,7 @@ class Controller(ABC):
             self.reset(comps, t)
         if self._law_id is not None and ops is SCALAR:
             return self._compiled_step(t, comps, dt)
-        xb, estimator = self._xb, self._estimator
+        xb, estimator = self._internal()
         try:
             ev = self.evaluate(comps, xb, estimator, ops)
             xb_next, estimator_next = self.advance(comps, xb, estimator, ev, dt, ops)
@@ -291,11 +293,21 @@ class Controller(ABC):
         self.t = float(t) + dt
         return ev.u
 
-    def _compiled_step(self, t: float, comps: tuple[float, ...], dt: float) -> float:
-        # step_components on numba_law_step.law_step: the same floats, the same state updates
-        law_id, pg = self.compiled_law()  # type: ignore[misc]
+    def _internal(self) -> tuple[Value, Value]:
+        """(xb, estimator state) the next step starts from (set by ``reset``)."""
         xb, estimator = self._xb, self._estimator
-        u, e1, e2, e3, e4, theta, xb_next, estimator_next = self._law_step(
+        if xb is None or estimator is None:
+            raise RuntimeError(f"{self.name}: stepped before reset()")
+        return xb, estimator
+
+    def _compiled_step(self, t: float, comps: Components, dt: float) -> float:
+        # step_components on numba_law_step.law_step: the same floats, the same state updates
+        compiled, law_step = self.compiled_law(), self._law_step
+        if compiled is None or law_step is None:
+            raise RuntimeError(f"{self.name}: no compiled step")
+        law_id, pg = compiled
+        xb, estimator = self._internal()
+        u, e1, e2, e3, e4, theta, xb_next, estimator_next = law_step(
             law_id, *comps, xb, estimator, dt, pg)
         if not (math.isfinite(u) and math.isfinite(xb_next) and math.isfinite(estimator_next)):
             raise ControllerDivergedError(
@@ -309,12 +321,13 @@ class Controller(ABC):
 
     def float_internal_state(self) -> tuple[float, float]:
         """(xb, estimator state) the next step starts from, on one plant, after ``reset``."""
-        if self._xb is None or self._estimator is None:
-            raise RuntimeError(f"{self.name}: float_internal_state() before reset()")
-        return float(self._xb), float(self._estimator)
+        xb, estimator = self._internal()
+        if not (isinstance(xb, float) and isinstance(estimator, float)):
+            raise TypeError(f"{self.name}: the internal state is a batch's, not one plant's")
+        return xb, estimator
 
-    def record_compiled_step(self, x: tuple[float, ...], xb: float, xb_next: float,
-                             estimator_next: float, ev: LawEvaluation) -> None:
+    def record_compiled_step(self, x: Components, xb: Value, xb_next: Value,
+                             estimator_next: Value, ev: LawEvaluation) -> None:
         """Take the state a compiled step left (the delay compensator's period kernel too): ev at x
         with filter state xb, then (xb_next, estimator_next). ``t`` is the caller's to set."""
         self._xb, self._estimator = xb_next, estimator_next
@@ -327,14 +340,15 @@ class Controller(ABC):
         by name, and ``xb_next`` / ``theta_hat_next``: the advanced state, to seed another
         controller with ``reset(x, xb=..., theta_hat=...)`` for bumpless switching.
         """
-        if self._last is None or self._last_x is None:
+        if self._last is None or self._last_x is None or self._last_xb is None:
             raise RuntimeError(f"{self.name}: internal_state() before reset() or step()")
         ops = VECTOR if isinstance(self._last_x[0], np.ndarray) else SCALAR
         ev = self._last
-        state = {"u": ev.u, "xb": self._last_xb, "theta_hat": ev.theta}
+        xb_next, estimator = self._internal()
+        state: dict[str, Value] = {"u": ev.u, "xb": self._last_xb, "theta_hat": ev.theta}
         state.update(zip(self.error_names, ev.errors))
-        state["xb_next"] = self._xb
-        state["theta_hat_next"] = self.estimate(self._last_x, self._estimator, ops)
+        state["xb_next"] = xb_next
+        state["theta_hat_next"] = self.estimate(self._last_x, estimator, ops)
         return state
 
     def estimate(self, x: Sequence[Value], estimator: Value, ops: Ops) -> Value:

@@ -54,7 +54,7 @@ def _gains_fields(classes: tuple[type[ControllerGains], ...] = COMPILED_GAINS) -
 # (a class made per call would miss it and recompile, ~1.4 s). A law's gains lack some fields
 # of the union: those are NaN, so a generated term reading one could not go unnoticed.
 # (made through a name the type checker does not special-case: their field lists are computed)
-_named_tuple: Callable[[str, list[str]], type[tuple[float, ...]]] = namedtuple
+_named_tuple: Callable[[str, list[str]], Callable[..., tuple[float, ...]]] = namedtuple
 PLANT_FIELDS = [f.name for f in dataclasses.fields(PlantParameters)]
 GAINS_FIELDS = _gains_fields()
 LawPlant = _named_tuple("LawPlant", PLANT_FIELDS)
@@ -86,9 +86,10 @@ def _compiled_terms(name: str) -> GeneratedTerms:
 
     loop = getattr(numba_law_kernels, name)
 
-    def terms(*args: object) -> tuple[Value, ...]:
-        arrays, (p, g) = args[:_ARRAY_ARGUMENTS], args[_ARRAY_ARGUMENTS:]
-        size = np.shape(args[0])[0]
+    def terms(x1: Value, *args: object) -> tuple[Value, ...]:
+        arrays, (p, g) = (x1, *args[:_ARRAY_ARGUMENTS - 1]), args[_ARRAY_ARGUMENTS - 1:]
+        assert isinstance(p, PlantParameters) and isinstance(g, ControllerGains)
+        size = np.shape(x1)[0]
         columns = [member_column(a, size) for a in arrays]
         return tuple(loop(*columns, _plant_tuple(p), _gains_tuple(g)))
 

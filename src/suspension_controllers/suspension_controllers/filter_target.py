@@ -20,10 +20,10 @@ import numpy as np
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.gains import TargetGains
-from suspension_controllers.values import V, Value
+from suspension_controllers.values import Value
 
 
-def phi_derivatives(zeta: V, m1: float, m2: float, ops: Ops) -> tuple[V, V, V, V]:
+def phi_derivatives(zeta: Value, m1: float, m2: float, ops: Ops) -> tuple[Value, Value, Value, Value]:
     """phi, phi', phi'', phi''' at zeta (all derivatives in zeta).
 
     With d = zeta - clip(zeta, -m1, m1) (0 in the dead band, zeta -+ m1 outside), every branch
@@ -42,14 +42,15 @@ def phi_derivatives(zeta: V, m1: float, m2: float, ops: Ops) -> tuple[V, V, V, V
     )
 
 
-def filter_rate(xb: V, x3: V, e: V) -> V:
+def filter_rate(xb: Value, x3: Value, e: Value) -> Value:
     """xb' = -e (xb - x3) [m/s]."""
     return -e * (xb - x3)
 
 
-def advance_filter(xb: V, x3: V, e: V, dt: float, ops: Ops) -> V:
+def advance_filter(xb: Value, x3: Value, e: Value, dt: float, ops: Ops) -> Value:
     """xb after dt with x3 and e held: the exact solution of the linear filter ODE."""
-    return x3 + (xb - x3) * ops.exp(-e * dt)
+    xb_next: Value = x3 + (xb - x3) * ops.exp(-e * dt)
+    return xb_next
 
 
 class TargetTerms(NamedTuple):
@@ -82,7 +83,7 @@ def target_terms(x: Sequence[Value], xb: Value, g: TargetGains, p: PlantParamete
     return TargetTerms(zeta, s, phi, e, z1, z2, f_d)
 
 
-def relaxation_factor(a: V, dt: float) -> V:
+def relaxation_factor(a: Value, dt: float) -> Value:
     """(1 - exp(-a dt)) / a, the weight of a constant forcing over dt in y' = -a y + c.
 
     Equals dt at a = 0 and stays accurate for |a dt| << 1 (series) and for a < 0 (growth).

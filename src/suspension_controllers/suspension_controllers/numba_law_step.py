@@ -93,7 +93,7 @@ if _missing:
     raise ImportError(f"numba_scalar_ops lacks elementwise.Ops's {', '.join(_missing)}")
 
 
-def _generated(source: str, namespace: dict[str, object], name: str) -> Callable[..., object]:
+def _generated(source: str, namespace: dict[str, object], name: str) -> Callable[..., tuple[float, ...]]:
     # a function from source text built here from field lists (no input reaches it)
     exec(compile(source, f"<numba_law_step {name}>", "exec"), namespace)  # noqa: S102
     function = namespace[name]

@@ -20,7 +20,7 @@ _inner = numba.njit(fastmath=False, error_model="numpy")
 
 
 @overload(bool)
-def _module_truth(value):  # type: ignore[no-untyped-def]
+def _module_truth(value):
     if isinstance(value, types.Module):
         return lambda value: True
     return None

@@ -7,7 +7,7 @@ path and the compiled step) and on an array of shape (N,) (a batch of N plants).
 
 from __future__ import annotations
 
-from typing import Callable, Protocol, TypeVar
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -15,8 +15,6 @@ import numpy as np
 Batch = np.ndarray
 #: one plant's float or a batch's array: what a state component, a term or a command is
 Value = float | Batch
-#: a function's result is a float where its argument is one, an array where it is one
-V = TypeVar("V", float, Batch)
 #: a generated term set (``generated_laws``): state, filter, w2, theta, phi's -> the L(.) terms
 GeneratedTerms = Callable[..., tuple[Value, ...]]
 

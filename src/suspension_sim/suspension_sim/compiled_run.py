@@ -37,8 +37,9 @@ class CompiledRun:
     error: FloatingPointError | None  # PlantDivergedError or ControllerDivergedError, or None
 
 
-def compiled_loop_law(controller: object, plant: QuarterCarPlant, law_kernel: str | None) -> int | None:
-    """The law id ``run_compiled`` would run ``controller`` with, or None: the Python loop runs.
+def compiled_loop_law(controller: object, plant: QuarterCarPlant,
+                      law_kernel: str | None) -> tuple[Controller, int] | None:
+    """(the controller, the law id) ``run_compiled`` would run, or None: the Python loop runs.
 
     ``law_kernel`` is ``SimulationSettings.law_kernel``: "python" keeps the Python loop, None
     (the controller's own) and "compiled"/"auto" take the compiled one where it can run."""
@@ -49,7 +50,7 @@ def compiled_loop_law(controller: object, plant: QuarterCarPlant, law_kernel: st
     law_id = LAW_IDS.get(controller.name)
     if law_id is None or type(controller) is not BUILTIN_LAWS.get(controller.name):
         return None  # a plugin or a subclass: its own Python code
-    return law_id
+    return controller, law_id
 
 
 def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sampled: SampledPlant,
@@ -79,7 +80,8 @@ def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sa
             f"(u={float(u)!r}, xb={float(xb_next)!r}, theta estimator={float(estimator_next)!r}; "
             "compiled law step)")
     elif status == kernels.PLANT_NOT_FINITE:
-        name, value = next((name, float(v)) for name, v in zip(STATE_NAMES, info[1:7]) if not math.isfinite(v))
+        name, value = next((name, float(v)) for name, v in zip(STATE_NAMES, info[1:7])
+                           if not math.isfinite(v))
         error = PlantDivergedError(
             f"plant state {name} became {value} at t={k / sampled.rate_hz + sampled.dt:.6f} s "
             f"(command u={float(info[0]):g} m)")
@@ -92,8 +94,8 @@ def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sa
     if last >= 0:
         x: tuple[float, ...] = tuple(states[last].tolist())
         row = records[last].tolist()
-        ev = LawEvaluation(row[kernels.REC_U], tuple(row[kernels.REC_ERRORS:kernels.REC_ERRORS + len(errors)]),
-                           row[kernels.REC_THETA])
+        ev = LawEvaluation(row[kernels.REC_U],
+                           tuple(row[kernels.REC_ERRORS:kernels.REC_ERRORS + len(errors)]), row[kernels.REC_THETA])
         controller.record_compiled_step(x, row[kernels.REC_XB], float(info[13]), float(info[14]), ev)
         controller.t = t_list[last] + dt
     return CompiledRun(states[:done], records[:done, kernels.REC_U], records[:done, kernels.REC_APPLIED],

@@ -35,8 +35,8 @@ from quarter_car_plant.servovalve import COMMAND_LIMIT
 from road_profile.profiles import CosineBump, RoadProfile
 from suspension_controllers.delay_compensation import DelayCompensator, check_compensation
 from suspension_controllers.law_kernel import check_law_kernel
-from suspension_sim.compiled_run import compiled_loop_law, run_compiled
 from suspension_controllers.road_estimate import DEFAULT_ROAD_ESTIMATE, check_road_estimate
+from suspension_sim.compiled_run import compiled_loop_law, run_compiled
 from suspension_sim.metrics import DEFAULT_SETTLE_FRACTION, Metrics, compute_metrics
 
 CONTINUOUS_MIN_RATE_HZ = 20000.0
@@ -426,10 +426,10 @@ def simulate(
     dt = settings.dt
     rec = _Recorder(n)
     diverged_at = math.nan
-    law_id = compiled_loop_law(controller, plant, settings.law_kernel)
-    if law_id is not None:
+    compiled = compiled_loop_law(controller, plant, settings.law_kernel)
+    if compiled is not None:
         # the same loop in one numba call (compiled_run), the same values bit for bit
-        run = run_compiled(controller, law_id, plant, sampled, t_list, r_list, rd_list, dt)
+        run = run_compiled(*compiled, plant, sampled, t_list, r_list, rd_list, dt)
         rec.states, rec.u, rec.u_applied = list(run.states), list(run.u), list(run.u_applied)
         rec.internal = {key: list(values) for key, values in run.internal.items()}
         if run.error is not None:
