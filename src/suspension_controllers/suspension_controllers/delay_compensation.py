@@ -68,12 +68,19 @@ from quarter_car_plant.model import from_scaled, scaled_vector_field, to_scaled
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import integrate_hold, integrate_profile, resolve_plant_kernel
 from quarter_car_plant.servovalve import COMMAND_LIMIT
-from suspension_controllers.base import Controller, ControllerDivergedError, LawEvaluation, state_components
+from suspension_controllers.base import (
+    Controller,
+    ControllerDivergedError,
+    LawEvaluation,
+    StateInput,
+    state_components,
+)
 from suspension_controllers.road_estimate import (
     DEFAULT_ROAD_ESTIMATE,
     WheelRoadEstimator,
     check_road_estimate,
 )
+from suspension_controllers.values import Value
 
 COMPENSATIONS = ("none", "predictor", "profile")
 
@@ -84,7 +91,7 @@ RoadPreview = Callable[[float], tuple[float, float]]  # t -> (r(t), r'(t)), a st
 _PERIOD_TOLERANCE = 1e-9
 
 
-def check_compensation(compensation: Any) -> str:
+def check_compensation(compensation: object) -> str:
     if compensation not in COMPENSATIONS:
         raise ValueError(f"compensation must be one of {', '.join(COMPENSATIONS)}, got {compensation!r}")
     return str(compensation)
@@ -197,7 +204,8 @@ class DelayCompensator:
         Right after ``step`` at sample k: u_(k-d+1) .. u_k."""
         return tuple(self._in_flight)
 
-    def reset(self, x: Any, t: float = 0.0, xb: Any = None, theta_hat: Any = None) -> None:
+    def reset(self, x: StateInput, t: float = 0.0, xb: Value | None = None,
+              theta_hat: Value | None = None) -> None:
         """Start from the measured x at t: the in-flight commands are ``initial_command``, and
         the law is reset at the state predicted for t + d periods (``none``: at x)."""
         self._in_flight = deque([self.initial_command] * self.delay_steps)
@@ -212,7 +220,7 @@ class DelayCompensator:
             self.law.reset(predicted, t + self.delay_steps * self.period, xb=xb, theta_hat=theta_hat)
         self._reset_done = True
 
-    def step(self, t: float, x: Any, dt: float) -> Command:
+    def step(self, t: float, x: StateInput, dt: float) -> Command:
         """The command answering state x at t (sample k), to be applied d periods later: a float,
         or with ``profile`` a tuple of M sub-commands. ``dt`` must be the period (one call per
         sample) except with ``none``, which passes it to the law unchanged."""
@@ -245,7 +253,7 @@ class DelayCompensator:
             self._road.applied(t, measured, acting)
         return u
 
-    def _python_period(self, t: float, x: Any) -> tuple[Command, Command]:
+    def _python_period(self, t: float, x: StateInput) -> tuple[Command, Command]:
         # the prediction and the law's evaluations of one period in Python (the reference)
         predicted, scaled = self._predict(x, t)
         t_effect = t + self.delay_steps * self.period
@@ -280,7 +288,7 @@ class DelayCompensator:
 
         return compiled_step_module()
 
-    def _compiled_period(self, t: float, x: Any) -> tuple[Command, Command]:
+    def _compiled_period(self, t: float, x: StateInput) -> tuple[Command, Command]:
         # _python_period in one numba_law_step.period_step call, and the same errors
         kernels = self._kernels
         law = self.law
@@ -420,7 +428,7 @@ class DelayCompensator:
         _, _, substep, pv = self._compiled
         return cast(tuple[float, ...], substep(*y, u, r0, r_rate, h, pv))
 
-    def _state_floats(self, x: Any) -> tuple[float, ...]:
+    def _state_floats(self, x: StateInput) -> tuple[float, ...]:
         try:
             comps = tuple(float(c) for c in x)
         except (TypeError, ValueError):
@@ -431,7 +439,7 @@ class DelayCompensator:
             raise ValueError(f"state must have 6 components x1..x6, got {len(comps)}")
         return comps
 
-    def _predict(self, x: Any, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def _predict(self, x: StateInput, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """x^_(k+d): the nominal model from x over the d periods with the commands in flight and
         the road at r = 0, r' = 0 (unknown to the controller), as the plant integrates them.
         Returns (physical, scaled) state: the profile goes on from the scaled one."""

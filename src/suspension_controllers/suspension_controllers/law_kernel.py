@@ -33,13 +33,13 @@ DEFAULT_LAW_KERNEL = "python"
 LAW_IDS = {"backstepping": 0, "ii": 1, "adaptive_backstepping": 2, "adaptive_ii": 3}
 
 
-def check_law_kernel(value: Any) -> str:
+def check_law_kernel(value: object) -> str:
     if value not in LAW_KERNELS:
         raise ValueError(f"law_kernel must be one of {', '.join(LAW_KERNELS)}, got {value!r}")
     return str(value)
 
 
-def resolve_law_kernel(value: Any) -> str:
+def resolve_law_kernel(value: object) -> str:
     """"python" or "compiled" for a setting (``LAW_KERNELS``); ValueError for "compiled" without numba."""
     kernel = check_law_kernel(value)
     if kernel == "auto":

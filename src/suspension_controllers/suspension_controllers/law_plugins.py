@@ -131,7 +131,7 @@ def _gains_problem(cls: type[Controller]) -> str | None:
     return None
 
 
-def _finite(value: Any) -> bool:
+def _finite(value: object) -> bool:
     try:
         return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
     except (TypeError, ValueError):

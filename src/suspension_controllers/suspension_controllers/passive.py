@@ -7,11 +7,12 @@ baseline, not a soft passive suspension; ``zero_force`` holds P_L near 0 instead
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 from quarter_car_plant.elementwise import Ops
 from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import PassiveGains
+from suspension_controllers.values import Value
 
 
 class Passive(FilterlessController):
@@ -21,5 +22,5 @@ class Passive(FilterlessController):
     error_names = ()
     gains_type = PassiveGains
 
-    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
+    def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
         return LawEvaluation(0.0 * x[0], (), estimator, None)

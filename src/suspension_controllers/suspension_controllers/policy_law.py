@@ -13,15 +13,16 @@ gains and no estimate (theta is the nominal alpha A); it reports xb = x3.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Sequence
+from typing import Callable, ClassVar, Sequence
 
 import numpy as np
 
 from quarter_car_plant.elementwise import Ops
 from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import ControllerGains
+from suspension_controllers.values import Value
 
-Policy = Callable[[np.ndarray], Any]
+Policy = Callable[[np.ndarray], object]
 
 
 @dataclass(frozen=True)
@@ -37,11 +38,11 @@ class PolicyLaw(FilterlessController):
     gains_type = PolicyGains
     policy: ClassVar[Policy]
 
-    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
+    def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
         policy = type(self).policy
         if isinstance(x[0], np.ndarray):  # a batch: one call per plant
             states = np.stack([np.asarray(c, dtype=float) for c in x], axis=1)
-            u: Any = np.array([float(np.asarray(policy(row)).reshape(-1)[0]) for row in states])
+            u: Value = np.array([float(np.asarray(policy(row)).reshape(-1)[0]) for row in states])
         else:
             u = float(np.asarray(policy(np.array(x, dtype=np.float64))).reshape(-1)[0])
         return LawEvaluation(u, (), estimator, None)

@@ -33,7 +33,7 @@ DEFAULT_ROAD_ESTIMATE = "wheel"
 OnePeriod = Callable[[Sequence[float], Any, float, float], Sequence[float]]
 
 
-def check_road_estimate(value: Any) -> str:
+def check_road_estimate(value: object) -> str:
     if value not in ROAD_ESTIMATES:
         raise ValueError(f"road_estimate must be one of {', '.join(ROAD_ESTIMATES)}, got {value!r}")
     return str(value)

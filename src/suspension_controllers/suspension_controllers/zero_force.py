@@ -14,12 +14,13 @@ h4 = (theta/gamma)(K_t/M_us). The law has no filter: it reports xb = x3.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.servovalve import clamped_flow_factor, flow_factor
 from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import ZeroForceGains
+from suspension_controllers.values import Value
 
 
 class ZeroForce(FilterlessController):
@@ -30,7 +31,7 @@ class ZeroForce(FilterlessController):
     gains_type = ZeroForceGains
     gains: ZeroForceGains
 
-    def evaluate(self, x: Sequence[Any], xb: Any, estimator: Any, ops: Ops) -> LawEvaluation:
+    def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
         p, g = self.params, self.gains
         x1, x2, x3, x4, x5, x6 = x
         theta = estimator

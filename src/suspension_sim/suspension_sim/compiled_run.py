@@ -94,8 +94,8 @@ def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sa
     if last >= 0:
         x: tuple[float, ...] = tuple(states[last].tolist())
         row = records[last].tolist()
-        ev = LawEvaluation(row[kernels.REC_U],
-                           tuple(row[kernels.REC_ERRORS:kernels.REC_ERRORS + len(errors)]), row[kernels.REC_THETA])
+        errors_used = tuple(row[kernels.REC_ERRORS:kernels.REC_ERRORS + len(errors)])
+        ev = LawEvaluation(row[kernels.REC_U], errors_used, row[kernels.REC_THETA])
         controller.record_compiled_step(x, row[kernels.REC_XB], float(info[13]), float(info[14]), ev)
         controller.t = t_list[last] + dt
     return CompiledRun(states[:done], records[:done, kernels.REC_U], records[:done, kernels.REC_APPLIED],
