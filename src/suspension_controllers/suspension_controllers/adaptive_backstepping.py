@@ -88,5 +88,5 @@ class AdaptiveBackstepping(SourcedLaw):
     gains_type = AdaptiveBacksteppingGains
     gains: AdaptiveBacksteppingGains
     adaptive = True
-    law: ClassVar[LawFunctions] = LawFunctions(
+    law: ClassVar[LawFunctions[AdaptiveBacksteppingGains]] = LawFunctions(
         evaluate_adaptive_backstepping, advance_adaptive_backstepping, adaptive_backstepping_rates)

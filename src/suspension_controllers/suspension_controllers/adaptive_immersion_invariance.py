@@ -84,7 +84,7 @@ class AdaptiveImmersionInvariance(SourcedLaw):
     gains_type = AdaptiveImmersionInvarianceGains
     gains: AdaptiveImmersionInvarianceGains
     adaptive = True
-    law: ClassVar[LawFunctions] = LawFunctions(
+    law: ClassVar[LawFunctions[AdaptiveImmersionInvarianceGains]] = LawFunctions(
         evaluate_adaptive_immersion_invariance, advance_adaptive_immersion_invariance,
         adaptive_immersion_invariance_rates, estimate=theta_estimate, estimator_from_estimate=estimator_for)
 

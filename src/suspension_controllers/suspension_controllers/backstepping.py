@@ -119,6 +119,6 @@ class Backstepping(FilteredLaw):
     error_names = ("z1", "z2", "z3", "z4")
     gains_type = BacksteppingGains
     gains: BacksteppingGains
-    law: ClassVar[LawFunctions] = LawFunctions(
+    law: ClassVar[LawFunctions[BacksteppingGains]] = LawFunctions(
         evaluate_backstepping, advance_filtered, filter_rates)
 

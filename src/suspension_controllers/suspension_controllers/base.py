@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import Any, Callable, ClassVar, NamedTuple, Sequence, TypeGuard, cast
+from typing import Any, Callable, ClassVar, Generic, NamedTuple, Protocol, Sequence, TypeGuard, TypeVar, cast
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from suspension_controllers.law_kernel import (
     compiled_step_module,
     resolve_law_kernel,
 )
-from suspension_controllers.values import Value
+from suspension_controllers.values import TermSets, Value
 
 
 class ControllerDivergedError(FloatingPointError):
@@ -381,28 +381,55 @@ def same_estimate(x: Sequence[Value], estimator: Value, g: ControllerGains, ops:
     return estimator
 
 
-class LawFunctions(NamedTuple):
+GainsT = TypeVar("GainsT", bound=ControllerGains, contravariant=True)
+
+
+class Evaluate(Protocol[GainsT]):
+    """u and the error coordinates at measured state x and internal state (xb, estimator)."""
+
+    def __call__(self, x: Sequence[Value], xb: Value, estimator: Value, p: PlantParameters, g: GainsT,
+                 ops: Ops, terms: TermSets, /) -> LawEvaluation: ...
+
+
+class Advance(Protocol[GainsT]):
+    """(xb, estimator) after dt with x held."""
+
+    def __call__(self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation, dt: float,
+                 p: PlantParameters, g: GainsT, ops: Ops, /) -> tuple[Value, Value]: ...
+
+
+class Rates(Protocol[GainsT]):
+    """(xb', estimator') of the continuous-time internal-state ODE."""
+
+    def __call__(self, x: Sequence[Value], xb: Value, estimator: Value, ev: LawEvaluation,
+                 p: PlantParameters, g: GainsT, ops: Ops, /) -> tuple[Value, Value]: ...
+
+
+class Estimate(Protocol[GainsT]):
+    """The theta the law uses at x with this estimator state (or the other way round)."""
+
+    def __call__(self, x: Sequence[Value], value: Value, g: GainsT, ops: Ops, /) -> Value: ...
+
+
+class LawFunctions(NamedTuple, Generic[GainsT]):
     """A law as pure functions of floats or arrays, written once: ``SourcedLaw`` runs them, and the
     compiled step (``numba_law_step``) compiles these same functions for floats. ``p``: the plant
     parameters the law believes; ``g``: its gains (read by attribute); ``terms``: the generated
     term sets (``values.TermSets``, from ``compiled_law_terms.law_terms``)."""
 
-    #: (x, xb, estimator, p, g, ops, terms) -> LawEvaluation
-    evaluate: Callable[..., LawEvaluation]
-    #: (x, xb, estimator, ev, dt, p, g, ops) -> (xb, estimator) after dt with x held
-    advance: Callable[..., tuple[Value, Value]]
-    #: (x, xb, estimator, ev, p, g, ops) -> (xb', estimator') of the continuous-time ODE
-    rates: Callable[..., tuple[Value, Value]]
-    #: (x, estimator, g, ops) -> the theta the law uses
-    estimate: Callable[..., Value] = same_estimate
-    #: (x, theta_hat, g, ops) -> the estimator state that makes the law use theta_hat
-    estimator_from_estimate: Callable[..., Value] = same_estimate
+    evaluate: Evaluate[GainsT]
+    advance: Advance[GainsT]
+    rates: Rates[GainsT]
+    #: the theta the law uses
+    estimate: Estimate[GainsT] = same_estimate
+    #: the estimator state that makes the law use theta_hat
+    estimator_from_estimate: Estimate[GainsT] = same_estimate
 
 
 class SourcedLaw(Controller):
     """A law defined by its ``LawFunctions`` (the four model-based laws): the methods call them."""
 
-    law: ClassVar[LawFunctions]
+    law: ClassVar[LawFunctions[Any]]
 
     def evaluate(self, x: Sequence[Value], xb: Value, estimator: Value, ops: Ops) -> LawEvaluation:
         terms = law_terms(ops, self.batch_kernel)

@@ -15,7 +15,7 @@ import dataclasses
 import functools
 import math
 from collections import namedtuple
-from typing import Callable, NamedTuple
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from suspension_controllers.gains import (
     ControllerGains,
     ImmersionInvarianceGains,
 )
-from suspension_controllers.values import GeneratedTerms, TermSets, Value
+from suspension_controllers.values import Batch, GeneratedTerms, TermSets, Value
 
 _ARRAY_ARGUMENTS = 12  # x1..x5, xb, w2, theta, phi0..phi3; then p, g
 
@@ -54,7 +54,13 @@ def _gains_fields(classes: tuple[type[ControllerGains], ...] = COMPILED_GAINS) -
 # (a class made per call would miss it and recompile, ~1.4 s). A law's gains lack some fields
 # of the union: those are NaN, so a generated term reading one could not go unnoticed.
 # (made through a name the type checker does not special-case: their field lists are computed)
-_named_tuple: Callable[[str, list[str]], Callable[..., tuple[float, ...]]] = namedtuple
+class _FloatTuple(Protocol):
+    def __call__(self, *values: float) -> tuple[float, ...]: ...
+
+
+def _named_tuple(name: str, fields: list[str]) -> _FloatTuple:
+    # computed fields: to the type checker, a callable of floats
+    return cast(_FloatTuple, namedtuple(name, fields))
 PLANT_FIELDS = [f.name for f in dataclasses.fields(PlantParameters)]
 GAINS_FIELDS = _gains_fields()
 LawPlant = _named_tuple("LawPlant", PLANT_FIELDS)
@@ -71,7 +77,7 @@ def _gains_tuple(g: ControllerGains) -> tuple[float, ...]:
     return LawGains(*(float(getattr(g, name, math.nan)) for name in GAINS_FIELDS))
 
 
-def law_vector(p: PlantParameters, g: ControllerGains, gains_type: type[ControllerGains]) -> np.ndarray:
+def law_vector(p: PlantParameters, g: ControllerGains, gains_type: type[ControllerGains]) -> Batch:
     """``numba_law_step``'s parameter vector: the fields of ``PlantParameters`` then those of
     ``gains_type`` (the law's; ``g`` may be of a subclass), in their dataclass order."""
     gains = (float(getattr(g, f.name)) for f in dataclasses.fields(gains_type))

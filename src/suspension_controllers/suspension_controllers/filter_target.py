@@ -20,7 +20,7 @@ import numpy as np
 from quarter_car_plant.elementwise import Ops
 from quarter_car_plant.parameters import PlantParameters
 from suspension_controllers.gains import TargetGains
-from suspension_controllers.values import Value
+from suspension_controllers.values import Batch, Value
 
 
 def phi_derivatives(zeta: Value, m1: float, m2: float, ops: Ops) -> tuple[Value, Value, Value, Value]:
@@ -92,7 +92,7 @@ def relaxation_factor(a: Value, dt: float) -> Value:
         x = a * dt
         small = np.abs(x) < 1e-6
         safe = np.where(small, 1.0, x)
-        weight: np.ndarray = dt * np.where(small, 1.0 - 0.5 * x, -np.expm1(-safe) / safe)
+        weight: Batch = dt * np.where(small, 1.0 - 0.5 * x, -np.expm1(-safe) / safe)
         return weight
     return scalar_relaxation_factor(a, dt)
 

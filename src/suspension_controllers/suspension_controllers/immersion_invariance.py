@@ -71,5 +71,5 @@ class ImmersionInvariance(FilteredLaw):
     error_names = ("eta1", "eta2")
     gains_type = ImmersionInvarianceGains
     gains: ImmersionInvarianceGains
-    law: ClassVar[LawFunctions] = LawFunctions(
+    law: ClassVar[LawFunctions[ImmersionInvarianceGains]] = LawFunctions(
         evaluate_immersion_invariance, advance_filtered, filter_rates)

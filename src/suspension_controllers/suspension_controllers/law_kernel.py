@@ -23,7 +23,7 @@ import functools
 import hashlib
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Protocol
 
 from quarter_car_plant import compiled_integrator
 
@@ -48,6 +48,19 @@ def resolve_law_kernel(value: object) -> str:
         raise ValueError("law_kernel 'compiled' needs numba (pip install numba); 'python' or 'auto' "
                          "runs without")
     return kernel
+
+
+class KernelCache(Protocol):
+    """numba's on-disk cache of one kernel (``Dispatcher._cache``)."""
+
+    def flush(self) -> None:
+        """Drop every entry of the cache."""
+
+
+class CachedKernel(Protocol):
+    """A numba kernel compiled with ``cache=True``."""
+
+    _cache: KernelCache
 
 
 def _dependency_files() -> list[Path]:
@@ -84,7 +97,7 @@ def compiled_step_module() -> ModuleType:
     return numba_law_step
 
 
-def drop_stale_cache(dispatchers: list[Any], stamp: Path, digest: str) -> bool:
+def drop_stale_cache(dispatchers: list[CachedKernel], stamp: Path, digest: str) -> bool:
     """Flush the on-disk cache of ``dispatchers`` (numba's ``_cache.flush()``) unless ``stamp`` holds
     ``digest``, then write it there; True if flushed. Two processes may both flush: each then
     recompiles once, which is slow, not wrong."""

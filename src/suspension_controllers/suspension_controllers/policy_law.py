@@ -20,9 +20,9 @@ import numpy as np
 from quarter_car_plant.elementwise import Ops
 from suspension_controllers.base import FilterlessController, LawEvaluation
 from suspension_controllers.gains import ControllerGains
-from suspension_controllers.values import Value
+from suspension_controllers.values import Batch, Value
 
-Policy = Callable[[np.ndarray], object]
+Policy = Callable[[Batch], object]
 
 
 @dataclass(frozen=True)

@@ -7,16 +7,29 @@ path and the compiled step) and on an array of shape (N,) (a batch of N plants).
 
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from quarter_car_plant.parameters import PlantParameters
+    from suspension_controllers.gains import ControllerGains
 
 #: N values, one per batch member (shape (N,), float64)
-Batch = np.ndarray
+Batch = NDArray[np.float64]
 #: one plant's float or a batch's array: what a state component, a term or a command is
 Value = float | Batch
-#: a generated term set (``generated_laws``): state, filter, w2, theta, phi's -> the L(.) terms
-GeneratedTerms = Callable[..., tuple[Value, ...]]
+
+
+class GeneratedTerms(Protocol):
+    """A generated term set (``generated_laws``): the L(.) terms at a state."""
+
+    def __call__(self, x1: Value, x2: Value, x3: Value, x4: Value, x5: Value, xb: Value, w2: Value,
+                 theta: Value, phi0: Value, phi1: Value, phi2: Value, phi3: Value, p: PlantParameters,
+                 g: ControllerGains, /) -> tuple[Value, ...]:
+        """State x1..x5, filter state xb, x5' the law assumes, theta, phi and its derivatives,
+        the plant parameters the law believes and its gains -> the terms."""
 
 
 class TermSets(Protocol):

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.model import STATE_NAMES
@@ -30,10 +31,10 @@ from suspension_controllers.registry import BUILTIN_LAWS
 class CompiledRun:
     """What ``run_compiled`` recorded: the samples done and the error that ended the run early."""
 
-    states: np.ndarray  # (done, 6) x_k
-    u: np.ndarray  # (done,) u_k
-    u_applied: np.ndarray  # (done,) the command the plant held over [t_k, t_k+1)
-    internal: dict[str, np.ndarray]  # Controller.internal_state() per sample, by key
+    states: NDArray[np.float64]  # (done, 6) x_k
+    u: NDArray[np.float64]  # (done,) u_k
+    u_applied: NDArray[np.float64]  # (done,) the command the plant held over [t_k, t_k+1)
+    internal: dict[str, NDArray[np.float64]]  # Controller.internal_state() per sample, by key
     error: FloatingPointError | None  # PlantDivergedError or ControllerDivergedError, or None
 
 
