@@ -1,4 +1,4 @@
-"""Benchmark of the single plant's step and the law's step, Python beside compiled, in one run.
+"""Benchmark of the single plant's step, the law's step and a whole offline run, in one run.
 
     python benchmarks/bench_plant_step.py [--repeats 3] [--json PATH]
 
@@ -6,11 +6,14 @@
    kernel "python" and "compiled" over the steps of a 3 s bump run (best of --repeats passes),
    and the bare compiled call.
 2. Law cost per step: ``controller.step`` on float states for each law (gain set rig_1khz, the
-   states of a recorded run), with the generated terms in Python (the product's float path) and,
-   as a what-if, numba-compiled on floats (the generated functions of numba_law_kernels called
-   with the parameters as float64 vectors; namedtuple arguments cost more to unbox than they save).
-3. One 3 s scenario at 1 kHz with 10 substeps: the plant alone and ``simulate`` with each law,
-   plant_kernel "python" and "compiled" (best of --repeats; target < 0.1 s with the compiled step).
+   states of a recorded run), ``law_kernel`` "python" (the laws' Python functions) and
+   "compiled" (``numba_law_step``, compiled from those same functions), and whether their
+   commands are equal.
+3. One 3 s scenario at 1 kHz with 10 substeps: the plant alone and ``simulate`` with each law:
+   the Python plant and law; the compiled plant with the Python law, step by step (``law_kernel``
+   "python": how ``simulate`` ran before the compiled loop); and the compiled plant with the whole
+   loop compiled (``law_kernel`` None: ``suspension_sim.compiled_run``), best of --repeats, with
+   whether the two compiled-plant runs are equal bit for bit (target: < 0.1 s a law).
 4. First use in a fresh process: numba's import, the plant's warm-up (compile, or load numba's
    on-disk cache) and the first step, each in a new interpreter.
 
@@ -32,12 +35,11 @@ from typing import Any, Callable
 import numpy as np
 
 from quarter_car_plant import compiled_integrator
-from quarter_car_plant.elementwise import SCALAR
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant
 from road_profile.profiles import CosineBump
-from suspension_controllers import backstepping, compiled_law_terms, immersion_invariance
-from suspension_controllers.registry import CONTROLLERS, make_controller
+from suspension_controllers.law_kernel import LAW_IDS
+from suspension_controllers.registry import make_controller
 from suspension_sim.simulator import SimulationSettings, simulate
 
 NOMINAL = PlantParameters()
@@ -96,68 +98,17 @@ def plant_costs(repeats: int) -> dict[str, float]:
     return out
 
 
-def compiled_float_terms() -> Callable[..., Callable[..., tuple]]:
-    """A ``law_terms`` that gives the floats path numba-compiled generated terms (what-if)."""
-    import numba
-
-    from suspension_controllers import numba_law_kernels
-
-    law_plant, law_gains = compiled_law_terms.LawPlant, compiled_law_terms.LawGains
-    # numba builds the named tuples from two float64 vectors: unboxing ~40 namedtuple fields per
-    # call costs more than the terms themselves, two arrays cost ~1 us
-    source = (
-        "def unpack(v, w):\n    return LawPlant("
-        + ", ".join(f"v[{i}]" for i in range(len(law_plant._fields)))
-        + "), LawGains(" + ", ".join(f"w[{i}]" for i in range(len(law_gains._fields))) + ")\n"
-    )
-    namespace: dict[str, Any] = {"LawPlant": law_plant, "LawGains": law_gains}
-    exec(source, namespace)  # noqa: S102 - a fixed source built above
-    unpack = numba.njit(namespace["unpack"])
-
-    def on_vectors(generated: Any) -> Any:
-        @numba.njit(fastmath=False, error_model="numpy")
-        def terms(x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, v, w):  # noqa: ANN001
-            p, g = unpack(v, w)
-            return generated(x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g)
-
-        return terms
-
-    kernels = {"backstepping_terms": on_vectors(numba_law_kernels._backstepping_terms),
-               "immersion_invariance_terms": on_vectors(numba_law_kernels._immersion_invariance_terms)}
-    vectors: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-    original = compiled_law_terms.law_terms
-
-    def law_terms(name: str, ops: Any, kernel: str = "auto") -> Callable[..., tuple]:
-        if ops is not SCALAR:
-            return original(name, ops, kernel)
-        compiled = kernels[name]
-
-        def terms(x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, p, g):  # noqa: ANN001
-            key = (id(p), id(g))
-            pair = vectors.get(key)
-            if pair is None:
-                pair = vectors[key] = (np.array(compiled_law_terms._plant_tuple(p)),
-                                       np.array(compiled_law_terms._gains_tuple(g)))
-            return compiled(x1, x2, x3, x4, x5, xb, w2, theta, phi0, phi1, phi2, phi3, *pair)
-
-        return terms
-
-    return law_terms
-
-
 def law_costs(states: np.ndarray, repeats: int) -> dict[str, dict[str, Any]]:
-    """us per controller.step on floats, Python and compiled generated terms, and their difference."""
+    """us per controller.step on floats, law_kernel "python" and "compiled", and their difference."""
     xs = [tuple(float(v) for v in x) for x in states]
-    patched = compiled_float_terms()
-    original = compiled_law_terms.law_terms
     out: dict[str, dict[str, Any]] = {}
-    for name in CONTROLLERS:
+    for name in LAW_IDS:
         costs, commands = {}, {}
-        for path, terms in (("python", original), ("compiled_terms", patched)):
-            backstepping.law_terms = immersion_invariance.law_terms = terms  # the laws' lookups
+        for kernel in ("python", "compiled"):
             ctrl = make_controller(name, NOMINAL, "rig_1khz")
+            ctrl.law_kernel = kernel
             ctrl.reset(xs[0])
-            ctrl.step(0.0, xs[0], SCENARIO.dt)  # compiles the what-if's kernels outside the timing
+            ctrl.step(0.0, xs[0], SCENARIO.dt)  # compiles (or loads) the kernels outside the timing
             u: list[float] = []
 
             def run(ctrl: Any = ctrl, u: list = u) -> int:
@@ -167,13 +118,10 @@ def law_costs(states: np.ndarray, repeats: int) -> dict[str, dict[str, Any]]:
                     u.append(ctrl.step(k * SCENARIO.dt, x, SCENARIO.dt))
                 return len(xs)
 
-            try:
-                costs[path] = best_pass(repeats, run)
-            finally:
-                backstepping.law_terms = immersion_invariance.law_terms = original
-            commands[path] = np.array(u, dtype=float)
-        diff = np.abs(commands["python"] - commands["compiled_terms"])
-        equal = bool(np.array_equal(commands["python"], commands["compiled_terms"]))
+            costs[kernel] = best_pass(repeats, run)
+            commands[kernel] = np.array(u, dtype=float)
+        diff = np.abs(commands["python"] - commands["compiled"])
+        equal = bool(np.array_equal(commands["python"], commands["compiled"]))
         out[name] = {**costs, "commands_equal": equal, "max_command_difference": float(np.max(diff))}
     return out
 
@@ -194,17 +142,32 @@ def best_wall(repeats: int, run: Callable[[], Any]) -> float:
     return best
 
 
-def scenario_times(repeats: int) -> dict[str, dict[str, float]]:
-    out: dict[str, dict[str, float]] = {"plant alone": {}}
+#: scenario_times' variants of a law's run: (label, plant kernel, law_kernel)
+RUNS = (("python", "python", "python"), ("compiled plant, python law", "compiled", "python"),
+        ("compiled loop", "compiled", None))
+
+
+def scenario_times(repeats: int) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {"plant alone": {}}
     for kernel in ("python", "compiled"):
         out["plant alone"][kernel] = best_wall(repeats, lambda k=kernel: plant_alone(k))
-    for name in CONTROLLERS:
+    for name in LAW_IDS:
         out[name] = {}
-        for kernel in ("python", "compiled"):
-            settings = SimulationSettings(duration=3.0, rate_hz=1000.0, substeps=10, plant_kernel=kernel)
-            out[name][kernel] = best_wall(repeats, lambda s=settings, law=name: simulate(
-                make_controller(law, NOMINAL, "rig_1khz"), CosineBump(), NOMINAL, settings=s,
-                on_divergence="stop"))
+        results = {}
+        for label, plant_kernel, law_kernel in RUNS:
+            settings = SimulationSettings(duration=3.0, rate_hz=1000.0, substeps=10,
+                                          plant_kernel=plant_kernel, law_kernel=law_kernel)
+
+            def run(s: SimulationSettings = settings, law: str = name, label: str = label,
+                    results: dict[str, Any] = results) -> None:
+                results[label] = simulate(make_controller(law, NOMINAL, "rig_1khz"), CosineBump(), NOMINAL,
+                                          settings=s, on_divergence="stop")
+
+            run()  # compiles (or loads) the kernels outside the timing
+            out[name][label] = best_wall(repeats, run)
+        before, after = results["compiled plant, python law"], results["compiled loop"]
+        out[name]["equal"] = bool(all(np.array_equal(getattr(before, f), getattr(after, f), equal_nan=True)
+                                      for f in ("states", "u", "u_applied", "xb", "theta_hat")))
     return out
 
 
@@ -268,22 +231,25 @@ def main() -> int:
                          settings=SCENARIO)
     laws = law_costs(reference.states, args.repeats)
     report["law_us_per_step"] = laws
-    print("2. law step() on floats, gain set rig_1khz, us per step: Python generated terms (the product's)"
-          " vs numba-compiled generated terms (what-if)")
+    print("2. law step() on floats, gain set rig_1khz, us per step: law_kernel python vs compiled")
     for name, c in laws.items():
-        gain = c["python"] - c["compiled_terms"]
-        print(f"   {name:24s} python {c['python']:6.2f} us   compiled terms {c['compiled_terms']:6.2f} us"
-              f"   saves {gain:5.2f} us ({gain / c['python'] * 100:3.0f} %)   commands equal:"
-              f" {c['commands_equal']} (max |du| {c['max_command_difference']:.1e} V)")
+        print(f"   {name:24s} python {c['python']:6.2f} us   compiled {c['compiled']:6.2f} us"
+              f"   ({c['python'] / c['compiled']:4.1f}x)   commands equal: {c['commands_equal']}"
+              f" (max |du| {c['max_command_difference']:.1e} V)")
 
     scenarios = scenario_times(args.repeats)
     report["scenario_3s_wall_s"] = scenarios
     print(f"3. one 3 s scenario, 1 kHz, {SCENARIO.substeps} substeps, gain set rig_1khz, wall s, best of"
           f" {args.repeats} (target with the compiled step: < {TARGET_SCENARIO_S} s):")
-    for name, t in scenarios.items():
-        verdict = "met" if t["compiled"] < TARGET_SCENARIO_S else "NOT met"
-        print(f"   {name:24s} python {t['python']:6.3f} s   compiled {t['compiled']:6.3f} s"
-              f"   ({t['python'] / t['compiled']:4.1f}x; target {verdict})")
+    alone = scenarios["plant alone"]
+    print(f"   {'plant alone':24s} python {alone['python']:6.3f} s   compiled {alone['compiled']:6.3f} s")
+    for name in LAW_IDS:
+        t = scenarios[name]
+        after = t["compiled loop"]
+        verdict = "met" if after < TARGET_SCENARIO_S else "NOT met"
+        print(f"   {name:24s} python {t['python']:6.3f} s   compiled plant, python law"
+              f" {t['compiled plant, python law']:6.3f} s   compiled loop {after:6.3f} s"
+              f"   (target {verdict}; equal: {t['equal']})")
 
     total1, steal1 = cpu_times()
     steal = (steal1 - steal0) / (total1 - total0) if total1 > total0 else 0.0

@@ -39,6 +39,7 @@ from quarter_car_plant.errors import PlantDivergedError
 from quarter_car_plant.model import from_scaled, outputs
 from quarter_car_plant.parameters import PlantParameters
 from quarter_car_plant.plant import QuarterCarPlant, integrate_hold
+from suspension_controllers import generated_laws
 from suspension_controllers.backstepping import backstepping_terms
 from suspension_controllers.base import ControllerDivergedError
 from suspension_controllers.registry import make_controller, make_gains
@@ -294,7 +295,7 @@ def literal_study() -> None:
         t = k * dt
         # h4 depends on b3 (through alpha3): evaluate the literal law's h3, h4 on the b = 0 run
         bt = backstepping_terms(tuple(x.tolist()), ctrl.internal_state()["xb_next"], NOMINAL.theta,
-                                literal, NOMINAL, SCALAR)
+                                literal, NOMINAL, SCALAR, generated_laws)
         d3.append(literal.b3 * bt.h3**2)
         d4.append(literal.b4 * bt.h4**2)
         x = plant.step(ctrl.step(t, x, dt), dt, *bump(t))
