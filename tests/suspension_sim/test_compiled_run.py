@@ -30,7 +30,10 @@ def assert_same_run(a, b) -> None:
         assert np.array_equal(values, b.controller_state[key], equal_nan=True), key
     assert a.diverged == b.diverged
     assert np.array_equal(a.diverged_at, b.diverged_at, equal_nan=True)
-    assert a.metrics.as_dict() == b.metrics.as_dict()
+    metrics_a, metrics_b = a.metrics.as_dict(), b.metrics.as_dict()
+    assert list(metrics_a) == list(metrics_b)
+    for key, value in metrics_a.items():  # NaN (e.g. the final estimate of a diverged run) equals NaN
+        assert value == metrics_b[key] or (value != value and metrics_b[key] != metrics_b[key]), key
 
 
 def run_both(law: str, gains: str = "paper", alpha_scale: float = 1.05, duration: float = 0.3,
