@@ -96,7 +96,7 @@ def _compiled_terms(name: str) -> GeneratedTerms:
         arrays, (p, g) = (x1, *args[:_ARRAY_ARGUMENTS - 1]), args[_ARRAY_ARGUMENTS - 1:]
         assert isinstance(p, PlantParameters) and isinstance(g, ControllerGains)
         size = np.shape(x1)[0]
-        columns = [member_column(a, size) for a in arrays]
+        columns = [member_column(cast(Value, a), size) for a in arrays]  # the state and terms
         return tuple(loop(*columns, _plant_tuple(p), _gains_tuple(g)))
 
     return terms

@@ -9,17 +9,17 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
-from numpy.typing import NDArray
+from quarter_car_plant.numeric_types import FloatArray, Real
 
 if TYPE_CHECKING:
     from quarter_car_plant.parameters import PlantParameters
     from suspension_controllers.gains import ControllerGains
 
 #: N values, one per batch member (shape (N,), float64)
-Batch = NDArray[np.float64]
+Batch = FloatArray
 #: one plant's float or a batch's array: what a state component, a term or a command is
-Value = float | Batch
+#: (``numeric_types.Real``, the model's)
+Value = Real
 
 
 class GeneratedTerms(Protocol):

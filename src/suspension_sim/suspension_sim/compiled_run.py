@@ -54,7 +54,7 @@ def compiled_loop_law(controller: object, plant: QuarterCarPlant,
     return controller, law_id
 
 
-def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sampled: SampledPlant,
+def run_compiled(controller: Controller, law_id: int, plant: QuarterCarPlant, sampled: SampledPlant[float],
                  t_list: list[float], r_list: list[float], rd_list: list[float], dt: float) -> CompiledRun:
     """The run of ``simulate``'s loop over the samples of ``t_list``, from the plant's and the
     controller's current state (the controller reset); the controller is left as the Python
