@@ -50,7 +50,7 @@ import numba
 import numpy as np
 
 from quarter_car_plant import numba_rk4_kernel, servovalve
-from quarter_car_plant.elementwise import Ops, ops_for
+from quarter_car_plant.elementwise import ElementOps, ops_for
 from quarter_car_plant.numba_rk4_kernel import (
     single_free_substep,
     single_hold_interval,
@@ -88,7 +88,7 @@ OUT_PREDICTED, OUT_FIRST, OUT_LAST, OUT_NEXT, OUT_LAST_X, OUT_SIZE = 0, 6, 13, 2
 
 # --- elementwise.SCALAR as numba functions (numba_scalar_ops) -----------------------------------
 
-_missing = [f.name for f in dataclasses.fields(Ops) if not hasattr(numba_scalar_ops, f.name)]
+_missing = [f.name for f in dataclasses.fields(ElementOps) if not hasattr(numba_scalar_ops, f.name)]
 if _missing:
     raise ImportError(f"numba_scalar_ops lacks elementwise.Ops's {', '.join(_missing)}")
 
