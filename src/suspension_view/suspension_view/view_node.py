@@ -148,7 +148,7 @@ class ViewNode(RigNode):
                 raise NodeConfigError(f"view_node: cannot serve {topic}: {exc}") from None
             qos = ONCE_QOS if topic == RUN_VERDICT else stream_qos(values["queue_depth"])
             tap = _Tap(subscribed[topic], msg_type, qos, definition_starts_with_stamp(definition))
-            self._open(tap)  # every tap from the start: the launcher counts them (launcher.view_topics)
+            self._open(tap)  # every tap from the start: the launcher counts them (run_plan.view_topics)
             self.taps[topic] = tap
         self.keep_taps: bool = values["keep_taps"]
         self.get_logger().info(
