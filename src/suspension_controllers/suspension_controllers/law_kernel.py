@@ -23,7 +23,7 @@ import functools
 import hashlib
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Protocol
 
 from quarter_car_plant import compiled_integrator
 
@@ -33,13 +33,13 @@ DEFAULT_LAW_KERNEL = "python"
 LAW_IDS = {"backstepping": 0, "ii": 1, "adaptive_backstepping": 2, "adaptive_ii": 3}
 
 
-def check_law_kernel(value: Any) -> str:
+def check_law_kernel(value: object) -> str:
     if value not in LAW_KERNELS:
         raise ValueError(f"law_kernel must be one of {', '.join(LAW_KERNELS)}, got {value!r}")
     return str(value)
 
 
-def resolve_law_kernel(value: Any) -> str:
+def resolve_law_kernel(value: object) -> str:
     """"python" or "compiled" for a setting (``LAW_KERNELS``); ValueError for "compiled" without numba."""
     kernel = check_law_kernel(value)
     if kernel == "auto":
@@ -50,13 +50,24 @@ def resolve_law_kernel(value: Any) -> str:
     return kernel
 
 
-def _dependency_files() -> list[Path]:
-    # the files numba_law_step's kernels call into (their code is compiled into its cache)
-    from quarter_car_plant import numba_rk4_kernel
-    from suspension_controllers import compiled_law_terms, generated_laws_compiled, libm_pow
+class KernelCache(Protocol):
+    """numba's on-disk cache of one kernel (``Dispatcher._cache``)."""
 
-    modules = (numba_rk4_kernel, generated_laws_compiled, libm_pow, compiled_law_terms)
-    return [Path(str(m.__file__)) for m in modules]
+    def flush(self) -> None:
+        """Drop every entry of the cache."""
+
+
+class CachedKernel(Protocol):
+    """A numba kernel compiled with ``cache=True``."""
+
+    _cache: KernelCache
+
+
+def _dependency_files() -> list[Path]:
+    # the files numba_law_step's kernels run code from (compiled into its cache)
+    from suspension_controllers import numba_law_step
+
+    return numba_law_step.source_files()
 
 
 def dependency_digest() -> str:
@@ -76,16 +87,17 @@ def compiled_step_module() -> ModuleType:
     from suspension_controllers import numba_law_step
 
     digest = dependency_digest()
-    # every kernel defined there (a callee's own cache is loaded when a caller compiles)
+    # every cached kernel defined there (what they call is compiled into them, with no cache of its own)
     dispatchers = [value for value in vars(numba_law_step).values()
                    if hasattr(value, "_cache") and hasattr(value, "py_func")
-                   and value.py_func.__module__ == numba_law_step.__name__]
+                   and value.py_func.__module__ == numba_law_step.__name__
+                   and getattr(value._cache, "cache_path", None)]
     drop_stale_cache(dispatchers, Path(dispatchers[0]._cache.cache_path) / "numba_law_step.dependencies",
                      digest)
     return numba_law_step
 
 
-def drop_stale_cache(dispatchers: list[Any], stamp: Path, digest: str) -> bool:
+def drop_stale_cache(dispatchers: list[CachedKernel], stamp: Path, digest: str) -> bool:
     """Flush the on-disk cache of ``dispatchers`` (numba's ``_cache.flush()``) unless ``stamp`` holds
     ``digest``, then write it there; True if flushed. Two processes may both flush: each then
     recompiles once, which is slow, not wrong."""
