@@ -648,20 +648,26 @@ class PlantNode(RigNode):
         give_up = time.monotonic() + self.startup_timeout
 
         def ready() -> bool:
+            # a road node reads the state's sampled copy (road_node): one of the state's readers
+            # there, not one of the live view's sample readers
+            roads = self._roads_on_sampled_copy()
             return (
-                self.state_pub.get_subscription_count() >= self.startup_subscribers
+                self.state_pub.get_subscription_count() + roads >= self.startup_subscribers
                 and self.road_sub.get_publisher_count() >= 1
                 and self.command_sub.get_publisher_count() >= 1
                 and self.timing_pub.get_subscription_count() >= observers
                 and self.clock_pub.get_subscription_count() >= observers
-                and self.state_sample.publisher.get_subscription_count() >= self.startup_sample_readers
+                and (self.state_sample.publisher.get_subscription_count()
+                     >= self.startup_sample_readers + roads)
             )
 
         while self.running() and not ready():
             if time.monotonic() > give_up:
+                roads = self._roads_on_sampled_copy()
                 self.get_logger().error(
                     f"after {self.startup_timeout:g} s: /plant/state has "
-                    f"{self.state_pub.get_subscription_count()} of {self.startup_subscribers} subscribers, "
+                    f"{self.state_pub.get_subscription_count()} (+ {roads} road on its sampled copy) of "
+                    f"{self.startup_subscribers} subscribers, "
                     f"/road {self.road_sub.get_publisher_count()} publishers, /controller/command "
                     f"{self.command_sub.get_publisher_count()} publishers, /plant/timing "
                     f"{self.timing_pub.get_subscription_count()} of {observers} observers, "
@@ -679,6 +685,14 @@ class PlantNode(RigNode):
             while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
         return self.running()
+
+    def _roads_on_sampled_copy(self) -> int:
+        """Nodes publishing /road that read /plant/state/sampled (the ROS graph's names)."""
+        roads = set(self._publisher_names(ROAD_TOPIC))
+        if not roads:
+            return 0
+        infos = self.get_subscriptions_info_by_topic(PLANT_STATE_SAMPLED)
+        return len(roads & {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
 
     def _await_lockstep(self, executor: Any, k: int, command_step: int | None) -> None:
         """Spin until step k's road sample and the answer to state ``command_step`` (None: no

@@ -1,11 +1,14 @@
 """road_node: publishes the road under the tyre (RoadSample on /road) from a profile of the core.
 
-timing ``on_state`` (default): each /plant/state k is answered with the sample for t_k, so the
-plant gets exactly the road of its own timeline (lockstep and realtime alike), and ahead of it:
-the road does not depend on the plant, so when fewer than lookahead_steps / 2 samples are ahead
-the node sends the block up to k + lookahead_steps. That takes this node off the critical path of
-the plant's handshake, and the plant takes a block of samples per wake-up instead of one per step
-(measured: about 30 % more lockstep steps per second on 2 cores). timing ``timer``:
+timing ``on_state`` (default): the node follows the plant's step and sends the samples of the
+plant's own timeline (lockstep and realtime alike) ahead of it: the road does not depend on the
+plant, so it sends blocks of samples (``road_lookahead.RoadLookahead``), and the plant takes a
+block per wake-up instead of one sample per step and has its road before it asks. The step it
+follows is the plant's sampled state copy, /plant/state/sampled (the first state of each 10 ms of
+sim time), not every /plant/state: a reader of every state is one more process woken at the
+instant the controller must answer, on a machine of 2 cores the loop's third (docs/nodes.md,
+"Measured figures"). Where 10 ms of samples plus the lookahead would not fit half the topics'
+QoS depth (above about 490 kHz), it follows every state instead. timing ``timer``:
 a free-running timer at rate_hz on the sim clock (needs use_sim_time:=true, so the road's time
 is the plant's /clock); each sample is stamped with, and numbered after, the clock time it was
 taken at, and the plant holds the latest sample until the next one.
@@ -28,7 +31,10 @@ import numpy as np
 from quarter_car_plant.sampled_plant import sample_time
 from rig_runtime.node_parameters import NodeConfigError
 from rig_runtime.peer_parameters import PeerNotFound, plant_parameters
+from rig_runtime.reader_sampling import SAMPLED_PERIOD_NS
+from rig_runtime.rig_topics import PLANT_STATE, PLANT_STATE_SAMPLED
 from rig_runtime.ros_runtime import (
+    RIG_QOS_DEPTH,
     RigNode,
     declare_from_specs,
     main_for,
@@ -38,6 +44,7 @@ from rig_runtime.ros_runtime import (
 from rig_runtime.run_identity import FOREIGN_TRAFFIC_EXIT, RunIdentity
 from rig_runtime.shared_parameters import SharedParameter, SharedParameterMismatch, agree, plant_names
 from road_profile.registry import make_profile
+from road_profile.road_lookahead import RoadLookahead, steps_between
 from road_profile.road_node_parameters import profile_values, road_node_specs
 from suspension_interfaces.msg import PlantState, RoadSample
 
@@ -46,6 +53,9 @@ TIMELINE = (
     SharedParameter("rate_hz", "Hz", ("rate_hz",), lambda p: float(p["rate_hz"]), follow=0.0),
     SharedParameter("duration", "s", ("duration",), lambda p: float(p["duration"]), follow=0.0),
 )
+# the most samples the node keeps ahead of the plant: well inside the QoS depth of /road, whose
+# writer drops its oldest unacknowledged samples beyond it
+MAX_AHEAD = RIG_QOS_DEPTH // 2
 
 
 class RoadNode(RigNode):
@@ -114,12 +124,21 @@ class RoadNode(RigNode):
         if self.plant_timeline:
             self._follow_plant(executor)  # the plant is up: it subscribed to /road
             self._build_table()
-        # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
-        # before step 0, so it cannot start while a reader of /road (a recorder) is unmatched.
+        # Subscribing only now is the signal the plant waits for: it counts the readers of its
+        # state before step 0 (this node on the sampled copy too), so it cannot start while a
+        # reader of /road (a recorder) is unmatched.
         if self.timing == "on_state":
-            # depth 1: a road that fell behind answers the newest state (and sends ahead from there)
-            # instead of working through old states whose samples the plant no longer wants
-            self.create_subscription(PlantState, "/plant/state", self._on_state, rig_qos(depth=1))
+            # the sampled copy: one state in gap steps; every state where that gap would take the
+            # lookahead past MAX_AHEAD. Depth 1: a road that fell behind follows the newest state
+            # (and sends ahead from there) instead of working through old ones
+            gap = steps_between(self.rate_hz, SAMPLED_PERIOD_NS)
+            topic = PLANT_STATE_SAMPLED
+            if gap - 1 + self.lookahead > MAX_AHEAD:
+                gap, topic = 1, PLANT_STATE
+            self._ahead = RoadLookahead(self.lookahead, gap, len(self._table[0]) - 1)
+            self.get_logger().info(f"following {topic}: samples sent in blocks, at least "
+                                   f"{self._ahead.low_water} ahead of the step heard")
+            self.create_subscription(PlantState, topic, self._on_state, rig_qos(depth=1))
         else:
             self.create_timer(1.0 / self.rate_hz, self._on_timer)
         return super().run(executor)
@@ -147,16 +166,9 @@ class RoadNode(RigNode):
         k = int(msg.step)
         if k == self._last_state:
             self._publish(k)  # a re-sent state: its answer may have been lost, send it again
-        elif k < self._last_state:  # the plant started again
-            self._sent_up_to = -1
         self._last_state = k
-        if self._sent_up_to - k < (self.lookahead + 1) // 2:
-            # refill in blocks (the plant takes a burst of samples in one wake-up), not past the
-            # run's last sample unless a state asks for it
-            last = min(k + self.lookahead, max(k, len(self._table[0]) - 1))
-            for step in range(max(k, self._sent_up_to + 1), last + 1):
-                self._publish(step)
-            self._sent_up_to = max(self._sent_up_to, last)
+        for step in self._ahead.heard(k):  # a block ahead (the plant takes a burst per wake-up)
+            self._publish(step)
 
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
