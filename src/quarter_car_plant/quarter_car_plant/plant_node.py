@@ -436,11 +436,9 @@ class PlantNode(RigNode):
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
-        # realtime: the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING),
-        # the executor serving the rest once a step; lockstep keeps the executor
-        waiter = executor
-        if realtime:
-            waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
+        # the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING), the
+        # executor serving the rest once a step
+        waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()
@@ -498,7 +496,7 @@ class PlantNode(RigNode):
                 late = False
                 # a controller cut off sends nothing more: the plant does not wait for it
                 waited = needed if needed >= 0 and not self.controller_cut_off else None
-                self._await_lockstep(executor, k, waited)
+                self._await_lockstep(waiter, k, waited)
                 self.hops.close(needed, False)
             if not self.running():
                 break
