@@ -128,18 +128,27 @@ class LoopWaiter:
     without the executor on the path. Measured on the bare two-process 1 kHz loop
     (benchmarks/middleware_floor.py, interleaved, load 12-15): late at d = 1 in 0.5-0.9 % of the
     steps against 3.8-9.9 % with the EventsExecutor's ``spin_once``. Everything else of the node
-    (parameter services, other subscriptions) stays with the executor: ``serve(executor)``."""
+    (parameter services, other subscriptions) stays with the executor: the wait set also waits
+    for the node's ``services``, and a request that comes in is served by an executor turn at
+    once; ``serve(executor)`` gives it the turns the messages taken here need."""
 
-    # the executor still queues an event for each message the wait set took (its take then finds
-    # nothing); ``serve`` runs one executor turn per message taken since, so that queue cannot grow
-    # and a parameter request never waits behind it
+    # The executor still queues an event for each message the wait set took (its take then finds
+    # nothing); one executor turn handles every queued event, so ``serve`` turns it once every
+    # DRAIN_EVERY messages taken, which bounds that queue. Not every step: an EventsExecutor turn
+    # costs ~35 us of CPU and, even with nothing to do, sleeps ~0.1 ms (measured here: 155 us of
+    # wall time for spin_once(0)), on the loop's path in lockstep.
+    DRAIN_EVERY = 256
 
-    def __init__(self, subscriptions: Sequence[Any], context: Any = None) -> None:
+    def __init__(self, subscriptions: Sequence[Any], context: Any = None, services: Sequence[Any] = (),
+                 executor: Any = None) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation
 
         self._subs = list(subscriptions)
+        self._executor = executor  # serves the requests to ``services`` (None: they wait for ``serve``)
+        self._services = list(services) if executor is not None else []
         handle = (context or rclpy.get_default_context()).handle
-        self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, handle)
+        counts = (len(self._subs), 0, 0, 0, len(self._services), 0)  # subscriptions ... services, events
+        self._wait_set = rclpy_implementation.WaitSet(*counts, handle)
         self._taken = 0
 
     def spin_once(self, timeout_sec: float = 0.0) -> None:
@@ -147,7 +156,12 @@ class LoopWaiter:
         ws.clear_entities()
         for sub in self._subs:
             ws.add_subscription(sub.handle)
+        for srv in self._services:
+            ws.add_service(srv.handle)
         ws.wait(max(0, round(timeout_sec * 1e9)))
+        if self._services and ws.get_ready_entities("service"):
+            # a parameter request: served now (left waiting, it would end every wait at once)
+            self._turn(self._executor)
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
@@ -157,21 +171,26 @@ class LoopWaiter:
                     self._taken += 1
                     sub.callback(taken[0])
 
+    def _turn(self, executor: Any) -> None:
+        self._taken = 0
+        executor.spin_once(timeout_sec=0.0)
+
     def serve(self, executor: Any) -> None:
-        """The executor's turn: what else the node serves, and the events of the messages taken here."""
-        turns, self._taken = self._taken + 1, 0
-        for _ in range(turns):
-            executor.spin_once(timeout_sec=0.0)
+        """The executor's turn when it is due: the events of DRAIN_EVERY messages taken here, and
+        (without ``services`` given) whatever else the node serves."""
+        if self._taken >= self.DRAIN_EVERY or not self._services:
+            self._turn(executor)
 
 
-def loop_waiter(executor: Any, subscriptions: Sequence[Any]) -> Any:
-    """What a node's loop waits in: a ``LoopWaiter`` over ``subscriptions`` with ``wait=set`` in
-    ``RIG_PROCESS_TUNING``, else the executor itself."""
+def loop_waiter(executor: Any, subscriptions: Sequence[Any], services: Sequence[Any] = ()) -> Any:
+    """What a node's loop waits in: a ``LoopWaiter`` over ``subscriptions`` (and the node's
+    ``services``, served by ``executor``) with ``wait=set`` in ``RIG_PROCESS_TUNING``, else the
+    executor itself."""
     try:
         wanted = process_tuning_from_environment().wait_set
     except NodeConfigError:
         wanted = False  # already refused at start-up
-    return LoopWaiter(subscriptions) if wanted else executor
+    return LoopWaiter(subscriptions, services=services, executor=executor) if wanted else executor
 
 
 def stamp_for_step(step: int, rate_hz: float) -> Time:
