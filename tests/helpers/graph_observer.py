@@ -137,9 +137,10 @@ class GraphThread(threading.Thread):
     """run_scenario in the background, so the test thread can spin the observer meanwhile."""
 
     def __init__(self, domain_id: int, log_dir: Path, overrides: dict[str, Any],
-                 scenario: str = "paper_case1_nominal") -> None:
+                 scenario: str = "paper_case1_nominal", process_tuning: Any = None) -> None:
         super().__init__(daemon=True)
-        self.kwargs = {"domain_id": domain_id, "log_dir": log_dir, "overrides": overrides}
+        self.kwargs = {"domain_id": domain_id, "log_dir": log_dir, "overrides": overrides,
+                       "process_tuning": process_tuning}
         self.scenario = scenario
         self.duration = float(overrides.get("duration", DURATION))
         self.messages: list[str] = []
@@ -162,10 +163,10 @@ class GraphThread(threading.Thread):
 
 def run_observed(
     context: Any, domain_id: int, tmp_path: Path, overrides: dict[str, Any],
-    during: Callable[[Observer, GraphThread], None] | None = None,
+    during: Callable[[Observer, GraphThread], None] | None = None, process_tuning: Any = None,
 ) -> tuple[Observer, GraphThread]:
     observer = Observer(context)
-    graph = GraphThread(domain_id, tmp_path / "logs", overrides)
+    graph = GraphThread(domain_id, tmp_path / "logs", overrides, process_tuning=process_tuning)
     graph.start()
     try:
         if during is not None:

@@ -41,11 +41,17 @@ from ros_env import clean_shared_memory  # noqa: E402
 from suspension_rig.launcher import GraphRunError, run_scenario  # noqa: E402
 
 
+# the road answering every state (the default) and following the state's sampled copy, the plant
+# and controller taking their messages from the executor and from the loop's wait set
+@pytest.mark.parametrize(("road_timing", "tuning"), [("on_state", None), ("sampled", "wait=set")])
 def test_lockstep_graph_equals_the_offline_simulator_bit_for_bit(
-    rclpy_context: Any, ros_domain_id: int, tmp_path: Path
+    rclpy_context: Any, ros_domain_id: int, tmp_path: Path, road_timing: str, tuning: str | None
 ) -> None:
-    overrides = graph_overrides(**{"controller_node.controller": "ii", "plant_node.alpha_scale": 1.05})
-    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides)
+    overrides = graph_overrides(**{"controller_node.controller": "ii", "plant_node.alpha_scale": 1.05,
+                                   "road_node.timing": road_timing})
+    process_tuning = {"plant_node": tuning, "controller_node": tuning} if tuning else None
+    observer, graph = run_observed(rclpy_context, ros_domain_id, tmp_path, overrides,
+                                   process_tuning=process_tuning)
     try:
         assert graph.error is None, graph.error
         states = observer.state_array()

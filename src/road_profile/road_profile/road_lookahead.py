@@ -2,10 +2,10 @@
 
 The road does not depend on the plant, so the node sends its samples ahead of the plant's step,
 in blocks: the plant has its road before it asks, and takes a block per wake-up. How far ahead
-depends on how often the node hears the plant's step. It follows the plant's sampled state copy
-(the first state of each 10 ms of sim time: ``rig_runtime.reader_sampling``), so between two
-states it hears the plant may advance ``gap`` steps (10 at 1 kHz, 100 at 10 kHz; 1 for a node
-that hears every state). After hearing step k the node therefore keeps at least
+depends on how often the node hears the plant's step: between two states it hears the plant
+may advance ``gap`` steps (1 for a node that hears every state, timing ``on_state``; following
+the plant's sampled state copy, the first state of each 10 ms of sim time, timing ``sampled``:
+10 at 1 kHz, 100 at 10 kHz). After hearing step k the node therefore keeps at least
 ``gap - 1 + ceil(lookahead / 2)`` samples ahead of k, and refills up to ``k + gap - 1 +
 lookahead`` when fewer are left: whenever the node wakes, the plant still has half a lookahead of
 samples beyond the next state the node will hear, as much slack for the node's wake-up as it had

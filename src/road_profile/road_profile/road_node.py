@@ -1,14 +1,17 @@
 """road_node: publishes the road under the tyre (RoadSample on /road) from a profile of the core.
 
-timing ``on_state`` (default): the node follows the plant's step and sends the samples of the
-plant's own timeline (lockstep and realtime alike) ahead of it: the road does not depend on the
-plant, so it sends blocks of samples (``road_lookahead.RoadLookahead``), and the plant takes a
-block per wake-up instead of one sample per step and has its road before it asks. The step it
-follows is the plant's sampled state copy, /plant/state/sampled (the first state of each 10 ms of
-sim time), not every /plant/state: a reader of every state is one more process woken at the
-instant the controller must answer, on a machine of 2 cores the loop's third (docs/nodes.md,
-"Measured figures"). Where 10 ms of samples plus the lookahead would not fit half the topics'
-QoS depth (above about 490 kHz), it follows every state instead. timing ``timer``:
+timing ``on_state`` (default): each /plant/state k is answered with the sample for t_k, so the
+plant gets exactly the road of its own timeline (lockstep and realtime alike), and ahead of it:
+the road does not depend on the plant, so it sends blocks of samples (``road_lookahead``: when
+fewer than lookahead_steps / 2 are ahead, the block up to k + lookahead_steps). That takes this
+node off the critical path of the plant's handshake, and the plant takes a block of samples per
+wake-up instead of one per step (measured: about 30 % more lockstep steps per second on 2 cores).
+timing ``sampled``: the same samples, but the node follows the plant's sampled state copy,
+/plant/state/sampled (the first state of each 10 ms of sim time), instead of waking with every
+state, and keeps 10 ms of samples more ahead; the plant counts it among its state's readers at
+start-up. Where that would not fit half the topics' QoS depth (above about 490 kHz) it follows
+every state. Measured on a loaded 2-core VM: the road's CPU per step falls to almost nothing,
+but the lockstep loop was not faster (docs/nodes.md, "Measured figures"). timing ``timer``:
 a free-running timer at rate_hz on the sim clock (needs use_sim_time:=true, so the road's time
 is the plant's /clock); each sample is stamped with, and numbered after, the clock time it was
 taken at, and the plant holds the latest sample until the next one.
@@ -127,14 +130,15 @@ class RoadNode(RigNode):
         # Subscribing only now is the signal the plant waits for: it counts the readers of its
         # state before step 0 (this node on the sampled copy too), so it cannot start while a
         # reader of /road (a recorder) is unmatched.
-        if self.timing == "on_state":
-            # the sampled copy: one state in gap steps; every state where that gap would take the
-            # lookahead past MAX_AHEAD. Depth 1: a road that fell behind follows the newest state
-            # (and sends ahead from there) instead of working through old ones
-            gap = steps_between(self.rate_hz, SAMPLED_PERIOD_NS)
-            topic = PLANT_STATE_SAMPLED
-            if gap - 1 + self.lookahead > MAX_AHEAD:
-                gap, topic = 1, PLANT_STATE
+        if self.timing in ("on_state", "sampled"):
+            # sampled: one state in gap steps (every state where that gap would take the lookahead
+            # past MAX_AHEAD). Depth 1: a road that fell behind follows the newest state (and
+            # sends ahead from there) instead of working through old ones
+            gap, topic = 1, PLANT_STATE
+            if self.timing == "sampled":
+                gap, topic = steps_between(self.rate_hz, SAMPLED_PERIOD_NS), PLANT_STATE_SAMPLED
+                if gap - 1 + self.lookahead > MAX_AHEAD:
+                    gap, topic = 1, PLANT_STATE
             self._ahead = RoadLookahead(self.lookahead, gap, len(self._table[0]) - 1)
             self.get_logger().info(f"following {topic}: samples sent in blocks, at least "
                                    f"{self._ahead.low_water} ahead of the step heard")

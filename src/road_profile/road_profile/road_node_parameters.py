@@ -11,7 +11,7 @@ from typing import Any, Mapping
 from rig_runtime.node_parameters import ParamSpec
 from road_profile.registry import PROFILES
 
-ROAD_TIMINGS = ("on_state", "timer")
+ROAD_TIMINGS = ("on_state", "sampled", "timer")
 
 
 def road_node_specs() -> tuple[ParamSpec, ...]:
@@ -20,6 +20,8 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
         ParamSpec(
             "timing", "on_state", "",
             "on_state: answer each /plant/state with the sample for its step (lockstep and realtime); "
+            "sampled: the same samples, following the state's 100 Hz sampled copy "
+            "(/plant/state/sampled) instead of waking with every state; "
             "timer: free-running timer at rate_hz on the sim clock (needs use_sim_time:=true; the plant "
             "extrapolates the latest sample to its t_k)",
             choices=ROAD_TIMINGS, read_only=True,
