@@ -26,9 +26,40 @@ from __future__ import annotations
 
 import functools
 import importlib.util
-from typing import Any
+from typing import Protocol
 
 import numpy as np
+
+from quarter_car_plant.numeric_types import FloatArray, Real
+from quarter_car_plant.parameters import PlantParameters, StackedParameters
+
+
+class HoldKernel(Protocol):
+    """``numba_rk4_kernel.single_hold_interval``: the scaled state after one held interval."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float, u: float,
+                 r0: float, r_rate: float, dt: float, substeps: int, p: FloatArray, /) -> tuple[float, ...]:
+        """y1..y6 scaled state, u [V], road r0 [m] and r_rate [m/s], dt [s], p the parameter vector."""
+        ...
+
+
+class ProfileKernel(Protocol):
+    """``numba_rk4_kernel.single_profile_interval``: the scaled state after a command profile."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float,
+                 commands: FloatArray, r0: float, r_rate: float, dt: float, p: FloatArray,
+                 /) -> tuple[float, ...]:
+        """As ``HoldKernel`` with one sub-command [V] per substep in ``commands``."""
+        ...
+
+
+class SubstepKernel(Protocol):
+    """``numba_rk4_kernel.single_free_substep``: one RK4 substep without the spool stop."""
+
+    def __call__(self, y1: float, y2: float, y3: float, y4: float, y5: float, y6: float, u: float,
+                 r0: float, r_rate: float, h: float, p: FloatArray, /) -> tuple[float, ...]:
+        """As ``HoldKernel`` over one substep of h [s]."""
+        ...
 
 # Rows of the per-member parameter block, in the order the kernel unpacks them.
 PARAMETER_ROWS = ("m_b", "m_us", "k_a", "c_a", "k_t", "area", "gamma", "beta", "theta", "tau")
@@ -42,7 +73,7 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def member_column(value: Any, size: int) -> np.ndarray:
+def member_column(value: Real, size: int) -> FloatArray:
     """``value`` (a scalar or N values) as the C-contiguous float64 (size,) array compiled code
     takes; no copy when it already is one (np.broadcast_to costs ~2 us, a third of a law call)."""
     if isinstance(value, np.ndarray) and value.shape == (size,) and value.dtype == np.float64 \
@@ -54,7 +85,7 @@ def member_column(value: Any, size: int) -> np.ndarray:
 class CompiledHoldIntegrator:
     """The interface of ``StackedHoldIntegrator`` on the compiled kernel."""
 
-    def __init__(self, params: Any, substeps: int) -> None:
+    def __init__(self, params: StackedParameters, substeps: int) -> None:
         self.size = params.size
         self.substeps = int(substeps)
         if not available():
@@ -72,7 +103,7 @@ class CompiledHoldIntegrator:
 
         self._hold_interval = hold_interval
 
-    def integrate(self, y: np.ndarray, u: Any, r0: Any, r_rate: Any, dt: float) -> np.ndarray:
+    def integrate(self, y: FloatArray, u: Real, r0: Real, r_rate: Real, dt: float) -> FloatArray:
         """The scaled state after dt, a new (6, N) array (y is not modified)."""
         n = self.size
         out = np.array(y, dtype=np.float64, order="C")
@@ -83,7 +114,7 @@ class CompiledHoldIntegrator:
         return out
 
 
-def single_plant_parameters(params: Any) -> np.ndarray:
+def single_plant_parameters(params: PlantParameters) -> FloatArray:
     """The float64 vector ``numba_rk4_kernel.single_hold_interval`` takes (``SINGLE_PARAMETER_ENTRIES``).
 
     theta is computed as ``model.scaled_vector_field`` does, p.alpha * p.area, in Python floats.
@@ -93,7 +124,7 @@ def single_plant_parameters(params: Any) -> np.ndarray:
     return np.array(values, dtype=np.float64)
 
 
-def single_plant_hold() -> Any:
+def single_plant_hold() -> HoldKernel:
     """``numba_rk4_kernel.single_hold_interval`` (importing numba); ``ValueError`` if numba is missing.
 
     A ValueError, not the batch kernel's RuntimeError: asking for the compiled single plant
@@ -107,7 +138,7 @@ def single_plant_hold() -> Any:
     return single_hold_interval
 
 
-def single_plant_profile() -> Any:
+def single_plant_profile() -> ProfileKernel:
     """``numba_rk4_kernel.single_profile_interval``, the compiled ``plant.integrate_profile``
     (a command profile as a float64 vector); ``ValueError`` if numba is missing."""
     single_plant_hold()  # the same check and message
@@ -116,7 +147,7 @@ def single_plant_profile() -> Any:
     return single_profile_interval
 
 
-def single_plant_substep() -> Any:
+def single_plant_substep() -> SubstepKernel:
     """``numba_rk4_kernel.single_free_substep``: one RK4 substep of the single plant without the
     spool stop, ``integrator.rk4_hold_scalar6(..., h, 1)`` operation for operation (the delay
     compensator's profile runs the law between such substeps); ``ValueError`` without numba."""
