@@ -39,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_graph as bg  # noqa: E402  (the ping-pong, the graph runs and /proc figures)
 
 REPO = Path(__file__).resolve().parents[1]
+STARTUP_TIMEOUT = 120.0  # [s]
 CONFIGS = {  # name -> (scenario, rate_hz, substeps, d)
     "1k_same": (bg.REALTIME_SCENARIO, 1000.0, 10, 0),
     "1k_d1": (bg.REALTIME_SCENARIO, 1000.0, 10, 1),
@@ -100,7 +101,11 @@ def scenario_for(config: str, seconds: float, candidate: Candidate) -> Any:
     from suspension_rig.assignments import parse_assignments
 
     name, rate, substeps, d = CONFIGS[config]
-    sc = bg.lockstep_scenario(name, seconds, rate, substeps, d)
+    # a loaded machine may take longer than the default 30 s to start a node whose compiled
+    # kernels are not cached yet (a fresh src= tree): not part of what is measured
+    sc = bg.lockstep_scenario(name, seconds, rate, substeps, d).with_overrides(
+        {f"{node}.startup_timeout": STARTUP_TIMEOUT for node in ("plant_node", "controller_node",
+                                                                 "road_node")})
     return sc.with_overrides(parse_assignments(candidate.overrides)) if candidate.overrides else sc
 
 
