@@ -441,7 +441,8 @@ class PlantNode(RigNode):
         realtime = self.mode == "realtime"
         # the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING), the
         # executor serving the rest once a step
-        waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub], self.services)
+        waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub],
+                                         list(self.services))
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()

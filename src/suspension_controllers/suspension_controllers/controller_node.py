@@ -217,7 +217,7 @@ class ControllerNode(RigNode):
         self.state_sub = self.create_subscription(
             PlantState, "/plant/state", self._on_state, rig_qos(depth=self._values["pipeline_steps"] + 1)
         )
-        waiter = loop_waiter(executor, [self.state_sub], self.services)
+        waiter = loop_waiter(executor, [self.state_sub], list(self.services))
         if waiter is executor:
             return super().run(executor)
         # wait=set: states from the wait set; the executor serves parameter changes between them
