@@ -444,11 +444,10 @@ class PlantNode(RigNode):
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
         realtime = self.mode == "realtime"
-        # realtime: the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING),
-        # the executor serving the rest once a step; lockstep keeps the executor
-        waiter = executor
-        if realtime:
-            waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub])
+        # the loop's messages from a reused wait set with wait=set (RIG_PROCESS_TUNING), the
+        # executor serving the rest once a step
+        waiter = ros_runtime.loop_waiter(executor, [self.command_sub, self.road_sub],
+                                         list(self.services))
         progress_every = max(1, round(self.progress_interval * self.rate_hz))
         graph_every = max(1, round(GRAPH_CHECK_PERIOD * self.rate_hz))
         wall_start = time.perf_counter()
@@ -507,7 +506,7 @@ class PlantNode(RigNode):
                 late = False
                 # a controller cut off sends nothing more: the plant does not wait for it
                 waited = needed if needed >= 0 and not self.controller_cut_off else None
-                self._await_lockstep(executor, k, waited)
+                self._await_lockstep(waiter, k, waited)
                 self.hops.close(needed, False)
             if not self.running():
                 break
@@ -657,20 +656,26 @@ class PlantNode(RigNode):
         give_up = time.monotonic() + self.startup_timeout
 
         def ready() -> bool:
+            # a road node reads the state's sampled copy (road_node): one of the state's readers
+            # there, not one of the live view's sample readers
+            roads = self._roads_on_sampled_copy()
             return (
-                self.state_pub.get_subscription_count() >= self.startup_subscribers
+                self.state_pub.get_subscription_count() + roads >= self.startup_subscribers
                 and self.road_sub.get_publisher_count() >= 1
                 and self.command_sub.get_publisher_count() >= 1
                 and self.timing_pub.get_subscription_count() >= observers
                 and self.clock_pub.get_subscription_count() >= observers
-                and self.state_sample.publisher.get_subscription_count() >= self.startup_sample_readers
+                and (self.state_sample.publisher.get_subscription_count()
+                     >= self.startup_sample_readers + roads)
             )
 
         while self.running() and not ready():
             if time.monotonic() > give_up:
+                roads = self._roads_on_sampled_copy()
                 self.get_logger().error(
                     f"after {self.startup_timeout:g} s: {PLANT_STATE} has "
-                    f"{self.state_pub.get_subscription_count()} of {self.startup_subscribers} subscribers, "
+                    f"{self.state_pub.get_subscription_count()} (+ {roads} road on its sampled copy) of "
+                    f"{self.startup_subscribers} subscribers, "
                     f"{ROAD} {self.road_sub.get_publisher_count()} publishers, {CONTROLLER_COMMAND} "
                     f"{self.command_sub.get_publisher_count()} publishers, {PLANT_TIMING} "
                     f"{self.timing_pub.get_subscription_count()} of {observers} observers, "
@@ -688,6 +693,14 @@ class PlantNode(RigNode):
             while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
         return self.running()
+
+    def _roads_on_sampled_copy(self) -> int:
+        """Nodes publishing /road that read /plant/state/sampled (the ROS graph's names)."""
+        roads = set(self._publisher_names(ROAD))
+        if not roads:
+            return 0
+        infos = self.get_subscriptions_info_by_topic(PLANT_STATE_SAMPLED)
+        return len(roads & {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
 
     def _await_lockstep(self, executor: Any, k: int, command_step: int | None) -> None:
         """Spin until step k's road sample and the answer to state ``command_step`` (None: no

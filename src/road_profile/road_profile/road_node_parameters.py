@@ -11,10 +11,10 @@ from typing import Mapping
 
 from parameter_schema.spec import ParamSpec
 from rig_runtime.common_parameters import rate_hz, run_id, startup_subscribers, startup_timeout
-from rig_runtime.rig_topics import PLANT_STATE, ROAD
+from rig_runtime.rig_topics import PLANT_STATE, PLANT_STATE_SAMPLED, ROAD
 from road_profile.registry import PROFILES
 
-ROAD_TIMINGS = ("on_state", "timer")
+ROAD_TIMINGS = ("on_state", "sampled", "timer")
 
 
 def road_node_specs() -> tuple[ParamSpec, ...]:
@@ -23,6 +23,8 @@ def road_node_specs() -> tuple[ParamSpec, ...]:
         ParamSpec(
             "timing", "on_state", "",
             f"on_state: answer each {PLANT_STATE} with the sample for its step (lockstep and realtime); "
+            f"sampled: the same samples, following the state's 100 Hz sampled copy "
+            f"({PLANT_STATE_SAMPLED}) instead of waking with every state; "
             "timer: free-running timer at rate_hz on the sim clock (needs use_sim_time:=true; the plant "
             "extrapolates the latest sample to its t_k)",
             choices=ROAD_TIMINGS, read_only=True,
