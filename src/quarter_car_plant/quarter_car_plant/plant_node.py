@@ -31,6 +31,7 @@ received; docs/controller_contract.md). Exit codes: 0 a valid run, 2 invalid par
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import sys
@@ -55,6 +56,7 @@ from quarter_car_plant.single_publisher import SinglePublisher
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
+from rig_runtime.clock_settle import settle
 from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
@@ -152,6 +154,8 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
+        self.clock_settle: float = values["clock_settle"]
+        self._arrivals = 0  # road samples and commands handled (clock_settle waits for them to stop)
         self.hop_trace_file: str = values["hop_trace_file"]
         # the critical path's stamps, every late step and a sample of the others (a few dict
         # operations a step): the summary's breakdown says which hop made the late commands
@@ -252,6 +256,7 @@ class PlantNode(RigNode):
 
     def _on_command(self, msg: ValveCommand) -> None:
         taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
+        self._arrivals += 1
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
@@ -325,6 +330,7 @@ class PlantNode(RigNode):
         return self.trip.tripped or self.commander.cut_off
 
     def _on_road(self, msg: RoadSample) -> None:
+        self._arrivals += 1
         if self._foreign(msg.run_id, "road sample"):
             return
         if not self._admitted(self.road_source, self.road_sub):
@@ -477,6 +483,7 @@ class PlantNode(RigNode):
                 self._await_lockstep(executor, 0, 0)
                 late = False
                 self.hops.close(needed, False)
+                self._settle_before_clock(waiter)
                 schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
                 schedule_index = 0
             elif realtime:
@@ -683,6 +690,22 @@ class PlantNode(RigNode):
             while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
         return self.running()
+
+    def _settle_before_clock(self, waiter: Any) -> None:
+        """Realtime, between the step-0 handshake and the clock's start (sim time stands still):
+        collect garbage now, then take the start-up traffic (the road's first lookahead block,
+        arriving over ~20 ms) until it has been quiet for ``clock_settle``, so that neither a full
+        collection (40-90 ms of start-up objects) nor that burst lands in the first periods
+        (``rig_runtime.clock_settle``)."""
+        if self.clock_settle <= 0.0:
+            return
+        gc.collect()
+        settled = settle(lambda timeout: waiter.spin_once(timeout_sec=timeout), lambda: self._arrivals,
+                         self.clock_settle)
+        if not settled.quiet:
+            self.get_logger().warning(
+                f"the start-up traffic did not go quiet for {self.clock_settle:g} s within "
+                f"{settled.waited:.2f} s ({settled.arrivals} messages meanwhile): starting the clock anyway")
 
     def _await_lockstep(self, executor: Any, k: int, command_step: int | None) -> None:
         """Spin until step k's road sample and the answer to state ``command_step`` (None: no

@@ -56,6 +56,7 @@ traffic.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -209,6 +210,9 @@ class ControllerNode(RigNode):
             return self.exit_code()
         if self._values["startup_subscribers"]:
             self._check_plant(executor)  # the plant is up: it subscribed to our commands
+        # the start-up's garbage now, before the plant can start: a full collection of the imports'
+        # objects takes 20-60 ms here, 20-60 late commands if it fell in the run's first periods
+        gc.collect()
         # Subscribing only now is the signal the plant waits for: it counts /plant/state readers
         # before step 0, so it cannot start while our command and status readers (a recorder)
         # are still unmatched. depth 1: a controller that fell behind answers the newest state and
