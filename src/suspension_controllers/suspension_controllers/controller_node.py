@@ -130,6 +130,39 @@ SHARED_WITH_PLANT = (
 )
 
 
+def build_law(name: str, values: dict[str, Any], nominal: PlantParameters, gain_set: str,
+              period: float) -> Controller:
+    """Law ``name`` as the node runs it: ``values`` are the node's parameters (gains, law_kernel,
+    compensation, pipeline_steps, substeps, road_estimate); ValueError for a bad setting."""
+    law = make_controller(name, nominal, gain_set, **law_gains(values, name))
+    law.law_kernel = values["law_kernel"]  # ValueError for compiled without numba
+    compensation = values["compensation"]
+    if compensation == "none":
+        return law
+    # the commands take effect pipeline_steps periods after their state: run the law there
+    return DelayCompensator(law, compensation, delay_steps=values["pipeline_steps"],  # type: ignore[return-value]
+                            substeps=values["substeps"], period=period, nominal=nominal,
+                            road_estimate=values["road_estimate"])
+
+
+WARM_UP_STEPS = 3  # the compensator's road estimate predicts from its second step on
+
+
+def warm_up_law(law: Controller, period: float) -> None:
+    """Run a throwaway law from the rest state for a few periods: the first evaluations pay for
+    lazy imports, caches and numba's dispatch (every compiled entry point a running law calls,
+    with the argument types of the loop: the compensator's prediction and road estimate too,
+    which its first step does not reach), which a real-time plant must not wait for at its first
+    states. Errors are ignored: the real first state is handled (and reported) as any other."""
+    try:
+        law.reset((0.0,) * 6, 0.0)
+        for j in range(WARM_UP_STEPS):
+            law.step(j * period, (0.0,) * 6, period)
+        law.internal_state()
+    except (ValueError, ArithmeticError):
+        pass
+
+
 class ControllerNode(RigNode):
     def __init__(self) -> None:
         super().__init__("controller_node")
@@ -186,15 +219,8 @@ class ControllerNode(RigNode):
         )
 
     def _warm_up(self) -> None:
-        """Run a throwaway copy of the law once: the first evaluation pays for lazy imports and
-        caches, which a real-time plant must not wait for at its first state."""
-        law = self._build(self._values["controller"], self._values)
-        try:
-            law.reset((0.0,) * 6, 0.0)
-            law.step(0.0, (0.0,) * 6, self.dt)
-            law.internal_state()
-        except (ValueError, ArithmeticError):
-            pass  # only a warm-up: the real first state is handled (and reported) as any other
+        """A throwaway copy of the law, warmed (``warm_up_law``) before the plant can start."""
+        warm_up_law(self._build(self._values["controller"], self._values), self.dt)
 
     # --- the loop: subscribers first (complete bags), then answer states ---
     def run(self, executor: Any) -> int:
@@ -248,15 +274,7 @@ class ControllerNode(RigNode):
 
     # --- laws from parameter values (pure: used by validation too) ---
     def _build(self, name: str, values: dict[str, Any]) -> Controller:
-        law = make_controller(name, self.nominal, self.gain_set, **law_gains(values, name))
-        law.law_kernel = values["law_kernel"]  # ValueError for compiled without numba
-        compensation = values["compensation"]
-        if compensation == "none":
-            return law
-        # the commands take effect pipeline_steps periods after their state: run the law there
-        return DelayCompensator(law, compensation, delay_steps=values["pipeline_steps"],  # type: ignore[return-value]
-                                substeps=values["substeps"], period=self.dt, nominal=self.nominal,
-                                road_estimate=values["road_estimate"])
+        return build_law(name, values, self.nominal, self.gain_set, self.dt)
 
     def _check_change(self, changes: dict[str, Any]) -> str | None:
         proposed = {**self._values, **changes}
