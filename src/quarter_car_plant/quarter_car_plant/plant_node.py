@@ -31,7 +31,6 @@ received; docs/controller_contract.md). Exit codes: 0 a valid run, 2 invalid par
 
 from __future__ import annotations
 
-import gc
 import json
 import math
 import sys
@@ -56,7 +55,6 @@ from quarter_car_plant.single_publisher import SinglePublisher
 from quarter_car_plant.validity import ValidityMonitor
 from quarter_car_plant.verdict import RunCounters, Verdict, VerdictCriteria, judge
 from rig_runtime import ros_runtime
-from rig_runtime.clock_settle import settle
 from rig_runtime.hop_trace import HopTrace, records_to_json
 from rig_runtime.node_parameters import RECORDER_FLUSH_LIMIT, NodeConfigError, spec_table
 from rig_runtime.reader_sampling import ReaderSampling, SampledCopy
@@ -154,8 +152,7 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
-        self.clock_settle: float = values["clock_settle"]
-        self._arrivals = 0  # road samples and commands handled (clock_settle waits for them to stop)
+        self.clock_lead_in: int = values["clock_lead_in"]
         self.hop_trace_file: str = values["hop_trace_file"]
         # the critical path's stamps, every late step and a sample of the others (a few dict
         # operations a step): the summary's breakdown says which hop made the late commands
@@ -256,7 +253,6 @@ class PlantNode(RigNode):
 
     def _on_command(self, msg: ValveCommand) -> None:
         taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
-        self._arrivals += 1
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
@@ -330,7 +326,6 @@ class PlantNode(RigNode):
         return self.trip.tripped or self.commander.cut_off
 
     def _on_road(self, msg: RoadSample) -> None:
-        self._arrivals += 1
         if self._foreign(msg.run_id, "road sample"):
             return
         if not self._admitted(self.road_source, self.road_sub):
@@ -459,12 +454,13 @@ class PlantNode(RigNode):
         previous_sent: float | None = None
         while self.running():
             k = self.k
-            if realtime and k > 0:
+            lead_in = realtime and k <= self.clock_lead_in  # a handshake: the clock has not started
+            if realtime and not lead_in:
                 self._sleep_until(waiter, schedule_start + (k - schedule_index) * self.dt)
             sent_ns = time.perf_counter_ns()
             self._sent_at[k] = sent = sent_ns * 1e-9
             due_ns = sent_ns  # lockstep and step 0: no schedule
-            if realtime and k:
+            if realtime and not lead_in:
                 due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
             if not self.trip.tripped:  # cut off, the controller answers nothing: no loop to trace
                 self.hops.sent(k, due_ns, sent_ns)
@@ -477,15 +473,16 @@ class PlantNode(RigNode):
                 self._publish_timing(k, period, math.nan)
                 break
             needed = k - self.pipeline_steps  # the state whose answer step k integrates with
-            if realtime and k == 0:
+            if lead_in:
                 # step 0 is a handshake, as in lockstep: the clock starts once the controller has
-                # answered (and is warm), not while it is still importing its law
-                self._await_lockstep(executor, 0, 0)
+                # answered (and is warm), not while it is still importing its law; so are the
+                # clock_lead_in steps after it (the answer to state k before step k goes on): a loop's
+                # first exchanges are 2-3x slower in every hop, which paced periods would count late
+                self._await_lockstep(executor, k, k)
                 late = False
                 self.hops.close(needed, False)
-                self._settle_before_clock(waiter)
-                schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
-                schedule_index = 0
+                schedule_start = previous_sent = time.perf_counter()  # step j is due at + (j - k) dt
+                schedule_index = k
             elif realtime:
                 scheduled = schedule_start + (k - schedule_index) * self.dt
                 if sent - scheduled > REANCHOR_PERIODS * self.dt:
@@ -690,22 +687,6 @@ class PlantNode(RigNode):
             while self.running() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
         return self.running()
-
-    def _settle_before_clock(self, waiter: Any) -> None:
-        """Realtime, between the step-0 handshake and the clock's start (sim time stands still):
-        collect garbage now, then take the start-up traffic (the road's first lookahead block,
-        arriving over ~20 ms) until it has been quiet for ``clock_settle``, so that neither a full
-        collection (40-90 ms of start-up objects) nor that burst lands in the first periods
-        (``rig_runtime.clock_settle``)."""
-        if self.clock_settle <= 0.0:
-            return
-        gc.collect()
-        settled = settle(lambda timeout: waiter.spin_once(timeout_sec=timeout), lambda: self._arrivals,
-                         self.clock_settle)
-        if not settled.quiet:
-            self.get_logger().warning(
-                f"the start-up traffic did not go quiet for {self.clock_settle:g} s within "
-                f"{settled.waited:.2f} s ({settled.arrivals} messages meanwhile): starting the clock anyway")
 
     def _await_lockstep(self, executor: Any, k: int, command_step: int | None) -> None:
         """Spin until step k's road sample and the answer to state ``command_step`` (None: no

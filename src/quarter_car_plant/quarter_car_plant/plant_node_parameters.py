@@ -118,11 +118,12 @@ PLANT_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "with startup_observers or startup_sample_readers: wall time to wait after they matched, so "
               "they also match the road's and controller's topics (a recorder rediscovers every 0.5 s)",
               minimum=0.0, read_only=True),
-    ParamSpec("clock_settle", 0.02, "s",
-              "realtime: after the step-0 handshake the clock starts once no road sample or command has "
-              "arrived for this wall time (the road's first lookahead block in, the start-up traffic done; "
-              "at most 1 s; rig_runtime.clock_settle); 0 starts it at once",
-              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec("clock_lead_in", 20, "steps",
+              "realtime: steps 0..clock_lead_in are handshakes as in lockstep (each waits for the answer to "
+              "its own state, unpaced) and the wall clock starts after them, so the loop's first paced "
+              "periods are not its first exchanges (those run 2-3x slower); 0: the clock starts after "
+              "step 0's handshake",
+              minimum=0, maximum=100000, read_only=True),
     ParamSpec("progress_interval", 0.5, "s", "sim time between progress lines on stdout",
               minimum=0.0, exclusive_minimum=True),
     ParamSpec("hop_trace_file", "", "",
