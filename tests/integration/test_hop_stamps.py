@@ -15,11 +15,13 @@ from typing import Any
 
 import pytest
 
+from quarter_car_plant.plant_node_parameters import PLANT_NODE_PARAMETERS
 from rig_runtime.hop_trace import HOPS, breakdown, records_from_json
 
 pytestmark = pytest.mark.ros
 
 STEPS = 300
+PLANT_NODE_DEFAULTS = {spec.name: spec.default for spec in PLANT_NODE_PARAMETERS}
 
 
 def run(ros_domain_id: int, tmp_path: Path, overrides: dict[str, Any],
@@ -62,9 +64,17 @@ def test_realtime_pipelined_stamps_every_hop_in_order(ros_domain_id: int, tmp_pa
     assert len(late) == closed["late"]  # every late step is kept
     assert len(records) - len(late) >= 1  # and a sample of the on-time ones
     assert_ordered([r for r in records if r.command_taken])
+    # steps 0..clock_lead_in are handshakes (unpaced): their states' commands are on time, with no
+    # deadline; the clock starts after them
+    lead_in = PLANT_NODE_DEFAULTS["clock_lead_in"]
+    assert 0 < lead_in < STEPS - 10
+    handshakes = [r for r in records if r.step < lead_in]
+    assert handshakes and not any(r.late for r in handshakes)
+    assert all(r.scheduled == r.state_sent and r.deadline == 0 for r in handshakes)
     if summary["overruns"] == 0:  # (a restarted schedule moves the deadlines after it)
         for r in records:  # the deadline of state j's command is step j + 1's start: one period later
-            assert abs(r.deadline - r.scheduled - 1_000_000) <= 2, r
+            if r.step > lead_in:  # (state lead_in went out unpaced, its answer is due on the clock)
+                assert abs(r.deadline - r.scheduled - 1_000_000) <= 2, r
     for r in late:  # late: not in when the plant looked, at or after the deadline
         assert not r.command_taken or r.command_taken > r.deadline, r
     b = summary["hop_breakdown"]
