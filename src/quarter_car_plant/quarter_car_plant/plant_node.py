@@ -157,6 +157,7 @@ class PlantNode(RigNode):
         self.startup_sample_readers: int = values["startup_sample_readers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.startup_settle: float = values["startup_settle"]
+        self.clock_lead_in: int = values["clock_lead_in"]
         self.hop_trace_file: str = values["hop_trace_file"]
         # the critical path's stamps, every late step and a sample of the others (a few dict
         # operations a step): the summary's breakdown says which hop made the late commands
@@ -457,12 +458,13 @@ class PlantNode(RigNode):
         previous_sent: float | None = None
         while self.running():
             k = self.k
-            if realtime and k > 0:
+            lead_in = realtime and k <= self.clock_lead_in  # a handshake: the clock has not started
+            if realtime and not lead_in:
                 self._sleep_until(waiter, schedule_start + (k - schedule_index) * self.dt)
             sent_ns = time.perf_counter_ns()
             self._sent_at[k] = sent = sent_ns * 1e-9
             due_ns = sent_ns  # lockstep and step 0: no schedule
-            if realtime and k:
+            if realtime and not lead_in:
                 due_ns = round((schedule_start + (k - schedule_index) * self.dt) * 1e9)
             if not self.trip.tripped:  # cut off, the controller answers nothing: no loop to trace
                 self.hops.sent(k, due_ns, sent_ns)
@@ -475,14 +477,16 @@ class PlantNode(RigNode):
                 self._publish_timing(k, period, math.nan)
                 break
             needed = k - self.pipeline_steps  # the state whose answer step k integrates with
-            if realtime and k == 0:
+            if lead_in:
                 # step 0 is a handshake, as in lockstep: the clock starts once the controller has
-                # answered (and is warm), not while it is still importing its law
-                self._await_lockstep(executor, 0, 0)
+                # answered (and is warm), not while it is still importing its law; so are the
+                # clock_lead_in steps after it (the answer to state k before step k goes on): a loop's
+                # first exchanges are 2-3x slower in every hop, which paced periods would count late
+                self._await_lockstep(executor, k, k)
                 late = False
                 self.hops.close(needed, False)
-                schedule_start = previous_sent = time.perf_counter()  # step k is due at + k dt
-                schedule_index = 0
+                schedule_start = previous_sent = time.perf_counter()  # step j is due at + (j - k) dt
+                schedule_index = k
             elif realtime:
                 scheduled = schedule_start + (k - schedule_index) * self.dt
                 if sent - scheduled > REANCHOR_PERIODS * self.dt:
