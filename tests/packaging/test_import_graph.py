@@ -116,9 +116,31 @@ def test_the_graph_sees_lazy_imports() -> None:
     assert "suspension_rig.run_plan" in graph["suspension_rig.cli.graph"]
 
 
+# Deferred imports that close a circle on purpose, each with its reason; nothing else may.
+DEFERRED_BY_DESIGN = {
+    # the compiled law step is compiled from the laws' own functions (numba_law_step imports the
+    # law classes, which derive from base), and base's law_kernel setting asks for it at run time:
+    # a base class reaching its subclasses' compiled form; law_kernel defers the import to the
+    # first law set to "compiled", so importing base never loads numba
+    ("suspension_controllers.law_kernel", "suspension_controllers.numba_law_step"),
+}
+
+
 def test_no_module_imports_itself_through_others() -> None:
-    cycle = _cycle(_graph())
+    graph = {name: deps - {b for a, b in DEFERRED_BY_DESIGN if a == name} for name, deps in _graph().items()}
+    cycle = _cycle(graph)
     assert not cycle, "import circle: " + " -> ".join(cycle)
+
+
+def test_each_deferred_edge_is_deferred_and_still_needed() -> None:
+    graph = _graph()
+    for importer, imported in DEFERRED_BY_DESIGN:
+        assert imported in graph[importer], f"{importer} no longer imports {imported}: drop the entry"
+        package = importer.split(".")[0]
+        tree = ast.parse((SRC / package / Path(*importer.split("."))).with_suffix(".py").read_text())
+        top_level = {alias.name for node in tree.body if isinstance(node, ast.ImportFrom)
+                     for alias in node.names}
+        assert imported.rpartition(".")[2] not in top_level, f"{importer} imports {imported} at load time"
 
 
 def test_the_plan_imports_nothing_that_runs_or_starts() -> None:
