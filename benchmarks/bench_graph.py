@@ -1,5 +1,8 @@
 """Benchmark of the node graph: ping-pong floor, lockstep speed, and the 1 kHz realtime loop's timing modes.
 
+Longer than 600 lines on purpose: one script a user runs by path, with every figure and target of
+the one run in it; the loops it measures are the rig's own (the launcher, the floors' modules).
+
 One command, prints every figure (stdout; progress on stderr) and with ``--json PATH`` writes them:
 
     .venv/bin/python benchmarks/bench_graph.py --json bench_graph.json   # full: about 16 minutes

@@ -1,5 +1,8 @@
 """Benchmark of the Foxglove live view: does a connected viewer slow the rig?
 
+Longer than 600 lines on purpose: one script run by path, its conditions, toggle and intervals in
+one place.
+
     .venv/bin/python benchmarks/bench_view.py                 # about 15 minutes
     .venv/bin/python benchmarks/bench_view.py --quick         # smoke run, nothing written
     .venv/bin/python benchmarks/bench_view.py --no-diagnose   # only the target's conditions

@@ -1,5 +1,8 @@
 """The middleware's floor for the 1 kHz loop: a bare two-process rclpy loop, paced as the plant.
 
+Longer than 600 lines on purpose: both processes of the bare loop and its candidate messages live
+in this one file, so the floor depends on nothing of the rig but its messages and tuning.
+
     .venv/bin/python benchmarks/middleware_floor.py --seconds 60 --tuning fifo=50 --json mw.json
 
 Two processes, as the rig's plant and controller but with nothing else: the *plant* publishes a

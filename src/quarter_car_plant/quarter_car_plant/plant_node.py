@@ -1,5 +1,10 @@
 """plant_node: the quarter-car integrated at rate_hz, in lockstep or paced by the wall clock.
 
+Longer than 600 lines on purpose: it is the one place the loop's timing lives (start-up, the
+lockstep and realtime waits, the step, the acknowledgements before the verdict), and every piece of
+it reads and writes the same per-step state; the pure parts are modules of their own (command_gate,
+deadline_trip, sampled_plant, verdict, single_publisher).
+
 Per step k (docs/architecture.md, rig timeline): publish /clock = t_k and /plant/state x_k; wait
 for the road sample and the valve command answering step k (matched by step index); integrate
 to x_{k+1} with ``SampledPlant.advance`` (the offline simulator's step, so lockstep equals the
