@@ -1128,7 +1128,7 @@ def main(argv: list[str] | None = None) -> int:
         "pingpong": None, "lockstep": [], "realtime": [], "wakeup_floor": None, "steal": None, "targets": [],
         "middleware_floor": {}, "floors": [],
         "machine": {"cpus": os.cpu_count(), "load_average_before": os.getloadavg()[0], **machine_facts()},
-        "background_load": {"command": [sys.executable, "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
+        "background_load": {"command": ["python", "-S", "-c", BACKGROUND_LOAD_CODE, "<seconds>"],
                             "what": "one pure-Python busy loop per unit of load, default priority, no CPU "
                                     "affinity, started before the run's nodes and killed after them"},
         "settings": {"quick": args.quick, "seconds": seconds, "overrides": args.set, "tune": tune,

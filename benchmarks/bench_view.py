@@ -115,6 +115,14 @@ class Viewer:
         self.process.wait(timeout=30)
 
 
+def _portable_path(path: Path) -> str:
+    """A path inside the repository as written from its root, so a committed report names no machine."""
+    try:
+        return str(path.resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
+
+
 def progress(message: str) -> None:
     print(f"  {message}", file=sys.stderr, flush=True)
 
@@ -592,7 +600,7 @@ def main(argv: list[str] | None = None) -> int:
         viewer.close()
     steal1, total1 = cpu_ticks()
     report = {"command": command,
-              "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+              "args": {k: (_portable_path(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
               "lockstep": lockstep, "toggles": toggles, "realtime": realtime,
               "realtime_toggle": realtime_toggle,
               "viewer_cpu_seconds": viewer.cpu_seconds,

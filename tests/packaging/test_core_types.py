@@ -17,8 +17,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "src"
-# the core packages held to the limit (suspension_controllers joins when its laws are typed)
-CORE_PACKAGES = ("quarter_car_plant", "road_profile", "suspension_sim")
+# the core packages held to the limit
+CORE_PACKAGES = ("quarter_car_plant", "road_profile", "suspension_controllers", "suspension_sim")
+# ... and under mypy's disallow_any_explicit as a whole package; suspension_controllers only module by
+# module (pyproject.toml), since LawEvaluation's law-specific ``aux`` is Any
+STRICT_ANY_PACKAGES = ("quarter_car_plant", "road_profile", "suspension_sim")
 NODE_MODULES = {"plant_node", "road_node", "controller_node"}
 MAX_ANY_SHARE = 0.05
 
@@ -103,7 +106,7 @@ def _explicit_any_overrides() -> tuple[list[str], set[str]]:
     return strict, excepted
 
 
-@pytest.mark.parametrize("package", CORE_PACKAGES)
+@pytest.mark.parametrize("package", STRICT_ANY_PACKAGES)
 def test_mypy_forbids_explicit_any_in_every_core_module_that_has_none(package: str) -> None:
     """The override covers the package; its exceptions are exactly the modules still using Any
     (a module that lost its last Any leaves the list, so the check catches a new one)."""
