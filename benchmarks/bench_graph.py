@@ -16,7 +16,8 @@ Measured in the same run, each run on its own ROS domain (``--domain-base`` and 
    state k - 1, so its integration overlaps the controller's answer), and the paper case at
    10 kHz (same_period): steps per second, the factor over real time and over the ping-pong rate;
    each ``--lockstep-repeats`` (3) times, interleaved, the median reported beside every run (one
-   run of a few seconds on a shared VM varies by up to 2x from the next).
+   run of a few seconds on a shared VM varies by up to 2x from the next); untuned, as the main
+   job runs it, and with the realtime preset (``--lockstep-tunings none,realtime``).
 3. realtime graph: ``--seconds`` (60) at 1 kHz (realtime_1khz_demo) for every combination of
    timing (same_period, pipelined d = 1, d = 2: ``--pipeline-steps 0,1,2``), process tuning (the
    launcher's preset ``realtime``, plant and controller on SCHED_FIFO where the OS allows it, and
@@ -75,6 +76,9 @@ from rig_runtime.wakeup_floor import SLACK_MS  # noqa: E402  (pure: no rclpy)
 
 REALTIME_SCENARIO = "realtime_1khz_demo"
 PAPER_SCENARIO = "paper_case1_nominal"
+# lockstep untuned (as the main job runs it) and with the realtime preset (the same levers as the
+# realtime loop: SCHED_FIFO pair, wait set, gc frozen)
+LOCKSTEP_TUNINGS = ("none", "realtime")
 TARGET_SECONDS = 60.0  # the targets are for 60 s realtime runs
 # the OS floor's share late by more than this [ms] stands for the slack each d leaves a command
 # of about 0.5 ms (d = 2 would be 1.5 ms; the floor's 1 ms figure stands in)
@@ -441,32 +445,42 @@ class RealtimeCase:
 @dataclass(frozen=True)
 class Variant:
     """A candidate measured against the rig as it is, in the same benchmark run: node tunings that
-    replace the preset's (``--tune`` per run) and/or ``/dev/cpu_dma_latency`` held at 0."""
+    replace the preset's (``--tune`` per run), parameter overrides (``--set`` per run) and/or
+    ``/dev/cpu_dma_latency`` held at 0."""
 
     name: str
     tune: dict[str, str]
     dma_latency_zero: bool = False
+    overrides: tuple[str, ...] = ()
 
     @classmethod
     def parse(cls, text: str) -> "Variant":
-        """``NAME:NODE=TUNING;NODE=TUNING;cpu_dma_latency=0``."""
+        """``NAME:NODE=TUNING;set:NODE.PARAM=VALUE;cpu_dma_latency=0`` (``set:`` as in
+        bench_lockstep's candidates)."""
         name, sep, spec = text.partition(":")
         if not sep or not name.strip():
             raise BenchError(f"--variant {text!r}: expected NAME:ITEM;ITEM "
-                             "(NODE=TUNING or cpu_dma_latency=0)")
+                             "(NODE=TUNING, set:NODE.PARAM=VALUE or cpu_dma_latency=0)")
         tune: dict[str, str] = {}
+        overrides: list[str] = []
         dma = False
         for item in (i.strip() for i in spec.split(";") if i.strip()):
+            if item.startswith("set:"):
+                if "=" not in item or "." not in item.partition("=")[0]:
+                    raise BenchError(f"--variant {text!r}: item {item!r} is not set:NODE.PARAM=VALUE")
+                overrides.append(item[4:])
+                continue
             key, eq, value = item.partition("=")
             if not eq:
-                raise BenchError(f"--variant {text!r}: item {item!r} is not NODE=TUNING")
+                raise BenchError(f"--variant {text!r}: item {item!r} is not NODE=TUNING "
+                                 "or set:NODE.PARAM=VALUE")
             if key == "cpu_dma_latency":
                 if value != "0":
                     raise BenchError(f"--variant {text!r}: cpu_dma_latency can only be held at 0")
                 dma = True
             else:
                 tune[key] = value
-        return cls(name.strip(), tune, dma)
+        return cls(name.strip(), tune, dma, tuple(overrides))
 
 
 class DmaLatencyZero:
@@ -532,38 +546,43 @@ def controller_settings(sc: Any) -> dict[str, Any]:
 
 
 def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int],
-                     repeats: int = 1) -> list[dict[str, Any]]:
-    """Each lockstep configuration ``repeats`` times, interleaved (the order rotates every repeat,
-    so a slow phase of a shared machine hits every configuration); figures of the median run."""
+                     repeats: int = 1, tunings: tuple[str, ...] = ("none",)) -> list[dict[str, Any]]:
+    """Each lockstep configuration under each tuning preset ``repeats`` times, interleaved (the
+    order rotates every repeat, so a slow phase of a shared machine hits every configuration);
+    figures of the median run. ``domains``: one per configuration (the tunings share it, in turn)."""
     seconds = 2.0 if quick else 5.0
-    plan = (  # (scenario, rate, substeps, d): the 1 kHz demo both ways, the paper case at 10 kHz
+    configs = (  # (scenario, rate, substeps, d): the 1 kHz demo both ways, the paper case at 10 kHz
         (REALTIME_SCENARIO, 1000.0, 10, 0),
         (REALTIME_SCENARIO, 1000.0, 10, 1),
         (PAPER_SCENARIO, 10000.0, 2, 0),
     )
+    plan = [(*config, tuning, domains[c]) for tuning in tunings for c, config in enumerate(configs)]
     runs: dict[int, list[dict[str, Any]]] = {i: [] for i in range(len(plan))}
     for repeat in range(repeats):
         order = [(i + repeat) % len(plan) for i in range(len(plan))]
         for i in order:
-            name, rate, substeps, d = plan[i]
+            name, rate, substeps, d, tuning, domain = plan[i]
             timing = "pipelined" if d else "same_period"
             progress(f"lockstep {name} at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
-                     + f", {seconds:g} s sim, repeat {repeat + 1}/{repeats} (domain {domains[i]})")
+                     + f", tuning {tuning}, {seconds:g} s sim, repeat {repeat + 1}/{repeats} "
+                     f"(domain {domain})")
             sc = lockstep_scenario(name, seconds, rate, substeps, d)
-            out = run_graph(sc, domains[i], None, f"lockstep-{rate:g}-{timing}")
+            out = run_graph(sc, domain, None if tuning == "none" else tuning,
+                            f"lockstep-{rate:g}-{timing}-{tuning}")
             s = out.summary
             sps = s.get("steps_per_second")
             runs[i].append({
                 "rate_hz": rate, "steps_per_s": sps, "timing": timing,
                 "pipeline_steps": d, "scenario": name,
                 "sim_seconds": seconds, "substeps": substeps, "steps": s.get("step"),
-                **controller_settings(sc), "tuning": "none", "fallback_steps": s.get("fallback_steps"),
+                **controller_settings(sc), "tuning": tuning, "tuning_in_effect": s.get("process_tuning"),
+                "fallback_steps": s.get("fallback_steps"),
                 "steal": out.steal,
                 "verdict_valid": bool(out.verdict.get("valid")), "error": out.error,
                 "nodes": nodes_figures(out.per_node, out.wall_time), "domain_id": out.domain_id,
             })
     entries = []
-    for i, (name, rate, _substeps, d) in enumerate(plan):
+    for i, (name, rate, _substeps, d, tuning, _domain) in enumerate(plan):
         done = runs[i]
         measured = sorted((r for r in done if r["steps_per_s"]), key=lambda r: r["steps_per_s"])
         entry = dict(measured[len(measured) // 2] if measured else done[-1])
@@ -577,7 +596,8 @@ def lockstep_section(quick: bool, pingpong: dict[str, Any], domains: list[int],
         timing = entry["timing"]
         listed = ", ".join(fnum(v) for v in entry["runs_steps_per_s"])
         print(f"lockstep graph at {rate:g} Hz, {timing}" + (f" d = {d}" if d else "")
-              + f" ({name}, {seconds:g} s sim, {fnum(entry['steps'])} steps; median of {len(done)}: "
+              + f", tuning {tuning} ({name}, {seconds:g} s sim, {fnum(entry['steps'])} steps; "
+              f"median of {len(done)}: "
               f"{listed}): {fnum(sps)} steps/s = {fnum(entry['real_time_factor'], digits=2)} x real time = "
               f"{fnum(entry['pingpong_ratio'], digits=2)} x the ping-pong rate; fallback steps "
               f"{fnum(entry['fallback_steps'])}; steal {fnum(entry['steal'], 100, 1)} %")
@@ -592,6 +612,8 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
     from suspension_rig.launcher import resolve_tuning
     from suspension_rig.scenario import PLANT_NODE
 
+    if variant is not None:
+        extra = [*extra, *variant.overrides]
     sc = realtime_scenario(case, seconds, extra)
     tuning: str | dict[str, str] = case.tuning
     if variant is not None:
@@ -614,7 +636,9 @@ def realtime_run(case: RealtimeCase, seconds: float, extra: list[str], tune: dic
     entry: dict[str, Any] = {
         "timing": case.timing, "pipeline_steps": case.pipeline_steps,
         **controller_settings(sc),
-        "tuning": case.tuning, "tune": dict(tune), "tuning_in_effect": s.get("process_tuning"),
+        "tuning": case.tuning, "tune": dict(tune),
+        "variant_overrides": list(variant.overrides) if variant is not None else [],
+        "tuning_in_effect": s.get("process_tuning"),
         "background_load": case.background_load, "background_cpu_share": load.cpu_share,
         "seconds": seconds, "rate_hz": sc.rate_hz, "steps": steps,
         "late_share": late / steps if steps else None, "late_count": late,
@@ -810,16 +834,17 @@ def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
     for e in report.get("lockstep", []):
         if e["rate_hz"] != 1000.0:
             continue
-        run = {"timing": e["timing"], "pipeline_steps": e["pipeline_steps"], "rate_hz": e["rate_hz"]}
-        label = f"lockstep 1 kHz, {e['timing']}"
-        if e["pipeline_steps"]:
-            label += f" d = {e['pipeline_steps']}"
+        tuning = e.get("tuning", "none")
+        run = {"timing": e["timing"], "pipeline_steps": e["pipeline_steps"], "rate_hz": e["rate_hz"],
+               "tuning": tuning}
+        label = _lockstep_label(e["timing"], tuning)
+        name = _lockstep_target_name(e["timing"], tuning)
         rtf, ratio = e.get("real_time_factor"), e.get("pingpong_ratio")
-        targets.append(_target(f"lockstep_1khz_{e['timing']}_real_time_factor",
+        targets.append(_target(f"{name}_real_time_factor",
                                f"{label}: at least 3 x real time", rtf, 3.0,
                                rtf is not None and rtf >= 3.0, run, True,
                                f"{fnum(rtf, digits=2)} x real time"))
-        targets.append(_target(f"lockstep_1khz_{e['timing']}_pingpong_ratio",
+        targets.append(_target(f"{name}_pingpong_ratio",
                                f"{label}: at least 0.8 of the ping-pong rate", ratio, 0.8,
                                ratio is not None and ratio >= 0.8, run, True,
                                f"{fnum(ratio, digits=2)} of the ping-pong rate"))
@@ -864,6 +889,16 @@ def judge_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
     return targets + _unmeasured_targets(report, {t["name"] for t in targets})
 
 
+def _lockstep_label(timing: str, tuning: str) -> str:
+    return (f"lockstep 1 kHz, {timing}" + (" d = 1" if timing == "pipelined" else "")
+            + ("" if tuning == "none" else f", tuning {tuning}"))
+
+
+def _lockstep_target_name(timing: str, tuning: str) -> str:
+    """Today's names for the untuned runs; a preset's name appended for the others."""
+    return f"lockstep_1khz_{timing}" + ("" if tuning == "none" else f"_{tuning}")
+
+
 def _realtime_label(d: int, compensation: str, loaded: bool) -> str:
     return (f"realtime 1 kHz, pipelined d = {d}, compensation {compensation}, tuning realtime, "
             + ("one core kept busy" if loaded else "no background load"))
@@ -872,13 +907,15 @@ def _realtime_label(d: int, compensation: str, loaded: bool) -> str:
 def _unmeasured_targets(report: dict[str, Any], measured: set[str]) -> list[dict[str, Any]]:
     """Every target of the benchmark that ``measured`` (names) lacks, with what would measure it."""
     out = []
-    for timing in ("same_period", "pipelined"):
-        label = f"lockstep 1 kHz, {timing}" + (" d = 1" if timing == "pipelined" else "")
-        for key, text in (("real_time_factor", "at least 3 x real time"),
-                          ("pingpong_ratio", "at least 0.8 of the ping-pong rate")):
-            name = f"lockstep_1khz_{timing}_{key}"
-            if name not in measured:
-                out.append(_not_measured(name, f"{label}: {text}", "--only all or lockstep"))
+    for tuning in LOCKSTEP_TUNINGS:
+        for timing in ("same_period", "pipelined"):
+            label = _lockstep_label(timing, tuning)
+            for key, text in (("real_time_factor", "at least 3 x real time"),
+                              ("pingpong_ratio", "at least 0.8 of the ping-pong rate")):
+                name = f"{_lockstep_target_name(timing, tuning)}_{key}"
+                if name not in measured:
+                    out.append(_not_measured(name, f"{label}: {text}",
+                                             f"--only all or lockstep --lockstep-tunings {tuning}"))
     compensations = sorted({e["compensation"] for e in report.get("realtime", [])
                             if e["tuning"] == "realtime" and not e.get("variant")}) or [
         (report.get("settings") or {}).get("scenario_compensation") or "profile"]
@@ -998,6 +1035,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--compensation", type=word_list, default=None, metavar="MODE,...",
                         help="controller_node.compensation for the realtime runs (none|predictor|profile; "
                              "default: the scenario's own)")
+    parser.add_argument("--lockstep-tunings", type=word_list, default=list(LOCKSTEP_TUNINGS),
+                        metavar="PRESET,...",
+                        help="the launcher's process_tuning presets for the lockstep runs "
+                             f"({','.join(LOCKSTEP_TUNINGS)}; the ping-pong is untuned either way)")
     parser.add_argument("--lockstep-repeats", type=int, default=3,
                         help="runs per lockstep configuration, interleaved; the median is reported (3)")
     parser.add_argument("--floor-seconds", type=float, default=None,
@@ -1009,8 +1050,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="override for the realtime runs (repeatable): plant_node.deadline_fraction=0.7")
     parser.add_argument("--variant", action="append", default=[], metavar="NAME:ITEM;ITEM",
                         help="a candidate run beside each realtime run, interleaved (repeatable): items "
-                             "NODE=TUNING (replaces that node's preset entry) or cpu_dma_latency=0; e.g. "
-                             "'gc:plant_node=fifo=50,gc=freeze;controller_node=fifo=50,gc=freeze'")
+                             "NODE=TUNING (replaces that node's preset entry), set:NODE.PARAM=VALUE (a "
+                             "parameter override) or cpu_dma_latency=0; e.g. "
+                             "'gc:plant_node=fifo=50,gc=freeze;controller_node=fifo=50,gc=freeze', "
+                             "'road:set:road_node.timing=sampled'")
     parser.add_argument("--tune", action="append", default=[], metavar="NODE=TUNING",
                         help="replaces NODE's entry of each tuning preset (repeatable): "
                              "plant_node=fifo=50,cpus=1; NODE= for none")
@@ -1053,6 +1096,9 @@ def validate(args: argparse.Namespace) -> tuple[list[RealtimeCase], dict[str, st
         raise BenchError("--variant: every variant needs its own name")
     cases = realtime_cases(args) if args.only != "lockstep" else []
     try:
+        for preset in args.lockstep_tunings:
+            resolve_tuning(preset)
+        args.lockstep_tunings = tuple(args.lockstep_tunings)
         for preset in args.tunings:
             resolve_tuning({**resolve_tuning(preset), **tune})
             for variant in args.variants.values():
@@ -1120,7 +1166,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops like Ctrl-C: runs and load killed
     floor_seconds = seconds if args.floor_seconds is None else args.floor_seconds
-    lockstep_estimate = (50 if args.quick else 90) * args.lockstep_repeats
+    lockstep_estimate = (50 if args.quick else 90) * args.lockstep_repeats * len(args.lockstep_tunings)
     estimate = ((0 if args.only == "realtime" else lockstep_estimate) + len(cases) * (seconds + 9)
                 + (floor_seconds if cases else 0))
     progress(f"{len(cases)} realtime runs of {seconds:g} s; about {estimate / 60:.1f} min in all")
@@ -1154,7 +1200,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{pp['round_trips_per_s']:.0f} round trips/s, p50 {pp['p50_round_trip_s'] * 1e6:.0f} us, "
                   f"p99 {pp['p99_round_trip_s'] * 1e6:.0f} us; steal {fnum(pp['steal'], 100, 1)} %")
             report["lockstep"] = lockstep_section(args.quick, pp, [domain + 1, domain + 2, domain + 3],
-                                                  args.lockstep_repeats)
+                                                  args.lockstep_repeats, args.lockstep_tunings)
         domain += 4
         if cases and floor_seconds > 0:
             progress(f"wake-up floor: {floor_seconds:g} s of 1 ms sleeps (benchmarks/wakeup_floor.py)")

@@ -93,11 +93,29 @@ def test_every_target_is_listed_and_those_not_measured_say_what_would_measure_th
     assert missing == {
         "lockstep_1khz_same_period_real_time_factor", "lockstep_1khz_same_period_pingpong_ratio",
         "lockstep_1khz_pipelined_real_time_factor", "lockstep_1khz_pipelined_pingpong_ratio",
+        "lockstep_1khz_same_period_realtime_real_time_factor",
+        "lockstep_1khz_same_period_realtime_pingpong_ratio",
+        "lockstep_1khz_pipelined_realtime_real_time_factor",
+        "lockstep_1khz_pipelined_realtime_pingpong_ratio",
         "realtime_d2_profile_loaded_no_divergence", "realtime_d2_profile_loaded_late_share",
         "main_job_realtime_valid"}
     for name in missing:
         assert not t[name]["met"] and not t[name]["conclusive"] and "not measured" in t[name]["shown"]
     assert "--background-loads 1" in t["realtime_d2_profile_loaded_late_share"]["shown"]
+    assert "--lockstep-tunings realtime" in t["lockstep_1khz_pipelined_realtime_pingpong_ratio"]["shown"]
+
+
+def test_lockstep_targets_are_judged_per_tuning_under_their_own_names() -> None:
+    report = synthetic_report()
+    report["lockstep"] = [
+        {"rate_hz": 1000.0, "timing": "pipelined", "pipeline_steps": 1, "tuning": tuning,
+         "real_time_factor": rtf, "pingpong_ratio": ratio}
+        for tuning, rtf, ratio in (("none", 1.96, 0.67), ("realtime", 2.58, 0.88))]
+    t = by_name(bench_graph.judge_targets(report))
+    assert not t["lockstep_1khz_pipelined_pingpong_ratio"]["met"]
+    assert t["lockstep_1khz_pipelined_realtime_pingpong_ratio"]["met"]
+    assert "tuning realtime" in t["lockstep_1khz_pipelined_realtime_pingpong_ratio"]["description"]
+    assert not t["lockstep_1khz_pipelined_realtime_real_time_factor"]["met"]  # 2.58 < 3
 
 
 def test_the_floors_table_has_both_shares_and_their_ratios() -> None:
@@ -163,3 +181,18 @@ def test_a_candidate_is_parsed_or_refused_with_the_reason() -> None:
                      ("x:datasharing=yes", "0 or 1")):
         with pytest.raises(ValueError, match=why):
             middleware_floor.parse_candidate(bad, defaults)
+
+
+def test_a_variant_takes_tunings_parameter_overrides_and_the_dma_latency() -> None:
+    v = bench_graph.Variant.parse(
+        "gc_road:plant_node=fifo=50,wait=set,gc=freeze;road_node=fifo=10;"
+        "set:road_node.timing=sampled;cpu_dma_latency=0")
+    assert v.name == "gc_road"
+    assert v.tune == {"plant_node": "fifo=50,wait=set,gc=freeze", "road_node": "fifo=10"}
+    assert v.overrides == ("road_node.timing=sampled",)
+    assert v.dma_latency_zero
+    for bad, why in (("nameless", "expected NAME"), ("x:set:timing=sampled", "set:NODE.PARAM=VALUE"),
+                     ("x:set:road_node.timing", "set:NODE.PARAM=VALUE"), ("x:plant_node", "not NODE=TUNING"),
+                     ("x:cpu_dma_latency=5", "held at 0")):
+        with pytest.raises(bench_graph.BenchError, match=why):
+            bench_graph.Variant.parse(bad)

@@ -85,3 +85,41 @@ def test_the_loop_takes_every_message_and_turns_the_executor_only_when_due(rclpy
         peer_executor.shutdown(timeout_sec=1.0)
         loop_node.destroy_node()
         peer.destroy_node()
+
+
+def test_a_block_on_one_subscription_does_not_hold_the_other_and_taking_stops_at_take_until(
+        rclpy_context: Any) -> None:
+    import rclpy
+    from std_msgs.msg import Float64
+
+    node = rclpy.create_node("loop_node_block", context=rclpy_context)
+    peer = rclpy.create_node("peer_block", context=rclpy_context)
+    try:
+        order: list[str] = []
+        urgent_sub = node.create_subscription(Float64, "/urgent", lambda m: order.append("urgent"), 100)
+        block_sub = node.create_subscription(Float64, "/block", lambda m: order.append("block"), 100)
+        urgent = peer.create_publisher(Float64, "/urgent", 100)
+        block = peer.create_publisher(Float64, "/block", 100)
+        waiter = LoopWaiter([urgent_sub, block_sub], context=rclpy_context)
+        until(lambda: urgent.get_subscription_count() == 1 and block.get_subscription_count() == 1,
+              lambda: time.sleep(0.02), 10.0, "match")
+
+        for _ in range(20):
+            block.publish(Float64(data=0.0))
+        urgent.publish(Float64(data=1.0))
+        time.sleep(0.5)  # all 21 delivered to the readers' histories before the first take
+        waiter.spin_once(1.0)
+        # the urgent message is taken in the first pass, beside the block's first, not after 20
+        assert "urgent" in order[:2], order
+        assert order.count("block") == 20 and len(order) == 21
+
+        order.clear()
+        for _ in range(20):
+            block.publish(Float64(data=0.0))
+        time.sleep(0.5)
+        waiter.spin_once(1.0, take_until=time.perf_counter())  # already due: one pass, then stop
+        assert order == ["block"]
+        until(lambda: len(order) == 20, lambda: waiter.spin_once(0.05), 10.0, "the rest of the block")
+    finally:
+        node.destroy_node()
+        peer.destroy_node()

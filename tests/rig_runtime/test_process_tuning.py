@@ -209,10 +209,10 @@ def test_launcher_presets_and_mappings() -> None:
     realtime = resolve_tuning("realtime")
     assert realtime == REALTIME_TUNING
     # the critical pair is raised, the nodes off its critical path are lowered
-    assert ProcessTuning.parse(realtime["plant_node"]).fifo_priority is not None
-    assert ProcessTuning.parse(realtime["controller_node"]).fifo_priority is not None
-    # a starved road loses the run: it runs on SCHED_FIFO just below the critical pair
-    assert ProcessTuning.parse(realtime["road_node"]).fifo_priority == 40
+    pair = [ProcessTuning.parse(realtime[node]) for node in ("plant_node", "controller_node")]
+    assert all(t.fifo_priority == 50 and t.wait_set and t.gc_freeze for t in pair)
+    # a starved road loses the run: SCHED_FIFO, above every ordinary process, far below the pair
+    assert ProcessTuning.parse(realtime["road_node"]).fifo_priority == 10
     assert ProcessTuning.parse(realtime["recorder"]).nice == 10
     assert resolve_tuning({"road_node": " nice = 5 "}) == {"road_node": "nice=5"}
     with pytest.raises(RigError, match="preset"):
@@ -241,10 +241,11 @@ def test_realtime_graph_with_the_realtime_preset(ros_domain_id: int, tmp_path: P
                           overrides=realtime_overrides(steps), process_tuning="realtime")
     summary = result.summary
     assert summary["status"] == "done" and summary["step"] == steps
-    assert summary["process_tuning"] == ("fifo=50,wait=set" if fifo_permitted() else "wait=set")
+    assert summary["process_tuning"] == ("fifo=50,wait=set,gc=freeze" if fifo_permitted()
+                                         else "wait=set,gc=freeze")
     road_log = result.nodes["road_node"].log.read_text()
-    road = "fifo=40" if fifo_permitted() else "default"
-    assert f"process tuning fifo=40 requested, in effect: {road}" in road_log
+    road = "fifo=10" if fifo_permitted() else "default"
+    assert f"process tuning fifo=10 requested, in effect: {road}" in road_log
 
 
 @pytest.mark.ros

@@ -771,12 +771,18 @@ class PlantNode(RigNode):
         return False
 
     def _sleep_until(self, executor: Any, wake: float) -> None:
-        # spin while waiting so late answers are drained (and counted) before the next state
+        # spin while waiting so late answers are drained (and counted) before the next state; a
+        # wait set stops taking at the wake-up, so a block of road samples arriving just before
+        # it is taken after the state goes out, not in its place
+        bounded = isinstance(executor, ros_runtime.LoopWaiter)
         while self.running():
             now = time.perf_counter()
             if now >= wake:
                 return
-            executor.spin_once(timeout_sec=wake - now)
+            if bounded:
+                executor.spin_once(timeout_sec=wake - now, take_until=wake)
+            else:
+                executor.spin_once(timeout_sec=wake - now)
 
     def _step(self, k: int, late: bool, command_step: int) -> None:
         if late:

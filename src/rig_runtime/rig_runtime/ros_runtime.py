@@ -154,7 +154,11 @@ class LoopWaiter:
         self._wait_set = rclpy_implementation.WaitSet(*counts, handle)
         self._taken = 0
 
-    def spin_once(self, timeout_sec: float = 0.0) -> None:
+    def spin_once(self, timeout_sec: float = 0.0, take_until: float | None = None) -> None:
+        """Wait up to ``timeout_sec`` for a message and take what is there, one message of each
+        subscription per pass, in the order given, until a pass takes nothing or, with
+        ``take_until`` (a ``time.perf_counter()`` instant), until that instant has passed: what
+        is left waits in the reader's history for the next call."""
         ws = self._wait_set
         ws.clear_entities()
         for sub in self._subs:
@@ -168,11 +172,21 @@ class LoopWaiter:
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
-        for sub in self._subs:
-            if sub.handle.pointer in ready:
-                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        # One message per subscription per pass, every subscription each pass (one that was
+        # empty at the wait may have had a message since), not each queue drained in turn: a
+        # block of lookahead samples (the road sends 50 at a time) would otherwise hold the
+        # command behind it, and the stop at ``take_until`` lets the plant wake on time with a
+        # block still queued (measured: 50 road callbacks in one take made it wake 1-3 ms late)
+        while True:
+            took = False
+            for sub in self._subs:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is not None:
+                    took = True
                     self._taken += 1
                     sub.callback(taken[0])
+            if not took or (take_until is not None and time.perf_counter() >= take_until):
+                return
 
     def _turn(self, executor: Any) -> None:
         self._taken = 0

@@ -11,8 +11,8 @@ asked to, exits non-zero, or has to be killed is a failure: ``GraphRunError`` (a
 names it, quotes the end of its log and carries the ``GraphRunResult``.
 
 The plan's process tuning (``run_plan.REALTIME_TUNING``: the plant and controller, the realtime
-loop's critical pair, on SCHED_FIFO 50 with their messages taken from a reused wait set, the
-road at SCHED_FIFO 40, the recorder at nice 10; docs/nodes.md) reaches each node as
+loop's critical pair, on SCHED_FIFO 50 with their messages taken from a reused wait set and gc
+frozen after start-up, the road at SCHED_FIFO 10, the recorder at nice 10; docs/nodes.md) reaches each node as
 ``RIG_PROCESS_TUNING``; a node that may not raise its priority logs that and runs without it,
 and the plant's summary says what was in effect. The caller's own ``RIG_PROCESS_TUNING`` is
 not passed on.

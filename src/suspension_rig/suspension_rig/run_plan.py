@@ -49,10 +49,13 @@ from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scen
 # what an unprivileged user can still do. A recorder at nice -10 or SCHED_FIFO 30 kept no more of
 # a loaded run's bag (SCHED_FIFO lost more; docs/reliability.md, "A recorder under load"): what
 # keeps a realtime bag honest is the completeness check (BagPlan), not its priority.
+# gc=freeze and the road at SCHED_FIFO 10 (still above every ordinary process, so it is not
+# starved, but far below the pair, so its blocks of samples never delay them): measured together
+# on a quiet VM, 3-9 late commands in 60 s at d = 1 against 19-44 for the preset without them.
 REALTIME_TUNING = {
-    PLANT_NODE: "fifo=50,wait=set",
-    CONTROLLER_NODE: "fifo=50,wait=set",
-    ROAD_NODE: "fifo=40",  # a starved road loses the run (road_timeout): just below the critical pair
+    PLANT_NODE: "fifo=50,wait=set,gc=freeze",
+    CONTROLLER_NODE: "fifo=50,wait=set,gc=freeze",
+    ROAD_NODE: "fifo=10",  # a starved road loses the run (road_timeout): below the pair, above the rest
     RECORDER_NODE: "nice=10",
 }
 TUNING_PRESETS = {"none": {}, "realtime": REALTIME_TUNING}
