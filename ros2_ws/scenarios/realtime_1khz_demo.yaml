@@ -10,8 +10,8 @@
 # deadlines is cut off by the deadline trip (docs/nodes.md). The late share this reaches depends on
 # the machine: benchmarks/bench_graph.py measures it (docs/results/bench_graph).
 # It runs with the launcher's realtime process tuning (rig.tuning below: plant and controller on
-# SCHED_FIFO where the OS allows it, road and recorder at nice 10); without privileges nothing
-# changes. `rig graph run --tuning none` runs it untuned.
+# SCHED_FIFO where the OS allows it, road at SCHED_FIFO 10, recorder at nice 10); without
+# privileges nothing changes. `rig graph run --tuning none` runs it untuned.
 rig:
   description: "1 kHz real-time loop, I&I with the paper's gains and profile compensation, paper bump, 10 s"
   tuning: realtime

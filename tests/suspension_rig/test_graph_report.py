@@ -171,7 +171,7 @@ def test_the_realtime_figures_overlay_each_laws_20khz_reference_and_mark_invalid
         result = simulate(make_controller(law, PlantParameters(), gain_set="rig_1khz"), duration=0.8)
         verdict = {"rig.verdict": "invalid", "rig.verdict_reasons": json.dumps(["late share 5 %"])}
         bag = write_simulation_bag(tmp_path / "realtime" / scenario.name / law, result, custom_data=verdict)
-        records.append(realtime_report.RealtimeRecord(scenario.name, law, bag, recorded=True,
+        records.append(realtime_report.RealtimeRecord(scenario.name, law, bag, recorded=True, has_states=True,
                                                       verdict="invalid", reasons=("late share 5 %",)))
     realtime_report.add_fidelity(records, [scenario], tmp_path / "out")
     assert all(r.reference for r in records)  # the table's reference is the drawn one

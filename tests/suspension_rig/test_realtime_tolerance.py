@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -52,7 +53,8 @@ def test_the_plant_judges_the_late_share_against_the_tolerance_at_most(late: str
 
 
 def record(verdict: str, rms: float, late: int, tolerance: float) -> RealtimeRecord:
-    r = RealtimeRecord("paper_case1_nominal", "ii", Path("nowhere"), recorded=True, verdict=verdict,
+    r = RealtimeRecord("paper_case1_nominal", "ii", Path("nowhere"), recorded=True, has_states=True,
+                       verdict=verdict,
                        summary={"step": STEPS, "late_commands": late, "command_latency_p50": 4e-4,
                                 "command_latency_p99": 7e-4},
                        tolerance=tolerance)
@@ -70,6 +72,10 @@ def test_a_run_is_valid_when_its_verdict_is_valid_and_it_is_within_the_fidelity_
     assert good.fidelity and not off.fidelity and late.fidelity
     unrecorded = RealtimeRecord("paper_case1_nominal", "ii", Path("nowhere"), verdict="valid")
     assert not unrecorded.valid
+    # a bag whose plant never started (no /plant/state) is never valid, whatever else it says
+    empty = dataclasses.replace(good, has_states=False, error="peers not found")
+    assert not empty.valid
+    assert "no states recorded: peers not found" in realtime_markdown([empty], {})
     text = realtime_markdown([good, off, late], {})
     assert "3 runs, 1 valid" in text
     shown = f"{100 * tolerance:g} %"
@@ -187,3 +193,21 @@ def test_the_section_measures_the_floor_once_and_derives_its_tolerance_from_the_
     # the runs of the section get it as their plant's tolerance
     run = realtime_scenario(resolve("paper_case1_nominal"), "ii", t.late_share)
     assert run.effective(PLANT_NODE)["verdict.max_late_share"] == pytest.approx(wanted)
+
+
+def test_a_bag_whose_plant_never_started_is_read_back_as_holding_no_states(tmp_path: Path) -> None:
+    # what the recorder leaves when the plant gave up waiting for its peers: a readable bag, the
+    # launcher's verdict in its metadata, no topic at all; the section must report it and go on
+    from suspension_bags.writer import BagWriter
+
+    bag = tmp_path / "realtime_1khz" / "paper_case1_nominal" / "ii"
+    with BagWriter(bag, custom_data={"rig.verdict": "invalid", "rig.verdict_reasons": '["peers not found"]'}):
+        pass
+    empty = RealtimeRecord("paper_case1_nominal", "ii", bag)
+    realtime_report._read_back(empty)
+    assert empty.recorded and not empty.has_states and not empty.valid
+    assert empty.reasons == ("peers not found",)
+    # the figures leave it out (reading it would fail: no /plant/state); the table keeps it
+    scenario = resolve("paper_case1_nominal")
+    assert realtime_report.add_fidelity([empty], [scenario], tmp_path / "out") == {}
+    assert "| no states recorded: peers not found |" in realtime_markdown([empty], {})

@@ -113,7 +113,8 @@ def generate_launch_description() -> LaunchDescription:
                               description="bag directory: also start the recorder (rosbag2 MCAP)"),
         DeclareLaunchArgument("tuning", default_value="", choices=["", "none", "realtime"],
                               description="process tuning: realtime = plant and controller on "
-                                          "SCHED_FIFO where allowed, road and recorder at nice 10; "
+                                          "SCHED_FIFO where allowed, road at SCHED_FIFO 10, recorder at "
+                                          "nice 10; "
                                           "empty: the scenario's rig.tuning, else none"),
         DeclareLaunchArgument("view", default_value="false", choices=["true", "false"],
                               description="also start view_node: the Foxglove live view (docs/live_view.md)"),

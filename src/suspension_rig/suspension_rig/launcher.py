@@ -59,6 +59,7 @@ from rig_runtime.rig_topics import PLANT_STATE as PLANT_STATE_TOPIC
 from rig_runtime.ros_environment import ros_process_environment
 from rig_runtime.ros_runtime import PARENT_PID_VARIABLE, START_GATE_VARIABLE
 from rig_runtime.shm_cleanup import clean_fastdds_shm
+from suspension_rig import law_warm_up
 from suspension_rig.domain_claim import DomainBusyError as DomainBusyError
 from suspension_rig.domain_claim import DomainProbe, StartGate, check_probe, claim_domain
 from suspension_rig.errors import RigError
@@ -197,6 +198,12 @@ def _run_claimed(plan: RunPlan, domain_id: int, log_dir: Path, own_log_dir: bool
     env[PARENT_PID_VARIABLE] = str(os.getpid())
     say(f"{plan.headline}, ROS_DOMAIN_ID {domain_id}, run {plan.run_id}, logs in {log_dir}")
     processes: dict[str, subprocess.Popen] = {}
+    # the law compiled before the nodes join: a cold compile would outlast the plant's wait for
+    # its controller; with a start gate it runs while they import and the domain is probed
+    warm = law_warm_up.start(plan.law_kernels, say)
+    if warm is not None and probe is None:
+        warm.wait()  # no start gate: the nodes join the domain as they start
+        warm = None
     started_at = time.monotonic()
     previous_sigterm = sigterm_as_interrupt()
     gate = StartGate() if probe is not None else None
@@ -205,6 +212,8 @@ def _run_claimed(plan: RunPlan, domain_id: int, log_dir: Path, own_log_dir: bool
         if probe is not None and gate is not None:
             try:
                 check_probe(domain_id, probe.result(), plan.external_controller)
+                if warm is not None:
+                    warm.wait()
             except RigError:
                 for proc in processes.values():  # held at the gate: they never joined the domain
                     proc.kill()
@@ -226,6 +235,8 @@ def _run_claimed(plan: RunPlan, domain_id: int, log_dir: Path, own_log_dir: bool
         say("interrupted: stopping the rig")
         raise
     finally:
+        if warm is not None:
+            warm.cancel()
         if gate is not None:
             gate.close()
         try:

@@ -31,7 +31,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from rig_runtime.rig_topics import PLANT_STATE
+from suspension_bags.errors import BagFormatError
 from suspension_bags.metadata import annotate_bag, read_custom_data
+from suspension_bags.reader import BagReader
 from suspension_rig.comparison import VERDICT_KEY, VERDICT_REASONS_KEY
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, Scenario, resolve
 
@@ -61,6 +64,7 @@ class RealtimeRecord:
     controller: str
     bag: Path
     recorded: bool = False  # a bag exists (a run that failed to start has none)
+    has_states: bool = False  # the bag holds plant states (a plant that never started sent none)
     summary: dict[str, Any] = field(default_factory=dict)
     verdict: str = "unknown"  # the plant's: valid | invalid (| unknown)
     reasons: tuple[str, ...] = ()
@@ -90,7 +94,7 @@ class RealtimeRecord:
     @property
     def valid(self) -> bool:
         """The plant's verdict (late share within the tolerance, not tripped, ...) and fidelity."""
-        return self.recorded and self.verdict == "valid" and self.fidelity
+        return self.recorded and self.has_states and self.verdict == "valid" and self.fidelity
 
 
 def tolerated_late_share(scenario: Scenario | str = REALTIME_SCENARIO) -> float:
@@ -192,6 +196,11 @@ def _read_back(record: RealtimeRecord) -> None:
         record.error = record.error or f"no bag {record.bag} (run `rig report` without --compare-only)"
         return
     record.recorded = True
+    try:
+        with BagReader(record.bag) as reader:
+            record.has_states = PLANT_STATE in reader.topics
+    except (BagFormatError, OSError) as exc:
+        record.error = record.error or f"bag {record.bag} unreadable: {exc}"
     custom = read_custom_data(record.bag)
     record.verdict = custom.get(VERDICT_KEY, "unknown")
     try:
@@ -225,7 +234,8 @@ def add_fidelity(records: Sequence[RealtimeRecord], scenarios: Sequence[Scenario
     say = progress or (lambda _m: None)
     comparisons: dict[str, Any] = {}
     for sc in scenarios:
-        mine = [r for r in records if r.case == sc.name and r.recorded]
+        # a run whose plant never started has a bag without states: in the table, not the figure
+        mine = [r for r in records if r.case == sc.name and r.recorded and r.has_states]
         if not mine:
             continue
         case = PAPER_CASES[sc.rig.paper_case - 1] if sc.rig.paper_case else None
@@ -296,6 +306,9 @@ def realtime_markdown(records: Sequence[RealtimeRecord], comparisons: dict[str, 
         verdict = r.verdict if r.verdict != "invalid" else "invalid: " + short_reasons(r.reasons, None)
         if not r.recorded:
             verdict = "not run: " + r.error
+        elif not r.has_states:
+            why = r.error or short_reasons(r.reasons, None) or "the plant sent none"
+            verdict = "no states recorded: " + why
         share = f"{100 * r.late_share:.3f} %" if s else "-"
         tolerance = f"{100 * r.tolerance:.3g} %" if r.tolerance == r.tolerance else "?"
         cells = [r.case, r.controller, f"{share} / {tolerance}",

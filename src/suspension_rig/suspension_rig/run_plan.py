@@ -41,6 +41,7 @@ from rig_runtime.run_identity import new_run_id
 from suspension_bags.recorder_node_parameters import RECORDER_NODE_PARAMETERS
 from suspension_rig.errors import RigError
 from suspension_rig.graph_nodes import NODE_MODULES, RECORDER_NODE, VIEW_NODE, GraphNode, graph_nodes
+from suspension_rig.law_warm_up import kernel_setup
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scenario, ScenarioError, resolve
 
 # The critical pair on SCHED_FIFO at one priority (the middle of the range): the woken plant and
@@ -306,6 +307,8 @@ class RunPlan:
     startup_timeout: float  # [s] the plant's wait for the other nodes (an external controller)
     params_text: str  # the ROS params file every node gets
     headline: str  # one line: scenario, law, mode, rate, duration, steps
+    # the controller parameters its compiled kernels depend on (law_warm_up), None: it runs none
+    law_kernels: Mapping[str, Any] | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -347,6 +350,9 @@ class RunPlan:
             lines.append(f"    {node.name}: python -m {node.module}"
                          + (f", RIG_PROCESS_TUNING={node.tuning}" if node.tuning else "")
                          + (f", {count}" if count else "") + (f", {extra}" if extra else ""))
+        if self.law_kernels is not None:
+            lines.append("  compiled first (law_warm_up): " + ", ".join(
+                f"{k}={v!r}" for k, v in self.law_kernels.items()))
         if self.bag is not None:
             lines.append(f"  bag: {self.bag.directory}, checked against what the nodes sent on every "
                          f"topic but {', '.join(sorted(self.bag.left_out))}")
@@ -413,4 +419,10 @@ def plan_run(
         startup_timeout=float(sc.effective(PLANT_NODE)["startup_timeout"]), params_text=sc.params_text(),
         headline=(f"scenario {sc.name}: {sc.controller}, {sc.mode} at {sc.rate_hz:g} Hz for "
                   f"{sc.duration:g} s ({sc.steps} steps)"),
+        law_kernels=(None if external_controller or all(n.name != CONTROLLER_NODE for n in nodes)
+                     else _frozen(kernel_setup(sc.effective(CONTROLLER_NODE)))),
     )
+
+
+def _frozen(values: Mapping[str, Any] | None) -> Mapping[str, Any] | None:
+    return None if values is None else MappingProxyType(dict(values))

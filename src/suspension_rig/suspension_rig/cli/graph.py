@@ -285,8 +285,8 @@ def register(subparsers: Any) -> None:
                           "pipeline, domain, bag, the params file) and start nothing")
     run.add_argument("--tuning", choices=("none", "realtime"), default=None,
                      help="process tuning preset: realtime = plant and controller on SCHED_FIFO where the "
-                          "OS allows it, road and recorder at nice 10 (docs/nodes.md, Realtime tuning); "
-                          "default: the scenario's rig.tuning, else none")
+                          "OS allows it with gc frozen, road at SCHED_FIFO 10, recorder at nice 10 "
+                          "(docs/nodes.md, Realtime tuning); default: the scenario's rig.tuning, else none")
     run.add_argument("--view", nargs="?", const={}, default=None, type=_view_endpoint, metavar="[HOST:]PORT",
                      help="also serve the run live to Foxglove (view_node, ws://127.0.0.1:8765 unless given; "
                           "layout docs/foxglove/rig_layout.json, see docs/live_view.md)")
