@@ -37,6 +37,7 @@ from suspension_rig import (
     graph_nodes,
     launch_plan,
     launcher,
+    law_warm_up,
     node_supervision,
     run_plan,
     run_result,
@@ -44,6 +45,23 @@ from suspension_rig import (
 from suspension_rig.cli import RigError
 from suspension_rig.launch_plan import Finish, Log, Stop, StopSequence
 from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, available, load
+
+
+@pytest.fixture(autouse=True)
+def warm_ups(monkeypatch: pytest.MonkeyPatch) -> list:  # type: ignore[type-arg]
+    """What the launch file asked ``law_warm_up`` to compile (nothing is compiled here)."""
+    asked: list = []  # type: ignore[type-arg]
+    monkeypatch.setattr(law_warm_up, "start", lambda values, say: asked.append(values))
+    return asked
+
+
+def test_the_launch_compiles_the_runs_law_before_it_starts_a_node(
+        rig_launch: ModuleType, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, warm_ups: list) -> None:  # type: ignore[type-arg]
+    _launch(rig_launch, tmp_path, monkeypatch, scenario="realtime_1khz_demo")
+    assert len(warm_ups) == 1 and warm_ups[0]["controller"] == "ii"
+    assert warm_ups[0]["law_kernel"] == "compiled" and warm_ups[0]["compensation"] == "profile"
+    _launch(rig_launch, tmp_path, monkeypatch, scenario="paper_case1_nominal")
+    assert warm_ups[1] is None  # the Python law without compensation: nothing to compile
 
 
 @pytest.mark.parametrize("record", [False, True], ids=["no-record", "record"])

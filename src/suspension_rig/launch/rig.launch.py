@@ -42,6 +42,7 @@ from launch_ros.actions import Node
 
 from launch import LaunchContext, LaunchDescription
 from rig_runtime.ros_environment import default_rig_dds
+from suspension_rig import law_warm_up
 from suspension_rig.launch_plan import Finish, Log, Step, Stop, StopSequence, plan_launch
 
 
@@ -80,6 +81,11 @@ def _graph(context: LaunchContext) -> list:
         view=_view(context),
         external_controller=LaunchConfiguration("controller").perform(context) == "external",
     )
+    # the run's compiled law before any node starts, as the launcher does: a cold compile outlasts
+    # the plant's wait for its controller (suspension_rig.law_warm_up)
+    warm = law_warm_up.start(plan.run.law_kernels, lambda m: print(f"[rig] {m}", flush=True))
+    if warm is not None:
+        warm.wait()
     nodes = {
         n.name: Node(package=n.package, executable=n.executable, name=n.name,
                      parameters=list(n.parameters),
