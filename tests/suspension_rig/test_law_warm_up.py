@@ -16,6 +16,11 @@ def controller_values(**changes: Any) -> dict[str, Any]:
     return {**resolve("realtime_1khz_demo").effective(CONTROLLER_NODE), **changes}
 
 
+def setup_of(**changes: Any) -> dict[str, Any] | None:
+    """What the plan hands the launcher for a demo controller changed by ``changes``."""
+    return law_warm_up.kernel_setup(controller_values(**changes))
+
+
 def test_only_a_controller_that_runs_compiled_kernels_is_compiled_first() -> None:
     assert law_warm_up.kernel_setup(controller_values(law_kernel="python", compensation="none")) is None
     setup = law_warm_up.kernel_setup(controller_values())  # the demo: compiled I&I with profile
@@ -37,12 +42,12 @@ def test_the_plan_says_what_is_compiled_first() -> None:
 
 def test_a_law_that_cannot_be_built_fails_the_warm_up_with_the_reason() -> None:
     said: list[str] = []
-    warm = law_warm_up.start(controller_values(controller="no_such_law"), said.append)
+    warm = law_warm_up.start(setup_of(controller="no_such_law"), said.append)
     assert warm is not None and "compiling no_such_law's kernels" in said[0]
     with pytest.raises(RigError, match=r"compiling no_such_law's kernels failed \(exit 1\): .*no_such_law"):
         warm.wait()
     # a failed set-up is not remembered as compiled: the next run tries again
-    again = law_warm_up.start(controller_values(controller="no_such_law"), said.append)
+    again = law_warm_up.start(setup_of(controller="no_such_law"), said.append)
     assert again is not None
     again.cancel()
     assert again.process.poll() is not None
@@ -50,7 +55,8 @@ def test_a_law_that_cannot_be_built_fails_the_warm_up_with_the_reason() -> None:
 
 def test_a_set_up_is_compiled_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(law_warm_up, "_warmed", set())
-    values = controller_values(compensation="none")  # the compiled law alone: the quickest compile
+    values = setup_of(compensation="none")  # the compiled law alone: the quickest compile
+    assert values is not None
     said: list[str] = []
     warm = law_warm_up.start(values, said.append)
     assert warm is not None

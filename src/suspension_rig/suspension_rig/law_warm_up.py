@@ -81,10 +81,9 @@ class WarmUp:
             self.process.wait(timeout=10)
 
 
-def start(values: Mapping[str, Any] | None, say: Progress) -> WarmUp | None:
-    """Start compiling the law of the controller parameters ``values`` (``kernel_setup``) in a
-    child process, unless this process had that set-up compiled already; None: nothing to do."""
-    setup = None if values is None else kernel_setup(values)
+def start(setup: Mapping[str, Any] | None, say: Progress) -> WarmUp | None:
+    """Start compiling the law set-up ``setup`` (``kernel_setup``, as ``RunPlan.law_kernels``
+    holds it) in a child process, unless this process had it compiled already; None: nothing to do."""
     if setup is None:
         return None
     key = tuple(setup[k] for k in KERNEL_KEYS)
