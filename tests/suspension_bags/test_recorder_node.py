@@ -136,3 +136,68 @@ def test_an_invalid_parameter_is_refused_with_its_reason(
     output = ros_processes.output("recorder")
     assert reason in output and "Traceback" not in output, output
     assert "recorder ready" not in output
+
+
+def _wait_for(condition, executor, timeout: float) -> bool:
+    give_up = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > give_up:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+def test_the_plant_sees_the_recorder_only_once_it_hears_the_road_and_a_controller(
+    ros_processes, rclpy_context, tmp_path: Path
+) -> None:
+    """A plant counts the recorder by its /plant/timing reader: none while a controller it would
+    record has no publisher it hears, then one; nothing else is held back meanwhile."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from rig_runtime.ros_runtime import rig_qos
+    from suspension_interfaces.msg import RoadSample, ValveCommand
+
+    start_recorder(ros_processes, "recorder", tmp_path / "gated", use_sim_time=True,
+                   input_match_timeout=600.0)
+    node = Node("a_plant_and_its_inputs", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        # the recorder's other rig readers are there at once (a lockstep start loses nothing)
+        assert _wait_for(lambda: node.count_subscribers("/controller/command") >= 1, executor, 30)
+        assert node.count_subscribers("/clock") >= 1 and node.count_subscribers("/plant/state") >= 1
+        road = node.create_publisher(RoadSample, "/road", rig_qos())
+        assert not _wait_for(lambda: node.count_subscribers("/plant/timing") >= 1, executor, 2.0)
+        command = node.create_publisher(ValveCommand, "/controller/command", rig_qos())
+        assert _wait_for(lambda: node.count_subscribers("/plant/timing") >= 1, executor, 30)
+        assert road.get_subscription_count() >= 1 and command.get_subscription_count() >= 1
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    assert ros_processes.stop("recorder") == 0
+
+
+def test_with_no_controller_the_recorder_lets_a_waiting_plant_start_and_says_why(
+    ros_processes, rclpy_context, tmp_path: Path
+) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from rig_runtime.ros_runtime import rig_qos
+    from suspension_interfaces.msg import RigTiming
+
+    node = Node("a_lone_plant", context=rclpy_context)
+    node.create_publisher(RigTiming, "/plant/timing", rig_qos())  # a plant waiting for its observers
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        start_recorder(ros_processes, "recorder", tmp_path / "timed_out", input_match_timeout=1.0)
+        assert _wait_for(lambda: node.count_subscribers("/plant/timing") >= 1, executor, 30)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    assert ros_processes.stop("recorder") == 0
+    said = [line for line in ros_processes.output("recorder").splitlines() if "input_match_timeout" in line]
+    assert len(said) == 1 and ("no publisher of /road, /controller/command heard within input_match_timeout: "
+                               "subscribing to /plant/timing anyway") in said[0], said

@@ -177,6 +177,9 @@ class PlantNode(RigNode):
         self.verdict_pub = self.create_publisher(RunVerdict, RUN_VERDICT, verdict_qos())
         self.road_sub = self.create_subscription(RoadSample, ROAD, self._on_road, qos)
         self.command_sub = self.create_subscription(ValveCommand, CONTROLLER_COMMAND, self._on_command, qos)
+        # what a complete bag must hold of the commands when their publisher says nothing at its
+        # exit (an external controller): every command taken from step 0 on (HEARD_MARK)
+        self.commands_heard = ros_runtime.HeardCount()
         self.commander = SinglePublisher(CONTROLLER_COMMAND)
         self.road_source = SinglePublisher(ROAD)
         self._commanding_law = ""  # the controller field of the commander's last command
@@ -263,6 +266,7 @@ class PlantNode(RigNode):
 
     def _on_command(self, msg: ValveCommand) -> None:
         taken_ns = time.perf_counter_ns()  # CLOCK_MONOTONIC, as the controller's stamps
+        self.commands_heard.take(msg)
         if self._foreign(msg.run_id, f"command from {msg.controller or 'unknown'}"):
             return
         step = int(msg.state_step)
@@ -446,6 +450,7 @@ class PlantNode(RigNode):
                                verdict={"valid": False, "status": "foreign_traffic", "reasons": [refused]})
                 return self.exit_code()
         self.get_logger().info("peers matched; starting")
+        self.commands_heard.hearing = True
         self._note_command_publishers()
         self._progress("started", steps=self.n_steps, mode=self.mode, rate_hz=self.rate_hz,
                        timing=self.timing, pipeline_steps=self.pipeline_steps)
@@ -573,6 +578,9 @@ class PlantNode(RigNode):
             return 0
         codes = {"diverged": EXIT_DIVERGED, "foreign_traffic": FOREIGN_TRAFFIC_EXIT}
         return codes.get(verdict.status, EXIT_INVALID)
+
+    def heard_counts(self) -> dict[str, dict[str, Any]]:
+        return {CONTROLLER_COMMAND: self.commands_heard.record()} if self.commands_heard.count else {}
 
     def _note_command_publishers(self) -> None:
         for info in self.get_publishers_info_by_topic(CONTROLLER_COMMAND):

@@ -266,13 +266,20 @@ SENT_MARK = "RIG sent"
 RECORDER_FLUSH_LIMIT = 60.0
 
 
-def declared_sent(log_text: str) -> dict[str, dict[str, Any]] | None:
-    """What a node said it sent per topic (its last ``SENT_MARK`` line), None if it did not say."""
-    lines = [line for line in log_text.splitlines() if line.startswith(SENT_MARK + " ")]
+# the line a node prints at its exit with what it took during the run from publishers that say
+# nothing at their exit (an external controller's commands), same form as SENT_MARK: what a
+# complete bag must hold of a topic no rig node sent
+HEARD_MARK = "RIG heard"
+
+
+def declared_sent(log_text: str, mark: str = SENT_MARK) -> dict[str, dict[str, Any]] | None:
+    """What a node said it sent per topic (its last ``SENT_MARK`` line; ``HEARD_MARK``: what it
+    heard), None if it did not say."""
+    lines = [line for line in log_text.splitlines() if line.startswith(mark + " ")]
     if not lines:
         return None
     try:
-        record = json.loads(lines[-1][len(SENT_MARK) + 1:])
+        record = json.loads(lines[-1][len(mark) + 1:])
     except ValueError:
         return None
     return {str(k): dict(v) for k, v in record.items() if isinstance(v, dict)} if isinstance(record, dict) \

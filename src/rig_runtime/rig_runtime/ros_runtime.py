@@ -52,6 +52,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from parameter_schema.spec import ParamSpec
 from rig_runtime.node_parameters import (
+    HEARD_MARK,
     PROCESS_TUNING_VARIABLE,
     SENT_MARK,
     STACK_DUMP_SIGNAL,
@@ -485,6 +486,30 @@ class CountedPublisher(Publisher):
         self.last_ns = stamp
 
 
+class HeardCount:
+    """What a subscription took while ``hearing`` (a count and the first and last stamps), in the
+    form of ``CountedPublisher``'s: a node's ``heard_counts`` for topics whose publishers may not
+    say at their exit what they sent."""
+
+    def __init__(self) -> None:
+        self.hearing = False
+        self.count = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+
+    def take(self, msg: Any) -> None:
+        if not self.hearing:
+            return
+        stamp = _stamp_ns(msg)
+        if stamp is not None:
+            self.first_ns = stamp if self.first_ns is None else min(self.first_ns, stamp)
+            self.last_ns = stamp if self.last_ns is None else max(self.last_ns, stamp)
+        self.count += 1
+
+    def record(self) -> dict[str, Any]:
+        return {"count": self.count, "first_ns": self.first_ns, "last_ns": self.last_ns}
+
+
 class RigNode(Node):
     """A node with a loop: ``run(executor)`` spins with timeouts and returns the exit code.
 
@@ -552,6 +577,11 @@ class RigNode(Node):
                 if value is not None:
                     entry[key] = value if entry[key] is None else pick(entry[key], value)
         return out
+
+    def heard_counts(self) -> dict[str, dict[str, Any]]:
+        """topic -> {count, first_ns, last_ns} of what the node took during its run (``HEARD_MARK``);
+        none by default (a node overrides it for the topics whose publishers may not say)."""
+        return {}
 
     def flush_publishers(self, timeout: float = FLUSH_TIMEOUT, warn: bool = True) -> list[str]:
         """Wait until every reader acknowledged the rig publishers' messages, ``timeout`` for all of
@@ -683,6 +713,9 @@ def main_for(
         node.flush_publishers(ORPHAN_FLUSH_TIMEOUT if orphaned() else FLUSH_TIMEOUT)
         # what it sent, for the launcher's check that the bag holds it all
         print(f"{SENT_MARK} {json.dumps(node.sent_counts())}", flush=True)
+        heard = node.heard_counts()
+        if heard:
+            print(f"{HEARD_MARK} {json.dumps(heard)}", flush=True)
         finished = True
     except (KeyboardInterrupt, ExternalShutdownException):
         code, finished = 0, True

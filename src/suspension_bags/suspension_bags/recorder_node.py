@@ -27,6 +27,11 @@ at once with one line naming the file and the cause (``RIG write_error {...}`` f
 which stops the run in order) and exit code 7: what was written before is in the file, and
 ``rig repair BAG --out DIR`` rebuilds it elsewhere when the destination cannot take more.
 
+A plant counts the recorder among its ``startup_observers`` by its /plant/timing reader, so the
+recorder creates that reader only once it hears a publisher of /road and /controller/command
+(``input_match_timeout`` at most): the plant's step 0 then waits until the recorder can take the
+first command of any controller, the rig's or an external one.
+
 For the launcher's completeness check the node prints what it has received per topic
 (``RIG received {...}``) every ``RECEIVED_PERIOD`` while the counts change: the launcher stops
 the recorder only once it has every message the publishers said they sent (or it stops gaining).
@@ -60,6 +65,8 @@ from suspension_bags.metadata import TopicInfo, parse_custom_data
 from suspension_bags.qos import QosProfile
 from suspension_bags.recorder_node_parameters import (
     EXIT_WRITE_ERROR,
+    PLANT_INPUTS,
+    PRESENCE_TOPIC,
     RECEIVED_MARK,
     RECORDER_NODE,
     RECORDER_NODE_PARAMETERS,
@@ -70,6 +77,7 @@ from suspension_bags.writer import BagWriter, default_bag_name
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
 DRAIN_LIMIT = 3.0  # [s] ... or after this long in any case
+PRESENCE_POLL = 0.01  # [s] spin timeout while the presence readers are held back (release_presence)
 RECEIVED_PERIOD = 0.2  # [s] between the launcher's ``RIG received`` lines (only when counts changed)
 
 
@@ -144,6 +152,8 @@ class RecorderNode(RigNode):
         self.stamp_source: str = values["stamp_source"]
         self.queue_depth: int = values["queue_depth"]
         self.status_period: float = values["status_period"]
+        self.presence_due = time.monotonic() + values["input_match_timeout"]
+        self.presence_held = True  # the reader of PRESENCE_TOPIC not created yet
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.use_stamps = self.stamp_source == "header" or (self.stamp_source == "auto" and self.sim_time)
         try:
@@ -187,6 +197,8 @@ class RecorderNode(RigNode):
         for topic in sorted(candidates):
             if topic in self.recordings or topic in self.unrecordable or not self.wanted(topic):
                 continue
+            if topic == PRESENCE_TOPIC and self.presence_held:
+                continue  # release_presence() subscribes them
             types = discovered.get(topic) or [RIG_TOPIC_TYPES[topic]]
             if topic not in discovered and not self._type_available(types[0]):
                 continue  # a rig topic whose interface package is not installed here
@@ -194,6 +206,25 @@ class RecorderNode(RigNode):
                 self._skip(topic, f"has several types {types}")
                 continue
             self._subscribe(topic, types[0])
+
+    def release_presence(self) -> None:
+        """Subscribe to ``PRESENCE_TOPIC`` once every recorded plant input has a matched publisher
+        (or ``input_match_timeout`` passed): only then can a plant that counts this recorder start."""
+        if not self.presence_held:
+            return
+        unheard = [t for t in PLANT_INPUTS
+                   if t in self.recordings and self.recordings[t].subscription.get_publisher_count() < 1]
+        if unheard and time.monotonic() < self.presence_due:
+            return
+        if unheard:
+            # a warning where a plant is known to wait for us, else a note (a recording of other topics)
+            logger = self.get_logger()
+            log = logger.warning if self.count_publishers(PRESENCE_TOPIC) else logger.info
+            log(f"no publisher of {', '.join(unheard)} heard within input_match_timeout: subscribing to "
+                f"{PRESENCE_TOPIC} anyway (a plant waiting for this recorder starts now; what the bag "
+                "misses makes the run invalid)")
+        self.presence_held = False
+        self.discover()
 
     @staticmethod
     def _type_available(type_name: str) -> bool:
@@ -301,7 +332,8 @@ class RecorderNode(RigNode):
         try:
             next_discovery = next_flush = next_status = next_report = time.monotonic()
             while self.running():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT if not self.presence_held else PRESENCE_POLL)
+                self.release_presence()
                 now = time.monotonic()
                 if now >= next_discovery:
                     self.discover()

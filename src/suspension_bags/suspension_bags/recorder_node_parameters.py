@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 from parameter_schema.spec import ParamSpec
-from rig_runtime.rig_topics import CONTROLLER_COMMAND, INTERNAL_TOPICS, PLANT_STATE, SAMPLED_COPIES
+from rig_runtime.rig_topics import (
+    CONTROLLER_COMMAND,
+    INTERNAL_TOPICS,
+    PLANT_STATE,
+    PLANT_TIMING,
+    ROAD,
+    SAMPLED_COPIES,
+)
 from suspension_bags.writer import DEFAULT_CHUNK_SIZE
 
 RECORDER_NODE = "recorder"  # the node's ROS name
@@ -13,6 +20,14 @@ COMPRESSIONS = ("zstd", "lz4", "none")  # what BagWriter accepts
 EXIT_WRITE_ERROR = 7  # the bag could not be written (a full disk, a read-only destination, an I/O error)
 WRITE_ERROR_MARK = "RIG write_error"  # + {"file": ..., "error": one line naming the file and the cause}
 RECEIVED_MARK = "RIG received"  # + {topic: messages received so far}
+# The plant counts a recorder as present (startup_observers) by its readers of /plant/timing and
+# /clock, which only observers read. The recorder creates its /plant/timing reader only once it
+# hears a publisher of each plant input it records (PLANT_INPUTS), so a plant cannot start while
+# the recorder would still miss the first commands of a controller it has not matched yet (an
+# external controller does not wait for the recorder as the rig's does). Nothing is lost by the
+# wait: only the plant publishes /plant/timing, and it has not started.
+PRESENCE_TOPIC = PLANT_TIMING
+PLANT_INPUTS = (ROAD, CONTROLLER_COMMAND)
 
 RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("output", "", "",
@@ -47,6 +62,12 @@ RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "subscription history per topic: how far the recorder may fall behind without losing a "
               "message (memory is used only while it is behind)",
               minimum=1, read_only=True),
+    ParamSpec("input_match_timeout", 20.0, "s",
+              f"the longest the recorder holds back its reader of {PRESENCE_TOPIC} (by which a plant counts "
+              f"it among its startup_observers) until it hears a publisher of "
+              f"{' and '.join(PLANT_INPUTS)}; then it subscribes anyway and says so (a bag short of "
+              "messages is then invalid by the completeness check); 0: no wait",
+              minimum=0.0, maximum=3600.0, read_only=True),
     ParamSpec("status_period", 0.0, "s", "log the message counts this often; 0: never",
               minimum=0.0, read_only=True),
     ParamSpec("custom_data", (), "",

@@ -31,7 +31,12 @@ from suspension_rig.controller_rules import CommandSeen, Phase, StateSeen
 
 LOCKSTEP_RATE_HZ = 500.0  # not the rig's 1 kHz default: a controller must not need to be told
 SKIPPED_STEP = 40  # the lockstep phase never sends this state
-ANSWER_TIMEOUT = 0.5  # [s] wall time the lockstep phase waits for each answer
+# [s] wall time the lockstep phase waits for each answer: long, since a controller starved for a
+# moment on a loaded machine still answers, and its late answer must not be paired with the next
+# state; once one state went unanswered, the short wait (a stopped controller then costs
+# 0.5 s a state, not 5)
+ANSWER_TIMEOUT = 5.0
+ANSWER_TIMEOUT_AFTER_SILENCE = 0.5
 REALTIME_SCENARIO = "realtime_1khz_demo"
 OBSERVER_SETTLE = 0.5  # [s] for DDS to forget the lockstep phase's publisher before the rig probes
 
@@ -171,6 +176,7 @@ def run_lockstep(duration: float, startup_timeout: float, say: Progress) -> Phas
         msg.header.frame_id = "quarter_car"
         msg.run_id = run_id
         u: Any = 0.0
+        silent = False  # a state went unanswered
         for k in range(n + 1):
             x = plant.state_tuple()
             out = outputs(x, params)
@@ -187,10 +193,12 @@ def run_lockstep(duration: float, startup_timeout: float, say: Progress) -> Phas
                 before = len(commands)
                 states.append(StateSeen(k, _stamp_ns(msg.header.stamp), time.perf_counter()))
                 publisher.publish(msg)
-                wait_until = time.perf_counter() + ANSWER_TIMEOUT
+                wait = ANSWER_TIMEOUT_AFTER_SILENCE if silent else ANSWER_TIMEOUT
+                wait_until = time.perf_counter() + wait
                 while len(commands) == before and time.perf_counter() < wait_until:
                     executor.spin_once(timeout_sec=wait_until - time.perf_counter())
                 answer = commands[-1] if len(commands) > before else None
+                silent = silent or answer is None
                 u = _usable(answer, k, substeps, run_id)
             if k == n:
                 break

@@ -1,6 +1,8 @@
 """The recorder's end of a run: it catches up before its SIGINT, then its closed bag is checked.
 
-Every node says at its exit what it sent per topic (``RIG sent``); before the recorder's SIGINT
+Every node says at its exit what it sent per topic (``RIG sent``), and the plant what it took of
+a topic whose publisher may say nothing (``RIG heard``: an external controller's commands); before
+the recorder's SIGINT
 the launcher waits while the recorder's counts (``RIG received``) still grow until it has them
 all (``wait_for_recorder``), then checks the closed bag against them: a bag short of messages
 makes the run invalid, naming the topics and step ranges (``check_bag_complete``). The verdict
@@ -16,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from rig_runtime.node_parameters import declared_sent
+from rig_runtime.node_parameters import HEARD_MARK, declared_sent
 from suspension_bags.completeness import SentTopic, incomplete_topics, merge_sent, recorded_stamps
 from suspension_bags.recorder_node_parameters import RECEIVED_MARK, WRITE_ERROR_MARK
 from suspension_rig.graph_nodes import RECORDER_NODE
@@ -66,19 +68,30 @@ def _recorder_received(log: Path) -> dict[str, int]:
 def sent_by_nodes(result: GraphRunResult, left_out: frozenset[str] | None = None) -> dict[str, SentTopic]:
     """topic -> what the run's nodes (not the recorder) said at their exit they sent on it, for
     the topics the recorder records (all but ``left_out``, default the recorder's ``exclude``).
-    A node that did not say (killed) adds nothing."""
-    records = []
+    A node that did not say (killed) adds nothing. A topic no node sent on (an external
+    controller's commands) counts what a node heard on it during the run (``HEARD_MARK``, the
+    most any one node heard): the bag must hold at least that."""
+    records: list[dict[str, SentTopic]] = []
+    heard_records: list[dict[str, SentTopic]] = []
     for name, outcome in result.nodes.items():
         if name == RECORDER_NODE:
             continue
         try:
-            sent = declared_sent(outcome.log.read_text(errors="replace"))
+            text = outcome.log.read_text(errors="replace")
         except OSError:
-            sent = None
-        if sent:
-            records.append({topic: SentTopic.from_record(entry) for topic, entry in sent.items()})
+            continue
+        for mark, into in ((None, records), (HEARD_MARK, heard_records)):
+            said = declared_sent(text) if mark is None else declared_sent(text, mark)
+            if said:
+                into.append({topic: SentTopic.from_record(entry) for topic, entry in said.items()})
+    sent = merge_sent(records)
+    declared = set(sent)
+    for heard in heard_records:
+        for topic, taken in heard.items():
+            if topic not in declared and taken.count > sent.get(topic, SentTopic(0)).count:
+                sent[topic] = taken
     skipped = recorded_topics_left_out() if left_out is None else left_out
-    return {topic: sent for topic, sent in merge_sent(records).items() if topic not in skipped}
+    return {topic: s for topic, s in sent.items() if topic not in skipped}
 
 
 def wait_for_recorder(recorder: subprocess.Popen, result: GraphRunResult, say: Progress,
