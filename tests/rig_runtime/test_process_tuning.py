@@ -241,7 +241,7 @@ def test_realtime_graph_with_the_realtime_preset(ros_domain_id: int, tmp_path: P
                           overrides=realtime_overrides(steps), process_tuning="realtime")
     summary = result.summary
     assert summary["status"] == "done" and summary["step"] == steps
-    assert summary["process_tuning"] == ("fifo=50,dds=51,wait=set,gc=freeze" if fifo_permitted()
+    assert summary["process_tuning"] == ("fifo=50,wait=set,gc=freeze" if fifo_permitted()
                                          else "wait=set,gc=freeze")
     road_log = result.nodes["road_node"].log.read_text()
     road = "fifo=10" if fifo_permitted() else "default"

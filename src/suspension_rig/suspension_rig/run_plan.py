@@ -53,13 +53,9 @@ from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scen
 # gc=freeze and the road at SCHED_FIFO 10 (still above every ordinary process, so it is not
 # starved, but far below the pair, so its blocks of samples never delay them): measured together
 # on a quiet VM, 3-9 late commands in 60 s at d = 1 against 19-44 for the preset without them.
-# dds=51: the pair's middleware threads above every Python thread, the road's FIFO 10 one among
-# them, which otherwise kept the plant's receive thread from a command sent in time: 12 / 44 / 627
-# late in 60 s at d = 1 against 115 / 905 / 2065 for the preset beside it (three interleaved
-# benchmark runs; late steps in the command hop 4 / 4 / 96 against 46 / 444 / 1110).
 REALTIME_TUNING = {
-    PLANT_NODE: "fifo=50,dds=51,wait=set,gc=freeze",
-    CONTROLLER_NODE: "fifo=50,dds=51,wait=set,gc=freeze",
+    PLANT_NODE: "fifo=50,wait=set,gc=freeze",
+    CONTROLLER_NODE: "fifo=50,wait=set,gc=freeze",
     ROAD_NODE: "fifo=10",  # a starved road loses the run (road_timeout): below the pair, above the rest
     RECORDER_NODE: "nice=10",
 }
