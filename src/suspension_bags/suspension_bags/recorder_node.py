@@ -52,7 +52,7 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig_runtime.node_parameters import NodeConfigError
-from rig_runtime.rig_topics import RIG_TOPIC_TYPES
+from rig_runtime.rig_topics import PLANT_TIMING, RIG_TOPIC_TYPES
 from rig_runtime.ros_runtime import RigNode, declare_from_specs, main_for
 from suspension_bags.definitions import (
     definition_starts_with_stamp,
@@ -66,7 +66,6 @@ from suspension_bags.qos import QosProfile
 from suspension_bags.recorder_node_parameters import (
     EXIT_WRITE_ERROR,
     PLANT_INPUTS,
-    PRESENCE_TOPIC,
     RECEIVED_MARK,
     RECORDER_NODE,
     RECORDER_NODE_PARAMETERS,
@@ -77,7 +76,7 @@ from suspension_bags.writer import BagWriter, default_bag_name
 SPIN_TIMEOUT = 0.05  # [s] longest wait in the executor before the loop checks its timers
 DRAIN_QUIET = 0.3  # [s] after a stop request: end when nothing arrived for this long
 DRAIN_LIMIT = 3.0  # [s] ... or after this long in any case
-PRESENCE_POLL = 0.01  # [s] spin timeout while the presence readers are held back (release_presence)
+PRESENCE_POLL = 0.01  # [s] spin timeout while the /plant/timing reader is held back (release_presence)
 RECEIVED_PERIOD = 0.2  # [s] between the launcher's ``RIG received`` lines (only when counts changed)
 
 
@@ -153,7 +152,7 @@ class RecorderNode(RigNode):
         self.queue_depth: int = values["queue_depth"]
         self.status_period: float = values["status_period"]
         self.presence_due = time.monotonic() + values["input_match_timeout"]
-        self.presence_held = True  # the reader of PRESENCE_TOPIC not created yet
+        self.presence_held = True  # the reader of PLANT_TIMING not created yet
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.use_stamps = self.stamp_source == "header" or (self.stamp_source == "auto" and self.sim_time)
         try:
@@ -197,7 +196,7 @@ class RecorderNode(RigNode):
         for topic in sorted(candidates):
             if topic in self.recordings or topic in self.unrecordable or not self.wanted(topic):
                 continue
-            if topic == PRESENCE_TOPIC and self.presence_held:
+            if topic == PLANT_TIMING and self.presence_held:
                 continue  # release_presence() subscribes them
             types = discovered.get(topic) or [RIG_TOPIC_TYPES[topic]]
             if topic not in discovered and not self._type_available(types[0]):
@@ -208,7 +207,7 @@ class RecorderNode(RigNode):
             self._subscribe(topic, types[0])
 
     def release_presence(self) -> None:
-        """Subscribe to ``PRESENCE_TOPIC`` once every recorded plant input has a matched publisher
+        """Subscribe to ``PLANT_TIMING`` once every recorded plant input has a matched publisher
         (or ``input_match_timeout`` passed): only then can a plant that counts this recorder start."""
         if not self.presence_held:
             return
@@ -219,9 +218,9 @@ class RecorderNode(RigNode):
         if unheard:
             # a warning where a plant is known to wait for us, else a note (a recording of other topics)
             logger = self.get_logger()
-            log = logger.warning if self.count_publishers(PRESENCE_TOPIC) else logger.info
+            log = logger.warning if self.count_publishers(PLANT_TIMING) else logger.info
             log(f"no publisher of {', '.join(unheard)} heard within input_match_timeout: subscribing to "
-                f"{PRESENCE_TOPIC} anyway (a plant waiting for this recorder starts now; what the bag "
+                f"{PLANT_TIMING} anyway (a plant waiting for this recorder starts now; what the bag "
                 "misses makes the run invalid)")
         self.presence_held = False
         self.discover()

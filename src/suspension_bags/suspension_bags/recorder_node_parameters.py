@@ -26,7 +26,6 @@ RECEIVED_MARK = "RIG received"  # + {topic: messages received so far}
 # the recorder would still miss the first commands of a controller it has not matched yet (an
 # external controller does not wait for the recorder as the rig's does). Nothing is lost by the
 # wait: only the plant publishes /plant/timing, and it has not started.
-PRESENCE_TOPIC = PLANT_TIMING
 PLANT_INPUTS = (ROAD, CONTROLLER_COMMAND)
 
 RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
@@ -63,7 +62,7 @@ RECORDER_NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "message (memory is used only while it is behind)",
               minimum=1, read_only=True),
     ParamSpec("input_match_timeout", 20.0, "s",
-              f"the longest the recorder holds back its reader of {PRESENCE_TOPIC} (by which a plant counts "
+              f"the longest the recorder holds back its reader of {PLANT_TIMING} (by which a plant counts "
               f"it among its startup_observers) until it hears a publisher of "
               f"{' and '.join(PLANT_INPUTS)}; then it subscribes anyway and says so (a bag short of "
               "messages is then invalid by the completeness check); 0: no wait",

@@ -53,6 +53,9 @@ from suspension_rig.scenario import CONTROLLER_NODE, PLANT_NODE, ROAD_NODE, Scen
 # gc=freeze and the road at SCHED_FIFO 10 (still above every ordinary process, so it is not
 # starved, but far below the pair, so its blocks of samples never delay them): measured together
 # on a quiet VM, 3-9 late commands in 60 s at d = 1 against 19-44 for the preset without them.
+# Not dds=51 (the pair's middleware threads above the Python ones): 3-20x fewer late commands at
+# d = 1 on a quiet machine, but both runs with one core kept busy were cut off by the deadline trip
+# (docs/nodes.md, "A fourth machine, and the DDS threads' priority once more").
 REALTIME_TUNING = {
     PLANT_NODE: "fifo=50,wait=set,gc=freeze",
     CONTROLLER_NODE: "fifo=50,wait=set,gc=freeze",
