@@ -55,6 +55,8 @@ def test_a_child_environment_has_its_domain_local_discovery_and_its_log_dir() ->
     env = ros_process_environment(42, "/tmp/logs", base={"PATH": "/bin", "ROS_DOMAIN_ID": "7"})
     assert env["ROS_DOMAIN_ID"] == "42" and env[DISCOVERY_VARIABLE] == "LOCALHOST"
     assert env["ROS_LOG_DIR"] == "/tmp/logs" and env["PATH"] == "/bin"
+    assert env["OPENBLAS_NUM_THREADS"] == "1" and env["OMP_NUM_THREADS"] == "1"  # no spinning BLAS workers
+    assert ros_process_environment(1, base={"OMP_NUM_THREADS": "4"})["OMP_NUM_THREADS"] == "4"
     assert ros_process_environment(1, "/x", base={"ROS_LOG_DIR": "/mine"})["ROS_LOG_DIR"] == "/mine"
 
 

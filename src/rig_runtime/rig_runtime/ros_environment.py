@@ -20,6 +20,7 @@ DOMAIN_ID_RANGE = (0, 232)  # ROS 2 domain ids (Fast DDS ports exist for these)
 # Fast DDS 2.x (Jazzy's) reads this name; the FASTDDS_ spelling is 3.x's and is ignored by 2.14
 PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 RIG_DDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 
 
 def default_localhost_discovery(env: MutableMapping[str, str] | None = None) -> None:
@@ -48,6 +49,11 @@ def ros_process_environment(domain_id: int, log_dir: str | Path | None = None,
     if log_dir is not None:
         env.setdefault("ROS_LOG_DIR", str(log_dir))
     env["PYTHONUNBUFFERED"] = "1"
+    # one BLAS thread: OpenBLAS's workers (scipy, under the LQR baseline's design at a controller's
+    # start) spin while they wait, and in a SCHED_FIFO node they inherit its priority: on 2 cores
+    # they starved every other process (load average 44, nodes alive minutes after SIGKILL)
+    for variable in BLAS_THREAD_VARIABLES:
+        env.setdefault(variable, "1")
     return env
 
 
